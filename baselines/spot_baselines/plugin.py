@@ -1,0 +1,22 @@
+"""The ``spot_baselines`` plugin: registers the baseline stages and methods."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from spot_baselines.frame_difference import FrameDifference
+from spot_framework.hookspecs import hookimpl
+from spot_framework.registry import MethodRegistry, StageRegistry
+
+METHODS = Path(__file__).parent / "methods"
+
+
+@hookimpl
+def spot_register_stages(registry: StageRegistry) -> None:
+    registry.add(FrameDifference)
+
+
+@hookimpl
+def spot_register_methods(registry: MethodRegistry) -> None:
+    for path in sorted(METHODS.glob("*.toml")):
+        registry.add_file(path)

@@ -1,0 +1,83 @@
+"""spot-framework: detect and track small, low-contrast moving objects.
+
+The Python API in brief::
+
+    import spot_framework as sf
+
+    method = sf.load_method("fd", {"background.threshold": 25})
+    for result in sf.run_method(method, frames):      # any iterable of uint8 images
+        print(result.index, len(result.tracks))
+
+    stage = sf.create_stage("denoiser", "generic.morphology", kernel=5)
+    sf.list_stages()                                   # {kind: [names]}
+"""
+
+from __future__ import annotations
+
+from importlib.metadata import PackageNotFoundError, version
+from typing import Any
+
+from spot_framework.errors import ConfigError, PluginError, SpotError, UnknownNameError, UsageError
+from spot_framework.hookspecs import hookimpl
+from spot_framework.methods import Method, MethodSpec, load_method
+from spot_framework.pipeline import FrameResult, Pipeline, run_method
+from spot_framework.registry import get_catalogue
+from spot_framework.stages import STAGE_KINDS, EmptyConfig, StageConfig, StageKind
+from spot_framework.types import Detections, Foreground, Frame, Motion, Tracks
+
+try:
+    __version__ = version("spot-framework")
+except PackageNotFoundError:  # running from a source tree that is not installed
+    __version__ = "0.0.0+unknown"
+
+
+def create_stage(kind: StageKind, name: str, **config: Any) -> Any:
+    """Instantiate a registered stage with a validated config.
+
+    Raises :class:`ConfigError` naming the stage and field for a bad config, and
+    :class:`UnknownNameError` with close matches for an unknown name.
+    """
+    from pydantic import ValidationError
+
+    entry = get_catalogue().stage(kind, name)
+    try:
+        validated = entry.cls.Config.model_validate(config)
+    except ValidationError as error:
+        item = error.errors()[0]
+        field = ".".join(str(p) for p in item["loc"])
+        raise ConfigError(f"{kind} stage {name!r}, field {field!r}: {item['msg']}") from None
+    return entry.cls(validated)
+
+
+def list_stages() -> dict[str, list[str]]:
+    """The registered stage names, by kind."""
+    catalogue = get_catalogue()
+    return {kind: [e.name for e in catalogue.stages_of(kind)] for kind in STAGE_KINDS}
+
+
+__all__ = [
+    "STAGE_KINDS",
+    "ConfigError",
+    "Detections",
+    "EmptyConfig",
+    "Foreground",
+    "Frame",
+    "FrameResult",
+    "Method",
+    "MethodSpec",
+    "Motion",
+    "Pipeline",
+    "PluginError",
+    "SpotError",
+    "StageConfig",
+    "StageKind",
+    "Tracks",
+    "UnknownNameError",
+    "UsageError",
+    "__version__",
+    "create_stage",
+    "hookimpl",
+    "list_stages",
+    "load_method",
+    "run_method",
+]

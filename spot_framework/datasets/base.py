@@ -1,0 +1,142 @@
+"""Datasets and sequences: what every loader and scene generator provides.
+
+A *dataset spec* names a dataset on the command line::
+
+    KIND[:ARGUMENT][:key=value,key=value...]
+
+``KIND`` is a registered dataset kind (``synthetic-viso``, ``viso``, ``mot`` ...),
+``ARGUMENT`` is usually a path, and the last part, when it contains ``=``, holds the
+options: ``synthetic-viso:frames=200,seed=3`` or ``viso:/data/VISO:videos=003-009``.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterator
+from dataclasses import dataclass
+from typing import Protocol, runtime_checkable
+
+import numpy as np
+
+from spot_framework.errors import UsageError
+from spot_framework.types import FloatArray, Frame, IntArray, Tracks
+
+
+@dataclass(frozen=True)
+class GroundTruth:
+    """Ground-truth boxes of one sequence, with track ids.
+
+    Attributes
+    ----------
+    frames : ndarray, shape (N,), dtype int64
+        0-based frame index of each box.
+    ids : ndarray, shape (N,), dtype int64
+        Track id of each box.
+    xyxy : ndarray, shape (N, 4), dtype float64
+        The boxes.
+    num_frames : int
+        Length of the sequence (frames without boxes count too).
+    """
+
+    frames: IntArray
+    ids: IntArray
+    xyxy: FloatArray
+    num_frames: int
+
+    def __post_init__(self) -> None:
+        order = np.lexsort((self.ids, self.frames))
+        object.__setattr__(self, "frames", np.asarray(self.frames, dtype=np.int64)[order])
+        object.__setattr__(self, "ids", np.asarray(self.ids, dtype=np.int64)[order])
+        object.__setattr__(
+            self, "xyxy", np.asarray(self.xyxy, dtype=np.float64).reshape(-1, 4)[order]
+        )
+        bounds = np.searchsorted(self.frames, np.arange(self.num_frames + 1))
+        object.__setattr__(self, "_bounds", bounds)
+
+    def __len__(self) -> int:
+        return int(self.frames.shape[0])
+
+    def for_frame(self, index: int) -> Tracks:
+        """The ground-truth boxes of frame ``index`` (0-based)."""
+        if not 0 <= index < self.num_frames:
+            return Tracks.empty()
+        bounds: IntArray = self._bounds  # type: ignore[attr-defined]
+        lo, hi = int(bounds[index]), int(bounds[index + 1])
+        return Tracks(self.xyxy[lo:hi], self.ids[lo:hi])
+
+    @property
+    def track_ids(self) -> IntArray:
+        return np.unique(self.ids)
+
+    @classmethod
+    def empty(cls, num_frames: int) -> GroundTruth:
+        return cls(
+            np.zeros(0, np.int64), np.zeros(0, np.int64), np.zeros((0, 4)), num_frames
+        )
+
+
+@runtime_checkable
+class Sequence(Protocol):
+    """One video: frames read lazily, and ground truth when it has one."""
+
+    name: str
+    num_frames: int
+    size: tuple[int, int]
+    fps: float
+    ground_truth: GroundTruth | None
+    max_target_size: float | None
+    """Scoring default: detections wider or taller than this are false positives."""
+
+    def frames(self) -> Iterator[Frame]:
+        """Yield the frames in order, one at a time."""
+        ...
+
+
+@runtime_checkable
+class Dataset(Protocol):
+    """A named collection of sequences."""
+
+    name: str
+
+    def sequences(self) -> Iterator[Sequence]:
+        """Yield the sequences; each reads its frames only when iterated."""
+        ...
+
+
+@dataclass(frozen=True)
+class DatasetSpec:
+    """A parsed dataset spec string."""
+
+    kind: str
+    argument: str | None
+    options: dict[str, str]
+
+    @classmethod
+    def parse(cls, text: str) -> DatasetSpec:
+        """Split ``KIND[:ARGUMENT][:key=value,...]`` into its parts."""
+        kind, _, rest = text.partition(":")
+        if not kind:
+            raise UsageError(f"dataset spec {text!r}: missing the kind before ':'")
+        argument: str | None = rest or None
+        options: dict[str, str] = {}
+        if rest:
+            head, sep, tail = rest.rpartition(":")
+            candidate = tail if sep else rest
+            if "=" in candidate:
+                argument = head if sep else None
+                for item in candidate.split(","):
+                    key, eq, value = item.partition("=")
+                    if not eq or not key.strip():
+                        raise UsageError(
+                            f"dataset spec {text!r}: option {item!r} must be key=value"
+                        )
+                    options[key.strip()] = value.strip()
+        return cls(kind, argument or None, options)
+
+
+def open_dataset(text: str) -> Dataset:
+    """Open a dataset from its spec string, e.g. ``"synthetic-viso:frames=60"``."""
+    from spot_framework.registry import get_catalogue
+
+    spec = DatasetSpec.parse(text)
+    entry = get_catalogue().dataset(spec.kind)
+    return entry.factory(spec.argument, spec.options)

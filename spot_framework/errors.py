@@ -1,0 +1,66 @@
+"""Errors meant for people: each says what was wrong, where, and what would be right."""
+
+from __future__ import annotations
+
+import difflib
+from collections.abc import Iterable
+
+
+class SpotError(Exception):
+    """Base of every error the framework raises for a user's mistake.
+
+    The CLI prints these as one message (no traceback) and exits with
+    :attr:`exit_code`.
+    """
+
+    exit_code = 1
+
+
+class UsageError(SpotError):
+    """The request itself is wrong: a bad name, path, option or value."""
+
+    exit_code = 2
+
+
+class ConfigError(UsageError):
+    """A method file, stage config or override is invalid."""
+
+
+class UnknownNameError(UsageError, KeyError):
+    """A stage, method or dataset name that nothing registered."""
+
+    def __init__(self, what: str, name: str, known: Iterable[str]) -> None:
+        known = sorted(known)
+        close = difflib.get_close_matches(name, known, n=3, cutoff=0.5)
+        message = f"unknown {what} {name!r}"
+        if close:
+            message += f"; did you mean {', '.join(repr(c) for c in close)}?"
+        elif known:
+            message += f"; known: {', '.join(known)}"
+        else:
+            message += "; none are registered (is the plugin installed?)"
+        super().__init__(message)
+        self.name = name
+        self.close_matches = close
+
+    def __str__(self) -> str:  # KeyError would quote the message
+        return str(self.args[0])
+
+
+class PluginError(SpotError):
+    """A plugin could not be loaded or registered something invalid."""
+
+
+class DuplicateNameError(PluginError):
+    """Two plugins registered the same name."""
+
+    def __init__(self, what: str, name: str, first: str, second: str) -> None:
+        super().__init__(
+            f"{what} {name!r} is registered by both plugin {first!r} and plugin {second!r}"
+        )
+        self.name = name
+        self.plugins = (first, second)
+
+
+class DataError(UsageError):
+    """Input data (a file, a frame, a ground-truth line) is malformed."""

@@ -1,0 +1,519 @@
+"""Methods as data: a method is a composition of stages, written as a TOML file.
+
+A method file::
+
+    name = "fd"
+    description = "Frame differencing with morphology and connected components"
+
+    [preprocessor]
+    use = "generic.gray"
+
+    [background]
+    use = "baseline.frame_difference"
+    threshold = 20          # the rest of the table is the stage's config
+
+    [space]                 # optional: tunable parameters and their ranges
+    "background.threshold" = { min = 5, max = 60, step = 5 }
+    "denoiser.kernel" = [3, 5, 7]
+
+Unset kinds use the identity stage (``generic.identity``). A method is validated in
+two phases: the file's shape (:func:`read_method_file`), then each stage's ``Config``
+and the ``[space]`` against those configs (:func:`resolve`). Errors name the file,
+the line where one can be found, the stage and the field.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+import re
+import tomllib
+from collections.abc import Iterable, Mapping, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from pydantic import BaseModel, ConfigDict, Field, PrivateAttr, ValidationError, model_validator
+
+from spot_framework.errors import ConfigError, UnknownNameError
+from spot_framework.registry import Catalogue, StageEntry, get_catalogue
+from spot_framework.stages import STAGE_KINDS, StageConfig, StageKind
+
+IDENTITY_STAGE = "generic.identity"
+"""The stage used for every kind a method leaves unset."""
+
+_TOP_LEVEL = {"name", "description", "space", *STAGE_KINDS}
+
+
+def _locate(text: str, table: str | None, key: str | None) -> int | None:
+    """1-based line of ``key`` inside ``[table]`` (or of the table header), if found."""
+    lines = text.splitlines()
+    start, end = 0, len(lines)
+    if table is not None:
+        header = re.compile(rf"^\s*\[\s*{re.escape(table)}\s*\]\s*(#.*)?$")
+        found = [i for i, line in enumerate(lines) if header.match(line)]
+        if not found:
+            return None
+        start = found[0]
+        following = [i for i in range(start + 1, end) if re.match(r"^\s*\[", lines[i])]
+        end = following[0] if following else end
+        if key is None:
+            return start + 1
+    if key is None:
+        return None
+    pattern = re.compile(rf'^\s*("{re.escape(key)}"|{re.escape(key)})\s*=')
+    for i in range(start, end):
+        if pattern.match(lines[i]):
+            return i + 1
+    return None
+
+
+@dataclass(frozen=True)
+class _Source:
+    """Where a spec came from, to point errors at a file and line."""
+
+    path: Path | None = None
+    text: str = ""
+
+    def where(self, table: str | None = None, key: str | None = None) -> str:
+        if self.path is None:
+            return ""
+        line = _locate(self.text, table, key) if self.text else None
+        return f"{self.path}:{line}: " if line else f"{self.path}: "
+
+
+class StageSpec(BaseModel):
+    """One stage of a method: which stage to use and its (partial) config."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+    use: str = Field(description="registered stage name, '<namespace>.<name>'")
+    config: dict[str, Any] = Field(default_factory=dict, description="the stage's config")
+
+
+class ParamRange(BaseModel):
+    """The values one tunable parameter may take: a list, or ``min..max`` by ``step``."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+    values: list[Any] | None = Field(default=None, description="explicit list of values")
+    min: float | None = Field(default=None, description="smallest value (inclusive)")
+    max: float | None = Field(default=None, description="largest value (inclusive)")
+    step: float | None = Field(default=None, gt=0, description="spacing between values")
+
+    @model_validator(mode="after")
+    def _one_form(self) -> ParamRange:
+        ranged = (self.min, self.max, self.step)
+        if self.values is not None:
+            if any(v is not None for v in ranged):
+                raise ValueError("give either 'values' or 'min', 'max' and 'step', not both")
+            if not self.values:
+                raise ValueError("'values' must not be empty")
+        elif any(v is None for v in ranged):
+            raise ValueError("give 'values', or all of 'min', 'max' and 'step'")
+        elif self.max < self.min:  # type: ignore[operator]
+            raise ValueError(f"max ({self.max}) is below min ({self.min})")
+        return self
+
+    def grid(self) -> list[Any]:
+        """Every value of the range, in increasing order for ``min..max``."""
+        if self.values is not None:
+            return list(self.values)
+        assert self.min is not None and self.max is not None and self.step is not None
+        count = int(math.floor((self.max - self.min) / self.step + 1e-9)) + 1
+        values = [self.min + i * self.step for i in range(count)]
+        if all(float(v).is_integer() for v in (self.min, self.step)):
+            return [int(round(v)) for v in values]
+        return [round(v, 10) for v in values]
+
+
+class MethodSpec(BaseModel):
+    """A method: a name, a description, one stage per kind, and a design space."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+    name: str = Field(description="the method's registered name")
+    description: str = Field(default="", description="one line saying what it is")
+    stages: dict[StageKind, StageSpec] = Field(
+        default_factory=dict, description="the stage used for each kind; unset kinds: identity"
+    )
+    space: dict[str, ParamRange] = Field(
+        default_factory=dict, description="tunable parameters, '<kind>.<field>' -> range"
+    )
+    # Where the spec was read from, so that later errors can point at a file and line.
+    _source: _Source | None = PrivateAttr(default=None)
+
+    @property
+    def source(self) -> _Source:
+        return self._source or _Source()
+
+    def stage_spec(self, kind: StageKind) -> StageSpec:
+        """The stage of ``kind``, identity when the method leaves it unset."""
+        return self.stages.get(kind, StageSpec(use=IDENTITY_STAGE))
+
+    def with_overrides(self, overrides: Mapping[str, Any]) -> MethodSpec:
+        """A copy with ``{"<kind>.<field>": value}`` (or ``"<kind>.use"``) applied."""
+        stages = {k: (v.use, dict(v.config)) for k, v in self.stages.items()}
+        for key, value in overrides.items():
+            kind, _, field_name = key.partition(".")
+            if kind not in STAGE_KINDS or not field_name:
+                raise ConfigError(
+                    f"method {self.name!r}: override {key!r} must be '<kind>.<field>' with a kind "
+                    f"among {', '.join(STAGE_KINDS)}"
+                )
+            use, config = stages.get(kind, (IDENTITY_STAGE, {}))
+            if field_name == "use":
+                stages[kind] = (str(value), {})
+            else:
+                config[field_name] = value
+                stages[kind] = (use, config)
+        return self.model_copy(
+            update={
+                "stages": {
+                    k: StageSpec(use=use, config=config) for k, (use, config) in stages.items()
+                }
+            }
+        )
+
+    def to_toml(self) -> str:
+        """The method as a TOML file that :func:`read_method_file` reads back."""
+        lines = [f"name = {_toml_value(self.name)}"]
+        if self.description:
+            lines.append(f"description = {_toml_value(self.description)}")
+        for kind in STAGE_KINDS:
+            if kind not in self.stages:
+                continue
+            stage = self.stages[kind]
+            lines += ["", f"[{kind}]", f"use = {_toml_value(stage.use)}"]
+            lines += [f"{k} = {_toml_value(v)}" for k, v in stage.config.items()]
+        if self.space:
+            lines += ["", "[space]"]
+            for key, param in self.space.items():
+                body = param.model_dump(exclude_none=True)
+                inner = ", ".join(f"{k} = {_toml_value(v)}" for k, v in body.items())
+                lines.append(f'"{key}" = {{ {inner} }}')
+        return "\n".join(lines) + "\n"
+
+
+def _toml_value(value: Any) -> str:
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, int | float):
+        return repr(value)
+    if isinstance(value, str):
+        return json.dumps(value)
+    if isinstance(value, list | tuple):
+        return "[" + ", ".join(_toml_value(v) for v in value) + "]"
+    raise TypeError(f"cannot write {type(value).__name__} to TOML")
+
+
+def parse_method(document: Mapping[str, Any], *, source: _Source | None = None) -> MethodSpec:
+    """Phase 1: check a method document's shape and build its :class:`MethodSpec`."""
+    source = source or _Source()
+    unknown = sorted(set(document) - _TOP_LEVEL)
+    if unknown:
+        raise ConfigError(
+            f"{source.where(None, unknown[0])}unknown top-level key {unknown[0]!r}; "
+            f"expected name, description, space, or a stage kind ({', '.join(STAGE_KINDS)})"
+        )
+    if "name" not in document:
+        raise ConfigError(f"{source.where()}a method needs a 'name'")
+    stages: dict[str, StageSpec] = {}
+    for kind in STAGE_KINDS:
+        if kind not in document:
+            continue
+        table = document[kind]
+        if not isinstance(table, Mapping):
+            raise ConfigError(f"{source.where(None, kind)}[{kind}] must be a table")
+        if not isinstance(table.get("use"), str):
+            raise ConfigError(
+                f"{source.where(kind, None)}[{kind}] needs use = \"<stage name>\""
+            )
+        config = {k: v for k, v in table.items() if k != "use"}
+        stages[kind] = StageSpec(use=table["use"], config=config)
+    space: dict[str, ParamRange] = {}
+    raw_space = document.get("space", {})
+    if not isinstance(raw_space, Mapping):
+        raise ConfigError(f"{source.where(None, 'space')}[space] must be a table")
+    for key, value in raw_space.items():
+        try:
+            param = ParamRange(values=list(value)) if isinstance(value, list) else (
+                ParamRange.model_validate(value)
+            )
+        except ValidationError as error:
+            raise ConfigError(
+                f"{source.where('space', key)}[space] {key!r}: {_first_error(error)}"
+            ) from None
+        space[key] = param
+    try:
+        spec = MethodSpec(
+            name=document["name"],
+            description=document.get("description", ""),
+            stages=stages,  # type: ignore[arg-type]
+            space=space,
+        )
+    except ValidationError as error:
+        raise ConfigError(f"{source.where()}{_first_error(error)}") from None
+    spec._source = source
+    return spec
+
+
+def read_method_file(path: str | Path) -> MethodSpec:
+    """Read and shape-check a method TOML file (phase 1)."""
+    path = Path(path)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise ConfigError(f"{path}: no such method file") from None
+    except OSError as error:
+        raise ConfigError(f"{path}: cannot read: {error.strerror}") from None
+    try:
+        document = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as error:
+        raise ConfigError(f"{path}: not valid TOML: {error}") from None
+    return parse_method(document, source=_Source(path, text))
+
+
+def _first_error(error: ValidationError) -> str:
+    parts = []
+    for item in error.errors():
+        location = ".".join(str(p) for p in item["loc"])
+        message = item["msg"]
+        parts.append(f"{location}: {message}" if location else message)
+    return "; ".join(parts)
+
+
+@dataclass(frozen=True)
+class ResolvedStage:
+    """One stage of a resolved method: its class entry and its validated config."""
+
+    kind: StageKind
+    entry: StageEntry
+    config: StageConfig
+
+    def build(self) -> Any:
+        """A fresh instance of the stage."""
+        return self.entry.cls(self.config)
+
+
+@dataclass(frozen=True)
+class Method:
+    """A method whose stages exist and whose configs are valid (phase 2 passed)."""
+
+    spec: MethodSpec
+    stages: tuple[ResolvedStage, ...]
+
+    @property
+    def name(self) -> str:
+        return self.spec.name
+
+    def stage(self, kind: StageKind) -> ResolvedStage:
+        """The resolved stage of ``kind``."""
+        for stage in self.stages:
+            if stage.kind == kind:
+                return stage
+        raise KeyError(kind)
+
+    def resolved_spec(self) -> MethodSpec:
+        """The spec with every config field spelled out, defaults included."""
+        stages = {
+            s.kind: StageSpec(use=s.entry.name, config=s.config.model_dump(mode="json"))
+            for s in self.stages
+        }
+        return self.spec.model_copy(update={"stages": stages})
+
+    def digest(self) -> str:
+        """A stable hash of the fully resolved spec (what the method computes)."""
+        resolved = self.resolved_spec().model_dump(mode="json", exclude={"description"})
+        text = json.dumps(resolved, sort_keys=True, separators=(",", ":"))
+        return hashlib.sha256(text.encode()).hexdigest()[:16]
+
+    def with_overrides(self, overrides: Mapping[str, Any]) -> Method:
+        """The method with ``{"<kind>.<field>": value}`` applied, validated again."""
+        return resolve(self.spec.with_overrides(overrides))
+
+    def pipeline(self) -> Any:
+        """A fresh :class:`~spot_framework.pipeline.Pipeline` running this method."""
+        from spot_framework.pipeline import Pipeline
+
+        return Pipeline(self)
+
+
+def resolve(spec: MethodSpec, *, catalogue: Catalogue | None = None) -> Method:
+    """Phase 2: look up each stage and validate its config and the ``[space]``."""
+    catalogue = catalogue or get_catalogue()
+    source = spec.source
+    resolved: list[ResolvedStage] = []
+    for kind in STAGE_KINDS:
+        stage_spec = spec.stage_spec(kind)
+        try:
+            entry = catalogue.stage(kind, stage_spec.use)
+        except UnknownNameError as error:
+            raise ConfigError(
+                f"{source.where(kind, 'use')}method {spec.name!r}, {kind}: {error}"
+            ) from None
+        config = _validate_config(spec.name, kind, entry, stage_spec.config, source)
+        resolved.append(ResolvedStage(kind, entry, config))
+    method = Method(spec, tuple(resolved))
+    for key, param in spec.space.items():
+        _check_space_entry(method, key, param, source)
+    return method
+
+
+def _validate_config(
+    method: str, kind: StageKind, entry: StageEntry, config: Mapping[str, Any], source: _Source
+) -> StageConfig:
+    fields = entry.cls.Config.model_fields
+    for field_name in config:
+        if field_name not in fields:
+            import difflib
+
+            close = difflib.get_close_matches(field_name, list(fields), n=1)
+            hint = f"; did you mean {close[0]!r}?" if close else (
+                f"; its fields are: {', '.join(fields) or 'none'}"
+            )
+            raise ConfigError(
+                f"{source.where(kind, field_name)}method {method!r}, {kind} stage "
+                f"{entry.name!r}: unknown field {field_name!r}{hint}"
+            )
+    try:
+        validated: StageConfig = entry.cls.Config.model_validate(dict(config))
+    except ValidationError as error:
+        item = error.errors()[0]
+        field_name = str(item["loc"][0]) if item["loc"] else None
+        value = config.get(field_name) if field_name else None
+        shown = f" (got {value!r})" if field_name in config else ""
+        raise ConfigError(
+            f"{source.where(kind, field_name)}method {method!r}, {kind} stage {entry.name!r}, "
+            f"field {field_name!r}: {item['msg']}{shown}"
+        ) from None
+    return validated
+
+
+def _check_space_entry(method: Method, key: str, param: ParamRange, source: _Source) -> None:
+    kind, _, field_name = key.partition(".")
+    where = source.where("space", key)
+    if kind not in STAGE_KINDS or not field_name:
+        raise ConfigError(
+            f"{where}method {method.name!r}, [space] {key!r}: keys are '<kind>.<field>'"
+        )
+    stage = method.stage(kind)  # type: ignore[arg-type]
+    fields = stage.entry.cls.Config.model_fields
+    if field_name not in fields:
+        raise ConfigError(
+            f"{where}method {method.name!r}, [space] {key!r}: {stage.entry.name!r} has no field "
+            f"{field_name!r}; its fields are: {', '.join(fields)}"
+        )
+    base = stage.config.model_dump()
+    for value in param.grid():
+        try:
+            stage.entry.cls.Config.model_validate({**base, field_name: value})
+        except ValidationError as error:
+            raise ConfigError(
+                f"{where}method {method.name!r}, [space] {key!r}: value {value!r} is outside the "
+                f"field's valid values: {error.errors()[0]['msg']}"
+            ) from None
+
+
+_ASSIGNMENT = re.compile(r",(?=\s*[a-z_]+\.[a-z_]+\s*=)")
+
+
+def parse_overrides(text: str) -> dict[str, Any]:
+    """Parse ``"background.s=48,denoiser.eps=2.5"`` into typed values (TOML syntax)."""
+    overrides: dict[str, Any] = {}
+    for part in _ASSIGNMENT.split(text):
+        key, sep, raw = part.partition("=")
+        key = key.strip()
+        if not sep or not re.fullmatch(r"[a-z_]+\.[a-z_]+", key):
+            raise ConfigError(f"override {part!r} must look like '<kind>.<field>=<value>'")
+        overrides[key] = _parse_value(raw.strip())
+    return overrides
+
+
+def _parse_value(raw: str) -> Any:
+    try:
+        return tomllib.loads(f"v = {raw}")["v"]
+    except tomllib.TOMLDecodeError:
+        return raw  # a bare word: a string
+
+
+def load_method(
+    name_or_path: str | Path,
+    overrides: Mapping[str, Any] | Iterable[str] | None = None,
+    *,
+    catalogue: Catalogue | None = None,
+) -> Method:
+    """Resolve a method by registered name, ``.toml`` path, or ``name:overrides``.
+
+    Parameters
+    ----------
+    name_or_path
+        ``"spot"``, ``"path/to/method.toml"``, or ``"spot:background.s=48,..."``.
+    overrides
+        ``{"background.s": 48}`` or ``["background.s=48"]``, applied after any in the
+        name.
+
+    Examples
+    --------
+    >>> method = load_method("fd", {"background.threshold": 30})  # doctest: +SKIP
+    """
+    catalogue = catalogue or get_catalogue()
+    text = str(name_or_path)
+    inline: dict[str, Any] = {}
+    base = text
+    if not text.endswith(".toml") and ":" in text and not Path(text).exists():
+        base, _, assignments = text.partition(":")
+        inline = parse_overrides(assignments)
+    if base.endswith(".toml") or Path(base).is_file():
+        spec = read_method_file(base)
+    else:
+        spec = catalogue.method(base).spec
+    if overrides:
+        if isinstance(overrides, Mapping):
+            inline.update(overrides)
+        else:
+            for item in overrides:
+                inline.update(parse_overrides(item))
+    if inline:
+        _check_override_fields(spec, inline, catalogue)
+        spec = spec.with_overrides(inline)
+    return resolve(spec, catalogue=catalogue)
+
+
+def _check_override_fields(
+    spec: MethodSpec, overrides: Mapping[str, Any], catalogue: Catalogue
+) -> None:
+    """An override naming a field the stage does not have is an error, with a hint."""
+    import difflib
+
+    for key in overrides:
+        kind, _, field_name = key.partition(".")
+        if kind not in STAGE_KINDS:
+            raise ConfigError(
+                f"method {spec.name!r}: override {key!r}: unknown stage kind {kind!r}; "
+                f"kinds are {', '.join(STAGE_KINDS)}"
+            )
+        if field_name == "use":
+            continue
+        use = overrides.get(f"{kind}.use", spec.stage_spec(kind).use)  # type: ignore[arg-type]
+        entry = catalogue.stage(kind, str(use))  # type: ignore[arg-type]
+        fields = list(entry.cls.Config.model_fields)
+        if field_name not in fields:
+            close = difflib.get_close_matches(field_name, fields, n=1)
+            hint = f"; did you mean {close[0]!r}?" if close else (
+                f"; its fields are: {', '.join(fields) or 'none'}"
+            )
+            raise ConfigError(
+                f"method {spec.name!r}: override {key!r}: {kind} stage {entry.name!r} has no "
+                f"field {field_name!r}{hint}"
+            )
+
+
+def space_grid(method: Method) -> list[dict[str, Any]]:
+    """Every configuration of a method's ``[space]`` as override dicts (row-major)."""
+    import itertools
+
+    keys = list(method.spec.space)
+    grids: Sequence[list[Any]] = [method.spec.space[k].grid() for k in keys]
+    return [dict(zip(keys, combo, strict=True)) for combo in itertools.product(*grids)]

@@ -1,0 +1,160 @@
+"""Run a method over frames, lazily, one frame at a time.
+
+The pipeline calls the six stages in order and yields a :class:`FrameResult` per
+frame. Anything that wants to see the intermediate values (a recorder, a preview
+writer, a live viewer) is an :class:`Observer`: the pipeline calls it and knows
+nothing else about it.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Iterable, Iterator, Sequence
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING, Any, Protocol
+
+import numpy as np
+
+from spot_framework.stages import STAGE_KINDS, StageKind
+from spot_framework.types import Detections, Foreground, Frame, ImageArray, Motion, Tracks
+
+if TYPE_CHECKING:
+    from spot_framework.methods import Method
+
+
+@dataclass(frozen=True)
+class FrameResult:
+    """Everything the pipeline produced for one frame.
+
+    Attributes
+    ----------
+    index : int
+        The frame's index in its sequence.
+    motion : Motion
+        The registration stage's output.
+    foreground : Foreground
+        The background model's output, before denoising.
+    mask : ndarray, shape (H, W), dtype bool
+        The final mask, after the denoiser.
+    detections : Detections
+        The regions found in ``mask``.
+    tracks : Tracks
+        The associator's reported tracks.
+    seconds : dict
+        Wall-clock seconds spent in each stage kind for this frame.
+    """
+
+    index: int
+    motion: Motion
+    foreground: Foreground
+    mask: np.ndarray
+    detections: Detections
+    tracks: Tracks
+    seconds: dict[str, float] = field(default_factory=dict)
+
+    @property
+    def total_seconds(self) -> float:
+        return sum(self.seconds.values())
+
+
+class Observer(Protocol):
+    """Sees every frame the pipeline processes (all methods are optional)."""
+
+    def on_frame(self, frame: Frame, preprocessed: ImageArray, result: FrameResult) -> None:
+        """Called after each frame, with its raw and preprocessed image."""
+
+
+def _as_frame(item: Frame | ImageArray, index: int, fps: float) -> Frame:
+    if isinstance(item, Frame):
+        return item
+    return Frame(index=index, image=np.asarray(item), timestamp=index / fps)
+
+
+class Pipeline:
+    """The stages of one method, instantiated, with their state across frames.
+
+    Parameters
+    ----------
+    method
+        A resolved method (see :func:`spot_framework.load_method`).
+    """
+
+    def __init__(self, method: Method) -> None:
+        self.method = method
+        self.stages: dict[StageKind, Any] = {s.kind: s.build() for s in method.stages}
+
+    def reset(self) -> None:
+        """Forget all state: the next frame starts a new sequence."""
+        for stage in self.stages.values():
+            stage.reset()
+
+    def process(
+        self, frame: Frame, observers: Sequence[Observer] = ()
+    ) -> FrameResult:
+        """Run every stage on one frame."""
+        seconds: dict[str, float] = {}
+        clock = time.perf_counter
+        stages = self.stages
+
+        start = clock()
+        image = stages["preprocessor"].preprocess(frame.image)
+        seconds["preprocessor"] = (now := clock()) - start
+        motion = stages["registration"].register(image)
+        seconds["registration"] = (start := clock()) - now
+        foreground = stages["background"].apply(image, motion)
+        seconds["background"] = (now := clock()) - start
+        mask = stages["denoiser"].denoise(foreground.mask)
+        seconds["denoiser"] = (start := clock()) - now
+        detections = stages["regions"].extract(mask)
+        seconds["regions"] = (now := clock()) - start
+        tracks = stages["associator"].associate(detections, motion)
+        seconds["associator"] = clock() - now
+
+        result = FrameResult(frame.index, motion, foreground, mask, detections, tracks, seconds)
+        for observer in observers:
+            observer.on_frame(frame, image, result)
+        return result
+
+    def run(
+        self,
+        frames: Iterable[Frame | ImageArray],
+        *,
+        observers: Sequence[Observer] = (),
+        fps: float = 10.0,
+        reset: bool = True,
+    ) -> Iterator[FrameResult]:
+        """Yield one result per frame; frames are pulled one at a time.
+
+        Parameters
+        ----------
+        frames
+            :class:`Frame` objects or bare uint8 arrays (indexed from 0 at ``fps``).
+        observers
+            Called after each frame (see :class:`Observer`).
+        fps
+            Frame rate used to time-stamp bare arrays.
+        reset
+            Reset every stage first (a new sequence).
+        """
+        if reset:
+            self.reset()
+        for index, item in enumerate(frames):
+            yield self.process(_as_frame(item, index, fps), observers)
+
+
+def run_method(
+    method: Method | str,
+    frames: Iterable[Frame | ImageArray],
+    *,
+    observers: Sequence[Observer] = (),
+    fps: float = 10.0,
+) -> Iterator[FrameResult]:
+    """Run a method (or a method name) over any iterable of frames, lazily."""
+    if isinstance(method, str):
+        from spot_framework.methods import load_method
+
+        method = load_method(method)
+    return Pipeline(method).run(frames, observers=observers, fps=fps)
+
+
+__all__ = ["STAGE_KINDS", "FrameResult", "Observer", "Pipeline", "run_method"]
