@@ -141,8 +141,9 @@ def list_command(verbose: bool, as_json: bool) -> None:
                 for column in ("name", "type", "default", "range", "description"):
                     fields.add_column(column)
                 for row in item["config"]:
-                    fields.add_row(*(str(row[c]) for c in ("name", "type", "default", "range",
-                                                            "description")))
+                    fields.add_row(
+                        *(str(row[c]) for c in ("name", "type", "default", "range", "description"))
+                    )
                 console.print(fields)
     table = Table(title="methods", title_justify="left", show_edge=False)
     for column in ("name", "plugin", "description"):

@@ -168,11 +168,15 @@ class MethodSpec(BaseModel):
             else:
                 config[field_name] = value
                 stages[kind] = (use, config)
+        # a swapped stage has other fields: its kind's [space] entries no longer apply
+        swapped = {k for k, (use, _) in stages.items() if use != self.stage_spec(k).use}
+        space = {k: v for k, v in self.space.items() if k.partition(".")[0] not in swapped}
         return self.model_copy(
             update={
                 "stages": {
                     k: StageSpec(use=use, config=config) for k, (use, config) in stages.items()
-                }
+                },
+                "space": space,
             }
         )
 
@@ -219,7 +223,7 @@ def parse_method(document: Mapping[str, Any], *, source: _Source | None = None) 
         )
     if "name" not in document:
         raise ConfigError(f"{source.where()}a method needs a 'name'")
-    stages: dict[str, StageSpec] = {}
+    stages: dict[StageKind, StageSpec] = {}
     for kind in STAGE_KINDS:
         if kind not in document:
             continue
@@ -227,9 +231,7 @@ def parse_method(document: Mapping[str, Any], *, source: _Source | None = None) 
         if not isinstance(table, Mapping):
             raise ConfigError(f"{source.where(None, kind)}[{kind}] must be a table")
         if not isinstance(table.get("use"), str):
-            raise ConfigError(
-                f"{source.where(kind, None)}[{kind}] needs use = \"<stage name>\""
-            )
+            raise ConfigError(f'{source.where(kind, None)}[{kind}] needs use = "<stage name>"')
         config = {k: v for k, v in table.items() if k != "use"}
         stages[kind] = StageSpec(use=table["use"], config=config)
     space: dict[str, ParamRange] = {}
@@ -238,8 +240,10 @@ def parse_method(document: Mapping[str, Any], *, source: _Source | None = None) 
         raise ConfigError(f"{source.where(None, 'space')}[space] must be a table")
     for key, value in raw_space.items():
         try:
-            param = ParamRange(values=list(value)) if isinstance(value, list) else (
-                ParamRange.model_validate(value)
+            param = (
+                ParamRange(values=list(value))
+                if isinstance(value, list)
+                else (ParamRange.model_validate(value))
             )
         except ValidationError as error:
             raise ConfigError(
@@ -250,7 +254,7 @@ def parse_method(document: Mapping[str, Any], *, source: _Source | None = None) 
         spec = MethodSpec(
             name=document["name"],
             description=document.get("description", ""),
-            stages=stages,  # type: ignore[arg-type]
+            stages=stages,
             space=space,
         )
     except ValidationError as error:
@@ -361,6 +365,13 @@ def resolve(spec: MethodSpec, *, catalogue: Catalogue | None = None) -> Method:
     return method
 
 
+def _as_kind(name: str) -> StageKind | None:
+    for kind in STAGE_KINDS:
+        if kind == name:
+            return kind
+    return None
+
+
 def _validate_config(
     method: str, kind: StageKind, entry: StageEntry, config: Mapping[str, Any], source: _Source
 ) -> StageConfig:
@@ -370,8 +381,10 @@ def _validate_config(
             import difflib
 
             close = difflib.get_close_matches(field_name, list(fields), n=1)
-            hint = f"; did you mean {close[0]!r}?" if close else (
-                f"; its fields are: {', '.join(fields) or 'none'}"
+            hint = (
+                f"; did you mean {close[0]!r}?"
+                if close
+                else (f"; its fields are: {', '.join(fields) or 'none'}")
             )
             raise ConfigError(
                 f"{source.where(kind, field_name)}method {method!r}, {kind} stage "
@@ -381,24 +394,24 @@ def _validate_config(
         validated: StageConfig = entry.cls.Config.model_validate(dict(config))
     except ValidationError as error:
         item = error.errors()[0]
-        field_name = str(item["loc"][0]) if item["loc"] else None
-        value = config.get(field_name) if field_name else None
-        shown = f" (got {value!r})" if field_name in config else ""
+        bad_field = str(item["loc"][0]) if item["loc"] else None
+        shown = f" (got {config[bad_field]!r})" if bad_field and bad_field in config else ""
         raise ConfigError(
-            f"{source.where(kind, field_name)}method {method!r}, {kind} stage {entry.name!r}, "
-            f"field {field_name!r}: {item['msg']}{shown}"
+            f"{source.where(kind, bad_field)}method {method!r}, {kind} stage {entry.name!r}, "
+            f"field {bad_field!r}: {item['msg']}{shown}"
         ) from None
     return validated
 
 
 def _check_space_entry(method: Method, key: str, param: ParamRange, source: _Source) -> None:
-    kind, _, field_name = key.partition(".")
+    kind_name, _, field_name = key.partition(".")
     where = source.where("space", key)
-    if kind not in STAGE_KINDS or not field_name:
+    kind = _as_kind(kind_name)
+    if kind is None or not field_name:
         raise ConfigError(
             f"{where}method {method.name!r}, [space] {key!r}: keys are '<kind>.<field>'"
         )
-    stage = method.stage(kind)  # type: ignore[arg-type]
+    stage = method.stage(kind)
     fields = stage.entry.cls.Config.model_fields
     if field_name not in fields:
         raise ConfigError(
@@ -488,21 +501,24 @@ def _check_override_fields(
     import difflib
 
     for key in overrides:
-        kind, _, field_name = key.partition(".")
-        if kind not in STAGE_KINDS:
+        kind_name, _, field_name = key.partition(".")
+        kind = _as_kind(kind_name)
+        if kind is None:
             raise ConfigError(
-                f"method {spec.name!r}: override {key!r}: unknown stage kind {kind!r}; "
+                f"method {spec.name!r}: override {key!r}: unknown stage kind {kind_name!r}; "
                 f"kinds are {', '.join(STAGE_KINDS)}"
             )
         if field_name == "use":
             continue
-        use = overrides.get(f"{kind}.use", spec.stage_spec(kind).use)  # type: ignore[arg-type]
-        entry = catalogue.stage(kind, str(use))  # type: ignore[arg-type]
+        use = overrides.get(f"{kind}.use", spec.stage_spec(kind).use)
+        entry = catalogue.stage(kind, str(use))
         fields = list(entry.cls.Config.model_fields)
         if field_name not in fields:
             close = difflib.get_close_matches(field_name, fields, n=1)
-            hint = f"; did you mean {close[0]!r}?" if close else (
-                f"; its fields are: {', '.join(fields) or 'none'}"
+            hint = (
+                f"; did you mean {close[0]!r}?"
+                if close
+                else (f"; its fields are: {', '.join(fields) or 'none'}")
             )
             raise ConfigError(
                 f"method {spec.name!r}: override {key!r}: {kind} stage {entry.name!r} has no "

@@ -88,9 +88,7 @@ class Pipeline:
         for stage in self.stages.values():
             stage.reset()
 
-    def process(
-        self, frame: Frame, observers: Sequence[Observer] = ()
-    ) -> FrameResult:
+    def process(self, frame: Frame, observers: Sequence[Observer] = ()) -> FrameResult:
         """Run every stage on one frame."""
         seconds: dict[str, float] = {}
         clock = time.perf_counter

@@ -228,7 +228,7 @@ def _call_hook(
 ) -> Iterator[tuple[str, Any, BaseException | None]]:
     """Call one hook plugin by plugin, each with its own registry."""
     caller = getattr(manager.hook, hook_name)
-    for impl in reversed(caller.get_hookimpls()):  # registration order
+    for impl in caller.get_hookimpls():  # in registration order
         registry = registry_factory(impl.plugin_name)
         try:
             impl.function(registry=registry)
@@ -294,46 +294,37 @@ def build_catalogue(
                 continue
             register(point.name, module, source)
 
-    def reject(plugin: str, error: BaseException) -> None:
-        catalogue.broken[plugin] = _describe(error)
-        if plugin in catalogue.plugins:
-            del catalogue.plugins[plugin]
-        for key in [k for k, e in catalogue.stages.items() if e.plugin == plugin]:
-            del catalogue.stages[key]
-        for key in [k for k, m in catalogue.methods.items() if m.plugin == plugin]:
-            del catalogue.methods[key]
-        for key in [k for k, d in catalogue.datasets.items() if d.plugin == plugin]:
-            del catalogue.datasets[key]
+    def reject(plugin: str, problem: BaseException) -> None:
+        catalogue.broken[plugin] = _describe(problem)
+        catalogue.plugins.pop(plugin, None)
+        tables: tuple[dict[Any, Any], ...] = (
+            catalogue.stages,
+            catalogue.methods,
+            catalogue.datasets,
+        )
+        for table in tables:
+            for key in [k for k, entry in table.items() if entry.plugin == plugin]:
+                del table[key]
 
-    for plugin, stage_registry, error in _call_hook(
-        manager, "spot_register_stages", StageRegistry
-    ):
-        if error is None:
-            error = _merge(catalogue.stages, stage_registry.entries, lambda e: (e.kind, e.name))
-        if error is not None:
-            reject(plugin, error)
-    for plugin, method_registry, error in _call_hook(
-        manager, "spot_register_methods", MethodRegistry
-    ):
-        if plugin in catalogue.broken:
-            continue
-        if error is None:
-            error = _merge(catalogue.methods, method_registry.entries, lambda e: e.name)
-        if error is not None:
-            reject(plugin, error)
-    for plugin, dataset_registry, error in _call_hook(
-        manager, "spot_register_datasets", DatasetRegistry
-    ):
-        if plugin in catalogue.broken:
-            continue
-        if error is None:
-            error = _merge(catalogue.datasets, dataset_registry.entries, lambda e: e.kind)
-        if error is not None:
-            reject(plugin, error)
+    # stages first, so that every method and dataset sees them all
+    hooks: list[tuple[str, Callable[[str], Any], dict[Any, Any], Callable[[Any], Any]]] = [
+        ("spot_register_stages", StageRegistry, catalogue.stages, lambda e: (e.kind, e.name)),
+        ("spot_register_methods", MethodRegistry, catalogue.methods, lambda e: e.name),
+        ("spot_register_datasets", DatasetRegistry, catalogue.datasets, lambda e: e.kind),
+    ]
+    for hook_name, registry_type, table, key in hooks:
+        for plugin, registry, failure in _call_hook(manager, hook_name, registry_type):
+            if plugin in catalogue.broken:
+                continue
+            problem = failure or _merge(table, registry.entries, key)
+            if problem is not None:
+                reject(plugin, problem)
     return catalogue
 
 
-def _merge(target: dict[Any, Any], entries: list[Any], key: Callable[[Any], Any]) -> Exception | None:
+def _merge(
+    target: dict[Any, Any], entries: list[Any], key: Callable[[Any], Any]
+) -> Exception | None:
     """Merge one plugin's entries, all or nothing; a clash names both plugins."""
     for entry in entries:
         existing = target.get(key(entry))

@@ -27,7 +27,9 @@ from pydantic import BaseModel, ConfigDict
 
 from spot_framework.types import BoolArray, Detections, Foreground, ImageArray, Motion, Tracks
 
-StageKind = Literal["preprocessor", "registration", "background", "denoiser", "regions", "associator"]
+StageKind = Literal[
+    "preprocessor", "registration", "background", "denoiser", "regions", "associator"
+]
 STAGE_KINDS: tuple[StageKind, ...] = get_args(StageKind)
 
 

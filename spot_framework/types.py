@@ -124,7 +124,8 @@ class Motion:
         if lag < 1:
             raise ValueError(f"lag must be >= 1, got {lag}")
         if lag <= len(self):
-            return self.homographies[lag - 1]
+            homography: FloatArray = self.homographies[lag - 1]
+            return homography
         return np.eye(3)
 
     @property

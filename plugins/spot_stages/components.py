@@ -42,7 +42,8 @@ def components_to_boxes(
     stats = stats[keep].astype(np.float64)
     x, y = stats[:, cv2.CC_STAT_LEFT], stats[:, cv2.CC_STAT_TOP]
     w, h = stats[:, cv2.CC_STAT_WIDTH], stats[:, cv2.CC_STAT_HEIGHT]
-    return Detections(np.stack([x, y, x + w, y + h], axis=1), stats[:, cv2.CC_STAT_AREA])
+    area = stats[:, cv2.CC_STAT_AREA].astype(np.float64)
+    return Detections(np.stack([x, y, x + w, y + h], axis=1), area)
 
 
 class ComponentsConfig(StageConfig):

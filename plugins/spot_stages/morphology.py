@@ -14,9 +14,16 @@ from spot_framework.types import BoolArray
 _SHAPES = {"rect": cv2.MORPH_RECT, "ellipse": cv2.MORPH_ELLIPSE, "cross": cv2.MORPH_CROSS}
 
 
+Operation = Literal["open", "close", "dilate", "erode"]
+
+
+def _open_close() -> list[Operation]:
+    return ["open", "close"]
+
+
 class MorphologyConfig(StageConfig):
-    operations: list[Literal["open", "close", "dilate", "erode"]] = Field(
-        default_factory=lambda: ["open", "close"],
+    operations: list[Operation] = Field(
+        default_factory=_open_close,
         description="operations applied in order",
     )
     kernel: int = Field(3, ge=1, le=51, description="kernel side, px (odd)")
@@ -58,5 +65,5 @@ class Morphology:
     def denoise(self, mask: BoolArray) -> BoolArray:
         image = mask.astype(np.uint8)
         for operation in self.config.operations:
-            image = cv2.morphologyEx(image, self._ops[operation], self._kernel)
+            image = np.asarray(cv2.morphologyEx(image, self._ops[operation], self._kernel))
         return image.astype(bool)

@@ -69,22 +69,38 @@ class GroundTruth:
 
     @classmethod
     def empty(cls, num_frames: int) -> GroundTruth:
-        return cls(
-            np.zeros(0, np.int64), np.zeros(0, np.int64), np.zeros((0, 4)), num_frames
-        )
+        return cls(np.zeros(0, np.int64), np.zeros(0, np.int64), np.zeros((0, 4)), num_frames)
 
 
 @runtime_checkable
 class Sequence(Protocol):
     """One video: frames read lazily, and ground truth when it has one."""
 
-    name: str
-    num_frames: int
-    size: tuple[int, int]
-    fps: float
-    ground_truth: GroundTruth | None
-    max_target_size: float | None
-    """Scoring default: detections wider or taller than this are false positives."""
+    @property
+    def name(self) -> str:
+        """Unique within its dataset."""
+        ...
+
+    @property
+    def num_frames(self) -> int: ...
+
+    @property
+    def size(self) -> tuple[int, int]:
+        """``(height, width)`` in pixels."""
+        ...
+
+    @property
+    def fps(self) -> float: ...
+
+    @property
+    def ground_truth(self) -> GroundTruth | None:
+        """Per-frame boxes with ids, or ``None`` for a sequence without labels."""
+        ...
+
+    @property
+    def max_target_size(self) -> float | None:
+        """Scoring default: detections wider or taller than this are false positives."""
+        ...
 
     def frames(self) -> Iterator[Frame]:
         """Yield the frames in order, one at a time."""
@@ -95,7 +111,8 @@ class Sequence(Protocol):
 class Dataset(Protocol):
     """A named collection of sequences."""
 
-    name: str
+    @property
+    def name(self) -> str: ...
 
     def sequences(self) -> Iterator[Sequence]:
         """Yield the sequences; each reads its frames only when iterated."""

@@ -29,7 +29,8 @@ def textured_background(
     smooth = cv2.GaussianBlur(noise, (0, 0), sigmaX=scale)
     fine = cv2.GaussianBlur(noise, (0, 0), sigmaX=1.2)
     texture = smooth / (smooth.std() + 1e-6) * 30.0 + fine / (fine.std() + 1e-6) * 12.0
-    return np.clip(128.0 + texture, 40.0, 215.0).astype(np.float32)
+    background: np.ndarray = np.clip(128.0 + texture, 40.0, 215.0).astype(np.float32)
+    return background
 
 
 class SquaresOptions(BaseModel):
@@ -74,8 +75,8 @@ class SquaresSequence:
         high = np.minimum(o.size - o.side - 2.0, o.size - o.side - 2.0 - travel)
         high = np.maximum(high, low)
         self._starts = rng.uniform(low, high)
-        self._offsets = rng.normal(0.0, o.jitter, size=(o.frames, 2)) if o.jitter else np.zeros(
-            (o.frames, 2)
+        self._offsets = (
+            rng.normal(0.0, o.jitter, size=(o.frames, 2)) if o.jitter else np.zeros((o.frames, 2))
         )
         self._margin = margin
         self._noise_seed = int(rng.integers(2**31))
@@ -94,7 +95,8 @@ class SquaresSequence:
 
     def positions(self, index: int) -> np.ndarray:
         """Top-left corners of the squares in frame ``index``, shape (S, 2) (x, y)."""
-        return self._starts + self._velocities * index
+        corners: np.ndarray = self._starts + self._velocities * index
+        return corners
 
     @property
     def ground_truth(self) -> GroundTruth:
@@ -113,9 +115,12 @@ class SquaresSequence:
         o = self.options
         m = self._margin
         dx, dy = self._offsets[index]
-        shift = np.float32([[1, 0, -m + dx], [0, 1, -m + dy]])
-        image = cv2.warpAffine(
-            self._background, shift, (o.size, o.size), flags=cv2.INTER_LINEAR,
+        shift = np.array([[1, 0, -m + dx], [0, 1, -m + dy]], dtype=np.float32)
+        image: np.ndarray = cv2.warpAffine(
+            self._background,
+            shift,
+            (o.size, o.size),
+            flags=cv2.INTER_LINEAR,
             borderMode=cv2.BORDER_REFLECT,
         )
         for x, y in np.round(self.positions(index)).astype(int):
@@ -124,7 +129,8 @@ class SquaresSequence:
         rng = np.random.default_rng((self._noise_seed, index))
         if o.noise:
             image = image + rng.normal(0.0, o.noise, size=image.shape).astype(np.float32)
-        return np.clip(np.round(image), 0, 255).astype(np.uint8)
+        frame: np.ndarray = np.clip(np.round(image), 0, 255).astype(np.uint8)
+        return frame
 
     def frames(self) -> Iterator[Frame]:
         for index in range(self.options.frames):

@@ -1,0 +1,68 @@
+"""The spot-bench command line: listing, errors, exit codes."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+import pytest
+
+from spot_framework.cli import main
+
+
+def run_cli(capsys, *args: str) -> tuple[int, str, str]:
+    code = 0
+    try:
+        main(list(args))
+    except SystemExit as exit_:
+        code = int(exit_.code or 0)
+    captured = capsys.readouterr()
+    return code, captured.out, captured.err
+
+
+def test_list_json_names_every_stage_with_its_plugin(capsys):
+    code, out, _ = run_cli(capsys, "list", "--json", "--verbose")
+    assert code == 0
+    document = json.loads(out)
+    plugins = {
+        item["name"]: item["plugin"] for kind in document["stages"].values() for item in kind
+    }
+    assert plugins["baseline.frame_difference"] == "spot_baselines"
+    assert plugins["generic.morphology"] == "spot_stages"
+    morphology = next(
+        s for s in document["stages"]["denoiser"] if s["name"] == "generic.morphology"
+    )
+    kernel = next(f for f in morphology["config"] if f["name"] == "kernel")
+    assert kernel["default"] == 3 and ">=1" in kernel["range"] and kernel["description"]
+    assert any(m["name"] == "fd" for m in document["methods"])
+    assert document["broken"] == []
+
+
+def test_list_prints_tables(capsys):
+    code, out, _ = run_cli(capsys, "list")
+    assert code == 0
+    assert "background stages" in out and "baseline.frame_difference" in out
+
+
+def test_usage_errors_exit_2_without_traceback(capsys):
+    code, _, err = run_cli(capsys, "list", "--nope")
+    assert code == 2 and "No such option" in err
+    code, _, err = run_cli(capsys, "frobnicate")
+    assert code == 2 and "Traceback" not in err
+
+
+@pytest.mark.parametrize("command", ["evaluate", "dataset", "tune"])
+def test_reserved_commands_say_so(capsys, command):
+    code, _, err = run_cli(capsys, command)
+    assert code == 2 and "not available yet" in err
+
+
+def test_console_script_is_installed():
+    result = subprocess.run(
+        [sys.executable, "-m", "spot_framework.cli", "version"],
+        capture_output=True,
+        text=True,
+        check=True,
+    )
+    assert result.stdout.startswith("spot-framework ")

@@ -1,0 +1,138 @@
+"""Methods as data: TOML shape, stage configs, [space], overrides."""
+
+from __future__ import annotations
+
+import pytest
+
+from spot_framework import create_stage, load_method
+from spot_framework.errors import ConfigError, UnknownNameError
+from spot_framework.methods import parse_overrides, read_method_file, space_grid
+
+GOOD = """\
+name = "mine"
+description = "frame differencing, tuned"
+
+[preprocessor]
+use = "generic.gray"
+
+[background]
+use = "baseline.frame_difference"
+threshold = 30
+
+[space]
+"background.threshold" = { min = 10, max = 30, step = 10 }
+"background.k" = [1, 2]
+"""
+
+
+def write(tmp_path, text, name="method.toml"):
+    path = tmp_path / name
+    path.write_text(text)
+    return path
+
+
+def test_registered_method_resolves_with_identity_defaults():
+    method = load_method("fd")
+    assert method.stage("background").entry.name == "baseline.frame_difference"
+    assert method.stage("registration").entry.name == "generic.identity"
+    assert method.stage("background").config.threshold == 10
+
+
+def test_method_file_round_trips_and_space_grid(tmp_path):
+    method = load_method(write(tmp_path, GOOD))
+    assert method.stage("background").config.threshold == 30
+    assert space_grid(method) == [
+        {"background.threshold": t, "background.k": k} for t in (10, 20, 30) for k in (1, 2)
+    ]
+    again = load_method(write(tmp_path, method.spec.to_toml(), "again.toml"))
+    assert again.digest() == method.digest()
+
+
+def test_malformed_toml_names_file_and_line(tmp_path):
+    path = write(tmp_path, 'name = "x"\n[background]\nuse = "baseline.frame_difference"\nk = \n')
+    with pytest.raises(ConfigError, match=r"method\.toml: not valid TOML.*line 4"):
+        read_method_file(path)
+
+
+def test_unknown_field_names_file_line_stage_and_field(tmp_path):
+    text = GOOD.replace("threshold = 30", "threshold = 30\nthreshhold = 3")
+    with pytest.raises(ConfigError) as error:
+        load_method(write(tmp_path, text))
+    message = str(error.value)
+    assert "method.toml:10:" in message
+    assert "'baseline.frame_difference'" in message
+    assert "unknown field 'threshhold'" in message
+    assert "did you mean 'threshold'" in message
+
+
+def test_out_of_range_value_names_the_field_and_value(tmp_path):
+    text = GOOD.replace("threshold = 30", "threshold = 999")
+    with pytest.raises(ConfigError) as error:
+        load_method(write(tmp_path, text))
+    message = str(error.value)
+    assert "method.toml:9:" in message
+    assert "field 'threshold'" in message and "999" in message
+
+
+def test_unknown_stage_in_a_method_lists_close_matches(tmp_path):
+    text = GOOD.replace('use = "baseline.frame_difference"', 'use = "baseline.frame_diference"')
+    with pytest.raises(ConfigError, match="did you mean 'baseline.frame_difference'"):
+        load_method(write(tmp_path, text))
+
+
+def test_unknown_top_level_key_and_missing_use(tmp_path):
+    with pytest.raises(ConfigError, match="unknown top-level key 'denoise'"):
+        load_method(write(tmp_path, 'name = "x"\n[denoise]\nuse = "generic.identity"\n'))
+    with pytest.raises(ConfigError, match=r"method\.toml:2: \[background\] needs use"):
+        load_method(write(tmp_path, 'name = "x"\n[background]\nthreshold = 3\n'))
+
+
+def test_space_key_must_be_a_real_field_with_a_valid_range(tmp_path):
+    bad_field = GOOD.replace('"background.k" = [1, 2]', '"background.kk" = [1, 2]')
+    with pytest.raises(ConfigError, match=r"method\.toml:13:.*has no field 'kk'"):
+        load_method(write(tmp_path, bad_field))
+    bad_range = GOOD.replace("max = 30", "max = 300")
+    with pytest.raises(ConfigError, match=r"value 260 is outside the field's valid values"):
+        load_method(write(tmp_path, bad_range))
+    inverted = GOOD.replace("min = 10, max = 30", "min = 30, max = 10")
+    with pytest.raises(ConfigError, match="below min"):
+        load_method(write(tmp_path, inverted))
+
+
+def test_inline_overrides_are_typed_and_validated():
+    method = load_method("fd:background.threshold=40,denoiser.kernel=5")
+    assert method.stage("background").config.threshold == 40
+    assert method.stage("denoiser").config.kernel == 5
+    assert load_method("fd", {"background.k": 2}).stage("background").config.k == 2
+    assert parse_overrides("a.b=2.5,c.d=true,e.f=word") == {"a.b": 2.5, "c.d": True, "e.f": "word"}
+
+
+def test_override_of_a_missing_field_is_an_error_with_a_hint():
+    with pytest.raises(ConfigError, match="has no field 'treshold'; did you mean 'threshold'"):
+        load_method("fd:background.treshold=40")
+    with pytest.raises(ConfigError, match="unknown stage kind 'backgrond'"):
+        load_method("fd", {"backgrond.threshold": 3})
+    with pytest.raises(ConfigError, match="field 'kernel'.*must be odd"):
+        load_method("fd", {"denoiser.kernel": 4})
+
+
+def test_override_can_swap_a_stage():
+    method = load_method("fd", {"denoiser.use": "generic.identity"})
+    assert method.stage("denoiser").entry.name == "generic.identity"
+
+
+def test_digest_changes_with_config_only():
+    base = load_method("fd")
+    assert base.digest() == load_method("fd").digest()
+    assert base.digest() != load_method("fd", {"background.threshold": 16}).digest()
+
+
+def test_create_stage_validates():
+    stage = create_stage("denoiser", "generic.morphology", kernel=5)
+    assert stage.config.kernel == 5
+    with pytest.raises(ConfigError, match="field 'kernel'"):
+        create_stage("denoiser", "generic.morphology", kernel=0)
+    with pytest.raises(ConfigError, match="Extra inputs are not permitted"):
+        create_stage("denoiser", "generic.morphology", colour="red")
+    with pytest.raises(UnknownNameError):
+        create_stage("denoiser", "generic.nothing")
