@@ -166,6 +166,118 @@ def list_command(verbose: bool, as_json: bool) -> None:
         console.print(table)
 
 
+DEFAULT_DATASETS = "synthetic-squares"
+
+
+@cli.command()
+@click.option(
+    "--methods",
+    "-m",
+    required=True,
+    help="Comma-separated method names, .toml paths or NAME:kind.field=value overrides.",
+)
+@click.option(
+    "--datasets",
+    "-d",
+    default=DEFAULT_DATASETS,
+    show_default=True,
+    help="Comma-separated dataset specs, KIND[:ARGUMENT][:key=value,...].",
+)
+@click.option(
+    "--protocol",
+    default="final",
+    show_default=True,
+    type=click.Choice(["final", "problem1", "problem2"]),
+    help="Detection scoring protocol (thesis Section 3.4.2.1).",
+)
+@click.option("--json", "as_json", is_flag=True, help="Print the results as JSON.")
+def run(methods: str, datasets: str, protocol: str, as_json: bool) -> None:
+    """Run methods on datasets and score every method x sequence cell."""
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn
+
+    from spot_framework.bench import run_cell
+    from spot_framework.datasets.base import open_dataset
+    from spot_framework.methods import load_method
+    from spot_framework.scoring.detection import parse_protocol
+
+    resolved = [(name, load_method(name)) for name in _split_specs(methods)]
+    opened = [(spec, open_dataset(spec)) for spec in _split_specs(datasets)]
+    chosen = parse_protocol(protocol)
+    results = []
+    with Progress(
+        TextColumn("{task.description}"),
+        BarColumn(),
+        MofNCompleteColumn(),
+        TextColumn("{task.fields[fps]}"),
+        console=_console(stderr=True),
+        transient=True,
+        disable=as_json,
+    ) as progress:
+        for spec, dataset in opened:
+            for sequence in dataset.sequences():
+                for label, method in resolved:
+                    task = progress.add_task(
+                        f"{label} on {sequence.name}", total=sequence.num_frames, fps=""
+                    )
+
+                    def advance(_index: int, task: Any = task) -> None:
+                        progress.advance(task)
+
+                    cell = run_cell(
+                        method,
+                        sequence,
+                        dataset=spec,
+                        protocol=chosen,
+                        on_frame=advance,
+                        label=label,
+                    )
+                    progress.update(task, fps=f"{cell.fps:.1f} fps")
+                    progress.remove_task(task)
+                    results.append(cell)
+    if as_json:
+        click.echo(json.dumps([r.as_row() for r in results], indent=2))
+    else:
+        _print_results(results, chosen)
+    if any(r.status != "ok" for r in results):
+        for r in results:
+            if r.error:
+                click.echo(f"error: {r.method} on {r.sequence} failed: {r.error}", err=True)
+        sys.exit(1)
+
+
+def _split_specs(text: str) -> list[str]:
+    """Split a comma-separated list whose items may carry ``:k.f=v,k.f=v`` overrides."""
+    import re
+
+    parts = re.split(r",(?![a-z_]+\.[a-z_]+=)(?![a-z_]+=)", text)
+    return [p.strip() for p in parts if p.strip()]
+
+
+def _print_results(results: list[Any], protocol: str) -> None:
+    from rich.table import Table
+
+    table = Table(title=f"results (protocol: {protocol})", title_justify="left")
+    for column in ("method", "dataset", "sequence", "frames", "P", "R", "F1", "fps", "status"):
+        table.add_column(column, justify="right" if column in "frames P R F1 fps" else "left")
+    best = max((r.f1 for r in results if r.status == "ok"), default=None)
+    for r in results:
+        f1 = f"{r.f1:.3f}"
+        if best is not None and r.f1 == best:
+            f1 = f"[bold green]{f1}*[/]"
+        table.add_row(
+            r.method,
+            r.dataset,
+            r.sequence,
+            str(r.frames),
+            f"{r.precision:.3f}",
+            f"{r.recall:.3f}",
+            f1,
+            f"{r.fps:.1f}",
+            r.status,
+        )
+    _console().print(table)
+
+
 def _reserved(name: str, issue: str) -> None:
     @cli.command(name, context_settings={"ignore_unknown_options": True})
     @click.argument("args", nargs=-1, type=click.UNPROCESSED)

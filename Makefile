@@ -1,0 +1,32 @@
+# Two commands set everything up on a fresh machine:
+#   make demo   creates .venv, installs the project, runs the main job on built-in data
+#   make test   creates .venv, installs the project with its dev tools, runs the tests
+PYTHON ?= python3
+VENV ?= .venv
+BIN := $(VENV)/bin
+
+.PHONY: demo test lint install clean
+
+$(BIN)/python:
+	$(PYTHON) -m venv $(VENV)
+	$(BIN)/python -m pip install --quiet --upgrade pip
+
+$(VENV)/.installed: pyproject.toml | $(BIN)/python
+	$(BIN)/python -m pip install --quiet -e ".[dev,record]"
+	touch $@
+
+install: $(VENV)/.installed
+
+demo: install
+	$(BIN)/spot-bench run --methods fd
+
+test: install
+	$(BIN)/python -m pytest
+
+lint: install
+	$(BIN)/ruff check .
+	$(BIN)/ruff format --check .
+	$(BIN)/mypy
+
+clean:
+	rm -rf $(VENV) build *.egg-info spot-results

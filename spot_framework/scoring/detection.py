@@ -1,0 +1,125 @@
+"""Detection protocols: true positives, false positives and misses for one frame.
+
+The thesis (Crutchfield 2023, Section 3.4.2.1) defines three objective functions:
+
+``problem1``
+    A detection that overlaps a ground-truth box at all (IoU > 0) is a true
+    positive, once per ground-truth box it overlaps; a detection that overlaps
+    nothing is a false positive; a ground-truth box that nothing overlaps is missed.
+``problem2``
+    As ``problem1``, but a detection wider or taller than ``max_size`` is a false
+    positive whatever it overlaps.
+``final`` (the default)
+    As ``problem2``, and each ground-truth box is matched by at most one detection:
+    the one with the largest IoU. Every other detection is a false positive.
+
+Ties in ``final`` (two detections with the same IoU on one box) go to the detection
+whose box is first in ``(x1, y1, x2, y2)`` order, so the counts never depend on the
+order in which boxes are listed. A detection that is the best match of several
+ground-truth boxes counts once for each (the size limit is what stops one box from
+covering many).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Literal
+
+import numpy as np
+
+from spot_framework.errors import UsageError
+from spot_framework.geometry import iou_matrix
+from spot_framework.types import FloatArray
+
+ProtocolName = Literal["problem1", "problem2", "final"]
+PROTOCOLS: tuple[ProtocolName, ...] = ("problem1", "problem2", "final")
+
+
+@dataclass(frozen=True)
+class DetectionCounts:
+    """Pooled true positives, false positives and misses."""
+
+    tp: int = 0
+    fp: int = 0
+    fn: int = 0
+
+    def __add__(self, other: DetectionCounts) -> DetectionCounts:
+        return DetectionCounts(self.tp + other.tp, self.fp + other.fp, self.fn + other.fn)
+
+    @property
+    def precision(self) -> float:
+        """``tp / (tp + fp)``; 0 when nothing was detected."""
+        total = self.tp + self.fp
+        return self.tp / total if total else 0.0
+
+    @property
+    def recall(self) -> float:
+        """``tp / (tp + fn)``; 0 when there was nothing to find."""
+        total = self.tp + self.fn
+        return self.tp / total if total else 0.0
+
+    @property
+    def f1(self) -> float:
+        """Harmonic mean of precision and recall."""
+        p, r = self.precision, self.recall
+        return 2 * p * r / (p + r) if p + r else 0.0
+
+
+def parse_protocol(name: str) -> ProtocolName:
+    """Check a protocol name."""
+    for protocol in PROTOCOLS:
+        if protocol == name:
+            return protocol
+    raise UsageError(f"unknown scoring protocol {name!r}; choose one of {', '.join(PROTOCOLS)}")
+
+
+def _canonical(boxes: FloatArray) -> FloatArray:
+    boxes = np.asarray(boxes, dtype=np.float64).reshape(-1, 4)
+    order = np.lexsort(boxes.T[::-1])
+    return boxes[order]
+
+
+def count_frame(
+    truth: FloatArray,
+    detections: FloatArray,
+    *,
+    protocol: ProtocolName = "final",
+    max_size: float | None = None,
+) -> DetectionCounts:
+    """Count one frame under a thesis protocol.
+
+    Parameters
+    ----------
+    truth : ndarray, shape (G, 4)
+        Ground-truth boxes, ``xyxy``.
+    detections : ndarray, shape (D, 4)
+        Detected boxes, ``xyxy``.
+    protocol : {"problem1", "problem2", "final"}
+    max_size : float, optional
+        Largest allowed detection width or height (``problem2`` and ``final``).
+    """
+    truth = np.asarray(truth, dtype=np.float64).reshape(-1, 4)
+    detections = _canonical(detections)
+    oversized = np.zeros(len(detections), bool)
+    if protocol != "problem1" and max_size is not None and len(detections):
+        wh = detections[:, 2:] - detections[:, :2]
+        oversized = np.any(wh > max_size, axis=1)
+    valid = detections[~oversized]
+    overlap = (
+        iou_matrix(truth, valid) > 0
+        if len(truth) and len(valid)
+        else np.zeros((len(truth), len(valid)), bool)
+    )
+    found = overlap.any(axis=1)
+    fn = int((~found).sum())
+    if protocol == "final":
+        iou = iou_matrix(truth, valid)
+        best = np.argmax(iou, axis=1) if len(valid) else np.zeros(len(truth), np.int64)
+        used = np.zeros(len(valid), bool)
+        used[best[found]] = True
+        tp = int(found.sum())
+        fp = int(oversized.sum()) + int((~used).sum())
+    else:
+        tp = int(overlap.sum())
+        fp = int(oversized.sum()) + int((~overlap.any(axis=0)).sum())
+    return DetectionCounts(tp, fp, fn)
