@@ -66,3 +66,17 @@ def test_console_script_is_installed():
         check=True,
     )
     assert result.stdout.startswith("spot-framework ")
+
+
+def test_run_scores_fd_on_the_default_data(capsys):
+    code, out, _ = run_cli(capsys, "run", "--methods", "fd", "--json")
+    assert code == 0
+    (cell,) = json.loads(out)
+    assert cell["method"] == "fd" and cell["status"] == "ok"
+    assert cell["tp"] + cell["fn"] == 40 * 3  # 3 squares in each of 40 frames
+    assert cell["f1"] > 0.7
+
+
+def test_run_with_unknown_method_is_a_usage_error(capsys):
+    code, _, err = run_cli(capsys, "run", "--methods", "fdd")
+    assert code == 2 and "unknown method 'fdd'" in err and "Traceback" not in err

@@ -1,0 +1,93 @@
+"""The thesis's detection protocols on hand-worked frames."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from hypothesis import given
+from hypothesis import strategies as st
+
+from spot_framework.scoring.detection import DetectionCounts, count_frame
+
+GT = np.array([[0, 0, 4, 4], [10, 0, 14, 4], [20, 0, 24, 4]], dtype=float)
+BIG = np.array([[0, 0, 40, 40]], dtype=float)  # one box over all three
+
+
+def test_one_big_box_over_three_ground_truth_boxes():
+    assert count_frame(GT, BIG, protocol="problem1") == DetectionCounts(tp=3, fp=0, fn=0)
+    assert count_frame(GT, BIG, protocol="problem2", max_size=35) == DetectionCounts(0, 1, 3)
+    assert count_frame(GT, BIG, protocol="final", max_size=35) == DetectionCounts(0, 1, 3)
+    assert count_frame(GT, BIG, protocol="final") == DetectionCounts(3, 0, 0)
+
+
+def test_two_detections_on_one_box():
+    truth = GT[:1]
+    two = np.array([[0, 0, 4, 4], [2, 2, 5, 5]], dtype=float)
+    assert count_frame(truth, two, protocol="problem1") == DetectionCounts(2, 0, 0)
+    # final: only the larger IoU counts, the other is a false positive
+    assert count_frame(truth, two, protocol="final") == DetectionCounts(1, 1, 0)
+
+
+def test_oversized_detection_is_false_positive():
+    truth = GT[:1]
+    wide = np.array([[0, 0, 36, 3]], dtype=float)
+    assert count_frame(truth, wide, protocol="problem2", max_size=35) == DetectionCounts(0, 1, 1)
+    assert count_frame(truth, wide, protocol="problem1", max_size=35) == DetectionCounts(1, 0, 0)
+
+
+def test_empty_frames():
+    none = np.zeros((0, 4))
+    assert count_frame(GT, none) == DetectionCounts(0, 0, 3)
+    assert count_frame(none, GT) == DetectionCounts(0, 3, 0)
+    assert count_frame(none, none) == DetectionCounts(0, 0, 0)
+
+
+def test_touching_is_not_overlapping():
+    truth = GT[:1]
+    beside = np.array([[4, 0, 8, 4]], dtype=float)  # shares an edge, no area
+    assert count_frame(truth, beside) == DetectionCounts(0, 1, 1)
+
+
+boxes = st.lists(
+    st.tuples(st.integers(0, 30), st.integers(0, 30), st.integers(1, 10), st.integers(1, 10)),
+    max_size=6,
+).map(lambda b: np.array([[x, y, x + w, y + h] for x, y, w, h in b], float).reshape(-1, 4))
+
+
+@given(boxes, boxes, st.randoms(use_true_random=False))
+def test_shuffling_boxes_never_changes_counts(truth, detections, random):
+    for protocol in ("problem1", "problem2", "final"):
+        reference = count_frame(truth, detections, protocol=protocol, max_size=8)
+        t, d = list(truth), list(detections)
+        random.shuffle(t)
+        random.shuffle(d)
+        shuffled = count_frame(
+            np.array(t).reshape(-1, 4), np.array(d).reshape(-1, 4), protocol=protocol, max_size=8
+        )
+        assert shuffled == reference
+
+
+@given(boxes)
+def test_perfect_detections_score_one(truth):
+    counts = count_frame(truth, truth, protocol="problem2", max_size=100)
+    if len(truth):
+        # identical boxes: every box is found; duplicates in truth may share detections
+        assert counts.fn == 0
+    final = count_frame(truth, truth, protocol="final", max_size=100)
+    assert final.fn == 0
+
+
+@given(boxes, boxes)
+def test_removing_a_detection_never_raises_recall(truth, detections):
+    full = count_frame(truth, detections, protocol="final", max_size=8)
+    for drop in range(len(detections)):
+        fewer = np.delete(detections, drop, axis=0)
+        assert count_frame(truth, fewer, protocol="final", max_size=8).recall <= full.recall
+
+
+def test_f1_of_counts():
+    counts = DetectionCounts(tp=6, fp=2, fn=4)
+    assert counts.precision == pytest.approx(0.75)
+    assert counts.recall == pytest.approx(0.6)
+    assert counts.f1 == pytest.approx(2 * 0.75 * 0.6 / 1.35)
+    assert DetectionCounts().f1 == 0.0
