@@ -29,6 +29,7 @@ import json
 import math
 import re
 import tomllib
+import warnings
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -421,7 +422,9 @@ def _check_space_entry(method: Method, key: str, param: ParamRange, source: _Sou
     base = stage.config.model_dump()
     for value in param.grid():
         try:
-            stage.entry.cls.Config.model_validate({**base, field_name: value})
+            with warnings.catch_warnings():  # a value's warning is for when it is used
+                warnings.simplefilter("ignore")
+                stage.entry.cls.Config.model_validate({**base, field_name: value})
         except ValidationError as error:
             raise ConfigError(
                 f"{where}method {method.name!r}, [space] {key!r}: value {value!r} is outside the "

@@ -7,17 +7,25 @@ from pathlib import Path
 from spot_framework.hookspecs import hookimpl
 from spot_framework.registry import MethodRegistry, StageRegistry
 from spot_stages.components import Components
+from spot_stages.contours import Contours
+from spot_stages.dbscan import Dbscan
 from spot_stages.gray import Gray
+from spot_stages.history import History
+from spot_stages.homography import Homography
 from spot_stages.identity import IDENTITY_STAGES
 from spot_stages.iou_tracker import IouTracker
 from spot_stages.morphology import Morphology
+from spot_stages.particle_filter import ParticleFilter
+from spot_stages.preprocess import BlurGray
 
 METHODS = Path(__file__).parent / "methods"
 
 
 @hookimpl
 def spot_register_stages(registry: StageRegistry) -> None:
-    for stage in (*IDENTITY_STAGES, Gray, Morphology, Components, IouTracker):
+    generic = (*IDENTITY_STAGES, Gray, Morphology, Components, IouTracker)
+    spot = (BlurGray, Homography, History, Dbscan, Contours, ParticleFilter)
+    for stage in (*generic, *spot):
         registry.add(stage)
 
 

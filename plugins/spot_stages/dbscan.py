@@ -1,0 +1,116 @@
+"""``spot.dbscan``: DBSCAN noise removal, then a closing (thesis Algorithm 4.9)."""
+
+from __future__ import annotations
+
+import math
+import warnings
+from typing import ClassVar, Literal
+
+import cv2
+import numpy as np
+from pydantic import Field, field_validator
+
+from spot_framework.stages import StageConfig
+from spot_framework.types import BoolArray
+
+
+def disc_kernel(eps: float) -> np.ndarray:
+    """The pixel offsets within Euclidean distance ``eps`` of the centre, as a uint8 mask."""
+    radius = int(math.floor(eps))
+    offsets = np.arange(-radius, radius + 1)
+    dy, dx = np.meshgrid(offsets, offsets, indexing="ij")
+    return (dy * dy + dx * dx <= eps * eps).astype(np.uint8)
+
+
+def dbscan_survivors_grid(mask: BoolArray, eps: float, min_samples: int) -> BoolArray:
+    """The pixels DBSCAN does not call noise, computed exactly on the pixel grid.
+
+    A foreground pixel is *core* when at least ``min_samples`` foreground pixels
+    (itself included) lie within ``eps`` of it: one convolution with a disc. A pixel
+    survives when it is core or within ``eps`` of a core pixel (a *border* point):
+    one dilation of the core mask by the same disc. This is DBSCAN's noise test
+    (Ester et al. 1996) with scikit-learn's semantics, without building clusters.
+    """
+    if eps < 1:
+        return np.zeros_like(mask, dtype=bool)
+    disc = disc_kernel(eps)
+    foreground = mask.astype(np.uint8)
+    if min_samples <= 1:
+        return mask.astype(bool)
+    counts = cv2.filter2D(
+        foreground, cv2.CV_16U if disc.sum() < 65535 else cv2.CV_32F, disc,
+        borderType=cv2.BORDER_CONSTANT,
+    )
+    core = (counts >= min_samples) & mask
+    near_core = cv2.dilate(core.astype(np.uint8), disc, borderType=cv2.BORDER_CONSTANT,
+                           borderValue=0)
+    survivors: BoolArray = mask & (near_core > 0)
+    return survivors
+
+
+def dbscan_survivors_sklearn(mask: BoolArray, eps: float, min_samples: int) -> BoolArray:
+    """The same with :class:`sklearn.cluster.DBSCAN` on (row, col) coordinates (reference)."""
+    from sklearn.cluster import DBSCAN
+
+    rows, cols = np.nonzero(mask)
+    survivors = np.zeros(mask.shape, dtype=bool)
+    if rows.size == 0:
+        return survivors
+    points = np.stack([rows, cols], axis=1).astype(np.float64)
+    labels = DBSCAN(eps=eps, min_samples=min_samples).fit(points).labels_
+    keep = labels != -1
+    survivors[rows[keep], cols[keep]] = True
+    return survivors
+
+
+class DbscanConfig(StageConfig):
+    eps: float = Field(2.5, gt=0, le=50, description="DBSCAN radius, px (thesis epsilon)")
+    m: int = Field(
+        9, ge=1, le=10_000, description="DBSCAN min_samples, the point itself included"
+    )
+    ko: int = Field(5, ge=1, le=51, description="closing kernel side, px (thesis k_o)")
+    backend: Literal["grid", "sklearn"] = Field(
+        "grid", description="'grid': exact convolution form; 'sklearn': the reference"
+    )
+
+    @field_validator("eps")
+    @classmethod
+    def _warn_small_eps(cls, value: float) -> float:
+        if value < 1:
+            warnings.warn(
+                f"spot.dbscan: eps={value} < 1 px: pixels are at least 1 apart, so no pixel "
+                "has a neighbour and everything is noise (the mask will be empty)",
+                stacklevel=2,
+            )
+        return value
+
+
+class Dbscan:
+    """DBSCAN noise removal, then dilate and erode by ``ko`` (thesis Algorithm 4.9).
+
+    ``A'_t <- dbscan(A_t, eps, m); A'_t <- A'_t (+) k_o; A'_t <- A'_t (-) k_o``.
+
+    References
+    ----------
+    Ester, M., Kriegel, H.-P., Sander, J., Xu, X. (1996). A density-based algorithm
+    for discovering clusters in large spatial databases with noise. KDD.
+    """
+
+    name: ClassVar[str] = "spot.dbscan"
+    kind: ClassVar[str] = "denoiser"
+    Config: ClassVar[type[DbscanConfig]] = DbscanConfig
+
+    def __init__(self, config: DbscanConfig | None = None) -> None:
+        self.config = config or DbscanConfig()
+        self._kernel = np.ones((self.config.ko, self.config.ko), np.uint8)
+
+    def reset(self) -> None:
+        """Nothing to forget."""
+
+    def denoise(self, mask: BoolArray) -> BoolArray:
+        c = self.config
+        survive = dbscan_survivors_grid if c.backend == "grid" else dbscan_survivors_sklearn
+        kept = survive(mask, c.eps, c.m).astype(np.uint8)
+        if c.ko > 1:
+            kept = cv2.morphologyEx(kept, cv2.MORPH_CLOSE, self._kernel)
+        return kept.astype(bool)

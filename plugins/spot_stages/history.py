@@ -1,0 +1,178 @@
+"""``spot.history``: Spot's motion detection (thesis Algorithms 4, 4.1.2 to 4.8).
+
+The window is the ``h`` most recent preprocessed frames, the current one included:
+``h - 1`` history frames warped into the current frame's coordinates, then the
+current frame, giving ``h - 1`` consecutive pairs. Nothing is output until the
+window is full.
+
+Readings of the thesis where it is ambiguous (each documented in ``docs/spot.md``):
+
+- Weights ``W`` count the pairs in which a pixel *changed* (``|q_i - q_{i-1}| > 1``),
+  as in Ray & Chakraborty and as Algorithms 4.6.1 and 4.7 require; the printed
+  formula of Algorithm 4.3 counts the *stable* pairs, available as
+  ``weights="stable"``.
+- Dissimilarity ``D`` is the sum of ``|P_i - P_{i-1}|`` over the changed pairs,
+  divided by the number of pairs ``h - 1`` (the thesis's "average change").
+- Intersect keeps the older frame's pixel where a pair is stable (the authors' code
+  kept the unstable ones); union fills from the newest pair to the oldest, tracking
+  "no value" with a mask rather than with intensity 0.
+- Levels with ``x = 255 / 3``: low ``<= floor(x)``, medium strictly between
+  ``floor(x)`` and ``floor(2x)`` (the thesis prints ``or``: read ``and``), high
+  ``>= floor(2x)``.
+- The validity masks of *all* warped history frames are ANDed.
+"""
+
+from __future__ import annotations
+
+from collections import deque
+from typing import ClassVar, Literal
+
+import cv2
+import numpy as np
+from pydantic import Field
+
+from spot_framework.stages import StageConfig
+from spot_framework.types import Foreground, ImageArray, Motion
+
+
+class HistoryConfig(StageConfig):
+    h: int = Field(8, ge=2, le=64, description="window length, current frame included")
+    s: int = Field(40, ge=2, le=255, description="quantization levels, q = floor(P s / 255)")
+    weights: Literal["changes", "stable"] = Field(
+        "changes",
+        description="W counts the pairs that changed (meaning), or the stable ones (as printed)",
+    )
+    interpolation: Literal["linear", "nearest"] = Field(
+        "linear", description="interpolation of warpPerspective for the history frames"
+    )
+
+
+def quantize_table(s: int) -> np.ndarray:
+    """Lookup table of ``q = floor(P * s / 255)`` for every uint8 ``P`` (Algorithm 4.2)."""
+    return np.floor(np.arange(256) * s / 255.0).astype(np.uint8)
+
+
+def _is_identity(homography: np.ndarray) -> bool:
+    return bool(np.allclose(homography, np.eye(3), atol=1e-9))
+
+
+class History:
+    """Ray–Chakraborty history background with camera-motion compensation.
+
+    Implements thesis Algorithms 4 (motion detection), 4.1.2 (transform frame),
+    4.2 (quantize), 4.3 (weights), 4.4 (dissimilarity), 4.5.1 and 4.5.2
+    (intersect and union), 4.6 and 4.6.1 (subtract, zero weights), 4.7 (moving
+    foreground) and 4.8 (apply masks). Registration is the registration stage's
+    job: this stage uses the homographies it is given.
+
+    References
+    ----------
+    Crutchfield, C. L. (2023). UCSD thesis, Section 2.4.
+    Ray, K. S., Chakraborty, S. (2017). An efficient approach for object detection
+    and tracking of objects in a video with variable background. arXiv:1706.02672.
+    """
+
+    name: ClassVar[str] = "spot.history"
+    kind: ClassVar[str] = "background"
+    Config: ClassVar[type[HistoryConfig]] = HistoryConfig
+
+    def __init__(self, config: HistoryConfig | None = None) -> None:
+        self.config = config or HistoryConfig()
+        self._table = quantize_table(self.config.s)
+        self._history: deque[ImageArray] = deque(maxlen=self.config.h - 1)
+        self._flags = (
+            cv2.INTER_LINEAR if self.config.interpolation == "linear" else cv2.INTER_NEAREST
+        )
+
+    def reset(self) -> None:
+        self._history.clear()
+
+    def _warp_window(
+        self, image: ImageArray, motion: Motion
+    ) -> tuple[list[np.ndarray], np.ndarray]:
+        """Algorithm 4.1.2: history frames in the current frame's coordinates.
+
+        Returns the window oldest first (current frame last) and the AND of all the
+        validity masks (Algorithm 4.8).
+        """
+        height, width = image.shape[:2]
+        valid = np.ones((height, width), dtype=bool)
+        ones = np.ones((height, width), dtype=np.uint8)
+        window: list[np.ndarray] = []
+        count = len(self._history)
+        for position, frame in enumerate(self._history):
+            lag = count - position  # the oldest frame is `count` steps back
+            homography = motion.to_current(lag)
+            if _is_identity(homography):
+                window.append(frame)
+                continue
+            window.append(
+                cv2.warpPerspective(
+                    frame, homography, (width, height), flags=self._flags,
+                    borderMode=cv2.BORDER_CONSTANT, borderValue=0,
+                )
+            )
+            # M_i <- warp_perspective(ones, T_i); nearest, so a partial pixel is invalid
+            covered = cv2.warpPerspective(
+                ones, homography, (width, height), flags=cv2.INTER_NEAREST,
+                borderMode=cv2.BORDER_CONSTANT, borderValue=0,
+            )
+            valid &= covered.astype(bool)
+        window.append(image)
+        return window, valid
+
+    def apply(self, image: ImageArray, motion: Motion) -> Foreground:
+        if image.ndim != 2:
+            raise ValueError("spot.history needs a grey image: use spot.blur_gray before it")
+        c = self.config
+        if len(self._history) < c.h - 1:
+            self._history.append(image)
+            return Foreground.empty(*image.shape[:2])
+        window, valid = self._warp_window(image, motion)
+        self._history.append(image)
+        pairs = c.h - 1
+
+        # Algorithm 4.2: q_i = floor(P_i s / 255), one lookup per frame
+        quantized = [cv2.LUT(frame, self._table) for frame in window]
+
+        # Algorithms 4.3 and 4.4: weights and dissimilarity over consecutive pairs
+        changes = np.zeros(image.shape, dtype=np.uint8)
+        dissimilarity = np.zeros(image.shape, dtype=np.uint16)
+        # Algorithms 4.5.1 and 4.5.2: the newest stable pair fills the background first
+        background = np.zeros(image.shape, dtype=np.uint8)
+        has_value = np.zeros(image.shape, dtype=bool)
+        for i in range(pairs, 0, -1):  # newest pair first
+            changed = cv2.absdiff(quantized[i], quantized[i - 1]) > 1
+            changes += changed
+            difference = cv2.absdiff(window[i], window[i - 1])
+            dissimilarity += np.where(changed, difference, 0).astype(np.uint16)
+            fill = ~changed & ~has_value
+            background[fill] = window[i - 1][fill]  # I_ij <- H'_i[M_ij], the older frame
+            has_value |= fill
+        weights = changes if c.weights == "changes" else (pairs - changes).astype(np.uint8)
+        mean_change = dissimilarity.astype(np.float32) / pairs  # D_t <- D_t / n
+
+        # Algorithms 4.6 and 4.6.1: zero what moved in every pair, then subtract
+        always = weights >= pairs
+        current = np.where(always, 0, image)
+        static = np.where(always, 0, background)
+        subtracted = cv2.absdiff(current, static)
+        subtracted[~has_value] = 0  # no background value: nothing to subtract from
+
+        # Algorithm 4.7: three-level rule
+        x = 255.0 / 3.0
+        low, high = np.floor(x), np.floor(2 * x)
+        third = (pairs) // 3
+
+        def levels(values: np.ndarray) -> np.ndarray:
+            return np.where(values <= low, 1, np.where(values >= high, 3, 2)).astype(np.uint8)
+
+        a_level = levels(subtracted)
+        d_level = levels(mean_change)
+        w_low = weights <= third
+        w_medium = (weights > third) & (weights < pairs)
+        moving = (w_medium & (a_level >= d_level)) | (w_low & (a_level > d_level))
+
+        # Algorithm 4.8: only where every warped history frame had data
+        moving &= valid
+        return Foreground(moving, valid)

@@ -1,0 +1,238 @@
+"""``spot.homography``: feature-based registration (thesis Algorithms 4.1, 4.1.1).
+
+FAST keypoints, Suppression via Square Covering (SSC) to keep about ``n``
+well-spread ones, ORB descriptors, brute-force Hamming matching, the best fraction
+of the matches by distance, and ``findHomography`` with RANSAC. Each frame's
+features are computed once and kept for every pair the frame is in.
+
+Modes:
+
+- ``chain`` (default): register each frame against the previous one only, and chain
+  the products for older frames (``H_{t-k->t} = H_{t-1->t} H_{t-k->t-1}``); one
+  registration per frame. With ``reanchor > 0`` the oldest frame is also registered
+  directly every ``reanchor`` frames, and that estimate replaces the chained one.
+- ``direct``: register every history frame against the current one (``history``
+  registrations per frame), falling back to the chained estimate when one fails.
+
+A failed estimate (too few matches or inliers, a degenerate or wildly scaled matrix)
+falls back to the chained estimate, then to identity, and is flagged in
+``Motion.success``; it never raises.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import deque
+from dataclasses import dataclass
+from typing import ClassVar, Literal
+
+import cv2
+import numpy as np
+from pydantic import Field
+
+from spot_framework.stages import StageConfig
+from spot_framework.types import FloatArray, ImageArray, Motion
+
+
+def ssc(
+    points: np.ndarray,
+    n: int,
+    width: int,
+    height: int,
+    *,
+    tolerance: float = 0.1,
+) -> np.ndarray:
+    """Suppression via Square Covering: indices of about ``n`` well-spread points.
+
+    ``points`` must be sorted by response, strongest first. A binary search finds
+    the square side ``w`` for which greedily keeping the strongest uncovered point
+    and covering the ``w x w`` square around it keeps between ``n (1 - tolerance)``
+    and ``n (1 + tolerance)`` points.
+
+    References
+    ----------
+    Bailo, O., Rameau, F., Joo, K., Park, J., Bogdan, O., Kweon, I. S. (2018).
+    Efficient adaptive non-maximal suppression algorithms for homogeneous spatial
+    keypoint distribution. Pattern Recognition Letters 106, 53-60.
+    """
+    count = len(points)
+    if count <= n:
+        return np.arange(count)
+    # search bounds of the square side, from the paper's closed form (Bailo et al., Eq. 6)
+    exp1 = height + width + 2 * n
+    exp2 = 4 * width + 4 * n + 4 * height * n + height * height + width * width
+    exp2 += -2 * height * width + 4 * height * width * n
+    sol1 = -round((exp1 + math.sqrt(exp2)) / (n - 1))
+    sol2 = -round((exp1 - math.sqrt(exp2)) / (n - 1))
+    high = max(sol1, sol2, 2)
+    low = max(int(math.floor(math.sqrt(count / n))), 1)
+    lo_n, hi_n = n * (1 - tolerance), n * (1 + tolerance)
+
+    xs = points[:, 0].astype(np.int64)
+    ys = points[:, 1].astype(np.int64)
+    best = np.arange(min(count, n))
+    previous = -1
+    while low <= high:
+        side = (low + high) // 2
+        if side == previous:
+            break
+        previous = side
+        cell = max(side / 2.0, 1.0)
+        cols = int(math.floor(width / cell)) + 1
+        rows = int(math.floor(height / cell)) + 1
+        covered = bytearray(rows * cols)
+        reach = int(math.floor(side / cell))
+        cx = (xs / cell).astype(np.int64).tolist()
+        cy = (ys / cell).astype(np.int64).tolist()
+        kept: list[int] = []
+        for index in range(count):
+            r, c = cy[index], cx[index]
+            if covered[r * cols + c]:
+                continue
+            kept.append(index)
+            r0, r1 = max(r - reach, 0), min(r + reach, rows - 1)
+            c0, c1 = max(c - reach, 0), min(c + reach, cols - 1)
+            span = c1 - c0 + 1
+            for rr in range(r0, r1 + 1):
+                start = rr * cols + c0
+                covered[start : start + span] = b"\x01" * span
+        if lo_n <= len(kept) <= hi_n:
+            return np.array(kept, dtype=np.int64)
+        if len(kept) < n:
+            high = side - 1
+        else:
+            low = side + 1
+        best = np.array(kept, dtype=np.int64)
+    return best
+
+
+class HomographyConfig(StageConfig):
+    history: int = Field(
+        7, ge=1, le=63, description="earlier frames given a homography (>= the window's h - 1)"
+    )
+    mode: Literal["chain", "direct"] = Field(
+        "chain", description="'chain': one registration per frame; 'direct': one per history frame"
+    )
+    reanchor: int = Field(
+        0, ge=0, le=1000, description="chain mode: register the oldest frame directly every N frames"
+    )
+    fast_threshold: int = Field(10, ge=1, le=255, description="FAST intensity threshold")
+    n: int = Field(1000, ge=8, le=100_000, description="keypoints kept by SSC per frame")
+    ssc_tolerance: float = Field(0.1, gt=0, lt=1, description="SSC tolerance on n")
+    match_fraction: float = Field(
+        0.3, gt=0, le=1, description="best fraction of the matches (by distance) kept"
+    )
+    ransac_threshold: float = Field(5.0, gt=0, le=100, description="RANSAC reprojection threshold, px")
+    min_inliers: int = Field(8, ge=4, le=10_000, description="fewest RANSAC inliers accepted")
+    max_scale_change: float = Field(
+        0.2, gt=0, lt=1, description="reject a homography scaling area by more than this fraction"
+    )
+
+
+@dataclass(frozen=True)
+class _Features:
+    points: np.ndarray  # (K, 2) float32
+    descriptors: np.ndarray | None  # (K, 32) uint8
+
+
+class Homography:
+    """FAST + SSC + ORB + RANSAC homographies into the current frame (Algorithm 4.1.1).
+
+    References
+    ----------
+    Rosten, E., Drummond, T. (2006). Machine learning for high-speed corner detection.
+    Rublee, E., Rabaud, V., Konolige, K., Bradski, G. (2011). ORB: an efficient
+    alternative to SIFT or SURF. ICCV.
+    Bailo et al. (2018), see :func:`ssc`.
+    """
+
+    name: ClassVar[str] = "spot.homography"
+    kind: ClassVar[str] = "registration"
+    Config: ClassVar[type[HomographyConfig]] = HomographyConfig
+
+    def __init__(self, config: HomographyConfig | None = None) -> None:
+        self.config = config or HomographyConfig()
+        self._fast = cv2.FastFeatureDetector_create(
+            threshold=self.config.fast_threshold, nonmaxSuppression=True
+        )
+        self._orb = cv2.ORB_create(nfeatures=self.config.n)
+        self._matcher = cv2.BFMatcher(cv2.NORM_HAMMING, crossCheck=True)
+        self.reset()
+
+    def reset(self) -> None:
+        self._features: deque[_Features] = deque(maxlen=self.config.history)
+        self._chain: list[FloatArray] = []  # homographies of the earlier frames into the last
+        self._chain_ok: list[bool] = []
+        self._frames_seen = 0
+
+    def features(self, image: ImageArray) -> _Features:
+        """FAST keypoints sorted by response, SSC, then ORB descriptors."""
+        keypoints = self._fast.detect(image, None)
+        if not keypoints:
+            return _Features(np.zeros((0, 2), np.float32), None)
+        keypoints = sorted(keypoints, key=lambda k: -k.response)  # SSC wants strongest first
+        points = np.array([k.pt for k in keypoints], dtype=np.float32)
+        height, width = image.shape[:2]
+        keep = ssc(points, self.config.n, width, height, tolerance=self.config.ssc_tolerance)
+        chosen = [keypoints[i] for i in keep]
+        chosen, descriptors = self._orb.compute(image, chosen)
+        if descriptors is None or not chosen:
+            return _Features(np.zeros((0, 2), np.float32), None)
+        return _Features(np.array([k.pt for k in chosen], dtype=np.float32), descriptors)
+
+    def estimate(self, earlier: _Features, current: _Features) -> FloatArray | None:
+        """The homography mapping ``earlier`` into ``current``, or None when unreliable."""
+        c = self.config
+        if earlier.descriptors is None or current.descriptors is None:
+            return None
+        matches = self._matcher.match(earlier.descriptors, current.descriptors)
+        if len(matches) < 4:
+            return None
+        matches = sorted(matches, key=lambda m: m.distance)
+        keep = max(int(len(matches) * c.match_fraction), min(len(matches), c.min_inliers))
+        matches = matches[:keep]
+        source = earlier.points[[m.queryIdx for m in matches]]
+        target = current.points[[m.trainIdx for m in matches]]
+        homography, inliers = cv2.findHomography(source, target, cv2.RANSAC, c.ransac_threshold)
+        if homography is None or inliers is None or int(inliers.sum()) < c.min_inliers:
+            return None
+        return homography if self._plausible(homography) else None
+
+    def _plausible(self, homography: FloatArray) -> bool:
+        if not np.all(np.isfinite(homography)) or abs(homography[2, 2]) < 1e-12:
+            return False
+        h = homography / homography[2, 2]
+        area = float(np.linalg.det(h[:2, :2]))
+        limit = self.config.max_scale_change
+        return (1 - limit) <= area <= (1 + limit) and float(np.abs(h[2, :2]).max()) < 1e-3
+
+    def register(self, image: ImageArray) -> Motion:
+        c = self.config
+        current = self.features(image)
+        self._frames_seen += 1
+        count = len(self._features)
+        if count == 0:
+            self._features.append(current)
+            return Motion.empty()
+        # frame-to-frame estimate: the link every chain is built from
+        step = self.estimate(self._features[-1], current)
+        step_ok = step is not None
+        step_h = step if step is not None else np.eye(3)
+        chained = [step_h] + [step_h @ h for h in self._chain[: count - 1]]
+        chained_ok = [step_ok] + [step_ok and ok for ok in self._chain_ok[: count - 1]]
+        homographies, success = chained, chained_ok
+        if c.mode == "direct":
+            homographies, success = [step_h], [step_ok]
+            for lag in range(2, count + 1):
+                direct = self.estimate(self._features[-lag], current)
+                homographies.append(direct if direct is not None else chained[lag - 1])
+                success.append(direct is not None)
+        elif c.reanchor and self._frames_seen % c.reanchor == 0 and count > 1:
+            direct = self.estimate(self._features[0], current)
+            if direct is not None:
+                homographies[count - 1] = direct
+                success[count - 1] = True
+        homographies = [h / h[2, 2] for h in homographies]
+        self._chain, self._chain_ok = homographies, success
+        self._features.append(current)
+        return Motion(np.array(homographies), np.array(success, dtype=bool))
