@@ -38,12 +38,15 @@ def dbscan_survivors_grid(mask: BoolArray, eps: float, min_samples: int) -> Bool
     if min_samples <= 1:
         return mask.astype(bool)
     counts = cv2.filter2D(
-        foreground, cv2.CV_16U if disc.sum() < 65535 else cv2.CV_32F, disc,
+        foreground,
+        cv2.CV_16U if disc.sum() < 65535 else cv2.CV_32F,
+        disc,
         borderType=cv2.BORDER_CONSTANT,
     )
     core = (counts >= min_samples) & mask
-    near_core = cv2.dilate(core.astype(np.uint8), disc, borderType=cv2.BORDER_CONSTANT,
-                           borderValue=0)
+    near_core = cv2.dilate(
+        core.astype(np.uint8), disc, borderType=cv2.BORDER_CONSTANT, borderValue=0
+    )
     survivors: BoolArray = mask & (near_core > 0)
     return survivors
 
@@ -65,9 +68,7 @@ def dbscan_survivors_sklearn(mask: BoolArray, eps: float, min_samples: int) -> B
 
 class DbscanConfig(StageConfig):
     eps: float = Field(2.5, gt=0, le=50, description="DBSCAN radius, px (thesis epsilon)")
-    m: int = Field(
-        9, ge=1, le=10_000, description="DBSCAN min_samples, the point itself included"
-    )
+    m: int = Field(9, ge=1, le=10_000, description="DBSCAN min_samples, the point itself included")
     ko: int = Field(5, ge=1, le=51, description="closing kernel side, px (thesis k_o)")
     backend: Literal["grid", "sklearn"] = Field(
         "grid", description="'grid': exact convolution form; 'sklearn': the reference"
@@ -112,5 +113,5 @@ class Dbscan:
         survive = dbscan_survivors_grid if c.backend == "grid" else dbscan_survivors_sklearn
         kept = survive(mask, c.eps, c.m).astype(np.uint8)
         if c.ko > 1:
-            kept = cv2.morphologyEx(kept, cv2.MORPH_CLOSE, self._kernel)
+            kept = np.asarray(cv2.morphologyEx(kept, cv2.MORPH_CLOSE, self._kernel))
         return kept.astype(bool)

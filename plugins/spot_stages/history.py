@@ -108,14 +108,22 @@ class History:
                 continue
             window.append(
                 cv2.warpPerspective(
-                    frame, homography, (width, height), flags=self._flags,
-                    borderMode=cv2.BORDER_CONSTANT, borderValue=0,
+                    frame,
+                    homography,
+                    (width, height),
+                    flags=self._flags,
+                    borderMode=cv2.BORDER_CONSTANT,
+                    borderValue=0,
                 )
             )
             # M_i <- warp_perspective(ones, T_i); nearest, so a partial pixel is invalid
             covered = cv2.warpPerspective(
-                ones, homography, (width, height), flags=cv2.INTER_NEAREST,
-                borderMode=cv2.BORDER_CONSTANT, borderValue=0,
+                ones,
+                homography,
+                (width, height),
+                flags=cv2.INTER_NEAREST,
+                borderMode=cv2.BORDER_CONSTANT,
+                borderValue=0,
             )
             valid &= covered.astype(bool)
         window.append(image)

@@ -114,7 +114,10 @@ class HomographyConfig(StageConfig):
         "chain", description="'chain': one registration per frame; 'direct': one per history frame"
     )
     reanchor: int = Field(
-        0, ge=0, le=1000, description="chain mode: register the oldest frame directly every N frames"
+        0,
+        ge=0,
+        le=1000,
+        description="chain mode: register the oldest frame directly every N frames",
     )
     fast_threshold: int = Field(10, ge=1, le=255, description="FAST intensity threshold")
     n: int = Field(1000, ge=8, le=100_000, description="keypoints kept by SSC per frame")
@@ -122,7 +125,9 @@ class HomographyConfig(StageConfig):
     match_fraction: float = Field(
         0.3, gt=0, le=1, description="best fraction of the matches (by distance) kept"
     )
-    ransac_threshold: float = Field(5.0, gt=0, le=100, description="RANSAC reprojection threshold, px")
+    ransac_threshold: float = Field(
+        5.0, gt=0, le=100, description="RANSAC reprojection threshold, px"
+    )
     min_inliers: int = Field(8, ge=4, le=10_000, description="fewest RANSAC inliers accepted")
     max_scale_change: float = Field(
         0.2, gt=0, lt=1, description="reject a homography scaling area by more than this fraction"
@@ -152,10 +157,10 @@ class Homography:
 
     def __init__(self, config: HomographyConfig | None = None) -> None:
         self.config = config or HomographyConfig()
-        self._fast = cv2.FastFeatureDetector_create(
+        self._fast = cv2.FastFeatureDetector.create(
             threshold=self.config.fast_threshold, nonmaxSuppression=True
         )
-        self._orb = cv2.ORB_create(nfeatures=self.config.n)
+        self._orb = cv2.ORB.create(nfeatures=self.config.n)
         self._matcher = cv2.BFMatcher(cv2.NORM_HAMMING, crossCheck=True)
         self.reset()
 
@@ -193,9 +198,10 @@ class Homography:
         matches = matches[:keep]
         source = earlier.points[[m.queryIdx for m in matches]]
         target = current.points[[m.trainIdx for m in matches]]
-        homography, inliers = cv2.findHomography(source, target, cv2.RANSAC, c.ransac_threshold)
-        if homography is None or inliers is None or int(inliers.sum()) < c.min_inliers:
+        found, inliers = cv2.findHomography(source, target, cv2.RANSAC, c.ransac_threshold)
+        if found is None or inliers is None or int(inliers.sum()) < c.min_inliers:
             return None
+        homography = np.asarray(found, dtype=np.float64)
         return homography if self._plausible(homography) else None
 
     def _plausible(self, homography: FloatArray) -> bool:

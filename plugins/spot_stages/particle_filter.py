@@ -10,7 +10,10 @@ with weights ``w_ij``. Per frame, vectorised over every track and particle at on
 - update (6.3): ``w_ij <- w_ij * max_r IoU(phi_ij, r)``. A particle that overlaps
   no region gets weight 0, unless no particle of its filter overlaps anything, in
   which case the track is unobserved this frame and keeps its weights;
-- resample (6.4): systematic resampling to exactly ``P`` particles;
+- resample (6.4): the thesis relocates the particles onto the regions they observed,
+  in proportion to the weight each region gathered; systematically resampled to
+  exactly ``P`` particles, each new particle is the region its parent overlapped
+  most. An unobserved filter keeps its particles;
 - probability (6.5): ``gamma_ir = sum_j IoU(phi_ij, r) / P``.
 
 Regions are then assigned to filters one-to-one, highest probability first; each
@@ -96,11 +99,14 @@ class ParticleFilter:
         y = np.sort(corners[..., [1, 3]], axis=-1)
         self.phi = np.stack([x[..., 0], y[..., 0], x[..., 1], y[..., 1]], axis=-1)
 
-    def _update_and_resample(self, iou: FloatArray) -> np.ndarray:
+    def _update_and_resample(self, iou: FloatArray, regions: FloatArray) -> np.ndarray:
         """Algorithms 6.3 and 6.4; returns which tracks were observed, (T,)."""
         t, p = self.w.shape
         best = iou.max(axis=2, initial=0.0)  # (T, P): best IoU of each particle
-        observed = (best > 0).any(axis=1)
+        observed: np.ndarray = np.asarray((best > 0).any(axis=1))
+        if not observed.any():
+            return observed
+        region = iou.argmax(axis=2)  # (T, P): the region each particle observes
         # w_ij <- w_ij * IoU; a particle overlapping nothing gets 0 in an observed filter
         weights = np.where(observed[:, None], self.w * best, self.w)
         total = weights.sum(axis=1, keepdims=True)
@@ -112,7 +118,8 @@ class ParticleFilter:
         chosen = np.minimum(
             (cumulative[:, None, :] < pointers[:, :, None]).sum(axis=2), p - 1
         )  # (T, P) indices
-        resampled = np.take_along_axis(self.phi, chosen[..., None], axis=1)
+        # relocate: each new particle is the region its parent observed (Algorithm 6.4)
+        resampled = regions[np.take_along_axis(region, chosen, axis=1)]  # (T, P, 4)
         self.phi = np.where(observed[:, None, None], resampled, self.phi)
         self.w = np.where(observed[:, None], 1.0 / p, weights)
         return observed
@@ -125,7 +132,7 @@ class ParticleFilter:
             self._predict()
             self._transform(motion.previous_to_current)
             iou = iou_matrix(self.phi.reshape(-1, 4), regions).reshape(t, p, len(regions))
-            self._update_and_resample(iou)
+            self._update_and_resample(iou, regions)
             iou = iou_matrix(self.phi.reshape(-1, 4), regions).reshape(t, p, len(regions))
             gamma = iou.sum(axis=1) / p  # Algorithm 6.5, (T, R)
         else:

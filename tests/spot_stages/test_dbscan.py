@@ -1,0 +1,54 @@
+"""Grid DBSCAN keeps exactly the pixels scikit-learn's DBSCAN does not call noise."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from spot_stages.dbscan import (
+    Dbscan,
+    DbscanConfig,
+    dbscan_survivors_grid,
+    dbscan_survivors_sklearn,
+)
+
+
+@settings(max_examples=60, deadline=None)
+@given(
+    seed=st.integers(0, 2**31 - 1),
+    density=st.floats(0.02, 0.5),
+    eps=st.sampled_from([1, 1.5, 2, 2.5, 3.5, 4.5]),
+    min_samples=st.integers(1, 20),
+)
+def test_grid_equals_sklearn(seed, density, eps, min_samples):
+    rng = np.random.default_rng(seed)
+    mask = rng.random((40, 48)) < density
+    grid = dbscan_survivors_grid(mask, eps, min_samples)
+    reference = dbscan_survivors_sklearn(mask, eps, min_samples)
+    assert np.array_equal(grid, reference)
+
+
+def test_blobs_survive_scattered_noise_does_not():
+    mask = np.zeros((60, 60), bool)
+    mask[10:16, 10:17] = True
+    mask[[40, 5, 50], [5, 50, 45]] = True
+    survivors = dbscan_survivors_grid(mask, 2.5, 9)
+    assert survivors[10:16, 10:17].all()
+    assert survivors.sum() == 42
+
+
+def test_eps_below_one_warns_and_empties():
+    with pytest.warns(UserWarning, match="eps=0.5 < 1 px"):
+        config = DbscanConfig(eps=0.5)
+    mask = np.ones((10, 10), bool)
+    assert not Dbscan(config).denoise(mask).any()
+
+
+def test_closing_joins_nearby_groups():
+    mask = np.zeros((30, 30), bool)
+    mask[10:16, 5:10] = True
+    mask[10:16, 11:16] = True  # a one-pixel gap
+    out = Dbscan(DbscanConfig(eps=1.5, m=3, ko=3)).denoise(mask)
+    assert out[10:16, 10].all()

@@ -1,0 +1,86 @@
+"""Spot's history background on synthetic scenes with known answers."""
+
+from __future__ import annotations
+
+import cv2
+import numpy as np
+
+from spot_framework.types import Motion
+from spot_stages.history import History, HistoryConfig
+
+
+def run(stage, frames, motions=None):
+    out = []
+    for index, frame in enumerate(frames):
+        motion = motions[index] if motions else Motion.empty()
+        out.append(stage.apply(frame, motion))
+    return out
+
+
+def test_warm_up_outputs_nothing(texture):
+    stage = History(HistoryConfig(h=4))
+    results = run(stage, [texture] * 4)
+    assert [r.ready for r in results] == [False, False, False, True]
+    assert not results[-1].mask.any()  # a still scene has no motion
+
+
+def test_low_contrast_blob_is_flagged_and_shimmer_is_not(texture):
+    rng = np.random.default_rng(3)
+    frames = []
+    for t in range(14):
+        frame = texture.astype(np.int16)
+        x = 40 + 2 * t
+        frame[100:108, x : x + 8] += 15  # a low-contrast blob, 2 px per frame
+        # shimmer: a patch re-randomised every frame, bright and dark frames in turn so
+        # that every pixel changes in every pair (what Algorithm 4.6.1 removes)
+        band = (150, 230) if t % 2 else (20, 100)
+        frame[20:60, 180:240] = rng.integers(*band, (40, 60))
+        frames.append(np.clip(frame, 0, 255).astype(np.uint8))
+    frames = [cv2.blur(f, (3, 3)) for f in frames]
+    stage = History(HistoryConfig(h=6, s=48))
+    results = run(stage, frames)
+    final = results[-1].mask
+    x = 40 + 2 * 13
+    near_blob = final[96:112, x - 12 : x + 12]
+    assert near_blob.sum() >= 10
+    shimmer = final[22:58, 182:238]
+    assert shimmer.mean() < 0.02
+    elsewhere = final.copy()
+    elsewhere[96:112, x - 14 : x + 12] = False
+    assert elsewhere.sum() < 60
+
+
+def test_borders_uncovered_by_a_camera_shift_are_not_flagged(texture):
+    # the camera pans 2 px per frame; registration is exact (given)
+    big = np.pad(texture, 40, mode="reflect")
+    frames, motions = [], []
+    for t in range(8):
+        frames.append(np.ascontiguousarray(big[40 : 40 + 256, 40 + 2 * t : 40 + 2 * t + 256]))
+        lags = np.array([[[1, 0, -2.0 * k], [0, 1, 0], [0, 0, 1]] for k in range(1, 6)])
+        motions.append(Motion(lags, np.ones(5, bool)))
+    results = run(History(HistoryConfig(h=6, s=48)), frames, motions)
+    last = results[-1]
+    # the oldest frame was 10 px to the left: its right edge gives no data there
+    assert not last.valid[:, -10:].any()
+    assert last.valid[:, :-12].all()
+    assert not last.mask[:, -12:].any()
+    assert last.mask.mean() < 0.01
+
+
+def test_intermittent_shimmer_is_not_removed(texture):
+    """A documented limit: pseudo-motion that rests in some pairs has medium weights."""
+    rng = np.random.default_rng(4)
+    frames = []
+    for _ in range(8):
+        frame = texture.copy()
+        frame[20:60, 180:240] = rng.integers(60, 200, (40, 60))
+        frames.append(cv2.blur(frame, (3, 3)))
+    final = run(History(HistoryConfig(h=6, s=48)), frames)[-1].mask
+    assert final[22:58, 182:238].mean() > 0.3
+
+
+def test_literal_weights_are_an_option(texture):
+    frames = [texture] * 6
+    literal = run(History(HistoryConfig(h=6, weights="stable")), frames)[-1]
+    # counting stable pairs makes a still scene "pseudo-motion everywhere": all zeroed
+    assert literal.ready and not literal.mask.any()

@@ -1,0 +1,87 @@
+"""Registration recovers known warps; featureless frames fall back without raising."""
+
+from __future__ import annotations
+
+import cv2
+import numpy as np
+import pytest
+
+from spot_stages.homography import Homography, HomographyConfig, ssc
+
+
+def corner_error(estimated: np.ndarray, true: np.ndarray, size: int) -> float:
+    corners = np.array([[0, 0], [size, 0], [size, size], [0, size]], dtype=np.float64)
+
+    def apply(h):
+        p = np.c_[corners, np.ones(4)] @ h.T
+        return p[:, :2] / p[:, 2:]
+
+    return float(np.linalg.norm(apply(estimated) - apply(true), axis=1).mean())
+
+
+def rotation(degrees: float, size: int) -> np.ndarray:
+    matrix = cv2.getRotationMatrix2D((size / 2, size / 2), degrees, 1.0)
+    return np.vstack([matrix, [0, 0, 1]])
+
+
+WARPS = {
+    "translation": np.array([[1, 0, 3.5], [0, 1, -2.25], [0, 0, 1]]),
+    "rotation": rotation(1.5, 256),
+    "homography": np.array([[1.01, 0.012, -2.0], [-0.008, 0.995, 1.5], [2e-5, -1e-5, 1]]),
+}
+
+
+@pytest.mark.parametrize("kind", list(WARPS))
+@pytest.mark.parametrize("mode", ["chain", "direct"])
+def test_known_warp_is_recovered(texture, kind, mode):
+    true = WARPS[kind]
+    warped = cv2.warpPerspective(texture, true, (256, 256), borderMode=cv2.BORDER_REFLECT)
+    stage = Homography(HomographyConfig(mode=mode, n=500))
+    assert len(stage.register(texture)) == 0  # first frame: nothing to register against
+    motion = stage.register(warped)
+    assert motion.success.tolist() == [True]
+    assert corner_error(motion.to_current(1), true, 256) < 0.5
+
+
+def test_chain_composes_older_frames(texture):
+    step = WARPS["translation"]
+    stage = Homography(HomographyConfig(n=500, history=3))
+    frames = [texture]
+    for _ in range(3):
+        frames.append(
+            cv2.warpPerspective(frames[-1], step, (256, 256), borderMode=cv2.BORDER_REFLECT)
+        )
+    for frame in frames:
+        motion = stage.register(frame)
+    assert len(motion) == 3
+    two_steps = step @ step
+    assert corner_error(motion.to_current(2), two_steps, 256) < 1.0
+    assert corner_error(motion.to_current(3), two_steps @ step, 256) < 1.5
+
+
+def test_featureless_frame_reports_failure_and_falls_back(texture):
+    stage = Homography(HomographyConfig(n=500))
+    stage.register(texture)
+    flat = np.full((256, 256), 128, np.uint8)
+    motion = stage.register(flat)
+    assert motion.success.tolist() == [False]
+    assert np.allclose(motion.to_current(1), np.eye(3))
+    # and the next good frame registers again
+    motion = stage.register(texture)
+    assert motion.success[0] == False  # noqa: E712 - the flat frame has no features
+    assert motion.success.shape == (2,)
+
+
+def test_ssc_keeps_about_n_spread_points():
+    rng = np.random.default_rng(0)
+    points = rng.uniform(0, 500, (4000, 2))
+    keep = ssc(points, 200, 500, 500, tolerance=0.1)
+    assert 180 <= len(keep) <= 220
+    assert keep[0] == 0  # the strongest point always survives
+    kept = points[keep]
+    nearest = np.sort(np.linalg.norm(kept[:, None] - kept[None], axis=2), axis=1)[:, 1]
+    random_pick = points[: len(keep)]
+    nearest_random = np.sort(
+        np.linalg.norm(random_pick[:, None] - random_pick[None], axis=2), axis=1
+    )[:, 1]
+    assert nearest.min() > nearest_random.min()  # spread out, unlike the first n
