@@ -179,11 +179,10 @@ class Homography:
         points = np.array([k.pt for k in keypoints], dtype=np.float32)
         height, width = image.shape[:2]
         keep = ssc(points, self.config.n, width, height, tolerance=self.config.ssc_tolerance)
-        chosen = [keypoints[i] for i in keep]
-        chosen, descriptors = self._orb.compute(image, chosen)
-        if descriptors is None or not chosen:
+        described, descriptors = self._orb.compute(image, [keypoints[i] for i in keep])
+        if descriptors is None or not described:
             return _Features(np.zeros((0, 2), np.float32), None)
-        return _Features(np.array([k.pt for k in chosen], dtype=np.float32), descriptors)
+        return _Features(np.array([k.pt for k in described], dtype=np.float32), descriptors)
 
     def estimate(self, earlier: _Features, current: _Features) -> FloatArray | None:
         """The homography mapping ``earlier`` into ``current``, or None when unreliable."""
