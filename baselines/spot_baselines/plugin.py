@@ -5,6 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from spot_baselines.frame_difference import FrameDifference
+from spot_baselines.opencv_models import Knn, Mog2
 from spot_framework.hookspecs import hookimpl
 from spot_framework.registry import MethodRegistry, StageRegistry
 
@@ -13,7 +14,8 @@ METHODS = Path(__file__).parent / "methods"
 
 @hookimpl
 def spot_register_stages(registry: StageRegistry) -> None:
-    registry.add(FrameDifference)
+    for stage in (FrameDifference, Mog2, Knn):
+        registry.add(stage)
 
 
 @hookimpl

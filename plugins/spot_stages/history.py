@@ -153,19 +153,18 @@ class History:
             changed = cv2.absdiff(quantized[i], quantized[i - 1]) > 1
             changes += changed
             difference = cv2.absdiff(window[i], window[i - 1])
-            dissimilarity += np.where(changed, difference, 0).astype(np.uint16)
+            difference[~changed] = 0  # D_i[M_i] <- 0 where the pair is stable
+            dissimilarity += difference
             fill = ~changed & ~has_value
-            background[fill] = window[i - 1][fill]  # I_ij <- H'_i[M_ij], the older frame
+            np.copyto(background, window[i - 1], where=fill)  # I_ij <- H'_i[M_ij], older
             has_value |= fill
         weights = changes if c.weights == "changes" else (pairs - changes).astype(np.uint8)
         mean_change = dissimilarity.astype(np.float32) / pairs  # D_t <- D_t / n
 
         # Algorithms 4.6 and 4.6.1: zero what moved in every pair, then subtract
         always = weights >= pairs
-        current = np.where(always, 0, image)
-        static = np.where(always, 0, background)
-        subtracted = cv2.absdiff(current, static)
-        subtracted[~has_value] = 0  # no background value: nothing to subtract from
+        subtracted = cv2.absdiff(image, background)  # |P'_t - U'_t| ...
+        subtracted[always | ~has_value] = 0  # ... is 0 where both are zeroed or U has no value
 
         # Algorithm 4.7: three-level rule
         x = 255.0 / 3.0

@@ -122,6 +122,9 @@ class HomographyConfig(StageConfig):
     fast_threshold: int = Field(10, ge=1, le=255, description="FAST intensity threshold")
     n: int = Field(1000, ge=8, le=100_000, description="keypoints kept by SSC per frame")
     ssc_tolerance: float = Field(0.1, gt=0, lt=1, description="SSC tolerance on n")
+    ssc_candidates: int = Field(
+        5, ge=1, le=1000, description="SSC sees only the strongest ssc_candidates * n FAST keypoints"
+    )
     match_fraction: float = Field(
         0.3, gt=0, le=1, description="best fraction of the matches (by distance) kept"
     )
@@ -175,11 +178,14 @@ class Homography:
         keypoints = self._fast.detect(image, None)
         if not keypoints:
             return _Features(np.zeros((0, 2), np.float32), None)
-        keypoints = sorted(keypoints, key=lambda k: -k.response)  # SSC wants strongest first
-        points = np.array([k.pt for k in keypoints], dtype=np.float32)
+        # SSC wants the strongest first; the weakest beyond ssc_candidates * n rarely
+        # survive it, and leaving them out makes SSC several times faster
+        responses = np.fromiter((k.response for k in keypoints), np.float32, len(keypoints))
+        order = np.argsort(-responses, kind="stable")[: self.config.ssc_candidates * self.config.n]
+        points = np.asarray(cv2.KeyPoint.convert(keypoints), dtype=np.float32)[order]
         height, width = image.shape[:2]
         keep = ssc(points, self.config.n, width, height, tolerance=self.config.ssc_tolerance)
-        described, descriptors = self._orb.compute(image, [keypoints[i] for i in keep])
+        described, descriptors = self._orb.compute(image, [keypoints[i] for i in order[keep]])
         if descriptors is None or not described:
             return _Features(np.zeros((0, 2), np.float32), None)
         return _Features(np.array([k.pt for k in described], dtype=np.float32), descriptors)
