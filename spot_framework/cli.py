@@ -258,7 +258,8 @@ def _print_results(results: list[Any], protocol: str) -> None:
 
     table = Table(title=f"results (protocol: {protocol})", title_justify="left")
     for column in ("method", "dataset", "sequence", "frames", "P", "R", "F1", "fps", "status"):
-        table.add_column(column, justify="right" if column in "frames P R F1 fps" else "left")
+        numeric = column in ("frames", "P", "R", "F1", "fps")
+        table.add_column(column, justify="right" if numeric else "left", overflow="fold")
     best = max((r.f1 for r in results if r.status == "ok"), default=None)
     for r in results:
         f1 = f"{r.f1:.3f}"
