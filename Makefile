@@ -18,7 +18,7 @@ $(VENV)/.installed: pyproject.toml | $(BIN)/python
 install: $(VENV)/.installed
 
 demo: install
-	$(BIN)/spot-bench run --methods fd
+	$(BIN)/spot-bench run --methods spot,mog2,fd
 
 test: install
 	$(BIN)/python -m pytest

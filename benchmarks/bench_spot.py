@@ -53,15 +53,19 @@ def main() -> None:
     parser.add_argument("--modes", default="chain,direct")
     args = parser.parse_args()
     stages = ["preprocessor", "registration", "background", "denoiser", "regions", "associator"]
-    print("| size | registration mode | " + " | ".join(stages)
-          + " | Spot total | MOG2 stage | MOG2 method | Spot / MOG2 stage | Spot / MOG2 method |")
+    print(
+        "| size | registration mode | "
+        + " | ".join(stages)
+        + " | Spot total | MOG2 stage | MOG2 method | Spot / MOG2 stage | Spot / MOG2 method |"
+    )
     print("|" + " --- |" * (len(stages) + 7))
     for size in (int(s) for s in args.sizes.split(",")):
         for mode in args.modes.split(","):
             row = measure(size, args.frames, mode)
             cells = [f"{row[f'spot.{k}']:.1f}" for k in stages]
             print(
-                f"| {size} | {mode} | " + " | ".join(cells)
+                f"| {size} | {mode} | "
+                + " | ".join(cells)
                 + f" | {row['spot']:.1f} | {row['mog2.background']:.1f} | {row['mog2']:.1f}"
                 + f" | {row['spot'] / row['mog2.background']:.2f}x"
                 + f" | {row['spot'] / row['mog2']:.2f}x |",

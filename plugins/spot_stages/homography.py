@@ -123,7 +123,10 @@ class HomographyConfig(StageConfig):
     n: int = Field(1000, ge=8, le=100_000, description="keypoints kept by SSC per frame")
     ssc_tolerance: float = Field(0.1, gt=0, lt=1, description="SSC tolerance on n")
     ssc_candidates: int = Field(
-        5, ge=1, le=1000, description="SSC sees only the strongest ssc_candidates * n FAST keypoints"
+        5,
+        ge=1,
+        le=1000,
+        description="SSC sees only the strongest ssc_candidates * n FAST keypoints",
     )
     match_fraction: float = Field(
         0.3, gt=0, le=1, description="best fraction of the matches (by distance) kept"
