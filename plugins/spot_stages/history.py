@@ -152,7 +152,7 @@ class History:
         for i in range(pairs, 0, -1):  # newest pair first
             changed = cv2.absdiff(quantized[i], quantized[i - 1]) > 1
             changes += changed
-            difference = cv2.absdiff(window[i], window[i - 1])
+            difference = np.asarray(cv2.absdiff(window[i], window[i - 1]))
             difference[~changed] = 0  # D_i[M_i] <- 0 where the pair is stable
             dissimilarity += difference
             fill = ~changed & ~has_value
