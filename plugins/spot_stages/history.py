@@ -152,9 +152,9 @@ class History:
         for i in range(pairs, 0, -1):  # newest pair first
             changed = cv2.absdiff(quantized[i], quantized[i - 1]) > 1
             changes += changed
-            difference = np.asarray(cv2.absdiff(window[i], window[i - 1]))
+            difference: np.ndarray = cv2.absdiff(window[i], window[i - 1])
             difference[~changed] = 0  # D_i[M_i] <- 0 where the pair is stable
-            dissimilarity += difference
+            np.add(dissimilarity, difference, out=dissimilarity)
             fill = ~changed & ~has_value
             np.copyto(background, window[i - 1], where=fill)  # I_ij <- H'_i[M_ij], older
             has_value |= fill
