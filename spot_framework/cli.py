@@ -9,6 +9,7 @@ from __future__ import annotations
 import json
 import sys
 from collections.abc import Callable, Sequence
+from pathlib import Path
 from typing import Any, TypeVar
 
 import click
@@ -166,7 +167,7 @@ def list_command(verbose: bool, as_json: bool) -> None:
         console.print(table)
 
 
-DEFAULT_DATASETS = "synthetic-squares"
+DEFAULT_DATASETS = "synthetic-viso,synthetic-baboon"
 
 
 @cli.command()
@@ -279,6 +280,90 @@ def _print_results(results: list[Any], protocol: str) -> None:
     _console().print(table)
 
 
+@cli.group()
+def dataset() -> None:
+    """Make synthetic sequences in VISO's layout; print dataset statistics."""
+
+
+@dataset.command("make")
+@click.argument("preset")
+@click.option(
+    "--out",
+    "out",
+    required=True,
+    type=click.Path(file_okay=False, path_type=Path),
+    help="Folder to write img/, gt/gt.txt and seqinfo.ini into.",
+)
+@click.option(
+    "--quality",
+    default=95,
+    show_default=True,
+    type=click.IntRange(1, 100),
+    help="JPEG quality of the written frames.",
+)
+def dataset_make(preset: str, out: Path, quality: int) -> None:
+    """Write a synthetic scene (viso or baboon, with options: viso:frames=60,seed=2)."""
+    from spot_framework.datasets.base import open_dataset
+    from spot_framework.datasets.stats import export_viso
+
+    kind, _, options = preset.partition(":")
+    if kind in ("viso", "baboon"):
+        kind = f"synthetic-{kind}"
+    if not kind.startswith("synthetic-"):
+        raise click.UsageError(f"PRESET must be viso or baboon (with options), got {preset!r}")
+    spec = f"{kind}:{options}" if options else kind
+    sequences = list(open_dataset(spec).sequences())
+    for sequence in sequences:
+        target = out if len(sequences) == 1 else out / sequence.name
+        export_viso(sequence, target, quality=quality)
+        click.echo(f"wrote {sequence.num_frames} frames of {sequence.name} to {target}")
+
+
+@dataset.command("stats")
+@click.argument("spec")
+@click.option("--json", "as_json", is_flag=True, help="Print JSON.")
+@click.option("--no-luminance", is_flag=True, help="Skip reading frames (counts only).")
+def dataset_stats(spec: str, as_json: bool, no_luminance: bool) -> None:
+    """Frames, size, tracks, boxes per frame, mean target size and luminance."""
+    from spot_framework.datasets.base import open_dataset
+    from spot_framework.datasets.stats import sequence_stats
+
+    rows = [
+        sequence_stats(s, with_luminance=not no_luminance).as_dict()
+        for s in open_dataset(spec).sequences()
+    ]
+    if as_json:
+        click.echo(json.dumps(rows, indent=2))
+        return
+    from rich.table import Table
+
+    table = Table(title=f"dataset {spec}", title_justify="left")
+    for header in (
+        "sequence",
+        "frames",
+        "size",
+        "tracks",
+        "boxes",
+        "per frame",
+        "mean w x h",
+        "luminance",
+    ):
+        table.add_column(header, overflow="fold")
+    for row in rows:
+        lum = row["mean_luminance"]
+        table.add_row(
+            str(row["sequence"]),
+            str(row["frames"]),
+            f"{row['width']}x{row['height']}",
+            str(row["tracks"]),
+            str(row["boxes"]),
+            f"{row['boxes_per_frame']:.1f}",
+            f"{row['mean_width']:.1f} x {row['mean_height']:.1f}",
+            "-" if lum is None else f"{lum:.3f}",
+        )
+    _console().print(table)
+
+
 def _reserved(name: str, issue: str) -> None:
     @cli.command(name, context_settings={"ignore_unknown_options": True})
     @click.argument("args", nargs=-1, type=click.UNPROCESSED)
@@ -289,7 +374,6 @@ def _reserved(name: str, issue: str) -> None:
 
 
 _reserved("evaluate", "scoring of MOTChallenge result files")
-_reserved("dataset", "dataset export and statistics")
 _reserved("tune", "design-space exploration")
 
 

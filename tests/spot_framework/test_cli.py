@@ -52,7 +52,7 @@ def test_usage_errors_exit_2_without_traceback(capsys):
     assert code == 2 and "Traceback" not in err
 
 
-@pytest.mark.parametrize("command", ["evaluate", "dataset", "tune"])
+@pytest.mark.parametrize("command", ["evaluate", "tune"])
 def test_reserved_commands_say_so(capsys, command):
     code, _, err = run_cli(capsys, command)
     assert code == 2 and "not available yet" in err
@@ -68,8 +68,10 @@ def test_console_script_is_installed():
     assert result.stdout.startswith("spot-framework ")
 
 
-def test_run_scores_fd_on_the_default_data(capsys):
-    code, out, _ = run_cli(capsys, "run", "--methods", "fd", "--json")
+def test_run_scores_fd_on_squares(capsys):
+    code, out, _ = run_cli(
+        capsys, "run", "--methods", "fd", "--datasets", "synthetic-squares", "--json"
+    )
     assert code == 0
     (cell,) = json.loads(out)
     assert cell["method"] == "fd" and cell["status"] == "ok"

@@ -1,0 +1,171 @@
+"""``cvat:PATH``: CVAT "for video 1.1" XML tracks plus the video (the baboon layout).
+
+``PATH`` is the XML file, or a folder holding one ``.xml`` file and either a video
+file or a folder of frames. Boxes with ``outside="1"`` are absent; ``occluded="1"``
+boxes are kept (``drop_occluded=true`` drops them). Frames are renumbered from the
+first kept frame. ``thesis=true`` applies the thesis's selection: frames 90 to 419 and
+only the boxes that move, a box moving when its IoU with the same track somewhere
+within 20 frames before or 30 after is at most 0.425.
+"""
+
+from __future__ import annotations
+
+import xml.etree.ElementTree as ElementTree
+from pathlib import Path
+
+import numpy as np
+from pydantic import Field
+
+from spot_framework.datasets.base import GroundTruth
+from spot_framework.datasets.loaders import (
+    IMAGE_SUFFIXES,
+    FolderDataset,
+    ImageSequence,
+    LoaderOptions,
+    VideoSequence,
+    _images_in,
+    _parse,
+)
+from spot_framework.errors import DataError, UsageError
+from spot_framework.geometry import iou_matrix
+
+VIDEO_SUFFIXES = {".mp4", ".avi", ".mov", ".mkv", ".m4v", ".mpg", ".mpeg"}
+THESIS_RANGE = (90, 419)
+
+
+class CvatOptions(LoaderOptions):
+    thesis: bool = Field(False, description="frames 90-419 and moving boxes only, as the thesis")
+    first: int | None = Field(None, ge=1, description="first frame kept (1-based)")
+    last: int | None = Field(None, ge=1, description="last frame kept (1-based, inclusive)")
+    moving_only: bool = Field(False, description="keep only the boxes that move")
+    drop_occluded: bool = Field(False, description="drop boxes marked occluded")
+
+
+def read_cvat_tracks(path: Path, *, drop_occluded: bool = False) -> GroundTruth:
+    """All present boxes of a CVAT video XML, 0-based frames as CVAT numbers them."""
+    try:
+        tree = ElementTree.parse(path)
+    except FileNotFoundError:
+        raise DataError(f"{path}: no such file") from None
+    except ElementTree.ParseError as error:
+        line = error.position[0] if hasattr(error, "position") else "?"
+        raise DataError(f"{path}:{line}: not well-formed XML: {error}") from None
+    root = tree.getroot()
+    if root.tag != "annotations":
+        raise DataError(
+            f"{path}: not a CVAT annotation file (root element <{root.tag}>, expected "
+            "<annotations> as CVAT's 'for video 1.1' export writes)"
+        )
+    tracks = root.findall("track")
+    if not tracks and root.find("image") is not None:
+        raise DataError(
+            f"{path}: CVAT 'for images' export (per-image boxes, no tracks); export the "
+            "task as 'CVAT for video 1.1'"
+        )
+    size = root.find("meta/task/size")
+    count = int(size.text) if size is not None and size.text else None
+    frames, ids, boxes = [], [], []
+    for track in tracks:
+        ident = int(track.get("id", "0"))
+        for box in track.findall("box"):
+            if box.get("outside") == "1":
+                continue
+            if drop_occluded and box.get("occluded") == "1":
+                continue
+            try:
+                frame = int(box.get("frame", ""))
+                coords = [float(box.get(k, "")) for k in ("xtl", "ytl", "xbr", "ybr")]
+            except ValueError:
+                raise DataError(
+                    f"{path}: track {ident}: a <box> lacks a numeric frame/xtl/ytl/xbr/ybr"
+                ) from None
+            frames.append(frame)
+            ids.append(ident)
+            boxes.append(coords)
+    last = max(frames, default=-1) + 1
+    return GroundTruth(
+        np.array(frames, np.int64),
+        np.array(ids, np.int64),
+        np.array(boxes, np.float64).reshape(-1, 4),
+        max(count or 0, last),
+    )
+
+
+def moving_boxes(
+    truth: GroundTruth, *, before: int = 20, after: int = 30, threshold: float = 0.425
+) -> np.ndarray:
+    """Which boxes move: IoU with the same track within the window is at most ``threshold``."""
+    moving = np.zeros(len(truth), bool)
+    for ident in truth.track_ids:
+        rows = np.nonzero(truth.ids == ident)[0]
+        frames = truth.frames[rows]
+        iou = iou_matrix(truth.xyxy[rows], truth.xyxy[rows])
+        near = (frames[None, :] >= frames[:, None] - before) & (
+            frames[None, :] <= frames[:, None] + after
+        )
+        moving[rows] = np.any(near & (iou <= threshold), axis=1)
+    return moving
+
+
+def open_cvat(argument: str | None, options: dict[str, str]) -> FolderDataset:
+    """Factory of the ``cvat`` dataset kind."""
+    if not argument:
+        raise UsageError("cvat needs a path: cvat:/data/baboons (XML plus video or frames)")
+    parsed = _parse(CvatOptions, "cvat", options)
+    assert isinstance(parsed, CvatOptions)
+    path = Path(argument)
+    if not path.exists():
+        raise DataError(f"{path}: no such file or folder")
+    folder = path.parent if path.is_file() else path
+    xml = path if path.is_file() else None
+    if xml is None:
+        candidates = sorted(folder.glob("*.xml"))
+        if len(candidates) != 1:
+            raise DataError(f"{folder}: expected one CVAT .xml file, found {len(candidates)}")
+        xml = candidates[0]
+    truth = read_cvat_tracks(xml, drop_occluded=parsed.drop_occluded)
+    first, last = THESIS_RANGE if parsed.thesis else (None, None)
+    first = parsed.first or first or 1
+    last = parsed.last or last or truth.num_frames
+    if last < first:
+        raise UsageError(f"cvat: last frame {last} is before first frame {first}")
+    keep = (truth.frames >= first - 1) & (truth.frames <= last - 1)
+    if parsed.moving_only or parsed.thesis:
+        keep &= moving_boxes(truth)
+    count = last - first + 1
+    renumbered = GroundTruth(
+        truth.frames[keep] - (first - 1), truth.ids[keep], truth.xyxy[keep], count
+    )
+    videos = sorted(p for p in folder.iterdir() if p.suffix.lower() in VIDEO_SUFFIXES)
+    max_size = parsed.max_size or 55.0
+    sequence: ImageSequence | VideoSequence
+    if videos:
+        sequence = VideoSequence(
+            xml.stem,
+            videos[0],
+            ground_truth=renumbered,
+            max_target_size=max_size,
+            on_error=parsed.on_error,
+            first=first - 1,
+            count=count,
+        )
+    else:
+        frames_dir = next(
+            (
+                p
+                for p in sorted(folder.iterdir())
+                if p.is_dir() and any(q.suffix.lower() in IMAGE_SUFFIXES for q in p.iterdir())
+            ),
+            None,
+        )
+        if frames_dir is None:
+            raise DataError(f"{folder}: no video file and no folder of frames beside {xml.name}")
+        paths = _images_in(frames_dir)[first - 1 : last]
+        sequence = ImageSequence(
+            xml.stem,
+            paths,
+            ground_truth=renumbered,
+            max_target_size=max_size,
+            on_error=parsed.on_error,
+        )
+    return FolderDataset(f"cvat:{path}", [sequence])

@@ -1,0 +1,331 @@
+"""Loaders for data as its owners distribute it: VISO, MOTChallenge, CVAT, video, images.
+
+Spec syntax (see :mod:`spot_framework.datasets.base`)::
+
+    viso:/data/VISO                        every car video of a VISO root
+    viso:/data/VISO:videos=thesis          car/003..009, the thesis's "Video 1..7"
+    viso:/data/VISO:videos=test            002, 003, 005, 006, 008, 009, 010
+    viso:/data/VISO:videos=003-005,class=car
+    viso:/data/VISO/mot/car/003            one sequence directory
+    mot:/data/MOT17/train                  a MOTChallenge split (or one sequence)
+    cvat:/data/baboons:thesis=true         CVAT XML + video or frames
+    video:clip.mp4                         any file OpenCV reads (no ground truth)
+    images:/data/frames                    sorted image files (no ground truth)
+
+Common options: ``on_error=stop|skip`` (an unreadable frame stops the run, or is
+skipped with a warning; never a silent gap), ``max_size=PX`` (scoring default).
+"""
+
+from __future__ import annotations
+
+import configparser
+import re
+import warnings
+from collections.abc import Iterator
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Literal
+
+import cv2
+import numpy as np
+from pydantic import BaseModel, ConfigDict, Field
+
+from spot_framework.datasets.base import GroundTruth
+from spot_framework.datasets.mot import read_mot_file
+from spot_framework.errors import DataError, UsageError
+from spot_framework.types import Frame
+
+IMAGE_SUFFIXES = {".jpg", ".jpeg", ".png", ".bmp", ".tif", ".tiff", ".webp"}
+THESIS_VIDEOS = ("003", "004", "005", "006", "007", "008", "009")
+TEST_VIDEOS = ("002", "003", "005", "006", "008", "009", "010")
+
+
+class FrameReadWarning(UserWarning):
+    """A frame could not be read and was skipped (``on_error=skip``)."""
+
+
+class LoaderOptions(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+    on_error: Literal["stop", "skip"] = Field(
+        "stop", description="an unreadable frame stops the run, or is skipped with a warning"
+    )
+    max_size: float | None = Field(None, gt=0, description="scoring max target size, px")
+
+
+class VisoOptions(LoaderOptions):
+    videos: str | None = Field(
+        None, description="'thesis', 'test', a range '003-009' or a list '3;5;8'"
+    )
+    # 'class' is a Python keyword: the option is spelt class=..., the field cls
+    cls: str = Field("car", alias="class", description="VISO class folder under mot/")
+
+
+def _parse(model: type[BaseModel], kind: str, options: dict[str, str]) -> BaseModel:
+    from spot_framework.datasets.synthetic import parse_options
+
+    return parse_options(model, kind, options)
+
+
+@dataclass
+class ImageSequence:
+    """Frames from sorted image files, read one at a time."""
+
+    name: str
+    paths: list[Path]
+    fps: float = 10.0
+    ground_truth: GroundTruth | None = None
+    max_target_size: float | None = None
+    on_error: str = "stop"
+    _size: tuple[int, int] | None = field(default=None, repr=False)
+
+    @property
+    def num_frames(self) -> int:
+        return len(self.paths)
+
+    @property
+    def size(self) -> tuple[int, int]:
+        if self._size is None:
+            first = self._read(self.paths[0])
+            if first is None:
+                raise DataError(f"{self.paths[0]}: unreadable or truncated image")
+            self._size = (int(first.shape[0]), int(first.shape[1]))
+        return self._size
+
+    @staticmethod
+    def _read(path: Path) -> np.ndarray | None:
+        data = np.fromfile(path, dtype=np.uint8) if path.exists() else None
+        if data is None or data.size == 0:
+            return None
+        image = cv2.imdecode(data, cv2.IMREAD_COLOR)
+        return None if image is None else np.asarray(image)
+
+    def frames(self) -> Iterator[Frame]:
+        expected = None
+        for index, path in enumerate(self.paths):
+            image = self._read(path)
+            if image is None:
+                message = f"{path}: unreadable or truncated image (frame {index + 1})"
+                if self.on_error == "stop":
+                    raise DataError(message + "; use on_error=skip to skip such frames")
+                warnings.warn(message + ": skipped", FrameReadWarning, stacklevel=2)
+                continue
+            if expected is None:
+                expected = image.shape[:2]
+            elif image.shape[:2] != expected:
+                raise DataError(
+                    f"{path}: frame {index + 1} is {image.shape[1]}x{image.shape[0]}, "
+                    f"the sequence's first frame {expected[1]}x{expected[0]}"
+                )
+            yield Frame(index=index, image=image, timestamp=index / self.fps)
+
+
+@dataclass
+class VideoSequence:
+    """Frames decoded from a video file, one at a time."""
+
+    name: str
+    path: Path
+    ground_truth: GroundTruth | None = None
+    max_target_size: float | None = None
+    on_error: str = "stop"
+    first: int = 0
+    count: int | None = None
+
+    def __post_init__(self) -> None:
+        capture = cv2.VideoCapture(str(self.path))
+        if not capture.isOpened():
+            raise DataError(f"{self.path}: OpenCV cannot open this video")
+        self._frames = int(capture.get(cv2.CAP_PROP_FRAME_COUNT))
+        self._fps = float(capture.get(cv2.CAP_PROP_FPS)) or 10.0
+        self._size = (
+            int(capture.get(cv2.CAP_PROP_FRAME_HEIGHT)),
+            int(capture.get(cv2.CAP_PROP_FRAME_WIDTH)),
+        )
+        capture.release()
+
+    @property
+    def num_frames(self) -> int:
+        available = max(self._frames - self.first, 0)
+        return available if self.count is None else min(self.count, available)
+
+    @property
+    def size(self) -> tuple[int, int]:
+        return self._size
+
+    @property
+    def fps(self) -> float:
+        return self._fps
+
+    def frames(self) -> Iterator[Frame]:
+        capture = cv2.VideoCapture(str(self.path))
+        try:
+            if self.first:
+                capture.set(cv2.CAP_PROP_POS_FRAMES, self.first)
+            for index in range(self.num_frames):
+                ok, image = capture.read()
+                if not ok:
+                    message = f"{self.path}: frame {self.first + index + 1} cannot be decoded"
+                    if self.on_error == "stop":
+                        raise DataError(message + "; use on_error=skip to skip such frames")
+                    warnings.warn(message + ": skipped", FrameReadWarning, stacklevel=2)
+                    continue
+                yield Frame(index=index, image=image, timestamp=index / self.fps)
+        finally:
+            capture.release()
+
+
+def _images_in(folder: Path) -> list[Path]:
+    if not folder.is_dir():
+        raise DataError(f"{folder}: no such folder")
+    paths = sorted(p for p in folder.iterdir() if p.suffix.lower() in IMAGE_SUFFIXES)
+    if not paths:
+        raise DataError(f"{folder}: no images ({', '.join(sorted(IMAGE_SUFFIXES))}) in this folder")
+    return paths
+
+
+def _seqinfo(directory: Path) -> dict[str, str]:
+    ini = directory / "seqinfo.ini"
+    if not ini.is_file():
+        return {}
+    parser = configparser.ConfigParser()
+    try:
+        parser.read(ini, encoding="utf-8")
+    except configparser.Error as error:
+        raise DataError(f"{ini}: not a valid seqinfo.ini: {error}") from None
+    return dict(parser["Sequence"]) if parser.has_section("Sequence") else {}
+
+
+def mot_sequence(
+    directory: Path, *, options: LoaderOptions, default_max_size: float | None, name: str
+) -> ImageSequence:
+    """A MOTChallenge-layout sequence: ``seqinfo.ini``, ``img1/`` (or imDir), ``gt/gt.txt``."""
+    info = _seqinfo(directory)
+    candidates = [info["imdir"]] if "imdir" in info else ["img1", "img"]
+    folder = next((directory / c for c in candidates if (directory / c).is_dir()), None)
+    if folder is None:
+        raise DataError(f"{directory}: no image folder ({' or '.join(candidates)})")
+    paths = _images_in(folder)
+    fps = float(info.get("framerate", 10))
+    sequence = ImageSequence(
+        name,
+        paths,
+        fps=fps,
+        on_error=options.on_error,
+        max_target_size=options.max_size or default_max_size,
+    )
+    gt = directory / "gt" / "gt.txt"
+    if gt.is_file():
+        if "imheight" in info and "imwidth" in info:
+            size = (int(info["imheight"]), int(info["imwidth"]))
+        else:
+            size = sequence.size
+        sequence.ground_truth = read_mot_file(gt, num_frames=len(paths), frame_size=size)
+    return sequence
+
+
+@dataclass
+class FolderDataset:
+    """Sequences found under a folder by a loader."""
+
+    name: str
+    found: list[ImageSequence | VideoSequence]
+
+    def sequences(self) -> Iterator[ImageSequence | VideoSequence]:
+        yield from self.found
+
+
+def _select_videos(selection: str | None, available: list[str]) -> list[str]:
+    if selection is None:
+        return available
+    if selection == "thesis":
+        wanted = list(THESIS_VIDEOS)
+    elif selection == "test":
+        wanted = list(TEST_VIDEOS)
+    elif re.fullmatch(r"\d+-\d+", selection):
+        lo, hi = (int(v) for v in selection.split("-"))
+        wanted = [f"{v:03d}" for v in range(lo, hi + 1)]
+    else:
+        wanted = [f"{int(v):03d}" for v in re.split(r"[;+ ]", selection) if v]
+    missing = [w for w in wanted if w not in available]
+    if missing:
+        raise UsageError(
+            f"VISO videos {', '.join(missing)} are not in this root; it has "
+            f"{', '.join(available) or 'none'}"
+        )
+    return wanted
+
+
+def open_viso(argument: str | None, options: dict[str, str]) -> FolderDataset:
+    """``viso:PATH``: a VISO root (``mot/<class>/<NNN>``) or one sequence directory."""
+    if not argument:
+        raise UsageError("viso needs a path: viso:/data/VISO or viso:/data/VISO/mot/car/003")
+    parsed = _parse(VisoOptions, "viso", options)
+    assert isinstance(parsed, VisoOptions)
+    root = Path(argument)
+    if not root.exists():
+        raise DataError(f"{root}: no such VISO folder")
+    if (root / "gt").is_dir() or _seqinfo(root) or (root / "img").is_dir():
+        found = [mot_sequence(root, options=parsed, default_max_size=35.0, name=root.name)]
+        return FolderDataset(f"viso:{root}", list(found))
+    base = root / "mot" / parsed.cls if (root / "mot").is_dir() else root
+    if not base.is_dir():
+        raise DataError(f"{base}: no such folder (a VISO root has mot/{parsed.cls}/NNN)")
+    available = sorted(p.name for p in base.iterdir() if p.is_dir())
+    chosen = _select_videos(parsed.videos, available)
+    found = [
+        mot_sequence(base / v, options=parsed, default_max_size=35.0, name=f"{parsed.cls}-{v}")
+        for v in chosen
+    ]
+    return FolderDataset(f"viso:{root}", list(found))
+
+
+def open_mot(argument: str | None, options: dict[str, str]) -> FolderDataset:
+    """``mot:PATH``: a MOTChallenge split folder, or one sequence folder."""
+    if not argument:
+        raise UsageError("mot needs a path: mot:/data/MOT17/train")
+    parsed = _parse(LoaderOptions, "mot", options)
+    assert isinstance(parsed, LoaderOptions)
+    root = Path(argument)
+    if not root.is_dir():
+        raise DataError(f"{root}: no such folder")
+    if _seqinfo(root) or (root / "img1").is_dir():
+        directories = [root]
+    else:
+        directories = sorted(
+            p for p in root.iterdir() if p.is_dir() and (_seqinfo(p) or (p / "img1").is_dir())
+        )
+        if not directories:
+            raise DataError(f"{root}: no MOTChallenge sequences (folders with seqinfo.ini/img1)")
+    found = [
+        mot_sequence(d, options=parsed, default_max_size=None, name=d.name) for d in directories
+    ]
+    return FolderDataset(f"mot:{root}", list(found))
+
+
+def open_images(argument: str | None, options: dict[str, str]) -> FolderDataset:
+    """``images:DIR``: sorted image files, no ground truth."""
+    if not argument:
+        raise UsageError("images needs a folder: images:/data/frames")
+    parsed = _parse(LoaderOptions, "images", options)
+    assert isinstance(parsed, LoaderOptions)
+    folder = Path(argument)
+    sequence = ImageSequence(
+        folder.name, _images_in(folder), on_error=parsed.on_error, max_target_size=parsed.max_size
+    )
+    return FolderDataset(f"images:{folder}", [sequence])
+
+
+def open_video(argument: str | None, options: dict[str, str]) -> FolderDataset:
+    """``video:FILE``: any video OpenCV reads, no ground truth."""
+    if not argument:
+        raise UsageError("video needs a file: video:clip.mp4")
+    parsed = _parse(LoaderOptions, "video", options)
+    assert isinstance(parsed, LoaderOptions)
+    path = Path(argument)
+    if not path.is_file():
+        raise DataError(f"{path}: no such video file")
+    sequence = VideoSequence(
+        path.stem, path, on_error=parsed.on_error, max_target_size=parsed.max_size
+    )
+    return FolderDataset(f"video:{path}", [sequence])

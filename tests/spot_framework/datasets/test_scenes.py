@@ -1,0 +1,80 @@
+"""The built-in synthetic scenes: determinism, statistics, export round trip."""
+
+from __future__ import annotations
+
+import hashlib
+
+import numpy as np
+import pytest
+
+from spot_framework.cli import main
+from spot_framework.datasets import open_dataset
+from spot_framework.datasets.stats import sequence_stats
+
+
+def digest(spec: str) -> str:
+    (sequence,) = open_dataset(spec).sequences()
+    h = hashlib.sha256()
+    for frame in sequence.frames():
+        h.update(frame.image.tobytes())
+    return h.hexdigest()
+
+
+@pytest.mark.parametrize("kind", ["synthetic-viso", "synthetic-baboon"])
+def test_same_seed_same_bytes(kind):
+    assert digest(f"{kind}:frames=4,size=128,seed=5") == digest(f"{kind}:frames=4,size=128,seed=5")
+    assert digest(f"{kind}:frames=4,size=128,seed=5") != digest(f"{kind}:frames=4,size=128,seed=6")
+
+
+@pytest.mark.parametrize(
+    ("spec", "size", "lum"),
+    [
+        ("synthetic-viso:frames=12,seed=1", (6, 7), 0.18),
+        ("synthetic-baboon:frames=12,seed=1", (25, 23), 0.13),
+    ],
+)
+def test_statistics_match_the_thesis_within_25_percent(spec, size, lum):
+    (sequence,) = open_dataset(spec).sequences()
+    stats = sequence_stats(sequence)
+    assert stats.boxes > 20
+    # thesis: mean target w x h (VISO 6x7, baboons 25x23); compare the area and each side
+    assert abs(stats.mean_width * stats.mean_height / (size[0] * size[1]) - 1) < 0.25
+    assert abs(stats.mean_luminance / lum - 1) < 0.25
+
+
+def test_viso_scene_has_what_it_claims():
+    (sequence,) = open_dataset("synthetic-viso:frames=40,seed=2").sequences()
+    truth = sequence.ground_truth
+    assert sequence.max_target_size == 35.0
+    wh = truth.xyxy[:, 2:] - truth.xyxy[:, :2]
+    assert wh.min() >= 1 and wh.max() <= 14
+    # some cars enter or leave: their tracks do not span the whole sequence
+    spans = [np.ptp(truth.frames[truth.ids == i]) + 1 for i in truth.track_ids]
+    assert min(spans) < 40
+    # parked look-alikes are drawn but never in the ground truth
+    assert len(sequence._parked) >= 1
+
+
+def test_make_then_stats_round_trips(tmp_path, capsys):
+    out = tmp_path / "made"
+    main(["dataset", "make", "viso:frames=6,size=128,seed=3", "--out", str(out)])
+    assert (out / "img" / "000001.jpg").is_file() and (out / "gt" / "gt.txt").is_file()
+    (original,) = open_dataset("synthetic-viso:frames=6,size=128,seed=3").sequences()
+    (loaded,) = open_dataset(f"viso:{out}").sequences()
+    assert loaded.num_frames == original.num_frames == 6
+    assert np.array_equal(loaded.ground_truth.xyxy, original.ground_truth.xyxy)
+    assert np.array_equal(loaded.ground_truth.ids, original.ground_truth.ids)
+    capsys.readouterr()
+    main(["dataset", "stats", f"viso:{out}", "--json", "--no-luminance"])
+    assert '"frames": 6' in capsys.readouterr().out
+
+
+def test_real_trajectories_drive_the_targets(tmp_path):
+    from pathlib import Path
+
+    gt = Path(__file__).parents[2] / "data" / "viso-gt" / "car-001" / "gt" / "gt.txt"
+    (sequence,) = open_dataset(f"synthetic-viso:frames=5,size=1024,trajectories={gt}").sequences()
+    truth = sequence.ground_truth
+    # real density: car-001 has about 120 cars per frame, a few fall outside our frame
+    assert truth.track_ids.size >= 90
+    assert len(truth.for_frame(0)) >= 90
