@@ -85,7 +85,9 @@ def run_cell(
         result.status = "failed"
         result.error = f"{type(error).__name__}: {error}{where}"
     result.seconds = time.perf_counter() - start
-    result.fps = result.frames / result.seconds if result.seconds > 0 else 0.0
+    # fps of the method itself: reading or rendering the frames is not its cost
+    busy = sum(stage_seconds.values())
+    result.fps = result.frames / busy if busy > 0 else 0.0
     result.stage_seconds = stage_seconds
     if truth is not None and result.status == "ok":
         # frames the method never produced (none when it ran to the end) are misses

@@ -364,6 +364,53 @@ def dataset_stats(spec: str, as_json: bool, no_luminance: bool) -> None:
     _console().print(table)
 
 
+
+@cli.command()
+@click.option("--gt", "gt", required=True, type=click.Path(path_type=Path),
+              help="Ground truth: a gt.txt, a sequence folder, or a folder of sequences.")
+@click.option("--pred", "pred", required=True, type=click.Path(path_type=Path),
+              help="Predictions: a result file, or a folder of SEQ.txt files.")
+@click.option("--protocol", default="final", show_default=True,
+              help="final, problem1, problem2, iou:T or distance:D.")
+@click.option("--max-size", type=click.FloatRange(min=0, min_open=True), default=None,
+              help="Largest detection width/height counted (problem2, final).")
+@click.option("--mot-threshold", default="any", show_default=True,
+              help="IoU for a MOT match: 'any' overlap (VISO) or e.g. 0.5 (MOTChallenge).")
+@click.option("--json", "as_json", is_flag=True, help="Print JSON.")
+def evaluate(gt: Path, pred: Path, protocol: str, max_size: float | None,
+             mot_threshold: str, as_json: bool) -> None:
+    """Score MOTChallenge result files (ours or anyone's) against ground truth."""
+    from spot_framework.scoring.detection import parse_protocol
+    from spot_framework.scoring.evaluate import evaluate as run_evaluation
+    from spot_framework.scoring.sequence import parse_mot_threshold
+
+    report = run_evaluation(gt, pred, protocol=parse_protocol(protocol), max_size=max_size,
+                            mot_threshold=parse_mot_threshold(mot_threshold))
+    if as_json:
+        click.echo(json.dumps(report, indent=2, default=float))
+        return
+    from rich.table import Table
+
+    table = Table(title=f"protocol {protocol}, max size {max_size}, MOT threshold "
+                        f"{mot_threshold}", title_justify="left")
+    table.add_column("sequence", overflow="fold")
+    shown = ("tp", "fp", "fn", "precision", "recall", "f1", "mota", "idf1", "idsw", "hota")
+    for key in shown:
+        table.add_column(key, justify="right")
+    rows = list(report["sequences"].items()) + [("combined", report["combined"])]
+    for name, row in rows:
+        table.add_row(name, *(_fmt(row.get(k)) for k in shown))
+    _console().print(table)
+
+
+def _fmt(value: Any) -> str:
+    if value is None:
+        return "-"
+    if isinstance(value, float):
+        return f"{value:.3f}"
+    return str(value)
+
+
 def _reserved(name: str, issue: str) -> None:
     @cli.command(name, context_settings={"ignore_unknown_options": True})
     @click.argument("args", nargs=-1, type=click.UNPROCESSED)
@@ -373,7 +420,6 @@ def _reserved(name: str, issue: str) -> None:
     command.help = f"(Reserved) {issue}."
 
 
-_reserved("evaluate", "scoring of MOTChallenge result files")
 _reserved("tune", "design-space exploration")
 
 

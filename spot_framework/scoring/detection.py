@@ -13,6 +13,12 @@ The thesis (Crutchfield 2023, Section 3.4.2.1) defines three objective functions
     As ``problem2``, and each ground-truth box is matched by at most one detection:
     the one with the largest IoU. Every other detection is a false positive.
 
+``iou:T`` and ``distance:D``
+    The protocols of the later VISO detection papers (DSFNet, HiEUM): one-to-one
+    Hungarian matching (``scipy.optimize.linear_sum_assignment``) of detections to
+    ground-truth boxes, a pair allowed when its IoU is at least ``T`` or its centres
+    are at most ``D`` px apart; no size limit.
+
 Ties in ``final`` (two detections with the same IoU on one box) go to the detection
 whose box is first in ``(x1, y1, x2, y2)`` order, so the counts never depend on the
 order in which boxes are listed. A detection that is the best match of several
@@ -23,16 +29,18 @@ covering many).
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Literal
+import re
 
 import numpy as np
+from scipy.optimize import linear_sum_assignment
 
 from spot_framework.errors import UsageError
 from spot_framework.geometry import iou_matrix
 from spot_framework.types import FloatArray
 
-ProtocolName = Literal["problem1", "problem2", "final"]
-PROTOCOLS: tuple[ProtocolName, ...] = ("problem1", "problem2", "final")
+ProtocolName = str
+PROTOCOLS: tuple[str, ...] = ("final", "problem1", "problem2", "iou:T", "distance:D")
+_PARAMETRIC = re.compile(r"^(iou|distance):(\d+(\.\d*)?|\.\d+)$")
 
 
 @dataclass(frozen=True)
@@ -66,11 +74,28 @@ class DetectionCounts:
 
 
 def parse_protocol(name: str) -> ProtocolName:
-    """Check a protocol name."""
-    for protocol in PROTOCOLS:
-        if protocol == name:
-            return protocol
+    """Check a protocol name: ``final``, ``problem1``, ``problem2``, ``iou:T``, ``distance:D``."""
+    if name in ("final", "problem1", "problem2"):
+        return name
+    match = _PARAMETRIC.match(name)
+    if match:
+        value = float(match.group(2))
+        if match.group(1) == "iou" and not 0 < value <= 1:
+            raise UsageError(f"protocol {name!r}: the IoU threshold must be in (0, 1]")
+        if match.group(1) == "distance" and value <= 0:
+            raise UsageError(f"protocol {name!r}: the distance must be positive")
+        return name
     raise UsageError(f"unknown scoring protocol {name!r}; choose one of {', '.join(PROTOCOLS)}")
+
+
+def _hungarian(allowed: np.ndarray, cost: np.ndarray) -> int:
+    """Size of the cheapest maximum one-to-one matching among allowed pairs."""
+    if not allowed.any():
+        return 0
+    big = cost[allowed].max() + 1.0 if allowed.any() else 1.0
+    padded = np.where(allowed, cost, big * 1e6)
+    rows, cols = linear_sum_assignment(padded)
+    return int(allowed[rows, cols].sum())
 
 
 def _canonical(boxes: FloatArray) -> FloatArray:
@@ -94,12 +119,25 @@ def count_frame(
         Ground-truth boxes, ``xyxy``.
     detections : ndarray, shape (D, 4)
         Detected boxes, ``xyxy``.
-    protocol : {"problem1", "problem2", "final"}
+    protocol : {"final", "problem1", "problem2", "iou:T", "distance:D"}
     max_size : float, optional
         Largest allowed detection width or height (``problem2`` and ``final``).
     """
     truth = np.asarray(truth, dtype=np.float64).reshape(-1, 4)
     detections = _canonical(detections)
+    if ":" in protocol:
+        kind, _, value = protocol.partition(":")
+        threshold = float(value)
+        if kind == "iou":
+            iou = iou_matrix(truth, detections)
+            allowed, cost = iou >= threshold, 1.0 - iou
+        else:
+            centre_t = (truth[:, :2] + truth[:, 2:]) / 2
+            centre_d = (detections[:, :2] + detections[:, 2:]) / 2
+            cost = np.linalg.norm(centre_t[:, None] - centre_d[None], axis=2)
+            allowed = cost <= threshold
+        tp = _hungarian(allowed, cost) if len(truth) and len(detections) else 0
+        return DetectionCounts(tp, len(detections) - tp, len(truth) - tp)
     oversized = np.zeros(len(detections), bool)
     if protocol != "problem1" and max_size is not None and len(detections):
         wh = detections[:, 2:] - detections[:, :2]

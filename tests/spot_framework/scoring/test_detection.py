@@ -91,3 +91,50 @@ def test_f1_of_counts():
     assert counts.recall == pytest.approx(0.6)
     assert counts.f1 == pytest.approx(2 * 0.75 * 0.6 / 1.35)
     assert DetectionCounts().f1 == 0.0
+
+
+def test_hungarian_protocols():
+    truth = np.array([[0, 0, 10, 10], [20, 0, 30, 10]], float)
+    dets = np.array([[1, 1, 11, 11], [0, 0, 30, 10]], float)
+    # iou:0.5: only the first detection qualifies (IoU 0.68); the wide one has 0.33
+    assert count_frame(truth, dets, protocol="iou:0.5") == DetectionCounts(1, 1, 1)
+    # distance:5: centres (6,6) and (15,5): the first pairs with box 1 (1.4 px)
+    assert count_frame(truth, dets, protocol="distance:5") == DetectionCounts(1, 1, 1)
+    # distance:12: both can pair, one-to-one: the wide box goes to the second gt (10 px)
+    assert count_frame(truth, dets, protocol="distance:12") == DetectionCounts(2, 0, 0)
+
+
+def test_protocol_names_are_checked():
+    from spot_framework.errors import UsageError
+    from spot_framework.scoring.detection import parse_protocol
+
+    assert parse_protocol("iou:0.5") == "iou:0.5"
+    with pytest.raises(UsageError, match="unknown scoring protocol 'iou'"):
+        parse_protocol("iou")
+    with pytest.raises(UsageError, match=r"must be in \(0, 1\]"):
+        parse_protocol("iou:2")
+
+
+def test_pareto_front_and_ap_worked_example():
+    from spot_framework.scoring.ap import average_precision, pareto_front
+
+    # the worked example of docs/evaluation.md
+    points = [(0.9, 0.2), (0.8, 0.5), (0.5, 0.5), (0.6, 0.7), (0.3, 0.9), (0.2, 0.6)]
+    front = pareto_front(points)
+    assert front.tolist() == [[0.9, 0.2], [0.8, 0.5], [0.6, 0.7], [0.3, 0.9]]
+    assert average_precision(points) == pytest.approx(0.2 * 0.9 + 0.3 * 0.8 + 0.2 * 0.6
+                                                      + 0.2 * 0.3)
+    assert average_precision([]) == 0.0
+    assert average_precision([(1.0, 1.0)]) == 1.0
+
+
+@given(st.lists(st.tuples(st.floats(0, 1), st.floats(0, 1)), min_size=1, max_size=30))
+def test_front_points_are_not_dominated_and_ap_is_bounded(points):
+    from spot_framework.scoring.ap import average_precision, pareto_front
+
+    front = pareto_front(points)
+    for p, r in front:
+        assert not any((q >= p and s >= r) and (q > p or s > r) for q, s in points)
+    assert 0.0 <= average_precision(points) <= 1.0
+    # adding a point never lowers AP
+    assert average_precision([*points, (0.5, 0.5)]) >= average_precision(points) - 1e-12

@@ -1,0 +1,151 @@
+"""spot-bench evaluate reproduces motmetrics' own expected values and TrackEval's HOTA."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from spot_framework.cli import main
+from spot_framework.errors import DataError
+from spot_framework.scoring.evaluate import KEYS, evaluate
+from spot_framework.scoring.sequence import SequenceScorer
+
+DATA = Path(__file__).parents[2] / "data"
+
+# motmetrics' test suite (test_metrics.py, distth=0.5), the values its maintainers assert
+EXPECTED = {
+    "TUD-Campus": dict(idf1=0.557659, idp=0.729730, idr=0.451253, recall=0.582173,
+                       precision=0.941441, gt=8, mt=1, pt=6, ml=1, fp=13, fn=150, idsw=7,
+                       frag=7, mota=0.526462, motp=0.277201),
+    "TUD-Stadtmitte": dict(idf1=0.644619, idp=0.819760, idr=0.531142, recall=0.608997,
+                           precision=0.939920, gt=10, mt=5, pt=4, ml=1, fp=45, fn=452, idsw=7,
+                           frag=6, mota=0.564014, motp=0.345904),
+}
+
+
+def run_json(capsys, *args):
+    main(list(args))
+    return json.loads(capsys.readouterr().out)
+
+
+@pytest.mark.parametrize("name", list(EXPECTED))
+def test_motmetrics_expected_values(capsys, name):
+    folder = DATA / "motmetrics" / name
+    report = run_json(capsys, "evaluate", "--gt", str(folder / "gt.txt"), "--pred",
+                      str(folder / "test.txt"), "--mot-threshold", "0.5", "--protocol",
+                      "iou:0.5", "--json")
+    (row,) = report["sequences"].values()
+    want = EXPECTED[name]
+    for key in ("idf1", "idp", "idr", "mota", "motp"):
+        assert row[key] == pytest.approx(want[key], abs=1e-3), key
+    assert row["mot_recall"] == pytest.approx(want["recall"], abs=1e-3)
+    assert row["mot_precision"] == pytest.approx(want["precision"], abs=1e-3)
+    for key in ("mt", "pt", "ml", "idsw", "frag"):
+        assert row[key] == want[key], key
+    assert row["mt"] + row["pt"] + row["ml"] == want["gt"]
+    assert row["mot_fp"] == want["fp"] and row["mot_fn"] == want["fn"]
+    # the iou:0.5 detection protocol agrees with the MOT matching on FP and FN here
+    assert row["fp"] == want["fp"] and row["fn"] == want["fn"]
+    assert set(KEYS) <= set(row)
+
+
+GOLDEN = json.loads((DATA / "hota" / "golden.json").read_text())["sequences"]
+HOTA_CASES = {
+    "TUD-Campus": (DATA / "motmetrics/TUD-Campus/gt.txt", DATA / "motmetrics/TUD-Campus/test.txt"),
+    "TUD-Stadtmitte": (DATA / "motmetrics/TUD-Stadtmitte/gt.txt",
+                       DATA / "motmetrics/TUD-Stadtmitte/test.txt"),
+    "small-objects": (DATA / "hota/small_gt.txt", DATA / "hota/small_pred.txt"),
+}
+
+
+@pytest.mark.parametrize("name", list(HOTA_CASES))
+def test_hota_matches_trackeval(name):
+    gt, pred = HOTA_CASES[name]
+    row = next(iter(evaluate(gt, pred, mot_threshold=0.5)["sequences"].values()))
+    want = GOLDEN[name]
+    for ours, theirs in (("hota", "HOTA"), ("deta", "DetA"), ("assa", "AssA"),
+                         ("loca", "LocA"), ("hota0", "HOTA(0)")):
+        assert row[ours] == pytest.approx(want[theirs], abs=1e-6), ours
+    assert row["mota"] == pytest.approx(want["MOTA"], abs=1e-6)
+    assert row["idf1"] == pytest.approx(want["IDF1"], abs=1e-6)
+
+
+def test_perfect_predictions_score_one(tmp_path):
+    gt = DATA / "hota" / "small_gt.txt"
+    row = next(iter(evaluate(gt, gt, max_size=35)["sequences"].values()))
+    for key in ("precision", "recall", "f1", "mota", "idf1", "hota"):
+        assert row[key] == pytest.approx(1.0), key
+
+
+def test_directories_matched_by_name_and_combined(tmp_path):
+    gts, preds = tmp_path / "gt", tmp_path / "pred"
+    for name in ("a", "b"):
+        (gts / name / "gt").mkdir(parents=True)
+        (gts / name / "gt" / "gt.txt").write_text("1,1,0,0,4,4,1\n2,1,1,0,4,4,1\n")
+    preds.mkdir()
+    (preds / "a.txt").write_text("1,7,0,0,4,4,1\n2,7,1,0,4,4,1\n")
+    (preds / "b.txt").write_text("")  # empty: everything missed
+    report = evaluate(gts, preds)
+    assert report["sequences"]["a"]["tp"] == 2
+    assert report["sequences"]["b"]["fn"] == 2 and report["sequences"]["b"]["tp"] == 0
+    combined = report["combined"]
+    assert combined["tp"] == 2 and combined["fn"] == 2
+    assert combined["recall"] == pytest.approx(0.5)
+    assert combined["mean_recall"] == pytest.approx(0.5)
+
+
+def test_predictions_outside_the_ground_truth_are_false_positives(tmp_path):
+    (tmp_path / "gt.txt").write_text("1,1,0,0,4,4,1\n2,1,0,0,4,4,1\n")
+    (tmp_path / "pred.txt").write_text("1,1,0,0,4,4,1\n5,1,0,0,4,4,1\n")
+    with pytest.warns(UserWarning, match="1 predictions in frames past"):
+        report = evaluate(tmp_path / "gt.txt", tmp_path / "pred.txt")
+    row = report["combined"]
+    assert row["tp"] == 1 and row["fp"] == 1 and row["fn"] == 1
+
+
+@pytest.mark.parametrize(
+    ("content", "message"),
+    [("1,1,0,0,4\n", "columns"), ("1,1,a,0,4,4\n", "non-numeric"),
+     ("1,1,0,0,-1,4\n", "negative"), ("1,1,0,0,4,4\n1,1,0,0,4,4\n", "appears twice")],
+)
+def test_bad_prediction_files_exit_nonzero_with_file_and_line(tmp_path, capsys, content, message):
+    (tmp_path / "gt.txt").write_text("1,1,0,0,4,4,1\n")
+    (tmp_path / "pred.txt").write_text(content)
+    with pytest.raises(SystemExit) as exit_:
+        main(["evaluate", "--gt", str(tmp_path / "gt.txt"), "--pred", str(tmp_path / "pred.txt")])
+    assert exit_.value.code == 2
+    err = capsys.readouterr().err
+    assert "pred.txt:" in err and message in err and "Traceback" not in err
+
+
+def test_scorer_counts_warm_up_frames_as_misses():
+    scorer = SequenceScorer(protocol="final")
+    box = np.array([[0, 0, 4, 4.0]])
+    scorer.update(np.array([1]), box, np.zeros(0, np.int64), np.zeros((0, 4)))
+    scorer.update(np.array([1]), box, np.array([3]), box)
+    row = scorer.result()
+    assert (row["tp"], row["fn"], row["fp"]) == (1, 1, 0)
+
+
+def test_missing_files_are_usage_errors_and_bad_gt_a_data_error(tmp_path):
+    from spot_framework.errors import UsageError
+
+    with pytest.raises(UsageError, match="nope.txt: no such prediction file"):
+        evaluate(DATA / "motmetrics" / "TUD-Campus" / "gt.txt", DATA / "nope.txt")
+    (tmp_path / "gt.txt").write_text("1,1,0,0,4,4,1\n2,1,0,0,x,4,1\n")
+    with pytest.raises(DataError, match=r"gt.txt:2: non-numeric field 'x'"):
+        evaluate(tmp_path / "gt.txt", tmp_path / "gt.txt")
+
+
+def test_shuffling_rows_never_changes_any_score(tmp_path):
+    lines = (DATA / "hota" / "small_pred.txt").read_text().splitlines()
+    rng = np.random.default_rng(0)
+    (tmp_path / "shuffled.txt").write_text("\n".join(rng.permutation(lines)) + "\n")
+    gt = DATA / "hota" / "small_gt.txt"
+    a = next(iter(evaluate(gt, DATA / "hota" / "small_pred.txt")["sequences"].values()))
+    b = next(iter(evaluate(gt, tmp_path / "shuffled.txt")["sequences"].values()))
+    for key in KEYS:
+        assert a[key] == pytest.approx(b[key], abs=1e-12), key
