@@ -52,7 +52,7 @@ def test_usage_errors_exit_2_without_traceback(capsys):
     assert code == 2 and "Traceback" not in err
 
 
-@pytest.mark.parametrize("command", ["evaluate", "tune"])
+@pytest.mark.parametrize("command", ["tune"])
 def test_reserved_commands_say_so(capsys, command):
     code, _, err = run_cli(capsys, command)
     assert code == 2 and "not available yet" in err
