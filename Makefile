@@ -12,7 +12,7 @@ $(BIN)/python:
 	$(BIN)/python -m pip install --quiet --upgrade pip
 
 $(VENV)/.installed: pyproject.toml | $(BIN)/python
-	$(BIN)/python -m pip install --quiet -e ".[dev,record]"
+	$(BIN)/python -m pip install --quiet -e ".[dev,record,dask]"
 	touch $@
 
 install: $(VENV)/.installed

@@ -22,7 +22,10 @@ F = TypeVar("F", bound=Callable[..., Any])
 def _console(stderr: bool = False) -> Any:
     from rich.console import Console
 
-    return Console(stderr=stderr, highlight=False)
+    stream = sys.stderr if stderr else sys.stdout
+    # outside a terminal (logs, CI) rich would assume 80 columns: too narrow for tables
+    width = None if stream.isatty() else 160
+    return Console(stderr=stderr, highlight=False, width=width)
 
 
 @click.group(context_settings={"help_option_names": ["-h", "--help"]})
@@ -185,65 +188,248 @@ DEFAULT_DATASETS = "synthetic-viso,synthetic-baboon"
     help="Comma-separated dataset specs, KIND[:ARGUMENT][:key=value,...].",
 )
 @click.option(
+    "--out",
+    "out",
+    type=click.Path(file_okay=False, path_type=Path),
+    default=None,
+    help="Output folder (default: a new folder under ./spot-results/). Rerunning "
+    "with the same folder skips finished cells.",
+)
+@click.option(
     "--protocol",
     default="final",
     show_default=True,
-    type=click.Choice(["final", "problem1", "problem2"]),
-    help="Detection scoring protocol (thesis Section 3.4.2.1).",
+    help="final, problem1, problem2, iou:T or distance:D (docs/evaluation.md).",
 )
+@click.option(
+    "--max-size",
+    type=click.FloatRange(min=0, min_open=True),
+    default=None,
+    help="Override each sequence's max target size (VISO 35, baboons 55).",
+)
+@click.option(
+    "--mot-threshold",
+    default="any",
+    show_default=True,
+    help="IoU for MOT matches: 'any' overlap or e.g. 0.5.",
+)
+@click.option("--record", is_flag=True, help="Write one MCAP file per cell (Foxglove).")
+@click.option("--preview", is_flag=True, help="Write an annotated MP4 per cell.")
+@click.option(
+    "--jobs",
+    "-j",
+    type=click.IntRange(1, 256),
+    default=1,
+    show_default=True,
+    help="Cells run at once (a local process pool when > 1).",
+)
+@click.option(
+    "--executor",
+    default=None,
+    help="local (in-process), process, or dask://HOST:PORT "
+    "(default: local, or process with --jobs > 1).",
+)
+@click.option("--force", is_flag=True, help="Rerun cells that are already finished.")
 @click.option("--json", "as_json", is_flag=True, help="Print the results as JSON.")
-def run(methods: str, datasets: str, protocol: str, as_json: bool) -> None:
-    """Run methods on datasets and score every method x sequence cell."""
-    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn
+def run(
+    methods: str,
+    datasets: str,
+    out: Path | None,
+    protocol: str,
+    max_size: float | None,
+    mot_threshold: str,
+    record: bool,
+    preview: bool,
+    jobs: int,
+    executor: str | None,
+    force: bool,
+    as_json: bool,
+) -> None:
+    """Run methods on datasets, score every method x sequence cell, write a report."""
+    import datetime
 
-    from spot_framework.bench import run_cell
-    from spot_framework.datasets.base import open_dataset
+    from spot_framework import runner
     from spot_framework.methods import load_method
+    from spot_framework.report import write_report
     from spot_framework.scoring.detection import parse_protocol
+    from spot_framework.scoring.sequence import parse_mot_threshold
 
-    resolved = [(name, load_method(name)) for name in _split_specs(methods)]
-    opened = [(spec, open_dataset(spec)) for spec in _split_specs(datasets)]
     chosen = parse_protocol(protocol)
-    results = []
+    threshold = parse_mot_threshold(mot_threshold)
+    resolved = [(name, load_method(name)) for name in _split_specs(methods)]
+    specs = _split_specs(datasets)
+    if out is None:
+        stamp = datetime.datetime.now().strftime("%Y%m%d-%H%M%S")
+        out = Path("spot-results") / stamp
+    out.mkdir(parents=True, exist_ok=True)
+    cells = runner.plan_cells(
+        resolved,
+        specs,
+        out=out,
+        protocol=chosen,
+        max_size=max_size,
+        mot_threshold=threshold,
+        record=record,
+        preview=preview,
+    )
+    runner.write_configs(out, resolved)
+    meta = {
+        "methods": [n for n, _ in resolved],
+        "datasets": specs,
+        "protocol": chosen,
+        "max_size": max_size,
+        "mot_threshold": threshold,
+        "version": runner.package_version(),
+    }
+    executor = executor or ("process" if jobs > 1 else "local")
+    rows: list[dict[str, Any]] = []
+    interrupted = False
+    try:
+        rows = _run_with_progress(cells, executor=executor, jobs=jobs, force=force, quiet=as_json)
+    except KeyboardInterrupt:
+        interrupted = True
+        rows = [r for r in runner.load_finished(out).values() if r["key"] in {c.key for c in cells}]
+    runner.write_results(out, rows, meta=meta)
+    write_report(out, rows, runner.aggregate(rows))
+    if as_json:
+        document = json.loads((out / "results.json").read_text())
+        click.echo(json.dumps(document["cells"], indent=2))
+    else:
+        _print_summary(runner.aggregate(rows), chosen)
+        click.echo(f"results, tracks and report.md in {out}", err=True)
+    if interrupted:
+        click.echo(
+            f"interrupted: {len(rows)} of {len(cells)} cells finished; rerun with "
+            f"--out {out} to resume",
+            err=True,
+        )
+        sys.exit(130)
+    failed = [r for r in rows if r["status"] != "ok"]
+    for row in failed:
+        click.echo(
+            f"error: {row['method']} on {row['sequence']} failed: {row.get('error')}", err=True
+        )
+    if failed:
+        sys.exit(1)
+
+
+def _run_with_progress(
+    cells: list[Any], *, executor: str, jobs: int, force: bool, quiet: bool
+) -> list[dict[str, Any]]:
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+
+    from spot_framework import runner
+
     with Progress(
         TextColumn("{task.description}"),
         BarColumn(),
         MofNCompleteColumn(),
-        TextColumn("{task.fields[fps]}"),
+        TextColumn("{task.fields[note]}"),
+        TimeElapsedColumn(),
         console=_console(stderr=True),
         transient=True,
-        disable=as_json,
+        disable=quiet,
     ) as progress:
-        for spec, dataset in opened:
-            for sequence in dataset.sequences():
-                for label, method in resolved:
-                    task = progress.add_task(
-                        f"{label} on {sequence.name}", total=sequence.num_frames, fps=""
-                    )
+        overall = progress.add_task("cells", total=len(cells), note="")
+        tasks: dict[str, Any] = {}
+        started: dict[str, float] = {}
 
-                    def advance(_index: int, task: Any = task) -> None:
-                        progress.advance(task)
+        def start(cell: Any) -> None:
+            import time
 
-                    cell = run_cell(
-                        method,
-                        sequence,
-                        dataset=spec,
-                        protocol=chosen,
-                        on_frame=advance,
-                        label=label,
-                    )
-                    progress.update(task, fps=f"{cell.fps:.1f} fps")
-                    progress.remove_task(task)
-                    results.append(cell)
-    if as_json:
-        click.echo(json.dumps([r.as_row() for r in results], indent=2))
-    else:
-        _print_results(results, chosen)
-    if any(r.status != "ok" for r in results):
-        for r in results:
-            if r.error:
-                click.echo(f"error: {r.method} on {r.sequence} failed: {r.error}", err=True)
-        sys.exit(1)
+            started[cell.key] = time.perf_counter()
+            tasks[cell.key] = progress.add_task(
+                f"  {cell.label} on {cell.sequence}", total=None, note=""
+            )
+
+        def frame(key: str, done: int, total: int) -> None:
+            import time
+
+            if key in tasks:
+                elapsed = time.perf_counter() - started[key]
+                progress.update(
+                    tasks[key],
+                    completed=done,
+                    total=total,
+                    note=f"{done / elapsed:.1f} fps" if elapsed > 0 else "",
+                )
+
+        def finish(cell: Any, row: dict[str, Any], skipped: bool) -> None:
+            if cell.key in tasks:
+                progress.remove_task(tasks.pop(cell.key))
+            note = "skipped (finished before)" if skipped else f"{row['method']} done"
+            progress.update(overall, advance=1, note=note)
+
+        events = runner.RunEvents(on_cell_start=start, on_frame=frame, on_cell_done=finish)
+        return runner.run_cells(cells, executor=executor, jobs=jobs, force=force, events=events)
+
+
+def _print_summary(aggregates: list[dict[str, Any]], protocol: str) -> None:
+    import math
+
+    from rich.table import Table
+
+    columns = [
+        ("precision", "P"),
+        ("recall", "R"),
+        ("f1", "F1"),
+        ("mota", "MOTA"),
+        ("idf1", "IDF1"),
+        ("hota", "HOTA"),
+        ("fps", "fps"),
+    ]
+    table = Table(
+        title=f"method x dataset (protocol {protocol}; * best in column)", title_justify="left"
+    )
+    table.add_column("method", overflow="fold")
+    table.add_column("dataset", overflow="fold")
+    for _, header in columns:
+        table.add_column(header, justify="right")
+    table.add_column("status")
+    best = {}
+    for key, _ in columns:
+        values = [
+            a[key] for a in aggregates if isinstance(a.get(key), float) and not math.isnan(a[key])
+        ]
+        best[key] = max(values) if values else None
+    for a in aggregates:
+        cells = []
+        for key, _ in columns:
+            value = a.get(key)
+            if value is None or (isinstance(value, float) and math.isnan(value)):
+                cells.append("-")
+                continue
+            text = f"{value:.1f}" if key == "fps" else f"{value:.3f}"
+            cells.append(f"[bold green]{text}*[/]" if value == best[key] else text)
+        table.add_row(a["method"], a["dataset"], *cells, a["status"])
+    _console().print(table)
+
+
+@cli.command()
+@click.argument("runs", nargs=-1, required=True, type=click.Path(path_type=Path))
+@click.option(
+    "--out",
+    "out",
+    type=click.Path(file_okay=False, path_type=Path),
+    default=None,
+    help="Where to write the merged report (default: the first run's folder).",
+)
+def report(runs: tuple[Path, ...], out: Path | None) -> None:
+    """Rebuild report.md from finished runs, merging several into one comparison."""
+    from spot_framework import runner
+    from spot_framework.report import load_run, merge_runs, write_report
+
+    documents = [load_run(r) for r in runs]
+    cells = merge_runs(documents)
+    target = out or runs[0]
+    path = write_report(
+        target,
+        cells,
+        runner.aggregate(cells),
+        title="spot-bench comparison" if len(runs) > 1 else "spot-bench results",
+        sources=[str(r) for r in runs] if len(runs) > 1 else None,
+    )
+    click.echo(f"wrote {path}")
 
 
 def _split_specs(text: str) -> list[str]:
@@ -252,32 +438,6 @@ def _split_specs(text: str) -> list[str]:
 
     parts = re.split(r",(?![a-z_]+\.[a-z_]+=)(?![a-z_]+=)", text)
     return [p.strip() for p in parts if p.strip()]
-
-
-def _print_results(results: list[Any], protocol: str) -> None:
-    from rich.table import Table
-
-    table = Table(title=f"results (protocol: {protocol})", title_justify="left")
-    for column in ("method", "dataset", "sequence", "frames", "P", "R", "F1", "fps", "status"):
-        numeric = column in ("frames", "P", "R", "F1", "fps")
-        table.add_column(column, justify="right" if numeric else "left", overflow="fold")
-    best = max((r.f1 for r in results if r.status == "ok"), default=None)
-    for r in results:
-        f1 = f"{r.f1:.3f}"
-        if best is not None and r.f1 == best:
-            f1 = f"[bold green]{f1}*[/]"
-        table.add_row(
-            r.method,
-            r.dataset,
-            r.sequence,
-            str(r.frames),
-            f"{r.precision:.3f}",
-            f"{r.recall:.3f}",
-            f1,
-            f"{r.fps:.1f}",
-            r.status,
-        )
-    _console().print(table)
 
 
 @cli.group()
@@ -364,35 +524,64 @@ def dataset_stats(spec: str, as_json: bool, no_luminance: bool) -> None:
     _console().print(table)
 
 
-
 @cli.command()
-@click.option("--gt", "gt", required=True, type=click.Path(path_type=Path),
-              help="Ground truth: a gt.txt, a sequence folder, or a folder of sequences.")
-@click.option("--pred", "pred", required=True, type=click.Path(path_type=Path),
-              help="Predictions: a result file, or a folder of SEQ.txt files.")
-@click.option("--protocol", default="final", show_default=True,
-              help="final, problem1, problem2, iou:T or distance:D.")
-@click.option("--max-size", type=click.FloatRange(min=0, min_open=True), default=None,
-              help="Largest detection width/height counted (problem2, final).")
-@click.option("--mot-threshold", default="any", show_default=True,
-              help="IoU for a MOT match: 'any' overlap (VISO) or e.g. 0.5 (MOTChallenge).")
+@click.option(
+    "--gt",
+    "gt",
+    required=True,
+    type=click.Path(path_type=Path),
+    help="Ground truth: a gt.txt, a sequence folder, or a folder of sequences.",
+)
+@click.option(
+    "--pred",
+    "pred",
+    required=True,
+    type=click.Path(path_type=Path),
+    help="Predictions: a result file, or a folder of SEQ.txt files.",
+)
+@click.option(
+    "--protocol",
+    default="final",
+    show_default=True,
+    help="final, problem1, problem2, iou:T or distance:D.",
+)
+@click.option(
+    "--max-size",
+    type=click.FloatRange(min=0, min_open=True),
+    default=None,
+    help="Largest detection width/height counted (problem2, final).",
+)
+@click.option(
+    "--mot-threshold",
+    default="any",
+    show_default=True,
+    help="IoU for a MOT match: 'any' overlap (VISO) or e.g. 0.5 (MOTChallenge).",
+)
 @click.option("--json", "as_json", is_flag=True, help="Print JSON.")
-def evaluate(gt: Path, pred: Path, protocol: str, max_size: float | None,
-             mot_threshold: str, as_json: bool) -> None:
+def evaluate(
+    gt: Path, pred: Path, protocol: str, max_size: float | None, mot_threshold: str, as_json: bool
+) -> None:
     """Score MOTChallenge result files (ours or anyone's) against ground truth."""
     from spot_framework.scoring.detection import parse_protocol
     from spot_framework.scoring.evaluate import evaluate as run_evaluation
     from spot_framework.scoring.sequence import parse_mot_threshold
 
-    report = run_evaluation(gt, pred, protocol=parse_protocol(protocol), max_size=max_size,
-                            mot_threshold=parse_mot_threshold(mot_threshold))
+    report = run_evaluation(
+        gt,
+        pred,
+        protocol=parse_protocol(protocol),
+        max_size=max_size,
+        mot_threshold=parse_mot_threshold(mot_threshold),
+    )
     if as_json:
         click.echo(json.dumps(report, indent=2, default=float))
         return
     from rich.table import Table
 
-    table = Table(title=f"protocol {protocol}, max size {max_size}, MOT threshold "
-                        f"{mot_threshold}", title_justify="left")
+    table = Table(
+        title=f"protocol {protocol}, max size {max_size}, MOT threshold {mot_threshold}",
+        title_justify="left",
+    )
     table.add_column("sequence", overflow="fold")
     shown = ("tp", "fp", "fn", "precision", "recall", "f1", "mota", "idf1", "idsw", "hota")
     for key in shown:

@@ -191,7 +191,8 @@ class MethodSpec(BaseModel):
                 continue
             stage = self.stages[kind]
             lines += ["", f"[{kind}]", f"use = {_toml_value(stage.use)}"]
-            lines += [f"{k} = {_toml_value(v)}" for k, v in stage.config.items()]
+            # TOML has no null: a None value is left out (such fields default to None)
+            lines += [f"{k} = {_toml_value(v)}" for k, v in stage.config.items() if v is not None]
         if self.space:
             lines += ["", "[space]"]
             for key, param in self.space.items():

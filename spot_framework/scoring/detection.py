@@ -28,8 +28,8 @@ covering many).
 
 from __future__ import annotations
 
-from dataclasses import dataclass
 import re
+from dataclasses import dataclass
 
 import numpy as np
 from scipy.optimize import linear_sum_assignment

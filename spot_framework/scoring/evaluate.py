@@ -13,8 +13,27 @@ from spot_framework.datasets.mot import read_mot_file
 from spot_framework.errors import UsageError
 from spot_framework.scoring.sequence import SequenceScorer, combine
 
-KEYS = ("tp", "fp", "fn", "precision", "recall", "f1", "mota", "motp", "idf1", "idp", "idr",
-        "idsw", "mt", "pt", "ml", "frag", "hota", "deta", "assa")
+KEYS = (
+    "tp",
+    "fp",
+    "fn",
+    "precision",
+    "recall",
+    "f1",
+    "mota",
+    "motp",
+    "idf1",
+    "idp",
+    "idr",
+    "idsw",
+    "mt",
+    "pt",
+    "ml",
+    "frag",
+    "hota",
+    "deta",
+    "assa",
+)
 
 
 class OutsideFramesWarning(UserWarning):
@@ -65,7 +84,11 @@ def _frame_count(gt_path: Path, truth: GroundTruth) -> int:
 
 
 def evaluate_sequence(
-    gt_path: Path, pred_path: Path | None, *, protocol: str, max_size: float | None,
+    gt_path: Path,
+    pred_path: Path | None,
+    *,
+    protocol: str,
+    max_size: float | None,
     mot_threshold: float,
 ) -> dict[str, Any]:
     """Score one result file (``None``: no file, everything missed)."""
@@ -81,7 +104,8 @@ def evaluate_sequence(
         warnings.warn(
             f"{pred_path}: {int(outside.sum())} predictions in frames past the ground truth's "
             f"last frame {frames}: counted as false positives",
-            OutsideFramesWarning, stacklevel=2,
+            OutsideFramesWarning,
+            stacklevel=2,
         )
     last = max(frames, predictions.num_frames)
     for index in range(last):
@@ -94,7 +118,11 @@ def evaluate_sequence(
 
 
 def evaluate(
-    gt: Path, pred: Path, *, protocol: str = "final", max_size: float | None = None,
+    gt: Path,
+    pred: Path,
+    *,
+    protocol: str = "final",
+    max_size: float | None = None,
     mot_threshold: float = 1e-7,
 ) -> dict[str, Any]:
     """Score result files against ground truth, per sequence and combined."""
@@ -110,14 +138,15 @@ def evaluate(
     for name, gt_path in gts.items():
         pred_path = preds.get(name)
         if pred_path is None:
-            warnings.warn(f"{name}: no prediction file: every box counts as missed",
-                          stacklevel=2)
+            warnings.warn(f"{name}: no prediction file: every box counts as missed", stacklevel=2)
         sequences[name] = evaluate_sequence(
             gt_path, pred_path, protocol=protocol, max_size=max_size, mot_threshold=mot_threshold
         )
     combined = combine(list(sequences.values()))
     return {
-        "protocol": protocol, "max_size": max_size, "mot_threshold": mot_threshold,
+        "protocol": protocol,
+        "max_size": max_size,
+        "mot_threshold": mot_threshold,
         "sequences": {n: _public(r) for n, r in sequences.items()},
         "combined": _public(combined),
     }

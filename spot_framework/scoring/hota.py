@@ -75,8 +75,13 @@ class HotaCounts:
         }
 
     def __add__(self, other: HotaCounts) -> HotaCounts:
-        return HotaCounts(self.tp + other.tp, self.fn + other.fn, self.fp + other.fp,
-                          self.loc_sum + other.loc_sum, self.assoc_sum + other.assoc_sum)
+        return HotaCounts(
+            self.tp + other.tp,
+            self.fn + other.fn,
+            self.fp + other.fp,
+            self.loc_sum + other.loc_sum,
+            self.assoc_sum + other.assoc_sum,
+        )
 
 
 def _relabel(ids: Sequence[IntArray]) -> tuple[list[IntArray], int]:

@@ -16,20 +16,40 @@ from typing import Any
 
 import numpy as np
 
+from spot_framework.errors import UsageError
 from spot_framework.geometry import iou_matrix
 from spot_framework.scoring.detection import DetectionCounts, count_frame, parse_protocol
 from spot_framework.scoring.hota import HotaCounts, hota_counts
 from spot_framework.types import FloatArray, IntArray
 
 MOT_METRICS = (
-    "num_frames", "mota", "motp", "idf1", "idp", "idr", "num_switches", "num_fragmentations",
-    "mostly_tracked", "partially_tracked", "mostly_lost", "num_false_positives",
-    "num_misses", "num_objects", "recall", "precision",
+    "num_frames",
+    "mota",
+    "motp",
+    "idf1",
+    "idp",
+    "idr",
+    "num_switches",
+    "num_fragmentations",
+    "mostly_tracked",
+    "partially_tracked",
+    "mostly_lost",
+    "num_false_positives",
+    "num_misses",
+    "num_objects",
+    "recall",
+    "precision",
 )
 RENAME = {
-    "num_switches": "idsw", "num_fragmentations": "frag", "mostly_tracked": "mt",
-    "partially_tracked": "pt", "mostly_lost": "ml", "num_false_positives": "mot_fp",
-    "num_misses": "mot_fn", "num_objects": "gt_boxes", "recall": "mot_recall",
+    "num_switches": "idsw",
+    "num_fragmentations": "frag",
+    "mostly_tracked": "mt",
+    "partially_tracked": "pt",
+    "mostly_lost": "ml",
+    "num_false_positives": "mot_fp",
+    "num_misses": "mot_fn",
+    "num_objects": "gt_boxes",
+    "recall": "mot_recall",
     "precision": "mot_precision",
 }
 
@@ -42,12 +62,10 @@ def parse_mot_threshold(value: str | float) -> float:
         try:
             value = float(value)
         except ValueError:
-            from spot_framework.errors import UsageError
-
-            raise UsageError(f"MOT threshold must be 'any' or an IoU in (0, 1], got {value!r}")
+            raise UsageError(
+                f"MOT threshold must be 'any' or an IoU in (0, 1], got {value!r}"
+            ) from None
     if not 0 < value <= 1:
-        from spot_framework.errors import UsageError
-
         raise UsageError(f"MOT threshold must be in (0, 1], got {value}")
     return float(value)
 
@@ -97,8 +115,9 @@ class SequenceScorer:
         iou = iou_matrix(gt_xyxy, pred_xyxy)
         distance = 1.0 - iou
         distance[iou < self.mot_threshold - 1e-12] = np.nan
-        self._accumulator.update(list(np.asarray(gt_ids).tolist()),
-                                 list(np.asarray(pred_ids).tolist()), distance)
+        self._accumulator.update(
+            list(np.asarray(gt_ids).tolist()), list(np.asarray(pred_ids).tolist()), distance
+        )
         self._gt_ids.append(np.asarray(gt_ids, np.int64))
         self._gt_boxes.append(gt_xyxy)
         self._pred_ids.append(np.asarray(pred_ids, np.int64))
@@ -115,8 +134,13 @@ class SequenceScorer:
 
         c = self.counts
         row: dict[str, Any] = {
-            "frames": self.frames, "tp": c.tp, "fp": c.fp, "fn": c.fn,
-            "precision": c.precision, "recall": c.recall, "f1": c.f1,
+            "frames": self.frames,
+            "tp": c.tp,
+            "fp": c.fp,
+            "fn": c.fn,
+            "precision": c.precision,
+            "recall": c.recall,
+            "f1": c.f1,
             "protocol": self.protocol,
         }
         with warnings.catch_warnings():
@@ -127,8 +151,11 @@ class SequenceScorer:
         for metric in MOT_METRICS:
             value = summary[metric].iloc[0]
             value = float(value) if value is not None else math.nan
-            row[RENAME.get(metric, metric)] = int(value) if metric.startswith(
-                ("num_", "mostly", "partially")) and math.isfinite(value) else value
+            row[RENAME.get(metric, metric)] = (
+                int(value)
+                if metric.startswith(("num_", "mostly", "partially")) and math.isfinite(value)
+                else value
+            )
         row.update(self.hota().summary())
         row["_hota"] = self.hota()
         return row
@@ -143,9 +170,14 @@ def combine(rows: list[dict[str, Any]]) -> dict[str, Any]:
     for row in rows:
         pooled += DetectionCounts(row["tp"], row["fp"], row["fn"])
     out: dict[str, Any] = {
-        "sequences": len(rows), "frames": sum(r["frames"] for r in rows),
-        "tp": pooled.tp, "fp": pooled.fp, "fn": pooled.fn,
-        "precision": pooled.precision, "recall": pooled.recall, "f1": pooled.f1,
+        "sequences": len(rows),
+        "frames": sum(r["frames"] for r in rows),
+        "tp": pooled.tp,
+        "fp": pooled.fp,
+        "fn": pooled.fn,
+        "precision": pooled.precision,
+        "recall": pooled.recall,
+        "f1": pooled.f1,
         "mean_precision": float(np.mean([r["precision"] for r in rows])),
         "mean_recall": float(np.mean([r["recall"] for r in rows])),
         "mean_f1": float(np.mean([r["f1"] for r in rows])),

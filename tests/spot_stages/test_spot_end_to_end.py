@@ -11,8 +11,10 @@ from spot_framework.methods import load_method
 
 @pytest.mark.parametrize(
     "spec",
-    ["synthetic-viso:frames=30,size=256,seed=4",
-     "synthetic-viso:frames=30,size=256,seed=5,jitter=0.6"],
+    [
+        "synthetic-viso:frames=30,size=256,seed=4",
+        "synthetic-viso:frames=30,size=256,seed=5,jitter=0.6",
+    ],
 )
 def test_spot_beats_fd_under_camera_jitter(spec):
     (sequence,) = open_dataset(spec).sequences()

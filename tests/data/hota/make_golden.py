@@ -23,10 +23,14 @@ from trackeval.metrics import CLEAR, HOTA, Identity
 
 HERE = Path(__file__).parent
 CASES = {
-    "TUD-Campus": (HERE.parent / "motmetrics" / "TUD-Campus" / "gt.txt",
-                   HERE.parent / "motmetrics" / "TUD-Campus" / "test.txt"),
-    "TUD-Stadtmitte": (HERE.parent / "motmetrics" / "TUD-Stadtmitte" / "gt.txt",
-                       HERE.parent / "motmetrics" / "TUD-Stadtmitte" / "test.txt"),
+    "TUD-Campus": (
+        HERE.parent / "motmetrics" / "TUD-Campus" / "gt.txt",
+        HERE.parent / "motmetrics" / "TUD-Campus" / "test.txt",
+    ),
+    "TUD-Stadtmitte": (
+        HERE.parent / "motmetrics" / "TUD-Stadtmitte" / "gt.txt",
+        HERE.parent / "motmetrics" / "TUD-Stadtmitte" / "test.txt",
+    ),
     "small-objects": (HERE / "small_gt.txt", HERE / "small_pred.txt"),
 }
 
@@ -40,9 +44,16 @@ def data_dict(gt: np.ndarray, pred: np.ndarray) -> dict:
     frames = int(max(gt[:, 0].max(), pred[:, 0].max() if len(pred) else 0))
     gt_ids = {v: i for i, v in enumerate(np.unique(gt[:, 1]))}
     tr_ids = {v: i for i, v in enumerate(np.unique(pred[:, 1]))}
-    data = {"num_timesteps": frames, "num_gt_ids": len(gt_ids), "num_tracker_ids": len(tr_ids),
-            "gt_ids": [], "tracker_ids": [], "similarity_scores": [],
-            "num_gt_dets": len(gt), "num_tracker_dets": len(pred)}
+    data = {
+        "num_timesteps": frames,
+        "num_gt_ids": len(gt_ids),
+        "num_tracker_ids": len(tr_ids),
+        "gt_ids": [],
+        "tracker_ids": [],
+        "similarity_scores": [],
+        "num_gt_dets": len(gt),
+        "num_tracker_dets": len(pred),
+    }
     for t in range(1, frames + 1):
         g = gt[gt[:, 0] == t]
         p = pred[pred[:, 0] == t]
@@ -62,13 +73,19 @@ def main() -> None:
         clear = CLEAR({"THRESHOLD": 0.5, "PRINT_CONFIG": False}).eval_sequence(data)
         identity = Identity({"THRESHOLD": 0.5, "PRINT_CONFIG": False}).eval_sequence(data)
         table[name] = {
-            "HOTA": float(np.mean(hota["HOTA"])), "DetA": float(np.mean(hota["DetA"])),
-            "AssA": float(np.mean(hota["AssA"])), "LocA": float(np.mean(hota["LocA"])),
+            "HOTA": float(np.mean(hota["HOTA"])),
+            "DetA": float(np.mean(hota["DetA"])),
+            "AssA": float(np.mean(hota["AssA"])),
+            "LocA": float(np.mean(hota["LocA"])),
             "HOTA(0)": float(hota["HOTA(0)"]),
-            "MOTA": float(clear["MOTA"]), "IDF1": float(identity["IDF1"]),
+            "MOTA": float(clear["MOTA"]),
+            "IDF1": float(identity["IDF1"]),
         }
-    print(json.dumps({"produced_by": "trackeval 1.3.0, HOTA().eval_sequence",
-                      "sequences": table}, indent=2))
+    print(
+        json.dumps(
+            {"produced_by": "trackeval 1.3.0, HOTA().eval_sequence", "sequences": table}, indent=2
+        )
+    )
 
 
 if __name__ == "__main__":

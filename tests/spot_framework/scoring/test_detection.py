@@ -122,8 +122,7 @@ def test_pareto_front_and_ap_worked_example():
     points = [(0.9, 0.2), (0.8, 0.5), (0.5, 0.5), (0.6, 0.7), (0.3, 0.9), (0.2, 0.6)]
     front = pareto_front(points)
     assert front.tolist() == [[0.9, 0.2], [0.8, 0.5], [0.6, 0.7], [0.3, 0.9]]
-    assert average_precision(points) == pytest.approx(0.2 * 0.9 + 0.3 * 0.8 + 0.2 * 0.6
-                                                      + 0.2 * 0.3)
+    assert average_precision(points) == pytest.approx(0.2 * 0.9 + 0.3 * 0.8 + 0.2 * 0.6 + 0.2 * 0.3)
     assert average_precision([]) == 0.0
     assert average_precision([(1.0, 1.0)]) == 1.0
 

@@ -17,12 +17,40 @@ DATA = Path(__file__).parents[2] / "data"
 
 # motmetrics' test suite (test_metrics.py, distth=0.5), the values its maintainers assert
 EXPECTED = {
-    "TUD-Campus": dict(idf1=0.557659, idp=0.729730, idr=0.451253, recall=0.582173,
-                       precision=0.941441, gt=8, mt=1, pt=6, ml=1, fp=13, fn=150, idsw=7,
-                       frag=7, mota=0.526462, motp=0.277201),
-    "TUD-Stadtmitte": dict(idf1=0.644619, idp=0.819760, idr=0.531142, recall=0.608997,
-                           precision=0.939920, gt=10, mt=5, pt=4, ml=1, fp=45, fn=452, idsw=7,
-                           frag=6, mota=0.564014, motp=0.345904),
+    "TUD-Campus": dict(
+        idf1=0.557659,
+        idp=0.729730,
+        idr=0.451253,
+        recall=0.582173,
+        precision=0.941441,
+        gt=8,
+        mt=1,
+        pt=6,
+        ml=1,
+        fp=13,
+        fn=150,
+        idsw=7,
+        frag=7,
+        mota=0.526462,
+        motp=0.277201,
+    ),
+    "TUD-Stadtmitte": dict(
+        idf1=0.644619,
+        idp=0.819760,
+        idr=0.531142,
+        recall=0.608997,
+        precision=0.939920,
+        gt=10,
+        mt=5,
+        pt=4,
+        ml=1,
+        fp=45,
+        fn=452,
+        idsw=7,
+        frag=6,
+        mota=0.564014,
+        motp=0.345904,
+    ),
 }
 
 
@@ -34,9 +62,19 @@ def run_json(capsys, *args):
 @pytest.mark.parametrize("name", list(EXPECTED))
 def test_motmetrics_expected_values(capsys, name):
     folder = DATA / "motmetrics" / name
-    report = run_json(capsys, "evaluate", "--gt", str(folder / "gt.txt"), "--pred",
-                      str(folder / "test.txt"), "--mot-threshold", "0.5", "--protocol",
-                      "iou:0.5", "--json")
+    report = run_json(
+        capsys,
+        "evaluate",
+        "--gt",
+        str(folder / "gt.txt"),
+        "--pred",
+        str(folder / "test.txt"),
+        "--mot-threshold",
+        "0.5",
+        "--protocol",
+        "iou:0.5",
+        "--json",
+    )
     (row,) = report["sequences"].values()
     want = EXPECTED[name]
     for key in ("idf1", "idp", "idr", "mota", "motp"):
@@ -55,8 +93,10 @@ def test_motmetrics_expected_values(capsys, name):
 GOLDEN = json.loads((DATA / "hota" / "golden.json").read_text())["sequences"]
 HOTA_CASES = {
     "TUD-Campus": (DATA / "motmetrics/TUD-Campus/gt.txt", DATA / "motmetrics/TUD-Campus/test.txt"),
-    "TUD-Stadtmitte": (DATA / "motmetrics/TUD-Stadtmitte/gt.txt",
-                       DATA / "motmetrics/TUD-Stadtmitte/test.txt"),
+    "TUD-Stadtmitte": (
+        DATA / "motmetrics/TUD-Stadtmitte/gt.txt",
+        DATA / "motmetrics/TUD-Stadtmitte/test.txt",
+    ),
     "small-objects": (DATA / "hota/small_gt.txt", DATA / "hota/small_pred.txt"),
 }
 
@@ -66,8 +106,13 @@ def test_hota_matches_trackeval(name):
     gt, pred = HOTA_CASES[name]
     row = next(iter(evaluate(gt, pred, mot_threshold=0.5)["sequences"].values()))
     want = GOLDEN[name]
-    for ours, theirs in (("hota", "HOTA"), ("deta", "DetA"), ("assa", "AssA"),
-                         ("loca", "LocA"), ("hota0", "HOTA(0)")):
+    for ours, theirs in (
+        ("hota", "HOTA"),
+        ("deta", "DetA"),
+        ("assa", "AssA"),
+        ("loca", "LocA"),
+        ("hota0", "HOTA(0)"),
+    ):
         assert row[ours] == pytest.approx(want[theirs], abs=1e-6), ours
     assert row["mota"] == pytest.approx(want["MOTA"], abs=1e-6)
     assert row["idf1"] == pytest.approx(want["IDF1"], abs=1e-6)
@@ -108,8 +153,12 @@ def test_predictions_outside_the_ground_truth_are_false_positives(tmp_path):
 
 @pytest.mark.parametrize(
     ("content", "message"),
-    [("1,1,0,0,4\n", "columns"), ("1,1,a,0,4,4\n", "non-numeric"),
-     ("1,1,0,0,-1,4\n", "negative"), ("1,1,0,0,4,4\n1,1,0,0,4,4\n", "appears twice")],
+    [
+        ("1,1,0,0,4\n", "columns"),
+        ("1,1,a,0,4,4\n", "non-numeric"),
+        ("1,1,0,0,-1,4\n", "negative"),
+        ("1,1,0,0,4,4\n1,1,0,0,4,4\n", "appears twice"),
+    ],
 )
 def test_bad_prediction_files_exit_nonzero_with_file_and_line(tmp_path, capsys, content, message):
     (tmp_path / "gt.txt").write_text("1,1,0,0,4,4,1\n")

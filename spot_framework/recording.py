@@ -1,0 +1,235 @@
+"""Recording observers: an MCAP file for Foxglove, and an annotated MP4 preview.
+
+MCAP choice: protobuf messages with Foxglove's own schemas
+(``foxglove-schemas-protobuf``, registered through ``mcap-protobuf-support``'s
+``register_schema``), so that Foxglove recognises ``foxglove.CompressedImage`` and
+``foxglove.ImageAnnotations`` with no set-up; ``/metrics`` is a JSON channel (with a
+JSON schema), which Foxglove's plot panel reads field by field.
+
+Topics: ``/image`` (PNG: JPEG would erase faint targets), ``/foreground`` (the final
+mask), ``/detections``, ``/tracks`` and ``/ground_truth`` (boxes as closed line loops,
+track ids as text, a colour per topic), ``/metrics`` (per-frame tp/fp/fn and stage
+timings). ``log_time`` is the frame's time. Files are written under a temporary name
+and renamed once complete, so a killed run never leaves a truncated file.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Any
+
+import cv2
+import numpy as np
+
+from spot_framework.datasets.base import GroundTruth
+from spot_framework.pipeline import FrameResult
+from spot_framework.types import Frame, ImageArray
+
+COLOURS = {  # RGBA in [0, 1]
+    "/ground_truth": (0.1, 0.9, 0.2, 1.0),
+    "/detections": (1.0, 0.75, 0.1, 1.0),
+    "/tracks": (0.2, 0.6, 1.0, 1.0),
+}
+METRICS_SCHEMA = {
+    "type": "object",
+    "properties": {
+        "frame": {"type": "integer"},
+        "tp": {"type": "integer"},
+        "fp": {"type": "integer"},
+        "fn": {"type": "integer"},
+        "detections": {"type": "integer"},
+        "tracks": {"type": "integer"},
+        "ms": {"type": "object"},
+    },
+}
+
+
+class McapRecorder:
+    """Writes every frame, mask, box and track of one cell to an MCAP file."""
+
+    def __init__(self, path: Path, *, truth: GroundTruth | None, scoring: Any = None) -> None:
+        from mcap.writer import CompressionType, Writer
+
+        self.path = Path(path)
+        self.temporary = self.path.with_name(self.path.name + ".part")
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        self._file = open(self.temporary, "wb")  # noqa: SIM115 - closed in close()
+        self._writer = Writer(self._file, compression=CompressionType.ZSTD)
+        self._writer.start(profile="", library="spot-framework")
+        self._channels: dict[str, int] = {}
+        self.truth = truth
+        self.scoring = scoring
+        self.annotations_written: dict[str, int] = {}
+
+    def bind_scoring(self, scoring: Any) -> None:
+        """Log the per-frame counts of this scoring observer on ``/metrics``."""
+        self.scoring = scoring
+
+    def _channel(self, topic: str, message_class: Any) -> int:
+        if topic not in self._channels:
+            from mcap_protobuf.schema import register_schema
+
+            schema = register_schema(self._writer, message_class)
+            self._channels[topic] = self._writer.register_channel(
+                topic=topic, message_encoding="protobuf", schema_id=schema
+            )
+        return self._channels[topic]
+
+    def _json_channel(self, topic: str) -> int:
+        if topic not in self._channels:
+            schema = self._writer.register_schema(
+                name="spot.FrameMetrics",
+                encoding="jsonschema",
+                data=json.dumps(METRICS_SCHEMA).encode(),
+            )
+            self._channels[topic] = self._writer.register_channel(
+                topic=topic, message_encoding="json", schema_id=schema
+            )
+        return self._channels[topic]
+
+    def _write(self, topic: str, message: Any, time_ns: int) -> None:
+        channel = self._channel(topic, type(message))
+        self._writer.add_message(
+            channel_id=channel,
+            log_time=time_ns,
+            publish_time=time_ns,
+            data=message.SerializeToString(),
+        )
+
+    @staticmethod
+    def _stamp(message: Any, time_ns: int) -> None:
+        message.timestamp.seconds = time_ns // 1_000_000_000
+        message.timestamp.nanos = time_ns % 1_000_000_000
+
+    def _image(self, topic: str, image: np.ndarray, time_ns: int) -> None:
+        from foxglove_schemas_protobuf.CompressedImage_pb2 import CompressedImage
+
+        ok, encoded = cv2.imencode(".png", image)
+        if not ok:
+            raise OSError(f"{self.path}: PNG encoding failed")
+        message = CompressedImage(frame_id="camera", format="png", data=encoded.tobytes())
+        self._stamp(message, time_ns)
+        self._write(topic, message, time_ns)
+
+    def _boxes(self, topic: str, xyxy: np.ndarray, ids: np.ndarray | None, time_ns: int) -> None:
+        from foxglove_schemas_protobuf.Color_pb2 import Color
+        from foxglove_schemas_protobuf.ImageAnnotations_pb2 import ImageAnnotations
+        from foxglove_schemas_protobuf.Point2_pb2 import Point2
+        from foxglove_schemas_protobuf.PointsAnnotation_pb2 import PointsAnnotation
+        from foxglove_schemas_protobuf.TextAnnotation_pb2 import TextAnnotation
+
+        r, g, b, a = COLOURS[topic]
+        colour = Color(r=r, g=g, b=b, a=a)
+        message = ImageAnnotations()
+        for index, (x0, y0, x1, y1) in enumerate(np.asarray(xyxy, np.float64).reshape(-1, 4)):
+            loop = PointsAnnotation(
+                type=PointsAnnotation.LINE_LOOP,
+                outline_color=colour,
+                thickness=1.0,
+                points=[
+                    Point2(x=x0, y=y0),
+                    Point2(x=x1, y=y0),
+                    Point2(x=x1, y=y1),
+                    Point2(x=x0, y=y1),
+                ],
+            )
+            self._stamp(loop, time_ns)
+            message.points.append(loop)
+            if ids is not None:
+                text = TextAnnotation(
+                    position=Point2(x=x0, y=max(y0 - 2, 0)),
+                    text=str(int(ids[index])),
+                    font_size=10.0,
+                    text_color=colour,
+                    background_color=Color(a=0.0),
+                )
+                self._stamp(text, time_ns)
+                message.texts.append(text)
+        self.annotations_written[topic] = self.annotations_written.get(topic, 0) + len(
+            message.points
+        )
+        self._write(topic, message, time_ns)
+
+    def on_frame(self, frame: Frame, preprocessed: ImageArray, result: FrameResult) -> None:
+        time_ns = int(round(frame.timestamp * 1e9))
+        self._image("/image", frame.image, time_ns)
+        self._image("/foreground", result.mask.astype(np.uint8) * 255, time_ns)
+        self._boxes("/detections", result.detections.xyxy, None, time_ns)
+        self._boxes("/tracks", result.tracks.xyxy, result.tracks.ids, time_ns)
+        if self.truth is not None:
+            gt = self.truth.for_frame(frame.index)
+            self._boxes("/ground_truth", gt.xyxy, gt.ids, time_ns)
+        counts = getattr(self.scoring, "last", None)
+        metrics = {
+            "frame": frame.index + 1,
+            "detections": len(result.detections),
+            "tracks": len(result.tracks),
+            "ms": {k: round(v * 1e3, 3) for k, v in result.seconds.items()},
+        }
+        if counts is not None:
+            metrics.update(tp=counts.tp, fp=counts.fp, fn=counts.fn)
+        channel = self._json_channel("/metrics")
+        self._writer.add_message(
+            channel_id=channel,
+            log_time=time_ns,
+            publish_time=time_ns,
+            data=json.dumps(metrics).encode(),
+        )
+
+    def close(self, *, complete: bool = True) -> None:
+        """Finish the file; rename it to its final name only when ``complete``."""
+        self._writer.finish()  # type: ignore[no-untyped-call]
+        self._file.close()
+        if complete:
+            self.temporary.replace(self.path)
+        else:
+            self.temporary.unlink(missing_ok=True)
+
+
+class PreviewWriter:
+    """An annotated MP4: ground truth in green, tracks in blue with their ids."""
+
+    def __init__(self, path: Path, *, truth: GroundTruth | None, fps: float) -> None:
+        self.path = Path(path)
+        self.temporary = self.path.with_name(self.path.stem + ".part.mp4")
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        self.truth = truth
+        self.fps = fps
+        self._writer: Any = None
+
+    def on_frame(self, frame: Frame, preprocessed: ImageArray, result: FrameResult) -> None:
+        image = (
+            frame.image if frame.image.ndim == 3 else cv2.cvtColor(frame.image, cv2.COLOR_GRAY2BGR)
+        )
+        image = image.copy()
+        if self._writer is None:
+            height, width = image.shape[:2]
+            fourcc = cv2.VideoWriter.fourcc(*"mp4v")
+            self._writer = cv2.VideoWriter(str(self.temporary), fourcc, self.fps, (width, height))
+        if self.truth is not None:
+            for x0, y0, x1, y1 in self.truth.for_frame(frame.index).xyxy.astype(int):
+                cv2.rectangle(image, (x0 - 1, y0 - 1), (x1, y1), (60, 220, 60), 1)
+        for (x0, y0, x1, y1), ident in zip(
+            result.tracks.xyxy.astype(int), result.tracks.ids, strict=True
+        ):
+            cv2.rectangle(image, (x0 - 2, y0 - 2), (x1 + 1, y1 + 1), (255, 150, 40), 1)
+            cv2.putText(
+                image,
+                str(int(ident)),
+                (x0, max(y0 - 4, 8)),
+                cv2.FONT_HERSHEY_SIMPLEX,
+                0.35,
+                (255, 150, 40),
+                1,
+                cv2.LINE_AA,
+            )
+        self._writer.write(image)
+
+    def close(self, *, complete: bool = True) -> None:
+        if self._writer is not None:
+            self._writer.release()
+        if complete and self.temporary.exists():
+            self.temporary.replace(self.path)
+        else:
+            self.temporary.unlink(missing_ok=True)

@@ -1,0 +1,262 @@
+"""``report.md`` with tables and PNG plots, built from finished results alone.
+
+:func:`write_report` serves both ``spot-bench run`` (one run) and ``spot-bench report
+OUT [OUT ...]`` (several runs merged: methods as rows, datasets and sequences as
+columns, each method ranked per dataset and overall). Nothing is recomputed.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+from importlib import resources
+from pathlib import Path
+from typing import Any
+
+from spot_framework.errors import UsageError
+
+
+def load_run(out: Path) -> dict[str, Any]:
+    """The ``results.json`` of a finished (or interrupted) run."""
+    path = Path(out) / "results.json"
+    if not path.is_file():
+        raise UsageError(f"{out}: no results.json (is this a spot-bench run folder?)")
+    try:
+        document: dict[str, Any] = json.loads(path.read_text(encoding="utf-8"))
+    except json.JSONDecodeError as error:
+        raise UsageError(f"{path}:{error.lineno}: not valid JSON: {error.msg}") from None
+    return document
+
+
+def merge_runs(documents: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    """Cells of several runs; a later run's cell replaces an earlier identical one."""
+    cells: dict[tuple[str, str, str, str], dict[str, Any]] = {}
+    for document in documents:
+        for row in document.get("cells", []):
+            key = (row["method"], row["dataset"], row["sequence"], row.get("protocol", "final"))
+            cells[key] = row
+    return list(cells.values())
+
+
+def _fmt(value: Any, digits: int = 3) -> str:
+    if value is None or (isinstance(value, float) and math.isnan(value)):
+        return "-"
+    if isinstance(value, float):
+        return f"{value:.{digits}f}"
+    return str(value)
+
+
+def _markdown_table(headers: list[str], rows: list[list[str]]) -> str:
+    lines = ["| " + " | ".join(headers) + " |", "|" + " --- |" * len(headers)]
+    lines += ["| " + " | ".join(row) + " |" for row in rows]
+    return "\n".join(lines)
+
+
+def rank(aggregates: list[dict[str, Any]]) -> dict[str, dict[str, int]]:
+    """Rank of each method per dataset by F1 (1 = best) and overall by mean rank."""
+    by_dataset: dict[str, list[dict[str, Any]]] = {}
+    for row in aggregates:
+        by_dataset.setdefault(row["dataset"], []).append(row)
+    ranks: dict[str, dict[str, int]] = {}
+    for dataset, rows in by_dataset.items():
+        ordered = sorted(rows, key=lambda r: -r["f1"])
+        for position, row in enumerate(ordered, start=1):
+            ranks.setdefault(row["method"], {})[dataset] = position
+    means = {m: sum(r.values()) / len(r) for m, r in ranks.items()}
+    for position, method in enumerate(sorted(means, key=lambda m: means[m]), start=1):
+        ranks[method]["overall"] = position
+    return ranks
+
+
+def _plots(out: Path, cells: list[dict[str, Any]]) -> list[str]:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    ok = [c for c in cells if c["status"] == "ok"]
+    if not ok:
+        return []
+    out.mkdir(parents=True, exist_ok=True)
+    methods = sorted({c["method"] for c in ok})
+    columns = sorted({(c["dataset"], c["sequence"]) for c in ok})
+    names = []
+
+    figure, axis = plt.subplots(figsize=(max(6, 1.2 * len(columns) * len(methods) / 2), 4))
+    width = 0.8 / len(methods)
+    for i, method in enumerate(methods):
+        values = [
+            next(
+                (
+                    c["f1"]
+                    for c in ok
+                    if c["method"] == method and (c["dataset"], c["sequence"]) == col
+                ),
+                0.0,
+            )
+            for col in columns
+        ]
+        axis.bar([j + i * width for j in range(len(columns))], values, width, label=method)
+    axis.set_xticks([j + 0.4 - width / 2 for j in range(len(columns))])
+    axis.set_xticklabels([s for _, s in columns], rotation=20, ha="right")
+    axis.set_ylabel("F1")
+    axis.set_ylim(0, 1)
+    axis.set_title("F1 per method and sequence")
+    axis.legend(fontsize=8)
+    figure.tight_layout()
+    figure.savefig(out / "f1.png", dpi=110)
+    plt.close(figure)
+    names.append("f1.png")
+
+    figure, axis = plt.subplots(figsize=(5, 5))
+    for method in methods:
+        points = [(c["recall"], c["precision"]) for c in ok if c["method"] == method]
+        axis.scatter(*zip(*points, strict=True), label=method)
+    axis.set_xlabel("recall")
+    axis.set_ylabel("precision")
+    axis.set_xlim(0, 1)
+    axis.set_ylim(0, 1)
+    axis.set_title("precision against recall (one point per sequence)")
+    axis.legend(fontsize=8)
+    figure.tight_layout()
+    figure.savefig(out / "precision_recall.png", dpi=110)
+    plt.close(figure)
+    names.append("precision_recall.png")
+
+    figure, axis = plt.subplots(figsize=(6, 3.5))
+    fps = []
+    for method in methods:
+        frames = sum(c["frames"] for c in ok if c["method"] == method)
+        busy = sum(c["frames"] / c["fps"] for c in ok if c["method"] == method and c["fps"])
+        fps.append(frames / busy if busy else 0.0)
+    axis.bar(methods, fps)
+    axis.set_ylabel("frames per second")
+    axis.set_title("speed (pipeline time only)")
+    figure.tight_layout()
+    figure.savefig(out / "fps.png", dpi=110)
+    plt.close(figure)
+    names.append("fps.png")
+    return names
+
+
+def _published() -> str:
+    folder = resources.files("spot_framework") / "data" / "reference"
+    text = (folder / "published_viso_prf1.csv").read_text(encoding="utf-8")
+    notes = [line.lstrip("# ") for line in text.splitlines() if line.startswith("#")]
+    rows = list(csv.DictReader(line for line in text.splitlines() if not line.startswith("#")))
+    methods = sorted({r["method"] for r in rows})
+    table = []
+    for method in methods:
+        mine = [r for r in rows if r["method"] == method]
+        f1 = [float(r["f1"]) for r in mine]
+        table.append([method, str(len(mine)), f"{sum(f1) / len(f1):.2f}"])
+    return "\n".join(
+        [
+            "## Published VISO figures (for comparison)",
+            "",
+            *notes,
+            "",
+            _markdown_table(["method", "videos", "mean F1"], table),
+            "",
+            "Our figures above use the protocol stated in their heading; the published Spot "
+            "row used the thesis final objective, the other published rows Yin et al.'s own "
+            "protocol, so only like-for-like rows compare directly.",
+        ]
+    )
+
+
+def write_report(
+    out: Path,
+    cells: list[dict[str, Any]],
+    aggregates: list[dict[str, Any]],
+    *,
+    title: str = "spot-bench results",
+    sources: list[str] | None = None,
+) -> Path:
+    """Write ``out/report.md`` and its plots; returns the report's path."""
+    out.mkdir(parents=True, exist_ok=True)
+    protocols = sorted({c.get("protocol", "final") for c in cells})
+    lines = [f"# {title}", ""]
+    if sources:
+        lines += ["Merged from: " + ", ".join(f"`{s}`" for s in sources), ""]
+    lines += [
+        f"Detection protocol: {', '.join(protocols)} (see docs/evaluation.md). "
+        "MOTA, IDF1 and HOTA: motmetrics and our HOTA, IoU matching as configured.",
+        "",
+    ]
+    ranks = rank([a for a in aggregates if a["status"] == "ok" or a["frames"]])
+    datasets = sorted({a["dataset"] for a in aggregates})
+    lines += ["## Methods by dataset", ""]
+    headers = ["method", *[f"{d} F1 (rank)" for d in datasets], "overall rank"]
+    rows = []
+    for method in sorted(ranks, key=lambda m: ranks[m]["overall"]):
+        row = [method]
+        for dataset in datasets:
+            match = next(
+                (a for a in aggregates if a["method"] == method and a["dataset"] == dataset), None
+            )
+            row.append(
+                "-" if match is None else f"{_fmt(match['f1'])} ({ranks[method].get(dataset, '-')})"
+            )
+        row.append(str(ranks[method]["overall"]))
+        rows.append(row)
+    lines += [_markdown_table(headers, rows), ""]
+    lines += ["## Aggregates (pooled counts; tracking metrics are means over sequences)", ""]
+    keys = ["precision", "recall", "f1", "mean_f1", "mota", "idf1", "hota", "fps"]
+    lines += [
+        _markdown_table(
+            ["method", "dataset", *keys, "status"],
+            [
+                [a["method"], a["dataset"], *(_fmt(a.get(k)) for k in keys), a["status"]]
+                for a in aggregates
+            ],
+        ),
+        "",
+    ]
+    lines += ["## Every cell", ""]
+    keys = [
+        "frames",
+        "precision",
+        "recall",
+        "f1",
+        "tp",
+        "fp",
+        "fn",
+        "mota",
+        "idf1",
+        "idsw",
+        "hota",
+        "fps",
+    ]
+    lines += [
+        _markdown_table(
+            ["method", "dataset", "sequence", *keys, "status"],
+            [
+                [
+                    c["method"],
+                    c["dataset"],
+                    c["sequence"],
+                    *(_fmt(c.get(k)) for k in keys),
+                    c["status"],
+                ]
+                for c in cells
+            ],
+        ),
+        "",
+    ]
+    failed = [c for c in cells if c["status"] != "ok"]
+    if failed:
+        lines += ["## Failed cells", ""]
+        lines += [f"- {c['method']} on {c['sequence']}: {c.get('error')}" for c in failed]
+        lines += [""]
+    plots = _plots(out / "plots", cells)
+    if plots:
+        lines += ["## Plots", ""] + [f"![{p}](plots/{p})" for p in plots] + [""]
+    if any(d.startswith("viso:") for d in datasets):
+        lines += [_published(), ""]
+    path = out / "report.md"
+    temporary = path.with_name(".report.md.tmp")
+    temporary.write_text("\n".join(lines), encoding="utf-8")
+    temporary.replace(path)
+    return path

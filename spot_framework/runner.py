@@ -1,0 +1,453 @@
+"""``spot-bench run``: methods x sequences, each cell an independent job.
+
+Every cell runs on a ``concurrent.futures`` executor: in-process (``local``), a local
+process pool (``process``, ``--jobs N``) or a Dask cluster (``dask://HOST:PORT``,
+``distributed.Client(address).get_executor()``). A cell's result is written
+atomically to ``OUT/cells/<key>.json`` (temporary file, then rename) by the job that
+computed it, keyed by a hash of the resolved method spec, the dataset spec, the
+sequence, the scoring settings and the package version: a rerun skips finished
+cells, an interrupted run loses only the cells in flight.
+"""
+
+from __future__ import annotations
+
+import concurrent.futures as futures
+import csv
+import hashlib
+import json
+import math
+import os
+import queue
+import re
+import tomllib
+from collections.abc import Callable, Iterable
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from spot_framework.bench import CellResult, TrackCollector, run_cell
+from spot_framework.datasets.base import open_dataset
+from spot_framework.datasets.mot import write_mot_file
+from spot_framework.errors import UsageError
+from spot_framework.methods import Method, parse_method, resolve
+
+ROW_FIELDS = (
+    "method",
+    "dataset",
+    "sequence",
+    "frames",
+    "precision",
+    "recall",
+    "f1",
+    "tp",
+    "fp",
+    "fn",
+    "mota",
+    "motp",
+    "idf1",
+    "idsw",
+    "hota",
+    "seconds",
+    "fps",
+    "status",
+)
+
+
+def package_version() -> str:
+    from spot_framework import __version__
+
+    return __version__
+
+
+def slug(text: str) -> str:
+    """A file-system-safe name for a label or spec."""
+    cleaned = re.sub(r"[^A-Za-z0-9._+-]+", "_", text).strip("_")
+    return cleaned[:80] or "x"
+
+
+@dataclass(frozen=True)
+class CellSpec:
+    """Everything a worker needs to run one cell (picklable, self-contained)."""
+
+    label: str
+    method_toml: str
+    dataset: str
+    sequence: str
+    key: str
+    protocol: str
+    max_size: float | None
+    mot_threshold: float
+    out: str
+    record: bool = False
+    preview: bool = False
+
+    @property
+    def tracks_path(self) -> Path:
+        return (
+            Path(self.out)
+            / "tracks"
+            / slug(self.label)
+            / slug(self.dataset)
+            / (f"{slug(self.sequence)}.txt")
+        )
+
+    @property
+    def result_path(self) -> Path:
+        return Path(self.out) / "cells" / f"{self.key}.json"
+
+
+def cell_key(
+    method: Method,
+    dataset: str,
+    sequence: str,
+    protocol: str,
+    max_size: float | None,
+    mot_threshold: float,
+) -> str:
+    text = json.dumps(
+        [method.digest(), dataset, sequence, protocol, max_size, mot_threshold, package_version()]
+    )
+    return hashlib.sha256(text.encode()).hexdigest()[:20]
+
+
+def plan_cells(
+    methods: list[tuple[str, Method]],
+    datasets: list[str],
+    *,
+    out: Path,
+    protocol: str,
+    max_size: float | None,
+    mot_threshold: float,
+    record: bool = False,
+    preview: bool = False,
+) -> list[CellSpec]:
+    """The matrix methods x sequences, dataset by dataset."""
+    cells = []
+    for spec in datasets:
+        for sequence in open_dataset(spec).sequences():
+            for label, method in methods:
+                key = cell_key(method, spec, sequence.name, protocol, max_size, mot_threshold)
+                cells.append(
+                    CellSpec(
+                        label,
+                        method.resolved_spec().to_toml(),
+                        spec,
+                        sequence.name,
+                        key,
+                        protocol,
+                        max_size,
+                        mot_threshold,
+                        str(out),
+                        record,
+                        preview,
+                    )
+                )
+    return cells
+
+
+def _atomic_write(path: Path, text: str) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    temporary = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+    temporary.write_text(text, encoding="utf-8")
+    temporary.replace(path)
+
+
+def execute_cell(cell: CellSpec, progress: Any = None) -> dict[str, Any]:
+    """Run one cell and write its tracks and result (the job every executor runs)."""
+    from spot_framework.recording import McapRecorder, PreviewWriter
+
+    method = resolve(parse_method(tomllib.loads(cell.method_toml)))
+    sequence = next(
+        (s for s in open_dataset(cell.dataset).sequences() if s.name == cell.sequence), None
+    )
+    if sequence is None:
+        raise UsageError(f"dataset {cell.dataset!r} has no sequence {cell.sequence!r}")
+    collector = TrackCollector()
+    observers: list[Any] = []
+    base = Path(cell.out)
+    recorder = preview = None
+    if cell.record:
+        recorder = McapRecorder(
+            base / "record" / slug(cell.label) / slug(cell.dataset) / f"{slug(cell.sequence)}.mcap",
+            truth=sequence.ground_truth,
+        )
+        observers.append(recorder)
+    if cell.preview:
+        preview = PreviewWriter(
+            base / "preview" / slug(cell.label) / slug(cell.dataset) / f"{slug(cell.sequence)}.mp4",
+            truth=sequence.ground_truth,
+            fps=sequence.fps,
+        )
+        observers.append(preview)
+
+    def report(index: int) -> None:
+        if progress is not None:
+            progress.put((cell.key, index + 1, sequence.num_frames))
+
+    result = run_cell(
+        method,
+        sequence,
+        dataset=cell.dataset,
+        protocol=cell.protocol,
+        max_size=cell.max_size,
+        mot_threshold=cell.mot_threshold,
+        on_frame=report,
+        label=cell.label,
+        observers=observers,
+        collector=collector,
+    )
+    if recorder is not None:
+        recorder.close(complete=result.status == "ok")
+    if preview is not None:
+        preview.close(complete=result.status == "ok")
+    frames, ids, boxes = collector.arrays()
+    write_mot_file(cell.tracks_path, frames, ids, boxes)
+    row = result.as_row()
+    row.update(key=cell.key, tracks=str(cell.tracks_path.relative_to(base)))
+    _atomic_write(cell.result_path, json.dumps(row, default=_json_default, indent=1))
+    return row
+
+
+def _json_default(value: Any) -> Any:
+    if hasattr(value, "item"):
+        return value.item()
+    raise TypeError(f"cannot serialise {type(value).__name__}")
+
+
+class InlineExecutor(futures.Executor):
+    """Runs each job at submission, in this process (the ``local`` executor)."""
+
+    def submit(self, fn: Callable[..., Any], /, *args: Any, **kwargs: Any) -> futures.Future[Any]:
+        future: futures.Future[Any] = futures.Future()
+        try:
+            future.set_result(fn(*args, **kwargs))
+        except BaseException as error:  # noqa: BLE001 - handed to the caller via the future
+            if isinstance(error, KeyboardInterrupt):
+                raise
+            future.set_exception(error)
+        return future
+
+
+def make_executor(name: str, jobs: int) -> tuple[futures.Executor, bool, Callable[[], None]]:
+    """An executor, whether its jobs run in this process, and how to release it."""
+    if name == "local":
+        inline = InlineExecutor()
+        return inline, True, lambda: inline.shutdown(wait=True)
+    if name == "process":
+        import multiprocessing
+
+        context = multiprocessing.get_context("spawn")
+        pool = futures.ProcessPoolExecutor(max_workers=jobs, mp_context=context)
+        return pool, False, lambda: pool.shutdown(wait=True, cancel_futures=True)
+    if name.startswith("dask://"):
+        try:
+            from distributed import Client
+        except ImportError:
+            raise UsageError(
+                "--executor dask:// needs the optional extra: pip install 'spot-framework[dask]'"
+            ) from None
+        address = name.removeprefix("dask://")
+        client: Any = Client(address)  # type: ignore[no-untyped-call]
+        executor: futures.Executor = client.get_executor()
+
+        def release() -> None:
+            executor.shutdown(wait=True)
+            client.close()
+
+        return executor, False, release
+    raise UsageError(f"unknown executor {name!r}: use local, process or dask://HOST:PORT")
+
+
+def load_finished(out: Path) -> dict[str, dict[str, Any]]:
+    """Cells already finished under ``out`` (failed cells are not finished)."""
+    finished = {}
+    for path in sorted((out / "cells").glob("*.json")):
+        try:
+            row = json.loads(path.read_text(encoding="utf-8"))
+        except (OSError, json.JSONDecodeError):
+            continue  # a damaged file is simply recomputed
+        if row.get("status") == "ok":
+            finished[row["key"]] = row
+    return finished
+
+
+@dataclass
+class RunEvents:
+    """Callbacks for progress display (all optional)."""
+
+    on_cell_start: Callable[[CellSpec], None] | None = None
+    on_frame: Callable[[str, int, int], None] | None = None
+    on_cell_done: Callable[[CellSpec, dict[str, Any], bool], None] | None = None
+
+
+def run_cells(
+    cells: list[CellSpec],
+    *,
+    executor: str = "local",
+    jobs: int = 1,
+    force: bool = False,
+    events: RunEvents | None = None,
+) -> list[dict[str, Any]]:
+    """Run the cells not yet finished; returns every cell's row, in plan order."""
+    events = events or RunEvents()
+    out = Path(cells[0].out) if cells else Path(".")
+    finished = {} if force else load_finished(out)
+    rows: dict[str, dict[str, Any]] = {}
+    for cell in cells:
+        if cell.key in finished:
+            rows[cell.key] = finished[cell.key]
+            if events.on_cell_done:
+                events.on_cell_done(cell, finished[cell.key], True)
+    todo = [c for c in cells if c.key not in rows]
+    pool, inline, release = make_executor(executor, jobs)
+    progress: Any = None
+    manager = None
+    if not inline and events.on_frame is not None and executor == "process":
+        import multiprocessing
+
+        manager = multiprocessing.get_context("spawn").Manager()
+        progress = manager.Queue()
+    try:
+        if inline:
+            for cell in todo:
+                if events.on_cell_start:
+                    events.on_cell_start(cell)
+                local = _LocalProgress(events.on_frame)
+                rows[cell.key] = _guarded(cell, local)
+                if events.on_cell_done:
+                    events.on_cell_done(cell, rows[cell.key], False)
+        else:
+            pending = {pool.submit(_guarded, cell, progress): cell for cell in todo}
+            for cell in todo:
+                if events.on_cell_start:
+                    events.on_cell_start(cell)
+            while pending:
+                done, _ = futures.wait(
+                    list(pending), timeout=0.2, return_when=futures.FIRST_COMPLETED
+                )
+                _drain(progress, events.on_frame)
+                for future in done:
+                    cell = pending.pop(future)
+                    rows[cell.key] = future.result()
+                    if events.on_cell_done:
+                        events.on_cell_done(cell, rows[cell.key], False)
+    finally:
+        release()
+        if manager is not None:
+            manager.shutdown()
+    return [rows[c.key] for c in cells if c.key in rows]
+
+
+class _LocalProgress:
+    def __init__(self, on_frame: Callable[[str, int, int], None] | None) -> None:
+        self.on_frame = on_frame
+
+    def put(self, item: tuple[str, int, int]) -> None:
+        if self.on_frame is not None:
+            self.on_frame(*item)
+
+
+def _drain(progress: Any, on_frame: Callable[[str, int, int], None] | None) -> None:
+    if progress is None or on_frame is None:
+        return
+    while True:
+        try:
+            on_frame(*progress.get_nowait())
+        except queue.Empty:
+            return
+        except (EOFError, OSError):
+            return
+
+
+def _guarded(cell: CellSpec, progress: Any) -> dict[str, Any]:
+    """A cell whose set-up fails (not only its stages) is a failed cell, not a crash."""
+    try:
+        return execute_cell(cell, progress)
+    except Exception as error:
+        row = CellResult(
+            cell.label,
+            cell.dataset,
+            cell.sequence,
+            status="failed",
+            error=f"{type(error).__name__}: {error}",
+        ).as_row()
+        row["key"] = cell.key
+        return row
+
+
+# -- outputs ----------------------------------------------------------------------
+
+
+def aggregate(rows: Iterable[dict[str, Any]]) -> list[dict[str, Any]]:
+    """Per (method, dataset): pooled counts and their P/R/F1, means of the per-sequence
+    P/R/F1 and tracking metrics, fps over all frames."""
+    groups: dict[tuple[str, str], list[dict[str, Any]]] = {}
+    for row in rows:
+        groups.setdefault((row["method"], row["dataset"]), []).append(row)
+    result = []
+    for (method, dataset), members in groups.items():
+        ok = [m for m in members if m["status"] == "ok"]
+        tp, fp, fn = (sum(m[k] for m in ok) for k in ("tp", "fp", "fn"))
+        p = tp / (tp + fp) if tp + fp else 0.0
+        r = tp / (tp + fn) if tp + fn else 0.0
+        busy = sum(m["frames"] / m["fps"] for m in ok if m.get("fps"))
+        frames = sum(m["frames"] for m in ok)
+        result.append(
+            {
+                "method": method,
+                "dataset": dataset,
+                "sequence": "(all)",
+                "frames": frames,
+                "precision": p,
+                "recall": r,
+                "f1": 2 * p * r / (p + r) if p + r else 0.0,
+                "tp": tp,
+                "fp": fp,
+                "fn": fn,
+                "mean_precision": _mean(m["precision"] for m in ok),
+                "mean_recall": _mean(m["recall"] for m in ok),
+                "mean_f1": _mean(m["f1"] for m in ok),
+                "mota": _mean(m["mota"] for m in ok),
+                "motp": _mean(m["motp"] for m in ok),
+                "idf1": _mean(m["idf1"] for m in ok),
+                "idsw": sum(m["idsw"] for m in ok),
+                "hota": _mean(m["hota"] for m in ok),
+                "seconds": sum(m["seconds"] for m in ok),
+                "fps": frames / busy if busy else 0.0,
+                "status": "ok" if len(ok) == len(members) else f"{len(members) - len(ok)} failed",
+                "protocol": members[0].get("protocol", "final"),
+            }
+        )
+    return result
+
+
+def _mean(values: Iterable[float]) -> float:
+    finite = [v for v in values if v is not None and not math.isnan(v)]
+    return sum(finite) / len(finite) if finite else math.nan
+
+
+def write_results(out: Path, rows: list[dict[str, Any]], *, meta: dict[str, Any]) -> None:
+    """``results.json`` (cells, aggregates, run settings) and ``results.csv``."""
+    aggregates = aggregate(rows)
+    document = {"meta": meta, "cells": rows, "aggregates": aggregates}
+    _atomic_write(out / "results.json", json.dumps(document, indent=2, default=_json_default))
+    path = out / "results.csv"
+    temporary = path.with_name(".results.csv.tmp")
+    with open(temporary, "w", newline="", encoding="utf-8") as handle:
+        writer = csv.DictWriter(handle, fieldnames=[*ROW_FIELDS, "error"], extrasaction="ignore")
+        writer.writeheader()
+        for row in [*rows, *aggregates]:
+            writer.writerow({k: _csv_value(row.get(k)) for k in [*ROW_FIELDS, "error"]})
+    temporary.replace(path)
+
+
+def _csv_value(value: Any) -> Any:
+    if isinstance(value, float):
+        return "" if math.isnan(value) else f"{value:.6g}"
+    return value
+
+
+def write_configs(out: Path, methods: list[tuple[str, Method]]) -> None:
+    """``config/<label>.toml``: the fully resolved specs, to repeat the run exactly."""
+    for label, method in methods:
+        _atomic_write(out / "config" / f"{slug(label)}.toml", method.resolved_spec().to_toml())

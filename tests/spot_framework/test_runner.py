@@ -1,0 +1,260 @@
+"""spot-bench run: resumable cells, failures isolated, executors agree, recordings read back."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+import types
+from pathlib import Path
+from typing import ClassVar
+
+import numpy as np
+import pytest
+
+from spot_framework import hookimpl, runner
+from spot_framework.cli import main
+from spot_framework.methods import load_method
+from spot_framework.registry import build_catalogue, use_catalogue
+from spot_framework.stages import EmptyConfig
+from spot_framework.types import Foreground
+
+SQUARES = "synthetic-squares:frames=20,size=64,squares=2,contrast=30"
+STABLE = (
+    "method",
+    "dataset",
+    "sequence",
+    "frames",
+    "tp",
+    "fp",
+    "fn",
+    "precision",
+    "recall",
+    "f1",
+    "mota",
+    "idf1",
+    "idsw",
+    "hota",
+    "status",
+)
+
+
+def plan(tmp_path, methods=("fd", "fd:background.threshold=20"), datasets=(SQUARES,), **kw):
+    resolved = [(m, load_method(m)) for m in methods]
+    return runner.plan_cells(
+        resolved,
+        list(datasets),
+        out=tmp_path,
+        protocol="final",
+        max_size=None,
+        mot_threshold=1e-7,
+        **kw,
+    )
+
+
+def stable(rows):
+    return sorted(tuple(r[k] for k in STABLE) for r in rows)
+
+
+def test_rerun_skips_every_cell(tmp_path):
+    cells = plan(tmp_path)
+    first = runner.run_cells(cells)
+    seen = []
+    events = runner.RunEvents(on_cell_done=lambda cell, row, skipped: seen.append(skipped))
+    second = runner.run_cells(plan(tmp_path), events=events)
+    assert seen == [True, True]
+    assert stable(first) == stable(second)
+    forced = []
+    events = runner.RunEvents(on_cell_done=lambda cell, row, skipped: forced.append(skipped))
+    runner.run_cells(plan(tmp_path), force=True, events=events)
+    assert forced == [False, False]
+
+
+def test_cell_key_depends_on_the_resolved_spec(tmp_path):
+    a, b = plan(tmp_path)
+    assert a.key != b.key
+    assert [c.key for c in plan(tmp_path)] == [a.key, b.key]
+
+
+class Exploding:
+    """A background stage that raises on frame 5."""
+
+    name: ClassVar[str] = "test.exploding"
+    kind: ClassVar[str] = "background"
+    Config: ClassVar[type] = EmptyConfig
+
+    def __init__(self, config):
+        self.config = config
+        self.count = 0
+
+    def reset(self):
+        self.count = 0
+
+    def apply(self, image, motion):
+        self.count += 1
+        if self.count == 5:
+            raise RuntimeError("boom on frame 5")
+        return Foreground.from_mask(np.zeros(image.shape[:2], bool))
+
+
+def test_a_plugin_raising_fails_its_cell_only(tmp_path):
+    @hookimpl
+    def spot_register_stages(registry):
+        registry.add(Exploding)
+
+    plugin = types.SimpleNamespace(spot_register_stages=spot_register_stages)
+    catalogue = build_catalogue([("exploding", plugin)])
+    with use_catalogue(catalogue):
+        cells = plan(tmp_path, methods=("fd", "fd:background.use=test.exploding"))
+        rows = runner.run_cells(cells)
+    good, bad = rows
+    assert good["status"] == "ok" and good["f1"] > 0.5
+    assert bad["status"] == "failed" and "boom on frame 5" in bad["error"]
+    assert bad["frames"] == 4
+    # a failed cell is not finished: a rerun tries it again
+    assert set(runner.load_finished(tmp_path)) == {good["key"]}
+
+
+def test_killed_run_resumes_and_equals_an_uninterrupted_run(tmp_path):
+    methods = "fd,fd:background.threshold=20,fd:background.threshold=30,fd:denoiser.kernel=3"
+    data = "synthetic-squares:frames=150,size=160,squares=3"
+    killed = tmp_path / "killed"
+
+    def command_for(out):
+        return [
+            sys.executable,
+            "-m",
+            "spot_framework.cli",
+            "run",
+            "--methods",
+            methods,
+            "--datasets",
+            data,
+            "--out",
+            str(out),
+            "--json",
+        ]
+
+    command = command_for(killed)
+    process = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    deadline = time.time() + 120
+    while time.time() < deadline and len(list((killed / "cells").glob("*.json"))) < 1:
+        time.sleep(0.05)
+    os.kill(process.pid, signal.SIGKILL)
+    process.wait()
+    finished = len(list((killed / "cells").glob("*.json")))
+    assert 1 <= finished < 4, "the run was not interrupted mid-way"
+    subprocess.run(command, check=True, capture_output=True)
+    resumed = json.loads((killed / "results.json").read_text())["cells"]
+    whole = tmp_path / "whole"
+    subprocess.run(command_for(whole), check=True, capture_output=True)
+    uninterrupted = json.loads((whole / "results.json").read_text())["cells"]
+    assert len(resumed) == 4
+    assert stable(resumed) == stable(uninterrupted)
+    assert not list(killed.rglob("*.tmp"))
+
+
+def test_process_pool_equals_local(tmp_path):
+    local = runner.run_cells(plan(tmp_path / "a"))
+    pooled = runner.run_cells(plan(tmp_path / "b"), executor="process", jobs=2)
+    assert stable(local) == stable(pooled)
+
+
+def test_dask_executor_equals_local(tmp_path):
+    distributed = pytest.importorskip("distributed")
+    local = runner.run_cells(plan(tmp_path / "a"))
+    with distributed.LocalCluster(
+        n_workers=1, threads_per_worker=1, processes=False, dashboard_address=None
+    ) as cluster:
+        remote = runner.run_cells(
+            plan(tmp_path / "b"), executor=f"dask://{cluster.scheduler_address}"
+        )
+    assert stable(local) == stable(remote)
+
+
+def test_outputs_of_a_run(tmp_path, capsys):
+    out = tmp_path / "run"
+    main(
+        [
+            "run",
+            "--methods",
+            "fd",
+            "--datasets",
+            SQUARES,
+            "--out",
+            str(out),
+            "--record",
+            "--preview",
+        ]
+    )
+    capsys.readouterr()
+    document = json.loads((out / "results.json").read_text())
+    (cell,) = document["cells"]
+    for key in (
+        "method",
+        "dataset",
+        "sequence",
+        "frames",
+        "precision",
+        "recall",
+        "f1",
+        "tp",
+        "fp",
+        "fn",
+        "mota",
+        "motp",
+        "idf1",
+        "idsw",
+        "hota",
+        "seconds",
+        "fps",
+        "status",
+    ):
+        assert key in cell
+    assert document["aggregates"][0]["sequence"] == "(all)"
+    header = (out / "results.csv").read_text().splitlines()[0]
+    assert header.startswith("method,dataset,sequence,frames,precision,recall,f1")
+    assert (out / "config" / "fd.toml").is_file()
+    assert load_method(out / "config" / "fd.toml").digest() == load_method("fd").digest()
+    report = (out / "report.md").read_text()
+    assert "protocol" in report.lower() and "plots/f1.png" in report
+    assert (out / "plots" / "f1.png").stat().st_size > 1000
+    tracks = (out / cell["tracks"]).read_text().splitlines()
+    assert tracks and len(tracks[0].split(",")) == 10
+    assert list((out / "preview").rglob("*.mp4"))
+    check_recording(next((out / "record").rglob("*.mcap")), out / cell["tracks"])
+
+
+def check_recording(path: Path, tracks: Path) -> None:
+    from mcap.decoder import DecoderFactory as BaseFactory
+    from mcap.reader import make_reader
+    from mcap_protobuf.decoder import DecoderFactory
+
+    class JsonFactory(BaseFactory):
+        def decoder_for(self, message_encoding, schema):
+            return (lambda data: json.loads(data)) if message_encoding == "json" else None
+
+    per_frame: dict[int, int] = {}
+    names = {}
+    with open(path, "rb") as handle:
+        reader = make_reader(handle, decoder_factories=[DecoderFactory(), JsonFactory()])
+        for schema, channel, message, decoded in reader.iter_decoded_messages():
+            names[channel.topic] = schema.name
+            if channel.topic == "/tracks":
+                frame = round(message.log_time / 1e8)  # 10 fps
+                per_frame[frame] = len(decoded.points)
+                assert len(decoded.texts) == len(decoded.points)
+            if channel.topic == "/image":
+                assert decoded.format == "png" and decoded.data[:4] == b"\x89PNG"
+    assert names["/image"] == names["/foreground"] == "foxglove.CompressedImage"
+    for topic in ("/detections", "/tracks", "/ground_truth"):
+        assert names[topic] == "foxglove.ImageAnnotations"
+    assert names["/metrics"] == "spot.FrameMetrics"
+    counted: dict[int, int] = {}
+    for line in tracks.read_text().splitlines():
+        frame = int(line.split(",")[0]) - 1
+        counted[frame] = counted.get(frame, 0) + 1
+    assert {f: n for f, n in per_frame.items() if n} == counted
