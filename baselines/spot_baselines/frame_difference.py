@@ -6,6 +6,7 @@ from collections import deque
 from typing import ClassVar
 
 import cv2
+import numpy as np
 from pydantic import Field
 
 from spot_framework.stages import StageConfig
@@ -17,13 +18,18 @@ class FrameDifferenceConfig(StageConfig):
     threshold: int = Field(
         20, ge=0, le=254, description="grey-level difference above which a pixel moved"
     )
+    compensate: bool = Field(
+        False, description="warp the earlier frame into the current one (needs registration)"
+    )
 
 
 class FrameDifference:
     """Foreground where ``|I_t - I_{t-k}| > threshold`` (the classic two-frame difference).
 
     For a colour input the largest channel difference counts. The first ``k`` frames
-    have nothing to compare with and are reported as not yet decided.
+    have nothing to compare with and are reported as not yet decided. With
+    ``compensate``, the earlier frame is first warped into the current one by the
+    registration stage's homography, and the border it leaves without data is masked.
     """
 
     name: ClassVar[str] = "baseline.frame_difference"
@@ -43,10 +49,26 @@ class FrameDifference:
             return Foreground.empty(image.shape[0], image.shape[1])
         earlier = self._history[0]
         self._history.append(image)
+        height, width = image.shape[:2]
+        valid = np.ones((height, width), bool)
+        if self.config.compensate and len(motion):
+            homography = motion.to_current(self.config.k)
+            earlier = cv2.warpPerspective(
+                earlier, homography, (width, height), flags=cv2.INTER_LINEAR, borderValue=0
+            )
+            covered = cv2.warpPerspective(
+                np.ones((height, width), np.uint8),
+                homography,
+                (width, height),
+                flags=cv2.INTER_NEAREST,
+                borderValue=0,
+            )
+            # a pixel next to the border blends in the black outside: not decided either
+            valid = cv2.erode(covered, np.ones((3, 3), np.uint8)).astype(bool)
         difference = cv2.absdiff(image, earlier)
         if difference.ndim == 3:
             difference = difference.max(axis=2)
-        return Foreground.from_mask(difference > self.config.threshold)
+        return Foreground((difference > self.config.threshold) & valid, valid)
 
 
 __all__ = ["FrameDifference", "FrameDifferenceConfig"]

@@ -16,11 +16,26 @@ import cv2
 import numpy as np
 from pydantic import Field
 
+from spot_baselines.compensation import Stabiliser
 from spot_framework.stages import StageConfig
 from spot_framework.types import Foreground, ImageArray, Motion
 
 
-class Mog2Config(StageConfig):
+class CompensatedConfig(StageConfig):
+    """Fields shared by every stateful model: camera-motion compensation."""
+
+    compensate: bool = Field(
+        False, description="run the model in a stabilised reference frame (needs registration)"
+    )
+    min_overlap: float = Field(
+        0.5, gt=0, le=1, description="re-anchor the reference when the overlap falls below this"
+    )
+    warm_up: int = Field(
+        10, ge=0, le=10_000, description="frames learned before any foreground is reported"
+    )
+
+
+class Mog2Config(CompensatedConfig):
     history: int = Field(500, ge=1, le=100_000, description="frames the model remembers")
     var_threshold: float = Field(
         16.0, gt=0, le=10_000, description="squared Mahalanobis distance for a background match"
@@ -29,12 +44,9 @@ class Mog2Config(StageConfig):
     learning_rate: float = Field(
         -1.0, ge=-1, le=1, description="-1: automatic (1/history); 0: frozen model"
     )
-    warm_up: int = Field(
-        10, ge=0, le=10_000, description="frames learned before any foreground is reported"
-    )
 
 
-class KnnConfig(StageConfig):
+class KnnConfig(CompensatedConfig):
     history: int = Field(500, ge=1, le=100_000, description="frames the model remembers")
     dist2_threshold: float = Field(
         400.0, gt=0, le=1e6, description="squared distance for a sample to match"
@@ -43,28 +55,53 @@ class KnnConfig(StageConfig):
     learning_rate: float = Field(
         -1.0, ge=-1, le=1, description="-1: automatic (1/history); 0: frozen model"
     )
-    warm_up: int = Field(
-        10, ge=0, le=10_000, description="frames learned before any foreground is reported"
-    )
 
 
-class _OpenCvSubtractor:
+class StatefulModel:
+    """Warm-up and optional motion compensation around a per-pixel model.
+
+    Subclasses implement ``_create()`` (a fresh model) and ``_classify(image)``
+    (update the model, return the bool foreground mask).
+    """
+
     kind: ClassVar[str] = "background"
     config: Any
 
-    def _create(self) -> Any:
+    def _create(self) -> None:
         raise NotImplementedError  # pragma: no cover - each subclass builds its model
 
+    def _classify(self, image: ImageArray) -> np.ndarray:
+        raise NotImplementedError  # pragma: no cover
+
     def reset(self) -> None:
-        self._model = self._create()
+        self._create()
+        self._frames = 0
+        self._stabiliser = Stabiliser(
+            min_overlap=self.config.min_overlap, on_reanchor=self._reanchor
+        )
+
+    def _reanchor(self) -> None:
+        self._create()
         self._frames = 0
 
     def apply(self, image: ImageArray, motion: Motion) -> Foreground:
-        labels = self._model.apply(image, learningRate=self.config.learning_rate)
+        if self.config.compensate:
+            foreground = self._stabiliser.apply(image, motion, self._classify)
+        else:
+            foreground = Foreground.from_mask(self._classify(image))
         self._frames += 1
         if self._frames <= self.config.warm_up:
             return Foreground.empty(*image.shape[:2])
-        return Foreground.from_mask(np.asarray(labels) == 255)  # 127 marks shadows
+        return foreground
+
+
+class _OpenCvSubtractor(StatefulModel):
+    _model: Any
+
+    def _classify(self, image: ImageArray) -> np.ndarray:
+        labels = self._model.apply(image, learningRate=self.config.learning_rate)
+        mask: np.ndarray = np.asarray(labels) == 255  # 127 marks shadows
+        return mask
 
 
 class Mog2(_OpenCvSubtractor):
@@ -77,9 +114,9 @@ class Mog2(_OpenCvSubtractor):
         self.config = config or Mog2Config()
         self.reset()
 
-    def _create(self) -> Any:
+    def _create(self) -> None:
         c = self.config
-        return cv2.createBackgroundSubtractorMOG2(
+        self._model = cv2.createBackgroundSubtractorMOG2(
             history=c.history, varThreshold=c.var_threshold, detectShadows=c.detect_shadows
         )
 
@@ -94,8 +131,8 @@ class Knn(_OpenCvSubtractor):
         self.config = config or KnnConfig()
         self.reset()
 
-    def _create(self) -> Any:
+    def _create(self) -> None:
         c = self.config
-        return cv2.createBackgroundSubtractorKNN(
+        self._model = cv2.createBackgroundSubtractorKNN(
             history=c.history, dist2Threshold=c.dist2_threshold, detectShadows=c.detect_shadows
         )

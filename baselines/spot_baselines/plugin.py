@@ -6,6 +6,9 @@ from pathlib import Path
 
 from spot_baselines.frame_difference import FrameDifference
 from spot_baselines.opencv_models import Knn, Mog2
+from spot_baselines.sigma_delta import SigmaDelta
+from spot_baselines.sort import Sort
+from spot_baselines.vibe import Vibe
 from spot_framework.hookspecs import hookimpl
 from spot_framework.registry import MethodRegistry, StageRegistry
 
@@ -14,7 +17,7 @@ METHODS = Path(__file__).parent / "methods"
 
 @hookimpl
 def spot_register_stages(registry: StageRegistry) -> None:
-    for stage in (FrameDifference, Mog2, Knn):
+    for stage in (FrameDifference, Mog2, Knn, Vibe, SigmaDelta, Sort):
         registry.add(stage)
 
 
