@@ -15,6 +15,7 @@ from collections.abc import Callable
 import cv2
 import numpy as np
 
+from spot_framework.geometry import transform_points
 from spot_framework.types import Foreground, ImageArray, Motion
 
 
@@ -40,37 +41,58 @@ class Stabiliser:
             # H_{t->ref} = H_{t-1->ref} H_{t-1->t}^-1
             step = motion.previous_to_current
             self.to_reference = self.to_reference @ np.linalg.inv(step)
-        coverage = cv2.warpPerspective(
-            np.ones((height, width), np.uint8),
-            self.to_reference,
-            (width, height),
-            flags=cv2.INTER_NEAREST,
-            borderValue=0,
-        )
-        if coverage.mean() < self.min_overlap:
+        corners = np.array([[0, 0], [width, 0], [width, height], [0, height]], np.float64)
+        # the current frame's outline in the reference, and the reference's in the frame
+        in_reference = transform_points(self.to_reference, corners)
+        if _polygon_area(_clip_to_box(in_reference, width, height)) < (
+            self.min_overlap * width * height
+        ):
             self.on_reanchor()
             self.to_reference = np.eye(3)
-            coverage = np.ones((height, width), np.uint8)
         if np.allclose(self.to_reference, np.eye(3)):
             return Foreground(model(image), np.ones((height, width), bool))
         stabilised = cv2.warpPerspective(
-            image,
-            self.to_reference,
-            (width, height),
-            flags=cv2.INTER_LINEAR,
+            image, self.to_reference, (width, height), flags=cv2.INTER_LINEAR,
             borderMode=cv2.BORDER_REPLICATE,
         )
         back = np.linalg.inv(self.to_reference)
         mask = cv2.warpPerspective(
-            model(stabilised).astype(np.uint8),
-            back,
-            (width, height),
-            flags=cv2.INTER_NEAREST,
-            borderValue=0,
+            model(stabilised).astype(np.uint8), back, (width, height),
+            flags=cv2.INTER_NEAREST, borderValue=0,
         )
-        # where the reference had no data, the model saw replicated borders: no decision
-        valid = cv2.warpPerspective(
-            coverage, back, (width, height), flags=cv2.INTER_NEAREST, borderValue=0
-        ).astype(bool)
-        valid &= cv2.erode(valid.astype(np.uint8), np.ones((3, 3), np.uint8)).astype(bool)
+        # pixels outside the reference's outline have no model: no decision there (one
+        # pixel of margin, where interpolation mixed in replicated borders)
+        outline = transform_points(back, corners)
+        valid = np.zeros((height, width), np.uint8)
+        cv2.fillConvexPoly(valid, np.round(outline).astype(np.int32), 1)
+        valid = cv2.erode(valid, np.ones((3, 3), np.uint8)).astype(bool)
         return Foreground(mask.astype(bool) & valid, valid)
+
+
+def _clip_to_box(polygon: np.ndarray, width: int, height: int) -> np.ndarray:
+    """Sutherland-Hodgman clipping of a polygon to the frame rectangle."""
+    points = [tuple(p) for p in polygon]
+    for axis, limit, keep_below in ((0, 0.0, False), (0, float(width), True),
+                                    (1, 0.0, False), (1, float(height), True)):
+        clipped = []
+        for i, current in enumerate(points):
+            previous = points[i - 1]
+            inside_now = current[axis] <= limit if keep_below else current[axis] >= limit
+            inside_before = previous[axis] <= limit if keep_below else previous[axis] >= limit
+            if inside_now != inside_before:
+                t = (limit - previous[axis]) / (current[axis] - previous[axis])
+                clipped.append(tuple(previous[k] + t * (current[k] - previous[k])
+                                     for k in range(2)))
+            if inside_now:
+                clipped.append(current)
+        points = clipped
+        if not points:
+            return np.zeros((0, 2))
+    return np.array(points)
+
+
+def _polygon_area(polygon: np.ndarray) -> float:
+    if len(polygon) < 3:
+        return 0.0
+    x, y = polygon[:, 0], polygon[:, 1]
+    return float(abs(np.dot(x, np.roll(y, -1)) - np.dot(y, np.roll(x, -1))) / 2)
