@@ -63,18 +63,24 @@ def main() -> None:
         warp_times.append(time.perf_counter() - start)
     mog2 = statistics.median(times["opencv.mog2"])
     budget = statistics.median(reg_times[5:]) + statistics.median(warp_times)
-    print(f"frames {args.size}x{args.size}, {len(frames) - 5} timed; MOG2 {mog2 * 1e3:.1f} ms; "
-          f"+reg budget (one registration + two warps) {budget * 1e3:.1f} ms")
+    print(
+        f"frames {args.size}x{args.size}, {len(frames) - 5} timed; MOG2 {mog2 * 1e3:.1f} ms; "
+        f"+reg budget (one registration + two warps) {budget * 1e3:.1f} ms"
+    )
     registration_ms = statistics.median(reg_times[5:])
-    print("| model | ms per frame | ratio to MOG2 | +reg model ms | +reg overhead ms "
-          "(registration + warps) | overhead / budget |")
+    print(
+        "| model | ms per frame | ratio to MOG2 | +reg model ms | +reg overhead ms "
+        "(registration + warps) | overhead / budget |"
+    )
     print("| --- | --- | --- | --- | --- | --- |")
     for name in MODELS:
         plain = statistics.median(times[name])
         compensated = statistics.median(times[name + "+reg"])
         overhead = registration_ms + compensated - plain
-        print(f"| {name} | {plain * 1e3:.1f} | {plain / mog2:.2f}x | {compensated * 1e3:.1f} | "
-              f"{overhead * 1e3:.1f} | {overhead / budget:.2f} |")
+        print(
+            f"| {name} | {plain * 1e3:.1f} | {plain / mog2:.2f}x | {compensated * 1e3:.1f} | "
+            f"{overhead * 1e3:.1f} | {overhead / budget:.2f} |"
+        )
 
 
 if __name__ == "__main__":

@@ -600,6 +600,107 @@ def _fmt(value: Any) -> str:
     return str(value)
 
 
+@cli.command()
+@click.option("--method", "method_name", default=None, help="Method whose [space] to explore.")
+@click.option(
+    "--datasets",
+    "-d",
+    default=DEFAULT_DATASETS,
+    show_default=True,
+    help="Dataset specs (with --method).",
+)
+@click.option(
+    "--strategy",
+    type=click.Choice(["grid", "random", "sherlock"]),
+    default="grid",
+    show_default=True,
+    help="Exhaustive grid (shared work), random, or active learning.",
+)
+@click.option("--budget", default=None, help="Samples, N or P% of the space (default: all).")
+@click.option(
+    "--out",
+    "out",
+    type=click.Path(file_okay=False, path_type=Path),
+    default=None,
+    help="Output folder; rerunning with it never recomputes a sample.",
+)
+@click.option("--seed", default=0, show_default=True, type=int)
+@click.option("--protocol", default="final", show_default=True, help="Detection protocol.")
+@click.option(
+    "--table",
+    type=click.Path(path_type=Path),
+    default=None,
+    help="Explore a CSV of precomputed samples instead of a method.",
+)
+@click.option(
+    "--knobs",
+    default="knob_*",
+    show_default=True,
+    help="With --table: the knob columns (comma-separated glob patterns).",
+)
+@click.option("--minimise", default="", help="With --table: objectives to minimise.")
+@click.option("--maximise", default="", help="With --table: objectives to maximise.")
+@click.option("--json", "as_json", is_flag=True, help="Print the summary as JSON.")
+def tune(
+    method_name: str | None,
+    datasets: str,
+    strategy: str,
+    budget: str | None,
+    out: Path | None,
+    seed: int,
+    protocol: str,
+    table: Path | None,
+    knobs: str,
+    minimise: str,
+    maximise: str,
+    as_json: bool,
+) -> None:
+    """Explore a method's design space for the Pareto front of precision and recall."""
+    import datetime
+
+    from spot_framework.scoring.detection import parse_protocol
+    from spot_framework.tuning.tune import tune_method, tune_table
+
+    if (method_name is None) == (table is None):
+        raise click.UsageError("give either --method or --table")
+    if out is None:
+        out = Path("spot-results") / ("tune-" + datetime.datetime.now().strftime("%Y%m%d-%H%M%S"))
+    out.mkdir(parents=True, exist_ok=True)
+    if table is not None:
+        lower = [c for c in minimise.split(",") if c]
+        upper = [c for c in maximise.split(",") if c]
+        if not lower and not upper:
+            raise click.UsageError("--table needs --minimise and/or --maximise columns")
+        summary = tune_table(
+            table,
+            knobs=knobs,
+            minimise=lower,
+            maximise=upper,
+            strategy=strategy,
+            budget=budget,
+            out=out,
+            seed=seed,
+        )
+    else:
+        from spot_framework.methods import load_method
+
+        assert method_name is not None
+        summary = tune_method(
+            load_method(method_name),
+            _split_specs(datasets),
+            strategy=strategy,
+            budget=budget,
+            out=out,
+            seed=seed,
+            protocol=parse_protocol(protocol),
+        )
+    click.echo(
+        json.dumps(summary, indent=2)
+        if as_json
+        else f"wrote samples.csv, pareto*.csv and summary.json to {out}"
+    )
+
+
 def _reserved(name: str, issue: str) -> None:
     @cli.command(name, context_settings={"ignore_unknown_options": True})
     @click.argument("args", nargs=-1, type=click.UNPROCESSED)
@@ -607,9 +708,6 @@ def _reserved(name: str, issue: str) -> None:
         raise click.UsageError(f"'spot-bench {name}' is not available yet ({issue}).")
 
     command.help = f"(Reserved) {issue}."
-
-
-_reserved("tune", "design-space exploration")
 
 
 def main(argv: Sequence[str] | None = None) -> None:

@@ -52,28 +52,38 @@ class Stabiliser:
         if np.allclose(self.to_reference, np.eye(3)):
             return Foreground(model(image), np.ones((height, width), bool))
         stabilised = cv2.warpPerspective(
-            image, self.to_reference, (width, height), flags=cv2.INTER_LINEAR,
+            image,
+            self.to_reference,
+            (width, height),
+            flags=cv2.INTER_LINEAR,
             borderMode=cv2.BORDER_REPLICATE,
         )
         back = np.linalg.inv(self.to_reference)
         mask = cv2.warpPerspective(
-            model(stabilised).astype(np.uint8), back, (width, height),
-            flags=cv2.INTER_NEAREST, borderValue=0,
+            model(stabilised).astype(np.uint8),
+            back,
+            (width, height),
+            flags=cv2.INTER_NEAREST,
+            borderValue=0,
         )
         # pixels outside the reference's outline have no model: no decision there (one
         # pixel of margin, where interpolation mixed in replicated borders)
         outline = transform_points(back, corners)
-        valid = np.zeros((height, width), np.uint8)
-        cv2.fillConvexPoly(valid, np.round(outline).astype(np.int32), 1)
-        valid = cv2.erode(valid, np.ones((3, 3), np.uint8)).astype(bool)
+        inside = np.zeros((height, width), np.uint8)
+        cv2.fillConvexPoly(inside, np.round(outline).astype(np.int32), 1)
+        valid: np.ndarray = cv2.erode(inside, np.ones((3, 3), np.uint8)).astype(bool)
         return Foreground(mask.astype(bool) & valid, valid)
 
 
 def _clip_to_box(polygon: np.ndarray, width: int, height: int) -> np.ndarray:
     """Sutherland-Hodgman clipping of a polygon to the frame rectangle."""
     points = [tuple(p) for p in polygon]
-    for axis, limit, keep_below in ((0, 0.0, False), (0, float(width), True),
-                                    (1, 0.0, False), (1, float(height), True)):
+    for axis, limit, keep_below in (
+        (0, 0.0, False),
+        (0, float(width), True),
+        (1, 0.0, False),
+        (1, float(height), True),
+    ):
         clipped = []
         for i, current in enumerate(points):
             previous = points[i - 1]
@@ -81,8 +91,9 @@ def _clip_to_box(polygon: np.ndarray, width: int, height: int) -> np.ndarray:
             inside_before = previous[axis] <= limit if keep_below else previous[axis] >= limit
             if inside_now != inside_before:
                 t = (limit - previous[axis]) / (current[axis] - previous[axis])
-                clipped.append(tuple(previous[k] + t * (current[k] - previous[k])
-                                     for k in range(2)))
+                clipped.append(
+                    tuple(previous[k] + t * (current[k] - previous[k]) for k in range(2))
+                )
             if inside_now:
                 clipped.append(current)
         points = clipped

@@ -1,0 +1,92 @@
+"""Explorers on a real design space with a known Pareto front: ADRS against the budget.
+
+Run:  .venv/bin/python benchmarks/bench_dse.py [--seeds 10] [--strategies random,sherlock]
+      [--surrogate ensemble]
+
+Data: benchmarks/data/slambench_orbslam2.csv (Sherlock's SLAMBench table, CC-BY-4.0):
+1,224 ORB-SLAM2 configurations, six knobs, objectives time and error (both
+minimised). The exact front is that of all 1,224 rows. For each seed, one run up to
+the largest budget; ADRS is read after 2, 5, 10 and 20 % of the space (the explorer
+does not know the budget, so a prefix of a run is a run with a smaller budget).
+Reported: the median over seeds, and the explorer's own time per sample.
+"""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+import time
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from spot_framework.tuning.explorers import random_search, sherlock
+from spot_framework.tuning.pareto import adrs, pareto_mask
+
+DATA = Path(__file__).parent / "data" / "slambench_orbslam2.csv"
+FRACTIONS = (0.02, 0.05, 0.10, 0.20)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--seeds", type=int, default=10)
+    parser.add_argument("--strategies", default="random,sherlock")
+    parser.add_argument("--surrogate", default="rf")
+    parser.add_argument("--schedule", default=None, help="comma-separated sherlock actions")
+    parser.add_argument("--initial", type=int, default=None)
+    args = parser.parse_args()
+    table = pd.read_csv(DATA)
+    knobs = [c for c in table.columns if c.startswith("knob_")]
+    features = np.log(table[knobs].to_numpy(np.float64))
+    values = table[["time", "error"]].to_numpy(np.float64)
+    directions = ["min", "min"]
+    reference = values[pareto_mask(values, directions)]
+    budgets = [int(round(f * len(table))) for f in FRACTIONS]
+    print(f"{len(table)} configurations, exact front {len(reference)} points; budgets {budgets}")
+    print(
+        "| strategy | "
+        + " | ".join(f"ADRS at {f:.0%}" for f in FRACTIONS)
+        + " | explorer ms per sample |"
+    )
+    print("|" + " --- |" * (len(FRACTIONS) + 2))
+    for strategy in args.strategies.split(","):
+        curves, overheads = [], []
+        for seed in range(args.seeds):
+            start = time.perf_counter()
+            if strategy == "random":
+                run = random_search(features, lambda i: values[i], budgets[-1], seed=seed)
+            else:
+                extra = {}
+                if args.schedule:
+                    extra["schedule"] = tuple(args.schedule.split(","))
+                if args.initial:
+                    extra["initial"] = args.initial
+                run = sherlock(
+                    features,
+                    lambda i: values[i],
+                    directions,
+                    budgets[-1],
+                    seed=seed,
+                    surrogate=args.surrogate,
+                    **extra,
+                )
+            overheads.append((time.perf_counter() - start) / budgets[-1])
+            sampled = run.array()
+            curve = []
+            for budget in budgets:
+                prefix = sampled[:budget]
+                curve.append(adrs(reference, prefix[pareto_mask(prefix, directions)], directions))
+            curves.append(curve)
+        medians = np.median(np.array(curves), axis=0)
+        label = strategy if strategy == "random" else f"{strategy} ({args.surrogate})"
+        print(
+            f"| {label} | "
+            + " | ".join(f"{m:.4f}" for m in medians)
+            + f" | {statistics.median(overheads) * 1e3:.1f} |",
+            flush=True,
+        )
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,260 @@
+"""Explorers of a discrete design space: random sampling and Sherlock-style active learning.
+
+A design space here is a finite set of candidate configurations, each described by a
+numeric feature vector (its knob values), and an objective that returns M values for
+any candidate, at a cost. The explorer decides which candidates to evaluate.
+
+``sherlock`` follows Gautier et al. (2022): a space-filling initial sample, surrogate
+models of every objective fitted to what has been evaluated (a random forest, whose
+spread across trees gives the uncertainty; a Gaussian process; or both averaged), the
+Pareto set predicted by the surrogates, and a schedule that alternates
+
+- *exploit*: the candidate whose predicted objectives would add the most hypervolume
+  to the front measured so far;
+- *explore*: among the candidates the surrogates predict to be Pareto-optimal, the one
+  they are least sure of;
+- *expand*: the candidate farthest from everything evaluated (space filling);
+- *optimistic*: as exploit, on the predictions less ``kappa`` standard deviations;
+- *neighbour*: among the candidates one knob away from a measured Pareto point, the
+  one with the largest optimistic hypervolume gain (a discrete local search).
+
+A step that finds no predicted gain explores instead.
+
+It stops at the budget, or when ``patience`` samples in a row have not changed the
+measured front.
+
+References
+----------
+Gautier, Q., Althoff, A., Crutchfield, C. L., Kastner, R. (2022). Sherlock: A
+Multi-Objective Design Space Exploration Framework. ACM TODAES 27(4), 33.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from typing import Literal
+
+import numpy as np
+
+from spot_framework.tuning.pareto import hypervolume_2d, pareto_mask
+from spot_framework.types import FloatArray
+
+Objective = Callable[[int], Sequence[float]]
+Surrogate = Literal["rf", "gp", "ensemble"]
+
+
+@dataclass
+class Exploration:
+    """What an explorer evaluated, in order."""
+
+    indices: list[int] = field(default_factory=list)
+    values: list[list[float]] = field(default_factory=list)
+    actions: list[str] = field(default_factory=list)
+
+    def array(self) -> FloatArray:
+        return np.asarray(self.values, np.float64).reshape(len(self.values), -1)
+
+
+def _normalise(features: FloatArray) -> FloatArray:
+    low, high = features.min(axis=0), features.max(axis=0)
+    span = np.where(high > low, high - low, 1.0)
+    result: FloatArray = (features - low) / span
+    return result
+
+
+def farthest_points(
+    features: FloatArray, count: int, rng: np.random.Generator, chosen: Sequence[int] = ()
+) -> list[int]:
+    """Greedy maximin (farthest-point) sampling, a space-filling design."""
+    selected = list(chosen)
+    distance = np.full(len(features), np.inf)
+    for index in selected:
+        distance = np.minimum(distance, np.linalg.norm(features - features[index], axis=1))
+    if not selected:
+        first = int(rng.integers(len(features)))
+        selected.append(first)
+        distance = np.linalg.norm(features - features[first], axis=1)
+        count -= 1
+    for _ in range(max(count, 0)):
+        candidate = int(np.argmax(distance))
+        if distance[candidate] <= 0:
+            break
+        selected.append(candidate)
+        distance = np.minimum(distance, np.linalg.norm(features - features[candidate], axis=1))
+    return selected[len(chosen) :]
+
+
+def random_search(
+    features: FloatArray,
+    objective: Objective,
+    budget: int,
+    *,
+    seed: int = 0,
+    done: Exploration | None = None,
+) -> Exploration:
+    """Uniform sampling without replacement."""
+    rng = np.random.default_rng(seed)
+    result = done or Exploration()
+    order = rng.permutation(len(features))
+    for index in order:
+        if len(result.indices) >= budget:
+            break
+        if int(index) in result.indices:
+            continue
+        result.indices.append(int(index))
+        result.values.append(list(objective(int(index))))
+        result.actions.append("random")
+    return result
+
+
+class _Model:
+    """Per-objective surrogate: mean and standard deviation for every candidate."""
+
+    def __init__(self, kind: Surrogate, seed: int) -> None:
+        self.kind = kind
+        self.seed = seed
+
+    def predict(
+        self, x_train: FloatArray, y_train: FloatArray, x_all: FloatArray
+    ) -> tuple[FloatArray, FloatArray]:
+        means, stds = [], []
+        if self.kind in ("rf", "ensemble"):
+            from sklearn.ensemble import RandomForestRegressor
+
+            forest = RandomForestRegressor(
+                n_estimators=40, min_samples_leaf=1, random_state=self.seed, n_jobs=1
+            )
+            forest.fit(x_train, y_train)
+            per_tree = np.stack([tree.predict(x_all) for tree in forest.estimators_])
+            means.append(per_tree.mean(axis=0))
+            stds.append(per_tree.std(axis=0))
+        if self.kind in ("gp", "ensemble"):
+            import warnings
+
+            from sklearn.exceptions import ConvergenceWarning
+            from sklearn.gaussian_process import GaussianProcessRegressor
+            from sklearn.gaussian_process.kernels import ConstantKernel, Matern, WhiteKernel
+
+            kernel = ConstantKernel(1.0) * Matern(
+                length_scale=np.ones(x_train.shape[1]), nu=2.5
+            ) + WhiteKernel(1e-3)
+            process = GaussianProcessRegressor(
+                kernel=kernel, normalize_y=True, random_state=self.seed, n_restarts_optimizer=0
+            )
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore", ConvergenceWarning)
+                process.fit(x_train, y_train)
+            mean, std = process.predict(x_all, return_std=True)
+            means.append(mean)
+            stds.append(std)
+        return np.mean(means, axis=0), np.mean(stds, axis=0)
+
+
+def _hypervolume_gain(front: FloatArray, candidates: FloatArray, bound: FloatArray) -> FloatArray:
+    """Hypervolume each candidate would add to ``front`` (2 objectives, minimised)."""
+    base = hypervolume_2d(front, ["min", "min"], bound)
+    gains = np.zeros(len(candidates))
+    dominated = np.zeros(len(candidates), bool)
+    for point in front:
+        dominated |= np.all(point <= candidates, axis=1)
+    for i in np.flatnonzero(~dominated):
+        gains[i] = hypervolume_2d(np.vstack([front, candidates[i]]), ["min", "min"], bound) - base
+    return gains
+
+
+def sherlock(
+    features: FloatArray,
+    objective: Objective,
+    directions: Sequence[str],
+    budget: int,
+    *,
+    seed: int = 0,
+    surrogate: Surrogate = "ensemble",
+    initial: int | None = None,
+    schedule: Sequence[str] = ("exploit", "optimistic", "neighbour", "explore", "neighbour"),
+    kappa: float = 1.0,
+    margin: float = 1.0,
+    patience: int | None = None,
+    log_objectives: bool = True,
+    done: Exploration | None = None,
+) -> Exploration:
+    """Active learning over a finite design space (see the module docstring)."""
+    if len(directions) != 2:
+        raise ValueError("the sherlock explorer's hypervolume steps take two objectives")
+    rng = np.random.default_rng(seed)
+    x = _normalise(np.asarray(features, np.float64))
+    count = len(x)
+    budget = min(budget, count)
+    result = done or Exploration()
+    signs = np.array([1.0 if d == "min" else -1.0 for d in directions])
+
+    def evaluate(index: int, action: str) -> None:
+        result.indices.append(index)
+        result.values.append(list(objective(index)))
+        result.actions.append(action)
+
+    first = initial if initial is not None else max(4, min(10, budget // 4))
+    for index in farthest_points(
+        x, min(first, budget) - len(result.indices), rng, chosen=result.indices
+    ):
+        evaluate(index, "initial")
+    model = _Model(surrogate, seed)
+    unchanged = 0
+    step = 0
+    while len(result.indices) < budget:
+        measured = result.array()
+        # model log-objectives where all are positive (time, error): relative accuracy
+        target = np.log(measured) if log_objectives and np.all(measured > 0) else measured
+        target = target * signs  # minimise everything
+        low, high = target.min(axis=0), target.max(axis=0)
+        scaled = (target - low) / np.where(high > low, high - low, 1.0)
+        sampled = np.zeros(count, bool)
+        sampled[result.indices] = True
+        open_ = np.flatnonzero(~sampled)
+        if open_.size == 0:
+            break
+        mean = np.zeros((open_.size, 2))
+        std = np.zeros((open_.size, 2))
+        for j in range(2):
+            mean[:, j], std[:, j] = model.predict(x[result.indices], scaled[:, j], x[open_])
+        action = schedule[step % len(schedule)]
+        step += 1
+        front = scaled[pareto_mask(scaled, ["min", "min"])]
+        bound = np.maximum(scaled.max(axis=0), mean.max(axis=0)) + margin
+        choice: int | None = None
+        if action in ("exploit", "optimistic"):
+            predicted = mean if action == "exploit" else mean - kappa * std
+            gains = _hypervolume_gain(front, predicted, bound)
+            if gains.max() > 0:
+                choice = int(open_[np.argmax(gains)])
+        elif action == "neighbour":
+            # one knob away from a measured front point: a discrete local search
+            front_rows = np.asarray(result.indices)[pareto_mask(scaled, ["min", "min"])]
+            differs = (x[open_][:, None, :] != x[front_rows][None, :, :]).sum(axis=2)
+            near = np.flatnonzero((differs == 1).any(axis=1))
+            if near.size:
+                optimistic = mean[near] - kappa * std[near]
+                gains = _hypervolume_gain(front, optimistic, bound)
+                pick = np.argmax(gains) if gains.max() > 0 else np.argmin(optimistic.sum(axis=1))
+                choice = int(open_[near[pick]])
+        elif action == "explore":
+            on_front = pareto_mask(np.vstack([front, mean]), ["min", "min"])[len(front) :]
+            pool = np.flatnonzero(on_front) if on_front.any() else np.arange(open_.size)
+            choice = int(open_[pool[np.argmax(std[pool].sum(axis=1))]])
+        if choice is None and action != "expand":
+            # nothing predicted to improve: look where the surrogates are least sure
+            on_front = pareto_mask(np.vstack([front, mean]), ["min", "min"])[len(front) :]
+            pool = np.flatnonzero(on_front) if on_front.any() else np.arange(open_.size)
+            choice = int(open_[pool[np.argmax(std[pool].sum(axis=1))]])
+            action = "explore"
+        if choice is None:  # expand: space filling
+            choice = farthest_points(x, 1, rng, chosen=result.indices)[0]
+        evaluate(choice, action)
+        if patience is not None:
+            latest = result.array() * signs
+            improved = bool(pareto_mask(latest, ["min", "min"])[-1])
+            unchanged = 0 if improved else unchanged + 1
+            if unchanged >= patience:
+                break
+    return result

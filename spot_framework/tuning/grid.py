@@ -1,0 +1,130 @@
+"""Evaluate many configurations of one method on a sequence, sharing upstream work.
+
+A stage's output depends on its own config and on its inputs, so two configurations
+that agree on every stage up to some kind compute the same outputs up to there. The
+configurations are arranged in a prefix tree over the stage kinds, in pipeline order
+(preprocessor, registration, background, denoiser, regions, associator): each node
+is one stage instance shared by every configuration below it. Frames stream through
+the tree one at a time, so memory holds one frame's values per node, never a stored
+mask per frame. For Spot's Table 3.1 space, every (eps, m, ko) below one (kp, h, s)
+reuses that group's motion masks, computed once. This serves any method.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable, Mapping
+from dataclasses import dataclass, field
+from typing import Any
+
+from spot_framework.datasets.base import Sequence as VideoSequence
+from spot_framework.methods import Method
+from spot_framework.scoring.detection import DetectionCounts, count_frame
+from spot_framework.stages import FRAME_METHODS, STAGE_KINDS
+from spot_framework.types import Detections, Motion
+
+
+@dataclass
+class _Node:
+    kind: str
+    stage: Any
+    children: dict[str, _Node] = field(default_factory=dict)
+    leaves: list[int] = field(default_factory=list)
+
+
+def _signature(method: Method, kind: str) -> str:
+    stage = method.stage(kind)  # type: ignore[arg-type]
+    return f"{stage.entry.name}:{stage.config.model_dump_json()}"
+
+
+def build_tree(methods: list[Method]) -> _Node:
+    """The prefix tree of stage configs; leaves list the indices of their configs."""
+    root = _Node("root", None)
+    for index, method in enumerate(methods):
+        node = root
+        for kind in STAGE_KINDS:
+            key = _signature(method, kind)
+            child = node.children.get(key)
+            if child is None:
+                child = _Node(kind, method.stage(kind).build())
+                node.children[key] = child
+            node = child
+        node.leaves.append(index)
+    return root
+
+
+def count_nodes(root: _Node) -> dict[str, int]:
+    """How many stage instances each kind needs (the work the tree shares)."""
+    counts: dict[str, int] = dict.fromkeys(STAGE_KINDS, 0)
+    stack = list(root.children.values())
+    while stack:
+        node = stack.pop()
+        counts[node.kind] += 1
+        stack.extend(node.children.values())
+    return counts
+
+
+def evaluate_shared(
+    method: Method,
+    configurations: Iterable[Mapping[str, Any]],
+    sequence: VideoSequence,
+    *,
+    protocol: str = "final",
+    max_size: float | None = None,
+) -> list[DetectionCounts]:
+    """Detection counts of every configuration (overrides of ``method``) on ``sequence``."""
+    methods = [method.with_overrides(dict(c)) for c in configurations]
+    root = build_tree(methods)
+    counts = [DetectionCounts() for _ in methods]
+    truth = sequence.ground_truth
+    limit = max_size if max_size is not None else sequence.max_target_size
+    for node in _walk(root):
+        node.stage.reset()
+    for frame in sequence.frames():
+        gt = truth.for_frame(frame.index).xyxy if truth is not None else None
+        _visit(root, frame.image, frame.image, Motion.empty(), gt, counts, protocol, limit)
+    if truth is not None:
+        frames_seen = sequence.num_frames
+        for index in range(frames_seen, truth.num_frames):
+            missed = DetectionCounts(fn=len(truth.for_frame(index)))
+            counts = [c + missed for c in counts]
+    return counts
+
+
+def _walk(node: _Node) -> Iterable[_Node]:
+    for child in node.children.values():
+        yield child
+        yield from _walk(child)
+
+
+def _visit(
+    node: _Node,
+    image: Any,
+    value: Any,
+    motion: Motion,
+    gt: Any,
+    counts: list[DetectionCounts],
+    protocol: str,
+    limit: float | None,
+) -> None:
+    for child in node.children.values():
+        kind = child.kind
+        call = getattr(child.stage, FRAME_METHODS[kind])  # type: ignore[index]
+        next_image, next_value, next_motion = image, value, motion
+        if kind == "preprocessor":
+            next_image = next_value = call(image)
+        elif kind == "registration":
+            next_motion = call(image)
+        elif kind == "background":
+            next_value = call(image, motion).mask
+        elif kind == "denoiser":
+            next_value = call(value)
+        elif kind == "regions":
+            next_value = call(value)
+        else:  # associator
+            tracks = call(value if isinstance(value, Detections) else Detections.empty(), motion)
+            if gt is not None:
+                frame_counts = count_frame(gt, tracks.xyxy, protocol=protocol, max_size=limit)
+                for leaf in child.leaves:
+                    counts[leaf] += frame_counts
+            continue
+        _visit(child, next_image, next_value, next_motion, gt, counts, protocol, limit)

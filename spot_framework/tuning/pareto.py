@@ -1,0 +1,84 @@
+"""Pareto fronts, ADRS and hypervolume for objectives to minimise or maximise.
+
+Objectives are columns of an (N, M) array with a direction each, ``"min"`` or
+``"max"``. Internally everything is turned into minimisation (maximised objectives
+are negated for dominance, and handled by their own relative-distance form in ADRS).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+
+from spot_framework.types import FloatArray
+
+Directions = Sequence[str]
+
+
+def _as_min(values: FloatArray, directions: Directions) -> FloatArray:
+    signs = np.array([1.0 if d == "min" else -1.0 for d in directions])
+    result: FloatArray = np.asarray(values, np.float64) * signs
+    return result
+
+
+def pareto_mask(values: FloatArray, directions: Directions) -> np.ndarray:
+    """Which rows are non-dominated (ties: identical rows are all kept)."""
+    points = _as_min(np.asarray(values, np.float64).reshape(len(values), -1), directions)
+    count = len(points)
+    keep = np.ones(count, bool)
+    for i in range(count):
+        if not keep[i]:
+            continue
+        dominated = np.all(points <= points[i], axis=1) & np.any(points < points[i], axis=1)
+        if dominated.any():
+            keep[i] = False
+            continue
+        # i dominates these: drop them now to save work
+        worse = np.all(points[i] <= points, axis=1) & np.any(points[i] < points, axis=1)
+        keep &= ~worse
+    return keep
+
+
+def adrs(reference: FloatArray, approximation: FloatArray, directions: Directions) -> float:
+    """Average Distance to Reference Set (Palermo, Silvano, Zaccaria 2009).
+
+    ``ADRS = 1/|R| sum_{r in R} min_{a in A} d(r, a)`` with
+    ``d(r, a) = max_j max(0, (a_j - r_j) / |r_j|)`` for an objective to minimise and
+    ``max(0, (r_j - a_j) / |r_j|)`` for one to maximise: how much worse, relatively,
+    the best approximating point is than each reference point, on its worst
+    objective. 0 when the approximation contains the reference front.
+    """
+    reference = np.asarray(reference, np.float64).reshape(-1, len(directions))
+    approximation = np.asarray(approximation, np.float64).reshape(-1, len(directions))
+    if len(reference) == 0:
+        return 0.0
+    if len(approximation) == 0:
+        return float("inf")
+    signs = np.array([1.0 if d == "min" else -1.0 for d in directions])
+    scale = np.maximum(np.abs(reference), 1e-12)
+    # (R, A, M): relative excess of each approximating point over each reference point
+    excess = (approximation[None, :, :] - reference[:, None, :]) * signs / scale[:, None, :]
+    distance = np.maximum(excess, 0.0).max(axis=2)
+    return float(distance.min(axis=1).mean())
+
+
+def hypervolume_2d(
+    values: FloatArray, directions: Directions, reference_point: FloatArray
+) -> float:
+    """Area dominated by the points and bounded by ``reference_point`` (two objectives)."""
+    if len(directions) != 2:
+        raise ValueError("hypervolume_2d takes exactly two objectives")
+    points = _as_min(np.asarray(values, np.float64).reshape(-1, 2), directions)
+    bound = _as_min(np.asarray(reference_point, np.float64).reshape(1, 2), directions)[0]
+    points = points[np.all(points < bound, axis=1)]
+    if len(points) == 0:
+        return 0.0
+    front = points[pareto_mask(points, ["min", "min"])]
+    front = front[np.argsort(front[:, 0])]
+    area, previous_y = 0.0, bound[1]
+    for x, y in front:
+        if y < previous_y:
+            area += (bound[0] - x) * (previous_y - y)
+            previous_y = y
+    return float(area)

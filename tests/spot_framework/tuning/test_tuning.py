@@ -1,0 +1,131 @@
+"""Tuning: shared-work grid equals one-by-one runs, ADRS, determinism, resumability."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from spot_framework.bench import run_cell
+from spot_framework.datasets import open_dataset
+from spot_framework.methods import load_method, space_grid
+from spot_framework.tuning import tune as tune_module
+from spot_framework.tuning.explorers import random_search, sherlock
+from spot_framework.tuning.grid import build_tree, count_nodes, evaluate_shared
+from spot_framework.tuning.pareto import adrs, hypervolume_2d, pareto_mask
+
+TABLE = Path(__file__).parents[3] / "benchmarks" / "data" / "slambench_orbslam2.csv"
+SQUARES = "synthetic-squares:frames=15,size=64,squares=2,contrast=30"
+
+
+def test_grid_scores_equal_one_by_one_runs():
+    method = load_method("fd")
+    configs = space_grid(method)[::7]
+    (sequence,) = open_dataset(SQUARES).sequences()
+    shared = evaluate_shared(method, configs, sequence)
+    for config, counts in zip(configs, shared, strict=True):
+        alone = run_cell(method.with_overrides(config), sequence, dataset="t")
+        assert (counts.tp, counts.fp, counts.fn) == (alone.tp, alone.fp, alone.fn), config
+
+
+def test_the_tree_shares_upstream_stages():
+    method = load_method("spot")
+    configs = space_grid(method)
+    # Table 3.1: kp 5 x h 6 x s 3 upstream groups, eps x m x ko downstream
+    assert len(configs) == 5 * 6 * 3 * 5 * 8 * 4
+    nodes = count_nodes(build_tree([method.with_overrides(c) for c in configs[:320]]))
+    assert nodes["preprocessor"] == 1 and nodes["background"] == 2
+    assert nodes["denoiser"] == 320
+
+
+def test_adrs_is_zero_on_the_reference_and_grows_as_points_go():
+    table = pd.read_csv(TABLE)
+    values = table[["time", "error"]].to_numpy()
+    front = values[pareto_mask(values, ["min", "min"])]
+    assert len(front) == 14
+    assert adrs(front, front, ["min", "min"]) == 0.0
+    previous = 0.0
+    for drop in range(1, 10):
+        current = adrs(front, front[drop:], ["min", "min"])
+        assert current >= previous
+        previous = current
+    assert previous > 0
+    # the maximising form: precision/recall style
+    assert adrs(np.array([[0.8, 0.5]]), np.array([[0.4, 0.5]]), ["max", "max"]) == 0.5
+
+
+def test_hypervolume_2d():
+    points = np.array([[1.0, 3.0], [2.0, 2.0], [3.0, 1.0]])
+    assert hypervolume_2d(points, ["min", "min"], np.array([4.0, 4.0])) == pytest.approx(6.0)
+    assert hypervolume_2d(points, ["max", "max"], np.zeros(2)) == pytest.approx(6.0)
+
+
+def test_sherlock_is_deterministic_and_beats_chance_on_a_real_table():
+    table = pd.read_csv(TABLE)
+    knobs = [c for c in table.columns if c.startswith("knob_")]
+    features = np.log(table[knobs].to_numpy(float))
+    values = table[["time", "error"]].to_numpy()
+    reference = values[pareto_mask(values, ["min", "min"])]
+    a = sherlock(features, lambda i: values[i], ["min", "min"], 40, seed=3, surrogate="rf")
+    b = sherlock(features, lambda i: values[i], ["min", "min"], 40, seed=3, surrogate="rf")
+    assert a.indices == b.indices and len(set(a.indices)) == 40
+    found = a.array()
+    ours = adrs(reference, found[pareto_mask(found, ["min", "min"])], ["min", "min"])
+    chance = []
+    for seed in range(5):
+        r = random_search(features, lambda i: values[i], 40, seed=seed).array()
+        chance.append(adrs(reference, r[pareto_mask(r, ["min", "min"])], ["min", "min"]))
+    assert ours < np.median(chance)
+
+
+def test_tune_restarted_computes_no_sample_twice(tmp_path, monkeypatch):
+    calls = []
+    real = tune_module.evaluate_shared
+
+    def counting(method, configurations, sequence, **kw):
+        configurations = list(configurations)
+        calls.append(len(configurations))
+        return real(method, configurations, sequence, **kw)
+
+    monkeypatch.setattr(tune_module, "evaluate_shared", counting)
+    method = load_method("fd")
+    first = tune_module.tune_method(
+        method, [SQUARES], strategy="random", budget="6", out=tmp_path, seed=1
+    )
+    assert sum(calls) == 6
+    calls.clear()
+    again = tune_module.tune_method(
+        method, [SQUARES], strategy="random", budget="6", out=tmp_path, seed=1
+    )
+    assert sum(calls) == 0
+    assert again["sequences"] == first["sequences"]
+    rows = pd.read_csv(tmp_path / "samples.csv")
+    assert len(rows) == 6 and rows["key"].is_unique
+
+
+def test_tune_grid_writes_front_and_summary(tmp_path):
+    summary = tune_module.tune_method(
+        load_method("fd"), [SQUARES], strategy="grid", budget="100%", out=tmp_path
+    )
+    (name,) = summary["sequences"]
+    assert summary["sequences"][name]["samples"] == len(space_grid(load_method("fd")))
+    assert 0 <= summary["map"] <= 1
+    assert (tmp_path / f"pareto-{name}.csv").is_file()
+
+
+def test_tune_table_mode(tmp_path):
+    summary = tune_module.tune_table(
+        TABLE,
+        knobs="knob_*",
+        minimise=["time", "error"],
+        maximise=[],
+        strategy="random",
+        budget="5%",
+        out=tmp_path,
+        seed=0,
+    )
+    assert summary["budget"] == 61 and summary["reference_points"] == 14
+    assert 0 < summary["adrs"] < 1
+    assert len(pd.read_csv(tmp_path / "samples.csv")) == 61
