@@ -1,0 +1,81 @@
+"""The runner's costs: overhead over the bare pipeline, --jobs 2 scaling, --record cost.
+
+Run:  .venv/bin/python benchmarks/bench_runner.py
+
+1. Overhead: one cell (spot on synthetic-viso, 512 px, 40 frames), run (a) as a bare
+   ``Pipeline.run`` loop over the frames and (b) through ``runner.run_cells`` in
+   process (scoring, MOT metrics, HOTA, track file, result file). Alternated, median
+   of 3 each. Frame rendering is inside both.
+2. Throughput: 4 cells with ``--jobs 1`` (in-process) and ``--jobs 2`` (process pool).
+3. Recording: the same cell with and without ``--record``: extra seconds and bytes per
+   frame.
+"""
+
+from __future__ import annotations
+
+import shutil
+import statistics
+import tempfile
+import time
+from pathlib import Path
+
+from spot_framework import runner
+from spot_framework.datasets import open_dataset
+from spot_framework.methods import load_method
+from spot_framework.pipeline import Pipeline
+
+SPEC = "synthetic-viso:frames=40,size=512,seed=2"
+
+
+def bare(method_name: str) -> float:
+    (sequence,) = open_dataset(SPEC).sequences()
+    pipeline = Pipeline(load_method(method_name))
+    start = time.perf_counter()
+    for _ in pipeline.run(sequence.frames()):
+        pass
+    return time.perf_counter() - start
+
+
+def through_runner(method_name: str, datasets: list[str], *, jobs: int = 1,
+                   record: bool = False, methods: list[str] | None = None) -> tuple[float, Path]:
+    out = Path(tempfile.mkdtemp(prefix="bench-runner-"))
+    resolved = [(m, load_method(m)) for m in (methods or [method_name])]
+    cells = runner.plan_cells(resolved, datasets, out=out, protocol="final", max_size=None,
+                              mot_threshold=1e-7, record=record)
+    start = time.perf_counter()
+    runner.run_cells(cells, executor="process" if jobs > 1 else "local", jobs=jobs)
+    return time.perf_counter() - start, out
+
+
+def main() -> None:
+    a, b = [], []
+    for _ in range(3):
+        a.append(bare("spot"))
+        seconds, out = through_runner("spot", [SPEC])
+        b.append(seconds)
+        shutil.rmtree(out)
+    direct, ran = statistics.median(a), statistics.median(b)
+    print(f"| overhead | bare pipeline {direct:.2f} s | runner {ran:.2f} s | "
+          f"+{(ran / direct - 1) * 100:.1f} % |")
+
+    four = [f"synthetic-viso:frames=40,size=512,seed={s}" for s in (1, 2)]
+    methods = ["spot", "spot:background.s=40"]
+    one, out1 = through_runner("spot", four, methods=methods)
+    two, out2 = through_runner("spot", four, methods=methods, jobs=2)
+    shutil.rmtree(out1)
+    shutil.rmtree(out2)
+    print(f"| throughput, 4 cells | --jobs 1 {one:.2f} s | --jobs 2 {two:.2f} s | "
+          f"{one / two:.2f}x |")
+
+    plain, out3 = through_runner("spot", [SPEC])
+    recorded, out4 = through_runner("spot", [SPEC], record=True)
+    size = sum(p.stat().st_size for p in (out4 / "record").rglob("*.mcap"))
+    frames = 40
+    print(f"| --record | +{(recorded - plain) / frames * 1e3:.1f} ms per frame | "
+          f"{size / frames / 1024:.0f} KiB per frame (512x512 PNG frames and masks) | |")
+    shutil.rmtree(out3)
+    shutil.rmtree(out4)
+
+
+if __name__ == "__main__":
+    main()
