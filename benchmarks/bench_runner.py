@@ -36,12 +36,25 @@ def bare(method_name: str) -> float:
     return time.perf_counter() - start
 
 
-def through_runner(method_name: str, datasets: list[str], *, jobs: int = 1,
-                   record: bool = False, methods: list[str] | None = None) -> tuple[float, Path]:
+def through_runner(
+    method_name: str,
+    datasets: list[str],
+    *,
+    jobs: int = 1,
+    record: bool = False,
+    methods: list[str] | None = None,
+) -> tuple[float, Path]:
     out = Path(tempfile.mkdtemp(prefix="bench-runner-"))
     resolved = [(m, load_method(m)) for m in (methods or [method_name])]
-    cells = runner.plan_cells(resolved, datasets, out=out, protocol="final", max_size=None,
-                              mot_threshold=1e-7, record=record)
+    cells = runner.plan_cells(
+        resolved,
+        datasets,
+        out=out,
+        protocol="final",
+        max_size=None,
+        mot_threshold=1e-7,
+        record=record,
+    )
     start = time.perf_counter()
     runner.run_cells(cells, executor="process" if jobs > 1 else "local", jobs=jobs)
     return time.perf_counter() - start, out
@@ -55,8 +68,10 @@ def main() -> None:
         b.append(seconds)
         shutil.rmtree(out)
     direct, ran = statistics.median(a), statistics.median(b)
-    print(f"| overhead | bare pipeline {direct:.2f} s | runner {ran:.2f} s | "
-          f"+{(ran / direct - 1) * 100:.1f} % |")
+    print(
+        f"| overhead | bare pipeline {direct:.2f} s | runner {ran:.2f} s | "
+        f"+{(ran / direct - 1) * 100:.1f} % |"
+    )
 
     four = [f"synthetic-viso:frames=40,size=512,seed={s}" for s in (1, 2)]
     methods = ["spot", "spot:background.s=40"]
@@ -64,15 +79,18 @@ def main() -> None:
     two, out2 = through_runner("spot", four, methods=methods, jobs=2)
     shutil.rmtree(out1)
     shutil.rmtree(out2)
-    print(f"| throughput, 4 cells | --jobs 1 {one:.2f} s | --jobs 2 {two:.2f} s | "
-          f"{one / two:.2f}x |")
+    print(
+        f"| throughput, 4 cells | --jobs 1 {one:.2f} s | --jobs 2 {two:.2f} s | {one / two:.2f}x |"
+    )
 
     plain, out3 = through_runner("spot", [SPEC])
     recorded, out4 = through_runner("spot", [SPEC], record=True)
     size = sum(p.stat().st_size for p in (out4 / "record").rglob("*.mcap"))
     frames = 40
-    print(f"| --record | +{(recorded - plain) / frames * 1e3:.1f} ms per frame | "
-          f"{size / frames / 1024:.0f} KiB per frame (512x512 PNG frames and masks) | |")
+    print(
+        f"| --record | +{(recorded - plain) / frames * 1e3:.1f} ms per frame | "
+        f"{size / frames / 1024:.0f} KiB per frame (512x512 PNG frames and masks) | |"
+    )
     shutil.rmtree(out3)
     shutil.rmtree(out4)
 

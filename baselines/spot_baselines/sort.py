@@ -11,7 +11,6 @@ from typing import ClassVar
 
 import numpy as np
 from pydantic import Field
-from scipy.optimize import linear_sum_assignment
 
 from spot_framework.geometry import iou_matrix, transform_points
 from spot_framework.stages import StageConfig
@@ -105,6 +104,8 @@ class Sort:
         iou = iou_matrix(predicted, detections.xyxy)
         rows = cols = np.zeros(0, np.int64)
         if iou.size:
+            from scipy.optimize import linear_sum_assignment  # lazy: keeps plugin loading fast
+
             r, k = linear_sum_assignment(-iou)
             keep = iou[r, k] >= c.min_iou
             rows, cols = r[keep], k[keep]

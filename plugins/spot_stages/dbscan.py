@@ -37,12 +37,9 @@ def dbscan_survivors_grid(mask: BoolArray, eps: float, min_samples: int) -> Bool
     foreground = mask.astype(np.uint8)
     if min_samples <= 1:
         return mask.astype(bool)
-    counts = cv2.filter2D(
-        foreground,
-        cv2.CV_16U if disc.sum() < 65535 else cv2.CV_32F,
-        disc,
-        borderType=cv2.BORDER_CONSTANT,
-    )
+    # counts fit in uint8 while the disc has at most 255 pixels (eps < 9): faster
+    depth = cv2.CV_8U if disc.sum() <= 255 else cv2.CV_32F
+    counts = cv2.filter2D(foreground, depth, disc, borderType=cv2.BORDER_CONSTANT)
     core = (counts >= min_samples) & mask
     near_core = cv2.dilate(
         core.astype(np.uint8), disc, borderType=cv2.BORDER_CONSTANT, borderValue=0

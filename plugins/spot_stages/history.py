@@ -172,7 +172,9 @@ class History:
         third = (pairs) // 3
 
         def levels(values: np.ndarray) -> np.ndarray:
-            return np.where(values <= low, 1, np.where(values >= high, 3, 2)).astype(np.uint8)
+            # 1 (low, <= floor(x)), 2 (medium), 3 (high, >= floor(2x))
+            level: np.ndarray = (values > low).view(np.uint8) + (values >= high).view(np.uint8)
+            return level + 1
 
         a_level = levels(subtracted)
         d_level = levels(mean_change)

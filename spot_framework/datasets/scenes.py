@@ -407,7 +407,7 @@ class SceneSequence:
             borderMode=cv2.BORDER_REFLECT,
         )
         if o.noise:
-            frame = frame + rng.normal(0, o.noise, frame.shape).astype(np.float32)
+            frame = frame + rng.standard_normal(frame.shape, dtype=np.float32) * o.noise
         image: np.ndarray = np.clip(np.round(frame), 0, 255).astype(np.uint8)
         if o.jpeg:
             _, encoded = cv2.imencode(".jpg", image, [cv2.IMWRITE_JPEG_QUALITY, o.jpeg])
