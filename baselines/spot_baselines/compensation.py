@@ -66,13 +66,17 @@ class Stabiliser:
             flags=cv2.INTER_NEAREST,
             borderValue=0,
         )
-        # pixels outside the reference's outline have no model: no decision there (one
-        # pixel of margin, where interpolation mixed in replicated borders)
+        # pixels outside the reference's outline have no model: no decision there; the
+        # outline is pulled in by 1.5 px, where interpolation mixed in replicated borders
         outline = transform_points(back, corners)
+        centre = outline.mean(axis=0)
+        offset = outline - centre
+        length = np.maximum(np.linalg.norm(offset, axis=1, keepdims=True), 1e-9)
+        outline = outline - offset / length * 1.5 * np.sqrt(2)
         inside = np.zeros((height, width), np.uint8)
         cv2.fillConvexPoly(inside, np.round(outline).astype(np.int32), 1)
-        valid: np.ndarray = cv2.erode(inside, np.ones((3, 3), np.uint8)).astype(bool)
-        return Foreground(mask.astype(bool) & valid, valid)
+        valid: np.ndarray = inside.view(bool)
+        return Foreground(mask.view(bool) & valid, valid)
 
 
 def _clip_to_box(polygon: np.ndarray, width: int, height: int) -> np.ndarray:

@@ -258,3 +258,27 @@ def check_recording(path: Path, tracks: Path) -> None:
         frame = int(line.split(",")[0]) - 1
         counted[frame] = counted.get(frame, 0) + 1
     assert {f: n for f, n in per_frame.items() if n} == counted
+
+
+def test_report_merges_runs_without_recomputing(tmp_path, capsys):
+    a, b, merged = tmp_path / "a", tmp_path / "b", tmp_path / "merged"
+    main(["run", "--methods", "fd", "--datasets", SQUARES, "--out", str(a)])
+    main(
+        [
+            "run",
+            "--methods",
+            "fd:background.threshold=25",
+            "--datasets",
+            "synthetic-squares:frames=20,size=64,squares=2,contrast=30,seed=4",
+            "--out",
+            str(b),
+        ]
+    )
+    capsys.readouterr()
+    before = {p: p.stat().st_mtime_ns for p in (a / "cells").glob("*.json")}
+    main(["report", str(a), str(b), "--out", str(merged)])
+    text = (merged / "report.md").read_text()
+    assert "Merged from" in text
+    assert "fd:background.threshold=25" in text and "| fd |" in text
+    assert "overall rank" in text and "protocol" in text.lower()
+    assert {p: p.stat().st_mtime_ns for p in (a / "cells").glob("*.json")} == before

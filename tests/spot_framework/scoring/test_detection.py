@@ -137,3 +137,15 @@ def test_front_points_are_not_dominated_and_ap_is_bounded(points):
     assert 0.0 <= average_precision(points) <= 1.0
     # adding a point never lowers AP
     assert average_precision([*points, (0.5, 0.5)]) >= average_precision(points) - 1e-12
+
+
+@given(boxes, boxes)
+def test_iou_is_symmetric_and_in_unit_interval(a, b):
+    from spot_framework.geometry import iou_matrix
+
+    forward = iou_matrix(a, b)
+    assert forward.shape == (len(a), len(b))
+    assert np.allclose(forward, iou_matrix(b, a).T)
+    assert np.all((forward >= 0) & (forward <= 1))
+    if len(a):
+        assert np.allclose(np.diag(iou_matrix(a, a)), 1.0)
