@@ -17,12 +17,12 @@ from spot_framework import load_method
 from spot_framework.datasets.synthetic import SquaresOptions, SquaresSequence
 
 
-def measure(size: int, frames: int, mode: str) -> dict[str, float]:
+def measure(size: int, frames: int, mode: str, overrides: dict[str, object]) -> dict[str, float]:
     sequence = SquaresSequence(
         SquaresOptions(frames=frames, size=size, squares=size // 10, contrast=20, jitter=1.0)
     )
     images = [f for f in sequence.frames()]
-    spot = load_method("spot", {"registration.mode": mode}).pipeline()
+    spot = load_method("spot", {"registration.mode": mode, **overrides}).pipeline()
     mog2 = load_method("mog2").pipeline()
     spot.reset()
     mog2.reset()
@@ -51,6 +51,7 @@ def main() -> None:
     parser.add_argument("--sizes", default="512,1024")
     parser.add_argument("--frames", type=int, default=40)
     parser.add_argument("--modes", default="chain,direct")
+    parser.add_argument("--set", default="", help="spot overrides, e.g. background.h=8")
     args = parser.parse_args()
     stages = ["preprocessor", "registration", "background", "denoiser", "regions", "associator"]
     print(
@@ -61,7 +62,10 @@ def main() -> None:
     print("|" + " --- |" * (len(stages) + 7))
     for size in (int(s) for s in args.sizes.split(",")):
         for mode in args.modes.split(","):
-            row = measure(size, args.frames, mode)
+            from spot_framework.methods import parse_overrides
+
+            overrides = parse_overrides(args.set) if args.set else {}
+            row = measure(size, args.frames, mode, overrides)
             cells = [f"{row[f'spot.{k}']:.1f}" for k in stages]
             print(
                 f"| {size} | {mode} | "

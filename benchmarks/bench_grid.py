@@ -1,0 +1,61 @@
+"""Shared-work grid against one-by-one runs on Spot's Table 3.1 space.
+
+Run:  .venv/bin/python benchmarks/bench_grid.py [--size 512] [--frames 120] [--plain 4]
+
+Subset: the 160 downstream configurations (eps x m x ko) of one upstream group
+(kp, h, s), the shape of the whole space (90 such groups). The shared grid evaluates
+all 160 in one pass over the frames; the plain pipeline runs ``--plain`` of them one
+by one (each through ``run_cell``, scoring included) in the same process. Reported:
+seconds per configuration and configurations per second for both, and their ratio.
+The scores of the plain runs are checked against the grid's.
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+from spot_framework.bench import run_cell
+from spot_framework.datasets import open_dataset
+from spot_framework.methods import load_method, space_grid
+from spot_framework.tuning.grid import evaluate_shared
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--size", type=int, default=512)
+    parser.add_argument("--frames", type=int, default=120)
+    parser.add_argument("--plain", type=int, default=4)
+    args = parser.parse_args()
+    method = load_method("spot")
+    everything = space_grid(method)
+    first = everything[0]
+    group = [c for c in everything if all(
+        c[k] == first[k] for k in ("preprocessor.kp", "background.h", "background.s"))]
+    (sequence,) = open_dataset(
+        f"synthetic-viso:frames={args.frames},size={args.size},seed=1"
+    ).sequences()
+    start = time.perf_counter()
+    shared = evaluate_shared(method, group, sequence)
+    shared_seconds = (time.perf_counter() - start) / len(group)
+    step = max(1, len(group) // args.plain)
+    picked = list(range(0, len(group), step))[: args.plain]
+    start = time.perf_counter()
+    for index in picked:
+        result = run_cell(method.with_overrides(group[index]), sequence, dataset="bench")
+        counts = shared[index]
+        assert (result.tp, result.fp, result.fn) == (counts.tp, counts.fp, counts.fn)
+    plain_seconds = (time.perf_counter() - start) / len(picked)
+    print(f"space {len(everything)} configurations; subset {len(group)} (one kp, h, s group); "
+          f"{args.size}x{args.size}, {args.frames} frames")
+    print("| way | s per configuration | configurations per s |")
+    print("| --- | --- | --- |")
+    print(f"| shared grid | {shared_seconds:.3f} | {1 / shared_seconds:.2f} |")
+    print(f"| plain pipeline ({len(picked)} configs) | {plain_seconds:.2f} | "
+          f"{1 / plain_seconds:.3f} |")
+    print(f"speed-up per configuration: {plain_seconds / shared_seconds:.1f}x "
+          "(scores identical)")
+
+
+if __name__ == "__main__":
+    main()
