@@ -16,7 +16,9 @@ Pareto set predicted by the surrogates, and a schedule that alternates
 - *expand*: the candidate farthest from everything evaluated (space filling);
 - *optimistic*: as exploit, on the predictions less ``kappa`` standard deviations;
 - *neighbour*: among the candidates one knob away from a measured Pareto point, the
-  one with the largest optimistic hypervolume gain (a discrete local search).
+  one with the largest optimistic hypervolume gain (a discrete local search);
+- *spread*: the predicted-Pareto candidate farthest, in objective space, from the
+  measured front (coverage of the whole front).
 
 A step that finds no predicted gain explores instead.
 
@@ -41,7 +43,7 @@ from spot_framework.tuning.pareto import hypervolume_2d, pareto_mask
 from spot_framework.types import FloatArray
 
 Objective = Callable[[int], Sequence[float]]
-Surrogate = Literal["rf", "gp", "ensemble"]
+Surrogate = Literal["rf", "et", "gp", "ensemble"]
 
 
 @dataclass
@@ -172,7 +174,7 @@ def sherlock(
     seed: int = 0,
     surrogate: Surrogate = "ensemble",
     initial: int | None = None,
-    schedule: Sequence[str] = ("exploit", "optimistic", "neighbour", "explore", "neighbour"),
+    schedule: Sequence[str] = ("exploit", "spread", "neighbour", "optimistic", "neighbour"),
     kappa: float = 1.0,
     margin: float = 1.0,
     patience: int | None = None,
@@ -238,6 +240,14 @@ def sherlock(
                 gains = _hypervolume_gain(front, optimistic, bound)
                 pick = np.argmax(gains) if gains.max() > 0 else np.argmin(optimistic.sum(axis=1))
                 choice = int(open_[near[pick]])
+        elif action == "spread":
+            # the predicted-Pareto candidate farthest (in objective space) from the
+            # measured front: covers the whole front, which is what ADRS rewards
+            on_front = pareto_mask(np.vstack([front, mean]), ["min", "min"])[len(front):]
+            pool = np.flatnonzero(on_front)
+            if pool.size:
+                gaps = np.linalg.norm(mean[pool][:, None, :] - front[None, :, :], axis=2)
+                choice = int(open_[pool[np.argmax(gaps.min(axis=1))]])
         elif action == "explore":
             on_front = pareto_mask(np.vstack([front, mean]), ["min", "min"])[len(front) :]
             pool = np.flatnonzero(on_front) if on_front.any() else np.arange(open_.size)
