@@ -30,8 +30,11 @@ def main() -> None:
     method = load_method("spot")
     everything = space_grid(method)
     first = everything[0]
-    group = [c for c in everything if all(
-        c[k] == first[k] for k in ("preprocessor.kp", "background.h", "background.s"))]
+    group = [
+        c
+        for c in everything
+        if all(c[k] == first[k] for k in ("preprocessor.kp", "background.h", "background.s"))
+    ]
     (sequence,) = open_dataset(
         f"synthetic-viso:frames={args.frames},size={args.size},seed=1"
     ).sequences()
@@ -46,15 +49,18 @@ def main() -> None:
         counts = shared[index]
         assert (result.tp, result.fp, result.fn) == (counts.tp, counts.fp, counts.fn)
     plain_seconds = (time.perf_counter() - start) / len(picked)
-    print(f"space {len(everything)} configurations; subset {len(group)} (one kp, h, s group); "
-          f"{args.size}x{args.size}, {args.frames} frames")
+    print(
+        f"space {len(everything)} configurations; subset {len(group)} (one kp, h, s group); "
+        f"{args.size}x{args.size}, {args.frames} frames"
+    )
     print("| way | s per configuration | configurations per s |")
     print("| --- | --- | --- |")
     print(f"| shared grid | {shared_seconds:.3f} | {1 / shared_seconds:.2f} |")
-    print(f"| plain pipeline ({len(picked)} configs) | {plain_seconds:.2f} | "
-          f"{1 / plain_seconds:.3f} |")
-    print(f"speed-up per configuration: {plain_seconds / shared_seconds:.1f}x "
-          "(scores identical)")
+    print(
+        f"| plain pipeline ({len(picked)} configs) | {plain_seconds:.2f} | "
+        f"{1 / plain_seconds:.3f} |"
+    )
+    print(f"speed-up per configuration: {plain_seconds / shared_seconds:.1f}x (scores identical)")
 
 
 if __name__ == "__main__":

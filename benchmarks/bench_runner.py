@@ -2,7 +2,7 @@
 
 Run:  .venv/bin/python benchmarks/bench_runner.py
 
-1. Overhead: one cell (spot on synthetic-viso, 512 px, 40 frames), run (a) as a bare
+1. Overhead: one cell (spot on synthetic-viso, 512 px, 150 frames), run (a) as a bare
    ``Pipeline.run`` loop over the frames and (b) through ``runner.run_cells`` in
    process (scoring, MOT metrics, HOTA, track file, result file). Alternated, median
    of 3 each. Frame rendering is inside both.
@@ -24,7 +24,7 @@ from spot_framework.datasets import open_dataset
 from spot_framework.methods import load_method
 from spot_framework.pipeline import Pipeline
 
-SPEC = "synthetic-viso:frames=40,size=512,seed=2"
+SPEC = "synthetic-viso:frames=150,size=512,seed=2"
 
 
 def bare(method_name: str) -> float:
@@ -73,7 +73,7 @@ def main() -> None:
         f"+{(ran / direct - 1) * 100:.1f} % |"
     )
 
-    four = [f"synthetic-viso:frames=40,size=512,seed={s}" for s in (1, 2)]
+    four = [f"synthetic-viso:frames=60,size=512,seed={s}" for s in (1, 2)]
     methods = ["spot", "spot:background.s=40"]
     one, out1 = through_runner("spot", four, methods=methods)
     two, out2 = through_runner("spot", four, methods=methods, jobs=2)
@@ -86,7 +86,7 @@ def main() -> None:
     plain, out3 = through_runner("spot", [SPEC])
     recorded, out4 = through_runner("spot", [SPEC], record=True)
     size = sum(p.stat().st_size for p in (out4 / "record").rglob("*.mcap"))
-    frames = 40
+    frames = 150
     print(
         f"| --record | +{(recorded - plain) / frames * 1e3:.1f} ms per frame | "
         f"{size / frames / 1024:.0f} KiB per frame (512x512 PNG frames and masks) | |"

@@ -80,6 +80,8 @@ class CellSpec:
     out: str
     record: bool = False
     preview: bool = False
+    threads: int | None = None
+    """OpenCV threads in the job (1 when several jobs share the cores)."""
 
     @property
     def tracks_path(self) -> Path:
@@ -156,6 +158,10 @@ def execute_cell(cell: CellSpec, progress: Any = None) -> dict[str, Any]:
     """Run one cell and write its tracks and result (the job every executor runs)."""
     from spot_framework.recording import McapRecorder, PreviewWriter
 
+    if cell.threads is not None:
+        import cv2
+
+        cv2.setNumThreads(cell.threads)  # jobs in parallel: one core each
     method = resolve(parse_method(tomllib.loads(cell.method_toml)))
     sequence = next(
         (s for s in open_dataset(cell.dataset).sequences() if s.name == cell.sequence), None
@@ -317,7 +323,12 @@ def run_cells(
                 if events.on_cell_done:
                     events.on_cell_done(cell, rows[cell.key], False)
         else:
-            pending = {pool.submit(_guarded, cell, progress): cell for cell in todo}
+            import dataclasses
+
+            pending = {
+                pool.submit(_guarded, dataclasses.replace(cell, threads=1), progress): cell
+                for cell in todo
+            }
             for cell in todo:
                 if events.on_cell_start:
                     events.on_cell_start(cell)

@@ -243,7 +243,7 @@ def sherlock(
         elif action == "spread":
             # the predicted-Pareto candidate farthest (in objective space) from the
             # measured front: covers the whole front, which is what ADRS rewards
-            on_front = pareto_mask(np.vstack([front, mean]), ["min", "min"])[len(front):]
+            on_front = pareto_mask(np.vstack([front, mean]), ["min", "min"])[len(front) :]
             pool = np.flatnonzero(on_front)
             if pool.size:
                 gaps = np.linalg.norm(mean[pool][:, None, :] - front[None, :, :], axis=2)
