@@ -701,15 +701,6 @@ def tune(
     )
 
 
-def _reserved(name: str, issue: str) -> None:
-    @cli.command(name, context_settings={"ignore_unknown_options": True})
-    @click.argument("args", nargs=-1, type=click.UNPROCESSED)
-    def command(args: Sequence[str]) -> None:
-        raise click.UsageError(f"'spot-bench {name}' is not available yet ({issue}).")
-
-    command.help = f"(Reserved) {issue}."
-
-
 def main(argv: Sequence[str] | None = None) -> None:
     """Entry point of ``spot-bench``: user errors as one line, exit code 2."""
     try:

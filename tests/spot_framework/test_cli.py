@@ -6,8 +6,6 @@ import json
 import subprocess
 import sys
 
-import pytest
-
 from spot_framework.cli import main
 
 
@@ -52,10 +50,9 @@ def test_usage_errors_exit_2_without_traceback(capsys):
     assert code == 2 and "Traceback" not in err
 
 
-@pytest.mark.parametrize("command", ["tune"])
-def test_reserved_commands_say_so(capsys, command):
-    code, _, err = run_cli(capsys, command)
-    assert code == 2 and "not available yet" in err
+def test_tune_without_a_target_is_a_usage_error(capsys):
+    code, _, err = run_cli(capsys, "tune")
+    assert code == 2 and "give either --method or --table" in err
 
 
 def test_console_script_is_installed():
