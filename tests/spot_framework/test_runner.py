@@ -282,3 +282,13 @@ def test_report_merges_runs_without_recomputing(tmp_path, capsys):
     assert "fd:background.threshold=25" in text and "| fd |" in text
     assert "overall rank" in text and "protocol" in text.lower()
     assert {p: p.stat().st_mtime_ns for p in (a / "cells").glob("*.json")} == before
+
+
+def test_a_viso_run_reports_the_published_figures_beside_ours(tmp_path, capsys):
+    data, out = tmp_path / "viso-seq", tmp_path / "run"
+    main(["dataset", "make", "viso:frames=8,size=96,seed=2", "--out", str(data)])
+    main(["run", "--methods", "fd", "--datasets", f"viso:{data}", "--out", str(out)])
+    capsys.readouterr()
+    report = (out / "report.md").read_text()
+    assert "Published VISO figures" in report
+    assert "thesis final objective" in report and "Yin et al." in report
