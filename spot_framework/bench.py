@@ -21,7 +21,7 @@ from spot_framework.datasets.base import Sequence as VideoSequence
 from spot_framework.methods import Method
 from spot_framework.pipeline import FrameResult, Observer, Pipeline
 from spot_framework.scoring.detection import DetectionCounts, ProtocolName
-from spot_framework.scoring.sequence import SequenceScorer
+from spot_framework.scoring.sequence import CELL_SCORES, SequenceScorer
 from spot_framework.types import Frame, ImageArray
 
 
@@ -157,20 +157,6 @@ def run_cell(
             gt = truth.for_frame(index)
             scorer.update(gt.ids, gt.xyxy, *empty)
         scores = scorer.result()
-        for key in (
-            "tp",
-            "fp",
-            "fn",
-            "precision",
-            "recall",
-            "f1",
-            "mota",
-            "motp",
-            "idf1",
-            "idsw",
-            "hota",
-            "deta",
-            "assa",
-        ):
+        for key in CELL_SCORES:
             setattr(result, key, scores[key])
     return result

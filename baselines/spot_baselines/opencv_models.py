@@ -10,6 +10,7 @@ Recognition Letters 27(7).
 
 from __future__ import annotations
 
+import abc
 from typing import Any, ClassVar
 
 import cv2
@@ -57,7 +58,7 @@ class KnnConfig(CompensatedConfig):
     )
 
 
-class StatefulModel:
+class StatefulModel(abc.ABC):
     """Warm-up and optional motion compensation around a per-pixel model.
 
     Subclasses implement ``_create()`` (a fresh model) and ``_classify(image)``
@@ -67,11 +68,13 @@ class StatefulModel:
     kind: ClassVar[str] = "background"
     config: Any
 
+    @abc.abstractmethod
     def _create(self) -> None:
-        raise NotImplementedError  # pragma: no cover - each subclass builds its model
+        """Build a fresh model (state forgotten)."""
 
+    @abc.abstractmethod
     def _classify(self, image: ImageArray) -> np.ndarray:
-        raise NotImplementedError  # pragma: no cover
+        """Update the model with ``image``; return its bool foreground mask."""
 
     def reset(self) -> None:
         self._create()

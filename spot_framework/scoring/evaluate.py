@@ -11,29 +11,9 @@ import numpy as np
 from spot_framework.datasets.base import GroundTruth
 from spot_framework.datasets.mot import read_mot_file
 from spot_framework.errors import UsageError
-from spot_framework.scoring.sequence import SequenceScorer, combine
+from spot_framework.scoring.sequence import SCORE_KEYS, SequenceScorer, combine
 
-KEYS = (
-    "tp",
-    "fp",
-    "fn",
-    "precision",
-    "recall",
-    "f1",
-    "mota",
-    "motp",
-    "idf1",
-    "idp",
-    "idr",
-    "idsw",
-    "mt",
-    "pt",
-    "ml",
-    "frag",
-    "hota",
-    "deta",
-    "assa",
-)
+KEYS = SCORE_KEYS
 
 
 class OutsideFramesWarning(UserWarning):

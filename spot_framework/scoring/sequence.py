@@ -40,6 +40,30 @@ MOT_METRICS = (
     "recall",
     "precision",
 )
+SCORE_KEYS = (
+    "tp",
+    "fp",
+    "fn",
+    "precision",
+    "recall",
+    "f1",
+    "mota",
+    "motp",
+    "idf1",
+    "idp",
+    "idr",
+    "idsw",
+    "mt",
+    "pt",
+    "ml",
+    "frag",
+    "hota",
+    "deta",
+    "assa",
+)
+"""The scores of a sequence, as ``spot-bench evaluate --json`` reports them."""
+CELL_SCORES = tuple(k for k in SCORE_KEYS if k not in ("idp", "idr", "mt", "pt", "ml", "frag"))
+"""The subset kept in a benchmark cell's row."""
 RENAME = {
     "num_switches": "idsw",
     "num_fragmentations": "frag",
