@@ -60,23 +60,33 @@ class Stabiliser:
         )
         back = np.linalg.inv(self.to_reference)
         mask = cv2.warpPerspective(
-            model(stabilised).astype(np.uint8),
+            np.ascontiguousarray(model(stabilised)).view(np.uint8),  # bool as 0/1, no copy
             back,
             (width, height),
             flags=cv2.INTER_NEAREST,
             borderValue=0,
         )
-        # pixels outside the reference's outline have no model: no decision there; the
-        # outline is pulled in by 1.5 px, where interpolation mixed in replicated borders
-        outline = transform_points(back, corners)
-        centre = outline.mean(axis=0)
-        offset = outline - centre
-        length = np.maximum(np.linalg.norm(offset, axis=1, keepdims=True), 1e-9)
-        outline = outline - offset / length * 1.5 * np.sqrt(2)
-        inside = np.zeros((height, width), np.uint8)
-        cv2.fillConvexPoly(inside, np.round(outline).astype(np.int32), 1)
+        # pixels outside the reference's outline have no model: no decision there
+        inside = outline_mask(back, width, height)
         valid: np.ndarray = inside.view(bool)
-        return Foreground(mask.view(bool) & valid, valid)
+        np.bitwise_and(mask, inside, out=mask)  # no decision outside the outline
+        return Foreground(mask.view(bool), valid)
+
+
+def outline_mask(homography: np.ndarray, width: int, height: int) -> np.ndarray:
+    """1 inside the image of a ``width`` x ``height`` frame under ``homography``, else 0.
+
+    The outline is pulled in by 1.5 px, where interpolation mixed in pixels from
+    outside the frame. Filling a polygon is much cheaper than warping a mask of ones.
+    """
+    corners = np.array([[0, 0], [width, 0], [width, height], [0, height]], np.float64)
+    outline = transform_points(homography, corners)
+    offset = outline - outline.mean(axis=0)
+    length = np.maximum(np.linalg.norm(offset, axis=1, keepdims=True), 1e-9)
+    outline = outline - offset / length * 1.5 * np.sqrt(2)
+    inside = np.zeros((height, width), np.uint8)
+    cv2.fillConvexPoly(inside, np.round(outline).astype(np.int32), 1)
+    return inside
 
 
 def _clip_to_box(polygon: np.ndarray, width: int, height: int) -> np.ndarray:

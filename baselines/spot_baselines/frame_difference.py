@@ -9,6 +9,7 @@ import cv2
 import numpy as np
 from pydantic import Field
 
+from spot_baselines.compensation import outline_mask
 from spot_framework.stages import StageConfig
 from spot_framework.types import Foreground, ImageArray, Motion
 
@@ -56,15 +57,8 @@ class FrameDifference:
             earlier = cv2.warpPerspective(
                 earlier, homography, (width, height), flags=cv2.INTER_LINEAR, borderValue=0
             )
-            covered = cv2.warpPerspective(
-                np.ones((height, width), np.uint8),
-                homography,
-                (width, height),
-                flags=cv2.INTER_NEAREST,
-                borderValue=0,
-            )
-            # a pixel next to the border blends in the black outside: not decided either
-            valid = cv2.erode(covered, np.ones((3, 3), np.uint8)).astype(bool)
+            # no data outside the earlier frame's outline (a pixel of margin included)
+            valid = outline_mask(homography, width, height).view(bool)
         difference = cv2.absdiff(image, earlier)
         if difference.ndim == 3:
             difference = difference.max(axis=2)
