@@ -24,7 +24,7 @@ from spot_framework.datasets.loaders import (
     LoaderOptions,
     VideoSequence,
     _images_in,
-    _parse,
+    path_and_options,
 )
 from spot_framework.errors import DataError, UsageError
 from spot_framework.geometry import iou_matrix
@@ -109,11 +109,9 @@ def moving_boxes(
 
 def open_cvat(argument: str | None, options: dict[str, str]) -> FolderDataset:
     """Factory of the ``cvat`` dataset kind."""
-    if not argument:
-        raise UsageError("cvat needs a path: cvat:/data/baboons (XML plus video or frames)")
-    parsed = _parse(CvatOptions, "cvat", options)
-    assert isinstance(parsed, CvatOptions)
-    path = Path(argument)
+    path, parsed = path_and_options(
+        "cvat", argument, options, CvatOptions, "cvat:/data/baboons (XML plus video or frames)"
+    )
     if not path.exists():
         raise DataError(f"{path}: no such file or folder")
     folder = path.parent if path.is_file() else path

@@ -24,7 +24,7 @@ import warnings
 from collections.abc import Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Literal
+from typing import Literal, TypeVar
 
 import cv2
 import numpy as np
@@ -61,10 +61,28 @@ class VisoOptions(LoaderOptions):
     cls: str = Field("car", alias="class", description="VISO class folder under mot/")
 
 
+OptionsT = TypeVar("OptionsT", bound=BaseModel)
+
+
 def _parse(model: type[BaseModel], kind: str, options: dict[str, str]) -> BaseModel:
     from spot_framework.datasets.synthetic import parse_options
 
     return parse_options(model, kind, options)
+
+
+def path_and_options(
+    kind: str,
+    argument: str | None,
+    options: dict[str, str],
+    model: type[OptionsT],
+    example: str,
+) -> tuple[Path, OptionsT]:
+    """The path a loader was given (a usage error when missing) and its validated options."""
+    if not argument:
+        raise UsageError(f"{kind} needs a path: {example}")
+    parsed = _parse(model, kind, options)
+    assert isinstance(parsed, model)
+    return Path(argument), parsed
 
 
 @dataclass
@@ -258,11 +276,9 @@ def _select_videos(selection: str | None, available: list[str]) -> list[str]:
 
 def open_viso(argument: str | None, options: dict[str, str]) -> FolderDataset:
     """``viso:PATH``: a VISO root (``mot/<class>/<NNN>``) or one sequence directory."""
-    if not argument:
-        raise UsageError("viso needs a path: viso:/data/VISO or viso:/data/VISO/mot/car/003")
-    parsed = _parse(VisoOptions, "viso", options)
-    assert isinstance(parsed, VisoOptions)
-    root = Path(argument)
+    root, parsed = path_and_options(
+        "viso", argument, options, VisoOptions, "viso:/data/VISO or viso:/data/VISO/mot/car/003"
+    )
     if not root.exists():
         raise DataError(f"{root}: no such VISO folder")
     if (root / "gt").is_dir() or _seqinfo(root) or (root / "img").is_dir():
@@ -282,11 +298,9 @@ def open_viso(argument: str | None, options: dict[str, str]) -> FolderDataset:
 
 def open_mot(argument: str | None, options: dict[str, str]) -> FolderDataset:
     """``mot:PATH``: a MOTChallenge split folder, or one sequence folder."""
-    if not argument:
-        raise UsageError("mot needs a path: mot:/data/MOT17/train")
-    parsed = _parse(LoaderOptions, "mot", options)
-    assert isinstance(parsed, LoaderOptions)
-    root = Path(argument)
+    root, parsed = path_and_options(
+        "mot", argument, options, LoaderOptions, "mot:/data/MOT17/train"
+    )
     if not root.is_dir():
         raise DataError(f"{root}: no such folder")
     if _seqinfo(root) or (root / "img1").is_dir():
@@ -305,11 +319,9 @@ def open_mot(argument: str | None, options: dict[str, str]) -> FolderDataset:
 
 def open_images(argument: str | None, options: dict[str, str]) -> FolderDataset:
     """``images:DIR``: sorted image files, no ground truth."""
-    if not argument:
-        raise UsageError("images needs a folder: images:/data/frames")
-    parsed = _parse(LoaderOptions, "images", options)
-    assert isinstance(parsed, LoaderOptions)
-    folder = Path(argument)
+    folder, parsed = path_and_options(
+        "images", argument, options, LoaderOptions, "images:/data/frames"
+    )
     sequence = ImageSequence(
         folder.name, _images_in(folder), on_error=parsed.on_error, max_target_size=parsed.max_size
     )
@@ -318,11 +330,7 @@ def open_images(argument: str | None, options: dict[str, str]) -> FolderDataset:
 
 def open_video(argument: str | None, options: dict[str, str]) -> FolderDataset:
     """``video:FILE``: any video OpenCV reads, no ground truth."""
-    if not argument:
-        raise UsageError("video needs a file: video:clip.mp4")
-    parsed = _parse(LoaderOptions, "video", options)
-    assert isinstance(parsed, LoaderOptions)
-    path = Path(argument)
+    path, parsed = path_and_options("video", argument, options, LoaderOptions, "video:clip.mp4")
     if not path.is_file():
         raise DataError(f"{path}: no such video file")
     sequence = VideoSequence(

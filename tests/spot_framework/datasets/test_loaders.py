@@ -150,3 +150,9 @@ def test_a_file_that_is_not_cvat(tmp_path):
     (tmp_path / "x.xml").write_text("<annotations><track")
     with pytest.raises(DataError, match="not well-formed XML"):
         open_dataset(f"cvat:{tmp_path}")
+
+
+@pytest.mark.parametrize("kind", ["viso", "mot", "cvat", "video", "images"])
+def test_a_loader_without_its_path_says_what_it_needs(kind):
+    with pytest.raises(UsageError, match=rf"{kind} needs a path: {kind}:"):
+        open_dataset(kind)
