@@ -6,7 +6,7 @@ from typing import ClassVar
 
 import cv2
 import numpy as np
-from pydantic import Field
+from pydantic import Field, model_validator
 
 from spot_baselines.opencv_models import CompensatedConfig, StatefulModel
 from spot_framework.types import ImageArray
@@ -16,6 +16,12 @@ class SigmaDeltaConfig(CompensatedConfig):
     amplification: int = Field(4, ge=1, le=32, description="N: variance amplification factor")
     v_min: int = Field(2, ge=1, le=255, description="smallest variance estimate")
     v_max: int = Field(255, ge=1, le=255, description="largest variance estimate")
+
+    @model_validator(mode="after")
+    def _ordered(self) -> SigmaDeltaConfig:
+        if self.v_min > self.v_max:
+            raise ValueError(f"v_min ({self.v_min}) must not exceed v_max ({self.v_max})")
+        return self
 
 
 class SigmaDelta(StatefulModel):
@@ -43,19 +49,25 @@ class SigmaDelta(StatefulModel):
         self._variance: np.ndarray | None = None
 
     def _classify(self, image: ImageArray) -> np.ndarray:
+        # uint8 throughout with OpenCV's saturating arithmetic: N D saturates at 255,
+        # which never changes sgn(N D - V) because V <= v_max <= 255 is clamped anyway
         c = self.config
-        gray = (image if image.ndim == 2 else cv2.cvtColor(image, cv2.COLOR_BGR2GRAY)).astype(
-            np.int16
-        )
+        gray = image if image.ndim == 2 else cv2.cvtColor(image, cv2.COLOR_BGR2GRAY)
         if self._mean is None or self._variance is None:
-            self._mean = gray.copy()
-            self._variance = np.full(gray.shape, c.v_min, np.int16)
-        self._mean += np.sign(gray - self._mean).astype(np.int16)
-        difference = np.abs(gray - self._mean)
-        moved = difference != 0
-        step = np.sign(c.amplification * difference - self._variance).astype(np.int16)
-        self._variance = np.clip(
-            np.where(moved, self._variance + step, self._variance), c.v_min, c.v_max
-        ).astype(np.int16)
-        foreground: np.ndarray = difference > self._variance
+            self._mean = np.array(gray, np.uint8)
+            self._variance = np.full(gray.shape, c.v_min, np.uint8)
+        mean, variance = self._mean, self._variance
+        # M += sgn(I - M) (adding -1 saturates at 0 like a subtraction)
+        cv2.add(mean, 1.0, dst=mean, mask=cv2.compare(gray, mean, cv2.CMP_GT))
+        cv2.add(mean, -1.0, dst=mean, mask=cv2.compare(gray, mean, cv2.CMP_LT))
+        difference = cv2.absdiff(gray, mean)
+        amplified = cv2.multiply(difference, c.amplification)
+        # where D != 0: V += sgn(N D - V)
+        moved = cv2.threshold(difference, 0, 255, cv2.THRESH_BINARY)[1]  # D != 0
+        up = cv2.bitwise_and(cv2.compare(amplified, variance, cv2.CMP_GT), moved)
+        down = cv2.bitwise_and(cv2.compare(amplified, variance, cv2.CMP_LT), moved)
+        cv2.add(variance, 1.0, dst=variance, mask=up)
+        cv2.add(variance, -1.0, dst=variance, mask=down)
+        np.clip(variance, c.v_min, c.v_max, out=variance)
+        foreground: np.ndarray = difference > variance
         return foreground
