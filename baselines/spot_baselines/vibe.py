@@ -63,14 +63,15 @@ class Vibe(StatefulModel):
         # precomputed random tables, read at a random offset per frame
         self._update_table = self._rng.integers(0, c.subsampling, table + 1) == 0
         self._neighbour_update_table = self._rng.integers(0, c.subsampling, table + 1) == 0
-        self._sample_table = self._rng.integers(0, c.samples, table + 1).astype(np.int64)
-        self._neighbour_table = self._rng.integers(0, 8, table + 1).astype(np.int64)
+        self._sample_table = self._rng.integers(0, c.samples, table + 1).astype(np.uint8)
+        self._neighbour_table = self._rng.integers(0, 8, table + 1).astype(np.uint8)
 
     def _window(self, table: np.ndarray, size: int) -> np.ndarray:
         """``size`` values of a table from a random offset (wrapping around)."""
         start = int(self._rng.integers(0, table.shape[0]))
-        index = (start + np.arange(size)) % table.shape[0]
-        window: np.ndarray = table[index]
+        rotated = np.concatenate((table[start:], table[:start]))
+        # np.resize repeats the table cyclically: table[(start + i) % len], no index array
+        window: np.ndarray = rotated if size == rotated.size else np.resize(rotated, size)
         return window
 
     def _initialise(self, gray: np.ndarray) -> None:
