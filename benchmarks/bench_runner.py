@@ -20,6 +20,7 @@ import time
 from pathlib import Path
 
 from spot_framework import runner
+from spot_framework.allocator import reuse_freed_memory
 from spot_framework.datasets import open_dataset
 from spot_framework.methods import load_method
 from spot_framework.pipeline import Pipeline
@@ -61,6 +62,7 @@ def through_runner(
 
 
 def main() -> None:
+    reuse_freed_memory()  # as the command line does
     a, b = [], []
     for _ in range(3):
         a.append(bare("spot"))

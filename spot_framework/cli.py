@@ -14,6 +14,7 @@ from typing import Any, TypeVar
 
 import click
 
+from spot_framework.allocator import reuse_freed_memory
 from spot_framework.errors import SpotError
 
 F = TypeVar("F", bound=Callable[..., Any])
@@ -703,6 +704,7 @@ def tune(
 
 def main(argv: Sequence[str] | None = None) -> None:
     """Entry point of ``spot-bench``: user errors as one line, exit code 2."""
+    reuse_freed_memory()
     try:
         cli.main(args=list(argv) if argv is not None else None, standalone_mode=False)
     except click.exceptions.Abort:

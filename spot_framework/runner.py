@@ -25,6 +25,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from spot_framework.allocator import reuse_freed_memory
 from spot_framework.bench import CellResult, TrackCollector, run_cell
 from spot_framework.datasets.base import open_dataset
 from spot_framework.datasets.mot import write_mot_file
@@ -158,6 +159,7 @@ def execute_cell(cell: CellSpec, progress: Any = None) -> dict[str, Any]:
     """Run one cell and write its tracks and result (the job every executor runs)."""
     from spot_framework.recording import McapRecorder, PreviewWriter
 
+    reuse_freed_memory()  # workers are fresh processes: configure each (idempotent)
     if cell.threads is not None:
         import cv2
 
