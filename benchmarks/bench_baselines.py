@@ -5,7 +5,7 @@ Run:  .venv/bin/python benchmarks/bench_baselines.py [--size 1024] [--frames 40]
 All models see the same pre-rendered grey frames (synthetic-viso, with camera
 jitter), interleaved frame by frame in one process. The ``+reg`` overhead is compared
 with its budget measured in the same run: one registration (spot.homography,
-500 keypoints) plus two warps of a frame.
+500 keypoints) plus two bilinear warps of the frame with that frame's homography.
 """
 
 from __future__ import annotations
@@ -18,6 +18,7 @@ import cv2
 import numpy as np
 
 from spot_framework import create_stage
+from spot_framework.allocator import reuse_freed_memory
 from spot_framework.datasets import open_dataset
 from spot_framework.types import Motion
 
@@ -35,6 +36,7 @@ def main() -> None:
     parser.add_argument("--size", type=int, default=1024)
     parser.add_argument("--frames", type=int, default=40)
     args = parser.parse_args()
+    reuse_freed_memory()  # as the command line does
     (sequence,) = open_dataset(
         f"synthetic-viso:frames={args.frames},size={args.size},seed=1"
     ).sequences()
@@ -57,9 +59,12 @@ def main() -> None:
             stage.apply(frame, motion if name.endswith("+reg") else Motion())
             if index >= 5:
                 times[name].append(time.perf_counter() - start)
+        # the budget's two warps use this frame's real homography (a near-identity
+        # warp keeps every pixel inside; an arbitrary matrix would map most outside)
+        homography = np.linalg.inv(motion.previous_to_current)
         start = time.perf_counter()
         for _ in range(2):
-            cv2.warpPerspective(frame, np.eye(3) + 1e-3, (args.size, args.size))
+            cv2.warpPerspective(frame, homography, (args.size, args.size), flags=cv2.INTER_LINEAR)
         warp_times.append(time.perf_counter() - start)
     mog2 = statistics.median(times["opencv.mog2"])
     budget = statistics.median(reg_times[5:]) + statistics.median(warp_times)
