@@ -6,7 +6,8 @@ Run:  .venv/bin/python benchmarks/bench_runner.py
    ``Pipeline.run`` loop over the frames and (b) through ``runner.run_cells`` in
    process (scoring, MOT metrics, HOTA, track file, result file). Alternated, median
    of 3 each. Frame rendering is inside both.
-2. Throughput: 4 cells with ``--jobs 1`` (in-process) and ``--jobs 2`` (process pool).
+2. Throughput: 4 cells with ``--jobs 1`` (in-process; OpenCV on every core, and
+   again with ``--threads 1``) and ``--jobs 2`` (process pool, one thread per job).
 3. Recording: the same cell with and without ``--record``: extra seconds and bytes per
    frame.
 """
@@ -44,6 +45,7 @@ def through_runner(
     jobs: int = 1,
     record: bool = False,
     methods: list[str] | None = None,
+    threads: int | None = None,
 ) -> tuple[float, Path]:
     out = Path(tempfile.mkdtemp(prefix="bench-runner-"))
     resolved = [(m, load_method(m)) for m in (methods or [method_name])]
@@ -57,7 +59,7 @@ def through_runner(
         record=record,
     )
     start = time.perf_counter()
-    runner.run_cells(cells, executor="process" if jobs > 1 else "local", jobs=jobs)
+    runner.run_cells(cells, executor="process" if jobs > 1 else "local", jobs=jobs, threads=threads)
     return time.perf_counter() - start, out
 
 
@@ -77,12 +79,18 @@ def main() -> None:
 
     four = [f"synthetic-viso:frames=60,size=512,seed={s}" for s in (1, 2)]
     methods = ["spot", "spot:background.s=40"]
-    one, out1 = through_runner("spot", four, methods=methods)
-    two, out2 = through_runner("spot", four, methods=methods, jobs=2)
-    shutil.rmtree(out1)
-    shutil.rmtree(out2)
+    # --jobs 1 as shipped lets OpenCV use every core; with --threads 1 it is one core,
+    # which isolates the pool's own scaling. Alternated, median of 3 each.
+    timings: dict[str, list[float]] = {"one": [], "one_single": [], "two": []}
+    for _ in range(3):
+        for name, jobs, threads in (("one", 1, None), ("one_single", 1, 1), ("two", 2, None)):
+            seconds, out = through_runner("spot", four, methods=methods, jobs=jobs, threads=threads)
+            timings[name].append(seconds)
+            shutil.rmtree(out)
+    one, single, two = (statistics.median(timings[k]) for k in ("one", "one_single", "two"))
     print(
-        f"| throughput, 4 cells | --jobs 1 {one:.2f} s | --jobs 2 {two:.2f} s | {one / two:.2f}x |"
+        f"| throughput, 4 cells | --jobs 1 {one:.2f} s (--threads 1: {single:.2f} s) | "
+        f"--jobs 2 {two:.2f} s | {one / two:.2f}x ({single / two:.2f}x against one thread) |"
     )
 
     plain, out3 = through_runner("spot", [SPEC])

@@ -230,6 +230,12 @@ DEFAULT_DATASETS = "synthetic-viso,synthetic-baboon"
     help="local (in-process), process, or dask://HOST:PORT "
     "(default: local, or process with --jobs > 1).",
 )
+@click.option(
+    "--threads",
+    type=click.IntRange(1, 256),
+    default=None,
+    help="OpenCV threads per cell (default: all cores with one job, 1 per parallel job).",
+)
 @click.option("--force", is_flag=True, help="Rerun cells that are already finished.")
 @click.option("--json", "as_json", is_flag=True, help="Print the results as JSON.")
 def run(
@@ -243,6 +249,7 @@ def run(
     preview: bool,
     jobs: int,
     executor: str | None,
+    threads: int | None,
     force: bool,
     as_json: bool,
 ) -> None:
@@ -286,7 +293,9 @@ def run(
     rows: list[dict[str, Any]] = []
     interrupted = False
     try:
-        rows = _run_with_progress(cells, executor=executor, jobs=jobs, force=force, quiet=as_json)
+        rows = _run_with_progress(
+            cells, executor=executor, jobs=jobs, threads=threads, force=force, quiet=as_json
+        )
     except KeyboardInterrupt:
         interrupted = True
         rows = [r for r in runner.load_finished(out).values() if r["key"] in {c.key for c in cells}]
@@ -315,7 +324,13 @@ def run(
 
 
 def _run_with_progress(
-    cells: list[Any], *, executor: str, jobs: int, force: bool, quiet: bool
+    cells: list[Any],
+    *,
+    executor: str,
+    jobs: int,
+    threads: int | None,
+    force: bool,
+    quiet: bool,
 ) -> list[dict[str, Any]]:
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 
@@ -362,7 +377,9 @@ def _run_with_progress(
             progress.update(overall, advance=1, note=note)
 
         events = runner.RunEvents(on_cell_start=start, on_frame=frame, on_cell_done=finish)
-        return runner.run_cells(cells, executor=executor, jobs=jobs, force=force, events=events)
+        return runner.run_cells(
+            cells, executor=executor, jobs=jobs, threads=threads, force=force, events=events
+        )
 
 
 def _print_summary(aggregates: list[dict[str, Any]], protocol: str) -> None:

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import concurrent.futures as futures
 import csv
+import dataclasses
 import hashlib
 import json
 import math
@@ -157,13 +158,21 @@ def _atomic_write(path: Path, text: str) -> None:
 
 def execute_cell(cell: CellSpec, progress: Any = None) -> dict[str, Any]:
     """Run one cell and write its tracks and result (the job every executor runs)."""
-    from spot_framework.recording import McapRecorder, PreviewWriter
+    import cv2
 
     reuse_freed_memory()  # workers are fresh processes: configure each (idempotent)
+    threads = cv2.getNumThreads()
     if cell.threads is not None:
-        import cv2
-
         cv2.setNumThreads(cell.threads)  # jobs in parallel: one core each
+    try:
+        return _execute(cell, progress)
+    finally:
+        cv2.setNumThreads(threads)
+
+
+def _execute(cell: CellSpec, progress: Any) -> dict[str, Any]:
+    from spot_framework.recording import McapRecorder, PreviewWriter
+
     method = resolve(parse_method(tomllib.loads(cell.method_toml)))
     sequence = next(
         (s for s in open_dataset(cell.dataset).sequences() if s.name == cell.sequence), None
@@ -236,16 +245,48 @@ class InlineExecutor(futures.Executor):
         return future
 
 
-def make_executor(name: str, jobs: int) -> tuple[futures.Executor, bool, Callable[[], None]]:
-    """An executor, whether its jobs run in this process, and how to release it."""
+def _worker_context() -> Any:
+    """How pool workers start: ``forkserver`` with the framework preloaded, else spawn.
+
+    A fork server imports numpy, OpenCV, the plugins and the scorers once; each
+    worker is then a cheap fork of it, with none of the parent's threads (forking
+    the parent itself would copy OpenCV's thread pool in a broken state).
+    """
+    import multiprocessing
+
+    if "forkserver" not in multiprocessing.get_all_start_methods():
+        return multiprocessing.get_context("spawn")
+    context = multiprocessing.get_context("forkserver")
+    context.set_forkserver_preload(["spot_framework._worker_preload"])
+    return context
+
+
+_WORKER_PROGRESS: Any = None
+
+
+def _set_worker_progress(channel: Any) -> None:
+    global _WORKER_PROGRESS
+    _WORKER_PROGRESS = channel
+
+
+def make_executor(
+    name: str, jobs: int, progress: Any = None
+) -> tuple[futures.Executor, bool, Callable[[], None]]:
+    """An executor, whether its jobs run in this process, and how to release it.
+
+    ``progress`` (a multiprocessing queue) is handed to process workers when they
+    start, for per-frame progress.
+    """
     if name == "local":
         inline = InlineExecutor()
         return inline, True, lambda: inline.shutdown(wait=True)
     if name == "process":
-        import multiprocessing
-
-        context = multiprocessing.get_context("spawn")
-        pool = futures.ProcessPoolExecutor(max_workers=jobs, mp_context=context)
+        pool = futures.ProcessPoolExecutor(
+            max_workers=jobs,
+            mp_context=_worker_context(),
+            initializer=_set_worker_progress,
+            initargs=(progress,),
+        )
         return pool, False, lambda: pool.shutdown(wait=True, cancel_futures=True)
     if name.startswith("dask://"):
         try:
@@ -295,8 +336,13 @@ def run_cells(
     jobs: int = 1,
     force: bool = False,
     events: RunEvents | None = None,
+    threads: int | None = None,
 ) -> list[dict[str, Any]]:
-    """Run the cells not yet finished; returns every cell's row, in plan order."""
+    """Run the cells not yet finished; returns every cell's row, in plan order.
+
+    ``threads``: OpenCV threads per cell; by default all cores when cells run one
+    at a time in this process, one per worker when they run in parallel.
+    """
     events = events or RunEvents()
     out = Path(cells[0].out) if cells else Path(".")
     finished = {} if force else load_finished(out)
@@ -307,28 +353,23 @@ def run_cells(
             if events.on_cell_done:
                 events.on_cell_done(cell, finished[cell.key], True)
     todo = [c for c in cells if c.key not in rows]
-    pool, inline, release = make_executor(executor, jobs)
     progress: Any = None
-    manager = None
-    if not inline and events.on_frame is not None and executor == "process":
-        import multiprocessing
-
-        manager = multiprocessing.get_context("spawn").Manager()
-        progress = manager.Queue()
+    if events.on_frame is not None and executor == "process":
+        progress = _worker_context().Queue()
+    pool, inline, release = make_executor(executor, jobs, progress)
     try:
         if inline:
             for cell in todo:
                 if events.on_cell_start:
                     events.on_cell_start(cell)
                 local = _LocalProgress(events.on_frame)
-                rows[cell.key] = _guarded(cell, local)
+                rows[cell.key] = _guarded(dataclasses.replace(cell, threads=threads), local)
                 if events.on_cell_done:
                     events.on_cell_done(cell, rows[cell.key], False)
         else:
-            import dataclasses
-
+            # parallel jobs share the cores: one OpenCV thread each unless told
             pending = {
-                pool.submit(_guarded, dataclasses.replace(cell, threads=1), progress): cell
+                pool.submit(_guarded, dataclasses.replace(cell, threads=threads or 1)): cell
                 for cell in todo
             }
             for cell in todo:
@@ -346,8 +387,7 @@ def run_cells(
                         events.on_cell_done(cell, rows[cell.key], False)
     finally:
         release()
-        if manager is not None:
-            manager.shutdown()
+        _drain(progress, events.on_frame)
     return [rows[c.key] for c in cells if c.key in rows]
 
 
@@ -372,10 +412,10 @@ def _drain(progress: Any, on_frame: Callable[[str, int, int], None] | None) -> N
             return
 
 
-def _guarded(cell: CellSpec, progress: Any) -> dict[str, Any]:
+def _guarded(cell: CellSpec, progress: Any = None) -> dict[str, Any]:
     """A cell whose set-up fails (not only its stages) is a failed cell, not a crash."""
     try:
-        return execute_cell(cell, progress)
+        return execute_cell(cell, progress if progress is not None else _WORKER_PROGRESS)
     except Exception as error:
         row = CellResult(
             cell.label,

@@ -163,6 +163,35 @@ def test_process_pool_equals_local(tmp_path):
     assert stable(local) == stable(pooled)
 
 
+def test_pool_workers_report_every_frame(tmp_path):
+    seen: dict[str, int] = {}
+
+    def on_frame(key, done, total):
+        assert 1 <= done <= total == 20
+        seen[key] = max(seen.get(key, 0), done)
+
+    cells = plan(tmp_path)
+    runner.run_cells(cells, executor="process", jobs=2, events=runner.RunEvents(on_frame=on_frame))
+    assert seen == {cell.key: 20 for cell in cells}
+
+
+def test_threads_apply_to_the_cell_and_are_restored(tmp_path, monkeypatch):
+    import cv2
+
+    before = cv2.getNumThreads()
+    during = []
+    execute = runner._execute
+
+    def spy(cell, progress):
+        during.append(cv2.getNumThreads())
+        return execute(cell, progress)
+
+    monkeypatch.setattr(runner, "_execute", spy)
+    runner.run_cells(plan(tmp_path, methods=("fd",)), threads=1)
+    assert during == [1]
+    assert cv2.getNumThreads() == before
+
+
 def test_dask_executor_equals_local(tmp_path):
     distributed = pytest.importorskip("distributed")
     local = runner.run_cells(plan(tmp_path / "a"))
