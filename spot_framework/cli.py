@@ -658,6 +658,41 @@ def _fmt(value: Any) -> str:
 )
 @click.option("--minimise", default="", help="With --table: objectives to minimise.")
 @click.option("--maximise", default="", help="With --table: objectives to maximise.")
+@click.option(
+    "--objectives",
+    default="precision,recall",
+    show_default=True,
+    help="With --method: objectives (precision, recall, f1, tp: maximised; fp, fn, "
+    "seconds: minimised).",
+)
+@click.option(
+    "--reference",
+    type=click.Path(path_type=Path),
+    default=None,
+    help="With --method: a CSV of a reference front (objective columns, optional "
+    "'sequence'); summary.json gets the ADRS to it.",
+)
+@click.option(
+    "--transfer",
+    type=click.Path(path_type=Path),
+    default=None,
+    help="With --method: an earlier run's samples.csv; its sequences' Pareto "
+    "configurations are scored here against each sequence's own front.",
+)
+@click.option(
+    "--jobs",
+    "-j",
+    type=click.IntRange(1, 256),
+    default=1,
+    show_default=True,
+    help="With --method: batches of configurations scored at once (a process pool).",
+)
+@click.option(
+    "--executor",
+    default=None,
+    help="With --method: local, process or dask://HOST:PORT (default: local, or "
+    "process with --jobs > 1).",
+)
 @click.option("--json", "as_json", is_flag=True, help="Print the summary as JSON.")
 def tune(
     method_name: str | None,
@@ -671,13 +706,18 @@ def tune(
     knobs: str,
     minimise: str,
     maximise: str,
+    objectives: str,
+    reference: Path | None,
+    transfer: Path | None,
+    jobs: int,
+    executor: str | None,
     as_json: bool,
 ) -> None:
     """Explore a method's design space for the Pareto front of precision and recall."""
     import datetime
 
     from spot_framework.scoring.detection import parse_protocol
-    from spot_framework.tuning.tune import tune_method, tune_table
+    from spot_framework.tuning.tune import parse_objectives, tune_method, tune_table
 
     if (method_name is None) == (table is None):
         raise click.UsageError("give either --method or --table")
@@ -711,6 +751,11 @@ def tune(
             out=out,
             seed=seed,
             protocol=parse_protocol(protocol),
+            objectives=parse_objectives(objectives),
+            reference=reference,
+            transfer=transfer,
+            executor=executor or ("process" if jobs > 1 else "local"),
+            jobs=jobs,
         )
     click.echo(
         json.dumps(summary, indent=2)

@@ -248,6 +248,17 @@ def sherlock(
             if pool.size:
                 gaps = np.linalg.norm(mean[pool][:, None, :] - front[None, :, :], axis=2)
                 choice = int(open_[pool[np.argmax(gaps.min(axis=1))]])
+        elif action in ("ahead", "ahead-mean"):
+            # how far ahead of the measured front a candidate is predicted to land, in
+            # relative terms (log objectives, unscaled): the Chebyshev margin by which
+            # it beats its nearest front point, which is what ADRS credits
+            span = np.where(high > low, high - low, 1.0)
+            spread_ = std if action == "ahead" else 0.0
+            predicted = (mean - kappa * spread_) * span + low
+            measured_front = front * span + low
+            margins = (measured_front[None, :, :] - predicted[:, None, :]).max(axis=2).min(axis=1)
+            if margins.max() > 0:
+                choice = int(open_[np.argmax(margins)])
         elif action == "explore":
             on_front = pareto_mask(np.vstack([front, mean]), ["min", "min"])[len(front) :]
             pool = np.flatnonzero(on_front) if on_front.any() else np.arange(open_.size)

@@ -13,7 +13,7 @@ import fnmatch
 import json
 import math
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -23,6 +23,7 @@ from spot_framework.datasets.base import open_dataset
 from spot_framework.errors import UsageError
 from spot_framework.methods import Method, space_grid
 from spot_framework.scoring.ap import average_precision
+from spot_framework.scoring.detection import DetectionCounts
 from spot_framework.tuning.explorers import Exploration, random_search, sherlock
 from spot_framework.tuning.grid import evaluate_shared
 from spot_framework.tuning.pareto import adrs, hypervolume_2d, pareto_mask
@@ -65,6 +66,241 @@ class SampleLog:
         with open(self.path, "a", newline="", encoding="utf-8") as handle:
             csv.DictWriter(handle, fieldnames=self.columns, extrasaction="ignore").writerow(row)
             handle.flush()
+
+
+OBJECTIVE_DIRECTIONS = {
+    "precision": "max",
+    "recall": "max",
+    "f1": "max",
+    "tp": "max",
+    "fp": "min",
+    "fn": "min",
+    "seconds": "min",
+}
+"""Objectives a method can be tuned for (columns of ``samples.csv``) and their sense."""
+
+
+def parse_objectives(text: str | Sequence[str]) -> list[str]:
+    """``precision,recall`` and the like: two or more known, distinct objectives."""
+    names = [n.strip() for n in text.split(",")] if isinstance(text, str) else list(text)
+    names = [n for n in names if n]
+    unknown = [n for n in names if n not in OBJECTIVE_DIRECTIONS]
+    if unknown:
+        raise UsageError(
+            f"--objectives: unknown {', '.join(unknown)}; choose from "
+            f"{', '.join(OBJECTIVE_DIRECTIONS)}"
+        )
+    if len(names) < 2 or len(set(names)) != len(names):
+        raise UsageError(f"--objectives needs two or more distinct objectives, got {text!r}")
+    return names
+
+
+def _config_key(sequence: str, config: Mapping[str, Any]) -> str:
+    return json.dumps([sequence, dict(config)], sort_keys=True)
+
+
+def _evaluate_job(
+    method_toml: str,
+    configs: list[dict[str, Any]],
+    dataset: str,
+    sequence_name: str,
+    protocol: str,
+) -> tuple[list[tuple[int, int, int]], float]:
+    """One batch of configurations on one sequence, in a pool or cluster worker."""
+    import tomllib
+
+    import cv2
+
+    from spot_framework.allocator import reuse_freed_memory
+    from spot_framework.methods import parse_method, resolve
+
+    reuse_freed_memory()
+    cv2.setNumThreads(1)  # parallel jobs share the cores
+    method = resolve(parse_method(tomllib.loads(method_toml)))
+    sequence = next((s for s in open_dataset(dataset).sequences() if s.name == sequence_name), None)
+    if sequence is None:
+        raise UsageError(f"dataset {dataset!r} has no sequence {sequence_name!r}")
+    start = time.perf_counter()
+    counts = evaluate_shared(method, configs, sequence, protocol=protocol)
+    cost = (time.perf_counter() - start) / max(len(configs), 1)
+    return [(c.tp, c.fp, c.fn) for c in counts], cost
+
+
+class _Evaluator:
+    """Scores configurations on a sequence, each once: in process, or on an executor."""
+
+    BATCH = 512  # configurations per shared-work tree (bounds memory)
+
+    def __init__(
+        self,
+        method: Method,
+        log: SampleLog,
+        *,
+        protocol: str,
+        executor: str,
+        jobs: int,
+        progress: Callable[[int, int], None] | None,
+        total: int,
+    ) -> None:
+        from spot_framework import runner
+
+        self.method = method
+        self.log = log
+        self.protocol = protocol
+        self.progress = progress
+        self.total = total
+        self.jobs = jobs
+        self.pool, self.inline, self.release = runner.make_executor(executor, jobs)
+        self.toml = method.resolved_spec().to_toml()
+
+    def close(self) -> None:
+        self.release()
+
+    def measure(self, dataset: str, sequence: Any, configs: Sequence[Mapping[str, Any]]) -> None:
+        name = sequence.name
+        todo: dict[str, dict[str, Any]] = {}
+        for config in configs:
+            key = _config_key(name, config)
+            if key not in self.log.rows:
+                todo.setdefault(key, dict(config))
+        if not todo:
+            return
+        pending = list(todo.values())
+        size = self.BATCH if self.inline else min(self.BATCH, -(-len(pending) // self.jobs))
+        batches = [pending[i : i + size] for i in range(0, len(pending), size)]
+        if self.inline:
+            for batch in batches:
+                start = time.perf_counter()
+                scores = evaluate_shared(self.method, batch, sequence, protocol=self.protocol)
+                cost = (time.perf_counter() - start) / len(batch)
+                self._log(name, batch, [(c.tp, c.fp, c.fn) for c in scores], cost)
+            return
+        from concurrent import futures
+
+        submitted = {
+            self.pool.submit(_evaluate_job, self.toml, batch, dataset, name, self.protocol): batch
+            for batch in batches
+        }
+        for future in futures.as_completed(submitted):
+            counts, cost = future.result()
+            self._log(name, submitted[future], counts, cost)
+
+    def _log(
+        self,
+        name: str,
+        batch: list[dict[str, Any]],
+        counts: list[tuple[int, int, int]],
+        cost: float,
+    ) -> None:
+        for config, (tp, fp, fn) in zip(batch, counts, strict=True):
+            scores = DetectionCounts(tp, fp, fn)
+            self.log.add(
+                {
+                    "key": _config_key(name, config),
+                    "sequence": name,
+                    **config,
+                    "precision": scores.precision,
+                    "recall": scores.recall,
+                    "f1": scores.f1,
+                    "tp": tp,
+                    "fp": fp,
+                    "fn": fn,
+                    "seconds": cost,
+                }
+            )
+            if self.progress is not None:
+                self.progress(len(self.log.rows), self.total)
+
+
+def _objective_values(rows: Sequence[Mapping[str, Any]], objectives: Sequence[str]) -> np.ndarray:
+    return np.array([[float(r[o]) for o in objectives] for r in rows], np.float64).reshape(
+        len(rows), len(objectives)
+    )
+
+
+def _hypervolume_bound(values: np.ndarray, directions: Sequence[str]) -> np.ndarray:
+    """Origin for maximised objectives (scores are >= 0), 10 % past the worst for minimised."""
+    worst = values.max(axis=0) if len(values) else np.ones(len(directions))
+    return np.where(np.array(directions) == "min", worst * 1.1 + 1e-12, 0.0)
+
+
+def distance_to_front(
+    points: np.ndarray, front: np.ndarray, directions: Sequence[str]
+) -> np.ndarray:
+    """Per point: how much worse, relatively, it is than its closest front point.
+
+    ``min_f max_j`` of the relative shortfall (the ADRS distance, seen from the
+    point): 0 for a point on or beyond the front.
+    """
+    points = np.asarray(points, np.float64).reshape(-1, len(directions))
+    front = np.asarray(front, np.float64).reshape(-1, len(directions))
+    if len(front) == 0:
+        return np.full(len(points), np.inf)
+    signs = np.array([1.0 if d == "min" else -1.0 for d in directions])
+    scale = np.maximum(np.abs(front), 1e-12)
+    shortfall = (points[:, None, :] - front[None, :, :]) * signs / scale[None, :, :]
+    result: np.ndarray = np.maximum(shortfall, 0.0).max(axis=2).min(axis=1)
+    return result
+
+
+def read_reference(path: Path, objectives: Sequence[str]) -> dict[str | None, np.ndarray]:
+    """A reference front per sequence (``sequence`` column) or for all (key ``None``)."""
+    import pandas as pd
+
+    if not path.is_file():
+        raise UsageError(f"--reference {path}: no such file")
+    frame = pd.read_csv(path)
+    missing = [o for o in objectives if o not in frame.columns]
+    if missing:
+        raise UsageError(
+            f"--reference {path}: no column {', '.join(missing)} "
+            f"(columns: {', '.join(map(str, frame.columns))})"
+        )
+    for line, row in enumerate(frame[list(objectives)].itertuples(index=False), start=2):
+        for name, value in zip(objectives, row, strict=True):
+            if not np.isfinite(float(value)):
+                raise UsageError(f"{path}:{line}: {name} is {value!r}, not a number")
+    if "sequence" not in frame.columns:
+        return {None: frame[list(objectives)].to_numpy(np.float64)}
+    return {
+        str(name): group[list(objectives)].to_numpy(np.float64)
+        for name, group in frame.groupby("sequence")
+    }
+
+
+def read_transfer(
+    path: Path, keys: Sequence[str], objectives: Sequence[str]
+) -> dict[str, list[dict[str, Any]]]:
+    """The Pareto configurations of each sequence in an earlier run's ``samples.csv``."""
+    if not path.is_file():
+        raise UsageError(f"--transfer {path}: no such file")
+    with open(path, newline="", encoding="utf-8") as handle:
+        reader = csv.DictReader(handle)
+        needed = ["key", "sequence", *objectives]
+        missing = [c for c in needed if c not in (reader.fieldnames or [])]
+        if missing:
+            raise UsageError(
+                f"--transfer {path}: not a samples.csv (no column {', '.join(missing)})"
+            )
+        rows = list(reader)
+    by_sequence: dict[str, list[dict[str, Any]]] = {}
+    for line, row in enumerate(rows, start=2):
+        try:
+            _, config = json.loads(row["key"])
+        except (ValueError, TypeError):
+            raise UsageError(f"{path}:{line}: key {row['key']!r} is not a sample key") from None
+        if sorted(config) != sorted(keys):
+            raise UsageError(
+                f"{path}:{line}: its configuration has {', '.join(sorted(config))}, but this "
+                f"method's [space] has {', '.join(sorted(keys))}"
+            )
+        by_sequence.setdefault(row["sequence"], []).append({**row, "_config": config})
+    directions = [OBJECTIVE_DIRECTIONS[o] for o in objectives]
+    fronts = {}
+    for name, members in by_sequence.items():
+        mask = pareto_mask(_objective_values(members, objectives), directions)
+        fronts[name] = [m["_config"] for m, keep in zip(members, mask, strict=True) if keep]
+    return fronts
 
 
 def _features(configs: list[dict[str, Any]], keys: list[str]) -> np.ndarray:
@@ -122,12 +358,28 @@ def tune_method(
     out: Path,
     seed: int = 0,
     protocol: str = "final",
+    objectives: Sequence[str] = ("precision", "recall"),
+    reference: Path | None = None,
+    transfer: Path | None = None,
+    executor: str = "local",
+    jobs: int = 1,
     progress: Callable[[int, int], None] | None = None,
 ) -> dict[str, Any]:
-    """Explore ``method``'s ``[space]`` on every sequence of ``datasets``."""
+    """Explore ``method``'s ``[space]`` on every sequence of ``datasets``.
+
+    With ``transfer`` (an earlier run's ``samples.csv``), each of its sequences'
+    Pareto configurations is also scored on every sequence here, and placed against
+    that sequence's own front (``transfer.csv``, thesis Figure 5.2).
+    """
     keys = list(method.spec.space)
     if not keys:
         raise UsageError(f"method {method.name!r} has no [space] to explore")
+    objectives = parse_objectives(objectives)
+    directions = [OBJECTIVE_DIRECTIONS[o] for o in objectives]
+    if strategy == "sherlock" and len(objectives) != 2:
+        raise UsageError("--strategy sherlock explores two objectives; give two to --objectives")
+    references = read_reference(reference, objectives) if reference is not None else {}
+    transferred = read_transfer(transfer, keys, objectives) if transfer is not None else {}
     configs = space_grid(method)
     features = _features(configs, keys)
     size = len(configs)
@@ -139,82 +391,174 @@ def tune_method(
         "strategy": strategy,
         "space": size,
         "budget": chosen,
+        "objectives": dict(zip(objectives, directions, strict=True)),
         "sequences": {},
     }
-    directions = ["max", "max"]
-    for spec in datasets:
-        for sequence in open_dataset(spec).sequences():
+    transfer_rows: list[dict[str, Any]] = []
+    evaluator = _Evaluator(
+        method,
+        log,
+        protocol=protocol,
+        executor=executor,
+        jobs=jobs,
+        progress=progress,
+        total=chosen,
+    )
+    try:
+        for spec in datasets:
+            for sequence in open_dataset(spec).sequences():
+                name = sequence.name
 
-            def key_of(index: int, name: str = sequence.name) -> str:
-                return json.dumps([name, configs[index]], sort_keys=True)
+                def objective(index: int, spec: str = spec, seq: Any = sequence) -> list[float]:
+                    evaluator.measure(spec, seq, [configs[index]])
+                    row = log.rows[_config_key(seq.name, configs[index])]
+                    return [float(row[o]) for o in objectives]
 
-            def measure(indices: list[int], name: str = sequence.name, seq: Any = sequence) -> None:
-                todo = [i for i in indices if key_of(i, name) not in log.rows]
-                if not todo:
-                    return
-                start = time.perf_counter()
-                results = evaluate_shared(
-                    method, [configs[i] for i in todo], seq, protocol=protocol
-                )
-                cost = (time.perf_counter() - start) / len(todo)
-                for i, counts in zip(todo, results, strict=True):
-                    log.add(
-                        {
-                            "key": key_of(i, name),
-                            "sequence": name,
-                            **configs[i],
-                            "precision": counts.precision,
-                            "recall": counts.recall,
-                            "f1": counts.f1,
-                            "tp": counts.tp,
-                            "fp": counts.fp,
-                            "fn": counts.fn,
-                            "seconds": cost,
-                        }
+                if strategy == "grid":
+                    indices = list(range(size))[:chosen]
+                    evaluator.measure(spec, sequence, [configs[i] for i in indices])
+                else:
+                    run = _explore(
+                        strategy, features, objective, directions, chosen, seed, Exploration()
                     )
-                    if progress is not None:
-                        progress(len(log.rows), chosen)
-
-            def objective(index: int) -> list[float]:
-                measure([index])
-                row = log.rows[key_of(index)]
-                return [float(row["precision"]), float(row["recall"])]
-
-            if strategy == "grid":
-                order = list(range(size))[:chosen]
-                # stream group by group: the tree shares work within each batch
-                batch = 512
-                for start in range(0, len(order), batch):
-                    measure(order[start : start + batch])
-                indices = order
-            else:
-                done = Exploration()
-                run = _explore(strategy, features, objective, directions, chosen, seed, done)
-                indices = run.indices
-            rows = [log.rows[key_of(i)] for i in indices]
-            values = np.array([[float(r["precision"]), float(r["recall"])] for r in rows])
-            mask = pareto_mask(values, directions)
-            front = values[mask]
-            summary["sequences"][sequence.name] = {
-                "samples": len(rows),
-                "pareto_points": int(mask.sum()),
-                "ap": average_precision(front),
-                "hypervolume": hypervolume_2d(front, directions, np.zeros(2)),
-                "best_f1": max(float(r["f1"]) for r in rows),
-            }
-            with open(
-                out / f"pareto-{sequence.name}.csv", "w", newline="", encoding="utf-8"
-            ) as handle:
-                writer = csv.DictWriter(handle, fieldnames=columns, extrasaction="ignore")
-                writer.writeheader()
-                for row, keep in zip(rows, mask, strict=True):
-                    if keep:
-                        writer.writerow(row)
-            _plot(out / f"pareto-{sequence.name}.png", values, front, ["precision", "recall"])
+                    indices = run.indices
+                rows = [log.rows[_config_key(name, configs[i])] for i in indices]
+                values = _objective_values(rows, objectives)
+                mask = pareto_mask(values, directions)
+                front = values[mask]
+                pr = _objective_values(rows, ["precision", "recall"])
+                entry: dict[str, Any] = {
+                    "samples": len(rows),
+                    "pareto_points": int(mask.sum()),
+                    "ap": average_precision(pr[pareto_mask(pr, ["max", "max"])]),
+                    "best_f1": max(float(r["f1"]) for r in rows),
+                }
+                if len(objectives) == 2:
+                    entry["hypervolume"] = hypervolume_2d(
+                        front, directions, _hypervolume_bound(values, directions)
+                    )
+                known = references.get(name, references.get(None))
+                if known is not None:
+                    entry["adrs"] = adrs(known, front, directions)
+                _write_rows(
+                    out / f"pareto-{name}.csv",
+                    columns,
+                    [r for r, k in zip(rows, mask, strict=True) if k],
+                )
+                if len(objectives) == 2:
+                    _plot(out / f"pareto-{name}.png", values, front, objectives)
+                if transferred:
+                    entry["transfer"] = _transfer_to(
+                        evaluator,
+                        spec,
+                        sequence,
+                        transferred,
+                        front,
+                        objectives,
+                        transfer_rows,
+                        keys,
+                    )
+                summary["sequences"][name] = entry
+                if transferred and len(objectives) == 2:
+                    _plot_transfer(
+                        out / f"transfer-{name}.png", values, front, transfer_rows, name, objectives
+                    )
+    finally:
+        evaluator.close()
+    if transferred:
+        _write_rows(
+            out / "transfer.csv",
+            ["source", "target", *keys, *objectives, "distance"],
+            transfer_rows,
+        )
     aps = [s["ap"] for s in summary["sequences"].values()]
     summary["map"] = float(np.mean(aps)) if aps else math.nan
     (out / "summary.json").write_text(json.dumps(summary, indent=2), encoding="utf-8")
     return summary
+
+
+def _write_rows(path: Path, columns: Sequence[str], rows: Sequence[Mapping[str, Any]]) -> None:
+    with open(path, "w", newline="", encoding="utf-8") as handle:
+        writer = csv.DictWriter(handle, fieldnames=list(columns), extrasaction="ignore")
+        writer.writeheader()
+        writer.writerows(rows)
+
+
+def _transfer_to(
+    evaluator: _Evaluator,
+    spec: str,
+    sequence: Any,
+    transferred: dict[str, list[dict[str, Any]]],
+    own_front: np.ndarray,
+    objectives: Sequence[str],
+    out_rows: list[dict[str, Any]],
+    keys: Sequence[str],
+) -> dict[str, Any]:
+    """Score other sequences' Pareto configurations here; how far from the own front."""
+    directions = [OBJECTIVE_DIRECTIONS[o] for o in objectives]
+    report = {}
+    for source, configs in transferred.items():
+        evaluator.measure(spec, sequence, configs)
+        rows = [evaluator.log.rows[_config_key(sequence.name, c)] for c in configs]
+        values = _objective_values(rows, objectives)
+        distance = distance_to_front(values, own_front, directions)
+        for config, row, d in zip(configs, rows, distance, strict=True):
+            out_rows.append(
+                {
+                    "source": source,
+                    "target": sequence.name,
+                    **config,
+                    **{o: row[o] for o in objectives},
+                    "distance": float(d),
+                }
+            )
+        landed = values[pareto_mask(values, directions)]
+        report[source] = {
+            "configurations": len(configs),
+            "on_own_front": int(np.sum(distance <= 1e-12)),
+            "median_distance": float(np.median(distance)),
+            "max_distance": float(distance.max()),
+            # ADRS of the own front approximated by the transferred configurations
+            "adrs": adrs(own_front, landed, directions),
+        }
+    return report
+
+
+def _plot_transfer(
+    path: Path,
+    values: np.ndarray,
+    front: np.ndarray,
+    transfer_rows: list[dict[str, Any]],
+    target: str,
+    labels: Sequence[str],
+) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    figure, axis = plt.subplots(figsize=(5, 4.5))
+    axis.scatter(values[:, 0], values[:, 1], s=10, c="0.7", label="samples")
+    order = np.argsort(front[:, 0])
+    axis.plot(front[order, 0], front[order, 1], "o-", c="tab:red", label="own front")
+    sources = sorted({r["source"] for r in transfer_rows if r["target"] == target})
+    for number, source in enumerate(sources):
+        colour = f"C{number % 10}"
+        mine = [r for r in transfer_rows if r["target"] == target and r["source"] == source]
+        axis.scatter(
+            [float(r[labels[0]]) for r in mine],
+            [float(r[labels[1]]) for r in mine],
+            marker="x",
+            color=colour,
+            label=f"front of {source}",
+        )
+    axis.set_xlabel(labels[0])
+    axis.set_ylabel(labels[1])
+    axis.set_title(f"on {target}")
+    axis.legend(fontsize=7)
+    figure.tight_layout()
+    figure.savefig(path, dpi=110)
+    plt.close(figure)
 
 
 def tune_table(

@@ -55,6 +55,24 @@ def test_tune_without_a_target_is_a_usage_error(capsys):
     assert code == 2 and "give either --method or --table" in err
 
 
+def test_tune_option_errors_are_usage_errors(capsys, tmp_path):
+    code, _, err = run_cli(
+        capsys, "tune", "--method", "fd", "--objectives", "precision,speed", "--out", str(tmp_path)
+    )
+    assert code == 2 and "unknown speed" in err and "Traceback" not in err
+    code, _, err = run_cli(
+        capsys,
+        "tune",
+        "--method",
+        "fd",
+        "--transfer",
+        str(tmp_path / "none.csv"),
+        "--out",
+        str(tmp_path),
+    )
+    assert code == 2 and "none.csv: no such file" in err
+
+
 def test_console_script_is_installed():
     result = subprocess.run(
         [sys.executable, "-m", "spot_framework.cli", "version"],

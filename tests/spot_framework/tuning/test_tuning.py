@@ -10,6 +10,7 @@ import pytest
 
 from spot_framework.bench import run_cell
 from spot_framework.datasets import open_dataset
+from spot_framework.errors import UsageError
 from spot_framework.methods import load_method, space_grid
 from spot_framework.tuning import tune as tune_module
 from spot_framework.tuning.explorers import random_search, sherlock
@@ -129,3 +130,170 @@ def test_tune_table_mode(tmp_path):
     assert summary["budget"] == 61 and summary["reference_points"] == 14
     assert 0 < summary["adrs"] < 1
     assert len(pd.read_csv(tmp_path / "samples.csv")) == 61
+
+
+SQUARES_B = "synthetic-squares:frames=15,size=64,squares=2,contrast=30,seed=5"
+
+
+def _samples(path):
+    rows = pd.read_csv(path).sort_values("key")
+    return rows[["key", "tp", "fp", "fn"]].to_numpy().tolist()
+
+
+def test_tune_on_a_process_pool_equals_in_process(tmp_path):
+    method = load_method("fd")
+    local = tune_module.tune_method(
+        method, [SQUARES], strategy="grid", budget="12", out=tmp_path / "a"
+    )
+    pooled = tune_module.tune_method(
+        method,
+        [SQUARES],
+        strategy="grid",
+        budget="12",
+        out=tmp_path / "b",
+        executor="process",
+        jobs=2,
+    )
+    assert _samples(tmp_path / "a" / "samples.csv") == _samples(tmp_path / "b" / "samples.csv")
+    assert local["sequences"] == pooled["sequences"]
+
+
+def test_reference_front_gives_adrs(tmp_path):
+    method = load_method("fd")
+    first = tune_module.tune_method(
+        method, [SQUARES], strategy="grid", budget=None, out=tmp_path / "a"
+    )
+    (name,) = first["sequences"]
+    own = pd.read_csv(tmp_path / "a" / f"pareto-{name}.csv")
+    own[["sequence", "precision", "recall"]].to_csv(tmp_path / "same.csv", index=False)
+    same = tune_module.tune_method(
+        method,
+        [SQUARES],
+        strategy="grid",
+        budget=None,
+        out=tmp_path / "a",
+        reference=tmp_path / "same.csv",
+    )
+    assert same["sequences"][name]["adrs"] == 0.0
+    better = pd.DataFrame(
+        {"precision": [1.0], "recall": [1.0]}
+    )  # an ideal point, no sequence column
+    better.to_csv(tmp_path / "ideal.csv", index=False)
+    ideal = tune_module.tune_method(
+        method,
+        [SQUARES],
+        strategy="grid",
+        budget=None,
+        out=tmp_path / "a",
+        reference=tmp_path / "ideal.csv",
+    )
+    front = own[["precision", "recall"]].to_numpy()
+    expected = min(max(1 - p, 1 - r) for p, r in front)  # the relative shortfall from (1, 1)
+    assert ideal["sequences"][name]["adrs"] == pytest.approx(expected)
+    assert ideal["sequences"][name]["adrs"] > 0
+
+
+def test_reference_errors_name_the_file_and_column(tmp_path):
+    (tmp_path / "ref.csv").write_text("precision,time\n0.5,1\n")
+    with pytest.raises(UsageError, match=r"ref\.csv: no column recall"):
+        tune_module.tune_method(
+            load_method("fd"),
+            [SQUARES],
+            strategy="grid",
+            budget="1",
+            out=tmp_path,
+            reference=tmp_path / "ref.csv",
+        )
+
+
+def test_transfer_places_another_sequences_front_against_the_own_front(tmp_path):
+    method = load_method("fd")
+    tune_module.tune_method(
+        method, [SQUARES], strategy="grid", budget=None, out=tmp_path / "source"
+    )
+    source_samples = tmp_path / "source" / "samples.csv"
+    summary = tune_module.tune_method(
+        method,
+        [SQUARES_B],
+        strategy="grid",
+        budget=None,
+        out=tmp_path / "target",
+        transfer=source_samples,
+    )
+    (target,) = summary["sequences"]
+    (source,) = pd.read_csv(source_samples)["sequence"].unique()
+    report = summary["sequences"][target]["transfer"][source]
+    source_front = pd.read_csv(tmp_path / "source" / f"pareto-{source}.csv")
+    assert report["configurations"] == len(source_front)
+    landed = pd.read_csv(tmp_path / "target" / "transfer.csv")
+    assert len(landed) == len(source_front) and set(landed["target"]) == {target}
+    own = pd.read_csv(tmp_path / "target" / f"pareto-{target}.csv")[
+        ["precision", "recall"]
+    ].to_numpy()
+    recomputed = tune_module.distance_to_front(
+        landed[["precision", "recall"]].to_numpy(), own, ["max", "max"]
+    )
+    assert np.allclose(recomputed, landed["distance"])
+    assert report["max_distance"] == pytest.approx(landed["distance"].max())
+    assert report["adrs"] >= 0
+    # a sequence's own front transferred to itself lands exactly on it
+    itself = tune_module.tune_method(
+        method,
+        [SQUARES],
+        strategy="grid",
+        budget=None,
+        out=tmp_path / "source",
+        transfer=source_samples,
+    )
+    (name,) = itself["sequences"]
+    mine = itself["sequences"][name]["transfer"][source]
+    assert (
+        mine["max_distance"] == 0
+        and mine["adrs"] == 0
+        and mine["on_own_front"] == mine["configurations"]
+    )
+
+
+def test_distance_to_front():
+    front = np.array([[0.8, 0.4], [0.5, 0.9]])
+    points = np.array([[0.8, 0.4], [0.4, 0.9], [0.9, 0.9], [0.4, 0.2]])
+    got = tune_module.distance_to_front(points, front, ["max", "max"])
+    # on the front; 20 % short of (0.5, 0.9); beyond it;
+    # (0.4, 0.2): 50 % short of (0.8, 0.4), 78 % of (0.5, 0.9)
+    assert np.allclose(got, [0.0, 0.2, 0.0, 0.5])
+
+
+def test_objectives_are_checked():
+    assert tune_module.parse_objectives("precision, fp") == ["precision", "fp"]
+    with pytest.raises(UsageError, match="unknown speed"):
+        tune_module.parse_objectives("precision,speed")
+    with pytest.raises(UsageError, match="two or more"):
+        tune_module.parse_objectives("recall")
+    with pytest.raises(UsageError, match="sherlock explores two"):
+        tune_module.tune_method(
+            load_method("fd"),
+            [SQUARES],
+            strategy="sherlock",
+            budget="3",
+            out=Path("unused"),
+            objectives=["precision", "recall", "fp"],
+        )
+
+
+def test_tune_minimising_false_positives(tmp_path):
+    summary = tune_module.tune_method(
+        load_method("fd"),
+        [SQUARES],
+        strategy="grid",
+        budget=None,
+        out=tmp_path,
+        objectives=["recall", "fp"],
+    )
+    (name,) = summary["sequences"]
+    front = pd.read_csv(tmp_path / f"pareto-{name}.csv")
+    everything = pd.read_csv(tmp_path / "samples.csv")
+    for _, row in front.iterrows():  # nothing sampled has more recall and fewer fp
+        better = (everything["recall"] >= row["recall"]) & (everything["fp"] <= row["fp"])
+        strictly = (everything["recall"] > row["recall"]) | (everything["fp"] < row["fp"])
+        assert not (better & strictly).any()
+    assert summary["objectives"] == {"recall": "max", "fp": "min"}
