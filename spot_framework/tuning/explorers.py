@@ -39,11 +39,11 @@ from typing import Literal
 
 import numpy as np
 
-from spot_framework.tuning.pareto import hypervolume_2d, pareto_mask
+from spot_framework.tuning.pareto import hypervolume_gains_2d, pareto_mask
 from spot_framework.types import FloatArray
 
 Objective = Callable[[int], Sequence[float]]
-Surrogate = Literal["rf", "et", "gp", "ensemble"]
+Surrogate = Literal["rf", "et", "gp", "ensemble", "rbf", "rbf+rf"]
 
 
 @dataclass
@@ -121,7 +121,7 @@ class _Model:
         self, x_train: FloatArray, y_train: FloatArray, x_all: FloatArray
     ) -> tuple[FloatArray, FloatArray]:
         means, stds = [], []
-        if self.kind in ("rf", "ensemble"):
+        if self.kind in ("rf", "ensemble", "rbf+rf"):
             from sklearn.ensemble import RandomForestRegressor
 
             forest = RandomForestRegressor(
@@ -131,6 +131,20 @@ class _Model:
             per_tree = np.stack([tree.predict(x_all) for tree in forest.estimators_])
             means.append(per_tree.mean(axis=0))
             stds.append(per_tree.std(axis=0))
+        if self.kind in ("rbf", "rbf+rf"):
+            from scipy.interpolate import RBFInterpolator
+
+            smoothing = 1e-3 * len(x_train)
+            rbf = RBFInterpolator(x_train, y_train, kernel="thin_plate_spline", smoothing=smoothing)
+            prediction = rbf(x_all)
+            if self.kind == "rbf+rf":
+                # the two models' disagreement is uncertainty too
+                stds[0] = np.sqrt(stds[0] ** 2 + ((prediction - means[0]) / 2) ** 2)
+                stds.append(stds[0])
+            else:
+                nearest = np.min(np.linalg.norm(x_all[:, None] - x_train[None], axis=2), axis=1)
+                stds.append(nearest * np.std(y_train))
+            means.append(prediction)
         if self.kind in ("gp", "ensemble"):
             import warnings
 
@@ -155,14 +169,7 @@ class _Model:
 
 def _hypervolume_gain(front: FloatArray, candidates: FloatArray, bound: FloatArray) -> FloatArray:
     """Hypervolume each candidate would add to ``front`` (2 objectives, minimised)."""
-    base = hypervolume_2d(front, ["min", "min"], bound)
-    gains = np.zeros(len(candidates))
-    dominated = np.zeros(len(candidates), bool)
-    for point in front:
-        dominated |= np.all(point <= candidates, axis=1)
-    for i in np.flatnonzero(~dominated):
-        gains[i] = hypervolume_2d(np.vstack([front, candidates[i]]), ["min", "min"], bound) - base
-    return gains
+    return hypervolume_gains_2d(front, candidates, bound)
 
 
 def sherlock(

@@ -24,7 +24,11 @@ def _as_min(values: FloatArray, directions: Directions) -> FloatArray:
 
 def pareto_mask(values: FloatArray, directions: Directions) -> np.ndarray:
     """Which rows are non-dominated (ties: identical rows are all kept)."""
+    if len(values) == 0:
+        return np.zeros(0, bool)
     points = _as_min(np.asarray(values, np.float64).reshape(len(values), -1), directions)
+    if points.shape[1] == 2:
+        return _pareto_mask_2d(points)
     count = len(points)
     keep = np.ones(count, bool)
     for i in range(count):
@@ -38,6 +42,54 @@ def pareto_mask(values: FloatArray, directions: Directions) -> np.ndarray:
         worse = np.all(points[i] <= points, axis=1) & np.any(points[i] < points, axis=1)
         keep &= ~worse
     return keep
+
+
+def _pareto_mask_2d(points: FloatArray) -> np.ndarray:
+    """Two minimised objectives in O(n log n): sort, then running minima."""
+    count = len(points)
+    keep = np.ones(count, bool)
+    if count == 0:
+        return keep
+    x, y = points[:, 0], points[:, 1]
+    order = np.lexsort((y, x))  # by x, then y
+    xs, ys = x[order], y[order]
+    # the smallest y among the points sorted before each one (x <=, and y <= on ties)
+    before = np.concatenate(([np.inf], np.minimum.accumulate(ys)[:-1]))
+    # the smallest y among points with a strictly smaller x
+    group_start = np.flatnonzero(np.concatenate(([True], xs[1:] != xs[:-1])))
+    starts = np.repeat(group_start, np.diff(np.append(group_start, count)))
+    strictly = before[starts]
+    dominated = (before < ys) | (strictly <= ys)
+    keep[order] = ~dominated
+    return keep
+
+
+def hypervolume_gains_2d(
+    front: FloatArray, candidates: FloatArray, bound: FloatArray
+) -> FloatArray:
+    """The hypervolume each candidate alone would add to ``front`` (both minimised).
+
+    Vectorised over candidates: the region a front dominates under ``bound`` is a
+    staircase; a candidate adds the part of its own box above the staircase.
+    """
+    front = np.asarray(front, np.float64).reshape(-1, 2)
+    candidates = np.asarray(candidates, np.float64).reshape(-1, 2)
+    bound = np.asarray(bound, np.float64).reshape(2)
+    front = front[np.all(front < bound, axis=1)]
+    if len(front):
+        front = front[pareto_mask(front, ["min", "min"])]
+        front = front[np.lexsort((front[:, 1], front[:, 0]))]
+    # staircase: height bound_y left of the first x, then the running minimum of y
+    edges = np.concatenate(([-np.inf], front[:, 0], [bound[0]]))
+    heights = np.concatenate(([bound[1]], np.minimum.accumulate(front[:, 1])))
+    cx = np.minimum(candidates[:, :1], bound[0])
+    cy = np.minimum(candidates[:, 1:], bound[1])
+    width = np.clip(
+        np.minimum(edges[None, 1:], bound[0]) - np.maximum(edges[None, :-1], cx), 0, None
+    )
+    height = np.clip(heights[None, :] - cy, 0, None)
+    gains: FloatArray = (width * height).sum(axis=1)
+    return gains
 
 
 def adrs(reference: FloatArray, approximation: FloatArray, directions: Directions) -> float:

@@ -15,7 +15,7 @@ from spot_framework.methods import load_method, space_grid
 from spot_framework.tuning import tune as tune_module
 from spot_framework.tuning.explorers import random_search, sherlock
 from spot_framework.tuning.grid import build_tree, count_nodes, evaluate_shared
-from spot_framework.tuning.pareto import adrs, hypervolume_2d, pareto_mask
+from spot_framework.tuning.pareto import adrs, hypervolume_2d, hypervolume_gains_2d, pareto_mask
 
 TABLE = Path(__file__).parents[3] / "benchmarks" / "data" / "slambench_orbslam2.csv"
 SQUARES = "synthetic-squares:frames=15,size=64,squares=2,contrast=30"
@@ -297,3 +297,25 @@ def test_tune_minimising_false_positives(tmp_path):
         strictly = (everything["recall"] > row["recall"]) | (everything["fp"] < row["fp"])
         assert not (better & strictly).any()
     assert summary["objectives"] == {"recall": "max", "fp": "min"}
+
+
+def _dominance_by_definition(points):
+    keep = np.ones(len(points), bool)
+    for i, point in enumerate(points):
+        keep[i] = not (np.all(points <= point, axis=1) & np.any(points < point, axis=1)).any()
+    return keep
+
+
+def test_two_objective_pareto_mask_and_gains_match_their_definitions():
+    rng = np.random.default_rng(3)
+    bound = np.array([1.0, 1.1])
+    for _ in range(200):
+        points = rng.integers(0, 6, (int(rng.integers(0, 40)), 2)).astype(float)  # many ties
+        assert np.array_equal(pareto_mask(points, ["min", "min"]), _dominance_by_definition(points))
+        front = rng.random((int(rng.integers(0, 8)), 2))
+        candidates = rng.random((15, 2)) * 1.2
+        base = hypervolume_2d(front, ["min", "min"], bound)
+        expected = [
+            hypervolume_2d(np.vstack([front, c]), ["min", "min"], bound) - base for c in candidates
+        ]
+        assert np.allclose(hypervolume_gains_2d(front, candidates, bound), expected)
