@@ -289,6 +289,8 @@ def make_executor(
         )
         return pool, False, lambda: pool.shutdown(wait=True, cancel_futures=True)
     if name.startswith("dask://"):
+        if progress is not None:
+            raise ValueError("dask executors take progress per job (DaskProgress)")
         try:
             from distributed import Client
         except ImportError:
@@ -357,6 +359,8 @@ def run_cells(
     if events.on_frame is not None and executor == "process":
         progress = _worker_context().Queue()
     pool, inline, release = make_executor(executor, jobs, progress)
+    if events.on_frame is not None and executor.startswith("dask://"):
+        progress = DaskProgress.create()
     try:
         if inline:
             for cell in todo:
@@ -368,8 +372,11 @@ def run_cells(
                     events.on_cell_done(cell, rows[cell.key], False)
         else:
             # parallel jobs share the cores: one OpenCV thread each unless told
+            job_progress = progress if isinstance(progress, DaskProgress) else None
             pending = {
-                pool.submit(_guarded, dataclasses.replace(cell, threads=threads or 1)): cell
+                pool.submit(
+                    _guarded, dataclasses.replace(cell, threads=threads or 1), job_progress
+                ): cell
                 for cell in todo
             }
             for cell in todo:
@@ -385,10 +392,60 @@ def run_cells(
                     rows[cell.key] = future.result()
                     if events.on_cell_done:
                         events.on_cell_done(cell, rows[cell.key], False)
+        _drain(progress, events.on_frame)  # the last updates, before the client closes
     finally:
         release()
-        _drain(progress, events.on_frame)
     return [rows[c.key] for c in cells if c.key in rows]
+
+
+class DaskProgress:
+    """Per-frame progress from Dask workers: a named ``distributed.Queue``.
+
+    Workers put at most a few updates a second (every update crosses the scheduler);
+    the last frame of a cell is always sent.
+    """
+
+    interval = 0.25
+
+    def __init__(self, name: str) -> None:
+        self.name = name
+        self._queue: Any = None
+        self._last = 0.0
+
+    @classmethod
+    def create(cls) -> DaskProgress:
+        import uuid
+
+        progress = cls(f"spot-progress-{uuid.uuid4().hex}")
+        progress._connect()
+        return progress
+
+    def _connect(self) -> Any:
+        if self._queue is None:
+            from distributed import Queue
+
+            self._queue = Queue(self.name)  # type: ignore[no-untyped-call]
+        return self._queue
+
+    def __getstate__(self) -> dict[str, Any]:
+        return {"name": self.name}
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        self.__init__(state["name"])  # type: ignore[misc]
+
+    def put(self, item: tuple[str, int, int]) -> None:
+        import time
+
+        now = time.monotonic()
+        _, done, total = item
+        if done < total and now - self._last < self.interval:
+            return
+        self._last = now
+        self._connect().put(item)
+
+    def drain(self) -> list[tuple[str, int, int]]:
+        """Every update waiting (without blocking)."""
+        return [tuple(item) for item in self._connect().get(batch=True)]
 
 
 class _LocalProgress:
@@ -402,6 +459,10 @@ class _LocalProgress:
 
 def _drain(progress: Any, on_frame: Callable[[str, int, int], None] | None) -> None:
     if progress is None or on_frame is None:
+        return
+    if isinstance(progress, DaskProgress):
+        for item in progress.drain():
+            on_frame(*item)
         return
     while True:
         try:

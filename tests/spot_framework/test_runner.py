@@ -204,6 +204,25 @@ def test_dask_executor_equals_local(tmp_path):
     assert stable(local) == stable(remote)
 
 
+def test_dask_workers_report_frames(tmp_path):
+    distributed = pytest.importorskip("distributed")
+    seen: dict[str, int] = {}
+
+    def on_frame(key, done, total):
+        seen[key] = max(seen.get(key, 0), done)
+
+    cells = plan(tmp_path)
+    with distributed.LocalCluster(
+        n_workers=1, threads_per_worker=1, processes=False, dashboard_address=None
+    ) as cluster:
+        runner.run_cells(
+            cells,
+            executor=f"dask://{cluster.scheduler_address}",
+            events=runner.RunEvents(on_frame=on_frame),
+        )
+    assert seen == {cell.key: 20 for cell in cells}  # the last frame always arrives
+
+
 def test_outputs_of_a_run(tmp_path, capsys):
     out = tmp_path / "run"
     main(
