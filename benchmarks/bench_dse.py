@@ -1,7 +1,9 @@
 """Explorers on a real design space with a known Pareto front: ADRS against the budget.
 
 Run:  .venv/bin/python benchmarks/bench_dse.py [--seeds 10] [--strategies random,sherlock]
-      [--surrogate ensemble]
+      [--surrogate rbf+rf] [--transform rank] [--schedule exploit,spread,...] [--initial N]
+
+Without options, sherlock runs with the explorer's defaults (those of spot-bench tune).
 
 Data: benchmarks/data/slambench_orbslam2.csv (Sherlock's SLAMBench table, CC-BY-4.0):
 1,224 ORB-SLAM2 configurations, six knobs, objectives time and error (both
@@ -32,9 +34,10 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seeds", type=int, default=10)
     parser.add_argument("--strategies", default="random,sherlock")
-    parser.add_argument("--surrogate", default="rf")
+    parser.add_argument("--surrogate", default=None, help="sherlock: rf, rbf, rbf+rf, gp, ...")
     parser.add_argument("--schedule", default=None, help="comma-separated sherlock actions")
     parser.add_argument("--initial", type=int, default=None)
+    parser.add_argument("--transform", default=None, help="sherlock: scale or rank")
     args = parser.parse_args()
     table = pd.read_csv(DATA)
     knobs = [c for c in table.columns if c.startswith("knob_")]
@@ -62,14 +65,12 @@ def main() -> None:
                     extra["schedule"] = tuple(args.schedule.split(","))
                 if args.initial:
                     extra["initial"] = args.initial
+                if args.transform:
+                    extra["transform"] = args.transform
+                if args.surrogate:
+                    extra["surrogate"] = args.surrogate
                 run = sherlock(
-                    features,
-                    lambda i: values[i],
-                    directions,
-                    budgets[-1],
-                    seed=seed,
-                    surrogate=args.surrogate,
-                    **extra,
+                    features, lambda i: values[i], directions, budgets[-1], seed=seed, **extra
                 )
             overheads.append((time.perf_counter() - start) / budgets[-1])
             sampled = run.array()
@@ -79,7 +80,8 @@ def main() -> None:
                 curve.append(adrs(reference, prefix[pareto_mask(prefix, directions)], directions))
             curves.append(curve)
         medians = np.median(np.array(curves), axis=0)
-        label = strategy if strategy == "random" else f"{strategy} ({args.surrogate})"
+        settings = [args.surrogate or "default surrogate", args.transform or "default transform"]
+        label = strategy if strategy == "random" else f"{strategy} ({', '.join(settings)})"
         print(
             f"| {label} | "
             + " | ".join(f"{m:.4f}" for m in medians)

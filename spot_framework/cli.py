@@ -693,6 +693,11 @@ def _fmt(value: Any) -> str:
     help="With --method: local, process or dask://HOST:PORT (default: local, or "
     "process with --jobs > 1).",
 )
+@click.option(
+    "--surrogate",
+    default=None,
+    help="sherlock's surrogate model: rbf+rf (default), rf, rbf, gp or ensemble.",
+)
 @click.option("--json", "as_json", is_flag=True, help="Print the summary as JSON.")
 def tune(
     method_name: str | None,
@@ -711,6 +716,7 @@ def tune(
     transfer: Path | None,
     jobs: int,
     executor: str | None,
+    surrogate: str | None,
     as_json: bool,
 ) -> None:
     """Explore a method's design space for the Pareto front of precision and recall."""
@@ -738,6 +744,7 @@ def tune(
             budget=budget,
             out=out,
             seed=seed,
+            surrogate=surrogate,
         )
     else:
         from spot_framework.methods import load_method
@@ -756,6 +763,7 @@ def tune(
             transfer=transfer,
             executor=executor or ("process" if jobs > 1 else "local"),
             jobs=jobs,
+            surrogate=surrogate,
         )
     click.echo(
         json.dumps(summary, indent=2)

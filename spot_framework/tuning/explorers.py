@@ -5,9 +5,23 @@ numeric feature vector (its knob values), and an objective that returns M values
 any candidate, at a cost. The explorer decides which candidates to evaluate.
 
 ``sherlock`` follows Gautier et al. (2022): a space-filling initial sample, surrogate
-models of every objective fitted to what has been evaluated (a random forest, whose
-spread across trees gives the uncertainty; a Gaussian process; or both averaged), the
-Pareto set predicted by the surrogates, and a schedule that alternates
+models of every objective fitted to what has been evaluated, the Pareto set
+predicted by the surrogates, and a schedule of acquisition steps.
+
+Surrogates (``surrogate``): ``rf``, a random forest whose spread across trees gives
+the uncertainty; ``rbf``, a thin-plate-spline radial basis interpolant (uncertainty:
+distance to the nearest sample); ``rbf+rf`` (the default), both averaged, their
+disagreement added to the forest's spread (the original Sherlock also pairs an RBF
+model with a forest); ``gp``, a Gaussian process (Matern 5/2 plus white noise), and
+``ensemble``, GP and forest averaged (slow: the GP's kernel is refitted every step).
+
+Objectives are modelled after a transform (``transform``): ``rank`` (the default), a
+Gaussian copula, the normal scores of the ranks of the measured values (log values
+first where all are positive), so that a few extreme values such as failed runs
+do not dominate the fit of the differences that decide the front; or ``scale``, the
+log values scaled to [0, 1]. Both are monotone, so the measured front is the same.
+
+The steps of the schedule:
 
 - *exploit*: the candidate whose predicted objectives would add the most hypervolume
   to the front measured so far;
@@ -18,7 +32,9 @@ Pareto set predicted by the surrogates, and a schedule that alternates
 - *neighbour*: among the candidates one knob away from a measured Pareto point, the
   one with the largest optimistic hypervolume gain (a discrete local search);
 - *spread*: the predicted-Pareto candidate farthest, in objective space, from the
-  measured front (coverage of the whole front).
+  measured front (coverage of the whole front);
+- *ahead*: the candidate predicted (optimistically) to beat its nearest measured front
+  point by the largest margin on its worse objective (experimental).
 
 A step that finds no predicted gain explores instead.
 
@@ -179,13 +195,14 @@ def sherlock(
     budget: int,
     *,
     seed: int = 0,
-    surrogate: Surrogate = "ensemble",
+    surrogate: Surrogate = "rbf+rf",
     initial: int | None = None,
     schedule: Sequence[str] = ("exploit", "spread", "neighbour", "optimistic", "neighbour"),
     kappa: float = 1.0,
     margin: float = 1.0,
     patience: int | None = None,
     log_objectives: bool = True,
+    transform: Literal["scale", "rank"] = "rank",
     done: Exploration | None = None,
 ) -> Exploration:
     """Active learning over a finite design space (see the module docstring)."""
@@ -216,6 +233,13 @@ def sherlock(
         # model log-objectives where all are positive (time, error): relative accuracy
         target = np.log(measured) if log_objectives and np.all(measured > 0) else measured
         target = target * signs  # minimise everything
+        if transform == "rank":
+            # Gaussian copula: normal scores of the ranks, so that a few extreme
+            # values (failed runs) do not swamp the differences that decide the front
+            from scipy.stats import norm, rankdata
+
+            ranks = np.stack([rankdata(column) for column in target.T], axis=1)
+            target = norm.ppf((ranks - 0.5) / len(target))
         low, high = target.min(axis=0), target.max(axis=0)
         scaled = (target - low) / np.where(high > low, high - low, 1.0)
         sampled = np.zeros(count, bool)

@@ -15,7 +15,7 @@ import math
 import time
 from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
-from typing import Any
+from typing import Any, get_args
 
 import numpy as np
 
@@ -24,7 +24,7 @@ from spot_framework.errors import UsageError
 from spot_framework.methods import Method, space_grid
 from spot_framework.scoring.ap import average_precision
 from spot_framework.scoring.detection import DetectionCounts
-from spot_framework.tuning.explorers import Exploration, random_search, sherlock
+from spot_framework.tuning.explorers import Exploration, Surrogate, random_search, sherlock
 from spot_framework.tuning.grid import evaluate_shared
 from spot_framework.tuning.pareto import adrs, hypervolume_2d, pareto_mask
 
@@ -323,11 +323,19 @@ def _explore(
     budget: int,
     seed: int,
     done: Exploration,
+    surrogate: str | None = None,
 ) -> Exploration:
     if strategy == "random":
         return random_search(features, objective, budget, seed=seed, done=done)
     if strategy == "sherlock":
-        return sherlock(features, objective, directions, budget, seed=seed, done=done)
+        extra: dict[str, Any] = {}
+        if surrogate is not None:
+            if surrogate not in get_args(Surrogate):
+                raise UsageError(
+                    f"--surrogate {surrogate!r}: choose from {', '.join(get_args(Surrogate))}"
+                )
+            extra["surrogate"] = surrogate
+        return sherlock(features, objective, directions, budget, seed=seed, done=done, **extra)
     raise UsageError(f"unknown strategy {strategy!r}: grid, random or sherlock")
 
 
@@ -363,6 +371,7 @@ def tune_method(
     transfer: Path | None = None,
     executor: str = "local",
     jobs: int = 1,
+    surrogate: str | None = None,
     progress: Callable[[int, int], None] | None = None,
 ) -> dict[str, Any]:
     """Explore ``method``'s ``[space]`` on every sequence of ``datasets``.
@@ -419,7 +428,14 @@ def tune_method(
                     evaluator.measure(spec, sequence, [configs[i] for i in indices])
                 else:
                     run = _explore(
-                        strategy, features, objective, directions, chosen, seed, Exploration()
+                        strategy,
+                        features,
+                        objective,
+                        directions,
+                        chosen,
+                        seed,
+                        Exploration(),
+                        surrogate,
                     )
                     indices = run.indices
                 rows = [log.rows[_config_key(name, configs[i])] for i in indices]
@@ -571,6 +587,7 @@ def tune_table(
     budget: str | None,
     out: Path,
     seed: int = 0,
+    surrogate: str | None = None,
 ) -> dict[str, Any]:
     """Explore a table of precomputed samples (a lookup objective); ADRS to its exact front."""
     import pandas as pd
@@ -606,6 +623,7 @@ def tune_table(
             chosen,
             seed,
             Exploration(),
+            surrogate,
         )
     overhead = (time.perf_counter() - start) / max(len(run.indices), 1)
     sampled = frame.iloc[run.indices].assign(action=run.actions)

@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 import subprocess
 import sys
+from pathlib import Path
 
 from spot_framework.cli import main
 
@@ -71,6 +72,24 @@ def test_tune_option_errors_are_usage_errors(capsys, tmp_path):
         str(tmp_path),
     )
     assert code == 2 and "none.csv: no such file" in err
+    table = Path(__file__).parents[2] / "benchmarks" / "data" / "slambench_orbslam2.csv"
+    code, _, err = run_cli(
+        capsys,
+        "tune",
+        "--table",
+        str(table),
+        "--minimise",
+        "time,error",
+        "--strategy",
+        "sherlock",
+        "--surrogate",
+        "svm",
+        "--budget",
+        "12",
+        "--out",
+        str(tmp_path),
+    )
+    assert code == 2 and "--surrogate 'svm': choose from" in err
 
 
 def test_console_script_is_installed():
