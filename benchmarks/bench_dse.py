@@ -38,7 +38,17 @@ def main() -> None:
     parser.add_argument("--schedule", default=None, help="comma-separated sherlock actions")
     parser.add_argument("--initial", type=int, default=None)
     parser.add_argument("--transform", default=None, help="sherlock: scale or rank")
+    parser.add_argument(
+        "--overhead-on",
+        default=None,
+        metavar="METHOD",
+        help="instead: the explorer's own seconds per sample on METHOD's [space] "
+        "(a synthetic lookup objective, so only the explorer is timed)",
+    )
     args = parser.parse_args()
+    if args.overhead_on:
+        overhead_on(args.overhead_on, args.seeds)
+        return
     table = pd.read_csv(DATA)
     knobs = [c for c in table.columns if c.startswith("knob_")]
     features = np.log(table[knobs].to_numpy(np.float64))
@@ -88,6 +98,28 @@ def main() -> None:
             + f" | {statistics.median(overheads) * 1e3:.1f} |",
             flush=True,
         )
+
+
+def overhead_on(method_name: str, samples: int) -> None:
+    """Sherlock's own time per sample over a method's whole space (no real objective)."""
+    from spot_framework.methods import load_method, space_grid
+    from spot_framework.tuning.tune import _features
+
+    method = load_method(method_name)
+    features = _features(space_grid(method), list(method.spec.space))
+    rng = np.random.default_rng(0)
+    scaled = (features - features.min(0)) / np.maximum(np.ptp(features, 0), 1e-12)
+    weights = rng.random((features.shape[1], 2))
+    precision = 1 / (1 + np.exp(-(scaled @ weights[:, 0] - scaled @ weights[:, 1])))
+    recall = np.clip(1 - 0.8 * precision + 0.1 * rng.random(len(features)), 0, 1)
+    count = max(samples, 20)
+    start = time.perf_counter()
+    sherlock(features, lambda i: [precision[i], recall[i]], ["max", "max"], count, seed=0)
+    seconds = (time.perf_counter() - start) / count
+    print(
+        f"sherlock on {method_name}'s space ({len(features)} candidates): "
+        f"{seconds:.3f} s per sample over {count} samples"
+    )
 
 
 if __name__ == "__main__":

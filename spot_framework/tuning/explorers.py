@@ -148,19 +148,19 @@ class _Model:
             means.append(per_tree.mean(axis=0))
             stds.append(per_tree.std(axis=0))
         if self.kind in ("rbf", "rbf+rf"):
-            from scipy.interpolate import RBFInterpolator
-
-            smoothing = 1e-3 * len(x_train)
-            rbf = RBFInterpolator(x_train, y_train, kernel="thin_plate_spline", smoothing=smoothing)
-            prediction = rbf(x_all)
-            if self.kind == "rbf+rf":
+            prediction = _rbf_predict(x_train, y_train, x_all)
+            if prediction is None and self.kind == "rbf":  # too few samples: uninformed
+                means.append(np.full(len(x_all), float(np.mean(y_train))))
+                stds.append(np.full(len(x_all), float(np.std(y_train)) + 1e-9))
+            elif prediction is not None and self.kind == "rbf+rf":
                 # the two models' disagreement is uncertainty too
                 stds[0] = np.sqrt(stds[0] ** 2 + ((prediction - means[0]) / 2) ** 2)
                 stds.append(stds[0])
-            else:
+                means.append(prediction)
+            elif prediction is not None:
                 nearest = np.min(np.linalg.norm(x_all[:, None] - x_train[None], axis=2), axis=1)
                 stds.append(nearest * np.std(y_train))
-            means.append(prediction)
+                means.append(prediction)
         if self.kind in ("gp", "ensemble"):
             import warnings
 
@@ -181,6 +181,22 @@ class _Model:
             means.append(mean)
             stds.append(std)
         return np.mean(means, axis=0), np.mean(stds, axis=0)
+
+
+def _rbf_predict(x_train: FloatArray, y_train: FloatArray, x_all: FloatArray) -> FloatArray | None:
+    """A smoothed thin-plate-spline interpolant; ``None`` with too few samples for it."""
+    from scipy.interpolate import RBFInterpolator
+
+    if len(x_train) < x_train.shape[1] + 2:  # its linear term needs d + 1 points
+        return None
+    try:
+        rbf = RBFInterpolator(
+            x_train, y_train, kernel="thin_plate_spline", smoothing=1e-3 * len(x_train)
+        )
+    except (ValueError, np.linalg.LinAlgError):  # degenerate layout of the samples
+        return None
+    prediction: FloatArray = rbf(x_all)
+    return prediction
 
 
 def _hypervolume_gain(front: FloatArray, candidates: FloatArray, bound: FloatArray) -> FloatArray:

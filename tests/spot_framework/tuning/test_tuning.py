@@ -69,8 +69,8 @@ def test_sherlock_is_deterministic_and_beats_chance_on_a_real_table():
     features = np.log(table[knobs].to_numpy(float))
     values = table[["time", "error"]].to_numpy()
     reference = values[pareto_mask(values, ["min", "min"])]
-    a = sherlock(features, lambda i: values[i], ["min", "min"], 40, seed=3, surrogate="rf")
-    b = sherlock(features, lambda i: values[i], ["min", "min"], 40, seed=3, surrogate="rf")
+    a = sherlock(features, lambda i: values[i], ["min", "min"], 40, seed=3)  # the defaults
+    b = sherlock(features, lambda i: values[i], ["min", "min"], 40, seed=3)
     assert a.indices == b.indices and len(set(a.indices)) == 40
     found = a.array()
     ours = adrs(reference, found[pareto_mask(found, ["min", "min"])], ["min", "min"])
@@ -319,3 +319,23 @@ def test_two_objective_pareto_mask_and_gains_match_their_definitions():
             hypervolume_2d(np.vstack([front, c]), ["min", "min"], bound) - base for c in candidates
         ]
         assert np.allclose(hypervolume_gains_2d(front, candidates, bound), expected)
+
+
+@pytest.mark.parametrize("surrogate", ["rf", "rbf", "rbf+rf"])
+@pytest.mark.parametrize("transform", ["rank", "scale"])
+def test_sherlock_starts_from_fewer_samples_than_knobs(surrogate, transform):
+    table = pd.read_csv(TABLE).iloc[:200]
+    knobs = [c for c in table.columns if c.startswith("knob_")]  # six knobs
+    features = np.log(table[knobs].to_numpy(float))
+    values = table[["time", "error"]].to_numpy()
+    run = sherlock(
+        features,
+        lambda i: values[i],
+        ["min", "min"],
+        12,
+        seed=0,
+        initial=3,
+        surrogate=surrogate,
+        transform=transform,
+    )
+    assert len(set(run.indices)) == 12 and run.actions[:3] == ["initial"] * 3
