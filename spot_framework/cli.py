@@ -789,6 +789,23 @@ def main(argv: Sequence[str] | None = None) -> None:
     except KeyboardInterrupt:
         click.echo("interrupted", err=True)
         sys.exit(130)
+    except Exception as error:  # a bug, or bad input no check caught: one line, exit 1
+        import os
+
+        if os.environ.get("SPOT_FRAMEWORK_TRACEBACK"):
+            raise
+        where = ""
+        trace = error.__traceback__
+        while trace is not None and trace.tb_next is not None:
+            trace = trace.tb_next
+        if trace is not None:
+            where = f" (at {trace.tb_frame.f_code.co_filename}:{trace.tb_lineno})"
+        click.echo(
+            f"error: {type(error).__name__}: {error}{where}\n"
+            "this is not a usage error; set SPOT_FRAMEWORK_TRACEBACK=1 for the traceback",
+            err=True,
+        )
+        sys.exit(1)
 
 
 if __name__ == "__main__":

@@ -7,6 +7,8 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
+
 from spot_framework.cli import main
 
 
@@ -116,3 +118,20 @@ def test_run_scores_fd_on_squares(capsys):
 def test_run_with_unknown_method_is_a_usage_error(capsys):
     code, _, err = run_cli(capsys, "run", "--methods", "fdd")
     assert code == 2 and "unknown method 'fdd'" in err and "Traceback" not in err
+
+
+def test_an_internal_error_is_one_line_and_exit_code_1(capsys, monkeypatch):
+    import importlib.metadata
+
+    def broken(name):
+        raise RuntimeError("metadata store is corrupt")
+
+    monkeypatch.setattr(importlib.metadata, "version", broken)
+    monkeypatch.delenv("SPOT_FRAMEWORK_TRACEBACK", raising=False)
+    code, _, err = run_cli(capsys, "version")
+    assert code == 1
+    assert "RuntimeError: metadata store is corrupt" in err and "Traceback" not in err
+    assert "test_cli.py:" in err  # where it was raised
+    monkeypatch.setenv("SPOT_FRAMEWORK_TRACEBACK", "1")
+    with pytest.raises(RuntimeError):
+        main(["version"])
