@@ -3,9 +3,9 @@
 Every stage allocates frame-sized temporaries (a 1024x1024 mask is 1 MiB). glibc's
 malloc serves blocks that large with ``mmap`` and returns them with ``munmap`` when
 they are freed, so the next frame's buffers are fresh pages that the kernel must
-fault in and zero: thousands of page faults per frame. That costs a quarter to a
-third of the time of the cheaper methods, and, as zeroing pages is memory traffic,
-it is also what keeps two parallel jobs from scaling on two cores.
+fault in and zero: thousands of page faults per frame (about 1,500 per 512 px frame
+of Spot, 8x fewer with this setting; the time saved was within the noise of the
+machine it was measured on, see benchmarks/RESULTS.md).
 
 :func:`reuse_freed_memory` raises malloc's ``mmap`` threshold to its maximum (32 MiB)
 and its trim threshold to 1 GiB, so frame buffers come from the heap and freed ones
