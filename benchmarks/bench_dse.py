@@ -38,6 +38,7 @@ def main() -> None:
     parser.add_argument("--schedule", default=None, help="comma-separated sherlock actions")
     parser.add_argument("--initial", type=int, default=None)
     parser.add_argument("--transform", default=None, help="sherlock: scale or rank")
+    parser.add_argument("--kappa", type=float, default=None, help="sherlock: optimism")
     parser.add_argument(
         "--overhead-on",
         default=None,
@@ -77,6 +78,8 @@ def main() -> None:
                     extra["initial"] = args.initial
                 if args.transform:
                     extra["transform"] = args.transform
+                if args.kappa is not None:
+                    extra["kappa"] = args.kappa
                 if args.surrogate:
                     extra["surrogate"] = args.surrogate
                 run = sherlock(

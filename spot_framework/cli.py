@@ -698,6 +698,12 @@ def _fmt(value: Any) -> str:
     default=None,
     help="sherlock's surrogate model: rbf+rf (default), rf, rbf, gp or ensemble.",
 )
+@click.option(
+    "--patience",
+    type=click.IntRange(1, None),
+    default=None,
+    help="sherlock: stop after this many samples in a row that did not enter the front.",
+)
 @click.option("--json", "as_json", is_flag=True, help="Print the summary as JSON.")
 def tune(
     method_name: str | None,
@@ -717,6 +723,7 @@ def tune(
     jobs: int,
     executor: str | None,
     surrogate: str | None,
+    patience: int | None,
     as_json: bool,
 ) -> None:
     """Explore a method's design space for the Pareto front of precision and recall."""
@@ -745,6 +752,7 @@ def tune(
             out=out,
             seed=seed,
             surrogate=surrogate,
+            patience=patience,
         )
     else:
         from spot_framework.methods import load_method
@@ -764,6 +772,7 @@ def tune(
             executor=executor or ("process" if jobs > 1 else "local"),
             jobs=jobs,
             surrogate=surrogate,
+            patience=patience,
         )
     click.echo(
         json.dumps(summary, indent=2)

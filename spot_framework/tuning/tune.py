@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import csv
 import fnmatch
+import io
 import json
 import math
 import time
@@ -54,12 +55,28 @@ class SampleLog:
         self.rows: dict[str, dict[str, Any]] = {}
         if path.is_file():
             with open(path, newline="", encoding="utf-8") as handle:
-                for row in csv.DictReader(handle):
-                    self.rows[row["key"]] = row
+                text = handle.read()
+            damaged = False
+            for row in csv.DictReader(io.StringIO(text)):
+                # a run killed while appending leaves a short last line: drop it
+                if None in row or any(row.get(c) in (None, "") for c in ("key", "seconds")):
+                    damaged = True
+                    continue
+                self.rows[row["key"]] = row
+            if damaged or (text and not text.endswith("\n")):
+                self._rewrite()
         else:
             path.parent.mkdir(parents=True, exist_ok=True)
             with open(path, "w", newline="", encoding="utf-8") as handle:
                 csv.DictWriter(handle, fieldnames=self.columns).writeheader()
+
+    def _rewrite(self) -> None:
+        temporary = self.path.with_name(f".{self.path.name}.tmp")
+        with open(temporary, "w", newline="", encoding="utf-8") as handle:
+            writer = csv.DictWriter(handle, fieldnames=self.columns, extrasaction="ignore")
+            writer.writeheader()
+            writer.writerows(self.rows.values())
+        temporary.replace(self.path)
 
     def add(self, row: dict[str, Any]) -> None:
         self.rows[row["key"]] = row
@@ -324,6 +341,7 @@ def _explore(
     seed: int,
     done: Exploration,
     surrogate: str | None = None,
+    patience: int | None = None,
 ) -> Exploration:
     if strategy == "random":
         return random_search(features, objective, budget, seed=seed, done=done)
@@ -335,6 +353,8 @@ def _explore(
                     f"--surrogate {surrogate!r}: choose from {', '.join(get_args(Surrogate))}"
                 )
             extra["surrogate"] = surrogate
+        if patience is not None:
+            extra["patience"] = patience
         return sherlock(features, objective, directions, budget, seed=seed, done=done, **extra)
     raise UsageError(f"unknown strategy {strategy!r}: grid, random or sherlock")
 
@@ -372,6 +392,7 @@ def tune_method(
     executor: str = "local",
     jobs: int = 1,
     surrogate: str | None = None,
+    patience: int | None = None,
     progress: Callable[[int, int], None] | None = None,
 ) -> dict[str, Any]:
     """Explore ``method``'s ``[space]`` on every sequence of ``datasets``.
@@ -436,6 +457,7 @@ def tune_method(
                         seed,
                         Exploration(),
                         surrogate,
+                        patience,
                     )
                     indices = run.indices
                 rows = [log.rows[_config_key(name, configs[i])] for i in indices]
@@ -588,6 +610,7 @@ def tune_table(
     out: Path,
     seed: int = 0,
     surrogate: str | None = None,
+    patience: int | None = None,
 ) -> dict[str, Any]:
     """Explore a table of precomputed samples (a lookup objective); ADRS to its exact front."""
     import pandas as pd
@@ -624,6 +647,7 @@ def tune_table(
             seed,
             Exploration(),
             surrogate,
+            patience,
         )
     overhead = (time.perf_counter() - start) / max(len(run.indices), 1)
     sampled = frame.iloc[run.indices].assign(action=run.actions)

@@ -339,3 +339,82 @@ def test_sherlock_starts_from_fewer_samples_than_knobs(surrogate, transform):
         transform=transform,
     )
     assert len(set(run.indices)) == 12 and run.actions[:3] == ["initial"] * 3
+
+
+def test_a_killed_tune_run_resumes_without_computing_a_sample_twice(tmp_path):
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    out = tmp_path / "tune"
+    command = [
+        sys.executable,
+        "-m",
+        "spot_framework.cli",
+        "tune",
+        "--method",
+        "fd",
+        "--datasets",
+        "synthetic-squares:frames=120,size=160,squares=3",
+        "--strategy",
+        "random",
+        "--budget",
+        "25",
+        "--seed",
+        "4",
+        "--out",
+        str(out),
+    ]
+    process = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    samples = out / "samples.csv"
+    deadline = time.time() + 120
+    while time.time() < deadline:
+        if samples.is_file() and len(samples.read_text().splitlines()) >= 4:
+            break
+        time.sleep(0.02)
+    os.kill(process.pid, signal.SIGKILL)
+    process.wait()
+    before = pd.read_csv(samples)
+    assert 3 <= len(before) < 25, "the run was not interrupted mid-way"
+    subprocess.run(command, check=True, capture_output=True)
+    after = pd.read_csv(samples)
+    assert len(after) == 25 and after["key"].is_unique  # appended once per computed sample
+    kept = after.set_index("key").loc[before["key"], ["tp", "fp", "fn"]]
+    assert kept.to_numpy().tolist() == before[["tp", "fp", "fn"]].to_numpy().tolist()
+
+
+def test_a_truncated_last_sample_is_dropped_and_recomputed(tmp_path):
+    method = load_method("fd")
+    tune_module.tune_method(method, [SQUARES], strategy="random", budget="5", out=tmp_path, seed=2)
+    samples = tmp_path / "samples.csv"
+    text = samples.read_text()
+    samples.write_text(text[: len(text) - 25])  # a kill in the middle of the last row
+    tune_module.tune_method(method, [SQUARES], strategy="random", budget="5", out=tmp_path, seed=2)
+    rows = pd.read_csv(samples)
+    assert len(rows) == 5 and rows["key"].is_unique
+    assert pd.read_csv(samples).equals(rows)
+
+
+def test_sherlock_stops_when_the_front_stops_improving(tmp_path):
+    summary = tune_module.tune_table(
+        TABLE,
+        knobs="knob_*",
+        minimise=["time", "error"],
+        maximise=[],
+        strategy="sherlock",
+        budget="300",
+        out=tmp_path,
+        seed=1,
+        patience=4,
+    )
+    rows = pd.read_csv(tmp_path / "samples.csv")
+    assert 14 <= len(rows) < 300 and summary["budget"] == 300
+    values = rows[["time", "error"]].to_numpy()
+    for end in range(len(rows) - 4, len(rows)):  # the last four did not enter the front
+        assert not pareto_mask(values[: end + 1], ["min", "min"])[-1]
+    assert (
+        pareto_mask(values[: len(rows) - 4], ["min", "min"])[-1]
+        or rows["action"].iloc[-5] == "initial"
+    )
