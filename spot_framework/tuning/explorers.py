@@ -59,6 +59,8 @@ from spot_framework.tuning.pareto import hypervolume_gains_2d, pareto_mask
 from spot_framework.types import FloatArray
 
 Objective = Callable[[int], Sequence[float]]
+Prefetch = Callable[[list[int]], None]
+"""Told of samples that will be asked for next, so that it can score them together."""
 Surrogate = Literal["rf", "et", "gp", "ensemble", "rbf", "rbf+rf"]
 
 
@@ -110,16 +112,21 @@ def random_search(
     *,
     seed: int = 0,
     done: Exploration | None = None,
+    prefetch: Prefetch | None = None,
 ) -> Exploration:
-    """Uniform sampling without replacement."""
+    """Uniform sampling without replacement.
+
+    The samples do not depend on one another: ``prefetch`` receives them all at once
+    (to score them in parallel) before ``objective`` is asked for each.
+    """
     rng = np.random.default_rng(seed)
     result = done or Exploration()
-    order = rng.permutation(len(features))
-    for index in order:
-        if len(result.indices) >= budget:
-            break
-        if int(index) in result.indices:
-            continue
+    taken = set(result.indices)
+    chosen = [int(i) for i in rng.permutation(len(features)) if int(i) not in taken]
+    chosen = chosen[: max(budget - len(result.indices), 0)]
+    if prefetch is not None and chosen:
+        prefetch(chosen)
+    for index in chosen:
         result.indices.append(int(index))
         result.values.append(list(objective(int(index))))
         result.actions.append("random")
@@ -218,6 +225,7 @@ def sherlock(
     margin: float = 1.0,
     patience: int | None = None,
     log_objectives: bool = True,
+    prefetch: Prefetch | None = None,
     transform: Literal["scale", "rank"] = "rank",
     done: Exploration | None = None,
 ) -> Exploration:
@@ -237,9 +245,12 @@ def sherlock(
         result.actions.append(action)
 
     first = initial if initial is not None else max(4, min(10, budget // 4))
-    for index in farthest_points(
+    design = farthest_points(
         x, min(first, budget) - len(result.indices), rng, chosen=result.indices
-    ):
+    )
+    if prefetch is not None and design:
+        prefetch(design)  # the initial design in one batch (in parallel with --jobs)
+    for index in design:
         evaluate(index, "initial")
     model = _Model(surrogate, seed)
     unchanged = 0

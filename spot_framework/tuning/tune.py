@@ -342,9 +342,10 @@ def _explore(
     done: Exploration,
     surrogate: str | None = None,
     patience: int | None = None,
+    prefetch: Callable[[list[int]], None] | None = None,
 ) -> Exploration:
     if strategy == "random":
-        return random_search(features, objective, budget, seed=seed, done=done)
+        return random_search(features, objective, budget, seed=seed, done=done, prefetch=prefetch)
     if strategy == "sherlock":
         extra: dict[str, Any] = {}
         if surrogate is not None:
@@ -355,6 +356,8 @@ def _explore(
             extra["surrogate"] = surrogate
         if patience is not None:
             extra["patience"] = patience
+        if prefetch is not None:
+            extra["prefetch"] = prefetch
         return sherlock(features, objective, directions, budget, seed=seed, done=done, **extra)
     raise UsageError(f"unknown strategy {strategy!r}: grid, random or sherlock")
 
@@ -444,6 +447,11 @@ def tune_method(
                     row = log.rows[_config_key(seq.name, configs[index])]
                     return [float(row[o]) for o in objectives]
 
+                def prefetch(picked: list[int], spec: str = spec, seq: Any = sequence) -> None:
+                    # with a pool, samples known in advance are scored as parallel
+                    # batches; in process they are scored (and logged) one by one
+                    evaluator.measure(spec, seq, [configs[i] for i in picked])
+
                 if strategy == "grid":
                     indices = list(range(size))[:chosen]
                     evaluator.measure(spec, sequence, [configs[i] for i in indices])
@@ -458,6 +466,7 @@ def tune_method(
                         Exploration(),
                         surrogate,
                         patience,
+                        None if evaluator.inline else prefetch,
                     )
                     indices = run.indices
                 rows = [log.rows[_config_key(name, configs[i])] for i in indices]

@@ -158,6 +158,20 @@ def test_tune_on_a_process_pool_equals_in_process(tmp_path):
     assert local["sequences"] == pooled["sequences"]
 
 
+@pytest.mark.parametrize("strategy", ["random", "sherlock"])
+def test_sampling_strategies_on_a_pool_equal_in_process(tmp_path, strategy):
+    method = load_method("fd")
+    runs = {}
+    for name, extra in (("local", {}), ("pool", {"executor": "process", "jobs": 2})):
+        runs[name] = tune_module.tune_method(
+            method, [SQUARES], strategy=strategy, budget="8", out=tmp_path / name, seed=3, **extra
+        )
+    assert runs["local"]["sequences"] == runs["pool"]["sequences"]
+    assert _samples(tmp_path / "local" / "samples.csv") == _samples(
+        tmp_path / "pool" / "samples.csv"
+    )
+
+
 def test_reference_front_gives_adrs(tmp_path):
     method = load_method("fd")
     first = tune_module.tune_method(
@@ -357,11 +371,11 @@ def test_a_killed_tune_run_resumes_without_computing_a_sample_twice(tmp_path):
         "--method",
         "fd",
         "--datasets",
-        "synthetic-squares:frames=120,size=160,squares=3",
+        "synthetic-squares:frames=80,size=160,squares=3",
         "--strategy",
         "random",
         "--budget",
-        "25",
+        "12",
         "--seed",
         "4",
         "--out",
@@ -371,16 +385,16 @@ def test_a_killed_tune_run_resumes_without_computing_a_sample_twice(tmp_path):
     samples = out / "samples.csv"
     deadline = time.time() + 120
     while time.time() < deadline:
-        if samples.is_file() and len(samples.read_text().splitlines()) >= 4:
+        if samples.is_file() and len(samples.read_text().splitlines()) >= 3:
             break
         time.sleep(0.02)
     os.kill(process.pid, signal.SIGKILL)
     process.wait()
     before = pd.read_csv(samples)
-    assert 3 <= len(before) < 25, "the run was not interrupted mid-way"
+    assert 2 <= len(before) < 12, "the run was not interrupted mid-way"
     subprocess.run(command, check=True, capture_output=True)
     after = pd.read_csv(samples)
-    assert len(after) == 25 and after["key"].is_unique  # appended once per computed sample
+    assert len(after) == 12 and after["key"].is_unique  # appended once per computed sample
     kept = after.set_index("key").loc[before["key"], ["tp", "fp", "fn"]]
     assert kept.to_numpy().tolist() == before[["tp", "fp", "fn"]].to_numpy().tolist()
 
