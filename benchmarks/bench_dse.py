@@ -33,6 +33,7 @@ FRACTIONS = (0.02, 0.05, 0.10, 0.20)
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seeds", type=int, default=10)
+    parser.add_argument("--first-seed", type=int, default=0, help="seeds first..first+seeds-1")
     parser.add_argument("--strategies", default="random,sherlock")
     parser.add_argument("--surrogate", default=None, help="sherlock: rf, rbf, rbf+rf, gp, ...")
     parser.add_argument("--schedule", default=None, help="comma-separated sherlock actions")
@@ -66,7 +67,7 @@ def main() -> None:
     print("|" + " --- |" * (len(FRACTIONS) + 2))
     for strategy in args.strategies.split(","):
         curves, overheads = [], []
-        for seed in range(args.seeds):
+        for seed in range(args.first_seed, args.first_seed + args.seeds):
             start = time.perf_counter()
             if strategy == "random":
                 run = random_search(features, lambda i: values[i], budgets[-1], seed=seed)

@@ -140,26 +140,8 @@ def _samples(path):
     return rows[["key", "tp", "fp", "fn"]].to_numpy().tolist()
 
 
-def test_tune_on_a_process_pool_equals_in_process(tmp_path):
-    method = load_method("fd")
-    local = tune_module.tune_method(
-        method, [SQUARES], strategy="grid", budget="12", out=tmp_path / "a"
-    )
-    pooled = tune_module.tune_method(
-        method,
-        [SQUARES],
-        strategy="grid",
-        budget="12",
-        out=tmp_path / "b",
-        executor="process",
-        jobs=2,
-    )
-    assert _samples(tmp_path / "a" / "samples.csv") == _samples(tmp_path / "b" / "samples.csv")
-    assert local["sequences"] == pooled["sequences"]
-
-
-@pytest.mark.parametrize("strategy", ["random", "sherlock"])
-def test_sampling_strategies_on_a_pool_equal_in_process(tmp_path, strategy):
+@pytest.mark.parametrize("strategy", ["grid", "random", "sherlock"])
+def test_tune_on_a_pool_equals_in_process(tmp_path, strategy):
     method = load_method("fd")
     runs = {}
     for name, extra in (("local", {}), ("pool", {"executor": "process", "jobs": 2})):
