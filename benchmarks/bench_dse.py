@@ -34,6 +34,7 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seeds", type=int, default=10)
     parser.add_argument("--first-seed", type=int, default=0, help="seeds first..first+seeds-1")
+    parser.add_argument("--curves", default=None, help="also write each seed's ADRS to this CSV")
     parser.add_argument("--strategies", default="random,sherlock")
     parser.add_argument("--surrogate", default=None, help="sherlock: rf, rbf, rbf+rf, gp, ...")
     parser.add_argument("--schedule", default=None, help="comma-separated sherlock actions")
@@ -93,6 +94,14 @@ def main() -> None:
                 prefix = sampled[:budget]
                 curve.append(adrs(reference, prefix[pareto_mask(prefix, directions)], directions))
             curves.append(curve)
+        if args.curves:
+            with open(args.curves, "a", encoding="utf-8") as handle:
+                for seed, curve in zip(
+                    range(args.first_seed, args.first_seed + args.seeds), curves, strict=True
+                ):
+                    handle.write(
+                        ",".join([strategy, str(seed), *(f"{v:.6g}" for v in curve)]) + "\n"
+                    )
         medians = np.median(np.array(curves), axis=0)
         settings = [args.surrogate or "default surrogate", args.transform or "default transform"]
         label = strategy if strategy == "random" else f"{strategy} ({', '.join(settings)})"
