@@ -95,6 +95,9 @@ def main() -> None:
                 curve.append(adrs(reference, prefix[pareto_mask(prefix, directions)], directions))
             curves.append(curve)
         if args.curves:
+            if not Path(args.curves).is_file():
+                header = ["strategy", "seed", *(f"adrs_{f * 100:.0f}pct" for f in FRACTIONS)]
+                Path(args.curves).write_text(",".join(header) + "\n", encoding="utf-8")
             with open(args.curves, "a", encoding="utf-8") as handle:
                 for seed, curve in zip(
                     range(args.first_seed, args.first_seed + args.seeds), curves, strict=True

@@ -28,7 +28,8 @@ The steps of the schedule:
 - *explore*: among the candidates the surrogates predict to be Pareto-optimal, the one
   they are least sure of;
 - *expand*: the candidate farthest from everything evaluated (space filling);
-- *optimistic*: as exploit, on the predictions less ``kappa`` standard deviations;
+- *optimistic*: as exploit, on the predictions less ``kappa`` standard deviations
+  (default 2);
 - *neighbour*: among the candidates one knob away from a measured Pareto point, the
   one with the largest optimistic hypervolume gain (a discrete local search);
 - *spread*: the predicted-Pareto candidate farthest, in objective space, from the
@@ -221,7 +222,7 @@ def sherlock(
     surrogate: Surrogate = "rbf+rf",
     initial: int | None = None,
     schedule: Sequence[str] = ("exploit", "spread", "neighbour", "optimistic", "neighbour"),
-    kappa: float = 1.0,
+    kappa: float = 2.0,
     margin: float = 1.0,
     patience: int | None = None,
     log_objectives: bool = True,
