@@ -774,11 +774,41 @@ def tune(
             surrogate=surrogate,
             patience=patience,
         )
-    click.echo(
-        json.dumps(summary, indent=2)
-        if as_json
-        else f"wrote samples.csv, pareto*.csv and summary.json to {out}"
-    )
+    if as_json:
+        click.echo(json.dumps(summary, indent=2))
+        return
+    _print_tune_summary(summary)
+    click.echo(f"wrote samples.csv, pareto*.csv and summary.json to {out}", err=True)
+
+
+def _print_tune_summary(summary: dict[str, Any]) -> None:
+    """One row per sequence (or the table's one row): what was found, and how good."""
+    from rich.table import Table
+
+    def cell(value: Any) -> str:
+        return "-" if value is None else f"{value:.4g}" if isinstance(value, float) else str(value)
+
+    table = Table(title=f"tune ({summary['strategy']}, {summary['space']} configurations)")
+    entries = summary.get("sequences") or {"table": summary}
+    columns = ["samples", "pareto_points", "ap", "hypervolume", "adrs"]
+    table.add_column("sequence")
+    for column in columns:
+        table.add_column(column.replace("_", " "), justify="right")
+    has_transfer = any("transfer" in e for e in entries.values())
+    if has_transfer:
+        table.add_column("transferred: on own front / median distance", justify="right")
+    for name, entry in entries.items():
+        row = [name, *(cell(entry.get(c)) for c in columns)]
+        if has_transfer:
+            row.append(
+                "; ".join(
+                    f"{source}: {t['on_own_front']}/{t['configurations']}, "
+                    f"{t['median_distance']:.3g}"
+                    for source, t in entry.get("transfer", {}).items()
+                )
+            )
+        table.add_row(*row)
+    _console().print(table)
 
 
 def main(argv: Sequence[str] | None = None) -> None:

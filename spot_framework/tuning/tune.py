@@ -671,6 +671,7 @@ def tune_table(
         "space": size,
         "budget": chosen,
         "objectives": dict(zip(objectives, directions, strict=True)),
+        "samples": len(run.indices),
         "pareto_points": int(front_mask.sum()),
         "reference_points": len(reference),
         "adrs": adrs(reference, found[front_mask], directions),

@@ -135,3 +135,25 @@ def test_an_internal_error_is_one_line_and_exit_code_1(capsys, monkeypatch):
     monkeypatch.setenv("SPOT_FRAMEWORK_TRACEBACK", "1")
     with pytest.raises(RuntimeError):
         main(["version"])
+
+
+def test_tune_prints_a_summary_table(capsys, tmp_path):
+    table = Path(__file__).parents[2] / "benchmarks" / "data" / "slambench_orbslam2.csv"
+    code, out, _ = run_cli(
+        capsys,
+        "tune",
+        "--table",
+        str(table),
+        "--minimise",
+        "time,error",
+        "--strategy",
+        "random",
+        "--budget",
+        "30",
+        "--out",
+        str(tmp_path),
+    )
+    assert code == 0
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    assert summary["samples"] == 30
+    assert "pareto points" in out and f"{summary['adrs']:.4g}" in out
