@@ -1,7 +1,9 @@
 """Explorers on a real design space with a known Pareto front: ADRS against the budget.
 
 Run:  .venv/bin/python benchmarks/bench_dse.py [--seeds 10] [--strategies random,sherlock]
-      [--surrogate rbf+rf] [--transform rank] [--schedule exploit,spread,...] [--initial N]
+      [--surrogate rbf+rf] [--transform rank] [--kappa 2] [--schedule exploit,spread,...]
+      [--initial N] [--first-seed 0] [--curves FILE]
+      .venv/bin/python benchmarks/bench_dse.py --overhead-on spot --seeds 40
 
 Without options, sherlock runs with the explorer's defaults (those of spot-bench tune).
 
