@@ -245,7 +245,7 @@ def sherlock(
         result.values.append(list(objective(index)))
         result.actions.append(action)
 
-    first = initial if initial is not None else max(4, min(10, budget // 4))
+    first = initial if initial is not None else max(4, min(14, budget // 4))
     design = farthest_points(
         x, min(first, budget) - len(result.indices), rng, chosen=result.indices
     )
