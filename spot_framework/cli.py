@@ -256,6 +256,9 @@ def run(
     """Run methods on datasets, score every method x sequence cell, write a report."""
     import datetime
 
+    from spot_framework._pool import start_workers_early
+
+    start_workers_early(executor, jobs)  # its imports overlap with ours and the planning
     from spot_framework import runner
     from spot_framework.methods import load_method
     from spot_framework.report import write_report
@@ -737,6 +740,10 @@ def tune(
     if out is None:
         out = Path("spot-results") / ("tune-" + datetime.datetime.now().strftime("%Y%m%d-%H%M%S"))
     out.mkdir(parents=True, exist_ok=True)
+    if table is None:
+        from spot_framework._pool import start_workers_early
+
+        start_workers_early(executor, jobs)
     if table is not None:
         lower = [c for c in minimise.split(",") if c]
         upper = [c for c in maximise.split(",") if c]

@@ -26,6 +26,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from spot_framework._pool import worker_context
 from spot_framework.allocator import reuse_freed_memory
 from spot_framework.bench import CellResult, TrackCollector, run_cell
 from spot_framework.datasets.base import open_dataset
@@ -245,22 +246,6 @@ class InlineExecutor(futures.Executor):
         return future
 
 
-def _worker_context() -> Any:
-    """How pool workers start: ``forkserver`` with the framework preloaded, else spawn.
-
-    A fork server imports numpy, OpenCV, the plugins and the scorers once; each
-    worker is then a cheap fork of it, with none of the parent's threads (forking
-    the parent itself would copy OpenCV's thread pool in a broken state).
-    """
-    import multiprocessing
-
-    if "forkserver" not in multiprocessing.get_all_start_methods():
-        return multiprocessing.get_context("spawn")
-    context = multiprocessing.get_context("forkserver")
-    context.set_forkserver_preload(["spot_framework._worker_preload"])
-    return context
-
-
 _WORKER_PROGRESS: Any = None
 
 
@@ -283,7 +268,7 @@ def make_executor(
     if name == "process":
         pool = futures.ProcessPoolExecutor(
             max_workers=jobs,
-            mp_context=_worker_context(),
+            mp_context=worker_context(),
             initializer=_set_worker_progress,
             initargs=(progress,),
         )
@@ -357,7 +342,7 @@ def run_cells(
     todo = [c for c in cells if c.key not in rows]
     progress: Any = None
     if events.on_frame is not None and executor == "process":
-        progress = _worker_context().Queue()
+        progress = worker_context().Queue()
     pool, inline, release = make_executor(executor, jobs, progress)
     if events.on_frame is not None and executor.startswith("dask://"):
         progress = DaskProgress.create()

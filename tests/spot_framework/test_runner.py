@@ -163,6 +163,39 @@ def test_process_pool_equals_local(tmp_path):
     assert stable(local) == stable(pooled)
 
 
+@pytest.mark.parametrize(
+    ("executor", "jobs", "starts"),
+    [
+        (None, 1, False),
+        ("local", 4, False),
+        (None, 2, True),
+        ("process", 1, True),
+        ("dask://127.0.0.1:1", 2, False),
+    ],
+)
+def test_the_fork_server_starts_early_only_for_a_pool(monkeypatch, executor, jobs, starts):
+    from multiprocessing import forkserver
+
+    from spot_framework._pool import start_workers_early
+
+    calls = []
+    monkeypatch.setattr(forkserver, "ensure_running", lambda: calls.append(1))
+    start_workers_early(executor, jobs)
+    assert bool(calls) == starts
+
+
+def test_a_pool_started_early_runs_the_cells(tmp_path):
+    from multiprocessing import forkserver
+
+    from spot_framework._pool import start_workers_early
+
+    start_workers_early("process", 2)
+    assert forkserver._forkserver._forkserver_pid is not None  # running, importing
+    local = runner.run_cells(plan(tmp_path / "a"))
+    pooled = runner.run_cells(plan(tmp_path / "b"), executor="process", jobs=2)
+    assert stable(local) == stable(pooled)
+
+
 def test_pool_workers_report_every_frame(tmp_path):
     seen: dict[str, int] = {}
 
