@@ -210,7 +210,8 @@ class SceneSequence:
         world += 4 * _smooth_noise(rng, (side, side), 0.8)[..., None]
         self._world = world.astype(np.float32)
         # a cloud shadow drifting slowly across the scene
-        self._cloud = 1.0 - 0.12 * np.exp(-(((np.arange(side) - side / 2) / (side / 6)) ** 2))
+        cloud = 1.0 - 0.12 * np.exp(-(((np.arange(side) - side / 2) / (side / 6)) ** 2))
+        self._cloud = cloud.astype(np.float32)
         self._cloud_start = rng.uniform(-side / 2, side / 2, 2)
         self._cloud_velocity = rng.uniform(-0.5, 0.5, 2)
 
@@ -388,7 +389,9 @@ class SceneSequence:
             cx, cy = self._cloud_start + self._cloud_velocity * t
             shadow_x = np.roll(self._cloud, int(cx))
             shadow_y = np.roll(self._cloud, int(cy))
-            world *= np.minimum.outer(shadow_y, shadow_x)[..., None].astype(np.float32)
+            # float32 before the outer minimum: rounding is monotonic, so this is the
+            # float64 product rounded, at half the memory traffic
+            world *= np.minimum.outer(shadow_y, shadow_x)[..., None]
         else:
             for cx, cy, r in self._bushes:
                 cv2.circle(world, (cx, cy), r, (38.0, 62.0, 48.0), -1)
@@ -407,8 +410,15 @@ class SceneSequence:
             borderMode=cv2.BORDER_REFLECT,
         )
         if o.noise:
-            frame = frame + rng.standard_normal(frame.shape, dtype=np.float32) * o.noise
-        image: np.ndarray = np.clip(np.round(frame), 0, 255).astype(np.uint8)
+            # in place: the same float32 operations as frame + noise * sigma, without
+            # four frame-sized temporaries (memory traffic is what parallel jobs share)
+            noisy = rng.standard_normal(frame.shape, dtype=np.float32)
+            noisy *= o.noise
+            noisy += frame
+            frame = noisy
+        np.rint(frame, out=frame)
+        np.clip(frame, 0, 255, out=frame)
+        image: np.ndarray = frame.astype(np.uint8)
         if o.jpeg:
             _, encoded = cv2.imencode(".jpg", image, [cv2.IMWRITE_JPEG_QUALITY, o.jpeg])
             image = np.asarray(cv2.imdecode(encoded, cv2.IMREAD_COLOR))

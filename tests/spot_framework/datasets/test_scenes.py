@@ -26,6 +26,28 @@ def test_same_seed_same_bytes(kind):
     assert digest(f"{kind}:frames=4,size=128,seed=5") != digest(f"{kind}:frames=4,size=128,seed=6")
 
 
+@pytest.mark.parametrize("kind", ["synthetic-viso", "synthetic-baboon"])
+def test_frames_equal_the_plain_formula(kind):
+    """render() works in place; its frames are still round(warp(world) + sigma * noise)."""
+    import cv2
+
+    (sequence,) = open_dataset(f"{kind}:frames=3,size=160,seed=7").sequences()
+    o = sequence.options
+    for index in range(3):
+        rng = np.random.default_rng((sequence._noise_seed, index))
+        world = sequence._world_frame(index, rng)
+        warped = cv2.warpAffine(
+            world,
+            sequence._camera[index],
+            (o.size, o.size),
+            flags=cv2.INTER_LINEAR,
+            borderMode=cv2.BORDER_REFLECT,
+        )
+        noisy = warped + rng.standard_normal(warped.shape, dtype=np.float32) * o.noise
+        expected = np.clip(np.round(noisy), 0, 255).astype(np.uint8)
+        np.testing.assert_array_equal(sequence.render(index), expected)
+
+
 @pytest.mark.parametrize(
     ("spec", "size", "lum"),
     [
