@@ -8,6 +8,9 @@ Run:  .venv/bin/python benchmarks/bench_runner.py
    of 3 each. Frame rendering is inside both.
 2. Throughput: 4 cells with ``--jobs 1`` (in-process; OpenCV on every core, and
    again with ``--threads 1``) and ``--jobs 2`` (process pool, one thread per job).
+   Each run is a fresh process, timed from where ``spot-bench run`` starts its work
+   (so the pool's start-up counts), and again as the whole command.
+   ``--throughput`` runs only this part.
 3. Recording: the same cell with and without ``--record``: extra seconds and bytes per
    frame.
 """
@@ -16,15 +19,20 @@ from __future__ import annotations
 
 import shutil
 import statistics
+import subprocess
+import sys
 import tempfile
 import time
 from pathlib import Path
+from typing import TYPE_CHECKING
 
-from spot_framework import runner
-from spot_framework.allocator import reuse_freed_memory
-from spot_framework.datasets import open_dataset
-from spot_framework.methods import load_method
-from spot_framework.pipeline import Pipeline
+if TYPE_CHECKING or __name__ != "__main__" or sys.argv[1:2] != ["--child"]:
+    # a --child run imports the framework inside its clock, as the command does
+    from spot_framework import runner
+    from spot_framework.allocator import reuse_freed_memory
+    from spot_framework.datasets import open_dataset
+    from spot_framework.methods import load_method
+    from spot_framework.pipeline import Pipeline
 
 SPEC = "synthetic-viso:frames=150,size=512,seed=2"
 
@@ -63,6 +71,106 @@ def through_runner(
     return time.perf_counter() - start, out
 
 
+FOUR = [f"synthetic-viso:frames=60,size=512,seed={s}" for s in (1, 2)]
+FOUR_METHODS = ["spot", "spot:background.s=40"]
+
+
+def child(jobs: int, threads: int | None) -> None:
+    """One throughput run in a fresh process, timed as ``spot-bench run`` does its work.
+
+    The clock starts where the command's ``run`` starts: the fork server is started
+    (with --jobs 2), the framework imported, the methods loaded, the cells planned
+    and run. Nothing was imported before, so every run pays its own start-up.
+    """
+    start = time.perf_counter()
+    from spot_framework._pool import start_workers_early
+
+    start_workers_early(None, jobs)
+    from spot_framework import runner as run_module
+    from spot_framework.methods import load_method as load
+
+    out = Path(tempfile.mkdtemp(prefix="bench-runner-"))
+    cells = run_module.plan_cells(
+        [(m, load(m)) for m in FOUR_METHODS],
+        FOUR,
+        out=out,
+        protocol="final",
+        max_size=None,
+        mot_threshold=1e-7,
+        record=False,
+    )
+    planned = time.perf_counter()
+    run_module.run_cells(
+        cells, executor="process" if jobs > 1 else "local", jobs=jobs, threads=threads
+    )
+    end = time.perf_counter()
+    shutil.rmtree(out)
+    print(f"{end - start:.4f} {end - planned:.4f}")
+
+
+def _child_run(jobs: int, threads: int | None) -> tuple[float, float]:
+    argv = [sys.executable, __file__, "--child", str(jobs), str(threads or 0)]
+    text = subprocess.run(argv, check=True, capture_output=True, text=True).stdout
+    total, cells = (float(v) for v in text.split())
+    return total, cells
+
+
+def _command_run(jobs: int) -> float:
+    """The whole ``spot-bench run`` command: interpreter start, report and plots too."""
+    out = tempfile.mkdtemp(prefix="bench-runner-")
+    argv = [
+        str(Path(sys.executable).with_name("spot-bench")),
+        "run",
+        "--methods",
+        ",".join(FOUR_METHODS),
+        "--datasets",
+        ",".join(FOUR),
+        "--out",
+        out,
+        "--jobs",
+        str(jobs),
+        "--json",
+    ]
+    start = time.perf_counter()
+    subprocess.run(argv, check=True, capture_output=True)
+    seconds = time.perf_counter() - start
+    shutil.rmtree(out)
+    return seconds
+
+
+def throughput() -> None:
+    """4 cells, --jobs 1 against --jobs 2; each run a fresh process, alternated, median of 3.
+
+    --jobs 1 as shipped lets OpenCV use every core; with --threads 1 it is one core,
+    which isolates the pool's own scaling.
+    """
+    runs: dict[str, list[tuple[float, float]]] = {"one": [], "one_single": [], "two": []}
+    commands: dict[int, list[float]] = {1: [], 2: []}
+    for _ in range(3):
+        for name, jobs, threads in (("one", 1, None), ("one_single", 1, 1), ("two", 2, None)):
+            runs[name].append(_child_run(jobs, threads))
+        for jobs in (1, 2):
+            commands[jobs].append(_command_run(jobs))
+    total = {k: statistics.median(t for t, _ in v) for k, v in runs.items()}
+    cells = {k: statistics.median(c for _, c in v) for k, v in runs.items()}
+    print(
+        f"| throughput, 4 cells, from the start of run | --jobs 1 {total['one']:.2f} s "
+        f"(--threads 1: {total['one_single']:.2f} s) | --jobs 2 {total['two']:.2f} s | "
+        f"{total['one'] / total['two']:.2f}x "
+        f"({total['one_single'] / total['two']:.2f}x against one thread) |"
+    )
+    print(
+        f"| throughput, run_cells alone | --jobs 1 {cells['one']:.2f} s "
+        f"(--threads 1: {cells['one_single']:.2f} s) | --jobs 2 {cells['two']:.2f} s | "
+        f"{cells['one'] / cells['two']:.2f}x |"
+    )
+    one, two = statistics.median(commands[1]), statistics.median(commands[2])
+    print(
+        f"| whole command (interpreter, report, plots) | --jobs 1 {one:.2f} s | "
+        f"--jobs 2 {two:.2f} s | {one / two:.2f}x |"
+    )
+
+
 def main() -> None:
     reuse_freed_memory()  # as the command line does
     a, b = [], []
@@ -77,21 +185,7 @@ def main() -> None:
         f"+{(ran / direct - 1) * 100:.1f} % |"
     )
 
-    four = [f"synthetic-viso:frames=60,size=512,seed={s}" for s in (1, 2)]
-    methods = ["spot", "spot:background.s=40"]
-    # --jobs 1 as shipped lets OpenCV use every core; with --threads 1 it is one core,
-    # which isolates the pool's own scaling. Alternated, median of 3 each.
-    timings: dict[str, list[float]] = {"one": [], "one_single": [], "two": []}
-    for _ in range(3):
-        for name, jobs, threads in (("one", 1, None), ("one_single", 1, 1), ("two", 2, None)):
-            seconds, out = through_runner("spot", four, methods=methods, jobs=jobs, threads=threads)
-            timings[name].append(seconds)
-            shutil.rmtree(out)
-    one, single, two = (statistics.median(timings[k]) for k in ("one", "one_single", "two"))
-    print(
-        f"| throughput, 4 cells | --jobs 1 {one:.2f} s (--threads 1: {single:.2f} s) | "
-        f"--jobs 2 {two:.2f} s | {one / two:.2f}x ({single / two:.2f}x against one thread) |"
-    )
+    throughput()
 
     plain, out3 = through_runner("spot", [SPEC])
     recorded, out4 = through_runner("spot", [SPEC], record=True)
@@ -106,4 +200,9 @@ def main() -> None:
 
 
 if __name__ == "__main__":
-    main()
+    if sys.argv[1:2] == ["--child"]:
+        child(int(sys.argv[2]), int(sys.argv[3]) or None)
+    elif sys.argv[1:2] == ["--throughput"]:
+        throughput()
+    else:
+        main()
