@@ -82,20 +82,30 @@ def ssc(
         rows = int(math.floor(height / cell)) + 1
         covered = bytearray(rows * cols)
         reach = int(math.floor(side / cell))
-        cx = (xs / cell).astype(np.int64).tolist()
-        cy = (ys / cell).astype(np.int64).tolist()
+        cx = (xs / cell).astype(np.int64)
+        cy = (ys / cell).astype(np.int64)
+        # per point: its cell, and the first cell and width of the rows it covers
+        # (clipped to the grid), all computed at once; the greedy pass is then only
+        # lookups and slice fills
+        c0 = np.maximum(cx - reach, 0)
+        span = np.minimum(cx + reach, cols - 1) - c0 + 1
+        r0 = np.maximum(cy - reach, 0)
+        r1 = np.minimum(cy + reach, rows - 1)
+        own = (cy * cols + cx).tolist()
+        first = (r0 * cols + c0).tolist()
+        last = (r1 * cols + c0).tolist()
+        spans = span.tolist()
+        fills = [b"\x01" * k for k in range(2 * reach + 2)]
         kept: list[int] = []
+        keep = kept.append
         for index in range(count):
-            r, c = cy[index], cx[index]
-            if covered[r * cols + c]:
+            if covered[own[index]]:
                 continue
-            kept.append(index)
-            r0, r1 = max(r - reach, 0), min(r + reach, rows - 1)
-            c0, c1 = max(c - reach, 0), min(c + reach, cols - 1)
-            span = c1 - c0 + 1
-            for rr in range(r0, r1 + 1):
-                start = rr * cols + c0
-                covered[start : start + span] = b"\x01" * span
+            keep(index)
+            wide = spans[index]
+            fill = fills[wide]
+            for start in range(first[index], last[index] + 1, cols):
+                covered[start : start + wide] = fill
         if lo_n <= len(kept) <= hi_n:
             return np.array(kept, dtype=np.int64)
         if len(kept) < n:

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 import cv2
 import numpy as np
 import pytest
@@ -85,3 +87,49 @@ def test_ssc_keeps_about_n_spread_points():
         np.linalg.norm(random_pick[:, None] - random_pick[None], axis=2), axis=1
     )[:, 1]
     assert nearest.min() > nearest_random.min()  # spread out, unlike the first n
+
+
+def _ssc_plain(points, n, width, height, tolerance):
+    """Bailo et al.'s SSC written as plainly as possible: a 2D grid of covered cells."""
+    count = len(points)
+    if count <= n:
+        return list(range(count))
+    exp1 = height + width + 2 * n
+    exp2 = 4 * width + 4 * n + 4 * height * n + height * height + width * width
+    exp2 += -2 * height * width + 4 * height * width * n
+    high = max(
+        -round((exp1 + math.sqrt(exp2)) / (n - 1)), -round((exp1 - math.sqrt(exp2)) / (n - 1)), 2
+    )
+    low = max(int(math.floor(math.sqrt(count / n))), 1)
+    best, previous = list(range(min(count, n))), -1
+    while low <= high:
+        side = (low + high) // 2
+        if side == previous:
+            break
+        previous = side
+        cell = max(side / 2.0, 1.0)
+        grid = np.zeros((int(height // cell) + 1, int(width // cell) + 1), bool)
+        reach = int(side // cell)
+        kept = []
+        for index, (x, y) in enumerate(points.astype(np.int64)):
+            r, c = int(y / cell), int(x / cell)
+            if not grid[r, c]:
+                kept.append(index)
+                grid[max(r - reach, 0) : r + reach + 1, max(c - reach, 0) : c + reach + 1] = True
+        if n * (1 - tolerance) <= len(kept) <= n * (1 + tolerance):
+            return kept
+        low, high = (side + 1, high) if len(kept) >= n else (low, side - 1)
+        best = kept
+    return best
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_ssc_equals_the_plain_algorithm(seed):
+    rng = np.random.default_rng(seed)
+    width, height = int(rng.integers(40, 600)), int(rng.integers(40, 600))
+    points = np.stack([rng.uniform(0, width, 3000), rng.uniform(0, height, 3000)], axis=1).astype(
+        np.float32
+    )
+    for n, tolerance in ((int(rng.integers(5, 500)), 0.1), (int(rng.integers(5, 500)), 0.3)):
+        expected = _ssc_plain(points, n, width, height, tolerance)
+        assert ssc(points, n, width, height, tolerance=tolerance).tolist() == expected
