@@ -180,8 +180,9 @@ class SequenceScorer:
                 if metric.startswith(("num_", "mostly", "partially")) and math.isfinite(value)
                 else value
             )
-        row.update(self.hota().summary())
-        row["_hota"] = self.hota()
+        hota = self.hota()
+        row.update(hota.summary())
+        row["_hota"] = hota
         return row
 
 
