@@ -3,8 +3,9 @@
 Run:  .venv/bin/python benchmarks/bench_runner.py
 
 1. Overhead: one cell (spot on synthetic-viso, 512 px, 150 frames), run (a) as a bare
-   ``Pipeline.run`` loop over the frames and (b) through ``runner.run_cells`` in
-   process (scoring, MOT metrics, HOTA, track file, result file). Alternated, median
+   ``Pipeline.run`` loop over the frames (timed from opening the sequence, which
+   both need) and (b) through ``runner.run_cells`` in process (the same, plus ground
+   truth, scoring, MOT metrics, HOTA, track file, result file). Alternated, median
    of 3 each. Frame rendering is inside both.
 2. Throughput: 4 cells with ``--jobs 1`` (in-process; OpenCV on every core, and
    again with ``--threads 1``) and ``--jobs 2`` (process pool, one thread per job).
@@ -38,9 +39,11 @@ SPEC = "synthetic-viso:frames=150,size=512,seed=2"
 
 
 def bare(method_name: str) -> float:
-    (sequence,) = open_dataset(SPEC).sequences()
-    pipeline = Pipeline(load_method(method_name))
+    """The pipeline called directly: open the sequence, build the stages, run."""
+    method = load_method(method_name)
     start = time.perf_counter()
+    (sequence,) = open_dataset(SPEC).sequences()
+    pipeline = Pipeline(method)
     for _ in pipeline.run(sequence.frames()):
         pass
     return time.perf_counter() - start
