@@ -2,7 +2,7 @@
 
 Run:  .venv/bin/python benchmarks/bench_dse.py [--seeds 10] [--strategies random,sherlock]
       [--surrogate rbf+rf] [--transform rank] [--kappa 2] [--schedule exploit,spread,...]
-      [--initial N] [--first-seed 0] [--curves FILE]
+      [--initial N] [--batch B] [--first-seed 0] [--curves FILE]
       .venv/bin/python benchmarks/bench_dse.py --overhead-on spot --seeds 40
 
 Without options, sherlock runs with the explorer's defaults (those of spot-bench tune).
@@ -41,6 +41,7 @@ def main() -> None:
     parser.add_argument("--surrogate", default=None, help="sherlock: rf, rbf, rbf+rf, gp, ...")
     parser.add_argument("--schedule", default=None, help="comma-separated sherlock actions")
     parser.add_argument("--initial", type=int, default=None)
+    parser.add_argument("--batch", type=int, default=None, help="sherlock: proposals per step")
     parser.add_argument("--transform", default=None, help="sherlock: scale or rank")
     parser.add_argument("--kappa", type=float, default=None, help="sherlock: optimism")
     parser.add_argument(
@@ -80,6 +81,8 @@ def main() -> None:
                     extra["schedule"] = tuple(args.schedule.split(","))
                 if args.initial:
                     extra["initial"] = args.initial
+                if args.batch:
+                    extra["batch"] = args.batch
                 if args.transform:
                     extra["transform"] = args.transform
                 if args.kappa is not None:

@@ -707,6 +707,13 @@ def _fmt(value: Any) -> str:
     default=None,
     help="sherlock: stop after this many samples in a row that did not enter the front.",
 )
+@click.option(
+    "--batch",
+    type=click.IntRange(1, 256),
+    default=None,
+    help="sherlock: configurations proposed per step and scored together (default: "
+    "--jobs). The samples depend on it, not on the executor.",
+)
 @click.option("--json", "as_json", is_flag=True, help="Print the summary as JSON.")
 def tune(
     method_name: str | None,
@@ -727,6 +734,7 @@ def tune(
     executor: str | None,
     surrogate: str | None,
     patience: int | None,
+    batch: int | None,
     as_json: bool,
 ) -> None:
     """Explore a method's design space for the Pareto front of precision and recall."""
@@ -780,6 +788,7 @@ def tune(
             jobs=jobs,
             surrogate=surrogate,
             patience=patience,
+            batch=batch,
         )
     if as_json:
         click.echo(json.dumps(summary, indent=2))

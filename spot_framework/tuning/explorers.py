@@ -39,6 +39,12 @@ The steps of the schedule:
 
 A step that finds no predicted gain explores instead.
 
+With ``batch`` > 1, each fit of the surrogates serves ``batch`` steps of the schedule,
+handed to ``prefetch`` together (scored in parallel): every proposal after the first
+assumes the earlier ones land at their predicted objectives ("kriging believer",
+Ginsbourger et al. 2010), so it joins the believed front and leaves the candidates.
+``batch=1`` is the one-at-a-time explorer.
+
 It stops at the budget, or when ``patience`` samples in a row have not changed the
 measured front.
 
@@ -46,6 +52,9 @@ References
 ----------
 Gautier, Q., Althoff, A., Crutchfield, C. L., Kastner, R. (2022). Sherlock: A
 Multi-Objective Design Space Exploration Framework. ACM TODAES 27(4), 33.
+Ginsbourger, D., Le Riche, R., Carraro, L. (2010). Kriging is well-suited to
+parallelize optimization. Computational Intelligence in Expensive Optimization
+Problems, Springer, 131-162.
 """
 
 from __future__ import annotations
@@ -212,6 +221,68 @@ def _hypervolume_gain(front: FloatArray, candidates: FloatArray, bound: FloatArr
     return hypervolume_gains_2d(front, candidates, bound)
 
 
+def _acquire(
+    action: str,
+    x: FloatArray,
+    open_: np.ndarray,
+    mean: FloatArray,
+    std: FloatArray,
+    front: FloatArray,
+    front_rows: np.ndarray,
+    bound: FloatArray,
+    high: FloatArray,
+    low: FloatArray,
+    kappa: float,
+) -> tuple[int | None, str]:
+    """One schedule step: the position in ``open_`` it picks (None: expand), and the
+    action that picked it (``explore`` when the step found no predicted gain)."""
+    choice: int | None = None
+    if action in ("exploit", "optimistic"):
+        predicted = mean if action == "exploit" else mean - kappa * std
+        gains = _hypervolume_gain(front, predicted, bound)
+        if gains.max() > 0:
+            choice = int(np.argmax(gains))
+    elif action == "neighbour":
+        # one knob away from a measured front point: a discrete local search
+        differs = (x[open_][:, None, :] != x[front_rows][None, :, :]).sum(axis=2)
+        near = np.flatnonzero((differs == 1).any(axis=1))
+        if near.size:
+            optimistic = mean[near] - kappa * std[near]
+            gains = _hypervolume_gain(front, optimistic, bound)
+            pick = np.argmax(gains) if gains.max() > 0 else np.argmin(optimistic.sum(axis=1))
+            choice = int(near[pick])
+    elif action == "spread":
+        # the predicted-Pareto candidate farthest (in objective space) from the
+        # measured front: covers the whole front, which is what ADRS rewards
+        on_front = pareto_mask(np.vstack([front, mean]), ["min", "min"])[len(front) :]
+        pool = np.flatnonzero(on_front)
+        if pool.size:
+            gaps = np.linalg.norm(mean[pool][:, None, :] - front[None, :, :], axis=2)
+            choice = int(pool[np.argmax(gaps.min(axis=1))])
+    elif action in ("ahead", "ahead-mean"):
+        # how far ahead of the measured front a candidate is predicted to land, in
+        # relative terms (log objectives, unscaled): the Chebyshev margin by which
+        # it beats its nearest front point, which is what ADRS credits
+        span = np.where(high > low, high - low, 1.0)
+        spread_ = std if action == "ahead" else 0.0
+        predicted = (mean - kappa * spread_) * span + low
+        measured_front = front * span + low
+        margins = (measured_front[None, :, :] - predicted[:, None, :]).max(axis=2).min(axis=1)
+        if margins.max() > 0:
+            choice = int(np.argmax(margins))
+    elif action == "explore":
+        on_front = pareto_mask(np.vstack([front, mean]), ["min", "min"])[len(front) :]
+        pool = np.flatnonzero(on_front) if on_front.any() else np.arange(open_.size)
+        choice = int(pool[np.argmax(std[pool].sum(axis=1))])
+    if choice is None and action != "expand":
+        # nothing predicted to improve: look where the surrogates are least sure
+        on_front = pareto_mask(np.vstack([front, mean]), ["min", "min"])[len(front) :]
+        pool = np.flatnonzero(on_front) if on_front.any() else np.arange(open_.size)
+        choice = int(pool[np.argmax(std[pool].sum(axis=1))])
+        action = "explore"
+    return choice, action
+
+
 def sherlock(
     features: FloatArray,
     objective: Objective,
@@ -229,6 +300,7 @@ def sherlock(
     prefetch: Prefetch | None = None,
     transform: Literal["scale", "rank"] = "rank",
     done: Exploration | None = None,
+    batch: int = 1,
 ) -> Exploration:
     """Active learning over a finite design space (see the module docstring)."""
     if len(directions) != 2:
@@ -279,62 +351,45 @@ def sherlock(
         std = np.zeros((open_.size, 2))
         for j in range(2):
             mean[:, j], std[:, j] = model.predict(x[result.indices], scaled[:, j], x[open_])
-        action = schedule[step % len(schedule)]
-        step += 1
         front = scaled[pareto_mask(scaled, ["min", "min"])]
+        front_rows = np.asarray(result.indices)[pareto_mask(scaled, ["min", "min"])]
         bound = np.maximum(scaled.max(axis=0), mean.max(axis=0)) + margin
-        choice: int | None = None
-        if action in ("exploit", "optimistic"):
-            predicted = mean if action == "exploit" else mean - kappa * std
-            gains = _hypervolume_gain(front, predicted, bound)
-            if gains.max() > 0:
-                choice = int(open_[np.argmax(gains)])
-        elif action == "neighbour":
-            # one knob away from a measured front point: a discrete local search
-            front_rows = np.asarray(result.indices)[pareto_mask(scaled, ["min", "min"])]
-            differs = (x[open_][:, None, :] != x[front_rows][None, :, :]).sum(axis=2)
-            near = np.flatnonzero((differs == 1).any(axis=1))
-            if near.size:
-                optimistic = mean[near] - kappa * std[near]
-                gains = _hypervolume_gain(front, optimistic, bound)
-                pick = np.argmax(gains) if gains.max() > 0 else np.argmin(optimistic.sum(axis=1))
-                choice = int(open_[near[pick]])
-        elif action == "spread":
-            # the predicted-Pareto candidate farthest (in objective space) from the
-            # measured front: covers the whole front, which is what ADRS rewards
-            on_front = pareto_mask(np.vstack([front, mean]), ["min", "min"])[len(front) :]
-            pool = np.flatnonzero(on_front)
-            if pool.size:
-                gaps = np.linalg.norm(mean[pool][:, None, :] - front[None, :, :], axis=2)
-                choice = int(open_[pool[np.argmax(gaps.min(axis=1))]])
-        elif action in ("ahead", "ahead-mean"):
-            # how far ahead of the measured front a candidate is predicted to land, in
-            # relative terms (log objectives, unscaled): the Chebyshev margin by which
-            # it beats its nearest front point, which is what ADRS credits
-            span = np.where(high > low, high - low, 1.0)
-            spread_ = std if action == "ahead" else 0.0
-            predicted = (mean - kappa * spread_) * span + low
-            measured_front = front * span + low
-            margins = (measured_front[None, :, :] - predicted[:, None, :]).max(axis=2).min(axis=1)
-            if margins.max() > 0:
-                choice = int(open_[np.argmax(margins)])
-        elif action == "explore":
-            on_front = pareto_mask(np.vstack([front, mean]), ["min", "min"])[len(front) :]
-            pool = np.flatnonzero(on_front) if on_front.any() else np.arange(open_.size)
-            choice = int(open_[pool[np.argmax(std[pool].sum(axis=1))]])
-        if choice is None and action != "expand":
-            # nothing predicted to improve: look where the surrogates are least sure
-            on_front = pareto_mask(np.vstack([front, mean]), ["min", "min"])[len(front) :]
-            pool = np.flatnonzero(on_front) if on_front.any() else np.arange(open_.size)
-            choice = int(open_[pool[np.argmax(std[pool].sum(axis=1))]])
-            action = "explore"
-        if choice is None:  # expand: space filling
-            choice = farthest_points(x, 1, rng, chosen=result.indices)[0]
-        evaluate(choice, action)
-        if patience is not None:
-            latest = result.array() * signs
-            improved = bool(pareto_mask(latest, ["min", "min"])[-1])
-            unchanged = 0 if improved else unchanged + 1
-            if unchanged >= patience:
+        picks: list[tuple[int, str]] = []
+        for _ in range(min(batch, budget - len(result.indices))):
+            action = schedule[step % len(schedule)]
+            step += 1
+            position, action = _acquire(
+                action, x, open_, mean, std, front, front_rows, bound, high, low, kappa
+            )
+            if position is None:  # expand: space filling
+                chosen = result.indices + [index for index, _ in picks]
+                choice = farthest_points(x, 1, rng, chosen=chosen)[0]
+                position_ = np.flatnonzero(open_ == choice)
+                position = int(position_[0]) if position_.size else None
+            else:
+                choice = int(open_[position])
+            picks.append((int(choice), action))
+            if position is not None and len(picks) < batch:
+                # the rest of the batch believes this pick lands where predicted
+                # ("kriging believer"): on the front, and no longer a candidate
+                believed = np.vstack([front, mean[position]])
+                front = believed[pareto_mask(believed, ["min", "min"])]
+                keep = np.arange(open_.size) != position
+                open_, mean, std = open_[keep], mean[keep], std[keep]
+            if open_.size == 0:
                 break
+        if prefetch is not None and len(picks) > 1:
+            prefetch([index for index, _ in picks])  # scored together (in parallel)
+        stop = False
+        for choice, action in picks:
+            evaluate(choice, action)
+            if patience is not None:
+                latest = result.array() * signs
+                improved = bool(pareto_mask(latest, ["min", "min"])[-1])
+                unchanged = 0 if improved else unchanged + 1
+                if unchanged >= patience:
+                    stop = True
+                    break
+        if stop:
+            break
     return result

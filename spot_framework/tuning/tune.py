@@ -343,6 +343,7 @@ def _explore(
     surrogate: str | None = None,
     patience: int | None = None,
     prefetch: Callable[[list[int]], None] | None = None,
+    batch: int = 1,
 ) -> Exploration:
     if strategy == "random":
         return random_search(features, objective, budget, seed=seed, done=done, prefetch=prefetch)
@@ -358,6 +359,8 @@ def _explore(
             extra["patience"] = patience
         if prefetch is not None:
             extra["prefetch"] = prefetch
+        if batch > 1:
+            extra["batch"] = batch
         return sherlock(features, objective, directions, budget, seed=seed, done=done, **extra)
     raise UsageError(f"unknown strategy {strategy!r}: grid, random or sherlock")
 
@@ -397,8 +400,13 @@ def tune_method(
     surrogate: str | None = None,
     patience: int | None = None,
     progress: Callable[[int, int], None] | None = None,
+    batch: int | None = None,
 ) -> dict[str, Any]:
     """Explore ``method``'s ``[space]`` on every sequence of ``datasets``.
+
+    ``batch``: configurations sherlock proposes per step, scored together (default
+    ``jobs``, so that a pool has one for each worker). The samples depend on it,
+    not on the executor: a batch of 2 in process equals a batch of 2 on a pool.
 
     With ``transfer`` (an earlier run's ``samples.csv``), each of its sequences'
     Pareto configurations is also scored on every sequence here, and placed against
@@ -467,6 +475,7 @@ def tune_method(
                         surrogate,
                         patience,
                         None if evaluator.inline else prefetch,
+                        batch if batch is not None else jobs,
                     )
                     indices = run.indices
                 rows = [log.rows[_config_key(name, configs[i])] for i in indices]

@@ -81,6 +81,29 @@ def test_sherlock_is_deterministic_and_beats_chance_on_a_real_table():
     assert ours < np.median(chance)
 
 
+def test_sherlock_batches_are_distinct_proposals_scored_together():
+    table = pd.read_csv(TABLE)
+    knobs = [c for c in table.columns if c.startswith("knob_")]
+    features = np.log(table[knobs].to_numpy(float))
+    values = table[["time", "error"]].to_numpy()
+    told: list[list[int]] = []
+    run = sherlock(
+        features, lambda i: values[i], ["min", "min"], 30, seed=2, batch=3, prefetch=told.append
+    )
+    assert len(run.indices) == len(set(run.indices)) == 30
+    initial = run.actions.count("initial")
+    assert told[0] == run.indices[:initial]  # the initial design, then batches of 3
+    assert [len(b) for b in told[1:]] == [3] * ((30 - initial) // 3) + (
+        [(30 - initial) % 3] if (30 - initial) % 3 > 1 else []
+    )
+    assert [i for b in told[1:] for i in b] == run.indices[initial : initial + 3 * len(told[1:])]
+    again = sherlock(features, lambda i: values[i], ["min", "min"], 30, seed=2, batch=3)
+    assert again.indices == run.indices  # deterministic; prefetch changes nothing
+    single = sherlock(features, lambda i: values[i], ["min", "min"], 30, seed=2)
+    assert single.indices[:initial] == run.indices[:initial]
+    assert single.indices != run.indices  # later picks believe in the pending ones
+
+
 def test_tune_restarted_computes_no_sample_twice(tmp_path, monkeypatch):
     calls = []
     real = tune_module.evaluate_shared
@@ -144,7 +167,9 @@ def _samples(path):
 def test_tune_on_a_pool_equals_in_process(tmp_path, strategy):
     method = load_method("fd")
     runs = {}
-    for name, extra in (("local", {}), ("pool", {"executor": "process", "jobs": 2})):
+    # jobs=2 in process as well: sherlock proposes as many per step as there are jobs
+    local = {"executor": "local", "jobs": 2}
+    for name, extra in (("local", local), ("pool", {"executor": "process", "jobs": 2})):
         runs[name] = tune_module.tune_method(
             method, [SQUARES], strategy=strategy, budget="8", out=tmp_path / name, seed=3, **extra
         )
