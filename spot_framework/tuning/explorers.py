@@ -270,15 +270,17 @@ def _acquire(
         margins = (measured_front[None, :, :] - predicted[:, None, :]).max(axis=2).min(axis=1)
         if margins.max() > 0:
             choice = int(np.argmax(margins))
-    elif action == "explore":
-        on_front = pareto_mask(np.vstack([front, mean]), ["min", "min"])[len(front) :]
-        pool = np.flatnonzero(on_front) if on_front.any() else np.arange(open_.size)
-        choice = int(pool[np.argmax(std[pool].sum(axis=1))])
     if choice is None and action != "expand":
-        # nothing predicted to improve: look where the surrogates are least sure
+        # nothing predicted to improve (or an explore step): look where the
+        # surrogates are least sure among the predicted Pareto candidates
         on_front = pareto_mask(np.vstack([front, mean]), ["min", "min"])[len(front) :]
         pool = np.flatnonzero(on_front) if on_front.any() else np.arange(open_.size)
-        choice = int(pool[np.argmax(std[pool].sum(axis=1))])
+        doubt = std[pool].sum(axis=1)
+        if doubt.max() <= 0:
+            # no information at all (e.g. every sample so far scored the same):
+            # argmax would walk the candidates in order; fill the space instead
+            return None, "expand"
+        choice = int(pool[np.argmax(doubt)])
         action = "explore"
     return choice, action
 
@@ -358,9 +360,12 @@ def sherlock(
         for _ in range(min(batch, budget - len(result.indices))):
             action = schedule[step % len(schedule)]
             step += 1
-            position, action = _acquire(
-                action, x, open_, mean, std, front, front_rows, bound, high, low, kappa
-            )
+            if np.any(high > low):
+                position, action = _acquire(
+                    action, x, open_, mean, std, front, front_rows, bound, high, low, kappa
+                )
+            else:  # every sample scored the same: the models know nothing yet
+                position, action = None, "expand"
             if position is None:  # expand: space filling
                 chosen = result.indices + [index for index, _ in picks]
                 choice = farthest_points(x, 1, rng, chosen=chosen)[0]

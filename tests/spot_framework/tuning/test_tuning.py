@@ -104,6 +104,19 @@ def test_sherlock_batches_are_distinct_proposals_scored_together():
     assert single.indices != run.indices  # later picks believe in the pending ones
 
 
+def test_sherlock_fills_the_space_while_every_sample_scores_the_same():
+    # a 6x6x6 grid where nothing has been found yet: all zero scores
+    grid = np.stack(np.meshgrid(*[np.arange(6.0)] * 3, indexing="ij"), axis=-1).reshape(-1, 3)
+    run = sherlock(grid, lambda i: [0.0, 0.0], ["max", "max"], 20, seed=0)
+    assert set(run.actions) == {"initial", "expand"}
+    picked = grid[run.indices]
+    gaps = np.linalg.norm(picked[:, None] - picked[None], axis=2)
+    np.fill_diagonal(gaps, np.inf)
+    # space filling keeps 20 picks at least 2 apart; walking the candidates in order
+    # (what argmax over an all-zero uncertainty did) puts picks next to each other
+    assert gaps.min() >= 2.0
+
+
 def test_tune_restarted_computes_no_sample_twice(tmp_path, monkeypatch):
     calls = []
     real = tune_module.evaluate_shared
