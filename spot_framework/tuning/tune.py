@@ -21,6 +21,7 @@ from typing import Any, get_args
 import numpy as np
 
 from spot_framework.datasets.base import open_dataset
+from spot_framework.datasets.cache import CachedSequence, FrameCache
 from spot_framework.errors import UsageError
 from spot_framework.methods import Method, space_grid
 from spot_framework.scoring.ap import average_precision
@@ -116,6 +117,12 @@ def _config_key(sequence: str, config: Mapping[str, Any]) -> str:
     return json.dumps([sequence, dict(config)], sort_keys=True)
 
 
+# a pool worker scores many jobs on the same sequences: open each once, and replay
+# its frames from memory (see spot_framework.datasets.cache)
+_WORKER_FRAMES = FrameCache()
+_WORKER_SEQUENCES: dict[tuple[str, str], CachedSequence] = {}
+
+
 def _evaluate_job(
     method_toml: str,
     configs: list[dict[str, Any]],
@@ -134,9 +141,18 @@ def _evaluate_job(
     reuse_freed_memory()
     cv2.setNumThreads(1)  # parallel jobs share the cores
     method = resolve(parse_method(tomllib.loads(method_toml)))
-    sequence = next((s for s in open_dataset(dataset).sequences() if s.name == sequence_name), None)
+    key = (dataset, sequence_name)
+    sequence = _WORKER_SEQUENCES.get(key)
     if sequence is None:
-        raise UsageError(f"dataset {dataset!r} has no sequence {sequence_name!r}")
+        opened = next(
+            (s for s in open_dataset(dataset).sequences() if s.name == sequence_name), None
+        )
+        if opened is None:
+            raise UsageError(f"dataset {dataset!r} has no sequence {sequence_name!r}")
+        sequence = _WORKER_FRAMES.wrap(opened, key)
+        if len(_WORKER_SEQUENCES) >= 4:
+            _WORKER_SEQUENCES.pop(next(iter(_WORKER_SEQUENCES)))
+        _WORKER_SEQUENCES[key] = sequence
     start = time.perf_counter()
     counts = evaluate_shared(method, configs, sequence, protocol=protocol)
     cost = (time.perf_counter() - start) / max(len(configs), 1)
@@ -169,6 +185,7 @@ class _Evaluator:
         self.jobs = jobs
         self.pool, self.inline, self.release = runner.make_executor(executor, jobs)
         self.toml = method.resolved_spec().to_toml()
+        self.frames = FrameCache()  # in process: each sequence rendered or read once
 
     def close(self) -> None:
         self.release()
@@ -186,9 +203,10 @@ class _Evaluator:
         size = self.BATCH if self.inline else min(self.BATCH, -(-len(pending) // self.jobs))
         batches = [pending[i : i + size] for i in range(0, len(pending), size)]
         if self.inline:
+            cached = self.frames.wrap(sequence, (dataset, name))
             for batch in batches:
                 start = time.perf_counter()
-                scores = evaluate_shared(self.method, batch, sequence, protocol=self.protocol)
+                scores = evaluate_shared(self.method, batch, cached, protocol=self.protocol)
                 cost = (time.perf_counter() - start) / len(batch)
                 self._log(name, batch, [(c.tp, c.fp, c.fn) for c in scores], cost)
             return

@@ -117,6 +117,25 @@ def test_sherlock_fills_the_space_while_every_sample_scores_the_same():
     assert gaps.min() >= 2.0
 
 
+def test_tune_reads_each_sequence_once_and_scores_as_without_the_cache(tmp_path, monkeypatch):
+    from spot_framework.datasets.synthetic import SquaresSequence
+
+    renders = []
+    real_render = SquaresSequence.render
+    monkeypatch.setattr(
+        SquaresSequence, "render", lambda self, i: renders.append(i) or real_render(self, i)
+    )
+    method = load_method("fd")
+    tune_module.tune_method(method, [SQUARES], strategy="random", budget="6", out=tmp_path, seed=1)
+    assert sorted(renders) == list(range(15))  # 6 configurations, one pass over 15 frames
+    rows = pd.read_csv(tmp_path / "samples.csv")
+    (sequence,) = open_dataset(SQUARES).sequences()
+    keys = [c for c in rows.columns if c.startswith(("background.", "denoiser."))]
+    configs = rows[keys].to_dict("records")
+    plain = [evaluate_shared(method, [c], sequence)[0] for c in configs]  # no cache
+    assert [[c.tp, c.fp, c.fn] for c in plain] == rows[["tp", "fp", "fn"]].values.tolist()
+
+
 def test_tune_restarted_computes_no_sample_twice(tmp_path, monkeypatch):
     calls = []
     real = tune_module.evaluate_shared

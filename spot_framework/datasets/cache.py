@@ -1,0 +1,90 @@
+"""Sequences whose frames are decoded (or rendered) once and replayed from memory.
+
+Tuning runs one sequence through a method many times, one configuration (or one
+batch) at a time. Reading its frames again each time costs as much as the method
+on the synthetic scenes (rendering is about half of a Spot configuration's time at
+512 px). :class:`FrameCache` keeps the frames of recently used sequences within a
+byte budget, and hands each consumer copies, so a stage that writes into its input
+cannot change what the next configuration sees.
+"""
+
+from __future__ import annotations
+
+from collections import OrderedDict
+from collections.abc import Iterator
+from typing import Any
+
+from spot_framework.datasets.base import Sequence
+from spot_framework.types import Frame
+
+DEFAULT_LIMIT = 1 << 30  # bytes of frames kept per process
+
+
+class CachedSequence:
+    """A sequence whose frames come from a :class:`FrameCache` after the first pass."""
+
+    def __init__(self, sequence: Sequence, cache: FrameCache, key: Any) -> None:
+        self._sequence = sequence
+        self._cache = cache
+        self._key = key
+
+    def __getattr__(self, name: str) -> Any:
+        return getattr(self._sequence, name)
+
+    @property
+    def name(self) -> str:
+        return self._sequence.name
+
+    @property
+    def num_frames(self) -> int:
+        return self._sequence.num_frames
+
+    def frames(self) -> Iterator[Frame]:
+        return self._cache.frames(self._key, self._sequence)
+
+
+class FrameCache:
+    """The frames of the sequences used last, up to ``limit`` bytes in all.
+
+    A sequence larger than the limit is never stored: it is read on every pass.
+    """
+
+    def __init__(self, limit: int = DEFAULT_LIMIT) -> None:
+        self.limit = limit
+        self._frames: OrderedDict[Any, list[Frame]] = OrderedDict()
+        self._too_large: set[Any] = set()
+        self.passes = 0  # first passes over a sequence (decoded, not replayed)
+
+    def wrap(self, sequence: Sequence, key: Any) -> CachedSequence:
+        return CachedSequence(sequence, self, key)
+
+    @property
+    def nbytes(self) -> int:
+        return sum(f.image.nbytes for frames in self._frames.values() for f in frames)
+
+    def frames(self, key: Any, sequence: Sequence) -> Iterator[Frame]:
+        stored = self._frames.get(key)
+        if stored is not None:
+            self._frames.move_to_end(key)
+            for frame in stored:
+                yield Frame(frame.index, frame.image.copy(), frame.timestamp)
+            return
+        self.passes += 1
+        if key in self._too_large:
+            yield from sequence.frames()
+            return
+        kept: list[Frame] | None = []
+        size = 0
+        for frame in sequence.frames():
+            if kept is not None:
+                size += frame.image.nbytes
+                if size > self.limit:
+                    kept = None
+                    self._too_large.add(key)
+                else:
+                    kept.append(Frame(frame.index, frame.image.copy(), frame.timestamp))
+            yield frame
+        if kept is not None:  # a complete pass: keep it, dropping the oldest to fit
+            self._frames[key] = kept
+            while self.nbytes > self.limit and len(self._frames) > 1:
+                self._frames.popitem(last=False)
