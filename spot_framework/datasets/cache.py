@@ -1,11 +1,13 @@
 """Sequences whose frames are decoded (or rendered) once and replayed from memory.
 
 Tuning runs one sequence through a method many times, one configuration (or one
-batch) at a time. Reading its frames again each time costs as much as the method
-on the synthetic scenes (rendering is about half of a Spot configuration's time at
-512 px). :class:`FrameCache` keeps the frames of recently used sequences within a
-byte budget, and hands each consumer copies, so a stage that writes into its input
-cannot change what the next configuration sees.
+batch) at a time. Reading the frames again every time is a large share of the cost:
+rendering a 512 px synthetic frame takes 13-15 ms, against 20-35 ms for one Spot
+configuration on it. :class:`FrameCache` keeps the frames of the sequences used
+last within a byte budget (1 GiB per process; the environment variable
+``SPOT_FRAMEWORK_FRAME_CACHE_MB`` sets it, 0 turns the cache off) and hands every
+consumer copies, so that a stage writing into its input cannot change what the
+next configuration sees.
 """
 
 from __future__ import annotations
@@ -15,9 +17,28 @@ from collections.abc import Iterator
 from typing import Any
 
 from spot_framework.datasets.base import Sequence
+from spot_framework.errors import UsageError
 from spot_framework.types import Frame
 
-DEFAULT_LIMIT = 1 << 30  # bytes of frames kept per process
+DEFAULT_LIMIT_MB = 1024  # frames kept per process; SPOT_FRAMEWORK_FRAME_CACHE_MB overrides
+
+
+def default_limit() -> int:
+    """Bytes: ``SPOT_FRAMEWORK_FRAME_CACHE_MB`` (0 turns the cache off), else 1 GiB."""
+    import os
+
+    text = os.environ.get("SPOT_FRAMEWORK_FRAME_CACHE_MB", "").strip()
+    if not text:
+        return DEFAULT_LIMIT_MB << 20
+    try:
+        megabytes = float(text)
+    except ValueError:
+        raise UsageError(
+            f"SPOT_FRAMEWORK_FRAME_CACHE_MB={text!r}: give a number of megabytes (0: off)"
+        ) from None
+    if megabytes < 0:
+        raise UsageError(f"SPOT_FRAMEWORK_FRAME_CACHE_MB={text!r}: must be >= 0")
+    return int(megabytes * (1 << 20))
 
 
 class CachedSequence:
@@ -49,8 +70,8 @@ class FrameCache:
     A sequence larger than the limit is never stored: it is read on every pass.
     """
 
-    def __init__(self, limit: int = DEFAULT_LIMIT) -> None:
-        self.limit = limit
+    def __init__(self, limit: int | None = None) -> None:
+        self.limit = default_limit() if limit is None else limit
         self._frames: OrderedDict[Any, list[Frame]] = OrderedDict()
         self._too_large: set[Any] = set()
         self.passes = 0  # first passes over a sequence (decoded, not replayed)

@@ -119,7 +119,7 @@ def _config_key(sequence: str, config: Mapping[str, Any]) -> str:
 
 # a pool worker scores many jobs on the same sequences: open each once, and replay
 # its frames from memory (see spot_framework.datasets.cache)
-_WORKER_FRAMES = FrameCache()
+_WORKER_FRAMES: list[FrameCache] = []  # made at the first job (reads the environment)
 _WORKER_SEQUENCES: dict[tuple[str, str], CachedSequence] = {}
 
 
@@ -149,7 +149,9 @@ def _evaluate_job(
         )
         if opened is None:
             raise UsageError(f"dataset {dataset!r} has no sequence {sequence_name!r}")
-        sequence = _WORKER_FRAMES.wrap(opened, key)
+        if not _WORKER_FRAMES:
+            _WORKER_FRAMES.append(FrameCache())
+        sequence = _WORKER_FRAMES[0].wrap(opened, key)
         if len(_WORKER_SEQUENCES) >= 4:
             _WORKER_SEQUENCES.pop(next(iter(_WORKER_SEQUENCES)))
         _WORKER_SEQUENCES[key] = sequence

@@ -83,3 +83,23 @@ def test_the_least_recently_used_sequence_leaves_first():
     images(cache.wrap(b, "b").frames())
     images(cache.wrap(a, "a").frames())
     assert (a.reads, b.reads) == (2, 1)
+
+
+def test_the_limit_comes_from_the_environment(monkeypatch):
+    import pytest
+
+    from spot_framework.errors import UsageError
+
+    monkeypatch.setenv("SPOT_FRAMEWORK_FRAME_CACHE_MB", "0")
+    sequence = Counting()
+    cached = FrameCache().wrap(sequence, "a")
+    images(cached.frames())
+    images(cached.frames())
+    assert sequence.reads == 2  # off
+    monkeypatch.setenv("SPOT_FRAMEWORK_FRAME_CACHE_MB", "2.5")
+    assert FrameCache().limit == int(2.5 * 2**20)
+    monkeypatch.delenv("SPOT_FRAMEWORK_FRAME_CACHE_MB")
+    assert FrameCache().limit == 2**30
+    monkeypatch.setenv("SPOT_FRAMEWORK_FRAME_CACHE_MB", "lots")
+    with pytest.raises(UsageError, match="SPOT_FRAMEWORK_FRAME_CACHE_MB='lots'"):
+        FrameCache()
