@@ -30,6 +30,7 @@ from spot_framework._pool import worker_context
 from spot_framework.allocator import reuse_freed_memory
 from spot_framework.bench import CellResult, TrackCollector, run_cell
 from spot_framework.datasets.base import open_dataset
+from spot_framework.datasets.cache import SequenceCache, open_sequence
 from spot_framework.datasets.mot import write_mot_file
 from spot_framework.errors import UsageError
 from spot_framework.methods import Method, parse_method, resolve
@@ -85,6 +86,9 @@ class CellSpec:
     preview: bool = False
     threads: int | None = None
     """OpenCV threads in the job (1 when several jobs share the cores)."""
+    reuse_frames: bool = False
+    """Keep the sequence and its frames in this process for the next cells on it (set
+    by :func:`run_cells` for in-process runs and pool workers, which end with the run)."""
 
     @property
     def tracks_path(self) -> Path:
@@ -99,6 +103,10 @@ class CellSpec:
     @property
     def result_path(self) -> Path:
         return Path(self.out) / "cells" / f"{self.key}.json"
+
+    @property
+    def sequence_key(self) -> str:
+        return f"{self.dataset}\0{self.sequence}"
 
 
 def cell_key(
@@ -171,15 +179,20 @@ def execute_cell(cell: CellSpec, progress: Any = None) -> dict[str, Any]:
         cv2.setNumThreads(threads)
 
 
+# sequences opened by this process's cells, with their frames (see CellSpec.reuse_frames)
+_SEQUENCES: list[SequenceCache] = []
+
+
 def _execute(cell: CellSpec, progress: Any) -> dict[str, Any]:
     from spot_framework.recording import McapRecorder, PreviewWriter
 
     method = resolve(parse_method(tomllib.loads(cell.method_toml)))
-    sequence = next(
-        (s for s in open_dataset(cell.dataset).sequences() if s.name == cell.sequence), None
-    )
-    if sequence is None:
-        raise UsageError(f"dataset {cell.dataset!r} has no sequence {cell.sequence!r}")
+    if cell.reuse_frames:
+        if not _SEQUENCES:
+            _SEQUENCES.append(SequenceCache())
+        sequence: Any = _SEQUENCES[0].get(cell.dataset, cell.sequence)
+    else:
+        sequence = open_sequence(cell.dataset, cell.sequence)
     collector = TrackCollector()
     observers: list[Any] = []
     base = Path(cell.out)
@@ -352,9 +365,12 @@ def run_cells(
                 if events.on_cell_start:
                     events.on_cell_start(cell)
                 local = _LocalProgress(events.on_frame)
-                rows[cell.key] = _guarded(dataclasses.replace(cell, threads=threads), local)
+                job = dataclasses.replace(cell, threads=threads, reuse_frames=True)
+                rows[cell.key] = _guarded(job, local)
                 if events.on_cell_done:
                     events.on_cell_done(cell, rows[cell.key], False)
+        elif executor == "process":
+            _run_on_pool(pool, todo, rows, jobs, threads or 1, progress, events)
         else:
             # parallel jobs share the cores: one OpenCV thread each unless told
             job_progress = progress if isinstance(progress, DaskProgress) else None
@@ -380,7 +396,51 @@ def run_cells(
         _drain(progress, events.on_frame)  # the last updates, before the client closes
     finally:
         release()
+        _SEQUENCES.clear()  # frames are kept for one run only: files may change after it
     return [rows[c.key] for c in cells if c.key in rows]
+
+
+def _run_on_pool(
+    pool: futures.Executor,
+    todo: list[CellSpec],
+    rows: dict[str, dict[str, Any]],
+    jobs: int,
+    threads: int,
+    progress: Any,
+    events: RunEvents,
+) -> None:
+    """Cells on a process pool, at most one per worker at a time.
+
+    A worker that finishes a cell is the one that takes the next submission, so the
+    next cell is chosen on the same sequence when there is one: the worker still
+    holds that sequence's frames. The first cells go to distinct sequences.
+    """
+    waiting = list(todo)
+    running: dict[futures.Future[Any], CellSpec] = {}
+
+    def submit(previous: str | None) -> None:
+        busy = {c.sequence_key for c in running.values()}
+        same = [c for c in waiting if c.sequence_key == previous]
+        fresh = [c for c in waiting if c.sequence_key not in busy]
+        cell = (same or fresh or waiting)[0]
+        waiting.remove(cell)
+        job = dataclasses.replace(cell, threads=threads, reuse_frames=True)
+        running[pool.submit(_guarded, job, None)] = cell
+        if events.on_cell_start:
+            events.on_cell_start(cell)
+
+    while waiting and len(running) < jobs:
+        submit(None)
+    while running:
+        done, _ = futures.wait(list(running), timeout=0.2, return_when=futures.FIRST_COMPLETED)
+        _drain(progress, events.on_frame)
+        for future in done:
+            cell = running.pop(future)
+            rows[cell.key] = future.result()
+            if events.on_cell_done:
+                events.on_cell_done(cell, rows[cell.key], False)
+            if waiting:
+                submit(cell.sequence_key)
 
 
 class DaskProgress:

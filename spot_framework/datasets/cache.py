@@ -109,3 +109,38 @@ class FrameCache:
             self._frames[key] = kept
             while self.nbytes > self.limit and len(self._frames) > 1:
                 self._frames.popitem(last=False)
+
+
+def open_sequence(dataset: str, name: str) -> Sequence:
+    """The sequence ``name`` of the dataset spec ``dataset``; a clear error if absent."""
+    from spot_framework.datasets.base import open_dataset
+
+    opened = next((s for s in open_dataset(dataset).sequences() if s.name == name), None)
+    if opened is None:
+        raise UsageError(f"dataset {dataset!r} has no sequence {name!r}")
+    return opened
+
+
+class SequenceCache:
+    """Sequences opened once by (dataset spec, name), their frames in a :class:`FrameCache`.
+
+    For one run: a file changed on disk while it lives is not seen. Keep one per run
+    (or per pool worker, which lives as long as its run), never across runs.
+    """
+
+    def __init__(self, frames: FrameCache | None = None, keep: int = 8) -> None:
+        self.frames = frames or FrameCache()
+        self.keep = keep
+        self._opened: OrderedDict[tuple[str, str], CachedSequence] = OrderedDict()
+
+    def get(self, dataset: str, name: str) -> CachedSequence:
+        """The sequence ``name`` of ``dataset`` (opened at the first request)."""
+        key = (dataset, name)
+        sequence = self._opened.get(key)
+        if sequence is None:
+            sequence = self.frames.wrap(open_sequence(dataset, name), key)
+            self._opened[key] = sequence
+            while len(self._opened) > self.keep:
+                self._opened.popitem(last=False)
+        self._opened.move_to_end(key)
+        return sequence

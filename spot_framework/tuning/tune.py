@@ -21,7 +21,7 @@ from typing import Any, get_args
 import numpy as np
 
 from spot_framework.datasets.base import open_dataset
-from spot_framework.datasets.cache import CachedSequence, FrameCache
+from spot_framework.datasets.cache import FrameCache, SequenceCache, open_sequence
 from spot_framework.errors import UsageError
 from spot_framework.methods import Method, space_grid
 from spot_framework.scoring.ap import average_precision
@@ -117,10 +117,9 @@ def _config_key(sequence: str, config: Mapping[str, Any]) -> str:
     return json.dumps([sequence, dict(config)], sort_keys=True)
 
 
-# a pool worker scores many jobs on the same sequences: open each once, and replay
-# its frames from memory (see spot_framework.datasets.cache)
-_WORKER_FRAMES: list[FrameCache] = []  # made at the first job (reads the environment)
-_WORKER_SEQUENCES: dict[tuple[str, str], CachedSequence] = {}
+# a pool worker scores many jobs on the same sequences: open each once and replay its
+# frames from memory (a pool lives for one tune; Dask workers outlive it, and do not)
+_WORKER_SEQUENCES: list[SequenceCache] = []
 
 
 def _evaluate_job(
@@ -129,8 +128,13 @@ def _evaluate_job(
     dataset: str,
     sequence_name: str,
     protocol: str,
+    reuse: bool = False,
 ) -> tuple[list[tuple[int, int, int]], float]:
-    """One batch of configurations on one sequence, in a pool or cluster worker."""
+    """One batch of configurations on one sequence, in a pool or cluster worker.
+
+    ``reuse``: keep the sequence and its frames in this worker for the next jobs
+    (pool workers, which end with the tune).
+    """
     import tomllib
 
     import cv2
@@ -141,20 +145,12 @@ def _evaluate_job(
     reuse_freed_memory()
     cv2.setNumThreads(1)  # parallel jobs share the cores
     method = resolve(parse_method(tomllib.loads(method_toml)))
-    key = (dataset, sequence_name)
-    sequence = _WORKER_SEQUENCES.get(key)
-    if sequence is None:
-        opened = next(
-            (s for s in open_dataset(dataset).sequences() if s.name == sequence_name), None
-        )
-        if opened is None:
-            raise UsageError(f"dataset {dataset!r} has no sequence {sequence_name!r}")
-        if not _WORKER_FRAMES:
-            _WORKER_FRAMES.append(FrameCache())
-        sequence = _WORKER_FRAMES[0].wrap(opened, key)
-        if len(_WORKER_SEQUENCES) >= 4:
-            _WORKER_SEQUENCES.pop(next(iter(_WORKER_SEQUENCES)))
-        _WORKER_SEQUENCES[key] = sequence
+    if reuse:
+        if not _WORKER_SEQUENCES:
+            _WORKER_SEQUENCES.append(SequenceCache())
+        sequence: Any = _WORKER_SEQUENCES[0].get(dataset, sequence_name)
+    else:
+        sequence = open_sequence(dataset, sequence_name)
     start = time.perf_counter()
     counts = evaluate_shared(method, configs, sequence, protocol=protocol)
     cost = (time.perf_counter() - start) / max(len(configs), 1)
@@ -186,6 +182,7 @@ class _Evaluator:
         self.total = total
         self.jobs = jobs
         self.pool, self.inline, self.release = runner.make_executor(executor, jobs)
+        self.reuse = not executor.startswith("dask://")  # pool workers end with the tune
         self.toml = method.resolved_spec().to_toml()
         self.frames = FrameCache()  # in process: each sequence rendered or read once
 
@@ -215,7 +212,9 @@ class _Evaluator:
         from concurrent import futures
 
         submitted = {
-            self.pool.submit(_evaluate_job, self.toml, batch, dataset, name, self.protocol): batch
+            self.pool.submit(
+                _evaluate_job, self.toml, batch, dataset, name, self.protocol, self.reuse
+            ): batch
             for batch in batches
         }
         for future in futures.as_completed(submitted):

@@ -59,6 +59,63 @@ def stable(rows):
     return sorted(tuple(r[k] for k in STABLE) for r in rows)
 
 
+def test_a_run_reads_each_sequence_once_and_forgets_it_after(tmp_path, monkeypatch):
+    from spot_framework.datasets.synthetic import SquaresSequence
+
+    renders = []
+    real = SquaresSequence.render
+    monkeypatch.setattr(
+        SquaresSequence, "render", lambda self, i: renders.append(i) or real(self, i)
+    )
+    other = "synthetic-squares:frames=20,size=64,squares=2,contrast=30,seed=4"
+    cells = plan(
+        tmp_path / "a",
+        methods=("fd", "fd:background.threshold=20", "mog2"),
+        datasets=(SQUARES, other),
+    )
+    rows = runner.run_cells(cells)
+    assert len(renders) == 2 * 20  # 6 cells, 2 sequences, each rendered once
+    assert runner._SEQUENCES == []  # nothing kept for a later run
+    fresh = [
+        runner.execute_cell(c)
+        for c in plan(
+            tmp_path / "b",
+            methods=("fd", "fd:background.threshold=20", "mog2"),
+            datasets=(SQUARES, other),
+        )
+    ]
+    assert stable(rows) == stable(fresh)  # reading every cell afresh gives the same rows
+    assert len(renders) == 2 * 20 + 6 * 20
+
+
+def test_a_pool_worker_takes_the_next_cell_on_its_sequence(tmp_path, monkeypatch):
+    import threading
+    from concurrent import futures
+
+    ran: list[tuple[str, str]] = []
+
+    def fake(cell, progress=None):
+        time.sleep(0.02 if cell.sequence_key.endswith("squares-0") else 0.5)
+        ran.append((threading.current_thread().name, cell.sequence))
+        return {"key": cell.key}
+
+    monkeypatch.setattr(runner, "_guarded", fake)
+    other = "synthetic-squares:frames=20,size=64,squares=2,contrast=30,seed=4"
+    cells = plan(tmp_path, datasets=(SQUARES, other))  # a1 a2 b1 b2
+    assert [c.sequence for c in cells] == ["squares-0", "squares-0", "squares-4", "squares-4"]
+    rows: dict = {}
+    started: list[str] = []
+    events = runner.RunEvents(on_cell_start=lambda cell: started.append(cell.sequence))
+    with futures.ThreadPoolExecutor(2) as pool:
+        runner._run_on_pool(pool, cells, rows, 2, 1, None, events)
+    assert len(rows) == 4
+    assert started[:2] == ["squares-0", "squares-4"]  # one per sequence to start with
+    first, second = ran[0], ran[1]
+    # the worker that finished the short squares-0 cell took the other squares-0 cell
+    assert first[1] == second[1] == "squares-0" and first[0] == second[0]
+    assert {seq for _, seq in ran[2:]} == {"squares-4"}
+
+
 def test_rerun_skips_every_cell(tmp_path):
     cells = plan(tmp_path)
     first = runner.run_cells(cells)
