@@ -2,7 +2,7 @@
 
 Run:  .venv/bin/python benchmarks/bench_dse.py [--seeds 10] [--strategies random,sherlock]
       [--surrogate rbf+rf] [--transform rank] [--kappa 2] [--schedule exploit,spread,...]
-      [--initial N] [--batch B] [--first-seed 0] [--curves FILE]
+      [--initial N] [--batch B] [--margin M] [--first-seed 0] [--curves FILE]
       .venv/bin/python benchmarks/bench_dse.py --overhead-on spot --seeds 40
 
 Without options, sherlock runs with the explorer's defaults (those of spot-bench tune).
@@ -42,6 +42,9 @@ def main() -> None:
     parser.add_argument("--schedule", default=None, help="comma-separated sherlock actions")
     parser.add_argument("--initial", type=int, default=None)
     parser.add_argument("--batch", type=int, default=None, help="sherlock: proposals per step")
+    parser.add_argument(
+        "--margin", type=float, default=None, help="sherlock: hypervolume bound past the worst"
+    )
     parser.add_argument("--transform", default=None, help="sherlock: scale or rank")
     parser.add_argument("--kappa", type=float, default=None, help="sherlock: optimism")
     parser.add_argument(
@@ -83,6 +86,8 @@ def main() -> None:
                     extra["initial"] = args.initial
                 if args.batch:
                     extra["batch"] = args.batch
+                if args.margin is not None:
+                    extra["margin"] = args.margin
                 if args.transform:
                     extra["transform"] = args.transform
                 if args.kappa is not None:
