@@ -370,29 +370,15 @@ def run_cells(
                 if events.on_cell_done:
                     events.on_cell_done(cell, rows[cell.key], False)
         elif executor == "process":
-            _run_on_pool(pool, todo, rows, jobs, threads or 1, progress, events)
+            # one OpenCV thread per job unless told; a worker keeps its sequence's
+            # frames for its next cells (the pool ends with the run)
+            pooled = {"threads": threads or 1, "reuse_frames": True}
+            _run_parallel(pool, todo, rows, jobs, pooled, None, progress, events)
         else:
-            # parallel jobs share the cores: one OpenCV thread each unless told
+            # Dask workers outlive the run: no frames kept; every cell submitted at once
             job_progress = progress if isinstance(progress, DaskProgress) else None
-            pending = {
-                pool.submit(
-                    _guarded, dataclasses.replace(cell, threads=threads or 1), job_progress
-                ): cell
-                for cell in todo
-            }
-            for cell in todo:
-                if events.on_cell_start:
-                    events.on_cell_start(cell)
-            while pending:
-                done, _ = futures.wait(
-                    list(pending), timeout=0.2, return_when=futures.FIRST_COMPLETED
-                )
-                _drain(progress, events.on_frame)
-                for future in done:
-                    cell = pending.pop(future)
-                    rows[cell.key] = future.result()
-                    if events.on_cell_done:
-                        events.on_cell_done(cell, rows[cell.key], False)
+            remote = {"threads": threads or 1}
+            _run_parallel(pool, todo, rows, len(todo), remote, job_progress, progress, events)
         _drain(progress, events.on_frame)  # the last updates, before the client closes
     finally:
         release()
@@ -400,20 +386,22 @@ def run_cells(
     return [rows[c.key] for c in cells if c.key in rows]
 
 
-def _run_on_pool(
+def _run_parallel(
     pool: futures.Executor,
     todo: list[CellSpec],
     rows: dict[str, dict[str, Any]],
-    jobs: int,
-    threads: int,
+    window: int,
+    settings: dict[str, Any],
+    job_progress: Any,
     progress: Any,
     events: RunEvents,
 ) -> None:
-    """Cells on a process pool, at most one per worker at a time.
+    """Cells on an executor, at most ``window`` in flight (``settings``: CellSpec fields).
 
-    A worker that finishes a cell is the one that takes the next submission, so the
-    next cell is chosen on the same sequence when there is one: the worker still
-    holds that sequence's frames. The first cells go to distinct sequences.
+    With a window of one cell per pool worker, the worker that finishes a cell is the
+    one that takes the next submission, so the next cell is chosen on the same
+    sequence when there is one: the worker still holds that sequence's frames. The
+    first cells go to distinct sequences.
     """
     waiting = list(todo)
     running: dict[futures.Future[Any], CellSpec] = {}
@@ -424,12 +412,12 @@ def _run_on_pool(
         fresh = [c for c in waiting if c.sequence_key not in busy]
         cell = (same or fresh or waiting)[0]
         waiting.remove(cell)
-        job = dataclasses.replace(cell, threads=threads, reuse_frames=True)
-        running[pool.submit(_guarded, job, None)] = cell
+        job = dataclasses.replace(cell, **settings)
+        running[pool.submit(_guarded, job, job_progress)] = cell
         if events.on_cell_start:
             events.on_cell_start(cell)
 
-    while waiting and len(running) < jobs:
+    while waiting and len(running) < window:
         submit(None)
     while running:
         done, _ = futures.wait(list(running), timeout=0.2, return_when=futures.FIRST_COMPLETED)

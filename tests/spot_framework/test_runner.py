@@ -107,7 +107,7 @@ def test_a_pool_worker_takes_the_next_cell_on_its_sequence(tmp_path, monkeypatch
     started: list[str] = []
     events = runner.RunEvents(on_cell_start=lambda cell: started.append(cell.sequence))
     with futures.ThreadPoolExecutor(2) as pool:
-        runner._run_on_pool(pool, cells, rows, 2, 1, None, events)
+        runner._run_parallel(pool, cells, rows, 2, {"threads": 1}, None, None, events)
     assert len(rows) == 4
     assert started[:2] == ["squares-0", "squares-4"]  # one per sequence to start with
     first, second = ran[0], ran[1]
