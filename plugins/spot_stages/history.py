@@ -149,35 +149,42 @@ class History:
         # Algorithms 4.5.1 and 4.5.2: the newest stable pair fills the background first
         background = np.zeros(image.shape, dtype=np.uint8)
         has_value = np.zeros(image.shape, dtype=bool)
+        fill = np.empty(image.shape, dtype=bool)
         for i in range(pairs, 0, -1):  # newest pair first
             changed = cv2.absdiff(quantized[i], quantized[i - 1]) > 1
             changes += changed
             difference: np.ndarray = cv2.absdiff(window[i], window[i - 1])
-            difference[~changed] = 0  # D_i[M_i] <- 0 where the pair is stable
+            # D_i[M_i] <- 0 where the pair is stable (in place, no masked indexing)
+            np.multiply(difference, changed, out=difference)
             np.add(dissimilarity, difference, out=dissimilarity)
-            fill = ~changed & ~has_value
+            np.logical_or(changed, has_value, out=fill)  # fill: stable, and no value yet
+            np.logical_not(fill, out=fill)
             np.copyto(background, window[i - 1], where=fill)  # I_ij <- H'_i[M_ij], older
             has_value |= fill
         weights = changes if c.weights == "changes" else (pairs - changes).astype(np.uint8)
-        mean_change = dissimilarity.astype(np.float32) / pairs  # D_t <- D_t / n
 
         # Algorithms 4.6 and 4.6.1: zero what moved in every pair, then subtract
         always = weights >= pairs
         subtracted = cv2.absdiff(image, background)  # |P'_t - U'_t| ...
-        subtracted[always | ~has_value] = 0  # ... is 0 where both are zeroed or U has no value
+        # ... is 0 where both are zeroed or U has no value (in place, no masked indexing)
+        np.greater(has_value, always, out=fill)  # has a value and not always moving
+        np.multiply(subtracted, fill, out=subtracted)
 
         # Algorithm 4.7: three-level rule
         x = 255.0 / 3.0
-        low, high = np.floor(x), np.floor(2 * x)
+        low, high = int(np.floor(x)), int(np.floor(2 * x))
         third = (pairs) // 3
 
-        def levels(values: np.ndarray) -> np.ndarray:
-            # 1 (low, <= floor(x)), 2 (medium), 3 (high, >= floor(2x))
-            level: np.ndarray = (values > low).view(np.uint8) + (values >= high).view(np.uint8)
+        def levels(values: np.ndarray, scale: int = 1) -> np.ndarray:
+            # 1 (low, <= floor(x)), 2 (medium), 3 (high, >= floor(2x)), of values / scale
+            level: np.ndarray = (values > low * scale).view(np.uint8)
+            level += (values >= high * scale).view(np.uint8)
             return level + 1
 
         a_level = levels(subtracted)
-        d_level = levels(mean_change)
+        # the mean change D_t / n against the levels, as D_t against n times them: the
+        # same comparisons (D_t and n are integers), without a float image
+        d_level = levels(dissimilarity, pairs)
         w_low = weights <= third
         w_medium = (weights > third) & (weights < pairs)
         moving = (w_medium & (a_level >= d_level)) | (w_low & (a_level > d_level))

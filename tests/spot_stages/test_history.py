@@ -84,3 +84,51 @@ def test_literal_weights_are_an_option(texture):
     literal = run(History(HistoryConfig(h=6, weights="stable")), frames)[-1]
     # counting stable pairs makes a still scene "pseudo-motion everywhere": all zeroed
     assert literal.ready and not literal.mask.any()
+
+
+def _plain(window, s, weights):
+    """Algorithms 4.2-4.7 written plainly (float mean change, boolean masks)."""
+    table = np.floor(np.arange(256) * s / 255.0).astype(np.uint8)
+    q = [table[f] for f in window]
+    pairs = len(window) - 1
+    changes = np.zeros(window[0].shape, np.int64)
+    dissimilarity = np.zeros(window[0].shape, np.int64)
+    background = np.zeros(window[0].shape, np.int64)
+    has_value = np.zeros(window[0].shape, bool)
+    for i in range(pairs, 0, -1):
+        changed = np.abs(q[i].astype(int) - q[i - 1]) > 1
+        changes += changed
+        dissimilarity += np.where(changed, np.abs(window[i].astype(int) - window[i - 1]), 0)
+        fill = ~changed & ~has_value
+        background[fill] = window[i - 1][fill]
+        has_value |= fill
+    w = changes if weights == "changes" else pairs - changes
+    mean = dissimilarity / pairs
+    subtracted = np.abs(window[-1].astype(int) - background)
+    subtracted[(w >= pairs) | ~has_value] = 0
+
+    def level(v):
+        return 1 + (v > np.floor(255 / 3)) + (v >= np.floor(2 * 255 / 3))
+
+    a, d = level(subtracted), level(mean)
+    third = pairs // 3
+    return (((w > third) & (w < pairs)) & (a >= d)) | ((w <= third) & (a > d))
+
+
+def test_the_stage_equals_the_plain_algorithm_on_random_windows():
+    rng = np.random.default_rng(3)
+    for h, s, weights in (
+        (3, 10, "changes"),
+        (6, 40, "changes"),
+        (8, 255, "stable"),
+        (9, 2, "changes"),
+    ):
+        stage = History(HistoryConfig(h=h, s=s, weights=weights))
+        # coarse noise plus a few saturated blocks: every level and weight occurs
+        frames = [rng.integers(0, 256, (24, 32), dtype=np.uint8) for _ in range(h + 2)]
+        for f in frames[::2]:
+            f[4:12, 4:12] = 255
+        results = run(stage, frames)
+        for t in range(h - 1, len(frames)):
+            expected = _plain(frames[t - h + 1 : t + 1], s, weights)
+            np.testing.assert_array_equal(results[t].mask, expected)
