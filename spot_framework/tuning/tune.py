@@ -446,14 +446,18 @@ def tune_method(
     chosen = parse_budget(budget, size)
     columns = ["key", "sequence", *keys, "precision", "recall", "f1", "tp", "fp", "fn", "seconds"]
     log = SampleLog(out / "samples.csv", columns)
+    batch = batch if batch is not None else jobs
     summary: dict[str, Any] = {
         "method": method.name,
         "strategy": strategy,
         "space": size,
         "budget": chosen,
+        "seed": seed,
         "objectives": dict(zip(objectives, directions, strict=True)),
         "sequences": {},
     }
+    if strategy == "sherlock":
+        summary["batch"] = batch  # the samples depend on it: what repeats this run
     transfer_rows: list[dict[str, Any]] = []
     evaluator = _Evaluator(
         method,
@@ -494,7 +498,7 @@ def tune_method(
                         surrogate,
                         patience,
                         None if evaluator.inline else prefetch,
-                        batch if batch is not None else jobs,
+                        batch,
                     )
                     indices = run.indices
                 rows = [log.rows[_config_key(name, configs[i])] for i in indices]

@@ -206,6 +206,9 @@ def test_tune_on_a_pool_equals_in_process(tmp_path, strategy):
             method, [SQUARES], strategy=strategy, budget="8", out=tmp_path / name, seed=3, **extra
         )
     assert runs["local"]["sequences"] == runs["pool"]["sequences"]
+    if strategy == "sherlock":  # what the samples depend on is in the summary
+        assert runs["local"]["batch"] == runs["pool"]["batch"] == 2
+        assert runs["pool"]["seed"] == 3
     assert _samples(tmp_path / "local" / "samples.csv") == _samples(
         tmp_path / "pool" / "samples.csv"
     )
