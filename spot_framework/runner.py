@@ -30,7 +30,7 @@ from spot_framework._pool import worker_context
 from spot_framework.allocator import reuse_freed_memory
 from spot_framework.bench import CellResult, TrackCollector, run_cell
 from spot_framework.datasets.base import open_dataset
-from spot_framework.datasets.cache import SequenceCache, open_sequence
+from spot_framework.datasets.cache import default_limit, forget_sequences, sequence_for
 from spot_framework.datasets.mot import write_mot_file
 from spot_framework.errors import UsageError
 from spot_framework.methods import Method, parse_method, resolve
@@ -179,20 +179,11 @@ def execute_cell(cell: CellSpec, progress: Any = None) -> dict[str, Any]:
         cv2.setNumThreads(threads)
 
 
-# sequences opened by this process's cells, with their frames (see CellSpec.reuse_frames)
-_SEQUENCES: list[SequenceCache] = []
-
-
 def _execute(cell: CellSpec, progress: Any) -> dict[str, Any]:
     from spot_framework.recording import McapRecorder, PreviewWriter
 
     method = resolve(parse_method(tomllib.loads(cell.method_toml)))
-    if cell.reuse_frames:
-        if not _SEQUENCES:
-            _SEQUENCES.append(SequenceCache())
-        sequence: Any = _SEQUENCES[0].get(cell.dataset, cell.sequence)
-    else:
-        sequence = open_sequence(cell.dataset, cell.sequence)
+    sequence = sequence_for(cell.dataset, cell.sequence, reuse=cell.reuse_frames)
     collector = TrackCollector()
     observers: list[Any] = []
     base = Path(cell.out)
@@ -344,6 +335,7 @@ def run_cells(
     at a time in this process, one per worker when they run in parallel.
     """
     events = events or RunEvents()
+    default_limit()  # a bad SPOT_FRAMEWORK_FRAME_CACHE_MB is a usage error, not failed cells
     out = Path(cells[0].out) if cells else Path(".")
     finished = {} if force else load_finished(out)
     rows: dict[str, dict[str, Any]] = {}
@@ -382,7 +374,7 @@ def run_cells(
         _drain(progress, events.on_frame)  # the last updates, before the client closes
     finally:
         release()
-        _SEQUENCES.clear()  # frames are kept for one run only: files may change after it
+        forget_sequences()  # frames are kept for one run only: files may change after it
     return [rows[c.key] for c in cells if c.key in rows]
 
 

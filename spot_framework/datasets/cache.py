@@ -144,3 +144,22 @@ class SequenceCache:
                 self._opened.popitem(last=False)
         self._opened.move_to_end(key)
         return sequence
+
+
+_PROCESS: list[SequenceCache] = []  # this process's, made at the first request
+
+
+def sequence_for(dataset: str, name: str, *, reuse: bool) -> Any:
+    """The sequence to run a job on: from this process's :class:`SequenceCache` when
+    ``reuse`` (the process ends with the run, or :func:`forget_sequences` is called
+    when it does), else opened afresh."""
+    if not reuse:
+        return open_sequence(dataset, name)
+    if not _PROCESS:
+        _PROCESS.append(SequenceCache())
+    return _PROCESS[0].get(dataset, name)
+
+
+def forget_sequences() -> None:
+    """Drop this process's sequences and frames (the end of a run)."""
+    _PROCESS.clear()

@@ -21,7 +21,7 @@ from typing import Any, get_args
 import numpy as np
 
 from spot_framework.datasets.base import open_dataset
-from spot_framework.datasets.cache import FrameCache, SequenceCache, open_sequence
+from spot_framework.datasets.cache import FrameCache, sequence_for
 from spot_framework.errors import UsageError
 from spot_framework.methods import Method, space_grid
 from spot_framework.scoring.ap import average_precision
@@ -117,11 +117,6 @@ def _config_key(sequence: str, config: Mapping[str, Any]) -> str:
     return json.dumps([sequence, dict(config)], sort_keys=True)
 
 
-# a pool worker scores many jobs on the same sequences: open each once and replay its
-# frames from memory (a pool lives for one tune; Dask workers outlive it, and do not)
-_WORKER_SEQUENCES: list[SequenceCache] = []
-
-
 def _evaluate_job(
     method_toml: str,
     configs: list[dict[str, Any]],
@@ -145,12 +140,9 @@ def _evaluate_job(
     reuse_freed_memory()
     cv2.setNumThreads(1)  # parallel jobs share the cores
     method = resolve(parse_method(tomllib.loads(method_toml)))
-    if reuse:
-        if not _WORKER_SEQUENCES:
-            _WORKER_SEQUENCES.append(SequenceCache())
-        sequence: Any = _WORKER_SEQUENCES[0].get(dataset, sequence_name)
-    else:
-        sequence = open_sequence(dataset, sequence_name)
+    # a pool worker scores many jobs on the same sequences: open each once and replay
+    # its frames (a pool lives for one tune; Dask workers outlive it, and do not)
+    sequence = sequence_for(dataset, sequence_name, reuse=reuse)
     start = time.perf_counter()
     counts = evaluate_shared(method, configs, sequence, protocol=protocol)
     cost = (time.perf_counter() - start) / max(len(configs), 1)

@@ -75,7 +75,9 @@ def test_a_run_reads_each_sequence_once_and_forgets_it_after(tmp_path, monkeypat
     )
     rows = runner.run_cells(cells)
     assert len(renders) == 2 * 20  # 6 cells, 2 sequences, each rendered once
-    assert runner._SEQUENCES == []  # nothing kept for a later run
+    from spot_framework.datasets import cache
+
+    assert cache._PROCESS == []  # nothing kept for a later run
     fresh = [
         runner.execute_cell(c)
         for c in plan(
@@ -86,6 +88,15 @@ def test_a_run_reads_each_sequence_once_and_forgets_it_after(tmp_path, monkeypat
     ]
     assert stable(rows) == stable(fresh)  # reading every cell afresh gives the same rows
     assert len(renders) == 2 * 20 + 6 * 20
+
+
+def test_a_bad_frame_cache_budget_is_a_usage_error(tmp_path, monkeypatch, capsys):
+    monkeypatch.setenv("SPOT_FRAMEWORK_FRAME_CACHE_MB", "lots")
+    with pytest.raises(SystemExit) as stop:
+        main(["run", "--methods", "fd", "--datasets", SQUARES, "--out", str(tmp_path)])
+    assert stop.value.code == 2
+    assert "SPOT_FRAMEWORK_FRAME_CACHE_MB='lots'" in capsys.readouterr().err
+    assert not list((tmp_path / "cells").glob("*.json"))  # no cell ran
 
 
 def test_a_pool_worker_takes_the_next_cell_on_its_sequence(tmp_path, monkeypatch):
