@@ -15,15 +15,47 @@ The Python API in brief::
 from __future__ import annotations
 
 from importlib.metadata import PackageNotFoundError, version
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from spot_framework.errors import ConfigError, PluginError, SpotError, UnknownNameError, UsageError
-from spot_framework.hookspecs import hookimpl
-from spot_framework.methods import Method, MethodSpec, load_method
-from spot_framework.pipeline import FrameResult, Pipeline, run_method
-from spot_framework.registry import get_catalogue
-from spot_framework.stages import STAGE_KINDS, EmptyConfig, StageConfig, StageKind
-from spot_framework.types import Detections, Foreground, Frame, Motion, Tracks
+
+if TYPE_CHECKING:
+    from spot_framework.hookspecs import hookimpl
+    from spot_framework.methods import Method, MethodSpec, load_method
+    from spot_framework.pipeline import FrameResult, Pipeline, run_method
+    from spot_framework.stages import STAGE_KINDS, EmptyConfig, StageConfig, StageKind
+    from spot_framework.types import Detections, Foreground, Frame, Motion, Tracks
+
+# The rest of the API is imported on first use (PEP 562), so that ``import
+# spot_framework`` (and the command line, which starts a process pool's fork server
+# before anything heavy) does not pay for numpy and pydantic up front.
+_LAZY = {
+    "hookimpl": "spot_framework.hookspecs",
+    **dict.fromkeys(["Method", "MethodSpec", "load_method"], "spot_framework.methods"),
+    **dict.fromkeys(["FrameResult", "Pipeline", "run_method"], "spot_framework.pipeline"),
+    **dict.fromkeys(
+        ["STAGE_KINDS", "EmptyConfig", "StageConfig", "StageKind"], "spot_framework.stages"
+    ),
+    **dict.fromkeys(
+        ["Detections", "Foreground", "Frame", "Motion", "Tracks"], "spot_framework.types"
+    ),
+}
+
+
+def __getattr__(name: str) -> Any:
+    module = _LAZY.get(name)
+    if module is None:
+        raise AttributeError(f"module 'spot_framework' has no attribute {name!r}")
+    from importlib import import_module
+
+    value = getattr(import_module(module), name)
+    globals()[name] = value  # later lookups skip this function
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(_LAZY))
+
 
 try:
     __version__ = version("spot-framework")
@@ -39,6 +71,8 @@ def create_stage(kind: StageKind, name: str, **config: Any) -> Any:
     """
     from pydantic import ValidationError
 
+    from spot_framework.registry import get_catalogue
+
     entry = get_catalogue().stage(kind, name)
     try:
         validated = entry.cls.Config.model_validate(config)
@@ -51,6 +85,9 @@ def create_stage(kind: StageKind, name: str, **config: Any) -> Any:
 
 def list_stages() -> dict[str, list[str]]:
     """The registered stage names, by kind."""
+    from spot_framework.registry import get_catalogue
+    from spot_framework.stages import STAGE_KINDS
+
     catalogue = get_catalogue()
     return {kind: [e.name for e in catalogue.stages_of(kind)] for kind in STAGE_KINDS}
 

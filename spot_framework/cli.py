@@ -740,18 +740,19 @@ def tune(
     """Explore a method's design space for the Pareto front of precision and recall."""
     import datetime
 
-    from spot_framework.scoring.detection import parse_protocol
-    from spot_framework.tuning.tune import parse_objectives, tune_method, tune_table
-
     if (method_name is None) == (table is None):
         raise click.UsageError("give either --method or --table")
-    if out is None:
-        out = Path("spot-results") / ("tune-" + datetime.datetime.now().strftime("%Y%m%d-%H%M%S"))
-    out.mkdir(parents=True, exist_ok=True)
     if table is None:
         from spot_framework._pool import start_workers_early
 
-        start_workers_early(executor, jobs)
+        start_workers_early(executor, jobs)  # its imports overlap with ours
+
+    from spot_framework.scoring.detection import parse_protocol
+    from spot_framework.tuning.tune import parse_objectives, tune_method, tune_table
+
+    if out is None:
+        out = Path("spot-results") / ("tune-" + datetime.datetime.now().strftime("%Y%m%d-%H%M%S"))
+    out.mkdir(parents=True, exist_ok=True)
     if table is not None:
         lower = [c for c in minimise.split(",") if c]
         upper = [c for c in maximise.split(",") if c]

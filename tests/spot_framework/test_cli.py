@@ -157,3 +157,17 @@ def test_tune_prints_a_summary_table(capsys, tmp_path):
     summary = json.loads((tmp_path / "summary.json").read_text())
     assert summary["samples"] == 30
     assert "pareto points" in out and f"{summary['adrs']:.4g}" in out
+
+
+def test_the_command_line_imports_nothing_heavy_before_a_command_runs():
+    # run and tune start a process pool's fork server before the framework's heavy
+    # imports, so that the two overlap; importing the package must not undo that
+    code = (
+        "import sys, spot_framework, spot_framework.cli; "
+        "print(sorted(m for m in ('numpy', 'cv2', 'pydantic') if m in sys.modules)); "
+        "spot_framework.load_method; print('numpy' in sys.modules)"
+    )
+    text = subprocess.run(
+        [sys.executable, "-c", code], check=True, capture_output=True, text=True
+    ).stdout
+    assert text.split("\n")[:2] == ["[]", "True"]
