@@ -349,6 +349,7 @@ def _explore(
     objective: Callable[[int], Sequence[float]],
     directions: list[str],
     budget: int,
+    *,
     seed: int,
     done: Exploration,
     surrogate: str | None = None,
@@ -485,12 +486,12 @@ def tune_method(
                         objective,
                         directions,
                         chosen,
-                        seed,
-                        Exploration(),
-                        surrogate,
-                        patience,
-                        None if evaluator.inline else prefetch,
-                        batch,
+                        seed=seed,
+                        done=Exploration(),
+                        surrogate=surrogate,
+                        patience=patience,
+                        prefetch=None if evaluator.inline else prefetch,
+                        batch=batch,
                     )
                     indices = run.indices
                 rows = [log.rows[_config_key(name, configs[i])] for i in indices]
@@ -677,10 +678,10 @@ def tune_table(
             lambda i: values[i].tolist(),
             directions,
             chosen,
-            seed,
-            Exploration(),
-            surrogate,
-            patience,
+            seed=seed,
+            done=Exploration(),
+            surrogate=surrogate,
+            patience=patience,
         )
     overhead = (time.perf_counter() - start) / max(len(run.indices), 1)
     sampled = frame.iloc[run.indices].assign(action=run.actions)
