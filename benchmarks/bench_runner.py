@@ -11,7 +11,10 @@ Run:  .venv/bin/python benchmarks/bench_runner.py
    again with ``--threads 1``) and ``--jobs 2`` (process pool, one thread per job).
    Each run is a fresh process, timed from where ``spot-bench run`` starts its work
    (so the pool's start-up counts), and again as the whole command.
-   ``--throughput`` runs only this part.
+   ``--throughput`` runs only this part. It also prints the ceiling that two cores
+   put on the ratio: ``--jobs 1`` already keeps more than one core busy (OpenCV's
+   threads; CPU seconds over wall seconds of its ``run_cells``), and two one-thread
+   workers can at best halve the one-thread run's CPU seconds.
 3. Recording: the same cell with and without ``--record``: extra seconds and bytes per
    frame.
 """
@@ -103,19 +106,22 @@ def child(jobs: int, threads: int | None) -> None:
         record=False,
     )
     planned = time.perf_counter()
+    cpu = time.process_time()  # this process, all its threads (not the pool's workers)
     run_module.run_cells(
         cells, executor="process" if jobs > 1 else "local", jobs=jobs, threads=threads
     )
     end = time.perf_counter()
+    cpu = time.process_time() - cpu
     shutil.rmtree(out)
-    print(f"{end - start:.4f} {end - planned:.4f}")
+    print(f"{end - start:.4f} {end - planned:.4f} {cpu:.4f}")
 
 
-def _child_run(jobs: int, threads: int | None) -> tuple[float, float]:
+def _child_run(jobs: int, threads: int | None) -> tuple[float, float, float]:
+    """Seconds from the start of run, of run_cells alone, and CPU seconds of run_cells."""
     argv = [sys.executable, __file__, "--child", str(jobs), str(threads or 0)]
     text = subprocess.run(argv, check=True, capture_output=True, text=True).stdout
-    total, cells = (float(v) for v in text.split())
-    return total, cells
+    total, cells, cpu = (float(v) for v in text.split())
+    return total, cells, cpu
 
 
 def _command_run(jobs: int) -> float:
@@ -147,15 +153,19 @@ def throughput() -> None:
     --jobs 1 as shipped lets OpenCV use every core; with --threads 1 it is one core,
     which isolates the pool's own scaling.
     """
-    runs: dict[str, list[tuple[float, float]]] = {"one": [], "one_single": [], "two": []}
+    runs: dict[str, list[tuple[float, float, float]]] = {"one": [], "one_single": [], "two": []}
     commands: dict[int, list[float]] = {1: [], 2: []}
     for _ in range(3):
         for name, jobs, threads in (("one", 1, None), ("one_single", 1, 1), ("two", 2, None)):
             runs[name].append(_child_run(jobs, threads))
         for jobs in (1, 2):
             commands[jobs].append(_command_run(jobs))
-    total = {k: statistics.median(t for t, _ in v) for k, v in runs.items()}
-    cells = {k: statistics.median(c for _, c in v) for k, v in runs.items()}
+    total = {k: statistics.median(t for t, _, _ in v) for k, v in runs.items()}
+    cells = {k: statistics.median(c for _, c, _ in v) for k, v in runs.items()}
+    # --jobs 1 already runs on more than one core (OpenCV's threads): the cores it
+    # keeps busy, CPU seconds over wall seconds, bound what two workers can gain
+    busy = statistics.median(cpu / c for _, c, cpu in runs["one"])
+    work = statistics.median(cpu for _, _, cpu in runs["one_single"])
     print(
         f"| throughput, 4 cells, from the start of run | --jobs 1 {total['one']:.2f} s "
         f"(--threads 1: {total['one_single']:.2f} s) | --jobs 2 {total['two']:.2f} s | "
@@ -166,6 +176,12 @@ def throughput() -> None:
         f"| throughput, run_cells alone | --jobs 1 {cells['one']:.2f} s "
         f"(--threads 1: {cells['one_single']:.2f} s) | --jobs 2 {cells['two']:.2f} s | "
         f"{cells['one'] / cells['two']:.2f}x |"
+    )
+    print(
+        f"| ceiling of --jobs 2 over --jobs 1 on two cores, run_cells | --jobs 1 keeps "
+        f"{busy:.2f} cores busy | one-thread work {work:.2f} CPU s, so --jobs 2 >= "
+        f"{work / 2:.2f} s | {2 / busy:.2f}x (by cores), {cells['one'] / (work / 2):.2f}x "
+        f"(by work) |"
     )
     one, two = statistics.median(commands[1]), statistics.median(commands[2])
     print(
