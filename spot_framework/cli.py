@@ -261,7 +261,7 @@ def run(
     start_workers_early(executor, jobs)  # its imports overlap with ours and the planning
     from spot_framework import runner
     from spot_framework.methods import load_method
-    from spot_framework.report import write_report
+    from spot_framework.report import preload_plotting, write_report
     from spot_framework.scoring.detection import parse_protocol
     from spot_framework.scoring.sequence import parse_mot_threshold
 
@@ -293,6 +293,8 @@ def run(
         "version": runner.package_version(),
     }
     executor = executor or ("process" if jobs > 1 else "local")
+    if executor != "local":
+        preload_plotting()  # this process only waits while the cells run
     rows: list[dict[str, Any]] = []
     interrupted = False
     try:

@@ -10,6 +10,7 @@ from __future__ import annotations
 import csv
 import json
 import math
+import threading
 from importlib import resources
 from pathlib import Path
 from typing import Any
@@ -67,6 +68,25 @@ def rank(aggregates: list[dict[str, Any]]) -> dict[str, dict[str, int]]:
     for position, method in enumerate(sorted(means, key=lambda m: means[m]), start=1):
         ranks[method]["overall"] = position
     return ranks
+
+
+def preload_plotting() -> threading.Thread:
+    """Import matplotlib in a background thread, while the cells run elsewhere.
+
+    With a process pool or a cluster the command's own process only waits for
+    results; the import (about 0.5 s) then overlaps the cells instead of delaying
+    the report after them.
+    """
+
+    def load() -> None:
+        import matplotlib
+
+        matplotlib.use("Agg")
+        import matplotlib.pyplot  # noqa: F401
+
+    thread = threading.Thread(target=load, name="preload-matplotlib", daemon=True)
+    thread.start()
+    return thread
 
 
 def _plots(out: Path, cells: list[dict[str, Any]]) -> list[str]:

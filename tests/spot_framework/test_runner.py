@@ -441,3 +441,18 @@ def test_a_viso_run_reports_the_published_figures_beside_ours(tmp_path, capsys):
     report = (out / "report.md").read_text()
     assert "Published VISO figures" in report
     assert "thesis final objective" in report and "Yin et al." in report
+
+
+def test_plotting_preloads_in_a_thread_with_the_file_backend():
+    # a pool run imports matplotlib while it waits for the cells; the report then
+    # finds it loaded, with the non-interactive backend it needs
+    code = (
+        "import sys; from spot_framework.report import preload_plotting; "
+        "assert 'matplotlib' not in sys.modules; preload_plotting().join(); "
+        "import matplotlib; "
+        "print('matplotlib.pyplot' in sys.modules, matplotlib.get_backend().lower())"
+    )
+    text = subprocess.run(
+        [sys.executable, "-c", code], check=True, capture_output=True, text=True
+    ).stdout
+    assert text.split() == ["True", "agg"]
