@@ -17,6 +17,11 @@ Run:  .venv/bin/python benchmarks/bench_runner.py
    workers can at best halve the one-thread run's CPU seconds.
 3. Recording: the same cell with and without ``--record``: extra seconds and bytes per
    frame.
+
+``--corun`` instead: how much slower one cell's pipeline runs when another copy runs
+beside it (fresh processes, one OpenCV thread, 3 passes over 60 frames read into
+memory first, so that nothing but the pipeline is timed; alone, then two at once,
+twice). Two workers can gain at most 2x over one thread divided by this.
 """
 
 from __future__ import annotations
@@ -30,7 +35,7 @@ import time
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-if TYPE_CHECKING or __name__ != "__main__" or sys.argv[1:2] != ["--child"]:
+if TYPE_CHECKING or __name__ != "__main__" or sys.argv[1:2] not in (["--child"], ["--corun-child"]):
     # a --child run imports the framework inside its clock, as the command does
     from spot_framework import runner
     from spot_framework.allocator import reuse_freed_memory
@@ -114,6 +119,53 @@ def child(jobs: int, threads: int | None) -> None:
     cpu = time.process_time() - cpu
     shutil.rmtree(out)
     print(f"{end - start:.4f} {end - planned:.4f} {cpu:.4f}")
+
+
+def corun_child() -> None:
+    """One cell's pipeline, one thread, on frames already in memory: CPU and wall s."""
+    import resource
+
+    import cv2
+
+    cv2.setNumThreads(1)
+    from spot_framework.allocator import reuse_freed_memory
+    from spot_framework.datasets import open_dataset
+    from spot_framework.methods import load_method
+    from spot_framework.pipeline import Pipeline
+
+    reuse_freed_memory()
+    (sequence,) = open_dataset(FOUR[0]).sequences()
+    frames = list(sequence.frames())
+    method = load_method("spot")
+    before = resource.getrusage(resource.RUSAGE_SELF)
+    start = time.perf_counter()
+    for _ in range(3):
+        for _ in Pipeline(method).run(iter(frames)):
+            pass
+    wall = time.perf_counter() - start
+    after = resource.getrusage(resource.RUSAGE_SELF)
+    print(
+        f"{wall:.3f} {after.ru_utime - before.ru_utime:.3f} "
+        f"{after.ru_stime - before.ru_stime:.3f} {after.ru_minflt - before.ru_minflt}"
+    )
+
+
+def corun() -> None:
+    argv = [sys.executable, __file__, "--corun-child"]
+    alone, paired = [], []
+    for _ in range(2):
+        alone.append(subprocess.run(argv, check=True, capture_output=True, text=True).stdout)
+        pair = [subprocess.Popen(argv, stdout=subprocess.PIPE, text=True) for _ in range(2)]
+        paired += [process.communicate()[0] for process in pair]
+    for name, runs in (("alone", alone), ("side by side", paired)):
+        for text in runs:
+            wall, user, system, faults = text.split()
+            print(f"| {name} | {wall} s | user {user} s | system {system} s | {faults} faults |")
+    walls = {
+        k: statistics.median(float(t.split()[0]) for t in v)
+        for k, v in (("alone", alone), ("paired", paired))
+    }
+    print(f"side by side / alone: {walls['paired'] / walls['alone']:.2f}x")
 
 
 def _child_run(jobs: int, threads: int | None) -> tuple[float, float, float]:
@@ -223,5 +275,9 @@ if __name__ == "__main__":
         child(int(sys.argv[2]), int(sys.argv[3]) or None)
     elif sys.argv[1:2] == ["--throughput"]:
         throughput()
+    elif sys.argv[1:2] == ["--corun"]:
+        corun()
+    elif sys.argv[1:2] == ["--corun-child"]:
+        corun_child()
     else:
         main()
