@@ -171,3 +171,12 @@ def test_the_command_line_imports_nothing_heavy_before_a_command_runs():
         [sys.executable, "-c", code], check=True, capture_output=True, text=True
     ).stdout
     assert text.split("\n")[:2] == ["[]", "True"]
+
+
+def test_every_public_name_of_the_package_resolves():
+    import spot_framework
+
+    for name in spot_framework.__all__:
+        assert getattr(spot_framework, name) is not None, name
+    assert set(spot_framework.__all__) <= set(dir(spot_framework))
+    assert spot_framework.Pipeline.__module__ == "spot_framework.pipeline"
