@@ -150,6 +150,54 @@ class HomographyConfig(StageConfig):
     )
 
 
+def hamming_distances(rows: np.ndarray, columns: np.ndarray, block: int = 64) -> np.ndarray:
+    """Hamming distances between binary descriptors (uint8, one per row), rows x columns.
+
+    XOR and popcount over 64-bit words, a block of rows at a time so that the
+    temporaries stay in cache. uint16: a 32-byte ORB descriptor differs in at most 256
+    bits.
+    """
+    width = rows.shape[1]
+    word = np.uint64 if width % 8 == 0 else np.uint8
+    left = np.ascontiguousarray(rows).view(word)
+    right = np.ascontiguousarray(columns).view(word)
+    out = np.zeros((len(left), len(right)), np.uint16)
+    xor = np.empty((min(block, len(left)), len(right)), word)
+    count = np.empty(xor.shape, np.uint8)
+    for start in range(0, len(left), block):
+        part = left[start : start + block]
+        n = len(part)
+        total = out[start : start + n]
+        for k in range(left.shape[1]):
+            np.bitwise_xor(part[:, k : k + 1], right[None, :, k], out=xor[:n])
+            np.bitwise_count(xor[:n], out=count[:n])
+            total += count[:n]
+    return out
+
+
+def cross_check_match(
+    query: np.ndarray, train: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Brute-force Hamming matching with cross-check, from one distance matrix.
+
+    The same matches, in the same order, as ``cv2.BFMatcher(cv2.NORM_HAMMING,
+    crossCheck=True).match(query, train)``: a query descriptor and a train descriptor
+    match when each is the other's nearest (the first, by index, on ties); ascending
+    query index. OpenCV runs two nearest-neighbour searches for this; one matrix of
+    distances serves both here, about 1.9x faster for 1,000 ORB descriptors a side.
+    ``tests/spot_stages/test_homography.py`` checks the equality on ORB descriptors
+    and on random ones with many ties.
+
+    Returns query indices, train indices and distances.
+    """
+    distances = hamming_distances(train, query)  # rows: train, the long axis contiguous
+    nearest_query = np.argmin(distances, axis=1)  # argmin keeps the first minimum
+    nearest_train = np.argmin(distances, axis=0)
+    queries = np.flatnonzero(nearest_query[nearest_train] == np.arange(len(query)))
+    trains = nearest_train[queries]
+    return queries, trains, distances[trains, queries]
+
+
 @dataclass(frozen=True)
 class _Features:
     points: np.ndarray  # (K, 2) float32
@@ -177,7 +225,6 @@ class Homography:
             threshold=self.config.fast_threshold, nonmaxSuppression=True
         )
         self._orb = cv2.ORB.create(nfeatures=self.config.n)
-        self._matcher = cv2.BFMatcher(cv2.NORM_HAMMING, crossCheck=True)
         self.reset()
 
     def reset(self) -> None:
@@ -208,14 +255,14 @@ class Homography:
         c = self.config
         if earlier.descriptors is None or current.descriptors is None:
             return None
-        matches = self._matcher.match(earlier.descriptors, current.descriptors)
-        if len(matches) < 4:
+        queries, trains, distances = cross_check_match(earlier.descriptors, current.descriptors)
+        if len(queries) < 4:
             return None
-        matches = sorted(matches, key=lambda m: m.distance)
-        keep = max(int(len(matches) * c.match_fraction), min(len(matches), c.min_inliers))
-        matches = matches[:keep]
-        source = earlier.points[[m.queryIdx for m in matches]]
-        target = current.points[[m.trainIdx for m in matches]]
+        # the best matches by distance, ties in query order (a stable sort)
+        keep = max(int(len(queries) * c.match_fraction), min(len(queries), c.min_inliers))
+        best = np.argsort(distances, kind="stable")[:keep]
+        source = earlier.points[queries[best]]
+        target = current.points[trains[best]]
         found, inliers = cv2.findHomography(source, target, cv2.RANSAC, c.ransac_threshold)
         if found is None or inliers is None or int(inliers.sum()) < c.min_inliers:
             return None

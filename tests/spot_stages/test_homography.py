@@ -8,7 +8,13 @@ import cv2
 import numpy as np
 import pytest
 
-from spot_stages.homography import Homography, HomographyConfig, ssc
+from spot_stages.homography import (
+    Homography,
+    HomographyConfig,
+    cross_check_match,
+    hamming_distances,
+    ssc,
+)
 
 
 def corner_error(estimated: np.ndarray, true: np.ndarray, size: int) -> float:
@@ -133,3 +139,51 @@ def test_ssc_equals_the_plain_algorithm(seed):
     for n, tolerance in ((int(rng.integers(5, 500)), 0.1), (int(rng.integers(5, 500)), 0.3)):
         expected = _ssc_plain(points, n, width, height, tolerance)
         assert ssc(points, n, width, height, tolerance=tolerance).tolist() == expected
+
+
+def _opencv_cross_check(query, train):
+    matches = cv2.BFMatcher(cv2.NORM_HAMMING, crossCheck=True).match(query, train)
+    return (
+        [m.queryIdx for m in matches],
+        [m.trainIdx for m in matches],
+        [int(m.distance) for m in matches],
+    )
+
+
+def test_hamming_distances_equal_opencv_norms():
+    rng = np.random.default_rng(3)
+    rows = rng.integers(0, 256, (70, 32), dtype=np.uint8)  # more than one block
+    columns = rng.integers(0, 256, (9, 32), dtype=np.uint8)
+    columns[0] = ~rows[0]  # all 256 bits differ: beyond uint8
+    expected = [[cv2.norm(r, c, cv2.NORM_HAMMING) for c in columns] for r in rows]
+    assert hamming_distances(rows, columns).tolist() == expected
+    odd = rng.integers(0, 256, (5, 7), dtype=np.uint8)  # width not a multiple of 8 bytes
+    expected = [[cv2.norm(r, c, cv2.NORM_HAMMING) for c in odd] for r in odd]
+    assert hamming_distances(odd, odd).tolist() == expected
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_cross_check_equals_opencv_with_many_ties(seed):
+    # few distinct bit patterns, so that distances tie often: the tie rules matter
+    rng = np.random.default_rng(seed)
+    for _ in range(20):
+        count, other = (int(v) for v in rng.integers(1, 120, 2))
+        pattern = rng.integers(0, 256, (1, 32))
+        query = (rng.integers(0, 2, (count, 32)) * pattern).astype(np.uint8)
+        if rng.random() < 0.5:  # unrelated: many one-sided nearest neighbours
+            train = (rng.integers(0, 2, (other, 32)) * pattern).astype(np.uint8)
+        else:  # noisy copies: many mutual ones
+            train = query[rng.integers(0, count, other)]
+            train[rng.random(train.shape) < 0.05] ^= np.uint8(1 << int(rng.integers(0, 8)))
+        found = [a.tolist() for a in cross_check_match(query, train)]
+        assert found == list(_opencv_cross_check(query, train))
+
+
+def test_cross_check_equals_opencv_on_orb_descriptors(texture):
+    warped = cv2.warpPerspective(texture, WARPS["homography"], (256, 256))
+    stage = Homography(HomographyConfig(n=500))
+    earlier, current = stage.features(texture), stage.features(warped)
+    assert len(earlier.points) > 100 and len(current.points) > 100
+    found = [a.tolist() for a in cross_check_match(earlier.descriptors, current.descriptors)]
+    expected = _opencv_cross_check(earlier.descriptors, current.descriptors)
+    assert found == list(expected) and len(found[0]) > 50
