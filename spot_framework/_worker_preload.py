@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import cv2  # noqa: F401
 import numpy  # noqa: F401
+import scipy.optimize  # noqa: F401  (scoring's matching; imported lazily elsewhere)
 
 import spot_framework.runner  # noqa: F401
 import spot_framework.scoring.sequence  # noqa: F401

@@ -32,7 +32,6 @@ import re
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.optimize import linear_sum_assignment
 
 from spot_framework.errors import UsageError
 from spot_framework.geometry import iou_matrix
@@ -92,6 +91,10 @@ def _hungarian(allowed: np.ndarray, cost: np.ndarray) -> int:
     """Size of the cheapest maximum one-to-one matching among allowed pairs."""
     if not allowed.any():
         return 0
+    # imported here: scipy.optimize takes 0.25 s, which a command that only plans
+    # cells for a process pool should not pay (the pool's workers preload it)
+    from scipy.optimize import linear_sum_assignment
+
     big = cost[allowed].max() + 1.0 if allowed.any() else 1.0
     padded = np.where(allowed, cost, big * 1e6)
     rows, cols = linear_sum_assignment(padded)

@@ -28,7 +28,6 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.optimize import linear_sum_assignment
 
 from spot_framework.geometry import iou_matrix
 from spot_framework.types import FloatArray, IntArray
@@ -97,6 +96,8 @@ def hota_counts(
     pred_boxes: Sequence[FloatArray],
 ) -> HotaCounts:
     """HOTA counts of one sequence from per-frame ids and ``xyxy`` boxes (IoU similarity)."""
+    from scipy.optimize import linear_sum_assignment  # slow to import: on first use
+
     gts, n_gt = _relabel(gt_ids)
     prs, n_pr = _relabel(pred_ids)
     similarities = [iou_matrix(g, p) for g, p in zip(gt_boxes, pred_boxes, strict=True)]
