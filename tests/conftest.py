@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
-from collections.abc import Iterator
+import subprocess
+import sys
+from collections.abc import Callable, Iterator
 
 import pytest
 
@@ -24,3 +26,15 @@ def isolated_catalogue() -> Iterator[Catalogue]:
     catalogue = build_catalogue()
     with use_catalogue(catalogue):
         yield catalogue
+
+
+@pytest.fixture
+def fresh_python() -> Callable[[str], str]:
+    """Runs Python code in a fresh interpreter (nothing imported yet); returns stdout."""
+
+    def run(code: str) -> str:
+        return subprocess.run(
+            [sys.executable, "-c", code], check=True, capture_output=True, text=True
+        ).stdout
+
+    return run

@@ -159,7 +159,7 @@ def test_tune_prints_a_summary_table(capsys, tmp_path):
     assert "pareto points" in out and f"{summary['adrs']:.4g}" in out
 
 
-def test_the_command_line_imports_nothing_heavy_before_a_command_runs():
+def test_the_command_line_imports_nothing_heavy_before_a_command_runs(fresh_python):
     # run and tune start a process pool's fork server before the framework's heavy
     # imports, so that the two overlap; importing the package must not undo that
     code = (
@@ -167,10 +167,7 @@ def test_the_command_line_imports_nothing_heavy_before_a_command_runs():
         "print(sorted(m for m in ('numpy', 'cv2', 'pydantic') if m in sys.modules)); "
         "spot_framework.load_method; print('numpy' in sys.modules)"
     )
-    text = subprocess.run(
-        [sys.executable, "-c", code], check=True, capture_output=True, text=True
-    ).stdout
-    assert text.split("\n")[:2] == ["[]", "True"]
+    assert fresh_python(code).split("\n")[:2] == ["[]", "True"]
 
 
 def test_every_public_name_of_the_package_resolves():

@@ -443,7 +443,7 @@ def test_a_viso_run_reports_the_published_figures_beside_ours(tmp_path, capsys):
     assert "thesis final objective" in report and "Yin et al." in report
 
 
-def test_plotting_preloads_in_a_thread_with_the_file_backend():
+def test_plotting_preloads_in_a_thread_with_the_file_backend(fresh_python):
     # a pool run imports matplotlib while it waits for the cells; the report then
     # finds it loaded, with the non-interactive backend it needs
     code = (
@@ -452,7 +452,4 @@ def test_plotting_preloads_in_a_thread_with_the_file_backend():
         "import matplotlib; "
         "print('matplotlib.pyplot' in sys.modules, matplotlib.get_backend().lower())"
     )
-    text = subprocess.run(
-        [sys.executable, "-c", code], check=True, capture_output=True, text=True
-    ).stdout
-    assert text.split() == ["True", "agg"]
+    assert fresh_python(code).split() == ["True", "agg"]
