@@ -18,7 +18,8 @@ Run:  .venv/bin/python benchmarks/bench_runner.py
 3. Recording: the same cell with and without ``--record``: extra seconds and bytes per
    frame.
 
-``--corun`` instead: how much slower one cell's pipeline runs when another copy runs
+``--overhead [ROUNDS]`` runs part 1 alone (5 rounds by default), with each round's
+pair. ``--corun`` instead: how much slower one cell's pipeline runs when another copy runs
 beside it (fresh processes, one OpenCV thread, 3 passes over 60 frames read into
 memory first, so that nothing but the pipeline is timed; alone, then two at once,
 twice). Two workers can gain at most 2x over one thread divided by this.
@@ -242,19 +243,31 @@ def throughput() -> None:
     )
 
 
-def main() -> None:
-    reuse_freed_memory()  # as the command line does
+def overhead(rounds: int = 3) -> None:
+    """The bare pipeline and the runner on the same cell, alternated; medians and pairs.
+
+    One round of each first, not counted: the runner's first cell imports the scorers
+    (scipy.optimize, motmetrics and pandas), once per process.
+    """
+    bare("spot")
+    shutil.rmtree(through_runner("spot", [SPEC])[1])
     a, b = [], []
-    for _ in range(3):
+    for _ in range(rounds):
         a.append(bare("spot"))
         seconds, out = through_runner("spot", [SPEC])
         b.append(seconds)
         shutil.rmtree(out)
     direct, ran = statistics.median(a), statistics.median(b)
+    pairs = ", ".join(f"{(y / x - 1) * 100:+.1f}" for x, y in zip(a, b, strict=True))
     print(
         f"| overhead | bare pipeline {direct:.2f} s | runner {ran:.2f} s | "
-        f"+{(ran / direct - 1) * 100:.1f} % |"
+        f"{(ran / direct - 1) * 100:+.1f} % (each round: {pairs} %) |"
     )
+
+
+def main() -> None:
+    reuse_freed_memory()  # as the command line does
+    overhead()
 
     throughput()
 
@@ -275,6 +288,9 @@ if __name__ == "__main__":
         child(int(sys.argv[2]), int(sys.argv[3]) or None)
     elif sys.argv[1:2] == ["--throughput"]:
         throughput()
+    elif sys.argv[1:2] == ["--overhead"]:
+        reuse_freed_memory()
+        overhead(int(sys.argv[2]) if len(sys.argv) > 2 else 5)
     elif sys.argv[1:2] == ["--corun"]:
         corun()
     elif sys.argv[1:2] == ["--corun-child"]:
