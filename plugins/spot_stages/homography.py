@@ -190,6 +190,9 @@ def cross_check_match(
 
     Returns query indices, train indices and distances.
     """
+    if len(query) == 0 or len(train) == 0:
+        nothing = np.zeros(0, np.intp)
+        return nothing, nothing, np.zeros(0, np.uint16)
     distances = hamming_distances(train, query)  # rows: train, the long axis contiguous
     nearest_query = np.argmin(distances, axis=1)  # argmin keeps the first minimum
     nearest_train = np.argmin(distances, axis=0)

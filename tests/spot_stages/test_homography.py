@@ -187,3 +187,11 @@ def test_cross_check_equals_opencv_on_orb_descriptors(texture):
     found = [a.tolist() for a in cross_check_match(earlier.descriptors, current.descriptors)]
     expected = _opencv_cross_check(earlier.descriptors, current.descriptors)
     assert found == list(expected) and len(found[0]) > 50
+
+
+def test_cross_check_with_no_descriptors_on_one_side_matches_nothing():
+    some = np.random.default_rng(0).integers(0, 256, (5, 32), dtype=np.uint8)
+    none = np.zeros((0, 32), np.uint8)
+    for query, train in ((some, none), (none, some)):
+        # (OpenCV's matcher raises here; the stage never asks, but the function is public)
+        assert [len(a) for a in cross_check_match(query, train)] == [0, 0, 0]
