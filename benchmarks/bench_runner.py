@@ -34,7 +34,7 @@ import sys
 import tempfile
 import time
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 if TYPE_CHECKING or __name__ != "__main__" or sys.argv[1:2] not in (["--child"], ["--corun-child"]):
     # a --child run imports the framework inside its clock, as the command does
@@ -58,6 +58,22 @@ def bare(method_name: str) -> float:
     return time.perf_counter() - start
 
 
+def _plan(methods: list[str], datasets: list[str], out: Path, *, record: bool) -> list[Any]:
+    """The cells ``spot-bench run`` would plan (final protocol, default thresholds)."""
+    from spot_framework import runner as run_module  # imported here: a --child's clock
+    from spot_framework.methods import load_method as load
+
+    return run_module.plan_cells(
+        [(m, load(m)) for m in methods],
+        datasets,
+        out=out,
+        protocol="final",
+        max_size=None,
+        mot_threshold=1e-7,
+        record=record,
+    )
+
+
 def through_runner(
     method_name: str,
     datasets: list[str],
@@ -68,16 +84,7 @@ def through_runner(
     threads: int | None = None,
 ) -> tuple[float, Path]:
     out = Path(tempfile.mkdtemp(prefix="bench-runner-"))
-    resolved = [(m, load_method(m)) for m in (methods or [method_name])]
-    cells = runner.plan_cells(
-        resolved,
-        datasets,
-        out=out,
-        protocol="final",
-        max_size=None,
-        mot_threshold=1e-7,
-        record=record,
-    )
+    cells = _plan(methods or [method_name], datasets, out, record=record)
     start = time.perf_counter()
     runner.run_cells(cells, executor="process" if jobs > 1 else "local", jobs=jobs, threads=threads)
     return time.perf_counter() - start, out
@@ -99,18 +106,9 @@ def child(jobs: int, threads: int | None) -> None:
 
     start_workers_early(None, jobs)
     from spot_framework import runner as run_module
-    from spot_framework.methods import load_method as load
 
     out = Path(tempfile.mkdtemp(prefix="bench-runner-"))
-    cells = run_module.plan_cells(
-        [(m, load(m)) for m in FOUR_METHODS],
-        FOUR,
-        out=out,
-        protocol="final",
-        max_size=None,
-        mot_threshold=1e-7,
-        record=False,
-    )
+    cells = _plan(FOUR_METHODS, FOUR, out, record=False)
     planned = time.perf_counter()
     cpu = time.process_time()  # this process, all its threads (not the pool's workers)
     run_module.run_cells(
