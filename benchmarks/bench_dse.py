@@ -48,6 +48,12 @@ def main() -> None:
     parser.add_argument("--transform", default=None, help="sherlock: scale or rank")
     parser.add_argument("--kappa", type=float, default=None, help="sherlock: optimism")
     parser.add_argument(
+        "--encoding",
+        default="log",
+        choices=("log", "level"),
+        help="knob features: log values, or each value's index among its knob's levels",
+    )
+    parser.add_argument(
         "--overhead-on",
         default=None,
         metavar="METHOD",
@@ -60,7 +66,12 @@ def main() -> None:
         return
     table = pd.read_csv(DATA)
     knobs = [c for c in table.columns if c.startswith("knob_")]
-    features = np.log(table[knobs].to_numpy(np.float64))
+    raw = table[knobs].to_numpy(np.float64)
+    if args.encoding == "level":
+        features = np.stack([np.unique(c, return_inverse=True)[1] for c in raw.T], axis=1)
+        features = features.astype(np.float64)
+    else:
+        features = np.log(raw)
     values = table[["time", "error"]].to_numpy(np.float64)
     directions = ["min", "min"]
     reference = values[pareto_mask(values, directions)]

@@ -11,7 +11,8 @@ Run:  .venv/bin/python benchmarks/bench_runner.py
    again with ``--threads 1``) and ``--jobs 2`` (process pool, one thread per job).
    Each run is a fresh process, timed from where ``spot-bench run`` starts its work
    (so the pool's start-up counts), and again as the whole command.
-   ``--throughput`` runs only this part. It also prints the ceiling that two cores
+   ``--throughput [FRAMES]`` runs only this part, on sequences of FRAMES frames
+   (60 by default; start-up weighs less in longer cells). It also prints the ceiling that two cores
    put on the ratio: ``--jobs 1`` already keeps more than one core busy (OpenCV's
    threads; CPU seconds over wall seconds of its ``run_cells``), and two one-thread
    workers can at best halve the one-thread run's CPU seconds.
@@ -22,7 +23,8 @@ Run:  .venv/bin/python benchmarks/bench_runner.py
 pair. ``--corun`` instead: how much slower one cell's pipeline runs when another copy runs
 beside it (fresh processes, one OpenCV thread, 3 passes over 60 frames read into
 memory first, so that nothing but the pipeline is timed; alone, then two at once,
-twice). Two workers can gain at most 2x over one thread divided by this.
+twice; also each stage's seconds). Two workers can gain at most 2x over one thread divided
+by this.
 """
 
 from __future__ import annotations
@@ -90,11 +92,16 @@ def through_runner(
     return time.perf_counter() - start, out
 
 
-FOUR = [f"synthetic-viso:frames=60,size=512,seed={s}" for s in (1, 2)]
+def four(frames: int = 60) -> list[str]:
+    """The throughput runs' two sequences (each with both methods: 4 cells)."""
+    return [f"synthetic-viso:frames={frames},size=512,seed={s}" for s in (1, 2)]
+
+
+FOUR = four()
 FOUR_METHODS = ["spot", "spot:background.s=40"]
 
 
-def child(jobs: int, threads: int | None) -> None:
+def child(jobs: int, threads: int | None, frames: int = 60) -> None:
     """One throughput run in a fresh process, timed as ``spot-bench run`` does its work.
 
     The clock starts where the command's ``run`` starts: the fork server is started
@@ -108,7 +115,7 @@ def child(jobs: int, threads: int | None) -> None:
     from spot_framework import runner as run_module
 
     out = Path(tempfile.mkdtemp(prefix="bench-runner-"))
-    cells = _plan(FOUR_METHODS, FOUR, out, record=False)
+    cells = _plan(FOUR_METHODS, four(frames), out, record=False)
     planned = time.perf_counter()
     cpu = time.process_time()  # this process, all its threads (not the pool's workers)
     run_module.run_cells(
@@ -136,17 +143,27 @@ def corun_child() -> None:
     (sequence,) = open_dataset(FOUR[0]).sequences()
     frames = list(sequence.frames())
     method = load_method("spot")
+    stages: dict[str, float] = {}
     before = resource.getrusage(resource.RUSAGE_SELF)
     start = time.perf_counter()
     for _ in range(3):
-        for _ in Pipeline(method).run(iter(frames)):
-            pass
+        for result in Pipeline(method).run(iter(frames)):
+            for stage, seconds in result.seconds.items():
+                stages[stage] = stages.get(stage, 0.0) + seconds
     wall = time.perf_counter() - start
     after = resource.getrusage(resource.RUSAGE_SELF)
     print(
         f"{wall:.3f} {after.ru_utime - before.ru_utime:.3f} "
-        f"{after.ru_stime - before.ru_stime:.3f} {after.ru_minflt - before.ru_minflt}"
+        f"{after.ru_stime - before.ru_stime:.3f} {after.ru_minflt - before.ru_minflt} "
+        + " ".join(f"{stage}={seconds:.3f}" for stage, seconds in stages.items())
     )
+
+
+def _corun_line(text: str) -> tuple[tuple[float, ...], dict[str, float]]:
+    """A --corun-child's line: (wall, user, system, faults) and seconds per stage."""
+    wall, user, system, faults, *stages = text.split()
+    per_stage = {k: float(v) for k, v in (item.split("=") for item in stages)}
+    return (float(wall), float(user), float(system), float(faults)), per_stage
 
 
 def corun() -> None:
@@ -156,26 +173,34 @@ def corun() -> None:
         alone.append(subprocess.run(argv, check=True, capture_output=True, text=True).stdout)
         pair = [subprocess.Popen(argv, stdout=subprocess.PIPE, text=True) for _ in range(2)]
         paired += [process.communicate()[0] for process in pair]
-    for name, runs in (("alone", alone), ("side by side", paired)):
-        for text in runs:
-            wall, user, system, faults = text.split()
-            print(f"| {name} | {wall} s | user {user} s | system {system} s | {faults} faults |")
-    walls = {
-        k: statistics.median(float(t.split()[0]) for t in v)
-        for k, v in (("alone", alone), ("paired", paired))
-    }
+    parsed = {"alone": [_corun_line(t) for t in alone], "paired": [_corun_line(t) for t in paired]}
+    for name, runs in parsed.items():
+        for (wall, user, system, faults), stages in runs:
+            print(
+                f"| {name} | {wall:.3f} s | user {user:.3f} s | system {system:.3f} s | "
+                f"{faults:.0f} faults | "
+                + ", ".join(f"{stage} {seconds:.3f}" for stage, seconds in stages.items())
+                + " |"
+            )
+    for stage in parsed["alone"][0][1]:
+        each = {k: statistics.median(r[1][stage] for r in v) for k, v in parsed.items()}
+        print(
+            f"{stage}: {each['alone']:.3f} s alone, {each['paired']:.3f} s side by side, "
+            f"{each['paired'] / max(each['alone'], 1e-9):.2f}x"
+        )
+    walls = {k: statistics.median(r[0][0] for r in v) for k, v in parsed.items()}
     print(f"side by side / alone: {walls['paired'] / walls['alone']:.2f}x")
 
 
-def _child_run(jobs: int, threads: int | None) -> tuple[float, float, float]:
+def _child_run(jobs: int, threads: int | None, frames: int = 60) -> tuple[float, float, float]:
     """Seconds from the start of run, of run_cells alone, and CPU seconds of run_cells."""
-    argv = [sys.executable, __file__, "--child", str(jobs), str(threads or 0)]
+    argv = [sys.executable, __file__, "--child", str(jobs), str(threads or 0), str(frames)]
     text = subprocess.run(argv, check=True, capture_output=True, text=True).stdout
     total, cells, cpu = (float(v) for v in text.split())
     return total, cells, cpu
 
 
-def _command_run(jobs: int) -> float:
+def _command_run(jobs: int, frames: int = 60) -> float:
     """The whole ``spot-bench run`` command: interpreter start, report and plots too."""
     out = tempfile.mkdtemp(prefix="bench-runner-")
     argv = [
@@ -184,7 +209,7 @@ def _command_run(jobs: int) -> float:
         "--methods",
         ",".join(FOUR_METHODS),
         "--datasets",
-        ",".join(FOUR),
+        ",".join(four(frames)),
         "--out",
         out,
         "--jobs",
@@ -198,19 +223,20 @@ def _command_run(jobs: int) -> float:
     return seconds
 
 
-def throughput() -> None:
+def throughput(frames: int = 60) -> None:
     """4 cells, --jobs 1 against --jobs 2; each run a fresh process, alternated, median of 3.
 
     --jobs 1 as shipped lets OpenCV use every core; with --threads 1 it is one core,
-    which isolates the pool's own scaling.
+    which isolates the pool's own scaling. ``frames``: each sequence's length.
     """
+    print(f"4 cells of {frames} frames (512 px)")
     runs: dict[str, list[tuple[float, float, float]]] = {"one": [], "one_single": [], "two": []}
     commands: dict[int, list[float]] = {1: [], 2: []}
     for _ in range(3):
         for name, jobs, threads in (("one", 1, None), ("one_single", 1, 1), ("two", 2, None)):
-            runs[name].append(_child_run(jobs, threads))
+            runs[name].append(_child_run(jobs, threads, frames))
         for jobs in (1, 2):
-            commands[jobs].append(_command_run(jobs))
+            commands[jobs].append(_command_run(jobs, frames))
     total = {k: statistics.median(t for t, _, _ in v) for k, v in runs.items()}
     cells = {k: statistics.median(c for _, c, _ in v) for k, v in runs.items()}
     # --jobs 1 already runs on more than one core (OpenCV's threads): the cores it
@@ -283,9 +309,9 @@ def main() -> None:
 
 if __name__ == "__main__":
     if sys.argv[1:2] == ["--child"]:
-        child(int(sys.argv[2]), int(sys.argv[3]) or None)
+        child(int(sys.argv[2]), int(sys.argv[3]) or None, *map(int, sys.argv[4:5]))
     elif sys.argv[1:2] == ["--throughput"]:
-        throughput()
+        throughput(*map(int, sys.argv[2:3]))
     elif sys.argv[1:2] == ["--overhead"]:
         reuse_freed_memory()
         overhead(int(sys.argv[2]) if len(sys.argv) > 2 else 5)
