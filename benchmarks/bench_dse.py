@@ -3,6 +3,7 @@
 Run:  .venv/bin/python benchmarks/bench_dse.py [--seeds 10] [--strategies random,sherlock]
       [--surrogate rbf+rf] [--transform rank] [--kappa 2] [--schedule exploit,spread,...]
       [--initial N] [--batch B] [--margin M] [--first-seed 0] [--curves FILE]
+      [--encoding log|level] [--fractions 0.02,0.05,0.1,0.2]
       .venv/bin/python benchmarks/bench_dse.py --overhead-on spot --seeds 40
 
 Without options, sherlock runs with the explorer's defaults (those of spot-bench tune).
@@ -11,7 +12,9 @@ Data: benchmarks/data/slambench_orbslam2.csv (Sherlock's SLAMBench table, CC-BY-
 1,224 ORB-SLAM2 configurations, six knobs, objectives time and error (both
 minimised). The exact front is that of all 1,224 rows. For each seed, one run up to
 the largest budget; ADRS is read after 2, 5, 10 and 20 % of the space (the explorer
-does not know the budget, so a prefix of a run is a run with a smaller budget).
+does not know the budget, so a prefix of a run is a run with a smaller budget; one
+exception: below 56 samples the initial design shrinks to a quarter of the budget, so
+the 2 % figure is that of a longer run's first 24 samples, with 14 initial points).
 Reported: the median over seeds, and the explorer's own time per sample.
 """
 
@@ -48,6 +51,11 @@ def main() -> None:
     parser.add_argument("--transform", default=None, help="sherlock: scale or rank")
     parser.add_argument("--kappa", type=float, default=None, help="sherlock: optimism")
     parser.add_argument(
+        "--fractions",
+        default=",".join(str(f) for f in FRACTIONS),
+        help="budgets at which ADRS is read, as fractions of the space (the run stops at the last)",
+    )
+    parser.add_argument(
         "--encoding",
         default="log",
         choices=("log", "level"),
@@ -75,14 +83,15 @@ def main() -> None:
     values = table[["time", "error"]].to_numpy(np.float64)
     directions = ["min", "min"]
     reference = values[pareto_mask(values, directions)]
-    budgets = [int(round(f * len(table))) for f in FRACTIONS]
+    fractions = [float(f) for f in args.fractions.split(",")]
+    budgets = [int(round(f * len(table))) for f in fractions]
     print(f"{len(table)} configurations, exact front {len(reference)} points; budgets {budgets}")
     print(
         "| strategy | "
-        + " | ".join(f"ADRS at {f:.0%}" for f in FRACTIONS)
+        + " | ".join(f"ADRS at {f:.0%}" for f in fractions)
         + " | explorer ms per sample |"
     )
-    print("|" + " --- |" * (len(FRACTIONS) + 2))
+    print("|" + " --- |" * (len(fractions) + 2))
     for strategy in args.strategies.split(","):
         curves, overheads = [], []
         for seed in range(args.first_seed, args.first_seed + args.seeds):
@@ -117,7 +126,7 @@ def main() -> None:
             curves.append(curve)
         if args.curves:
             if not Path(args.curves).is_file():
-                header = ["strategy", "seed", *(f"adrs_{f * 100:.0f}pct" for f in FRACTIONS)]
+                header = ["strategy", "seed", *(f"adrs_{f * 100:.0f}pct" for f in fractions)]
                 Path(args.curves).write_text(",".join(header) + "\n", encoding="utf-8")
             with open(args.curves, "a", encoding="utf-8") as handle:
                 for seed, curve in zip(
