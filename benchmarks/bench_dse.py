@@ -12,9 +12,11 @@ Data: benchmarks/data/slambench_orbslam2.csv (Sherlock's SLAMBench table, CC-BY-
 1,224 ORB-SLAM2 configurations, six knobs, objectives time and error (both
 minimised). The exact front is that of all 1,224 rows. For each seed, one run up to
 the largest budget; ADRS is read after 2, 5, 10 and 20 % of the space (the explorer
-does not know the budget, so a prefix of a run is a run with a smaller budget; one
-exception: below 56 samples the initial design shrinks to a quarter of the budget, so
-the 2 % figure is that of a longer run's first 24 samples, with 14 initial points).
+does not know the budget, so a prefix of a run is a run with a smaller budget). One
+exception: below 56 samples sherlock's initial design shrinks to a quarter of the
+budget, so a budget that small gets its own run, as `spot-bench tune --budget 2%`
+would make it (before 2026-12-15 the 2 % figure was read from the longer run, with 14
+initial points).
 Reported: the median over seeds, and the explorer's own time per sample.
 """
 
@@ -24,11 +26,12 @@ import argparse
 import statistics
 import time
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pandas as pd
 
-from spot_framework.tuning.explorers import random_search, sherlock
+from spot_framework.tuning.explorers import initial_size, random_search, sherlock
 from spot_framework.tuning.pareto import adrs, pareto_mask
 
 DATA = Path(__file__).parent / "data" / "slambench_orbslam2.csv"
@@ -76,8 +79,8 @@ def main() -> None:
     knobs = [c for c in table.columns if c.startswith("knob_")]
     raw = table[knobs].to_numpy(np.float64)
     if args.encoding == "level":
-        features = np.stack([np.unique(c, return_inverse=True)[1] for c in raw.T], axis=1)
-        features = features.astype(np.float64)
+        levels = [np.unique(column, return_inverse=True)[1] for column in raw.T]
+        features = np.stack(levels, axis=1).astype(np.float64)
     else:
         features = np.log(raw)
     values = table[["time", "error"]].to_numpy(np.float64)
@@ -92,36 +95,34 @@ def main() -> None:
         + " | explorer ms per sample |"
     )
     print("|" + " --- |" * (len(fractions) + 2))
+    extra: dict[str, Any] = {}
+    for name in ("initial", "batch", "margin", "transform", "kappa", "surrogate"):
+        if getattr(args, name) is not None:
+            extra[name] = getattr(args, name)
+    if args.schedule:
+        extra["schedule"] = tuple(args.schedule.split(","))
+    # a run's prefix is a run with a smaller budget, except that a budget under 56
+    # shrinks the initial design: one run per initial size, up to its largest budget
     for strategy in args.strategies.split(","):
+        initials = [0 if strategy == "random" else args.initial or initial_size(b) for b in budgets]
         curves, overheads = [], []
         for seed in range(args.first_seed, args.first_seed + args.seeds):
-            start = time.perf_counter()
-            if strategy == "random":
-                run = random_search(features, lambda i: values[i], budgets[-1], seed=seed)
-            else:
-                extra = {}
-                if args.schedule:
-                    extra["schedule"] = tuple(args.schedule.split(","))
-                if args.initial:
-                    extra["initial"] = args.initial
-                if args.batch:
-                    extra["batch"] = args.batch
-                if args.margin is not None:
-                    extra["margin"] = args.margin
-                if args.transform:
-                    extra["transform"] = args.transform
-                if args.kappa is not None:
-                    extra["kappa"] = args.kappa
-                if args.surrogate:
-                    extra["surrogate"] = args.surrogate
-                run = sherlock(
-                    features, lambda i: values[i], directions, budgets[-1], seed=seed, **extra
-                )
-            overheads.append((time.perf_counter() - start) / budgets[-1])
-            sampled = run.array()
+            runs: dict[int, Any] = {}
+            for size in sorted(set(initials)):
+                longest = max(b for b, i in zip(budgets, initials, strict=True) if i == size)
+                start = time.perf_counter()
+                if strategy == "random":
+                    runs[size] = random_search(features, lambda i: values[i], longest, seed=seed)
+                else:
+                    options = {"initial": size, **extra}
+                    runs[size] = sherlock(
+                        features, lambda i: values[i], directions, longest, seed=seed, **options
+                    )
+                if longest == budgets[-1]:
+                    overheads.append((time.perf_counter() - start) / longest)
             curve = []
-            for budget in budgets:
-                prefix = sampled[:budget]
+            for budget, size in zip(budgets, initials, strict=True):
+                prefix = runs[size].array()[:budget]
                 curve.append(adrs(reference, prefix[pareto_mask(prefix, directions)], directions))
             curves.append(curve)
         if args.curves:

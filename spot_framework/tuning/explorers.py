@@ -285,6 +285,12 @@ def _acquire(
     return choice, action
 
 
+def initial_size(budget: int) -> int:
+    """The default size of sherlock's initial design: 14 points, or a quarter of a
+    budget under 56 (at least 4)."""
+    return max(4, min(14, budget // 4))
+
+
 def sherlock(
     features: FloatArray,
     objective: Objective,
@@ -319,7 +325,7 @@ def sherlock(
         result.values.append(list(objective(index)))
         result.actions.append(action)
 
-    first = initial if initial is not None else max(4, min(14, budget // 4))
+    first = initial if initial is not None else initial_size(budget)
     design = farthest_points(
         x, min(first, budget) - len(result.indices), rng, chosen=result.indices
     )
