@@ -13,7 +13,7 @@ from spot_framework.datasets import open_dataset
 from spot_framework.errors import UsageError
 from spot_framework.methods import load_method, space_grid
 from spot_framework.tuning import tune as tune_module
-from spot_framework.tuning.explorers import random_search, sherlock
+from spot_framework.tuning.explorers import initial_size, random_search, sherlock
 from spot_framework.tuning.grid import build_tree, count_nodes, evaluate_shared
 from spot_framework.tuning.pareto import adrs, hypervolume_2d, hypervolume_gains_2d, pareto_mask
 
@@ -102,6 +102,18 @@ def test_sherlock_batches_are_distinct_proposals_scored_together():
     single = sherlock(features, lambda i: values[i], ["min", "min"], 30, seed=2)
     assert single.indices[:initial] == run.indices[:initial]
     assert single.indices != run.indices  # later picks believe in the pending ones
+
+
+def test_the_initial_design_is_a_quarter_of_a_small_budget():
+    # bench_dse.py relies on this rule to give small budgets their own run
+    sizes = {budget: initial_size(budget) for budget in (3, 10, 24, 55, 56, 245, 10_000)}
+    assert sizes == {3: 4, 10: 4, 24: 6, 55: 13, 56: 14, 245: 14, 10_000: 14}
+    grid = np.stack(np.meshgrid(*[np.arange(7.0)] * 3, indexing="ij"), axis=-1).reshape(-1, 3)
+    for budget in (10, 24):
+        run = sherlock(grid, lambda i: [grid[i].sum(), -grid[i, 0]], ["min", "min"], budget)
+        assert run.actions[: sizes[budget]] == ["initial"] * sizes[budget]
+        assert "initial" not in run.actions[sizes[budget] :]
+        assert len(run.indices) == budget
 
 
 def test_sherlock_fills_the_space_while_every_sample_scores_the_same():
