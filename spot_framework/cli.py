@@ -358,6 +358,8 @@ def _run_with_progress(
         def start(cell: Any) -> None:
             import time
 
+            if cell.key in tasks:  # started again: its pool broke under it
+                progress.remove_task(tasks.pop(cell.key))
             started[cell.key] = time.perf_counter()
             tasks[cell.key] = progress.add_task(
                 f"  {cell.label} on {cell.sequence}", total=None, note=""

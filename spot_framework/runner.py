@@ -22,6 +22,7 @@ import queue
 import re
 import tomllib
 from collections.abc import Callable, Iterable
+from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -365,7 +366,14 @@ def run_cells(
             # one OpenCV thread per job unless told; a worker keeps its sequence's
             # frames for its next cells (the pool ends with the run)
             pooled = {"threads": threads or 1, "reuse_frames": True}
-            _run_parallel(pool, todo, rows, jobs, pooled, None, progress, events)
+
+            def renew() -> futures.Executor:
+                nonlocal release
+                release()
+                fresh, _, release = make_executor(executor, jobs, progress)
+                return fresh
+
+            _run_parallel(pool, todo, rows, jobs, pooled, None, progress, events, renew)
         else:
             # Dask workers outlive the run: no frames kept; every cell submitted at once
             job_progress = progress if isinstance(progress, DaskProgress) else None
@@ -387,6 +395,7 @@ def _run_parallel(
     job_progress: Any,
     progress: Any,
     events: RunEvents,
+    renew: Callable[[], futures.Executor] | None = None,
 ) -> None:
     """Cells on an executor, at most ``window`` in flight (``settings``: CellSpec fields).
 
@@ -394,33 +403,77 @@ def _run_parallel(
     one that takes the next submission, so the next cell is chosen on the same
     sequence when there is one: the worker still holds that sequence's frames. The
     first cells go to distinct sequences.
+
+    A worker that dies (a segfault in a stage, a kill) breaks a process pool and every
+    cell in flight with it. With ``renew`` (a fresh pool), those cells are run again
+    one at a time: a cell that dies alone is recorded as failed, the others finish,
+    and the rest of the run goes on at the full window.
     """
     waiting = list(todo)
     running: dict[futures.Future[Any], CellSpec] = {}
+    suspects: list[CellSpec] = []  # in flight when a worker died: rerun one at a time
+    alone: set[str] = set()  # keys of the cells being rerun alone
 
     def submit(previous: str | None) -> None:
-        busy = {c.sequence_key for c in running.values()}
-        same = [c for c in waiting if c.sequence_key == previous]
-        fresh = [c for c in waiting if c.sequence_key not in busy]
-        cell = (same or fresh or waiting)[0]
-        waiting.remove(cell)
+        if suspects:
+            cell = suspects.pop(0)
+            alone.add(cell.key)
+        else:
+            busy = {c.sequence_key for c in running.values()}
+            same = [c for c in waiting if c.sequence_key == previous]
+            fresh = [c for c in waiting if c.sequence_key not in busy]
+            cell = (same or fresh or waiting)[0]
+            waiting.remove(cell)
         job = dataclasses.replace(cell, **settings)
         running[pool.submit(_guarded, job, job_progress)] = cell
         if events.on_cell_start:
             events.on_cell_start(cell)
 
-    while waiting and len(running) < window:
-        submit(None)
+    def fill(previous: str | None) -> None:
+        while (suspects or waiting) and len(running) < (1 if suspects or alone else window):
+            submit(previous)
+
+    def finish(cell: CellSpec, row: dict[str, Any]) -> None:
+        rows[cell.key] = row
+        alone.discard(cell.key)
+        if events.on_cell_done:
+            events.on_cell_done(cell, row, False)
+
+    fill(None)
     while running:
         done, _ = futures.wait(list(running), timeout=0.2, return_when=futures.FIRST_COMPLETED)
         _drain(progress, events.on_frame)
+        previous = None
+        broken = False
         for future in done:
             cell = running.pop(future)
-            rows[cell.key] = future.result()
-            if events.on_cell_done:
-                events.on_cell_done(cell, rows[cell.key], False)
-            if waiting:
-                submit(cell.sequence_key)
+            try:
+                row = future.result()
+            except BrokenProcessPool:
+                if renew is None:
+                    raise
+                broken = True
+                if cell.key in alone:
+                    finish(cell, _failed_row(cell, WORKER_DIED))
+                else:
+                    suspects.append(cell)
+                continue
+            finish(cell, row)
+            previous = cell.sequence_key
+        if broken:
+            # the pool is gone, and every other cell in flight with it
+            futures.wait(list(running))
+            for future, cell in running.items():
+                if future.exception() is None:
+                    finish(cell, future.result())
+                elif cell.key in alone:
+                    finish(cell, _failed_row(cell, WORKER_DIED))
+                else:
+                    suspects.append(cell)
+            running.clear()
+            assert renew is not None  # a break without it was raised above
+            pool = renew()
+        fill(previous)
 
 
 class DaskProgress:
@@ -503,15 +556,19 @@ def _guarded(cell: CellSpec, progress: Any = None) -> dict[str, Any]:
     try:
         return execute_cell(cell, progress if progress is not None else _WORKER_PROGRESS)
     except Exception as error:
-        row = CellResult(
-            cell.label,
-            cell.dataset,
-            cell.sequence,
-            status="failed",
-            error=f"{type(error).__name__}: {error}",
-        ).as_row()
-        row["key"] = cell.key
-        return row
+        return _failed_row(cell, f"{type(error).__name__}: {error}")
+
+
+def _failed_row(cell: CellSpec, error: str) -> dict[str, Any]:
+    row = CellResult(cell.label, cell.dataset, cell.sequence, status="failed", error=error).as_row()
+    row["key"] = cell.key
+    return row
+
+
+WORKER_DIED = (
+    "the worker process running this cell died (a crash inside a stage, or the process "
+    "was killed, e.g. for want of memory); the cell was run again alone and died again"
+)
 
 
 # -- outputs ----------------------------------------------------------------------

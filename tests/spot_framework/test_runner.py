@@ -186,6 +186,77 @@ def test_a_plugin_raising_fails_its_cell_only(tmp_path):
     assert set(runner.load_finished(tmp_path)) == {good["key"]}
 
 
+CRASHING_PLUGIN = """
+import os, signal
+from typing import ClassVar
+import numpy as np
+from spot_framework import hookimpl
+from spot_framework.stages import EmptyConfig
+from spot_framework.types import Foreground
+
+
+class Crash:
+    name: ClassVar[str] = "crashtest.crash"
+    kind: ClassVar[str] = "background"
+    Config: ClassVar[type] = EmptyConfig
+
+    def __init__(self, config):
+        self.count = 0
+
+    def reset(self):
+        self.count = 0
+
+    def apply(self, image, motion):
+        self.count += 1
+        if self.count == 3:  # as a segfault or the out-of-memory killer would
+            os.kill(os.getpid(), signal.SIGKILL)
+        return Foreground.from_mask(np.zeros(image.shape[:2], bool))
+
+
+@hookimpl
+def spot_register_stages(registry):
+    registry.add(Crash)
+"""
+
+
+def test_a_worker_that_dies_fails_its_cell_only(tmp_path):
+    # a plugin installed the way a distribution is (a dist-info with an entry point),
+    # so that the pool's workers find it too
+    site = tmp_path / "site"
+    (site / "crashtest-0.1.dist-info").mkdir(parents=True)
+    (site / "crashtest-0.1.dist-info" / "METADATA").write_text(
+        "Metadata-Version: 2.1\nName: crashtest\nVersion: 0.1\n"
+    )
+    (site / "crashtest-0.1.dist-info" / "entry_points.txt").write_text(
+        "[spot_framework.plugins]\ncrashtest = crashtest_plugin\n"
+    )
+    (site / "crashtest_plugin.py").write_text(CRASHING_PLUGIN)
+    env = dict(
+        os.environ, PYTHONPATH=os.pathsep.join([str(site), os.environ.get("PYTHONPATH", "")])
+    )
+    methods = "fd,fd:background.use=crashtest.crash,fd:background.threshold=20"
+    command = [sys.executable, "-m", "spot_framework.cli", "run", "--methods", methods]
+    command += ["--datasets", SQUARES, "--out", str(tmp_path / "out"), "--jobs", "2", "--json"]
+    result = subprocess.run(command, capture_output=True, text=True, env=env, timeout=300)
+    assert result.returncode == 1, result.stderr
+    rows = {
+        r["method"]: r for r in json.loads((tmp_path / "out" / "results.json").read_text())["cells"]
+    }
+    assert set(rows) == {"fd", "fd:background.use=crashtest.crash", "fd:background.threshold=20"}
+    dead = rows["fd:background.use=crashtest.crash"]
+    assert dead["status"] == "failed" and "worker process running this cell died" in dead["error"]
+    # the cells that shared the broken pool were run again and equal a run without it
+    local = runner.run_cells(plan(tmp_path / "local"))
+    assert stable([rows["fd"], rows["fd:background.threshold=20"]]) == stable(local)
+    # the failed cell is not finished: a rerun tries it again, and only it
+    again = subprocess.run(command, capture_output=True, text=True, env=env, timeout=300)
+    assert again.returncode == 1
+    assert set(runner.load_finished(tmp_path / "out")) == {
+        rows["fd"]["key"],
+        rows["fd:background.threshold=20"]["key"],
+    }
+
+
 def test_killed_run_resumes_and_equals_an_uninterrupted_run(tmp_path):
     methods = "fd,fd:background.threshold=20,fd:background.threshold=30,fd:denoiser.kernel=3"
     data = "synthetic-squares:frames=150,size=160,squares=3"
