@@ -429,9 +429,10 @@ def _run_parallel(
         if events.on_cell_start:
             events.on_cell_start(cell)
 
-    def fill(previous: str | None) -> None:
+    def fill(previous: list[str]) -> None:
+        """Up to the window; the next cells on the sequences of those just finished."""
         while (suspects or waiting) and len(running) < (1 if suspects or alone else window):
-            submit(previous)
+            submit(previous.pop(0) if previous else None)
 
     def finish(cell: CellSpec, row: dict[str, Any]) -> None:
         rows[cell.key] = row
@@ -439,11 +440,11 @@ def _run_parallel(
         if events.on_cell_done:
             events.on_cell_done(cell, row, False)
 
-    fill(None)
+    fill([])
     while running:
         done, _ = futures.wait(list(running), timeout=0.2, return_when=futures.FIRST_COMPLETED)
         _drain(progress, events.on_frame)
-        previous = None
+        previous: list[str] = []
         broken = False
         for future in done:
             cell = running.pop(future)
@@ -459,7 +460,7 @@ def _run_parallel(
                     suspects.append(cell)
                 continue
             finish(cell, row)
-            previous = cell.sequence_key
+            previous.append(cell.sequence_key)
         if broken:
             # the pool is gone, and every other cell in flight with it
             futures.wait(list(running))
