@@ -44,7 +44,11 @@ def main() -> None:
     parser.add_argument("--first-seed", type=int, default=0, help="seeds first..first+seeds-1")
     parser.add_argument("--curves", default=None, help="also write each seed's ADRS to this CSV")
     parser.add_argument("--strategies", default="random,sherlock")
-    parser.add_argument("--surrogate", default=None, help="sherlock: rf, rbf, rbf+rf, gp, ...")
+    parser.add_argument(
+        "--surrogate",
+        default=None,
+        help="sherlock: rf, rbf, rbf+rf, gp, ...; or one per objective (time, error): rbf,rbf+rf",
+    )
     parser.add_argument("--schedule", default=None, help="comma-separated sherlock actions")
     parser.add_argument("--initial", type=int, default=None)
     parser.add_argument("--batch", type=int, default=None, help="sherlock: proposals per step")
@@ -101,6 +105,8 @@ def main() -> None:
             extra[name] = getattr(args, name)
     if args.schedule:
         extra["schedule"] = tuple(args.schedule.split(","))
+    if args.surrogate and "," in args.surrogate:  # one per objective: time, error
+        extra["surrogate"] = tuple(args.surrogate.split(","))
     # a run's prefix is a run with a smaller budget, except that a budget under 56
     # shrinks the initial design: one run per initial size, up to its largest budget
     for strategy in args.strategies.split(","):

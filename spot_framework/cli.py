@@ -703,7 +703,8 @@ def _fmt(value: Any) -> str:
 @click.option(
     "--surrogate",
     default=None,
-    help="sherlock's surrogate model: rbf+rf (default), rf, rbf, gp or ensemble.",
+    help="sherlock's surrogate model: rbf+rf (default), rf, rbf, gp or ensemble; or one "
+    "per objective, comma-separated, in the order of the objectives (e.g. rbf,rbf+rf).",
 )
 @click.option(
     "--patience",

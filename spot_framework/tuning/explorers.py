@@ -15,6 +15,10 @@ disagreement added to the forest's spread (the original Sherlock also pairs an R
 model with a forest); ``gp``, a Gaussian process (Matern 5/2 plus white noise), and
 ``ensemble``, GP and forest averaged (slow: the GP's kernel is refitted every step).
 
+``surrogate`` may also name one model per objective, in order: ``("rbf", "rbf+rf")``
+models the first objective with the interpolant alone, which suits a deterministic,
+smooth one such as a run time, and the second with both.
+
 Objectives are modelled after a transform (``transform``): ``rank`` (the default), a
 Gaussian copula, the normal scores of the ranks of the measured values (log values
 first where all are positive), so that a few extreme values such as failed runs
@@ -298,7 +302,7 @@ def sherlock(
     budget: int,
     *,
     seed: int = 0,
-    surrogate: Surrogate = "rbf+rf",
+    surrogate: Surrogate | Sequence[Surrogate] = "rbf+rf",
     initial: int | None = None,
     schedule: Sequence[str] = ("exploit", "spread", "neighbour", "optimistic", "neighbour"),
     kappa: float = 2.0,
@@ -333,7 +337,10 @@ def sherlock(
         prefetch(design)  # the initial design in one batch (in parallel with --jobs)
     for index in design:
         evaluate(index, "initial")
-    model = _Model(surrogate, seed)
+    kinds = [surrogate] * 2 if isinstance(surrogate, str) else list(surrogate)
+    if len(kinds) != 2:
+        raise ValueError(f"one surrogate, or one per objective (2): got {len(kinds)}")
+    models = [_Model(kind, seed) for kind in kinds]
     unchanged = 0
     step = 0
     while len(result.indices) < budget:
@@ -358,7 +365,7 @@ def sherlock(
         mean = np.zeros((open_.size, 2))
         std = np.zeros((open_.size, 2))
         for j in range(2):
-            mean[:, j], std[:, j] = model.predict(x[result.indices], scaled[:, j], x[open_])
+            mean[:, j], std[:, j] = models[j].predict(x[result.indices], scaled[:, j], x[open_])
         front = scaled[pareto_mask(scaled, ["min", "min"])]
         front_rows = np.asarray(result.indices)[pareto_mask(scaled, ["min", "min"])]
         bound = np.maximum(scaled.max(axis=0), mean.max(axis=0)) + margin

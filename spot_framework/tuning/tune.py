@@ -362,11 +362,15 @@ def _explore(
     if strategy == "sherlock":
         extra: dict[str, Any] = {}
         if surrogate is not None:
-            if surrogate not in get_args(Surrogate):
+            kinds = [kind.strip() for kind in surrogate.split(",")]
+            if len(kinds) not in (1, len(directions)) or any(
+                kind not in get_args(Surrogate) for kind in kinds
+            ):
                 raise UsageError(
-                    f"--surrogate {surrogate!r}: choose from {', '.join(get_args(Surrogate))}"
+                    f"--surrogate {surrogate!r}: one of {', '.join(get_args(Surrogate))}, or "
+                    f"one per objective ({len(directions)}), comma-separated"
                 )
-            extra["surrogate"] = surrogate
+            extra["surrogate"] = kinds[0] if len(kinds) == 1 else tuple(kinds)
         if patience is not None:
             extra["patience"] = patience
         if prefetch is not None:

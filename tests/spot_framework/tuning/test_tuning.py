@@ -173,6 +173,30 @@ def test_tune_restarted_computes_no_sample_twice(tmp_path, monkeypatch):
     assert len(rows) == 6 and rows["key"].is_unique
 
 
+def test_a_surrogate_per_objective_models_each_with_its_own(tmp_path, monkeypatch):
+    from spot_framework.tuning import explorers
+
+    fitted = []
+    predict = explorers._Model.predict
+
+    def spy(self, x_train, y_train, x_all):
+        fitted.append(self.kind)
+        return predict(self, x_train, y_train, x_all)
+
+    monkeypatch.setattr(explorers._Model, "predict", spy)
+    arguments = dict(knobs="knob_*", minimise=["time", "error"], maximise=[], budget="20")
+    tune_module.tune_table(
+        TABLE, strategy="sherlock", out=tmp_path / "a", surrogate="rbf,rbf+rf", **arguments
+    )
+    assert fitted[:2] == ["rbf", "rbf+rf"] and set(fitted[::2]) == {"rbf"}
+    assert set(fitted[1::2]) == {"rbf+rf"}
+    for wrong in ("rbf,rbf,rbf", "rbf,svm"):
+        with pytest.raises(UsageError, match="one per objective"):
+            tune_module.tune_table(
+                TABLE, strategy="sherlock", out=tmp_path / "b", surrogate=wrong, **arguments
+            )
+
+
 def test_tune_grid_writes_front_and_summary(tmp_path):
     summary = tune_module.tune_method(
         load_method("fd"), [SQUARES], strategy="grid", budget="100%", out=tmp_path
