@@ -367,8 +367,8 @@ def _explore(
                 kind not in get_args(Surrogate) for kind in kinds
             ):
                 raise UsageError(
-                    f"--surrogate {surrogate!r}: one of {', '.join(get_args(Surrogate))}, or "
-                    f"one per objective ({len(directions)}), comma-separated"
+                    f"--surrogate {surrogate!r}: choose from {', '.join(get_args(Surrogate))}, "
+                    f"or one per objective ({len(directions)}), comma-separated"
                 )
             extra["surrogate"] = kinds[0] if len(kinds) == 1 else tuple(kinds)
         if patience is not None:
