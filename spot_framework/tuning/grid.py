@@ -8,6 +8,10 @@ is one stage instance shared by every configuration below it. Frames stream thro
 the tree one at a time, so memory holds one frame's values per node, never a stored
 mask per frame. For Spot's Table 3.1 space, every (eps, m, ko) below one (kp, h, s)
 reuses that group's motion masks, computed once. This serves any method.
+
+A stage that raises fails the configurations below it only, as a run fails its cell:
+their frames from the failing one on count their boxes as missed, and the rest of the
+tree goes on.
 """
 
 from __future__ import annotations
@@ -70,8 +74,13 @@ def evaluate_shared(
     *,
     protocol: str = "final",
     max_size: float | None = None,
+    failures: dict[int, str] | None = None,
 ) -> list[DetectionCounts]:
-    """Detection counts of every configuration (overrides of ``method``) on ``sequence``."""
+    """Detection counts of every configuration (overrides of ``method``) on ``sequence``.
+
+    ``failures``, if given, receives the index and error of every configuration whose
+    stages raised (its counts are those of a run that failed there).
+    """
     methods = [method.with_overrides(dict(c)) for c in configurations]
     root = build_tree(methods)
     counts = [DetectionCounts() for _ in methods]
@@ -79,9 +88,15 @@ def evaluate_shared(
     limit = max_size if max_size is not None else sequence.max_target_size
     for node in _walk(root):
         node.stage.reset()
+    failed: dict[int, str] = {}
     for frame in sequence.frames():
         gt = truth.for_frame(frame.index).xyxy if truth is not None else None
-        _visit(root, frame.image, frame.image, Motion.empty(), gt, counts, protocol, limit)
+        _visit(root, frame.image, frame.image, Motion.empty(), gt, counts, protocol, limit, failed)
+        if gt is not None:
+            for leaf in failed:  # frames a failed configuration did not produce: misses
+                counts[leaf] = counts[leaf] + DetectionCounts(fn=len(gt))
+    if failures is not None:
+        failures.update(failed)
     if truth is not None:
         frames_seen = sequence.num_frames
         for index in range(frames_seen, truth.num_frames):
@@ -105,26 +120,33 @@ def _visit(
     counts: list[DetectionCounts],
     protocol: str,
     limit: float | None,
+    failed: dict[int, str],
 ) -> None:
-    for child in node.children.values():
+    for key, child in list(node.children.items()):
         kind = child.kind
         call = getattr(child.stage, FRAME_METHODS[kind])  # type: ignore[index]
         next_image, next_value, next_motion = image, value, motion
-        if kind == "preprocessor":
-            next_image = next_value = call(image)
-        elif kind == "registration":
-            next_motion = call(image)
-        elif kind == "background":
-            next_value = call(image, motion).mask
-        elif kind == "denoiser":
-            next_value = call(value)
-        elif kind == "regions":
-            next_value = call(value)
-        else:  # associator
-            tracks = call(value if isinstance(value, Detections) else Detections.empty(), motion)
+        try:
+            if kind == "preprocessor":
+                next_image = next_value = call(image)
+            elif kind == "registration":
+                next_motion = call(image)
+            elif kind == "background":
+                next_value = call(image, motion).mask
+            elif kind in ("denoiser", "regions"):
+                next_value = call(value)
+            else:  # associator
+                detections = value if isinstance(value, Detections) else Detections.empty()
+                tracks = call(detections, motion)
+        except Exception as error:  # a plugin's failure is its configurations', not the tree's
+            for leaf in [leaf for node_ in (child, *_walk(child)) for leaf in node_.leaves]:
+                failed[leaf] = f"{kind} {type(error).__name__}: {error}"
+            del node.children[key]
+            continue
+        if kind == "associator":
             if gt is not None:
                 frame_counts = count_frame(gt, tracks.xyxy, protocol=protocol, max_size=limit)
                 for leaf in child.leaves:
                     counts[leaf] += frame_counts
             continue
-        _visit(child, next_image, next_value, next_motion, gt, counts, protocol, limit)
+        _visit(child, next_image, next_value, next_motion, gt, counts, protocol, limit, failed)

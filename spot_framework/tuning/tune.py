@@ -124,7 +124,7 @@ def _evaluate_job(
     sequence_name: str,
     protocol: str,
     reuse: bool = False,
-) -> tuple[list[tuple[int, int, int]], float]:
+) -> tuple[list[tuple[int, int, int]], float, dict[int, str]]:
     """One batch of configurations on one sequence, in a pool or cluster worker.
 
     ``reuse``: keep the sequence and its frames in this worker for the next jobs
@@ -144,9 +144,22 @@ def _evaluate_job(
     # its frames (a pool lives for one tune; Dask workers outlive it, and do not)
     sequence = sequence_for(dataset, sequence_name, reuse=reuse)
     start = time.perf_counter()
-    counts = evaluate_shared(method, configs, sequence, protocol=protocol)
+    failures: dict[int, str] = {}
+    counts = evaluate_shared(method, configs, sequence, protocol=protocol, failures=failures)
     cost = (time.perf_counter() - start) / max(len(configs), 1)
-    return [(c.tp, c.fp, c.fn) for c in counts], cost
+    return [(c.tp, c.fp, c.fn) for c in counts], cost, failures
+
+
+def _warn_failed(sequence: str, batch: list[dict[str, Any]], failures: dict[int, str]) -> None:
+    """Say which configurations raised; they are scored as a failed run cell is."""
+    import warnings
+
+    for index, error in sorted(failures.items()):
+        warnings.warn(
+            f"{sequence}: configuration {batch[index]} failed ({error}); it is scored as a "
+            "failed run: its frames from the failure on count their boxes as missed",
+            stacklevel=2,
+        )
 
 
 class _Evaluator:
@@ -197,8 +210,12 @@ class _Evaluator:
             cached = self.frames.wrap(sequence, (dataset, name))
             for batch in batches:
                 start = time.perf_counter()
-                scores = evaluate_shared(self.method, batch, cached, protocol=self.protocol)
+                failures: dict[int, str] = {}
+                scores = evaluate_shared(
+                    self.method, batch, cached, protocol=self.protocol, failures=failures
+                )
                 cost = (time.perf_counter() - start) / len(batch)
+                _warn_failed(name, batch, failures)
                 self._log(name, batch, [(c.tp, c.fp, c.fn) for c in scores], cost)
             return
         from concurrent import futures
@@ -210,7 +227,8 @@ class _Evaluator:
             for batch in batches
         }
         for future in futures.as_completed(submitted):
-            counts, cost = future.result()
+            counts, cost, failed = future.result()
+            _warn_failed(name, submitted[future], failed)
             self._log(name, submitted[future], counts, cost)
 
     def _log(

@@ -2,20 +2,27 @@
 
 from __future__ import annotations
 
+import types
 from pathlib import Path
+from typing import ClassVar
 
 import numpy as np
 import pandas as pd
 import pytest
+from pydantic import Field
 
+from spot_framework import hookimpl
 from spot_framework.bench import run_cell
 from spot_framework.datasets import open_dataset
 from spot_framework.errors import UsageError
 from spot_framework.methods import load_method, space_grid
+from spot_framework.registry import build_catalogue, use_catalogue
+from spot_framework.stages import StageConfig
 from spot_framework.tuning import tune as tune_module
 from spot_framework.tuning.explorers import initial_size, random_search, sherlock
 from spot_framework.tuning.grid import build_tree, count_nodes, evaluate_shared
 from spot_framework.tuning.pareto import adrs, hypervolume_2d, hypervolume_gains_2d, pareto_mask
+from spot_framework.types import Foreground
 
 TABLE = Path(__file__).parents[3] / "benchmarks" / "data" / "slambench_orbslam2.csv"
 SQUARES = "synthetic-squares:frames=15,size=64,squares=2,contrast=30"
@@ -29,6 +36,76 @@ def test_grid_scores_equal_one_by_one_runs():
     for config, counts in zip(configs, shared, strict=True):
         alone = run_cell(method.with_overrides(config), sequence, dataset="t")
         assert (counts.tp, counts.fp, counts.fn) == (alone.tp, alone.fp, alone.fn), config
+
+
+class _RaisesAboveThreshold:
+    """fd's background, raising on frame 6 when its threshold is above 20."""
+
+    name: ClassVar[str] = "test.raises_above"
+    kind: ClassVar[str] = "background"
+
+    class Config(StageConfig):
+        threshold: float = Field(15.0, description="foreground above this plus 100")
+
+    def __init__(self, config):
+        self.threshold = config.threshold
+        self.count = 0
+
+    def reset(self):
+        self.count = 0
+
+    def apply(self, image, motion):
+        self.count += 1
+        if self.count == 6 and self.threshold > 20:
+            raise RuntimeError("boom on frame 6")
+        return Foreground.from_mask(image > self.threshold + 100)
+
+
+def test_a_raising_configuration_fails_alone_and_scores_as_its_failed_run():
+    @hookimpl
+    def spot_register_stages(registry):
+        registry.add(_RaisesAboveThreshold)
+
+    plugin = types.SimpleNamespace(spot_register_stages=spot_register_stages)
+    with use_catalogue(build_catalogue([("raises", plugin)])):
+        method = load_method("fd:background.use=test.raises_above")
+        configs = [
+            {"background.threshold": t, "denoiser.kernel": k} for t in (10, 30) for k in (1, 3)
+        ]
+        (sequence,) = open_dataset(SQUARES).sequences()
+        failures: dict[int, str] = {}
+        shared = evaluate_shared(method, configs, sequence, failures=failures)
+        assert sorted(failures) == [2, 3] and "boom on frame 6" in failures[2]
+        for config, counts in zip(configs, shared, strict=True):
+            alone = run_cell(method.with_overrides(config), sequence, dataset="t")
+            assert alone.status == ("failed" if config["background.threshold"] > 20 else "ok")
+            assert (counts.tp, counts.fp, counts.fn) == (alone.tp, alone.fp, alone.fn), config
+        assert shared[0].tp > 0
+
+
+def test_a_tune_goes_on_past_raising_configurations_and_names_them(tmp_path):
+    @hookimpl
+    def spot_register_stages(registry):
+        registry.add(_RaisesAboveThreshold)
+
+    plugin = types.SimpleNamespace(spot_register_stages=spot_register_stages)
+    with use_catalogue(build_catalogue([("raises", plugin)])):
+        toml = tmp_path / "raises.toml"
+        toml.write_text(
+            'name = "raises"\n[preprocessor]\nuse = "generic.gray"\n'
+            '[background]\nuse = "test.raises_above"\n[denoiser]\nuse = "generic.morphology"\n'
+            '[regions]\nuse = "generic.components"\n[associator]\nuse = "generic.iou"\n'
+            '[space]\n"background.threshold" = [10, 30]\n"denoiser.kernel" = [1, 3]\n'
+        )
+        method = load_method(str(toml))
+        with pytest.warns(UserWarning, match="failed .*boom on frame 6") as caught:
+            tune_module.tune_method(method, [SQUARES], strategy="grid", budget="100%", out=tmp_path)
+    samples = pd.read_csv(tmp_path / "samples.csv")
+    assert len(samples) == len(space_grid(method))
+    raised = samples["background.threshold"] > 20
+    assert len([w for w in caught if "boom on frame 6" in str(w.message)]) == raised.sum()
+    # scored as the failed runs they are: recall only from the frames before the failure
+    assert samples.loc[raised, "recall"].max() < samples.loc[~raised, "recall"].max()
 
 
 def test_the_tree_shares_upstream_stages():
