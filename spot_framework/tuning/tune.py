@@ -186,6 +186,7 @@ class _Evaluator:
         self.progress = progress
         self.total = total
         self.jobs = jobs
+        self.executor = executor
         self.pool, self.inline, self.release = runner.make_executor(executor, jobs)
         self.reuse = not executor.startswith("dask://")  # pool workers end with the tune
         self.toml = method.resolved_spec().to_toml()
@@ -219,17 +220,54 @@ class _Evaluator:
                 self._log(name, batch, [(c.tp, c.fp, c.fn) for c in scores], cost)
             return
         from concurrent import futures
+        from concurrent.futures.process import BrokenProcessPool
 
-        submitted = {
-            self.pool.submit(
-                _evaluate_job, self.toml, batch, dataset, name, self.protocol, self.reuse
-            ): batch
-            for batch in batches
-        }
-        for future in futures.as_completed(submitted):
-            counts, cost, failed = future.result()
-            _warn_failed(name, submitted[future], failed)
-            self._log(name, submitted[future], counts, cost)
+        # a worker that dies (a segfault, a kill) breaks the pool and every batch in
+        # flight: their configurations are then scored one at a time on a fresh pool,
+        # and one that dies alone is logged as a run that produced nothing
+        alone = False
+        while batches:
+            window, batches = (batches[:1], batches[1:]) if alone else (batches, [])
+            submitted = {
+                self.pool.submit(
+                    _evaluate_job, self.toml, batch, dataset, name, self.protocol, self.reuse
+                ): batch
+                for batch in window
+            }
+            broken: list[dict[str, Any]] = []
+            for future in futures.as_completed(submitted):
+                try:
+                    counts, cost, failed = future.result()
+                except BrokenProcessPool:
+                    if self.executor != "process":
+                        raise
+                    broken += submitted[future]
+                    continue
+                _warn_failed(name, submitted[future], failed)
+                self._log(name, submitted[future], counts, cost)
+            if broken:
+                from spot_framework import runner
+
+                self.release()
+                self.pool, _, self.release = runner.make_executor(self.executor, self.jobs)
+                if alone:  # one configuration, and it died by itself
+                    self._log_died(sequence, broken[0])
+                else:
+                    batches = [[config] for config in broken] + batches
+                alone = True
+
+    def _log_died(self, sequence: Any, config: dict[str, Any]) -> None:
+        import warnings
+
+        truth = sequence.ground_truth
+        boxes = sum(len(truth.for_frame(i)) for i in range(truth.num_frames)) if truth else 0
+        warnings.warn(
+            f"{sequence.name}: configuration {config} killed its worker process (a crash "
+            "inside a stage, or the out-of-memory killer); it is scored as a run that "
+            "produced nothing: every box missed",
+            stacklevel=2,
+        )
+        self._log(sequence.name, [config], [(0, 0, boxes)], float("nan"))
 
     def _log(
         self,

@@ -108,6 +108,87 @@ def test_a_tune_goes_on_past_raising_configurations_and_names_them(tmp_path):
     assert samples.loc[raised, "recall"].max() < samples.loc[~raised, "recall"].max()
 
 
+KILLING_PLUGIN = """
+import os, signal
+from typing import ClassVar
+import numpy as np
+from pydantic import Field
+from spot_framework import hookimpl
+from spot_framework.stages import StageConfig
+from spot_framework.types import Foreground
+
+
+class Kills:
+    name: ClassVar[str] = "killtest.kills"
+    kind: ClassVar[str] = "background"
+
+    class Config(StageConfig):
+        threshold: float = Field(15.0, description="kills its process above 20")
+
+    def __init__(self, config):
+        self.threshold = config.threshold
+        self.count = 0
+
+    def reset(self):
+        self.count = 0
+
+    def apply(self, image, motion):
+        self.count += 1
+        if self.count == 3 and self.threshold > 20:
+            os.kill(os.getpid(), signal.SIGKILL)
+        return Foreground.from_mask(image > self.threshold + 100)
+
+
+@hookimpl
+def spot_register_stages(registry):
+    registry.add(Kills)
+"""
+
+
+def test_a_tune_on_a_pool_goes_on_past_a_configuration_that_kills_its_worker(tmp_path):
+    import os
+    import subprocess
+    import sys
+
+    site = tmp_path / "site"
+    (site / "killtest-0.1.dist-info").mkdir(parents=True)
+    (site / "killtest-0.1.dist-info" / "METADATA").write_text(
+        "Metadata-Version: 2.1\nName: killtest\nVersion: 0.1\n"
+    )
+    (site / "killtest-0.1.dist-info" / "entry_points.txt").write_text(
+        "[spot_framework.plugins]\nkilltest = killtest_plugin\n"
+    )
+    (site / "killtest_plugin.py").write_text(KILLING_PLUGIN)
+    toml = tmp_path / "kills.toml"
+    toml.write_text(
+        'name = "kills"\n[preprocessor]\nuse = "generic.gray"\n'
+        '[background]\nuse = "killtest.kills"\n[denoiser]\nuse = "generic.morphology"\n'
+        '[regions]\nuse = "generic.components"\n[associator]\nuse = "generic.iou"\n'
+        '[space]\n"background.threshold" = [10, 30]\n"denoiser.kernel" = [1, 3]\n'
+    )
+    env = dict(
+        os.environ, PYTHONPATH=os.pathsep.join([str(site), os.environ.get("PYTHONPATH", "")])
+    )
+    command = [sys.executable, "-m", "spot_framework.cli", "tune", "--method", str(toml)]
+    command += ["--datasets", SQUARES, "--strategy", "grid", "--budget", "100%", "--jobs", "2"]
+    command += ["--out", str(tmp_path / "out")]
+    result = subprocess.run(command, capture_output=True, text=True, env=env, timeout=300)
+    assert result.returncode == 0, result.stderr
+    assert result.stderr.count("killed its worker process") == 2
+    samples = pd.read_csv(tmp_path / "out" / "samples.csv")
+    assert len(samples) == 4
+    (sequence,) = open_dataset(SQUARES).sequences()
+    truth = sequence.ground_truth
+    boxes = sum(len(truth.for_frame(i)) for i in range(truth.num_frames))
+    died = samples[samples["background.threshold"] > 20]
+    assert (died[["tp", "fp", "fn"]].to_numpy() == [0, 0, boxes]).all()
+    assert (samples[samples["background.threshold"] < 20]["recall"] > 0).all()
+    # a restart computes nothing again, the dead configurations included
+    again = subprocess.run(command, capture_output=True, text=True, env=env, timeout=300)
+    assert again.returncode == 0 and "killed its worker" not in again.stderr
+    assert len(pd.read_csv(tmp_path / "out" / "samples.csv")) == 4
+
+
 def test_the_tree_shares_upstream_stages():
     method = load_method("spot")
     configs = space_grid(method)
