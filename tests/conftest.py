@@ -2,9 +2,11 @@
 
 from __future__ import annotations
 
+import os
 import subprocess
 import sys
 from collections.abc import Callable, Iterator
+from pathlib import Path
 
 import pytest
 
@@ -38,3 +40,24 @@ def fresh_python() -> Callable[[str], str]:
         ).stdout
 
     return run
+
+
+@pytest.fixture
+def plugin_environment() -> Callable[[Path, str, str], dict[str, str]]:
+    """Makes the environment of a child process that has a plugin installed."""
+    return _plugin_environment
+
+
+def _plugin_environment(folder: Path, name: str, source: str) -> dict[str, str]:
+    """The environment of a child process that has ``source`` installed as a plugin.
+
+    The module ``<name>_plugin`` goes into ``folder`` with a dist-info and its entry
+    point, as a distribution would install it, so that pool workers find it too.
+    """
+    info = folder / f"{name}-0.1.dist-info"
+    info.mkdir(parents=True)
+    (info / "METADATA").write_text(f"Metadata-Version: 2.1\nName: {name}\nVersion: 0.1\n")
+    (info / "entry_points.txt").write_text(f"[spot_framework.plugins]\n{name} = {name}_plugin\n")
+    (folder / f"{name}_plugin.py").write_text(source)
+    path = os.pathsep.join([str(folder), os.environ.get("PYTHONPATH", "")])
+    return dict(os.environ, PYTHONPATH=path)

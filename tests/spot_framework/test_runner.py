@@ -219,21 +219,8 @@ def spot_register_stages(registry):
 """
 
 
-def test_a_worker_that_dies_fails_its_cell_only(tmp_path):
-    # a plugin installed the way a distribution is (a dist-info with an entry point),
-    # so that the pool's workers find it too
-    site = tmp_path / "site"
-    (site / "crashtest-0.1.dist-info").mkdir(parents=True)
-    (site / "crashtest-0.1.dist-info" / "METADATA").write_text(
-        "Metadata-Version: 2.1\nName: crashtest\nVersion: 0.1\n"
-    )
-    (site / "crashtest-0.1.dist-info" / "entry_points.txt").write_text(
-        "[spot_framework.plugins]\ncrashtest = crashtest_plugin\n"
-    )
-    (site / "crashtest_plugin.py").write_text(CRASHING_PLUGIN)
-    env = dict(
-        os.environ, PYTHONPATH=os.pathsep.join([str(site), os.environ.get("PYTHONPATH", "")])
-    )
+def test_a_worker_that_dies_fails_its_cell_only(tmp_path, plugin_environment):
+    env = plugin_environment(tmp_path / "site", "crashtest", CRASHING_PLUGIN)
     methods = "fd,fd:background.use=crashtest.crash,fd:background.threshold=20"
     command = [sys.executable, "-m", "spot_framework.cli", "run", "--methods", methods]
     command += ["--datasets", SQUARES, "--out", str(tmp_path / "out"), "--jobs", "2", "--json"]

@@ -4,25 +4,21 @@ from __future__ import annotations
 
 import types
 from pathlib import Path
-from typing import ClassVar
+from typing import Any
 
 import numpy as np
 import pandas as pd
 import pytest
-from pydantic import Field
 
-from spot_framework import hookimpl
 from spot_framework.bench import run_cell
 from spot_framework.datasets import open_dataset
 from spot_framework.errors import UsageError
 from spot_framework.methods import load_method, space_grid
 from spot_framework.registry import build_catalogue, use_catalogue
-from spot_framework.stages import StageConfig
 from spot_framework.tuning import tune as tune_module
 from spot_framework.tuning.explorers import initial_size, random_search, sherlock
 from spot_framework.tuning.grid import build_tree, count_nodes, evaluate_shared
 from spot_framework.tuning.pareto import adrs, hypervolume_2d, hypervolume_gains_2d, pareto_mask
-from spot_framework.types import Foreground
 
 TABLE = Path(__file__).parents[3] / "benchmarks" / "data" / "slambench_orbslam2.csv"
 SQUARES = "synthetic-squares:frames=15,size=64,squares=2,contrast=30"
@@ -38,14 +34,23 @@ def test_grid_scores_equal_one_by_one_runs():
         assert (counts.tp, counts.fp, counts.fn) == (alone.tp, alone.fp, alone.fn), config
 
 
-class _RaisesAboveThreshold:
-    """fd's background, raising on frame 6 when its threshold is above 20."""
+# a background stage that fails on one frame when its threshold is above 20: by
+# raising (in process), or by killing its own process (a segfault, the OOM killer)
+FAILING_STAGE = """
+import os, signal
+from typing import ClassVar
+from pydantic import Field
+from spot_framework import hookimpl
+from spot_framework.stages import StageConfig
+from spot_framework.types import Foreground
 
-    name: ClassVar[str] = "test.raises_above"
+
+class Fails:
+    name: ClassVar[str] = "NAME"
     kind: ClassVar[str] = "background"
 
     class Config(StageConfig):
-        threshold: float = Field(15.0, description="foreground above this plus 100")
+        threshold: float = Field(15.0, description="fails above 20")
 
     def __init__(self, config):
         self.threshold = config.threshold
@@ -56,18 +61,30 @@ class _RaisesAboveThreshold:
 
     def apply(self, image, motion):
         self.count += 1
-        if self.count == 6 and self.threshold > 20:
-            raise RuntimeError("boom on frame 6")
+        if self.count == FRAME and self.threshold > 20:
+            FAILURE
         return Foreground.from_mask(image > self.threshold + 100)
 
 
-def test_a_raising_configuration_fails_alone_and_scores_as_its_failed_run():
-    @hookimpl
-    def spot_register_stages(registry):
-        registry.add(_RaisesAboveThreshold)
+@hookimpl
+def spot_register_stages(registry):
+    registry.add(Fails)
+"""
+RAISING = FAILING_STAGE.replace("NAME", "test.raises_above").replace("FRAME", "6")
+RAISING = RAISING.replace("FAILURE", 'raise RuntimeError("boom on frame 6")')
+KILLING = FAILING_STAGE.replace("NAME", "killtest.kills").replace("FRAME", "3")
+KILLING = KILLING.replace("FAILURE", "os.kill(os.getpid(), signal.SIGKILL)")
 
-    plugin = types.SimpleNamespace(spot_register_stages=spot_register_stages)
-    with use_catalogue(build_catalogue([("raises", plugin)])):
+
+def _raising_catalogue():
+    namespace: dict[str, Any] = {}
+    exec(compile(RAISING, "raising_plugin", "exec"), namespace)  # a plugin module, in process
+    plugin = types.SimpleNamespace(spot_register_stages=namespace["spot_register_stages"])
+    return use_catalogue(build_catalogue([("raises", plugin)]))
+
+
+def test_a_raising_configuration_fails_alone_and_scores_as_its_failed_run():
+    with _raising_catalogue():
         method = load_method("fd:background.use=test.raises_above")
         configs = [
             {"background.threshold": t, "denoiser.kernel": k} for t in (10, 30) for k in (1, 3)
@@ -84,12 +101,7 @@ def test_a_raising_configuration_fails_alone_and_scores_as_its_failed_run():
 
 
 def test_a_tune_goes_on_past_raising_configurations_and_names_them(tmp_path):
-    @hookimpl
-    def spot_register_stages(registry):
-        registry.add(_RaisesAboveThreshold)
-
-    plugin = types.SimpleNamespace(spot_register_stages=spot_register_stages)
-    with use_catalogue(build_catalogue([("raises", plugin)])):
+    with _raising_catalogue():
         toml = tmp_path / "raises.toml"
         toml.write_text(
             'name = "raises"\n[preprocessor]\nuse = "generic.gray"\n'
@@ -108,57 +120,12 @@ def test_a_tune_goes_on_past_raising_configurations_and_names_them(tmp_path):
     assert samples.loc[raised, "recall"].max() < samples.loc[~raised, "recall"].max()
 
 
-KILLING_PLUGIN = """
-import os, signal
-from typing import ClassVar
-import numpy as np
-from pydantic import Field
-from spot_framework import hookimpl
-from spot_framework.stages import StageConfig
-from spot_framework.types import Foreground
-
-
-class Kills:
-    name: ClassVar[str] = "killtest.kills"
-    kind: ClassVar[str] = "background"
-
-    class Config(StageConfig):
-        threshold: float = Field(15.0, description="kills its process above 20")
-
-    def __init__(self, config):
-        self.threshold = config.threshold
-        self.count = 0
-
-    def reset(self):
-        self.count = 0
-
-    def apply(self, image, motion):
-        self.count += 1
-        if self.count == 3 and self.threshold > 20:
-            os.kill(os.getpid(), signal.SIGKILL)
-        return Foreground.from_mask(image > self.threshold + 100)
-
-
-@hookimpl
-def spot_register_stages(registry):
-    registry.add(Kills)
-"""
-
-
-def test_a_tune_on_a_pool_goes_on_past_a_configuration_that_kills_its_worker(tmp_path):
-    import os
+def test_a_tune_on_a_pool_goes_on_past_a_configuration_that_kills_its_worker(
+    tmp_path, plugin_environment
+):
     import subprocess
     import sys
 
-    site = tmp_path / "site"
-    (site / "killtest-0.1.dist-info").mkdir(parents=True)
-    (site / "killtest-0.1.dist-info" / "METADATA").write_text(
-        "Metadata-Version: 2.1\nName: killtest\nVersion: 0.1\n"
-    )
-    (site / "killtest-0.1.dist-info" / "entry_points.txt").write_text(
-        "[spot_framework.plugins]\nkilltest = killtest_plugin\n"
-    )
-    (site / "killtest_plugin.py").write_text(KILLING_PLUGIN)
     toml = tmp_path / "kills.toml"
     toml.write_text(
         'name = "kills"\n[preprocessor]\nuse = "generic.gray"\n'
@@ -166,9 +133,7 @@ def test_a_tune_on_a_pool_goes_on_past_a_configuration_that_kills_its_worker(tmp
         '[regions]\nuse = "generic.components"\n[associator]\nuse = "generic.iou"\n'
         '[space]\n"background.threshold" = [10, 30]\n"denoiser.kernel" = [1, 3]\n'
     )
-    env = dict(
-        os.environ, PYTHONPATH=os.pathsep.join([str(site), os.environ.get("PYTHONPATH", "")])
-    )
+    env = plugin_environment(tmp_path / "site", "killtest", KILLING)
     command = [sys.executable, "-m", "spot_framework.cli", "tune", "--method", str(toml)]
     command += ["--datasets", SQUARES, "--strategy", "grid", "--budget", "100%", "--jobs", "2"]
     command += ["--out", str(tmp_path / "out")]
