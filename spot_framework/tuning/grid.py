@@ -122,7 +122,8 @@ def _visit(
     limit: float | None,
     failed: dict[int, str],
 ) -> None:
-    for key, child in list(node.children.items()):
+    dead: list[str] = []
+    for key, child in node.children.items():
         kind = child.kind
         call = getattr(child.stage, FRAME_METHODS[kind])  # type: ignore[index]
         next_image, next_value, next_motion = image, value, motion
@@ -141,7 +142,7 @@ def _visit(
         except Exception as error:  # a plugin's failure is its configurations', not the tree's
             for leaf in [leaf for node_ in (child, *_walk(child)) for leaf in node_.leaves]:
                 failed[leaf] = f"{kind} {type(error).__name__}: {error}"
-            del node.children[key]
+            dead.append(key)
             continue
         if kind == "associator":
             if gt is not None:
@@ -150,3 +151,5 @@ def _visit(
                     counts[leaf] += frame_counts
             continue
         _visit(child, next_image, next_value, next_motion, gt, counts, protocol, limit, failed)
+    for key in dead:  # a failed subtree is not visited again
+        del node.children[key]
