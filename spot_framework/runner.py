@@ -352,6 +352,10 @@ def run_cells(
     pool, inline, release = make_executor(executor, jobs, progress)
     if events.on_frame is not None and executor.startswith("dask://"):
         progress = DaskProgress.create()
+
+    def drain() -> None:  # the current channel: renew() replaces a broken pool's
+        _drain(progress, events.on_frame)
+
     try:
         if inline:
             for cell in todo:
@@ -368,18 +372,22 @@ def run_cells(
             pooled = {"threads": threads or 1, "reuse_frames": True}
 
             def renew() -> futures.Executor:
-                nonlocal release
+                # a fresh progress queue too: a worker killed while it wrote to the old
+                # one may have left its lock held, which would hang every later writer
+                nonlocal release, progress
                 release()
+                if progress is not None:
+                    progress = worker_context().Queue()
                 fresh, _, release = make_executor(executor, jobs, progress)
                 return fresh
 
-            _run_parallel(pool, todo, rows, jobs, pooled, None, progress, events, renew)
+            _run_parallel(pool, todo, rows, jobs, pooled, None, drain, events, renew)
         else:
             # Dask workers outlive the run: no frames kept; every cell submitted at once
             job_progress = progress if isinstance(progress, DaskProgress) else None
             remote = {"threads": threads or 1}
-            _run_parallel(pool, todo, rows, len(todo), remote, job_progress, progress, events)
-        _drain(progress, events.on_frame)  # the last updates, before the client closes
+            _run_parallel(pool, todo, rows, len(todo), remote, job_progress, drain, events)
+        drain()  # the last updates, before the client closes
     finally:
         release()
         forget_sequences()  # frames are kept for one run only: files may change after it
@@ -393,7 +401,7 @@ def _run_parallel(
     window: int,
     settings: dict[str, Any],
     job_progress: Any,
-    progress: Any,
+    drain: Callable[[], None],
     events: RunEvents,
     renew: Callable[[], futures.Executor] | None = None,
 ) -> None:
@@ -414,25 +422,42 @@ def _run_parallel(
     suspects: list[CellSpec] = []  # in flight when a worker died: rerun one at a time
     alone: set[str] = set()  # keys of the cells being rerun alone
 
-    def submit(previous: str | None) -> None:
+    def submit(previous: str | None) -> bool:
+        """One more cell in flight; ``False`` if the pool broke before it took it."""
         if suspects:
-            cell = suspects.pop(0)
-            alone.add(cell.key)
+            cell = suspects[0]
         else:
             busy = {c.sequence_key for c in running.values()}
             same = [c for c in waiting if c.sequence_key == previous]
             fresh = [c for c in waiting if c.sequence_key not in busy]
             cell = (same or fresh or waiting)[0]
-            waiting.remove(cell)
         job = dataclasses.replace(cell, **settings)
-        running[pool.submit(_guarded, job, job_progress)] = cell
+        try:
+            future = pool.submit(_guarded, job, job_progress)
+        except BrokenProcessPool:
+            # a worker died after the last wait: this cell never ran, it stays queued
+            if renew is None:
+                raise
+            return False
+        if suspects:
+            suspects.pop(0)
+            alone.add(cell.key)
+        else:
+            waiting.remove(cell)
+        running[future] = cell
         if events.on_cell_start:
             events.on_cell_start(cell)
+        return True
 
-    def fill(previous: list[str]) -> None:
-        """Up to the window; the next cells on the sequences of those just finished."""
+    def fill(previous: list[str]) -> bool:
+        """Up to the window; the next cells on the sequences of those just finished.
+
+        ``False`` if the pool turned out to be broken.
+        """
         while (suspects or waiting) and len(running) < (1 if suspects or alone else window):
-            submit(previous.pop(0) if previous else None)
+            if not submit(previous.pop(0) if previous else None):
+                return False
+        return True
 
     def finish(cell: CellSpec, row: dict[str, Any]) -> None:
         rows[cell.key] = row
@@ -440,41 +465,44 @@ def _run_parallel(
         if events.on_cell_done:
             events.on_cell_done(cell, row, False)
 
-    fill([])
-    while running:
-        done, _ = futures.wait(list(running), timeout=0.2, return_when=futures.FIRST_COMPLETED)
-        _drain(progress, events.on_frame)
-        previous: list[str] = []
-        broken = False
-        for future in done:
-            cell = running.pop(future)
-            try:
-                row = future.result()
-            except BrokenProcessPool:
-                if renew is None:
-                    raise
-                broken = True
-                if cell.key in alone:
-                    finish(cell, _failed_row(cell, WORKER_DIED))
-                else:
-                    suspects.append(cell)
-                continue
-            finish(cell, row)
-            previous.append(cell.sequence_key)
+    def settle(cell: CellSpec, future: futures.Future[Any]) -> bool:
+        """Record a finished cell; ``False`` if its worker died (the pool is broken)."""
+        try:
+            row = future.result()
+        except BrokenProcessPool:
+            if renew is None:
+                raise
+            if cell.key in alone:
+                finish(cell, _failed_row(cell, WORKER_DIED))
+            else:
+                suspects.append(cell)
+            return False
+        finish(cell, row)
+        return True
+
+    broken = not fill([])
+    while running or broken:
         if broken:
             # the pool is gone, and every other cell in flight with it
             futures.wait(list(running))
             for future, cell in running.items():
-                if future.exception() is None:
-                    finish(cell, future.result())
-                elif cell.key in alone:
-                    finish(cell, _failed_row(cell, WORKER_DIED))
-                else:
-                    suspects.append(cell)
+                settle(cell, future)
             running.clear()
             assert renew is not None  # a break without it was raised above
             pool = renew()
-        fill(previous)
+            broken = not fill([])
+            continue
+        done, _ = futures.wait(list(running), timeout=0.2, return_when=futures.FIRST_COMPLETED)
+        drain()
+        previous: list[str] = []
+        for future in done:
+            cell = running.pop(future)
+            if settle(cell, future):
+                previous.append(cell.sequence_key)
+            else:
+                broken = True
+        if not broken:
+            broken = not fill(previous)
 
 
 class DaskProgress:

@@ -6,12 +6,16 @@ import os
 import subprocess
 import sys
 from collections.abc import Callable, Iterator
+from concurrent import futures
+from concurrent.futures.process import BrokenProcessPool
 from pathlib import Path
+from typing import Any
 
 import pytest
 
 from spot_framework.datasets.synthetic import SquaresOptions, SquaresSequence
 from spot_framework.registry import Catalogue, build_catalogue, use_catalogue
+from spot_framework.runner import InlineExecutor
 
 
 @pytest.fixture
@@ -61,3 +65,23 @@ def _plugin_environment(folder: Path, name: str, source: str) -> dict[str, str]:
     (folder / f"{name}_plugin.py").write_text(source)
     path = os.pathsep.join([str(folder), os.environ.get("PYTHONPATH", "")])
     return dict(os.environ, PYTHONPATH=path)
+
+
+class BrokenOnSubmit(futures.Executor):
+    """Runs jobs at once; its ``broken_at``-th submission and those after it find it
+    broken, as a process pool is when a worker died after the caller's last wait."""
+
+    def __init__(self, broken_at: int) -> None:
+        self.broken_at, self.calls = broken_at, 0
+
+    def submit(self, fn: Callable[..., Any], /, *args: Any, **kwargs: Any) -> futures.Future[Any]:
+        self.calls += 1
+        if self.calls >= self.broken_at:
+            raise BrokenProcessPool("A child process terminated abruptly")
+        return InlineExecutor().submit(fn, *args, **kwargs)
+
+
+@pytest.fixture
+def broken_on_submit() -> type[BrokenOnSubmit]:
+    """An executor that breaks at its n-th submission (the class)."""
+    return BrokenOnSubmit

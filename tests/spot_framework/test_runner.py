@@ -9,6 +9,7 @@ import subprocess
 import sys
 import time
 import types
+from concurrent import futures
 from pathlib import Path
 from typing import ClassVar
 
@@ -118,7 +119,7 @@ def test_a_pool_worker_takes_the_next_cell_on_its_sequence(tmp_path, monkeypatch
     started: list[str] = []
     events = runner.RunEvents(on_cell_start=lambda cell: started.append(cell.sequence))
     with futures.ThreadPoolExecutor(2) as pool:
-        runner._run_parallel(pool, cells, rows, 2, {"threads": 1}, None, None, events)
+        runner._run_parallel(pool, cells, rows, 2, {"threads": 1}, None, lambda: None, events)
     assert len(rows) == 4
     assert started[:2] == ["squares-0", "squares-4"]  # one per sequence to start with
     first, second = ran[0], ran[1]
@@ -190,7 +191,7 @@ CRASHING_PLUGIN = """
 import os, signal
 from typing import ClassVar
 import numpy as np
-from spot_framework import hookimpl
+from spot_framework import hookimpl, runner
 from spot_framework.stages import EmptyConfig
 from spot_framework.types import Foreground
 
@@ -209,6 +210,9 @@ class Crash:
     def apply(self, image, motion):
         self.count += 1
         if self.count == 3:  # as a segfault or the out-of-memory killer would
+            # and at the worst moment: while this worker holds the lock of the queue
+            # that carries every worker's progress to the parent
+            runner._WORKER_PROGRESS._wlock.acquire()
             os.kill(os.getpid(), signal.SIGKILL)
         return Foreground.from_mask(np.zeros(image.shape[:2], bool))
 
@@ -224,8 +228,10 @@ def test_a_worker_that_dies_fails_its_cell_only(tmp_path, plugin_environment):
     methods = "fd,fd:background.use=crashtest.crash,fd:background.threshold=20"
     command = [sys.executable, "-m", "spot_framework.cli", "run", "--methods", methods]
     command += ["--datasets", SQUARES, "--out", str(tmp_path / "out"), "--jobs", "2", "--json"]
-    result = subprocess.run(command, capture_output=True, text=True, env=env, timeout=300)
+    # before: the pools that followed hung, their workers waiting at exit for the lock
+    result = subprocess.run(command, capture_output=True, text=True, env=env, timeout=120)
     assert result.returncode == 1, result.stderr
+    assert (tmp_path / "out" / "results.json").exists(), result.stderr
     rows = {
         r["method"]: r for r in json.loads((tmp_path / "out" / "results.json").read_text())["cells"]
     }
@@ -236,12 +242,35 @@ def test_a_worker_that_dies_fails_its_cell_only(tmp_path, plugin_environment):
     local = runner.run_cells(plan(tmp_path / "local"))
     assert stable([rows["fd"], rows["fd:background.threshold=20"]]) == stable(local)
     # the failed cell is not finished: a rerun tries it again, and only it
-    again = subprocess.run(command, capture_output=True, text=True, env=env, timeout=300)
-    assert again.returncode == 1
+    again = subprocess.run(command, capture_output=True, text=True, env=env, timeout=120)
+    assert again.returncode == 1, again.stderr
     assert set(runner.load_finished(tmp_path / "out")) == {
         rows["fd"]["key"],
         rows["fd:background.threshold=20"]["key"],
     }
+
+
+def test_a_pool_that_breaks_as_a_cell_is_submitted_takes_it_on_a_fresh_pool(
+    tmp_path, monkeypatch, broken_on_submit
+):
+    methods = ("fd", "fd:background.threshold=20", "fd:background.threshold=30")
+    pools = [broken_on_submit(2), runner.InlineExecutor()]
+    made: list[futures.Executor] = []
+
+    def make_executor(name, jobs, progress=None):
+        made.append(pools[len(made)])
+        return made[-1], False, lambda: None
+
+    monkeypatch.setattr(runner, "make_executor", make_executor)
+    started: list[str] = []
+    events = runner.RunEvents(on_cell_start=lambda cell: started.append(cell.label))
+    rows = runner.run_cells(plan(tmp_path, methods), executor="process", jobs=2, events=events)
+    assert len(made) == 2  # the broken pool was renewed once
+    # the cell whose submission failed never ran there: it ran once, on the fresh pool
+    assert started == list(methods)
+    assert [r["status"] for r in rows] == ["ok"] * 3
+    monkeypatch.undo()
+    assert stable(rows) == stable(runner.run_cells(plan(tmp_path / "local", methods)))
 
 
 def test_killed_run_resumes_and_equals_an_uninterrupted_run(tmp_path):
