@@ -224,37 +224,46 @@ class _Evaluator:
 
         # a worker that dies (a segfault, a kill) breaks the pool and every batch in
         # flight: their configurations are then scored one at a time on a fresh pool,
-        # and one that dies alone is logged as a run that produced nothing
+        # and one that dies alone is logged as a run that produced nothing. A batch
+        # whose submission finds the pool broken never ran: it waits for the fresh pool.
         alone = False
         while batches:
             window, batches = (batches[:1], batches[1:]) if alone else (batches, [])
-            submitted = {
-                self.pool.submit(
-                    _evaluate_job, self.toml, batch, dataset, name, self.protocol, self.reuse
-                ): batch
-                for batch in window
-            }
-            broken: list[dict[str, Any]] = []
+            submitted: dict[futures.Future[Any], list[dict[str, Any]]] = {}
+            unsent: list[list[dict[str, Any]]] = []
+            for batch in window:
+                job = (self.toml, batch, dataset, name, self.protocol, self.reuse)
+                if not unsent:
+                    try:
+                        submitted[self.pool.submit(_evaluate_job, *job)] = batch
+                        continue
+                    except BrokenProcessPool:
+                        if self.executor != "process":
+                            raise
+                unsent.append(batch)
+            broken: list[list[dict[str, Any]]] = []
             for future in futures.as_completed(submitted):
                 try:
                     counts, cost, failed = future.result()
                 except BrokenProcessPool:
                     if self.executor != "process":
                         raise
-                    broken += submitted[future]
+                    broken.append(submitted[future])
                     continue
                 _warn_failed(name, submitted[future], failed)
                 self._log(name, submitted[future], counts, cost)
-            if broken:
+            if broken or unsent:
                 from spot_framework import runner
 
                 self.release()
                 self.pool, _, self.release = runner.make_executor(self.executor, self.jobs)
-                if alone:  # one configuration, and it died by itself
-                    self._log_died(sequence, broken[0])
-                else:
-                    batches = [[config] for config in broken] + batches
-                alone = True
+                for batch in broken:
+                    if alone and len(batch) == 1:  # one configuration, dead by itself
+                        self._log_died(sequence, batch[0])
+                    else:
+                        batches = [[config] for config in batch] + batches
+                batches = unsent + batches
+                alone = alone or bool(broken)
 
     def _log_died(self, sequence: Any, config: dict[str, Any]) -> None:
         import warnings

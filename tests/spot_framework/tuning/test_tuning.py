@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import types
+import warnings
 from pathlib import Path
 from typing import Any
 
@@ -152,6 +153,38 @@ def test_a_tune_on_a_pool_goes_on_past_a_configuration_that_kills_its_worker(
     again = subprocess.run(command, capture_output=True, text=True, env=env, timeout=300)
     assert again.returncode == 0 and "killed its worker" not in again.stderr
     assert len(pd.read_csv(tmp_path / "out" / "samples.csv")) == 4
+
+
+def test_a_batch_submitted_to_a_pool_already_broken_runs_on_a_fresh_one(
+    tmp_path, monkeypatch, broken_on_submit
+):
+    from spot_framework import runner
+
+    pools = [broken_on_submit(2), runner.InlineExecutor()]
+    made: list[Any] = []
+
+    def make_executor(name, jobs, progress=None):
+        made.append(pools[len(made)])
+        return made[-1], False, lambda: None
+
+    monkeypatch.setattr(runner, "make_executor", make_executor)
+    method = load_method("fd")
+    pool = {"executor": "process", "jobs": 2}
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # nothing is reported dead: nothing died
+        tune_module.tune_method(
+            method, [SQUARES], strategy="grid", budget="8", out=tmp_path / "pool", seed=3, **pool
+        )
+    assert len(made) == 2  # two batches of 4: the second found the pool broken
+    monkeypatch.undo()
+    local = {"executor": "local", "jobs": 2}
+    tune_module.tune_method(
+        method, [SQUARES], strategy="grid", budget="8", out=tmp_path / "local", seed=3, **local
+    )
+    assert _samples(tmp_path / "pool" / "samples.csv") == _samples(
+        tmp_path / "local" / "samples.csv"
+    )
+    assert len(_samples(tmp_path / "pool" / "samples.csv")) == 8
 
 
 def test_the_tree_shares_upstream_stages():
