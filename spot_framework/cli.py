@@ -304,6 +304,17 @@ def run(
     except KeyboardInterrupt:
         interrupted = True
         rows = [r for r in runner.load_finished(out).values() if r["key"] in {c.key for c in cells}]
+    except Exception:
+        # a bug: the cells that finished still get their results.json and report
+        rows = [r for r in runner.load_finished(out).values() if r["key"] in {c.key for c in cells}]
+        runner.write_results(out, rows, meta=meta)
+        write_report(out, rows, runner.aggregate(rows))
+        click.echo(
+            f"the run stopped: {len(rows)} of {len(cells)} cells finished, their results "
+            f"are in {out}; rerun with --out {out} to resume",
+            err=True,
+        )
+        raise
     runner.write_results(out, rows, meta=meta)
     write_report(out, rows, runner.aggregate(rows))
     if as_json:

@@ -411,6 +411,35 @@ def test_dask_workers_report_frames(tmp_path):
     assert seen == {cell.key: 20 for cell in cells}  # the last frame always arrives
 
 
+def test_a_run_stopped_by_a_bug_keeps_the_cells_that_finished(tmp_path, monkeypatch, capsys):
+    real = runner.execute_cell
+    calls: list[str] = []
+
+    def second_cell_meets_a_bug(cell, progress=None):
+        calls.append(cell.label)
+        if len(calls) == 2:  # outside any stage: not a failed cell, a bug in the run
+            raise SystemError("a bug in the runner")
+        return real(cell, progress)
+
+    monkeypatch.setattr(runner, "_guarded", second_cell_meets_a_bug)
+    out = tmp_path / "run"
+    methods = "fd,fd:background.threshold=20"
+    with pytest.raises(SystemExit) as stopped:
+        main(["run", "--methods", methods, "--datasets", SQUARES, "--out", str(out)])
+    assert stopped.value.code == 1
+    err = capsys.readouterr().err
+    assert "SystemError: a bug in the runner" in err and "1 of 2 cells finished" in err
+    (row,) = json.loads((out / "results.json").read_text())["cells"]
+    assert row["method"] == "fd" and row["status"] == "ok"
+    assert "fd" in (out / "report.md").read_text()
+    # the rerun computes only the cell that did not finish
+    rerun: list[str] = []
+    monkeypatch.setattr(runner, "_guarded", lambda c, p=None: rerun.append(c.label) or real(c, p))
+    main(["run", "--methods", methods, "--datasets", SQUARES, "--out", str(out), "--json"])
+    assert rerun == ["fd:background.threshold=20"]
+    assert {r["method"] for r in json.loads(capsys.readouterr().out)} == set(methods.split(","))
+
+
 def test_outputs_of_a_run(tmp_path, capsys):
     out = tmp_path / "run"
     main(
