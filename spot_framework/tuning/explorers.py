@@ -9,8 +9,9 @@ models of every objective fitted to what has been evaluated, the Pareto set
 predicted by the surrogates, and a schedule of acquisition steps.
 
 Surrogates (``surrogate``): ``rf``, a random forest whose spread across trees gives
-the uncertainty; ``rbf``, a thin-plate-spline radial basis interpolant (uncertainty:
-distance to the nearest sample); ``rbf+rf`` (the default), both averaged, their
+the uncertainty (``et``: extremely randomised trees, the same way); ``rbf``, a
+thin-plate-spline radial basis interpolant (uncertainty: distance to the nearest
+sample); ``rbf+rf`` (the default), both averaged, their
 disagreement added to the forest's spread (the original Sherlock also pairs an RBF
 model with a forest); ``gp``, a Gaussian process (Matern 5/2 plus white noise), and
 ``ensemble``, GP and forest averaged (slow: the GP's kernel is refitted every step).
@@ -158,12 +159,11 @@ class _Model:
         self, x_train: FloatArray, y_train: FloatArray, x_all: FloatArray
     ) -> tuple[FloatArray, FloatArray]:
         means, stds = [], []
-        if self.kind in ("rf", "ensemble", "rbf+rf"):
-            from sklearn.ensemble import RandomForestRegressor
+        if self.kind in ("rf", "et", "ensemble", "rbf+rf"):
+            from sklearn.ensemble import ExtraTreesRegressor, RandomForestRegressor
 
-            forest = RandomForestRegressor(
-                n_estimators=40, min_samples_leaf=1, random_state=self.seed, n_jobs=1
-            )
+            trees = ExtraTreesRegressor if self.kind == "et" else RandomForestRegressor
+            forest = trees(n_estimators=40, min_samples_leaf=1, random_state=self.seed, n_jobs=1)
             forest.fit(x_train, y_train)
             per_tree = np.stack([tree.predict(x_all) for tree in forest.estimators_])
             means.append(per_tree.mean(axis=0))

@@ -5,7 +5,7 @@ from __future__ import annotations
 import types
 import warnings
 from pathlib import Path
-from typing import Any
+from typing import Any, get_args
 
 import numpy as np
 import pandas as pd
@@ -17,7 +17,13 @@ from spot_framework.errors import UsageError
 from spot_framework.methods import load_method, space_grid
 from spot_framework.registry import build_catalogue, use_catalogue
 from spot_framework.tuning import tune as tune_module
-from spot_framework.tuning.explorers import initial_size, random_search, sherlock
+from spot_framework.tuning.explorers import (
+    Surrogate,
+    _Model,
+    initial_size,
+    random_search,
+    sherlock,
+)
 from spot_framework.tuning.grid import build_tree, count_nodes, evaluate_shared
 from spot_framework.tuning.pareto import adrs, hypervolume_2d, hypervolume_gains_2d, pareto_mask
 
@@ -567,6 +573,19 @@ def test_two_objective_pareto_mask_and_gains_match_their_definitions():
             hypervolume_2d(np.vstack([front, c]), ["min", "min"], bound) - base for c in candidates
         ]
         assert np.allclose(hypervolume_gains_2d(front, candidates, bound), expected)
+
+
+@pytest.mark.parametrize("kind", get_args(Surrogate))
+def test_every_surrogate_the_command_accepts_predicts(kind):
+    # each name --surrogate accepts is a model: finite means that follow a smooth
+    # objective, finite spreads (an unknown name once predicted NaN everywhere)
+    rng = np.random.default_rng(0)
+    x = rng.random((60, 2))
+    y = np.sin(3 * x[:, 0]) + x[:, 1] ** 2
+    mean, std = _Model(kind, seed=0).predict(x[:30], y[:30], x[30:])
+    assert mean.shape == std.shape == (30,)
+    assert np.isfinite(mean).all() and np.isfinite(std).all() and (std >= 0).all()
+    assert np.corrcoef(mean, y[30:])[0, 1] > 0.8
 
 
 @pytest.mark.parametrize("surrogate", ["rf", "rbf", "rbf+rf"])
