@@ -477,6 +477,12 @@ def _run_parallel(
             else:
                 suspects.append(cell)
             return False
+        except Exception as error:
+            if not killed_dask_worker(error):
+                raise
+            # Dask retried the cell on other workers itself; the cluster is fine
+            finish(cell, _failed_row(cell, f"{DASK_WORKER_DIED}: {error}"))
+            return True
         finish(cell, row)
         return True
 
@@ -598,6 +604,17 @@ WORKER_DIED = (
     "the worker process running this cell died (a crash inside a stage, or the process "
     "was killed, e.g. for want of memory); the cell was run again alone and died again"
 )
+
+DASK_WORKER_DIED = (
+    "the Dask workers running this cell died each time it was tried (a crash inside a "
+    "stage, or a worker killed for want of memory)"
+)
+
+
+def killed_dask_worker(error: BaseException) -> bool:
+    """Whether ``error`` is Dask's KilledWorker: the task's workers died as it ran."""
+    kind = type(error)
+    return kind.__name__ == "KilledWorker" and kind.__module__.startswith("distributed")
 
 
 # -- outputs ----------------------------------------------------------------------

@@ -222,6 +222,8 @@ class _Evaluator:
         from concurrent import futures
         from concurrent.futures.process import BrokenProcessPool
 
+        from spot_framework import runner
+
         # a worker that dies (a segfault, a kill) breaks the pool and every batch in
         # flight: their configurations are then scored one at a time on a fresh pool,
         # and one that dies alone is logged as a run that produced nothing. A batch
@@ -250,11 +252,20 @@ class _Evaluator:
                         raise
                     broken.append(submitted[future])
                     continue
+                except Exception as error:
+                    if not runner.killed_dask_worker(error):
+                        raise
+                    # Dask retried the batch on other workers itself, and the cluster
+                    # goes on: its configurations are tried one by one, in parallel
+                    killed = submitted[future]
+                    if len(killed) == 1:
+                        self._log_died(sequence, killed[0])
+                    else:
+                        batches += [[config] for config in killed]
+                    continue
                 _warn_failed(name, submitted[future], failed)
                 self._log(name, submitted[future], counts, cost)
             if broken or unsent:
-                from spot_framework import runner
-
                 self.release()
                 self.pool, _, self.release = runner.make_executor(self.executor, self.jobs)
                 for batch in broken:

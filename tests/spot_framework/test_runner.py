@@ -212,7 +212,8 @@ class Crash:
         if self.count == 3:  # as a segfault or the out-of-memory killer would
             # and at the worst moment: while this worker holds the lock of the queue
             # that carries every worker's progress to the parent
-            runner._WORKER_PROGRESS._wlock.acquire()
+            if runner._WORKER_PROGRESS is not None:  # a process pool's worker
+                runner._WORKER_PROGRESS._wlock.acquire()
             os.kill(os.getpid(), signal.SIGKILL)
         return Foreground.from_mask(np.zeros(image.shape[:2], bool))
 
@@ -569,3 +570,29 @@ def test_plotting_preloads_in_a_thread_with_the_file_backend(fresh_python):
         "print('matplotlib.pyplot' in sys.modules, matplotlib.get_backend().lower())"
     )
     assert fresh_python(code).split() == ["True", "agg"]
+
+
+def test_a_cell_that_kills_its_dask_workers_fails_alone(tmp_path, monkeypatch, plugin_environment):
+    distributed = pytest.importorskip("distributed")
+    import dask
+
+    site = tmp_path / "site"
+    plugin_environment(site, "crashtest", CRASHING_PLUGIN)
+    monkeypatch.syspath_prepend(str(site))  # the workers' processes inherit the path
+    methods = ("fd", "fd:background.use=crashtest.crash", "fd:background.threshold=20")
+    with (
+        use_catalogue(build_catalogue()),
+        dask.config.set(
+            {"distributed.scheduler.allowed-failures": 1}  # retried once, on a fresh worker
+        ),
+    ):
+        cells = plan(tmp_path / "out", methods)
+        with distributed.LocalCluster(
+            n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None
+        ) as cluster:
+            rows = runner.run_cells(cells, executor=f"dask://{cluster.scheduler_address}")
+    by_method = {r["method"]: r for r in rows}
+    dead = by_method["fd:background.use=crashtest.crash"]
+    assert dead["status"] == "failed" and "worker" in dead["error"]
+    local = runner.run_cells(plan(tmp_path / "local"))
+    assert stable([by_method["fd"], by_method["fd:background.threshold=20"]]) == stable(local)

@@ -161,6 +161,50 @@ def test_a_tune_on_a_pool_goes_on_past_a_configuration_that_kills_its_worker(
     assert len(pd.read_csv(tmp_path / "out" / "samples.csv")) == 4
 
 
+def test_a_tune_on_dask_goes_on_past_a_configuration_that_kills_its_workers(
+    tmp_path, monkeypatch, plugin_environment
+):
+    distributed = pytest.importorskip("distributed")
+    import dask
+
+    site = tmp_path / "site"
+    plugin_environment(site, "killtest", KILLING)
+    monkeypatch.syspath_prepend(str(site))  # the workers' processes inherit the path
+    toml = tmp_path / "kills.toml"
+    toml.write_text(
+        'name = "kills"\n[preprocessor]\nuse = "generic.gray"\n'
+        '[background]\nuse = "killtest.kills"\n[denoiser]\nuse = "generic.morphology"\n'
+        '[regions]\nuse = "generic.components"\n[associator]\nuse = "generic.iou"\n'
+        '[space]\n"background.threshold" = [10, 30]\n"denoiser.kernel" = [1, 3]\n'
+    )
+    with (
+        use_catalogue(build_catalogue()),
+        dask.config.set(
+            {"distributed.scheduler.allowed-failures": 0}  # a task whose worker dies fails
+        ),
+    ):
+        method = load_method(str(toml))
+        with distributed.LocalCluster(
+            n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None
+        ) as cluster:
+            with pytest.warns(UserWarning, match="killed its worker") as caught:
+                tune_module.tune_method(
+                    method,
+                    [SQUARES],
+                    strategy="grid",
+                    budget="100%",
+                    out=tmp_path / "out",
+                    executor=f"dask://{cluster.scheduler_address}",
+                    jobs=2,
+                )
+    assert len([w for w in caught if "killed its worker" in str(w.message)]) == 2
+    samples = pd.read_csv(tmp_path / "out" / "samples.csv")
+    assert len(samples) == 4
+    died = samples[samples["background.threshold"] > 20]
+    assert (died["tp"] == 0).all() and (died["fn"] > 0).all()
+    assert (samples[samples["background.threshold"] < 20]["recall"] > 0).all()
+
+
 def test_a_batch_submitted_to_a_pool_already_broken_runs_on_a_fresh_one(
     tmp_path, monkeypatch, broken_on_submit
 ):
