@@ -242,7 +242,9 @@ def test_the_tree_shares_upstream_stages():
     configs = space_grid(method)
     # Table 3.1: kp 5 x h 6 x s 3 upstream groups, eps x m x ko downstream
     assert len(configs) == 5 * 6 * 3 * 5 * 8 * 4
-    nodes = count_nodes(build_tree([method.with_overrides(c) for c in configs[:320]]))
+    # Table 3.1's eps = 0.5 px empties every mask, and each such configuration says so
+    with pytest.warns(UserWarning, match="eps=0.5 < 1 px"):
+        nodes = count_nodes(build_tree([method.with_overrides(c) for c in configs[:320]]))
     assert nodes["preprocessor"] == 1 and nodes["background"] == 2
     assert nodes["denoiser"] == 320
 
