@@ -85,3 +85,35 @@ class BrokenOnSubmit(futures.Executor):
 def broken_on_submit() -> type[BrokenOnSubmit]:
     """An executor that breaks at its n-th submission (the class)."""
     return BrokenOnSubmit
+
+
+@pytest.fixture
+def run_group() -> Callable[..., subprocess.CompletedProcess[str]]:
+    """Runs a command in its own process group, and on a timeout kills the group.
+
+    A hung run's pool workers and fork server would otherwise outlive the test,
+    holding its output pipes open.
+    """
+    return _run_group
+
+
+def _run_group(
+    command: list[str], *, env: dict[str, str], timeout: float
+) -> subprocess.CompletedProcess[str]:
+    import signal
+
+    process = subprocess.Popen(
+        command,
+        env=env,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        start_new_session=True,
+    )
+    try:
+        out, err = process.communicate(timeout=timeout)
+    except subprocess.TimeoutExpired:
+        os.killpg(process.pid, signal.SIGKILL)
+        process.communicate()
+        raise
+    return subprocess.CompletedProcess(command, process.returncode, out, err)

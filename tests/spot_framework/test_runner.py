@@ -224,13 +224,13 @@ def spot_register_stages(registry):
 """
 
 
-def test_a_worker_that_dies_fails_its_cell_only(tmp_path, plugin_environment):
+def test_a_worker_that_dies_fails_its_cell_only(tmp_path, plugin_environment, run_group):
     env = plugin_environment(tmp_path / "site", "crashtest", CRASHING_PLUGIN)
     methods = "fd,fd:background.use=crashtest.crash,fd:background.threshold=20"
     command = [sys.executable, "-m", "spot_framework.cli", "run", "--methods", methods]
     command += ["--datasets", SQUARES, "--out", str(tmp_path / "out"), "--jobs", "2", "--json"]
     # before: the pools that followed hung, their workers waiting at exit for the lock
-    result = subprocess.run(command, capture_output=True, text=True, env=env, timeout=120)
+    result = run_group(command, env=env, timeout=120)
     assert result.returncode == 1, result.stderr
     assert (tmp_path / "out" / "results.json").exists(), result.stderr
     rows = {
@@ -243,7 +243,7 @@ def test_a_worker_that_dies_fails_its_cell_only(tmp_path, plugin_environment):
     local = runner.run_cells(plan(tmp_path / "local"))
     assert stable([rows["fd"], rows["fd:background.threshold=20"]]) == stable(local)
     # the failed cell is not finished: a rerun tries it again, and only it
-    again = subprocess.run(command, capture_output=True, text=True, env=env, timeout=120)
+    again = run_group(command, env=env, timeout=120)
     assert again.returncode == 1, again.stderr
     assert set(runner.load_finished(tmp_path / "out")) == {
         rows["fd"]["key"],

@@ -128,9 +128,8 @@ def test_a_tune_goes_on_past_raising_configurations_and_names_them(tmp_path):
 
 
 def test_a_tune_on_a_pool_goes_on_past_a_configuration_that_kills_its_worker(
-    tmp_path, plugin_environment
+    tmp_path, plugin_environment, run_group
 ):
-    import subprocess
     import sys
 
     toml = tmp_path / "kills.toml"
@@ -144,7 +143,7 @@ def test_a_tune_on_a_pool_goes_on_past_a_configuration_that_kills_its_worker(
     command = [sys.executable, "-m", "spot_framework.cli", "tune", "--method", str(toml)]
     command += ["--datasets", SQUARES, "--strategy", "grid", "--budget", "100%", "--jobs", "2"]
     command += ["--out", str(tmp_path / "out")]
-    result = subprocess.run(command, capture_output=True, text=True, env=env, timeout=300)
+    result = run_group(command, env=env, timeout=300)
     assert result.returncode == 0, result.stderr
     assert result.stderr.count("killed its worker process") == 2
     samples = pd.read_csv(tmp_path / "out" / "samples.csv")
@@ -156,7 +155,7 @@ def test_a_tune_on_a_pool_goes_on_past_a_configuration_that_kills_its_worker(
     assert (died[["tp", "fp", "fn"]].to_numpy() == [0, 0, boxes]).all()
     assert (samples[samples["background.threshold"] < 20]["recall"] > 0).all()
     # a restart computes nothing again, the dead configurations included
-    again = subprocess.run(command, capture_output=True, text=True, env=env, timeout=300)
+    again = run_group(command, env=env, timeout=300)
     assert again.returncode == 0 and "killed its worker" not in again.stderr
     assert len(pd.read_csv(tmp_path / "out" / "samples.csv")) == 4
 
