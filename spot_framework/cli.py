@@ -297,26 +297,26 @@ def run(
         preload_plotting()  # this process only waits while the cells run
     rows: list[dict[str, Any]] = []
     interrupted = False
+    stopped: Exception | None = None
     try:
         rows = _run_with_progress(
             cells, executor=executor, jobs=jobs, threads=threads, force=force, quiet=as_json
         )
     except KeyboardInterrupt:
         interrupted = True
+    except Exception as error:  # a bug: reported once the finished cells are written
+        stopped = error
+    if interrupted or stopped is not None:  # the cells that finished get their results
         rows = [r for r in runner.load_finished(out).values() if r["key"] in {c.key for c in cells}]
-    except Exception:
-        # a bug: the cells that finished still get their results.json and report
-        rows = [r for r in runner.load_finished(out).values() if r["key"] in {c.key for c in cells}]
-        runner.write_results(out, rows, meta=meta)
-        write_report(out, rows, runner.aggregate(rows))
+    runner.write_results(out, rows, meta=meta)
+    write_report(out, rows, runner.aggregate(rows))
+    if stopped is not None:
         click.echo(
             f"the run stopped: {len(rows)} of {len(cells)} cells finished, their results "
             f"are in {out}; rerun with --out {out} to resume",
             err=True,
         )
-        raise
-    runner.write_results(out, rows, meta=meta)
-    write_report(out, rows, runner.aggregate(rows))
+        raise stopped
     if as_json:
         document = json.loads((out / "results.json").read_text())
         click.echo(json.dumps(document["cells"], indent=2))

@@ -83,6 +83,18 @@ KILLING = FAILING_STAGE.replace("NAME", "killtest.kills").replace("FRAME", "3")
 KILLING = KILLING.replace("FAILURE", "os.kill(os.getpid(), signal.SIGKILL)")
 
 
+def _failing_method(folder: Path, name: str, stage: str) -> Path:
+    """A method file: ``stage`` as background, over thresholds 10 and 30, kernels 1 and 3."""
+    toml = folder / f"{name}.toml"
+    toml.write_text(
+        f'name = "{name}"\n[preprocessor]\nuse = "generic.gray"\n'
+        f'[background]\nuse = "{stage}"\n[denoiser]\nuse = "generic.morphology"\n'
+        '[regions]\nuse = "generic.components"\n[associator]\nuse = "generic.iou"\n'
+        '[space]\n"background.threshold" = [10, 30]\n"denoiser.kernel" = [1, 3]\n'
+    )
+    return toml
+
+
 def _raising_catalogue():
     namespace: dict[str, Any] = {}
     exec(compile(RAISING, "raising_plugin", "exec"), namespace)  # a plugin module, in process
@@ -109,13 +121,7 @@ def test_a_raising_configuration_fails_alone_and_scores_as_its_failed_run():
 
 def test_a_tune_goes_on_past_raising_configurations_and_names_them(tmp_path):
     with _raising_catalogue():
-        toml = tmp_path / "raises.toml"
-        toml.write_text(
-            'name = "raises"\n[preprocessor]\nuse = "generic.gray"\n'
-            '[background]\nuse = "test.raises_above"\n[denoiser]\nuse = "generic.morphology"\n'
-            '[regions]\nuse = "generic.components"\n[associator]\nuse = "generic.iou"\n'
-            '[space]\n"background.threshold" = [10, 30]\n"denoiser.kernel" = [1, 3]\n'
-        )
+        toml = _failing_method(tmp_path, "raises", "test.raises_above")
         method = load_method(str(toml))
         with pytest.warns(UserWarning, match="failed .*boom on frame 6") as caught:
             tune_module.tune_method(method, [SQUARES], strategy="grid", budget="100%", out=tmp_path)
@@ -132,13 +138,7 @@ def test_a_tune_on_a_pool_goes_on_past_a_configuration_that_kills_its_worker(
 ):
     import sys
 
-    toml = tmp_path / "kills.toml"
-    toml.write_text(
-        'name = "kills"\n[preprocessor]\nuse = "generic.gray"\n'
-        '[background]\nuse = "killtest.kills"\n[denoiser]\nuse = "generic.morphology"\n'
-        '[regions]\nuse = "generic.components"\n[associator]\nuse = "generic.iou"\n'
-        '[space]\n"background.threshold" = [10, 30]\n"denoiser.kernel" = [1, 3]\n'
-    )
+    toml = _failing_method(tmp_path, "kills", "killtest.kills")
     env = plugin_environment(tmp_path / "site", "killtest", KILLING)
     command = [sys.executable, "-m", "spot_framework.cli", "tune", "--method", str(toml)]
     command += ["--datasets", SQUARES, "--strategy", "grid", "--budget", "100%", "--jobs", "2"]
@@ -169,13 +169,7 @@ def test_a_tune_on_dask_goes_on_past_a_configuration_that_kills_its_workers(
     site = tmp_path / "site"
     plugin_environment(site, "killtest", KILLING)
     monkeypatch.syspath_prepend(str(site))  # the workers' processes inherit the path
-    toml = tmp_path / "kills.toml"
-    toml.write_text(
-        'name = "kills"\n[preprocessor]\nuse = "generic.gray"\n'
-        '[background]\nuse = "killtest.kills"\n[denoiser]\nuse = "generic.morphology"\n'
-        '[regions]\nuse = "generic.components"\n[associator]\nuse = "generic.iou"\n'
-        '[space]\n"background.threshold" = [10, 30]\n"denoiser.kernel" = [1, 3]\n'
-    )
+    toml = _failing_method(tmp_path, "kills", "killtest.kills")
     with (
         use_catalogue(build_catalogue()),
         dask.config.set(
