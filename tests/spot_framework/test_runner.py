@@ -352,6 +352,23 @@ def test_a_pool_started_early_runs_the_cells(tmp_path):
     assert stable(local) == stable(pooled)
 
 
+def test_a_failed_worker_warm_up_is_reported_and_does_not_raise(monkeypatch, capsys):
+    # the fork server survives only an ImportError from its preload: anything else
+    # raised there would kill it, and every pool would report broken workers
+    import importlib
+
+    from spot_framework import registry
+
+    def broken() -> None:
+        raise RuntimeError("discovery bug")
+
+    monkeypatch.setattr(registry, "get_catalogue", broken)
+    monkeypatch.delitem(sys.modules, "spot_framework._worker_preload", raising=False)
+    importlib.import_module("spot_framework._worker_preload")
+    error = capsys.readouterr().err
+    assert "warming up the pool's workers failed (RuntimeError: discovery bug)" in error
+
+
 def test_pool_workers_report_every_frame(tmp_path):
     seen: dict[str, int] = {}
 
