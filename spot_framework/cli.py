@@ -714,8 +714,9 @@ def _fmt(value: Any) -> str:
 @click.option(
     "--surrogate",
     default=None,
-    help="sherlock's surrogate model: rbf+rf (default), rf, rbf, gp or ensemble; or one "
-    "per objective, comma-separated, in the order of the objectives (e.g. rbf,rbf+rf).",
+    help="sherlock's surrogate model: rbf+rf (default), rf, et, rbf, gp, ensemble, or auto "
+    "(rbf alone for an objective it predicts well, else rbf+rf); or one per objective, "
+    "comma-separated, in the order of the objectives (e.g. rbf,rbf+rf).",
 )
 @click.option(
     "--patience",

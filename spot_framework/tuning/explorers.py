@@ -18,7 +18,10 @@ model with a forest); ``gp``, a Gaussian process (Matern 5/2 plus white noise), 
 
 ``surrogate`` may also name one model per objective, in order: ``("rbf", "rbf+rf")``
 models the first objective with the interpolant alone, which suits a deterministic,
-smooth one such as a run time, and the second with both.
+smooth one such as a run time, and the second with both. ``auto`` makes that choice
+from the samples, at every step and for each objective: the interpolant alone once
+its leave-one-out predictions of the samples agree with them (Spearman correlation
+at least ``SMOOTH_AGREEMENT``, 0.85), both models until then.
 
 Objectives are modelled after a transform (``transform``): ``rank`` (the default), a
 Gaussian copula, the normal scores of the ranks of the measured values (log values
@@ -60,6 +63,9 @@ Multi-Objective Design Space Exploration Framework. ACM TODAES 27(4), 33.
 Ginsbourger, D., Le Riche, R., Carraro, L. (2010). Kriging is well-suited to
 parallelize optimization. Computational Intelligence in Expensive Optimization
 Problems, Springer, 131-162.
+Rippa, S. (1999). An algorithm for selecting a good value for the parameter c in
+radial basis function interpolation. Advances in Computational Mathematics 11,
+193-210.
 """
 
 from __future__ import annotations
@@ -76,7 +82,7 @@ from spot_framework.types import FloatArray
 Objective = Callable[[int], Sequence[float]]
 Prefetch = Callable[[list[int]], None]
 """Told of samples that will be asked for next, so that it can score them together."""
-Surrogate = Literal["rf", "et", "gp", "ensemble", "rbf", "rbf+rf"]
+Surrogate = Literal["rf", "et", "gp", "ensemble", "rbf", "rbf+rf", "auto"]
 
 
 @dataclass
@@ -158,6 +164,9 @@ class _Model:
     def predict(
         self, x_train: FloatArray, y_train: FloatArray, x_all: FloatArray
     ) -> tuple[FloatArray, FloatArray]:
+        if self.kind == "auto":
+            smooth = rbf_loo_agreement(x_train, y_train) >= SMOOTH_AGREEMENT
+            return _Model("rbf" if smooth else "rbf+rf", self.seed).predict(x_train, y_train, x_all)
         means, stds = [], []
         if self.kind in ("rf", "et", "ensemble", "rbf+rf"):
             from sklearn.ensemble import ExtraTreesRegressor, RandomForestRegressor
@@ -218,6 +227,40 @@ def _rbf_predict(x_train: FloatArray, y_train: FloatArray, x_all: FloatArray) ->
         return None
     prediction: FloatArray = rbf(x_all)
     return prediction
+
+
+SMOOTH_AGREEMENT = 0.85
+"""``auto`` models an objective by the interpolant alone once the Spearman correlation
+of its leave-one-out predictions with the measured values reaches this."""
+
+
+def rbf_loo_agreement(x_train: FloatArray, y_train: FloatArray) -> float:
+    """Spearman correlation between the samples and the interpolant's leave-one-out
+    predictions of them (-1 below 3 (d + 1) samples: too few to tell).
+
+    The leave-one-out predictions come from one solve of the interpolant's system
+    (Rippa 1999): the residual of sample i left out is c_i / (M^-1)_ii.
+    """
+    from scipy.stats import spearmanr
+
+    n, d = x_train.shape
+    if n < 3 * (d + 1) or np.ptp(y_train) == 0:  # too few to tell a fluke from a fit
+        return -1.0
+    r = np.linalg.norm(x_train[:, None] - x_train[None], axis=2)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        kernel = np.where(r > 0, r**2 * np.log(r), 0.0)  # thin-plate spline
+    poly = np.hstack([np.ones((n, 1)), x_train])
+    system = np.block([[kernel + 1e-3 * n * np.eye(n), poly], [poly.T, np.zeros((d + 1, d + 1))]])
+    try:
+        inverse = np.linalg.inv(system)
+    except np.linalg.LinAlgError:  # degenerate layout of the samples
+        return -1.0
+    coefficients = inverse[:n, :n] @ y_train
+    diagonal = np.diag(inverse)[:n]
+    if np.any(np.abs(diagonal) < 1e-12):
+        return -1.0
+    held_out = y_train - coefficients / diagonal
+    return float(spearmanr(held_out, y_train)[0])
 
 
 def _hypervolume_gain(front: FloatArray, candidates: FloatArray, bound: FloatArray) -> FloatArray:

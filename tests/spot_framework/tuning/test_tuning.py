@@ -18,10 +18,12 @@ from spot_framework.methods import load_method, space_grid
 from spot_framework.registry import build_catalogue, use_catalogue
 from spot_framework.tuning import tune as tune_module
 from spot_framework.tuning.explorers import (
+    SMOOTH_AGREEMENT,
     Surrogate,
     _Model,
     initial_size,
     random_search,
+    rbf_loo_agreement,
     sherlock,
 )
 from spot_framework.tuning.grid import build_tree, count_nodes, evaluate_shared
@@ -625,6 +627,34 @@ def test_every_surrogate_the_command_accepts_predicts(kind):
     assert mean.shape == std.shape == (30,)
     assert np.isfinite(mean).all() and np.isfinite(std).all() and (std >= 0).all()
     assert np.corrcoef(mean, y[30:])[0, 1] > 0.8
+
+
+def test_the_interpolants_leave_one_out_agreement_equals_refitting_without_each_sample():
+    from scipy.interpolate import RBFInterpolator
+    from scipy.stats import spearmanr
+
+    rng = np.random.default_rng(1)
+    x = rng.random((30, 3))
+    y = np.sin(3 * x[:, 0]) + x[:, 1] ** 2 + 0.3 * rng.standard_normal(30)
+    held_out = []
+    for i in range(30):  # the definition: refit without sample i, predict it
+        keep = np.arange(30) != i
+        rbf = RBFInterpolator(x[keep], y[keep], kernel="thin_plate_spline", smoothing=0.03)
+        held_out.append(rbf(x[i : i + 1])[0])
+    assert rbf_loo_agreement(x, y) == pytest.approx(spearmanr(held_out, y)[0], abs=1e-9)
+
+
+def test_auto_models_a_smooth_objective_by_the_interpolant_and_noise_by_both():
+    rng = np.random.default_rng(0)
+    x = rng.random((40, 6))
+    smooth = np.exp(x @ rng.random(6))  # like a run time: smooth in the knobs
+    noise = rng.standard_normal(40)
+    assert rbf_loo_agreement(x, smooth) >= SMOOTH_AGREEMENT > rbf_loo_agreement(x, noise)
+    assert rbf_loo_agreement(x[:20], smooth[:20]) == -1.0  # under 3 (d + 1): too few
+    for y, alone in ((smooth, "rbf"), (noise, "rbf+rf")):
+        auto = _Model("auto", seed=0).predict(x, y, x[:5])
+        chosen = _Model(alone, seed=0).predict(x, y, x[:5])
+        np.testing.assert_array_equal(auto, chosen)
 
 
 @pytest.mark.parametrize("surrogate", ["rf", "rbf", "rbf+rf"])
