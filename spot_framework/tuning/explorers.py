@@ -11,17 +11,18 @@ predicted by the surrogates, and a schedule of acquisition steps.
 Surrogates (``surrogate``): ``rf``, a random forest whose spread across trees gives
 the uncertainty (``et``: extremely randomised trees, the same way); ``rbf``, a
 thin-plate-spline radial basis interpolant (uncertainty: distance to the nearest
-sample); ``rbf+rf`` (the default), both averaged, their
+sample); ``rbf+rf``, both averaged, their
 disagreement added to the forest's spread (the original Sherlock also pairs an RBF
 model with a forest); ``gp``, a Gaussian process (Matern 5/2 plus white noise), and
 ``ensemble``, GP and forest averaged (slow: the GP's kernel is refitted every step).
 
 ``surrogate`` may also name one model per objective, in order: ``("rbf", "rbf+rf")``
 models the first objective with the interpolant alone, which suits a deterministic,
-smooth one such as a run time, and the second with both. ``auto`` makes that choice
-from the samples, at every step and for each objective: the interpolant alone once
-its leave-one-out predictions of the samples agree with them (Spearman correlation
-at least ``SMOOTH_AGREEMENT``, 0.85), both models until then.
+smooth one such as a run time, and the second with both. ``auto`` (the default)
+makes that choice from the samples, at every step and for each objective: the
+interpolant alone while its leave-one-out predictions of the samples agree with them
+(Spearman correlation at least ``SMOOTH_AGREEMENT``, 0.85), both models otherwise
+and below 3 (d + 1) samples for d knobs.
 
 Objectives are modelled after a transform (``transform``): ``rank`` (the default), a
 Gaussian copula, the normal scores of the ranks of the measured values (log values
@@ -345,7 +346,7 @@ def sherlock(
     budget: int,
     *,
     seed: int = 0,
-    surrogate: Surrogate | Sequence[Surrogate] = "rbf+rf",
+    surrogate: Surrogate | Sequence[Surrogate] = "auto",
     initial: int | None = None,
     schedule: Sequence[str] = ("exploit", "spread", "neighbour", "optimistic", "neighbour"),
     kappa: float = 2.0,
