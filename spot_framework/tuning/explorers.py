@@ -84,6 +84,7 @@ Objective = Callable[[int], Sequence[float]]
 Prefetch = Callable[[list[int]], None]
 """Told of samples that will be asked for next, so that it can score them together."""
 Surrogate = Literal["rf", "et", "gp", "ensemble", "rbf", "rbf+rf", "auto"]
+DEFAULT_SURROGATE: Surrogate = "auto"
 
 
 @dataclass
@@ -346,7 +347,7 @@ def sherlock(
     budget: int,
     *,
     seed: int = 0,
-    surrogate: Surrogate | Sequence[Surrogate] = "auto",
+    surrogate: Surrogate | Sequence[Surrogate] = DEFAULT_SURROGATE,
     initial: int | None = None,
     schedule: Sequence[str] = ("exploit", "spread", "neighbour", "optimistic", "neighbour"),
     kappa: float = 2.0,

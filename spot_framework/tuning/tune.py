@@ -26,7 +26,13 @@ from spot_framework.errors import UsageError
 from spot_framework.methods import Method, space_grid
 from spot_framework.scoring.ap import average_precision
 from spot_framework.scoring.detection import DetectionCounts
-from spot_framework.tuning.explorers import Exploration, Surrogate, random_search, sherlock
+from spot_framework.tuning.explorers import (
+    DEFAULT_SURROGATE,
+    Exploration,
+    Surrogate,
+    random_search,
+    sherlock,
+)
 from spot_framework.tuning.grid import evaluate_shared
 from spot_framework.tuning.pareto import adrs, hypervolume_2d, pareto_mask
 
@@ -531,6 +537,7 @@ def tune_method(
     }
     if strategy == "sherlock":
         summary["batch"] = batch  # the samples depend on it: what repeats this run
+        summary["surrogate"] = surrogate or DEFAULT_SURROGATE  # so do the models
     transfer_rows: list[dict[str, Any]] = []
     evaluator = _Evaluator(
         method,
@@ -782,6 +789,10 @@ def tune_table(
         "adrs": adrs(reference, found[front_mask], directions),
         "explorer_seconds_per_sample": overhead,
     }
+    if strategy in ("random", "sherlock"):
+        summary["seed"] = seed
+    if strategy == "sherlock":
+        summary["surrogate"] = surrogate or DEFAULT_SURROGATE
     if len(objectives) == 2:
         bound = values.max(axis=0) * np.where(np.array(directions) == "min", 1.1, 0.0)
         summary["hypervolume"] = hypervolume_2d(found[front_mask], directions, bound)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import types
 import warnings
 from pathlib import Path
@@ -393,6 +394,12 @@ def test_a_surrogate_per_objective_models_each_with_its_own(tmp_path, monkeypatc
     )
     assert fitted[:2] == ["rbf", "rbf+rf"] and set(fitted[::2]) == {"rbf"}
     assert set(fitted[1::2]) == {"rbf+rf"}
+    summary = json.loads((tmp_path / "a" / "summary.json").read_text())
+    assert summary["surrogate"] == "rbf,rbf+rf" and summary["seed"] == 0  # what repeats it
+    fitted.clear()
+    tune_module.tune_table(TABLE, strategy="sherlock", out=tmp_path / "b", **arguments)
+    assert fitted[0] == "auto" and set(fitted) <= {"auto", "rbf", "rbf+rf"}  # auto delegates
+    assert json.loads((tmp_path / "b" / "summary.json").read_text())["surrogate"] == "auto"
     for wrong in ("rbf,rbf,rbf", "rbf,svm"):
         with pytest.raises(UsageError, match="one per objective"):
             tune_module.tune_table(
@@ -447,7 +454,7 @@ def test_tune_on_a_pool_equals_in_process(tmp_path, strategy):
     assert runs["local"]["sequences"] == runs["pool"]["sequences"]
     if strategy == "sherlock":  # what the samples depend on is in the summary
         assert runs["local"]["batch"] == runs["pool"]["batch"] == 2
-        assert runs["pool"]["seed"] == 3
+        assert runs["pool"]["seed"] == 3 and runs["pool"]["surrogate"] == "auto"
     assert _samples(tmp_path / "local" / "samples.csv") == _samples(
         tmp_path / "pool" / "samples.csv"
     )
