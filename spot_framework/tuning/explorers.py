@@ -215,6 +215,11 @@ class _Model:
         return np.mean(means, axis=0), np.mean(stds, axis=0)
 
 
+RBF_SMOOTHING = 1e-3
+"""The interpolant's smoothing, per sample (the same for its fit and its leave-one-out
+agreement, so that ``auto`` judges the model it then uses)."""
+
+
 def _rbf_predict(x_train: FloatArray, y_train: FloatArray, x_all: FloatArray) -> FloatArray | None:
     """A smoothed thin-plate-spline interpolant; ``None`` with too few samples for it."""
     from scipy.interpolate import RBFInterpolator
@@ -223,7 +228,7 @@ def _rbf_predict(x_train: FloatArray, y_train: FloatArray, x_all: FloatArray) ->
         return None
     try:
         rbf = RBFInterpolator(
-            x_train, y_train, kernel="thin_plate_spline", smoothing=1e-3 * len(x_train)
+            x_train, y_train, kernel="thin_plate_spline", smoothing=RBF_SMOOTHING * len(x_train)
         )
     except (ValueError, np.linalg.LinAlgError):  # degenerate layout of the samples
         return None
@@ -252,7 +257,8 @@ def rbf_loo_agreement(x_train: FloatArray, y_train: FloatArray) -> float:
     with np.errstate(divide="ignore", invalid="ignore"):
         kernel = np.where(r > 0, r**2 * np.log(r), 0.0)  # thin-plate spline
     poly = np.hstack([np.ones((n, 1)), x_train])
-    system = np.block([[kernel + 1e-3 * n * np.eye(n), poly], [poly.T, np.zeros((d + 1, d + 1))]])
+    smoothed = kernel + RBF_SMOOTHING * n * np.eye(n)
+    system = np.block([[smoothed, poly], [poly.T, np.zeros((d + 1, d + 1))]])
     try:
         inverse = np.linalg.inv(system)
     except np.linalg.LinAlgError:  # degenerate layout of the samples
