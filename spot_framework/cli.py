@@ -14,6 +14,7 @@ from typing import Any, TypeVar
 
 import click
 
+from spot_framework._warnings import show_each_warning_once
 from spot_framework.allocator import reuse_freed_memory
 from spot_framework.errors import SpotError
 
@@ -847,7 +848,18 @@ def _print_tune_summary(summary: dict[str, Any]) -> None:
 
 def main(argv: Sequence[str] | None = None) -> None:
     """Entry point of ``spot-bench``: user errors as one line, exit code 2."""
+    import warnings
+
     reuse_freed_memory()
+    shown = warnings.showwarning
+    show_each_warning_once()
+    try:
+        _main(argv)
+    finally:  # a caller in the same process gets its own way of showing warnings back
+        warnings.showwarning = shown
+
+
+def _main(argv: Sequence[str] | None) -> None:
     try:
         cli.main(args=list(argv) if argv is not None else None, standalone_mode=False)
     except click.exceptions.Abort:

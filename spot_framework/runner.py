@@ -28,6 +28,7 @@ from pathlib import Path
 from typing import Any
 
 from spot_framework._pool import worker_context
+from spot_framework._warnings import show_each_warning_once
 from spot_framework.allocator import reuse_freed_memory
 from spot_framework.bench import CellResult, TrackCollector, run_cell
 from spot_framework.datasets.base import open_dataset
@@ -255,8 +256,10 @@ _WORKER_PROGRESS: Any = None
 
 
 def _set_worker_progress(channel: Any) -> None:
+    """A process worker's start: its progress channel, and the command line's warnings."""
     global _WORKER_PROGRESS
     _WORKER_PROGRESS = channel
+    show_each_warning_once()
 
 
 def make_executor(

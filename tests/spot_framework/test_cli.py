@@ -137,6 +137,30 @@ def test_an_internal_error_is_one_line_and_exit_code_1(capsys, monkeypatch):
         main(["version"])
 
 
+def test_the_command_line_shows_a_repeated_warning_once_on_one_line(capsys, monkeypatch):
+    import importlib.metadata
+    import warnings
+
+    def stale(name):
+        # as each sequence's scoring does: a catch_warnings block makes Python
+        # forget which warnings it has shown, so its own once-per-place repeats
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", FutureWarning)
+        warnings.warn("the metadata is stale", UserWarning, stacklevel=1)
+        warnings.warn("a slow path", RuntimeWarning, stacklevel=1)
+        return "1.0"
+
+    monkeypatch.setattr(importlib.metadata, "version", stale)
+    before = warnings.showwarning
+    code, out, err = run_cli(capsys, "version")
+    assert code == 0 and out.count("1.0") == 5  # five packages, five warnings of each
+    assert err.splitlines() == [
+        "warning: the metadata is stale",
+        "warning: RuntimeWarning: a slow path",
+    ]
+    assert warnings.showwarning is before  # in-process callers get theirs back
+
+
 def test_tune_prints_a_summary_table(capsys, tmp_path):
     table = Path(__file__).parents[2] / "benchmarks" / "data" / "slambench_orbslam2.csv"
     code, out, _ = run_cli(

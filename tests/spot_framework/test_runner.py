@@ -369,6 +369,17 @@ def test_a_failed_worker_warm_up_is_reported_and_does_not_raise(monkeypatch, cap
     assert "warming up the pool's workers failed (RuntimeError: discovery bug)" in error
 
 
+def test_pool_workers_show_each_warning_once():
+    # a grid's workers validate the same out-of-range value for every configuration
+    pool, inline, release = runner.make_executor("process", 1)
+    try:
+        assert not inline
+        hook = pool.submit(eval, "__import__('warnings').showwarning.__module__").result()
+    finally:
+        release()
+    assert hook == "spot_framework._warnings"
+
+
 def test_pool_workers_report_every_frame(tmp_path):
     seen: dict[str, int] = {}
 
