@@ -18,6 +18,12 @@ budget, so a budget that small gets its own run, as `spot-bench tune --budget 2%
 would make it (before 2026-12-15 the 2 % figure was read from the longer run, with 14
 initial points).
 Reported: the median over seeds, and the explorer's own time per sample.
+
+Another table: ``--table FILE --minimise A,B`` (or ``--maximise``, or one of each;
+knob columns ``knob_*``), e.g. ``benchmarks/data/spot_grid_synthetic_viso.csv``
+(Spot's whole Table 3.1 space on one synthetic sequence, ``--maximise
+precision,recall``). ``--budgets 24,61`` reads ADRS after so many samples instead
+of fractions of the space.
 """
 
 from __future__ import annotations
@@ -48,7 +54,7 @@ def main() -> None:
         "--surrogate",
         default=None,
         help="sherlock: auto (default), rbf+rf, rf, rbf, gp, ...; "
-        "or one per objective (time, error): rbf,rbf+rf",
+        "or one per objective, in their order: rbf,rbf+rf",
     )
     parser.add_argument("--schedule", default=None, help="comma-separated sherlock actions")
     parser.add_argument("--initial", type=int, default=None)
@@ -63,6 +69,14 @@ def main() -> None:
         default=",".join(str(f) for f in FRACTIONS),
         help="budgets at which ADRS is read, as fractions of the space (the run stops at the last)",
     )
+    parser.add_argument(
+        "--budgets",
+        default=None,
+        help="budgets at which ADRS is read, as sample counts (instead of --fractions)",
+    )
+    parser.add_argument("--table", type=Path, default=DATA, help="a CSV of knob_* columns")
+    parser.add_argument("--minimise", default="", help="objective columns to minimise")
+    parser.add_argument("--maximise", default="", help="objective columns to maximise")
     parser.add_argument(
         "--encoding",
         default="log",
@@ -80,7 +94,7 @@ def main() -> None:
     if args.overhead_on:
         overhead_on(args.overhead_on, args.seeds)
         return
-    table = pd.read_csv(DATA)
+    table = pd.read_csv(args.table)
     knobs = [c for c in table.columns if c.startswith("knob_")]
     raw = table[knobs].to_numpy(np.float64)
     if args.encoding == "level":
@@ -88,25 +102,35 @@ def main() -> None:
         features = np.stack(levels, axis=1).astype(np.float64)
     else:
         features = np.log(raw)
-    values = table[["time", "error"]].to_numpy(np.float64)
-    directions = ["min", "min"]
+    objectives = {name: "min" for name in args.minimise.split(",") if name}
+    objectives |= {name: "max" for name in args.maximise.split(",") if name}
+    if not objectives:
+        objectives = {"time": "min", "error": "min"}  # SLAMBench's
+    values = table[list(objectives)].to_numpy(np.float64)
+    directions = list(objectives.values())
     reference = values[pareto_mask(values, directions)]
-    fractions = [float(f) for f in args.fractions.split(",")]
-    budgets = [int(round(f * len(table))) for f in fractions]
-    print(f"{len(table)} configurations, exact front {len(reference)} points; budgets {budgets}")
+    if args.budgets:
+        budgets = [int(b) for b in args.budgets.split(",")]
+        columns = [f"adrs_{b}" for b in budgets]
+        headings = [f"ADRS at {b}" for b in budgets]
+    else:
+        fractions = [float(f) for f in args.fractions.split(",")]
+        budgets = [int(round(f * len(table))) for f in fractions]
+        columns = [f"adrs_{f * 100:.0f}pct" for f in fractions]
+        headings = [f"ADRS at {f:.0%}" for f in fractions]
     print(
-        "| strategy | "
-        + " | ".join(f"ADRS at {f:.0%}" for f in fractions)
-        + " | explorer ms per sample |"
+        f"{args.table.name}: {len(table)} configurations, objectives {objectives}, "
+        f"exact front {len(reference)} points; budgets {budgets}"
     )
-    print("|" + " --- |" * (len(fractions) + 2))
+    print("| strategy | " + " | ".join(headings) + " | explorer ms per sample |")
+    print("|" + " --- |" * (len(budgets) + 2))
     extra: dict[str, Any] = {}
     for name in ("initial", "batch", "margin", "transform", "kappa", "surrogate"):
         if getattr(args, name) is not None:
             extra[name] = getattr(args, name)
     if args.schedule:
         extra["schedule"] = tuple(args.schedule.split(","))
-    if args.surrogate and "," in args.surrogate:  # one per objective: time, error
+    if args.surrogate and "," in args.surrogate:  # one per objective, in their order
         extra["surrogate"] = tuple(args.surrogate.split(","))
     # a run's prefix is a run with a smaller budget, except that a budget under 56
     # shrinks the initial design: one run per initial size, up to its largest budget
@@ -134,7 +158,7 @@ def main() -> None:
             curves.append(curve)
         if args.curves:
             if not Path(args.curves).is_file():
-                header = ["strategy", "seed", *(f"adrs_{f * 100:.0f}pct" for f in fractions)]
+                header = ["strategy", "seed", *columns]
                 Path(args.curves).write_text(",".join(header) + "\n", encoding="utf-8")
             with open(args.curves, "a", encoding="utf-8") as handle:
                 for seed, curve in zip(
