@@ -99,9 +99,11 @@ def adrs(reference: FloatArray, approximation: FloatArray, directions: Direction
     ``d(r, a) = max_j max(0, (a_j - r_j) / |r_j|)`` for an objective to minimise and
     ``max(0, (r_j - a_j) / |r_j|)`` for one to maximise: how much worse, relatively,
     the best approximating point is than each reference point, on its worst
-    objective. 0 when the approximation contains the reference front.
+    objective. 0 when the approximation contains the reference front. ``R`` is a set:
+    configurations that score the same (an exhaustive front can hold several) count
+    once.
     """
-    reference = np.asarray(reference, np.float64).reshape(-1, len(directions))
+    reference = np.unique(np.asarray(reference, np.float64).reshape(-1, len(directions)), axis=0)
     approximation = np.asarray(approximation, np.float64).reshape(-1, len(directions))
     if len(reference) == 0:
         return 0.0

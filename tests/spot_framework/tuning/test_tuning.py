@@ -261,6 +261,14 @@ def test_adrs_is_zero_on_the_reference_and_grows_as_points_go():
     assert adrs(np.array([[0.8, 0.5]]), np.array([[0.4, 0.5]]), ["max", "max"]) == 0.5
 
 
+def test_adrs_counts_each_reference_point_once():
+    # an exhaustive front may hold several configurations that score the same; the
+    # reference set is a set, or a missed tied point would count twice
+    reference = np.array([[0.8, 0.5], [0.8, 0.5], [0.8, 0.5], [0.5, 0.9]])
+    found = np.array([[0.5, 0.9]])
+    assert adrs(reference, found, ["max", "max"]) == pytest.approx((0.375 + 0.0) / 2)
+
+
 def test_hypervolume_2d():
     points = np.array([[1.0, 3.0], [2.0, 2.0], [3.0, 1.0]])
     assert hypervolume_2d(points, ["min", "min"], np.array([4.0, 4.0])) == pytest.approx(6.0)
