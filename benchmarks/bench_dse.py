@@ -108,7 +108,7 @@ def main() -> None:
         objectives = {"time": "min", "error": "min"}  # SLAMBench's
     values = table[list(objectives)].to_numpy(np.float64)
     directions = list(objectives.values())
-    reference = values[pareto_mask(values, directions)]
+    reference = np.unique(values[pareto_mask(values, directions)], axis=0)  # a set
     if args.budgets:
         budgets = [int(b) for b in args.budgets.split(",")]
         columns = [f"adrs_{b}" for b in budgets]
