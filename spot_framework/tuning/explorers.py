@@ -190,7 +190,11 @@ class _Model:
                 stds.append(stds[0])
                 means.append(prediction)
             elif prediction is not None:
-                nearest = np.min(np.linalg.norm(x_all[:, None] - x_train[None], axis=2), axis=1)
+                from scipy.spatial import cKDTree
+
+                # distance to the nearest sample: a k-d tree, not an (all x samples x
+                # knobs) array (77 % of the explorer's time on a 14,400-candidate space)
+                nearest = cKDTree(x_train).query(x_all, k=1)[0]
                 stds.append(nearest * np.std(y_train))
                 means.append(prediction)
         if self.kind in ("gp", "ensemble"):
