@@ -1,7 +1,7 @@
 """Explorers on a real design space with a known Pareto front: ADRS against the budget.
 
 Run:  .venv/bin/python benchmarks/bench_dse.py [--seeds 10] [--strategies random,sherlock]
-      [--surrogate auto] [--transform rank] [--kappa 2] [--schedule exploit,spread,...]
+      [--surrogate rbf+rf] [--transform rank] [--kappa 2] [--schedule exploit,spread,...]
       [--initial N] [--batch B] [--margin M] [--first-seed 0] [--curves FILE]
       [--encoding log|level] [--fractions 0.02,0.05,0.1,0.2]
       .venv/bin/python benchmarks/bench_dse.py --overhead-on spot --seeds 40
@@ -53,7 +53,7 @@ def main() -> None:
     parser.add_argument(
         "--surrogate",
         default=None,
-        help="sherlock: auto (default), rbf+rf, rf, rbf, gp, ...; "
+        help="sherlock: rbf+rf (default), auto, rf, rbf, gp, ...; "
         "or one per objective, in their order: rbf,rbf+rf",
     )
     parser.add_argument("--schedule", default=None, help="comma-separated sherlock actions")

@@ -715,8 +715,8 @@ def _fmt(value: Any) -> str:
 @click.option(
     "--surrogate",
     default=None,
-    help="sherlock's surrogate model: auto (default: rbf alone for an objective it "
-    "predicts well, else rbf+rf), rbf+rf, rf, et, rbf, gp or ensemble; or one per objective, "
+    help="sherlock's surrogate model: rbf+rf (default), auto (rbf alone for an objective "
+    "it predicts well, else rbf+rf), rf, et, rbf, gp or ensemble; or one per objective, "
     "comma-separated, in the order of the objectives (e.g. rbf,rbf+rf).",
 )
 @click.option(

@@ -8,21 +8,23 @@ any candidate, at a cost. The explorer decides which candidates to evaluate.
 models of every objective fitted to what has been evaluated, the Pareto set
 predicted by the surrogates, and a schedule of acquisition steps.
 
-Surrogates (``surrogate``): ``rf``, a random forest whose spread across trees gives
-the uncertainty (``et``: extremely randomised trees, the same way); ``rbf``, a
-thin-plate-spline radial basis interpolant (uncertainty: distance to the nearest
-sample); ``rbf+rf``, both averaged, their
+Surrogates (``surrogate``; the default is ``rbf+rf``): ``rf``, a random forest
+whose spread across trees gives the uncertainty (``et``: extremely randomised
+trees, the same way); ``rbf``, a thin-plate-spline radial basis interpolant
+(uncertainty: distance to the nearest sample); ``rbf+rf``, both averaged, their
 disagreement added to the forest's spread (the original Sherlock also pairs an RBF
 model with a forest); ``gp``, a Gaussian process (Matern 5/2 plus white noise), and
 ``ensemble``, GP and forest averaged (slow: the GP's kernel is refitted every step).
 
 ``surrogate`` may also name one model per objective, in order: ``("rbf", "rbf+rf")``
 models the first objective with the interpolant alone, which suits a deterministic,
-smooth one such as a run time, and the second with both. ``auto`` (the default)
-makes that choice from the samples, at every step and for each objective: the
-interpolant alone while its leave-one-out predictions of the samples agree with them
-(Spearman correlation at least ``SMOOTH_AGREEMENT``, 0.85), both models otherwise
-and below 3 (d + 1) samples for d knobs.
+smooth one such as a run time, and the second with both. ``auto`` makes that
+choice from the samples, at every step and for each objective: the interpolant
+alone while its leave-one-out predictions of the samples agree with them (Spearman
+correlation at least ``SMOOTH_AGREEMENT``, 0.85), both models otherwise and below 3
+(d + 1) samples for d knobs. It was the default for a while: on SLAMBench it is a
+little better than ``rbf+rf``, on Spot's own design spaces much worse (see
+benchmarks/RESULTS.md), so ``rbf+rf`` is the default again.
 
 Objectives are modelled after a transform (``transform``): ``rank`` (the default), a
 Gaussian copula, the normal scores of the ranks of the measured values (log values
@@ -84,7 +86,7 @@ Objective = Callable[[int], Sequence[float]]
 Prefetch = Callable[[list[int]], None]
 """Told of samples that will be asked for next, so that it can score them together."""
 Surrogate = Literal["rf", "et", "gp", "ensemble", "rbf", "rbf+rf", "auto"]
-DEFAULT_SURROGATE: Surrogate = "auto"
+DEFAULT_SURROGATE: Surrogate = "rbf+rf"
 
 
 @dataclass

@@ -405,9 +405,15 @@ def test_a_surrogate_per_objective_models_each_with_its_own(tmp_path, monkeypatc
     summary = json.loads((tmp_path / "a" / "summary.json").read_text())
     assert summary["surrogate"] == "rbf,rbf+rf" and summary["seed"] == 0  # what repeats it
     fitted.clear()
-    tune_module.tune_table(TABLE, strategy="sherlock", out=tmp_path / "b", **arguments)
+    tune_module.tune_table(
+        TABLE, strategy="sherlock", out=tmp_path / "b", surrogate="auto", **arguments
+    )
     assert fitted[0] == "auto" and set(fitted) <= {"auto", "rbf", "rbf+rf"}  # auto delegates
     assert json.loads((tmp_path / "b" / "summary.json").read_text())["surrogate"] == "auto"
+    fitted.clear()
+    tune_module.tune_table(TABLE, strategy="sherlock", out=tmp_path / "c", **arguments)
+    assert set(fitted) == {"rbf+rf"}  # the default
+    assert json.loads((tmp_path / "c" / "summary.json").read_text())["surrogate"] == "rbf+rf"
     for wrong in ("rbf,rbf,rbf", "rbf,svm"):
         with pytest.raises(UsageError, match="one per objective"):
             tune_module.tune_table(
@@ -462,7 +468,7 @@ def test_tune_on_a_pool_equals_in_process(tmp_path, strategy):
     assert runs["local"]["sequences"] == runs["pool"]["sequences"]
     if strategy == "sherlock":  # what the samples depend on is in the summary
         assert runs["local"]["batch"] == runs["pool"]["batch"] == 2
-        assert runs["pool"]["seed"] == 3 and runs["pool"]["surrogate"] == "auto"
+        assert runs["pool"]["seed"] == 3 and runs["pool"]["surrogate"] == "rbf+rf"
     assert _samples(tmp_path / "local" / "samples.csv") == _samples(
         tmp_path / "pool" / "samples.csv"
     )
