@@ -3,7 +3,7 @@
 Run:  .venv/bin/python benchmarks/bench_dse.py [--seeds 10] [--strategies random,sherlock]
       [--surrogate rbf+rf] [--transform rank] [--kappa 2] [--schedule exploit,spread,...]
       [--initial N] [--batch B] [--margin M] [--first-seed 0] [--curves FILE]
-      [--encoding log|level] [--fractions 0.02,0.05,0.1,0.2]
+      [--encoding log|level] [--fractions 0.02,0.05,0.1,0.2] [--per-point]
       .venv/bin/python benchmarks/bench_dse.py --overhead-on spot --seeds 40
 
 Without options, sherlock runs with the explorer's defaults (those of spot-bench tune).
@@ -38,7 +38,7 @@ import numpy as np
 import pandas as pd
 
 from spot_framework.tuning.explorers import initial_size, random_search, sherlock
-from spot_framework.tuning.pareto import adrs, pareto_mask
+from spot_framework.tuning.pareto import adrs, pareto_mask, reference_distances
 
 DATA = Path(__file__).parent / "data" / "slambench_orbslam2.csv"
 FRACTIONS = (0.02, 0.05, 0.10, 0.20)
@@ -73,6 +73,11 @@ def main() -> None:
         "--budgets",
         default=None,
         help="budgets at which ADRS is read, as sample counts (instead of --fractions)",
+    )
+    parser.add_argument(
+        "--per-point",
+        action="store_true",
+        help="also print each exact front point's distance to the runs' fronts (mean over seeds)",
     )
     parser.add_argument("--table", type=Path, default=DATA, help="a CSV of knob_* columns")
     parser.add_argument("--minimise", default="", help="objective columns to minimise")
@@ -136,7 +141,7 @@ def main() -> None:
     # shrinks the initial design: one run per initial size, up to its largest budget
     for strategy in args.strategies.split(","):
         initials = [0 if strategy == "random" else args.initial or initial_size(b) for b in budgets]
-        curves, overheads = [], []
+        curves, overheads, missed = [], [], []
         for seed in range(args.first_seed, args.first_seed + args.seeds):
             runs: dict[int, Any] = {}
             for size in sorted(set(initials)):
@@ -151,11 +156,14 @@ def main() -> None:
                     )
                 if longest == budgets[-1]:
                     overheads.append((time.perf_counter() - start) / longest)
-            curve = []
+            curve, distances = [], []
             for budget, size in zip(budgets, initials, strict=True):
                 prefix = runs[size].array()[:budget]
-                curve.append(adrs(reference, prefix[pareto_mask(prefix, directions)], directions))
+                found = prefix[pareto_mask(prefix, directions)]
+                curve.append(adrs(reference, found, directions))
+                distances.append(reference_distances(reference, found, directions))
             curves.append(curve)
+            missed.append(distances)
         if args.curves:
             if not Path(args.curves).is_file():
                 header = ["strategy", "seed", *columns]
@@ -176,6 +184,13 @@ def main() -> None:
             + f" | {statistics.median(overheads) * 1e3:.1f} |",
             flush=True,
         )
+        if args.per_point:  # which front points the runs miss, in order of the first objective
+            order = np.argsort(reference[:, 0])
+            mean = np.mean(np.array(missed), axis=0)  # (budgets, reference points)
+            first = list(objectives)[0]
+            print(f"  {strategy}: mean distance of each exact front point, by {first}")
+            for heading, row in zip(headings, mean, strict=True):
+                print(f"    {heading}: " + " ".join(f"{d:.3f}" for d in row[order]))
 
 
 def overhead_on(method_name: str, samples: int) -> None:

@@ -103,18 +103,25 @@ def adrs(reference: FloatArray, approximation: FloatArray, directions: Direction
     configurations that score the same (an exhaustive front can hold several) count
     once.
     """
+    distances = reference_distances(reference, approximation, directions)
+    return float(distances.mean()) if distances.size else 0.0
+
+
+def reference_distances(
+    reference: FloatArray, approximation: FloatArray, directions: Directions
+) -> FloatArray:
+    """Each distinct reference point's ``min_a d(r, a)`` (see :func:`adrs`), in the
+    order of ``np.unique``: which points of a front a run misses, and by how much."""
     reference = np.unique(np.asarray(reference, np.float64).reshape(-1, len(directions)), axis=0)
     approximation = np.asarray(approximation, np.float64).reshape(-1, len(directions))
-    if len(reference) == 0:
-        return 0.0
     if len(approximation) == 0:
-        return float("inf")
+        return np.full(len(reference), np.inf)
     signs = np.array([1.0 if d == "min" else -1.0 for d in directions])
     scale = np.maximum(np.abs(reference), 1e-12)
     # (R, A, M): relative excess of each approximating point over each reference point
     excess = (approximation[None, :, :] - reference[:, None, :]) * signs / scale[:, None, :]
-    distance = np.maximum(excess, 0.0).max(axis=2)
-    return float(distance.min(axis=1).mean())
+    distances: FloatArray = np.maximum(excess, 0.0).max(axis=2).min(axis=1)
+    return distances
 
 
 def hypervolume_2d(

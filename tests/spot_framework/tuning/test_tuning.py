@@ -28,7 +28,13 @@ from spot_framework.tuning.explorers import (
     sherlock,
 )
 from spot_framework.tuning.grid import build_tree, count_nodes, evaluate_shared
-from spot_framework.tuning.pareto import adrs, hypervolume_2d, hypervolume_gains_2d, pareto_mask
+from spot_framework.tuning.pareto import (
+    adrs,
+    hypervolume_2d,
+    hypervolume_gains_2d,
+    pareto_mask,
+    reference_distances,
+)
 
 TABLE = Path(__file__).parents[3] / "benchmarks" / "data" / "slambench_orbslam2.csv"
 SQUARES = "synthetic-squares:frames=15,size=64,squares=2,contrast=30"
@@ -267,6 +273,9 @@ def test_adrs_counts_each_reference_point_once():
     reference = np.array([[0.8, 0.5], [0.8, 0.5], [0.8, 0.5], [0.5, 0.9]])
     found = np.array([[0.5, 0.9]])
     assert adrs(reference, found, ["max", "max"]) == pytest.approx((0.375 + 0.0) / 2)
+    # which point is missed, and by how much (distinct points, in np.unique's order)
+    missed = reference_distances(reference, found, ["max", "max"])
+    assert missed.tolist() == pytest.approx([0.0, 0.375])
 
 
 def test_hypervolume_2d():
