@@ -20,7 +20,7 @@ initial points).
 Reported: the median over seeds, and the explorer's own time per sample.
 
 Another table: ``--table FILE --minimise A,B`` (or ``--maximise``, or one of each;
-knob columns ``knob_*``), e.g. ``benchmarks/data/spot_grid_synthetic_viso.csv``
+knob columns ``knob_*``), e.g. ``benchmarks/data/spot_grid_viso512.csv``
 (Spot's whole Table 3.1 space on one synthetic sequence, ``--maximise
 precision,recall``). ``--budgets 24,61`` reads ADRS after so many samples instead
 of fractions of the space.
@@ -111,6 +111,14 @@ def main() -> None:
     objectives |= {name: "max" for name in args.maximise.split(",") if name}
     if not objectives:
         objectives = {"time": "min", "error": "min"}  # SLAMBench's
+    missing = [name for name in objectives if name not in table.columns]
+    if missing or not knobs:
+        parser.error(
+            f"{args.table}: no knob_* columns"
+            if not knobs
+            else f"{args.table}: no column {', '.join(missing)} (its columns: "
+            f"{', '.join(table.columns)}); name the objectives with --minimise/--maximise"
+        )
     values = table[list(objectives)].to_numpy(np.float64)
     directions = list(objectives.values())
     reference = np.unique(values[pareto_mask(values, directions)], axis=0)  # a set

@@ -39,10 +39,12 @@ def _show_once(
         return
     _SHOWN.add(key)
     stream: Any = file if file is not None else sys.stderr
+    if stream is None:  # no stderr at all (pythonw, some daemons): nowhere to show it
+        return
     try:
         stream.write(format_warning(message, category) + "\n")
-    except (OSError, AttributeError):  # no usable stderr (a closed pipe, a daemon)
-        pass
+    except OSError:  # stderr closed (a broken pipe): dropped, as Python's own showwarning does
+        return
 
 
 def show_each_warning_once() -> None:
