@@ -41,6 +41,10 @@ The steps of the schedule:
 - *expand*: the candidate farthest from everything evaluated (space filling);
 - *optimistic*: as exploit, on the predictions less ``kappa`` standard deviations
   (default 2);
+- *expected*: the candidate with the largest expected hypervolume improvement, each
+  prediction a normal distribution (mean and spread), in closed form (Emmerich et
+  al. 2016); not in the default schedule (on SLAMBench it did no better than
+  *optimistic*, see benchmarks/RESULTS.md);
 - *neighbour*: among the candidates one knob away from a measured Pareto point, the
   one with the largest optimistic hypervolume gain (a discrete local search);
 - *spread*: the predicted-Pareto candidate farthest, in objective space, from the
@@ -63,6 +67,12 @@ References
 ----------
 Gautier, Q., Althoff, A., Crutchfield, C. L., Kastner, R. (2022). Sherlock: A
 Multi-Objective Design Space Exploration Framework. ACM TODAES 27(4), 33.
+Emmerich, M., Yang, K., Deutz, A., Wang, H., Fonseca, C. M. (2016). A multicriteria
+generalization of Bayesian global optimization. Advances in Stochastic and
+Deterministic Global Optimization, Springer.
+Emmerich, M., Deutz, A., Klinkenberg, J. W. (2011). Hypervolume-based expected
+improvement: monotonicity properties and exact computation. IEEE Congress on
+Evolutionary Computation, 2147-2154.
 Ginsbourger, D., Le Riche, R., Carraro, L. (2010). Kriging is well-suited to
 parallelize optimization. Computational Intelligence in Expensive Optimization
 Problems, Springer, 131-162.
@@ -79,7 +89,11 @@ from typing import Literal
 
 import numpy as np
 
-from spot_framework.tuning.pareto import hypervolume_gains_2d, pareto_mask
+from spot_framework.tuning.pareto import (
+    expected_hypervolume_gains_2d,
+    hypervolume_gains_2d,
+    pareto_mask,
+)
 from spot_framework.types import FloatArray
 
 Objective = Callable[[int], Sequence[float]]
@@ -303,6 +317,10 @@ def _acquire(
         gains = _hypervolume_gain(front, predicted, bound)
         if gains.max() > 0:
             choice = int(np.argmax(gains))
+    elif action == "expected":
+        gains = expected_hypervolume_gains_2d(front, mean, std, bound)
+        if gains.max() > 0:
+            choice = int(np.argmax(gains))
     elif action == "neighbour":
         # one knob away from a measured front point: a discrete local search
         differs = (x[open_][:, None, :] != x[front_rows][None, :, :]).sum(axis=2)
@@ -346,6 +364,20 @@ def _acquire(
     return choice, action
 
 
+ACTIONS = (
+    "exploit",
+    "explore",
+    "expand",
+    "optimistic",
+    "expected",
+    "neighbour",
+    "spread",
+    "ahead",
+    "ahead-mean",
+)
+"""The steps a sherlock schedule may name (see the module docstring)."""
+
+
 def initial_size(budget: int) -> int:
     """The default size of sherlock's initial design: 14 points, or a quarter of a
     budget under 56 (at least 4)."""
@@ -374,6 +406,12 @@ def sherlock(
     """Active learning over a finite design space (see the module docstring)."""
     if len(directions) != 2:
         raise ValueError("the sherlock explorer's hypervolume steps take two objectives")
+    unknown = sorted(set(schedule) - set(ACTIONS))
+    if unknown or not schedule:
+        raise ValueError(
+            f"unknown schedule step(s) {', '.join(unknown) or '(none given)'}: "
+            f"use {', '.join(ACTIONS)}"
+        )
     rng = np.random.default_rng(seed)
     x = _normalise(np.asarray(features, np.float64))
     count = len(x)

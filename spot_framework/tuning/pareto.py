@@ -92,6 +92,48 @@ def hypervolume_gains_2d(
     return gains
 
 
+def expected_hypervolume_gains_2d(
+    front: FloatArray, mean: FloatArray, std: FloatArray, bound: FloatArray
+) -> FloatArray:
+    """The expected hypervolume each candidate would add to ``front`` (both minimised),
+    its two objectives independent normals (``mean``, ``std``): the exact 2-D
+    expected hypervolume improvement (Emmerich et al. 2016), in closed form.
+
+    The region above the front's staircase is a row of strips ``[e_i, e_i+1] x
+    [h_i, bound_y]``; a candidate at (X, Y) adds ``(min(e_i+1, bound_x) - max(e_i, X))^+
+    (h_i - Y)^+`` from each. X and Y are independent, so the expectation is the sum
+    over strips of ``(psi_x(e_i+1) - psi_x(e_i)) psi_y(h_i)``, where ``psi(t) =
+    E[(t - Z)^+] = (t - mu) Phi(z) + sigma phi(z)``, z = (t - mu) / sigma. With
+    ``std`` 0 it is :func:`hypervolume_gains_2d`.
+    """
+    from scipy.stats import norm
+
+    front = np.asarray(front, np.float64).reshape(-1, 2)
+    mean = np.asarray(mean, np.float64).reshape(-1, 2)
+    std = np.asarray(std, np.float64).reshape(-1, 2)
+    bound = np.asarray(bound, np.float64).reshape(2)
+    front = front[np.all(front < bound, axis=1)]
+    if len(front):
+        front = front[pareto_mask(front, ["min", "min"])]
+        front = front[np.lexsort((front[:, 1], front[:, 0]))]
+    edges = np.concatenate((front[:, 0], [bound[0]]))  # the first strip starts at -inf
+    heights = np.concatenate(([bound[1]], np.minimum.accumulate(front[:, 1])))
+
+    def psi(t: FloatArray, mu: FloatArray, sigma: FloatArray) -> FloatArray:
+        gap = t[None, :] - mu[:, None]
+        s = sigma[:, None]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            z = np.where(s > 0, gap / np.where(s > 0, s, 1.0), 0.0)
+            value = np.where(s > 0, gap * norm.cdf(z) + s * norm.pdf(z), np.clip(gap, 0, None))
+        result: FloatArray = value
+        return result
+
+    upper = psi(edges, mean[:, 0], std[:, 0])
+    lower = np.concatenate((np.zeros((len(mean), 1)), upper[:, :-1]), axis=1)
+    gains: FloatArray = ((upper - lower) * psi(heights, mean[:, 1], std[:, 1])).sum(axis=1)
+    return gains
+
+
 def adrs(reference: FloatArray, approximation: FloatArray, directions: Directions) -> float:
     """Average Distance to Reference Set (Palermo, Silvano, Zaccaria 2009).
 

@@ -30,6 +30,7 @@ from spot_framework.tuning.explorers import (
 from spot_framework.tuning.grid import build_tree, count_nodes, evaluate_shared
 from spot_framework.tuning.pareto import (
     adrs,
+    expected_hypervolume_gains_2d,
     hypervolume_2d,
     hypervolume_gains_2d,
     pareto_mask,
@@ -644,6 +645,44 @@ def test_two_objective_pareto_mask_and_gains_match_their_definitions():
             hypervolume_2d(np.vstack([front, c]), ["min", "min"], bound) - base for c in candidates
         ]
         assert np.allclose(hypervolume_gains_2d(front, candidates, bound), expected)
+
+
+def test_the_expected_hypervolume_gain_is_the_mean_gain_over_draws_of_the_predictions():
+    rng = np.random.default_rng(5)
+    bound = np.array([1.2, 1.3])
+    front = rng.random((5, 2))
+    mean = rng.random((6, 2)) * 1.1
+    std = rng.random((6, 2)) * 0.3
+    std[0] = 0.0  # a sure prediction: its plain gain
+    std[1, 0] = 0.0  # sure of one objective only
+    exact = expected_hypervolume_gains_2d(front, mean, std, bound)
+    draws = mean + std * rng.standard_normal((40_000, 6, 2))
+    sampled = np.mean([hypervolume_gains_2d(front, d, bound) for d in draws], axis=0)
+    assert np.allclose(exact, sampled, rtol=0.03, atol=2e-4)
+    assert np.isclose(exact[0], hypervolume_gains_2d(front, mean[:1], bound)[0])
+    # no spread at all: the plain gains; more spread never lowers the expected gain
+    assert np.allclose(
+        expected_hypervolume_gains_2d(front, mean, np.zeros_like(std), bound),
+        hypervolume_gains_2d(front, mean, bound),
+    )
+    assert np.all(expected_hypervolume_gains_2d(front, mean, 2 * std, bound) >= exact - 1e-12)
+    empty = expected_hypervolume_gains_2d(np.zeros((0, 2)), mean, std, bound)
+    assert np.all(empty > 0)
+
+
+def test_sherlock_takes_the_expected_gain_step_and_refuses_an_unknown_one():
+    features = np.array(np.meshgrid(np.arange(6), np.arange(6))).reshape(2, -1).T.astype(float)
+
+    def objective(i):
+        a, b = features[i]
+        return [1.0 + a + 0.1 * b, 6.0 - a + 0.3 * (b - 2) ** 2]
+
+    run = sherlock(features, objective, ["min", "min"], 20, seed=0, schedule=("expected",))
+    assert "expected" in run.actions
+    again = sherlock(features, objective, ["min", "min"], 20, seed=0, schedule=("expected",))
+    assert again.indices == run.indices
+    with pytest.raises(ValueError, match="unknown schedule step.*exploitt"):
+        sherlock(features, objective, ["min", "min"], 20, schedule=("exploitt", "spread"))
 
 
 @pytest.mark.parametrize("kind", get_args(Surrogate))
