@@ -28,7 +28,7 @@ from pathlib import Path
 from typing import Any
 
 from spot_framework._pool import worker_context
-from spot_framework._warnings import show_each_warning_once
+from spot_framework._warnings import call_relaying_warnings, relay, show_each_warning_once
 from spot_framework.allocator import reuse_freed_memory
 from spot_framework.bench import CellResult, TrackCollector, run_cell
 from spot_framework.datasets.base import open_dataset
@@ -419,11 +419,15 @@ def _run_parallel(
     cell in flight with it. With ``renew`` (a fresh pool), those cells are run again
     one at a time: a cell that dies alone is recorded as failed, the others finish,
     and the rest of the run goes on at the full window.
+
+    The cells' warnings come back with their rows and are shown here, each distinct
+    one once per run.
     """
     waiting = list(todo)
     running: dict[futures.Future[Any], CellSpec] = {}
     suspects: list[CellSpec] = []  # in flight when a worker died: rerun one at a time
     alone: set[str] = set()  # keys of the cells being rerun alone
+    shown: dict[Any, Any] = {}  # the workers' warnings, each shown here once per run
 
     def submit(previous: str | None) -> bool:
         """One more cell in flight; ``False`` if the pool broke before it took it."""
@@ -436,7 +440,7 @@ def _run_parallel(
             cell = (same or fresh or waiting)[0]
         job = dataclasses.replace(cell, **settings)
         try:
-            future = pool.submit(_guarded, job, job_progress)
+            future = pool.submit(call_relaying_warnings, _guarded, job, job_progress)
         except BrokenProcessPool:
             # a worker died after the last wait: this cell never ran, it stays queued
             if renew is None:
@@ -471,7 +475,7 @@ def _run_parallel(
     def settle(cell: CellSpec, future: futures.Future[Any]) -> bool:
         """Record a finished cell; ``False`` if its worker died (the pool is broken)."""
         try:
-            row = future.result()
+            row = relay(future.result(), shown)
         except BrokenProcessPool:
             if renew is None:
                 raise

@@ -117,3 +117,45 @@ def _run_group(
         process.communicate()
         raise
     return subprocess.CompletedProcess(command, process.returncode, out, err)
+
+
+WARNING_PLUGIN = """
+import warnings
+from typing import ClassVar
+from pydantic import Field
+from spot_framework import hookimpl
+from spot_framework.stages import StageConfig
+from spot_framework.types import Foreground
+
+
+class Warns:
+    name: ClassVar[str] = "warntest.warns"
+    kind: ClassVar[str] = "background"
+
+    class Config(StageConfig):
+        threshold: float = Field(15.0, description="foreground above this")
+
+    def __init__(self, config):
+        self.threshold = config.threshold
+
+    def reset(self):
+        pass
+
+    def apply(self, image, motion):
+        with warnings.catch_warnings():  # as scoring does: Python forgets what it showed
+            warnings.simplefilter("ignore", FutureWarning)
+        warnings.warn("this stage warns on every frame", RuntimeWarning, stacklevel=1)
+        return Foreground.from_mask(image > self.threshold + 100)
+
+
+@hookimpl
+def spot_register_stages(registry):
+    registry.add(Warns)
+"""
+
+
+@pytest.fixture
+def warning_plugin() -> str:
+    """A plugin (install it with ``plugin_environment``) whose background stage
+    ``warntest.warns`` warns on every frame."""
+    return WARNING_PLUGIN

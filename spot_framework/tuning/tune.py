@@ -20,6 +20,7 @@ from typing import Any, get_args
 
 import numpy as np
 
+from spot_framework._warnings import call_relaying_warnings, relay
 from spot_framework.datasets.base import open_dataset
 from spot_framework.datasets.cache import FrameCache, sequence_for
 from spot_framework.errors import UsageError
@@ -197,6 +198,7 @@ class _Evaluator:
         self.reuse = not executor.startswith("dask://")  # pool workers end with the tune
         self.toml = method.resolved_spec().to_toml()
         self.frames = FrameCache()  # in process: each sequence rendered or read once
+        self.shown: dict[Any, Any] = {}  # the workers' warnings, each shown once per tune
 
     def close(self) -> None:
         self.release()
@@ -243,7 +245,8 @@ class _Evaluator:
                 job = (self.toml, batch, dataset, name, self.protocol, self.reuse)
                 if not unsent:
                     try:
-                        submitted[self.pool.submit(_evaluate_job, *job)] = batch
+                        future = self.pool.submit(call_relaying_warnings, _evaluate_job, *job)
+                        submitted[future] = batch
                         continue
                     except BrokenProcessPool:
                         if self.executor != "process":
@@ -252,7 +255,7 @@ class _Evaluator:
             broken: list[list[dict[str, Any]]] = []
             for future in futures.as_completed(submitted):
                 try:
-                    counts, cost, failed = future.result()
+                    counts, cost, failed = relay(future.result(), self.shown)
                 except BrokenProcessPool:
                     if self.executor != "process":
                         raise

@@ -9,6 +9,7 @@ import subprocess
 import sys
 import time
 import types
+import warnings
 from concurrent import futures
 from pathlib import Path
 from typing import ClassVar
@@ -378,6 +379,44 @@ def test_pool_workers_show_each_warning_once():
     finally:
         release()
     assert hook == "spot_framework._warnings"
+
+
+def test_a_pool_runs_warnings_are_shown_once_by_the_command(
+    tmp_path, plugin_environment, warning_plugin
+):
+    # each worker used to show them on its own stderr: once per worker, across the
+    # progress display
+    env = plugin_environment(tmp_path / "site", "warntest", warning_plugin)
+    other = SQUARES.replace("contrast=30", "contrast=40")
+    command = [sys.executable, "-m", "spot_framework.cli", "run"]
+    command += ["--methods", "fd:background.use=warntest.warns", "--datasets", f"{SQUARES},{other}"]
+    command += ["--jobs", "2", "--out", str(tmp_path / "out")]
+    result = subprocess.run(command, env=env, capture_output=True, text=True, timeout=300)
+    assert result.returncode == 0, result.stderr
+    assert result.stderr.count("this stage warns on every frame") == 1, result.stderr
+    assert "warning: RuntimeWarning: this stage warns on every frame" in result.stderr
+
+
+def test_a_dask_runs_warnings_are_shown_by_the_run_once(
+    tmp_path, monkeypatch, plugin_environment, warning_plugin
+):
+    # a Dask worker used to write them to its log, where the user never saw them
+    distributed = pytest.importorskip("distributed")
+    site = tmp_path / "site"
+    plugin_environment(site, "warntest", warning_plugin)
+    monkeypatch.syspath_prepend(str(site))  # the workers' processes inherit the path
+    datasets = (SQUARES, SQUARES.replace("contrast=30", "contrast=40"))
+    with use_catalogue(build_catalogue()), warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("default")  # once per place: what the run relays decides
+        cells = plan(tmp_path / "out", ("fd:background.use=warntest.warns",), datasets=datasets)
+        with distributed.LocalCluster(
+            n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None
+        ) as cluster:
+            rows = runner.run_cells(cells, executor=f"dask://{cluster.scheduler_address}")
+    assert len(rows) == 2 and all(row["status"] == "ok" for row in rows)
+    relayed = [w for w in caught if "warns on every frame" in str(w.message)]
+    assert len(relayed) == 1 and relayed[0].category is RuntimeWarning
+    assert relayed[0].filename.endswith("warntest_plugin.py")
 
 
 def test_pool_workers_report_every_frame(tmp_path):

@@ -170,6 +170,23 @@ def test_a_tune_on_a_pool_goes_on_past_a_configuration_that_kills_its_worker(
     assert len(pd.read_csv(tmp_path / "out" / "samples.csv")) == 4
 
 
+def test_a_tune_on_a_pool_shows_its_workers_warnings_once(
+    tmp_path, plugin_environment, run_group, warning_plugin
+):
+    import sys
+
+    toml = _failing_method(tmp_path, "warns", "warntest.warns")
+    env = plugin_environment(tmp_path / "site", "warntest", warning_plugin)
+    command = [sys.executable, "-m", "spot_framework.cli", "tune", "--method", str(toml)]
+    command += ["--datasets", SQUARES, "--strategy", "grid", "--budget", "100%", "--jobs", "2"]
+    command += ["--out", str(tmp_path / "out")]
+    result = run_group(command, env=env, timeout=300)
+    assert result.returncode == 0, result.stderr
+    assert len(pd.read_csv(tmp_path / "out" / "samples.csv")) == 4
+    # two batches, one per worker: each worker used to show it on its own stderr
+    assert result.stderr.count("this stage warns on every frame") == 1, result.stderr
+
+
 def test_a_tune_on_dask_goes_on_past_a_configuration_that_kills_its_workers(
     tmp_path, monkeypatch, plugin_environment
 ):
