@@ -64,6 +64,17 @@ def _pareto_mask_2d(points: FloatArray) -> np.ndarray:
     return keep
 
 
+def _staircase(front: FloatArray, bound: FloatArray) -> tuple[FloatArray, FloatArray]:
+    """The front's non-dominated points under ``bound``, by the first objective."""
+    front = np.asarray(front, np.float64).reshape(-1, 2)
+    bound = np.asarray(bound, np.float64).reshape(2)
+    front = front[np.all(front < bound, axis=1)]
+    if len(front):
+        front = front[pareto_mask(front, ["min", "min"])]
+        front = front[np.lexsort((front[:, 1], front[:, 0]))]
+    return front, bound
+
+
 def hypervolume_gains_2d(
     front: FloatArray, candidates: FloatArray, bound: FloatArray
 ) -> FloatArray:
@@ -72,13 +83,8 @@ def hypervolume_gains_2d(
     Vectorised over candidates: the region a front dominates under ``bound`` is a
     staircase; a candidate adds the part of its own box above the staircase.
     """
-    front = np.asarray(front, np.float64).reshape(-1, 2)
     candidates = np.asarray(candidates, np.float64).reshape(-1, 2)
-    bound = np.asarray(bound, np.float64).reshape(2)
-    front = front[np.all(front < bound, axis=1)]
-    if len(front):
-        front = front[pareto_mask(front, ["min", "min"])]
-        front = front[np.lexsort((front[:, 1], front[:, 0]))]
+    front, bound = _staircase(front, bound)
     # staircase: height bound_y left of the first x, then the running minimum of y
     edges = np.concatenate(([-np.inf], front[:, 0], [bound[0]]))
     heights = np.concatenate(([bound[1]], np.minimum.accumulate(front[:, 1])))
@@ -108,14 +114,9 @@ def expected_hypervolume_gains_2d(
     """
     from scipy.stats import norm
 
-    front = np.asarray(front, np.float64).reshape(-1, 2)
     mean = np.asarray(mean, np.float64).reshape(-1, 2)
     std = np.asarray(std, np.float64).reshape(-1, 2)
-    bound = np.asarray(bound, np.float64).reshape(2)
-    front = front[np.all(front < bound, axis=1)]
-    if len(front):
-        front = front[pareto_mask(front, ["min", "min"])]
-        front = front[np.lexsort((front[:, 1], front[:, 0]))]
+    front, bound = _staircase(front, bound)
     edges = np.concatenate((front[:, 0], [bound[0]]))  # the first strip starts at -inf
     heights = np.concatenate(([bound[1]], np.minimum.accumulate(front[:, 1])))
 

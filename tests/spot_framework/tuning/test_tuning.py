@@ -143,16 +143,21 @@ def test_a_tune_goes_on_past_raising_configurations_and_names_them(tmp_path):
     assert samples.loc[raised, "recall"].max() < samples.loc[~raised, "recall"].max()
 
 
+def _pool_grid_command(toml: Path, out: Path) -> list[str]:
+    """``spot-bench tune``: the whole grid of ``toml`` on SQUARES, on a 2-worker pool."""
+    import sys
+
+    command = [sys.executable, "-m", "spot_framework.cli", "tune", "--method", str(toml)]
+    command += ["--datasets", SQUARES, "--strategy", "grid", "--budget", "100%", "--jobs", "2"]
+    return command + ["--out", str(out)]
+
+
 def test_a_tune_on_a_pool_goes_on_past_a_configuration_that_kills_its_worker(
     tmp_path, plugin_environment, run_group
 ):
-    import sys
-
     toml = _failing_method(tmp_path, "kills", "killtest.kills")
     env = plugin_environment(tmp_path / "site", "killtest", KILLING)
-    command = [sys.executable, "-m", "spot_framework.cli", "tune", "--method", str(toml)]
-    command += ["--datasets", SQUARES, "--strategy", "grid", "--budget", "100%", "--jobs", "2"]
-    command += ["--out", str(tmp_path / "out")]
+    command = _pool_grid_command(toml, tmp_path / "out")
     result = run_group(command, env=env, timeout=300)
     assert result.returncode == 0, result.stderr
     assert result.stderr.count("killed its worker process") == 2
@@ -173,13 +178,9 @@ def test_a_tune_on_a_pool_goes_on_past_a_configuration_that_kills_its_worker(
 def test_a_tune_on_a_pool_shows_its_workers_warnings_once(
     tmp_path, plugin_environment, run_group, warning_plugin
 ):
-    import sys
-
     toml = _failing_method(tmp_path, "warns", "warntest.warns")
     env = plugin_environment(tmp_path / "site", "warntest", warning_plugin)
-    command = [sys.executable, "-m", "spot_framework.cli", "tune", "--method", str(toml)]
-    command += ["--datasets", SQUARES, "--strategy", "grid", "--budget", "100%", "--jobs", "2"]
-    command += ["--out", str(tmp_path / "out")]
+    command = _pool_grid_command(toml, tmp_path / "out")
     result = run_group(command, env=env, timeout=300)
     assert result.returncode == 0, result.stderr
     assert len(pd.read_csv(tmp_path / "out" / "samples.csv")) == 4
