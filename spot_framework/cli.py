@@ -826,6 +826,10 @@ def _print_tune_summary(summary: dict[str, Any]) -> None:
     table = Table(title=f"tune ({summary['strategy']}, {summary['space']} configurations)")
     entries = summary.get("sequences") or {"table": summary}
     columns = ["samples", "pareto_points", "ap", "hypervolume", "adrs"]
+    if sorted(summary.get("objectives", [])) == ["precision", "recall"]:
+        # the same number as AP by definition (the area under the front's step
+        # curve is the area it dominates from the origin): summary.json has both
+        columns.remove("hypervolume")
     table.add_column("sequence")
     for column in columns:
         table.add_column(column.replace("_", " "), justify="right")

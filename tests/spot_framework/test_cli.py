@@ -181,6 +181,29 @@ def test_tune_prints_a_summary_table(capsys, tmp_path):
     summary = json.loads((tmp_path / "summary.json").read_text())
     assert summary["samples"] == 30
     assert "pareto points" in out and f"{summary['adrs']:.4g}" in out
+    assert "hypervolume" in out and f"{summary['hypervolume']:.4g}" in out
+
+
+def test_tune_on_precision_and_recall_shows_ap_not_the_same_number_again(capsys, tmp_path):
+    dataset = "synthetic-squares:frames=8,size=48,squares=2,contrast=30"
+    code, out, _ = run_cli(
+        capsys,
+        "tune",
+        "--method",
+        "fd",
+        "--datasets",
+        dataset,
+        "--strategy",
+        "random",
+        "--budget",
+        "6",
+        "--out",
+        str(tmp_path),
+    )
+    assert code == 0
+    (entry,) = json.loads((tmp_path / "summary.json").read_text())["sequences"].values()
+    assert entry["ap"] == pytest.approx(entry["hypervolume"])  # why the table shows one
+    assert f"{entry['ap']:.4g}" in out and "hypervolume" not in out
 
 
 def test_the_command_line_imports_nothing_heavy_before_a_command_runs(fresh_python):
