@@ -175,6 +175,34 @@ def list_command(verbose: bool, as_json: bool) -> None:
 DEFAULT_DATASETS = "synthetic-viso,synthetic-baboon"
 
 
+# options that mean the same in every command that takes them
+_protocol_option = click.option(
+    "--protocol",
+    default="final",
+    show_default=True,
+    help="How detections are matched and counted: final, problem1, problem2, iou:T or "
+    "distance:D (docs/evaluation.md).",
+)
+
+
+def _max_size_option(default_help: str) -> Callable[[F], F]:
+    """``--max-size``, whose default differs: a run knows each sequence's own."""
+    return click.option(
+        "--max-size",
+        type=click.FloatRange(min=0, min_open=True),
+        default=None,
+        help=f"Largest detection width/height counted (problem2, final); {default_help}.",
+    )
+
+
+_mot_threshold_option = click.option(
+    "--mot-threshold",
+    default="any",
+    show_default=True,
+    help="IoU for a MOT match: 'any' overlap (VISO) or e.g. 0.5 (MOTChallenge).",
+)
+
+
 @cli.command()
 @click.option(
     "--methods",
@@ -197,24 +225,9 @@ DEFAULT_DATASETS = "synthetic-viso,synthetic-baboon"
     help="Output folder (default: a new folder under ./spot-results/). Rerunning "
     "with the same folder skips finished cells.",
 )
-@click.option(
-    "--protocol",
-    default="final",
-    show_default=True,
-    help="final, problem1, problem2, iou:T or distance:D (docs/evaluation.md).",
-)
-@click.option(
-    "--max-size",
-    type=click.FloatRange(min=0, min_open=True),
-    default=None,
-    help="Override each sequence's max target size (VISO 35, baboons 55).",
-)
-@click.option(
-    "--mot-threshold",
-    default="any",
-    show_default=True,
-    help="IoU for MOT matches: 'any' overlap or e.g. 0.5.",
-)
+@_protocol_option
+@_max_size_option("default: each sequence's own (VISO 35, baboons 55)")
+@_mot_threshold_option
 @click.option("--record", is_flag=True, help="Write one MCAP file per cell (Foxglove).")
 @click.option("--preview", is_flag=True, help="Write an annotated MP4 per cell.")
 @click.option(
@@ -576,24 +589,9 @@ def dataset_stats(spec: str, as_json: bool, no_luminance: bool) -> None:
     type=click.Path(path_type=Path),
     help="Predictions: a result file, or a folder of SEQ.txt files.",
 )
-@click.option(
-    "--protocol",
-    default="final",
-    show_default=True,
-    help="final, problem1, problem2, iou:T or distance:D.",
-)
-@click.option(
-    "--max-size",
-    type=click.FloatRange(min=0, min_open=True),
-    default=None,
-    help="Largest detection width/height counted (problem2, final).",
-)
-@click.option(
-    "--mot-threshold",
-    default="any",
-    show_default=True,
-    help="IoU for a MOT match: 'any' overlap (VISO) or e.g. 0.5 (MOTChallenge).",
-)
+@_protocol_option
+@_max_size_option("default: no limit")
+@_mot_threshold_option
 @click.option("--json", "as_json", is_flag=True, help="Print JSON.")
 def evaluate(
     gt: Path, pred: Path, protocol: str, max_size: float | None, mot_threshold: str, as_json: bool
@@ -662,7 +660,7 @@ def _fmt(value: Any) -> str:
     help="Output folder; rerunning with it never recomputes a sample.",
 )
 @click.option("--seed", default=0, show_default=True, type=int)
-@click.option("--protocol", default="final", show_default=True, help="Detection protocol.")
+@_protocol_option
 @click.option(
     "--table",
     type=click.Path(path_type=Path),
