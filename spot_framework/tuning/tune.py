@@ -23,7 +23,7 @@ import numpy as np
 from spot_framework._warnings import call_relaying_warnings, relay
 from spot_framework.datasets.base import open_dataset
 from spot_framework.datasets.cache import FrameCache, sequence_for
-from spot_framework.errors import UsageError
+from spot_framework.errors import DataError, UsageError
 from spot_framework.methods import Method, space_grid
 from spot_framework.scoring.ap import average_precision
 from spot_framework.scoring.detection import DetectionCounts
@@ -358,21 +358,17 @@ def distance_to_front(
 
 def read_reference(path: Path, objectives: Sequence[str]) -> dict[str | None, np.ndarray]:
     """A reference front per sequence (``sequence`` column) or for all (key ``None``)."""
-    import pandas as pd
-
     if not path.is_file():
         raise UsageError(f"--reference {path}: no such file")
-    frame = pd.read_csv(path)
+    frame, lines = read_table(path)
     missing = [o for o in objectives if o not in frame.columns]
     if missing:
         raise UsageError(
             f"--reference {path}: no column {', '.join(missing)} "
             f"(columns: {', '.join(map(str, frame.columns))})"
         )
-    for line, row in enumerate(frame[list(objectives)].itertuples(index=False), start=2):
-        for name, value in zip(objectives, row, strict=True):
-            if not np.isfinite(float(value)):
-                raise UsageError(f"{path}:{line}: {name} is {value!r}, not a number")
+    for name in objectives:
+        frame[name] = _numeric_column(frame[name], path, lines)
     if "sequence" not in frame.columns:
         return {None: frame[list(objectives)].to_numpy(np.float64)}
     return {
@@ -723,6 +719,58 @@ def _plot_transfer(
     plt.close(figure)
 
 
+def read_table(path: Path) -> tuple[Any, list[int]]:
+    """A table of samples (CSV with a header line), and the file line of each row.
+
+    Blank lines are skipped; a row with another number of fields than the header, a
+    file that is not UTF-8 text or has no rows is a :class:`DataError` naming the
+    file (and the line). Every field is text: :func:`_numeric_column` makes the
+    columns that must be numbers so, or says where one is not.
+    """
+    import pandas as pd
+
+    if not path.is_file():
+        raise UsageError(f"{path}: no such table")
+    rows: list[list[str]] = []
+    lines: list[int] = []
+    try:
+        with open(path, newline="", encoding="utf-8-sig") as handle:
+            reader = csv.reader(handle)
+            header = [name.strip() for name in next(reader, [])]
+            for row in reader:
+                if not any(field.strip() for field in row):
+                    continue
+                if len(row) != len(header):
+                    raise DataError(
+                        f"{path}:{reader.line_num}: {len(row)} fields, the header has "
+                        f"{len(header)} ({', '.join(header)})"
+                    )
+                rows.append([field.strip() for field in row])
+                lines.append(reader.line_num)
+    except UnicodeDecodeError as error:
+        raise DataError(f"{path}: not a UTF-8 text table ({error.reason})") from None
+    except csv.Error as error:
+        raise DataError(f"{path}:{reader.line_num}: {error}") from None
+    if not header or not rows:
+        raise DataError(f"{path}: no {'rows under the header' if header else 'header line'}")
+    return pd.DataFrame(rows, columns=header), lines
+
+
+def _numeric_column(column: Any, path: Path, lines: list[int]) -> Any:
+    """``column`` as finite numbers, or a DataError at the first row that is not one."""
+    import pandas as pd
+
+    numbers = pd.to_numeric(column, errors="coerce")
+    bad = ~np.isfinite(numbers.to_numpy(np.float64))
+    if bad.any():
+        row = int(np.flatnonzero(bad)[0])
+        raise DataError(
+            f"{path}:{lines[row]}: column {column.name!r}: {column.iloc[row]!r} is not a "
+            "finite number" + (f" (nor are {bad.sum() - 1} more rows)" if bad.sum() > 1 else "")
+        )
+    return numbers
+
+
 def tune_table(
     table: Path,
     *,
@@ -737,20 +785,26 @@ def tune_table(
     patience: int | None = None,
 ) -> dict[str, Any]:
     """Explore a table of precomputed samples (a lookup objective); ADRS to its exact front."""
-    import pandas as pd
 
-    if not table.is_file():
-        raise UsageError(f"{table}: no such table")
-    frame = pd.read_csv(table)
+    objectives = [*minimise, *maximise]
+    both = sorted(set(minimise) & set(maximise))
+    if both or len(set(objectives)) != len(objectives):
+        raise UsageError(
+            f"--minimise/--maximise: {', '.join(both)} cannot be both minimised and maximised"
+            if both
+            else f"--minimise/--maximise: an objective named twice in {objectives}"
+        )
+    frame, lines = read_table(table)
     patterns = [p.strip() for p in knobs.split(",")]
     knob_columns = [c for c in frame.columns if any(fnmatch.fnmatch(c, p) for p in patterns)]
-    objectives = [*minimise, *maximise]
     missing = [c for c in objectives if c not in frame.columns]
     if not knob_columns or missing:
         raise UsageError(
             f"{table}: knobs {knobs!r} match {knob_columns or 'no column'}; missing objective "
             f"columns {missing}; columns are {', '.join(frame.columns)}"
         )
+    for column in [*knob_columns, *objectives]:
+        frame[column] = _numeric_column(frame[column], table, lines)
     directions = ["min"] * len(minimise) + ["max"] * len(maximise)
     values = frame[objectives].to_numpy(np.float64)
     raw = frame[knob_columns].to_numpy(np.float64)

@@ -550,6 +550,61 @@ def test_reference_errors_name_the_file_and_column(tmp_path):
         )
 
 
+def test_a_reference_value_that_is_not_a_number_is_named_by_file_and_line(tmp_path):
+    (tmp_path / "ref.csv").write_text("precision,recall\n0.5,0.4\n\n0.7,x\n")
+    with pytest.raises(UsageError, match=r"ref\.csv:4: column 'recall': 'x' is not a finite"):
+        tune_module.tune_method(
+            load_method("fd"),
+            [SQUARES],
+            strategy="grid",
+            budget="1",
+            out=tmp_path,
+            reference=tmp_path / "ref.csv",
+        )
+
+
+@pytest.mark.parametrize(
+    ("text", "message"),
+    [
+        ("knob_a,y,z\n1,3,4\n\n2,3,x\n", r"t\.csv:4: column 'z': 'x' is not a finite number$"),
+        ("knob_a,y,z\n1,3,4\n2,,4\n3,,4\n", r"t\.csv:3: column 'y': '' .* \(nor are 1 more rows\)"),
+        ("knob_a,y,z\nq,3,4\n", r"t\.csv:2: column 'knob_a': 'q'"),
+        ("knob_a,y,z\n1,3,4\n2,3\n", r"t\.csv:3: 2 fields, the header has 3"),
+        ("knob_a,y,z\n", r"t\.csv: no rows under the header"),
+        ("", r"t\.csv: no header line"),
+    ],
+)
+def test_a_bad_table_is_named_by_file_and_line(tmp_path, text, message):
+    (tmp_path / "t.csv").write_text(text)
+    with pytest.raises(UsageError, match=message):
+        tune_module.tune_table(
+            tmp_path / "t.csv",
+            knobs="knob_*",
+            minimise=["y", "z"],
+            maximise=[],
+            strategy="grid",
+            budget=None,
+            out=tmp_path / "out",
+        )
+
+
+def test_a_table_objective_minimised_and_maximised_at_once_is_a_usage_error(tmp_path):
+    for minimise, maximise, message in (
+        (["time"], ["time", "error"], "time cannot be both minimised and maximised"),
+        (["time", "time"], [], "named twice"),
+    ):
+        with pytest.raises(UsageError, match=message):
+            tune_module.tune_table(
+                TABLE,
+                knobs="knob_*",
+                minimise=minimise,
+                maximise=maximise,
+                strategy="grid",
+                budget=None,
+                out=tmp_path,
+            )
+
+
 def test_transfer_places_another_sequences_front_against_the_own_front(tmp_path):
     method = load_method("fd")
     tune_module.tune_method(
