@@ -4,6 +4,7 @@ Run:  .venv/bin/python benchmarks/bench_dse.py [--seeds 10] [--strategies random
       [--surrogate rbf+rf] [--transform rank] [--kappa 2] [--schedule exploit,spread,...]
       [--initial N] [--batch B] [--margin M] [--first-seed 0] [--curves FILE]
       [--encoding log|level] [--fractions 0.02,0.05,0.1,0.2] [--per-point]
+      [--against EARLIER_CURVES.csv [--target 0.04]]
       .venv/bin/python benchmarks/bench_dse.py --overhead-on spot --seeds 40
 
 Without options, sherlock runs with the explorer's defaults (those of spot-bench tune).
@@ -94,6 +95,18 @@ def main() -> None:
         metavar="METHOD",
         help="instead: the explorer's own seconds per sample on METHOD's [space] "
         "(a synthetic lookup objective, so only the explorer is timed)",
+    )
+    parser.add_argument(
+        "--against",
+        default=None,
+        help="earlier --curves files (comma-separated): seed by seed, on how many seeds "
+        "this run is better or worse than them (same strategy, seeds in both)",
+    )
+    parser.add_argument(
+        "--target",
+        type=float,
+        default=None,
+        help="with --against: also count the seeds whose ADRS is at most this",
     )
     args = parser.parse_args()
     if args.overhead_on:
@@ -192,6 +205,16 @@ def main() -> None:
             + f" | {statistics.median(overheads) * 1e3:.1f} |",
             flush=True,
         )
+        if args.against:
+            compare(
+                args.against,
+                strategy,
+                range(args.first_seed, args.first_seed + args.seeds),
+                columns,
+                headings,
+                np.array(curves),
+                args.target,
+            )
         if args.per_point:  # which front points the runs miss, in order of the first objective
             order = np.argsort(reference[:, 0])
             mean = np.mean(np.array(missed), axis=0)  # (budgets, reference points)
@@ -199,6 +222,50 @@ def main() -> None:
             print(f"  {strategy}: mean distance of each exact front point, by {first}")
             for heading, row in zip(headings, mean, strict=True):
                 print(f"    {heading}: " + " ".join(f"{d:.3f}" for d in row[order]))
+
+
+def compare(
+    paths: str,
+    strategy: str,
+    seeds: range,
+    columns: list[str],
+    headings: list[str],
+    curves: np.ndarray,
+    target: float | None,
+) -> None:
+    """Seed by seed against the same strategy's curves in an earlier ``--curves`` file:
+    on how many seeds this run is better, worse, the same (seeds in both only). The
+    median of 20 seeds moves by about 0.007 at 5 % on SLAMBench from one block of
+    seeds to the next; a count like 28 of 40 is what a real gain looks like, and
+    even that must hold on seeds it was not chosen on."""
+    files = [Path(p) for p in paths.split(",") if p]
+    name = ", ".join(f.name for f in files)
+    earlier = pd.concat([pd.read_csv(f) for f in files])
+    earlier = earlier[earlier["strategy"] == strategy].drop_duplicates("seed", keep="last")
+    earlier = earlier.set_index("seed")
+    common = [seed for seed in seeds if seed in earlier.index]
+    if not common:
+        print(f"  against {name}: no {strategy} curve for seeds {seeds.start}-{seeds.stop - 1}")
+        return
+    rows = [list(seeds).index(seed) for seed in common]
+    print(f"  against {name}, {len(common)} seeds in both ({strategy}):")
+    for j, (column, heading) in enumerate(zip(columns, headings, strict=True)):
+        if column not in earlier.columns:
+            print(f"    {heading}: not in {name}")
+            continue
+        now, then = curves[rows, j], earlier.loc[common, column].to_numpy(np.float64)
+        same = np.isclose(now, then, rtol=1e-5, atol=1e-9)  # the files keep 6 digits
+        line = (
+            f"    {heading}: median {np.median(now):.4f} against {np.median(then):.4f}; "
+            f"better on {int((~same & (now < then)).sum())}, worse on "
+            f"{int((~same & (now > then)).sum())}, the same on {int(same.sum())}"
+        )
+        if target is not None:
+            line += (
+                f"; at most {target:g}: {int((now <= target).sum())} against "
+                f"{int((then <= target).sum())}"
+            )
+        print(line)
 
 
 def overhead_on(method_name: str, samples: int) -> None:
