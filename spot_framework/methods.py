@@ -31,7 +31,7 @@ import re
 import tomllib
 import warnings
 from collections.abc import Iterable, Mapping, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
@@ -76,8 +76,11 @@ class _Source:
 
     path: Path | None = None
     text: str = ""
+    overridden: frozenset[str] = frozenset()  # "<kind>.<field>" set by an override
 
     def where(self, table: str | None = None, key: str | None = None) -> str:
+        if table is not None and f"{table}.{key}" in self.overridden:
+            return f"override {table}.{key}: "  # the value is not the file's
         if self.path is None:
             return ""
         line = _locate(self.text, table, key) if self.text else None
@@ -172,7 +175,7 @@ class MethodSpec(BaseModel):
         # a swapped stage has other fields: its kind's [space] entries no longer apply
         swapped = {k for k, (use, _) in stages.items() if use != self.stage_spec(k).use}
         space = {k: v for k, v in self.space.items() if k.partition(".")[0] not in swapped}
-        return self.model_copy(
+        copy = self.model_copy(
             update={
                 "stages": {
                     k: StageSpec(use=use, config=config) for k, (use, config) in stages.items()
@@ -180,6 +183,10 @@ class MethodSpec(BaseModel):
                 "space": space,
             }
         )
+        # errors in an overridden value point at the override, not at the file's line
+        source = self.source
+        copy._source = replace(source, overridden=source.overridden | frozenset(overrides))
+        return copy
 
     def to_toml(self) -> str:
         """The method as a TOML file that :func:`read_method_file` reads back."""

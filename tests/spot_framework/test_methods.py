@@ -74,6 +74,19 @@ def test_out_of_range_value_names_the_field_and_value(tmp_path):
     assert "field 'threshold'" in message and "999" in message
 
 
+def test_a_bad_override_is_named_as_the_override_not_as_the_files_line(tmp_path):
+    path = write(tmp_path, GOOD)
+    with pytest.raises(ConfigError) as error:
+        load_method(f"{path}:background.threshold=999")
+    message = str(error.value)
+    assert message.startswith("override background.threshold: ") and "999" in message
+    assert "method.toml:9" not in message  # the file says 30 there, which is fine
+    # the file's own fields still point at their lines
+    bad = write(tmp_path, GOOD.replace("threshold = 30", "threshold = 999"), "bad.toml")
+    with pytest.raises(ConfigError, match=r"bad\.toml:9: "):
+        load_method(f"{bad}:preprocessor.use=generic.gray")
+
+
 def test_unknown_stage_in_a_method_lists_close_matches(tmp_path):
     text = GOOD.replace('use = "baseline.frame_difference"', 'use = "baseline.frame_diference"')
     with pytest.raises(ConfigError, match="did you mean 'baseline.frame_difference'"):
