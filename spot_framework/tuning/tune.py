@@ -51,6 +51,14 @@ def parse_budget(text: str | None, size: int) -> int:
         raise UsageError(f"--budget must be a number or a percentage, got {text!r}") from None
     if value < 1:
         raise UsageError(f"--budget {text!r} is less than one sample of {size}")
+    if value > size:
+        import warnings
+
+        warnings.warn(
+            f"--budget {text} is more than the {size} configurations of the space: "
+            f"all {size} are tried",
+            stacklevel=2,
+        )
     return min(value, size)
 
 

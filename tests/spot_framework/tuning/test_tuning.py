@@ -344,6 +344,17 @@ def test_sherlock_batches_are_distinct_proposals_scored_together():
     assert single.indices != run.indices  # later picks believe in the pending ones
 
 
+def test_a_budget_larger_than_the_space_says_so_and_tries_all_of_it():
+    with pytest.warns(UserWarning, match="more than the 1224 configurations"):
+        assert tune_module.parse_budget("2000", 1224) == 1224
+    with pytest.warns(UserWarning, match="150%"):
+        assert tune_module.parse_budget("150%", 1224) == 1224
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # exactly the space, or less: nothing to say
+        assert tune_module.parse_budget("100%", 1224) == 1224
+        assert tune_module.parse_budget("61", 1224) == 61
+
+
 def test_the_initial_design_is_a_quarter_of_a_small_budget():
     # bench_dse.py relies on this rule to give small budgets their own run
     sizes = {budget: initial_size(budget) for budget in (3, 10, 24, 55, 56, 245, 10_000)}
