@@ -192,7 +192,12 @@ class _Model:
             trees = ExtraTreesRegressor if self.kind == "et" else RandomForestRegressor
             forest = trees(n_estimators=40, min_samples_leaf=1, random_state=self.seed, n_jobs=1)
             forest.fit(x_train, y_train)
-            per_tree = np.stack([tree.predict(x_all) for tree in forest.estimators_])
+            # the trees' own dtype, checked once rather than by each of the 40 trees
+            # (their checks were a tenth of the explorer's time on Spot's space)
+            x_trees = np.ascontiguousarray(x_all, dtype=np.float32)
+            per_tree = np.stack(
+                [tree.predict(x_trees, check_input=False) for tree in forest.estimators_]
+            )
             means.append(per_tree.mean(axis=0))
             stds.append(per_tree.std(axis=0))
         if self.kind in ("rbf", "rbf+rf"):
