@@ -761,6 +761,9 @@ def read_table(path: Path) -> tuple[Any, list[int]]:
         raise DataError(f"{path}:{reader.line_num}: {error}") from None
     if not header or not rows:
         raise DataError(f"{path}: no {'rows under the header' if header else 'header line'}")
+    twice = sorted({name for name in header if header.count(name) > 1})
+    if twice:
+        raise DataError(f"{path}:1: column {', '.join(map(repr, twice))} named more than once")
     return pd.DataFrame(rows, columns=header), lines
 
 
@@ -793,7 +796,6 @@ def tune_table(
     patience: int | None = None,
 ) -> dict[str, Any]:
     """Explore a table of precomputed samples (a lookup objective); ADRS to its exact front."""
-
     objectives = [*minimise, *maximise]
     both = sorted(set(minimise) & set(maximise))
     if both or len(set(objectives)) != len(objectives):

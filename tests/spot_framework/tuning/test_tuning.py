@@ -583,6 +583,7 @@ def test_a_reference_value_that_is_not_a_number_is_named_by_file_and_line(tmp_pa
         ("knob_a,y,z\n1,3,4\n2,3\n", r"t\.csv:3: 2 fields, the header has 3"),
         ("knob_a,y,z\n", r"t\.csv: no rows under the header"),
         ("", r"t\.csv: no header line"),
+        ("knob_a,y,y,z\n1,3,3,4\n", r"t\.csv:1: column 'y' named more than once"),
     ],
 )
 def test_a_bad_table_is_named_by_file_and_line(tmp_path, text, message):
