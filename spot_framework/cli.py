@@ -680,7 +680,7 @@ def _fmt(value: Any) -> str:
     default="precision,recall",
     show_default=True,
     help="With --method: objectives (precision, recall, f1, tp: maximised; fp, fn, "
-    "seconds: minimised).",
+    "seconds: minimised). sherlock takes two or three.",
 )
 @click.option(
     "--reference",
@@ -824,10 +824,12 @@ def _print_tune_summary(summary: dict[str, Any]) -> None:
     table = Table(title=f"tune ({summary['strategy']}, {summary['space']} configurations)")
     entries = summary.get("sequences") or {"table": summary}
     columns = ["samples", "pareto_points", "ap", "hypervolume", "adrs"]
-    if sorted(summary.get("objectives", [])) == ["precision", "recall"]:
-        # the same number as AP by definition (the area under the front's step
-        # curve is the area it dominates from the origin): summary.json has both
-        columns.remove("hypervolume")
+    same_as_ap = "sequences" in summary and sorted(summary["objectives"]) == [
+        "precision",
+        "recall",
+    ]  # the area under the front's step curve is the area it dominates from the origin
+    if same_as_ap or all(entry.get("hypervolume") is None for entry in entries.values()):
+        columns.remove("hypervolume")  # summary.json has both; three objectives: none
     table.add_column("sequence")
     for column in columns:
         table.add_column(column.replace("_", " "), justify="right")

@@ -6,7 +6,9 @@ any candidate, at a cost. The explorer decides which candidates to evaluate.
 
 ``sherlock`` follows Gautier et al. (2022): a space-filling initial sample, surrogate
 models of every objective fitted to what has been evaluated, the Pareto set
-predicted by the surrogates, and a schedule of acquisition steps.
+predicted by the surrogates, and a schedule of acquisition steps. It takes two
+objectives, or three (e.g. precision, recall and the run time): the hypervolume
+gains are exact in both cases (:func:`~spot_framework.tuning.pareto.hypervolume_gains`).
 
 Surrogates (``surrogate``; the default is ``rbf+rf``): ``rf``, a random forest
 whose spread across trees gives the uncertainty (``et``: extremely randomised
@@ -91,7 +93,7 @@ import numpy as np
 
 from spot_framework.tuning.pareto import (
     expected_hypervolume_gains_2d,
-    hypervolume_gains_2d,
+    hypervolume_gains,
     pareto_mask,
 )
 from spot_framework.types import FloatArray
@@ -297,8 +299,8 @@ def rbf_loo_agreement(x_train: FloatArray, y_train: FloatArray) -> float:
 
 
 def _hypervolume_gain(front: FloatArray, candidates: FloatArray, bound: FloatArray) -> FloatArray:
-    """Hypervolume each candidate would add to ``front`` (2 objectives, minimised)."""
-    return hypervolume_gains_2d(front, candidates, bound)
+    """Hypervolume each candidate would add to ``front`` (2 or 3 objectives, minimised)."""
+    return hypervolume_gains(front, candidates, bound)
 
 
 def _acquire(
@@ -338,7 +340,7 @@ def _acquire(
     elif action == "spread":
         # the predicted-Pareto candidate farthest (in objective space) from the
         # measured front: covers the whole front, which is what ADRS rewards
-        on_front = pareto_mask(np.vstack([front, mean]), ["min", "min"])[len(front) :]
+        on_front = pareto_mask(np.vstack([front, mean]), ["min"] * mean.shape[1])[len(front) :]
         pool = np.flatnonzero(on_front)
         if pool.size:
             gaps = np.linalg.norm(mean[pool][:, None, :] - front[None, :, :], axis=2)
@@ -357,7 +359,7 @@ def _acquire(
     if choice is None and action != "expand":
         # nothing predicted to improve (or an explore step): look where the
         # surrogates are least sure among the predicted Pareto candidates
-        on_front = pareto_mask(np.vstack([front, mean]), ["min", "min"])[len(front) :]
+        on_front = pareto_mask(np.vstack([front, mean]), ["min"] * mean.shape[1])[len(front) :]
         pool = np.flatnonzero(on_front) if on_front.any() else np.arange(open_.size)
         doubt = std[pool].sum(axis=1)
         if doubt.max() <= 0:
@@ -409,8 +411,14 @@ def sherlock(
     batch: int = 1,
 ) -> Exploration:
     """Active learning over a finite design space (see the module docstring)."""
-    if len(directions) != 2:
-        raise ValueError("the sherlock explorer's hypervolume steps take two objectives")
+    if len(directions) not in (2, 3):
+        raise ValueError(
+            f"the sherlock explorer's hypervolume steps take two or three objectives, "
+            f"got {len(directions)}"
+        )
+    m = len(directions)
+    if m != 2 and "expected" in schedule:
+        raise ValueError("the 'expected' step takes two objectives")
     unknown = sorted(set(schedule) - set(ACTIONS))
     if unknown or not schedule:
         raise ValueError(
@@ -437,9 +445,9 @@ def sherlock(
         prefetch(design)  # the initial design in one batch (in parallel with --jobs)
     for index in design:
         evaluate(index, "initial")
-    kinds = [surrogate] * 2 if isinstance(surrogate, str) else list(surrogate)
-    if len(kinds) != 2:
-        raise ValueError(f"one surrogate, or one per objective (2): got {len(kinds)}")
+    kinds = [surrogate] * m if isinstance(surrogate, str) else list(surrogate)
+    if len(kinds) != m:
+        raise ValueError(f"one surrogate, or one per objective ({m}): got {len(kinds)}")
     models = [_Model(kind, seed) for kind in kinds]
     unchanged = 0
     step = 0
@@ -462,12 +470,12 @@ def sherlock(
         open_ = np.flatnonzero(~sampled)
         if open_.size == 0:
             break
-        mean = np.zeros((open_.size, 2))
-        std = np.zeros((open_.size, 2))
-        for j in range(2):
+        mean = np.zeros((open_.size, m))
+        std = np.zeros((open_.size, m))
+        for j in range(m):
             mean[:, j], std[:, j] = models[j].predict(x[result.indices], scaled[:, j], x[open_])
-        front = scaled[pareto_mask(scaled, ["min", "min"])]
-        front_rows = np.asarray(result.indices)[pareto_mask(scaled, ["min", "min"])]
+        front = scaled[pareto_mask(scaled, ["min"] * m)]
+        front_rows = np.asarray(result.indices)[pareto_mask(scaled, ["min"] * m)]
         bound = np.maximum(scaled.max(axis=0), mean.max(axis=0)) + margin
         picks: list[tuple[int, str]] = []
         for _ in range(min(batch, budget - len(result.indices))):
@@ -491,7 +499,7 @@ def sherlock(
                 # the rest of the batch believes this pick lands where predicted
                 # ("kriging believer"): on the front, and no longer a candidate
                 believed = np.vstack([front, mean[position]])
-                front = believed[pareto_mask(believed, ["min", "min"])]
+                front = believed[pareto_mask(believed, ["min"] * m)]
                 keep = np.arange(open_.size) != position
                 open_, mean, std = open_[keep], mean[keep], std[keep]
             if open_.size == 0:
@@ -503,7 +511,7 @@ def sherlock(
             evaluate(choice, action)
             if patience is not None:
                 latest = result.array() * signs
-                improved = bool(pareto_mask(latest, ["min", "min"])[-1])
+                improved = bool(pareto_mask(latest, ["min"] * m)[-1])
                 unchanged = 0 if improved else unchanged + 1
                 if unchanged >= patience:
                     stop = True

@@ -98,6 +98,40 @@ def hypervolume_gains_2d(
     return gains
 
 
+def hypervolume_gains(front: FloatArray, candidates: FloatArray, bound: FloatArray) -> FloatArray:
+    """The hypervolume each candidate alone would add to ``front`` (all minimised), for
+    two or three objectives.
+
+    Three: the volume a candidate adds is the integral, over the last objective from
+    the candidate's value up to the bound, of the area it adds in the first two to the
+    front points at or below that height. That area is constant between consecutive
+    heights of the front points, so the volume is a sum of :func:`hypervolume_gains_2d`
+    over those slabs, each vectorised over the candidates.
+    """
+    candidates = np.asarray(candidates, np.float64)
+    count = candidates.shape[1] if candidates.ndim == 2 else len(np.atleast_1d(bound))
+    if count == 2:
+        return hypervolume_gains_2d(front, candidates, bound)
+    if count != 3:
+        raise ValueError(f"hypervolume gains take two or three objectives, got {count}")
+    front = np.asarray(front, np.float64).reshape(-1, 3)
+    bound = np.asarray(bound, np.float64).reshape(3)
+    front = front[np.all(front < bound, axis=1)]
+    front = front[np.argsort(front[:, 2], kind="stable")]
+    heights = np.concatenate((np.unique(front[:, 2]), [bound[2]]))
+    gains = np.zeros(len(candidates))
+    lower = np.minimum(candidates[:, 2], bound[2])
+    below = -np.inf
+    for top in heights:
+        # slab (below, top]: the front points at or below `below` are the active ones
+        active = front[front[:, 2] <= below, :2] if np.isfinite(below) else front[:0, :2]
+        thickness = np.clip(top - np.maximum(lower, below), 0, None)
+        if np.any(thickness > 0):
+            gains += thickness * hypervolume_gains_2d(active, candidates[:, :2], bound[:2])
+        below = top
+    return gains
+
+
 def expected_hypervolume_gains_2d(
     front: FloatArray, mean: FloatArray, std: FloatArray, bound: FloatArray
 ) -> FloatArray:

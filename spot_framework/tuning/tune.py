@@ -522,8 +522,11 @@ def tune_method(
         raise UsageError(f"method {method.name!r} has no [space] to explore")
     objectives = parse_objectives(objectives)
     directions = [OBJECTIVE_DIRECTIONS[o] for o in objectives]
-    if strategy == "sherlock" and len(objectives) != 2:
-        raise UsageError("--strategy sherlock explores two objectives; give two to --objectives")
+    if strategy == "sherlock" and len(objectives) not in (2, 3):
+        raise UsageError(
+            "--strategy sherlock explores two or three objectives; give two or three to "
+            "--objectives"
+        )
     references = read_reference(reference, objectives) if reference is not None else {}
     transferred = read_transfer(transfer, keys, objectives) if transfer is not None else {}
     configs = space_grid(method)
@@ -803,6 +806,11 @@ def tune_table(
             f"--minimise/--maximise: {', '.join(both)} cannot be both minimised and maximised"
             if both
             else f"--minimise/--maximise: an objective named twice in {objectives}"
+        )
+    if strategy == "sherlock" and len(objectives) not in (2, 3):
+        raise UsageError(
+            "--strategy sherlock explores two or three objectives; give two or three "
+            "columns to --minimise/--maximise"
         )
     frame, lines = read_table(table)
     patterns = [p.strip() for p in knobs.split(",")]

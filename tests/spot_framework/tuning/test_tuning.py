@@ -32,6 +32,7 @@ from spot_framework.tuning.pareto import (
     adrs,
     expected_hypervolume_gains_2d,
     hypervolume_2d,
+    hypervolume_gains,
     hypervolume_gains_2d,
     pareto_mask,
     reference_distances,
@@ -680,14 +681,14 @@ def test_objectives_are_checked():
         tune_module.parse_objectives("precision,speed")
     with pytest.raises(UsageError, match="two or more"):
         tune_module.parse_objectives("recall")
-    with pytest.raises(UsageError, match="sherlock explores two"):
+    with pytest.raises(UsageError, match="sherlock explores two or three"):
         tune_module.tune_method(
             load_method("fd"),
             [SQUARES],
             strategy="sherlock",
             budget="3",
             out=Path("unused"),
-            objectives=["precision", "recall", "fp"],
+            objectives=["precision", "recall", "fp", "fn"],
         )
 
 
@@ -742,7 +743,7 @@ def test_the_expected_hypervolume_gain_is_the_mean_gain_over_draws_of_the_predic
     std[1, 0] = 0.0  # sure of one objective only
     exact = expected_hypervolume_gains_2d(front, mean, std, bound)
     draws = mean + std * rng.standard_normal((40_000, 6, 2))
-    sampled = np.mean([hypervolume_gains_2d(front, d, bound) for d in draws], axis=0)
+    sampled = hypervolume_gains_2d(front, draws.reshape(-1, 2), bound).reshape(-1, 6).mean(axis=0)
     assert np.allclose(exact, sampled, rtol=0.03, atol=2e-4)
     assert np.isclose(exact[0], hypervolume_gains_2d(front, mean[:1], bound)[0])
     # no spread at all: the plain gains; more spread never lowers the expected gain
@@ -753,6 +754,60 @@ def test_the_expected_hypervolume_gain_is_the_mean_gain_over_draws_of_the_predic
     assert np.all(expected_hypervolume_gains_2d(front, mean, 2 * std, bound) >= exact - 1e-12)
     empty = expected_hypervolume_gains_2d(np.zeros((0, 2)), mean, std, bound)
     assert np.all(empty > 0)
+
+
+def _union_volume(points, bound):
+    """The volume the points dominate under ``bound``, by definition: every cell of
+    the grid their coordinates make, counted when a point is at or below its corner."""
+    points = points[np.all(points < bound, axis=1)]
+    if len(points) == 0:
+        return 0.0
+    axes = [np.unique(np.append(points[:, k], bound[k])) for k in range(points.shape[1])]
+    volume = 0.0
+    for corner in np.array(np.meshgrid(*[a[:-1] for a in axes], indexing="ij")).reshape(3, -1).T:
+        if np.any(np.all(points <= corner, axis=1)):
+            sides = [a[np.searchsorted(a, c) + 1] - c for a, c in zip(axes, corner, strict=True)]
+            volume += float(np.prod(sides))
+    return volume
+
+
+def test_three_objective_hypervolume_gains_match_the_definition():
+    rng = np.random.default_rng(1)
+    bound = np.array([1.0, 1.1, 1.2])
+    for _ in range(30):
+        front = rng.random((int(rng.integers(0, 7)), 3))
+        candidates = rng.random((6, 3)) * 1.3  # some beyond the bound
+        base = _union_volume(front, bound)
+        expected = [_union_volume(np.vstack([front, c]), bound) - base for c in candidates]
+        assert np.allclose(hypervolume_gains(front, candidates, bound), expected)
+    assert np.allclose(  # two objectives: the 2-D gains
+        hypervolume_gains(front[:, :2], candidates[:, :2], bound[:2]),
+        hypervolume_gains_2d(front[:, :2], candidates[:, :2], bound[:2]),
+    )
+
+
+def test_sherlock_explores_three_objectives():
+    levels = np.arange(5) / 4
+    x = np.array(np.meshgrid(levels, levels, levels, indexing="ij")).reshape(3, -1).T
+    off = 4 * (x[:, 2] - 0.5) ** 2  # 0 on the front: every (x0, x1) with x2 = 0.5
+    values = np.c_[1 + x[:, 0] + off, 1 + x[:, 1] + off, 3 - x[:, 0] - x[:, 1] + off]
+    directions = ["min"] * 3
+    reference = values[pareto_mask(values, directions)]
+    assert len(reference) == 25
+
+    def found(run):
+        measured = run.array()
+        return adrs(reference, measured[pareto_mask(measured, directions)], directions)
+
+    run = sherlock(x, lambda i: values[i], directions, 30, seed=1)
+    chance = random_search(x, lambda i: values[i], 30, seed=1)
+    assert len(set(run.indices)) == 30
+    assert found(run) < found(chance) / 2  # 0.047 against 0.121
+    assert np.isclose(off[run.indices], 0).sum() > 2 * np.isclose(off[chance.indices], 0).sum()
+    with pytest.raises(ValueError, match="'expected' step takes two"):
+        sherlock(x, lambda i: values[i], directions, 30, schedule=("expected",))
+    with pytest.raises(ValueError, match="two or three objectives, got 4"):
+        sherlock(x, lambda i: [*values[i], 1.0], ["min"] * 4, 30)
 
 
 def test_sherlock_takes_the_expected_gain_step_and_refuses_an_unknown_one():
