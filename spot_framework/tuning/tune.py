@@ -132,6 +132,26 @@ def _config_key(sequence: str, config: Mapping[str, Any]) -> str:
     return json.dumps([sequence, dict(config)], sort_keys=True)
 
 
+def _timed_scores(
+    method: Method, configs: list[dict[str, Any]], sequence: Any, protocol: str, alone: bool
+) -> tuple[list[DetectionCounts], float, dict[int, str]]:
+    """Score a batch through the shared-work tree; its cost per configuration.
+
+    ``alone`` (one configuration, timed for the ``seconds`` objective): frames the
+    process keeps in memory are read before the clock starts, so that the first
+    configuration on a sequence is not charged for decoding or rendering it.
+    """
+    from spot_framework.datasets.cache import CachedSequence
+
+    if alone and isinstance(sequence, CachedSequence):
+        for _ in sequence.frames():
+            continue
+    start = time.perf_counter()
+    failures: dict[int, str] = {}
+    counts = evaluate_shared(method, configs, sequence, protocol=protocol, failures=failures)
+    return counts, (time.perf_counter() - start) / max(len(configs), 1), failures
+
+
 def _evaluate_job(
     method_toml: str,
     configs: list[dict[str, Any]],
@@ -139,11 +159,12 @@ def _evaluate_job(
     sequence_name: str,
     protocol: str,
     reuse: bool = False,
+    alone: bool = False,
 ) -> tuple[list[tuple[int, int, int]], float, dict[int, str]]:
     """One batch of configurations on one sequence, in a pool or cluster worker.
 
     ``reuse``: keep the sequence and its frames in this worker for the next jobs
-    (pool workers, which end with the tune).
+    (pool workers, which end with the tune). ``alone``: see :func:`_timed_scores`.
     """
     import tomllib
 
@@ -158,10 +179,7 @@ def _evaluate_job(
     # a pool worker scores many jobs on the same sequences: open each once and replay
     # its frames (a pool lives for one tune; Dask workers outlive it, and do not)
     sequence = sequence_for(dataset, sequence_name, reuse=reuse)
-    start = time.perf_counter()
-    failures: dict[int, str] = {}
-    counts = evaluate_shared(method, configs, sequence, protocol=protocol, failures=failures)
-    cost = (time.perf_counter() - start) / max(len(configs), 1)
+    counts, cost, failures = _timed_scores(method, configs, sequence, protocol, alone)
     return [(c.tp, c.fp, c.fn) for c in counts], cost, failures
 
 
@@ -192,9 +210,13 @@ class _Evaluator:
         jobs: int,
         progress: Callable[[int, int], None] | None,
         total: int,
+        alone: bool = False,
     ) -> None:
         from spot_framework import runner
 
+        # alone: each configuration scored and timed by itself (the seconds objective
+        # is a configuration's own cost, not its share of a shared-work batch)
+        self.alone = alone
         self.method = method
         self.log = log
         self.protocol = protocol
@@ -222,16 +244,14 @@ class _Evaluator:
             return
         pending = list(todo.values())
         size = self.BATCH if self.inline else min(self.BATCH, -(-len(pending) // self.jobs))
+        size = 1 if self.alone else size
         batches = [pending[i : i + size] for i in range(0, len(pending), size)]
         if self.inline:
             cached = self.frames.wrap(sequence, (dataset, name))
             for batch in batches:
-                start = time.perf_counter()
-                failures: dict[int, str] = {}
-                scores = evaluate_shared(
-                    self.method, batch, cached, protocol=self.protocol, failures=failures
+                scores, cost, failures = _timed_scores(
+                    self.method, batch, cached, self.protocol, self.alone
                 )
-                cost = (time.perf_counter() - start) / len(batch)
                 _warn_failed(name, batch, failures)
                 self._log(name, batch, [(c.tp, c.fp, c.fn) for c in scores], cost)
             return
@@ -250,7 +270,7 @@ class _Evaluator:
             submitted: dict[futures.Future[Any], list[dict[str, Any]]] = {}
             unsent: list[list[dict[str, Any]]] = []
             for batch in window:
-                job = (self.toml, batch, dataset, name, self.protocol, self.reuse)
+                job = (self.toml, batch, dataset, name, self.protocol, self.reuse, self.alone)
                 if not unsent:
                     try:
                         future = self.pool.submit(call_relaying_warnings, _evaluate_job, *job)
@@ -557,6 +577,7 @@ def tune_method(
         jobs=jobs,
         progress=progress,
         total=chosen,
+        alone="seconds" in objectives,
     )
     try:
         for spec in datasets:

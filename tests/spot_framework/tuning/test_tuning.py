@@ -711,6 +711,38 @@ def test_tune_minimising_false_positives(tmp_path):
     assert summary["objectives"] == {"recall": "max", "fp": "min"}
 
 
+def test_the_seconds_objective_times_each_configuration_alone_on_warm_frames(tmp_path, monkeypatch):
+    # a shared-work batch gave all its configurations the batch's mean cost, and the
+    # first configuration on a sequence paid for rendering its frames
+    calls = []
+    shared = tune_module.evaluate_shared
+
+    def spy(method, configs, sequence, **kwargs):
+        calls.append((len(configs), sequence._cache.passes))
+        return shared(method, configs, sequence, **kwargs)
+
+    monkeypatch.setattr(tune_module, "evaluate_shared", spy)
+    method = load_method("fd")
+    tune_module.tune_method(
+        method,
+        [SQUARES],
+        strategy="grid",
+        budget="6",
+        out=tmp_path / "timed",
+        objectives=["precision", "recall", "seconds"],
+    )
+    assert [size for size, _ in calls] == [1] * 6
+    assert all(passes == 1 for _, passes in calls)  # frames already read, once
+    seconds = pd.read_csv(tmp_path / "timed" / "samples.csv")["seconds"]
+    assert seconds.nunique() == 6 and (seconds > 0).all()
+    calls.clear()
+    tune_module.tune_method(  # without it: one shared batch, one mean cost
+        method, [SQUARES], strategy="grid", budget="6", out=tmp_path / "shared"
+    )
+    assert [size for size, _ in calls] == [6]
+    assert pd.read_csv(tmp_path / "shared" / "samples.csv")["seconds"].nunique() == 1
+
+
 def _dominance_by_definition(points):
     keep = np.ones(len(points), bool)
     for i, point in enumerate(points):
