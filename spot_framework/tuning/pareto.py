@@ -29,6 +29,8 @@ def pareto_mask(values: FloatArray, directions: Directions) -> np.ndarray:
     points = _as_min(np.asarray(values, np.float64).reshape(len(values), -1), directions)
     if points.shape[1] == 2:
         return _pareto_mask_2d(points)
+    if points.shape[1] == 3:
+        return _pareto_mask_3d(points)
     count = len(points)
     keep = np.ones(count, bool)
     for i in range(count):
@@ -61,6 +63,48 @@ def _pareto_mask_2d(points: FloatArray) -> np.ndarray:
     strictly = before[starts]
     dominated = (before < ys) | (strictly <= ys)
     keep[order] = ~dominated
+    return keep
+
+
+def _pareto_mask_3d(points: FloatArray) -> np.ndarray:
+    """Three minimised objectives: a sweep along the first, keeping the (second,
+    third) staircase of the points already passed (O(n log n) queries; the generic
+    pairwise filter took seconds on a 14,400-candidate space).
+
+    A point is dominated by an earlier group (a smaller first objective) when some
+    staircase point is at or below it in both others; within a group of equal first
+    objectives, by the two-objective filter of the group.
+    """
+    from bisect import bisect_left, bisect_right
+
+    count = len(points)
+    keep = np.ones(count, bool)
+    order = np.lexsort((points[:, 2], points[:, 1], points[:, 0]))
+    xs = points[order, 0]
+    starts = np.flatnonzero(np.concatenate(([True], xs[1:] != xs[:-1])))
+    ends = np.append(starts[1:], count)
+    ys: list[float] = []  # the staircase: y ascending, z strictly descending
+    zs: list[float] = []
+    for start, end in zip(starts, ends, strict=True):
+        group = order[start:end]
+        for index in group:
+            y, z = points[index, 1], points[index, 2]
+            at = bisect_right(ys, y) - 1
+            if at >= 0 and zs[at] <= z:
+                keep[index] = False
+        if len(group) > 1:
+            keep[group] &= _pareto_mask_2d(points[group, 1:])
+        for index in group:
+            y, z = points[index, 1], points[index, 2]
+            at = bisect_right(ys, y) - 1
+            if at >= 0 and zs[at] <= z:
+                continue  # nothing new below it
+            first = bisect_left(ys, y)
+            last = first
+            while last < len(ys) and zs[last] >= z:
+                last += 1
+            ys[first:last] = [y]
+            zs[first:last] = [z]
     return keep
 
 

@@ -803,6 +803,20 @@ def _union_volume(points, bound):
     return volume
 
 
+def test_three_objective_pareto_mask_matches_its_definition():
+    rng = np.random.default_rng(4)
+    for _ in range(300):
+        points = rng.integers(0, 4, (int(rng.integers(0, 40)), 3)).astype(float)  # ties
+        assert np.array_equal(
+            pareto_mask(points, ["min", "max", "min"]),
+            _dominance_by_definition(points * [1, -1, 1]),
+        )
+    trade_off = rng.random((2000, 3))
+    trade_off[:, 1] = 1 - trade_off[:, 0] + 0.01 * trade_off[:, 1]  # a large front
+    mask = pareto_mask(trade_off, ["min"] * 3)
+    assert mask.sum() > 500 and np.array_equal(mask, _dominance_by_definition(trade_off))
+
+
 def test_three_objective_hypervolume_gains_match_the_definition():
     rng = np.random.default_rng(1)
     bound = np.array([1.0, 1.1, 1.2])
