@@ -496,10 +496,24 @@ def _plot(path: Path, values: np.ndarray, front: np.ndarray, labels: Sequence[st
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    figure, axis = plt.subplots(figsize=(5, 4.5))
-    axis.scatter(values[:, 0], values[:, 1], s=10, c="0.6", label="samples")
-    order = np.argsort(front[:, 0])
-    axis.plot(front[order, 0], front[order, 1], "o-", c="tab:red", label="Pareto front")
+    figure, axis = plt.subplots(figsize=(5.6 if values.shape[1] == 3 else 5, 4.5))
+    if values.shape[1] == 3:
+        # the first two objectives, the third as colour; the front (of all three)
+        # outlined: projected, it is not a curve
+        shown = axis.scatter(values[:, 0], values[:, 1], s=12, c=values[:, 2], label="samples")
+        figure.colorbar(shown, ax=axis, label=labels[2])
+        axis.scatter(
+            front[:, 0],
+            front[:, 1],
+            s=40,
+            facecolors="none",
+            edgecolors="tab:red",
+            label="Pareto front (all three)",
+        )
+    else:
+        axis.scatter(values[:, 0], values[:, 1], s=10, c="0.6", label="samples")
+        order = np.argsort(front[:, 0])
+        axis.plot(front[order, 0], front[order, 1], "o-", c="tab:red", label="Pareto front")
     axis.set_xlabel(labels[0])
     axis.set_ylabel(labels[1])
     axis.legend()
@@ -635,7 +649,7 @@ def tune_method(
                     columns,
                     [r for r, k in zip(rows, mask, strict=True) if k],
                 )
-                if len(objectives) == 2:
+                if len(objectives) in (2, 3):
                     _plot(out / f"pareto-{name}.png", values, front, objectives)
                 if transferred:
                     entry["transfer"] = _transfer_to(
@@ -892,6 +906,7 @@ def tune_table(
     if len(objectives) == 2:
         bound = values.max(axis=0) * np.where(np.array(directions) == "min", 1.1, 0.0)
         summary["hypervolume"] = hypervolume_2d(found[front_mask], directions, bound)
+    if len(objectives) in (2, 3):
         _plot(out / "pareto.png", found, found[front_mask], objectives)
     (out / "summary.json").write_text(json.dumps(summary, indent=2), encoding="utf-8")
     return summary

@@ -735,6 +735,8 @@ def test_the_seconds_objective_times_each_configuration_alone_on_warm_frames(tmp
     assert all(passes == 1 for _, passes in calls)  # frames already read, once
     seconds = pd.read_csv(tmp_path / "timed" / "samples.csv")["seconds"]
     assert seconds.nunique() == 6 and (seconds > 0).all()
+    # three objectives: the first two plotted, the third as colour
+    assert len(list((tmp_path / "timed").glob("pareto-*.png"))) == 1
     calls.clear()
     tune_module.tune_method(  # without it: one shared batch, one mean cost
         method, [SQUARES], strategy="grid", budget="6", out=tmp_path / "shared"
