@@ -132,6 +132,9 @@ def _config_key(sequence: str, config: Mapping[str, Any]) -> str:
     return json.dumps([sequence, dict(config)], sort_keys=True)
 
 
+_WARMED: set[str] = set()  # sequences this process has timed a configuration on
+
+
 def _timed_scores(
     method: Method, configs: list[dict[str, Any]], sequence: Any, protocol: str, alone: bool
 ) -> tuple[list[DetectionCounts], float, dict[int, str]]:
@@ -139,13 +142,19 @@ def _timed_scores(
 
     ``alone`` (one configuration, timed for the ``seconds`` objective): frames the
     process keeps in memory are read before the clock starts, so that the first
-    configuration on a sequence is not charged for decoding or rendering it.
+    configuration on a sequence is not charged for decoding or rendering it, and the
+    first configuration a process times on a sequence is run once untimed before (it
+    was charged with the process's one-off costs, 19 ms against 6 for a small
+    frame-differencing configuration).
     """
     from spot_framework.datasets.cache import CachedSequence
 
     if alone and isinstance(sequence, CachedSequence):
         for _ in sequence.frames():
             continue
+    if alone and sequence.name not in _WARMED:
+        evaluate_shared(method, configs, sequence, protocol=protocol, failures={})
+        _WARMED.add(sequence.name)
     start = time.perf_counter()
     failures: dict[int, str] = {}
     counts = evaluate_shared(method, configs, sequence, protocol=protocol, failures=failures)

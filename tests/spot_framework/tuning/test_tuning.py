@@ -711,7 +711,7 @@ def test_tune_minimising_false_positives(tmp_path):
     assert summary["objectives"] == {"recall": "max", "fp": "min"}
 
 
-def test_the_seconds_objective_times_each_configuration_alone_on_warm_frames(tmp_path, monkeypatch):
+def test_the_seconds_objective_times_each_configuration_alone_and_warm(tmp_path, monkeypatch):
     # a shared-work batch gave all its configurations the batch's mean cost, and the
     # first configuration on a sequence paid for rendering its frames
     calls = []
@@ -722,6 +722,7 @@ def test_the_seconds_objective_times_each_configuration_alone_on_warm_frames(tmp
         return shared(method, configs, sequence, **kwargs)
 
     monkeypatch.setattr(tune_module, "evaluate_shared", spy)
+    monkeypatch.setattr(tune_module, "_WARMED", set())  # a process that has timed nothing
     method = load_method("fd")
     tune_module.tune_method(
         method,
@@ -731,7 +732,8 @@ def test_the_seconds_objective_times_each_configuration_alone_on_warm_frames(tmp
         out=tmp_path / "timed",
         objectives=["precision", "recall", "seconds"],
     )
-    assert [size for size, _ in calls] == [1] * 6
+    # the first configuration once untimed (the process's one-off costs), then each alone
+    assert [size for size, _ in calls] == [1] * 7
     assert all(passes == 1 for _, passes in calls)  # frames already read, once
     seconds = pd.read_csv(tmp_path / "timed" / "samples.csv")["seconds"]
     assert seconds.nunique() == 6 and (seconds > 0).all()
