@@ -31,6 +31,12 @@ def pareto_mask(values: FloatArray, directions: Directions) -> np.ndarray:
         return _pareto_mask_2d(points)
     if points.shape[1] == 3:
         return _pareto_mask_3d(points)
+    return pareto_mask_pairwise(points)
+
+
+def pareto_mask_pairwise(points: FloatArray) -> np.ndarray:
+    """Any number of minimised objectives: each point against all the others (the
+    reference the faster two- and three-objective filters are measured against)."""
     count = len(points)
     keep = np.ones(count, bool)
     for i in range(count):
