@@ -137,11 +137,13 @@ class Warns:
 
     def __init__(self, config):
         self.threshold = config.threshold
+        self.frames = 0
 
     def reset(self):
-        pass
+        self.frames = 0
 
     def apply(self, image, motion):
+        self.frames += 1
         with warnings.catch_warnings():  # as scoring does: Python forgets what it showed
             warnings.simplefilter("ignore", FutureWarning)
         warnings.warn("this stage warns on every frame", RuntimeWarning, stacklevel=1)

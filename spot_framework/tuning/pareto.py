@@ -158,12 +158,12 @@ def hypervolume_gains(front: FloatArray, candidates: FloatArray, bound: FloatArr
     heights of the front points, so the volume is a sum of :func:`hypervolume_gains_2d`
     over those slabs, each vectorised over the candidates.
     """
-    candidates = np.asarray(candidates, np.float64)
-    count = candidates.shape[1] if candidates.ndim == 2 else len(np.atleast_1d(bound))
+    count = len(np.atleast_1d(bound))
     if count == 2:
         return hypervolume_gains_2d(front, candidates, bound)
     if count != 3:
         raise ValueError(f"hypervolume gains take two or three objectives, got {count}")
+    candidates = np.asarray(candidates, np.float64).reshape(-1, 3)
     front = np.asarray(front, np.float64).reshape(-1, 3)
     bound = np.asarray(bound, np.float64).reshape(3)
     front = front[np.all(front < bound, axis=1)]
@@ -174,7 +174,7 @@ def hypervolume_gains(front: FloatArray, candidates: FloatArray, bound: FloatArr
     below = -np.inf
     for top in heights:
         # slab (below, top]: the front points at or below `below` are the active ones
-        active = front[front[:, 2] <= below, :2] if np.isfinite(below) else front[:0, :2]
+        active = front[front[:, 2] <= below, :2]
         thickness = np.clip(top - np.maximum(lower, below), 0, None)
         if np.any(thickness > 0):
             gains += thickness * hypervolume_gains_2d(active, candidates[:, :2], bound[:2])

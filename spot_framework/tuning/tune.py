@@ -38,6 +38,14 @@ from spot_framework.tuning.grid import evaluate_shared
 from spot_framework.tuning.pareto import adrs, hypervolume_2d, pareto_mask
 
 
+def _check_sherlock_objectives(strategy: str, objectives: Sequence[str], option: str) -> None:
+    if strategy == "sherlock" and len(objectives) not in (2, 3):
+        raise UsageError(
+            f"--strategy sherlock explores two or three objectives; {option} gives "
+            f"{len(objectives)}"
+        )
+
+
 def parse_budget(text: str | None, size: int) -> int:
     """``N`` samples or ``P%`` of the space (default: the whole space)."""
     if text is None:
@@ -565,11 +573,7 @@ def tune_method(
         raise UsageError(f"method {method.name!r} has no [space] to explore")
     objectives = parse_objectives(objectives)
     directions = [OBJECTIVE_DIRECTIONS[o] for o in objectives]
-    if strategy == "sherlock" and len(objectives) not in (2, 3):
-        raise UsageError(
-            "--strategy sherlock explores two or three objectives; give two or three to "
-            "--objectives"
-        )
+    _check_sherlock_objectives(strategy, objectives, "--objectives")
     references = read_reference(reference, objectives) if reference is not None else {}
     transferred = read_transfer(transfer, keys, objectives) if transfer is not None else {}
     configs = space_grid(method)
@@ -851,11 +855,7 @@ def tune_table(
             if both
             else f"--minimise/--maximise: an objective named twice in {objectives}"
         )
-    if strategy == "sherlock" and len(objectives) not in (2, 3):
-        raise UsageError(
-            "--strategy sherlock explores two or three objectives; give two or three "
-            "columns to --minimise/--maximise"
-        )
+    _check_sherlock_objectives(strategy, objectives, "--minimise/--maximise")
     frame, lines = read_table(table)
     patterns = [p.strip() for p in knobs.split(",")]
     knob_columns = [c for c in frame.columns if any(fnmatch.fnmatch(c, p) for p in patterns)]

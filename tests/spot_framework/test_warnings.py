@@ -49,8 +49,8 @@ def test_a_job_that_raises_shows_its_warnings_itself_and_its_error_travels():
 
 
 def test_a_warning_class_the_caller_could_not_find_comes_back_as_a_user_warning():
-    class Local(Warning):  # not importable by its name: it would fail the whole result
-        pass
+    class Local(Warning):
+        """Not importable by its name: unpickled as is, it would fail the whole result."""
 
     def job() -> None:
         warnings.warn("from a local class", Local, stacklevel=1)

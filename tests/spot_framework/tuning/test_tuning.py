@@ -549,22 +549,16 @@ def test_reference_front_gives_adrs(tmp_path):
     assert ideal["sequences"][name]["adrs"] > 0
 
 
-def test_reference_errors_name_the_file_and_column(tmp_path):
-    (tmp_path / "ref.csv").write_text("precision,time\n0.5,1\n")
-    with pytest.raises(UsageError, match=r"ref\.csv: no column recall"):
-        tune_module.tune_method(
-            load_method("fd"),
-            [SQUARES],
-            strategy="grid",
-            budget="1",
-            out=tmp_path,
-            reference=tmp_path / "ref.csv",
-        )
-
-
-def test_a_reference_value_that_is_not_a_number_is_named_by_file_and_line(tmp_path):
-    (tmp_path / "ref.csv").write_text("precision,recall\n0.5,0.4\n\n0.7,x\n")
-    with pytest.raises(UsageError, match=r"ref\.csv:4: column 'recall': 'x' is not a finite"):
+@pytest.mark.parametrize(
+    ("text", "message"),
+    [
+        ("precision,time\n0.5,1\n", r"ref\.csv: no column recall"),
+        ("precision,recall\n0.5,0.4\n\n0.7,x\n", r"ref\.csv:4: column 'recall': 'x' is not"),
+    ],
+)
+def test_reference_errors_name_the_file_line_and_column(tmp_path, text, message):
+    (tmp_path / "ref.csv").write_text(text)
+    with pytest.raises(UsageError, match=message):
         tune_module.tune_method(
             load_method("fd"),
             [SQUARES],
