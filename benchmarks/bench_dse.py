@@ -109,6 +109,8 @@ def main() -> None:
         help="with --against: also count the seeds whose ADRS is at most this",
     )
     args = parser.parse_args()
+    if args.seeds < 1:
+        parser.error(f"--seeds must be at least 1, got {args.seeds}")
     if args.overhead_on:
         overhead_on(args.overhead_on, args.seeds)
         return

@@ -758,6 +758,13 @@ def tune(
 
     if (method_name is None) == (table is None):
         raise click.UsageError("give either --method or --table")
+    if table is not None:
+        method_only = ("datasets", "objectives", "protocol", "reference", "transfer")
+        _refuse_given((*method_only, "jobs", "executor", "batch"), "with --method only")
+    else:
+        _refuse_given(("knobs", "minimise", "maximise"), "with --table only")
+    if strategy != "sherlock":
+        _refuse_given(("surrogate", "patience", "batch"), f"to --strategy sherlock, not {strategy}")
     if table is None:
         from spot_framework._pool import start_workers_early
 
@@ -812,6 +819,25 @@ def tune(
         return
     _print_tune_summary(summary)
     click.echo(f"wrote samples.csv, pareto*.csv and summary.json to {out}", err=True)
+
+
+def _refuse_given(names: Sequence[str], applies: str) -> None:
+    """A usage error if any of these options was given on the command line (or by its
+    environment variable): an option that would be ignored says so, rather than
+    leaving the user to believe it took effect."""
+    from click.core import ParameterSource
+
+    context = click.get_current_context()
+    given = [
+        name
+        for name in names
+        if context.get_parameter_source(name)
+        in (ParameterSource.COMMANDLINE, ParameterSource.ENVIRONMENT)
+    ]
+    if given:
+        flags = ", ".join("--" + name.replace("_", "-") for name in given)
+        verb = "applies" if len(given) == 1 else "apply"
+        raise click.UsageError(f"{flags} {verb} {applies}")
 
 
 def _print_tune_summary(summary: dict[str, Any]) -> None:

@@ -58,6 +58,29 @@ def test_tune_without_a_target_is_a_usage_error(capsys):
     assert code == 2 and "give either --method or --table" in err
 
 
+SLAMBENCH = Path(__file__).parents[2] / "benchmarks" / "data" / "slambench_orbslam2.csv"
+
+
+@pytest.mark.parametrize(
+    ("args", "message"),
+    [
+        (("--table", str(SLAMBENCH), "--minimise", "time,error", "--transfer", "s.csv"),
+         "--transfer applies with --method only"),
+        (("--table", str(SLAMBENCH), "--minimise", "time,error", "--jobs", "2",
+          "--objectives", "f1,fp"), "--objectives, --jobs apply with --method only"),
+        (("--method", "fd", "--maximise", "recall"), "--maximise applies with --table only"),
+        (("--method", "fd", "--strategy", "random", "--surrogate", "rf", "--batch", "2"),
+         "--surrogate, --batch apply to --strategy sherlock, not random"),
+        (("--method", "fd", "--patience", "3"), "--patience applies to --strategy sherlock"),
+    ],
+)  # fmt: skip
+def test_tune_refuses_options_that_would_be_ignored(capsys, tmp_path, args, message):
+    out = tmp_path / "out"
+    code, _, err = run_cli(capsys, "tune", *args, "--out", str(out))
+    assert code == 2 and message in err and "Traceback" not in err
+    assert not out.exists()  # refused before anything is written
+
+
 def test_tune_option_errors_are_usage_errors(capsys, tmp_path):
     code, _, err = run_cli(
         capsys, "tune", "--method", "fd", "--objectives", "precision,speed", "--out", str(tmp_path)
