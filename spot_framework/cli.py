@@ -270,6 +270,8 @@ def run(
     """Run methods on datasets, score every method x sequence cell, write a report."""
     import datetime
 
+    _check_size_limit(protocol)
+    _check_jobs(executor, jobs)
     from spot_framework._pool import start_workers_early
 
     start_workers_early(executor, jobs)  # its imports overlap with ours and the planning
@@ -597,6 +599,7 @@ def evaluate(
     gt: Path, pred: Path, protocol: str, max_size: float | None, mot_threshold: str, as_json: bool
 ) -> None:
     """Score MOTChallenge result files (ours or anyone's) against ground truth."""
+    _check_size_limit(protocol)
     from spot_framework.scoring.detection import parse_protocol
     from spot_framework.scoring.evaluate import evaluate as run_evaluation
     from spot_framework.scoring.sequence import parse_mot_threshold
@@ -838,6 +841,22 @@ def _refuse_given(names: Sequence[str], applies: str) -> None:
         flags = ", ".join("--" + name.replace("_", "-") for name in given)
         verb = "applies" if len(given) == 1 else "apply"
         raise click.UsageError(f"{flags} {verb} {applies}")
+
+
+def _check_size_limit(protocol: str) -> None:
+    """``--max-size`` is the size limit of ``problem2`` and ``final``; the other
+    protocols have none, and would ignore it."""
+    if protocol not in ("problem2", "final"):
+        _refuse_given(("max_size",), f"to --protocol problem2 or final, not {protocol}")
+
+
+def _check_jobs(executor: str | None, jobs: int) -> None:
+    """``run --executor local`` runs one cell at a time in this process: more jobs would
+    be ignored. (tune's ``--jobs`` also sets its batch, which a local run keeps.)"""
+    if executor == "local" and jobs > 1:
+        raise click.UsageError(
+            f"--jobs {jobs} needs --executor process or dask://...: local runs one at a time"
+        )
 
 
 def _print_tune_summary(summary: dict[str, Any]) -> None:

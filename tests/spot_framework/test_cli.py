@@ -81,6 +81,25 @@ def test_tune_refuses_options_that_would_be_ignored(capsys, tmp_path, args, mess
     assert not out.exists()  # refused before anything is written
 
 
+@pytest.mark.parametrize(
+    ("args", "message"),
+    [
+        (("run", "-m", "fd", "--executor", "local", "--jobs", "2"),
+         "--jobs 2 needs --executor process"),
+        (("run", "-m", "fd", "--protocol", "problem1", "--max-size", "9"),
+         "--max-size applies to --protocol problem2 or final, not problem1"),
+        (("evaluate", "--gt", "g", "--pred", "p", "--protocol", "iou:0.5", "--max-size", "9"),
+         "--max-size applies to --protocol problem2 or final, not iou:0.5"),
+    ],
+)  # fmt: skip
+def test_run_and_evaluate_refuse_options_that_would_be_ignored(capsys, tmp_path, args, message):
+    out = tmp_path / "out"
+    extra = ("--out", str(out)) if args[0] == "run" else ()
+    code, _, err = run_cli(capsys, *args, *extra)
+    assert code == 2 and message in err and "Traceback" not in err
+    assert not out.exists()
+
+
 def test_tune_option_errors_are_usage_errors(capsys, tmp_path):
     code, _, err = run_cli(
         capsys, "tune", "--method", "fd", "--objectives", "precision,speed", "--out", str(tmp_path)
