@@ -18,7 +18,8 @@ exception: below 56 samples sherlock's initial design shrinks to a quarter of th
 budget, so a budget that small gets its own run, as `spot-bench tune --budget 2%`
 would make it (before 2026-12-15 the 2 % figure was read from the longer run, with 14
 initial points).
-Reported: the median over seeds, and the explorer's own time per sample.
+Reported: the median over seeds, with its 95 % bootstrap interval (the seeds resampled;
+from 5 seeds up), and the explorer's own time per sample.
 
 Another table: ``--table FILE --minimise A,B`` (or ``--maximise``, or one of each;
 knob columns ``knob_*``), e.g. ``benchmarks/data/spot_grid_viso512.csv``
@@ -207,6 +208,13 @@ def main() -> None:
             + f" | {statistics.median(overheads) * 1e3:.1f} |",
             flush=True,
         )
+        if len(curves) >= 5:  # how far the median could move with other seeds
+            intervals = median_interval(np.array(curves))
+            print(
+                "|   (95 % interval of the median, bootstrap over the seeds) | "
+                + " | ".join(f"{low:.4f}-{high:.4f}" for low, high in intervals)
+                + " | |"
+            )
         if args.against:
             compare(
                 args.against,
@@ -224,6 +232,20 @@ def main() -> None:
             print(f"  {strategy}: mean distance of each exact front point, by {first}")
             for heading, row in zip(headings, mean, strict=True):
                 print(f"    {heading}: " + " ".join(f"{d:.3f}" for d in row[order]))
+
+
+def median_interval(
+    curves: np.ndarray, resamples: int = 10_000, level: float = 0.95
+) -> list[tuple[float, float]]:
+    """For each budget (column), the percentile bootstrap interval of the median over
+    the seeds (rows): the seeds resampled with replacement ``resamples`` times, with a
+    fixed generator so that the same curves give the same interval."""
+    rng = np.random.default_rng(0)
+    draws = rng.integers(len(curves), size=(resamples, len(curves)))
+    medians = np.median(curves[draws], axis=1)  # (resamples, budgets)
+    tail = (1 - level) / 2 * 100
+    low, high = np.percentile(medians, [tail, 100 - tail], axis=0)
+    return [(float(a), float(b)) for a, b in zip(low, high, strict=True)]
 
 
 def compare(
