@@ -3,7 +3,9 @@
 Outputs under ``--out``: ``samples.csv`` (every configuration tried, its scores and
 its cost; appended as samples finish, so a restarted run never computes a sample
 twice), ``pareto.csv``, ``summary.json`` (AP per sequence, mAP, hypervolume, ADRS when
-a reference front is known) and ``pareto.png``.
+a reference front is known), ``pareto.png``, and ``tune.json`` (what the scores depend
+on besides the configuration: a rerun that differs there is refused, see
+:class:`Manifest`).
 """
 
 from __future__ import annotations
@@ -134,6 +136,104 @@ def parse_objectives(text: str | Sequence[str]) -> list[str]:
     if len(names) < 2 or len(set(names)) != len(names):
         raise UsageError(f"--objectives needs two or more distinct objectives, got {text!r}")
     return names
+
+
+class Manifest:
+    """``tune.json``: what the scores in a folder's ``samples.csv`` depend on besides
+    the configuration: the method's stages and their fixed settings, the protocol, the
+    dataset spec each sequence came from, and how the costs were timed.
+
+    A rerun in the same folder reuses the scores only when these agree. When one does
+    not, it is refused with a usage error that says what differs (before, a tune on
+    ``synthetic-viso:frames=30`` in a folder of ``frames=8`` samples reported the old
+    scores as its own). The strategy, seed, budget and objectives may change: they
+    choose among the configurations, they do not change a configuration's scores.
+    """
+
+    def __init__(self, out: Path, method: Method, protocol: str, alone: bool, rows: int) -> None:
+        self.path = out / "tune.json"
+        self.out = out
+        stages = method.resolved_spec().model_dump(mode="json")["stages"]
+        for knob in method.spec.space:  # every sample sets these itself
+            kind, _, field_name = knob.partition(".")
+            stages.get(kind, {}).get("config", {}).pop(field_name, None)
+        self.data: dict[str, Any] = {
+            "method": method.name,
+            "stages": stages,
+            "protocol": protocol,
+            "timing": "alone" if alone else "shared",
+            "sequences": {},
+        }
+        if self.path.is_file():
+            try:
+                earlier = json.loads(self.path.read_text(encoding="utf-8"))
+            except (UnicodeDecodeError, json.JSONDecodeError) as error:
+                raise DataError(f"{self.path}: not a tune manifest ({error})") from None
+            self._compare(earlier, alone, rows)
+            self.data["sequences"] = dict(earlier.get("sequences", {}))
+        elif rows:
+            import warnings
+
+            warnings.warn(
+                f"{out / 'samples.csv'} has no tune.json beside it (an earlier version "
+                "wrote it): its scores are reused unchecked",
+                stacklevel=3,
+            )
+        self._write()
+
+    def _compare(self, earlier: dict[str, Any], alone: bool, rows: int) -> None:
+        def refuse(what: str) -> None:
+            raise UsageError(
+                f"--out {self.out} holds the samples of another tune: {what}. Use another "
+                "--out (its samples.csv is kept as it is)"
+            )
+
+        if earlier.get("stages") != self.data["stages"]:
+            names = f"method {earlier.get('method')!r} there, {self.data['method']!r} here"
+            refuse(f"{names}; {_first_difference(earlier.get('stages'), self.data['stages'])}")
+        if earlier.get("protocol") != self.data["protocol"]:
+            refuse(f"protocol {earlier.get('protocol')!r} there, {self.data['protocol']!r} here")
+        if alone and rows and earlier.get("timing") != "alone":
+            refuse(
+                "its costs were timed in shared-work batches, and the seconds objective "
+                "needs each configuration timed alone"
+            )
+        if alone and earlier.get("timing") == "alone":
+            self.data["timing"] = "alone"
+
+    def sequence(self, name: str, spec: str) -> None:
+        """Before a sequence is scored: it must come from the same dataset spec."""
+        known = self.data["sequences"].get(name)
+        if known is not None and known != spec:
+            raise UsageError(
+                f"--out {self.out} holds the samples of another tune: sequence {name!r} "
+                f"came from {known!r} there, from {spec!r} here. Use another --out (its "
+                "samples.csv is kept as it is)"
+            )
+        if known is None:
+            self.data["sequences"][name] = spec
+            self._write()
+
+    def _write(self) -> None:
+        temporary = self.path.with_name(".tune.json.tmp")
+        temporary.write_text(json.dumps(self.data, indent=2) + "\n", encoding="utf-8")
+        temporary.replace(self.path)
+
+
+def _first_difference(there: Any, here: dict[str, Any]) -> str:
+    """The first stage, or stage setting, in which two manifests' stages differ."""
+    there = there if isinstance(there, dict) else {}
+    for kind in sorted(set(there) | set(here)):
+        old, new = there.get(kind) or {}, here.get(kind) or {}
+        if old.get("use") != new.get("use"):
+            return f"{kind}: {old.get('use')} there, {new.get('use')} here"
+        old_config, new_config = old.get("config") or {}, new.get("config") or {}
+        for name in sorted(set(old_config) | set(new_config)):
+            if old_config.get(name) != new_config.get(name):
+                return (
+                    f"{kind}.{name}: {old_config.get(name)!r} there, {new_config.get(name)!r} here"
+                )
+    return "their stages differ"
 
 
 def _config_key(sequence: str, config: Mapping[str, Any]) -> str:
@@ -582,6 +682,7 @@ def tune_method(
     chosen = parse_budget(budget, size)
     columns = ["key", "sequence", *keys, "precision", "recall", "f1", "tp", "fp", "fn", "seconds"]
     log = SampleLog(out / "samples.csv", columns)
+    manifest = Manifest(out, method, protocol, "seconds" in objectives, len(log.rows))
     batch = batch if batch is not None else jobs
     summary: dict[str, Any] = {
         "method": method.name,
@@ -610,6 +711,7 @@ def tune_method(
         for spec in datasets:
             for sequence in open_dataset(spec).sequences():
                 name = sequence.name
+                manifest.sequence(name, spec)
 
                 def objective(index: int, spec: str = spec, seq: Any = sequence) -> list[float]:
                     evaluator.measure(spec, seq, [configs[index]])

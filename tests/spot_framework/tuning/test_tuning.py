@@ -425,6 +425,69 @@ def test_tune_restarted_computes_no_sample_twice(tmp_path, monkeypatch):
     assert len(rows) == 6 and rows["key"].is_unique
 
 
+@pytest.mark.parametrize(
+    ("method", "extra", "message"),
+    [
+        ("fd", {"datasets": [SQUARES.replace("frames=15", "frames=9")]},
+         "came from 'synthetic-squares:frames=15"),
+        ("fd", {"protocol": "iou:0.5"}, "protocol 'final' there, 'iou:0.5' here"),
+        ("fd:denoiser.shape=ellipse", {}, "denoiser.shape: 'rect' there, 'ellipse' here"),
+        ("mog2", {}, "background: baseline.frame_difference there, opencv.mog2 here"),
+        ("fd", {"objectives": ["precision", "recall", "seconds"]},
+         "timed in shared-work batches"),
+    ],
+)  # fmt: skip
+def test_a_rerun_that_would_score_differently_is_refused(tmp_path, method, extra, message):
+    first = {"datasets": [SQUARES], "strategy": "random", "budget": "3", "out": tmp_path}
+    tune_module.tune_method(load_method("fd"), **first)
+    before = (tmp_path / "samples.csv").read_text()
+    with pytest.raises(UsageError, match="holds the samples of another tune") as refused:
+        tune_module.tune_method(load_method(method), **(first | extra))
+    assert message in str(refused.value)
+    assert (tmp_path / "samples.csv").read_text() == before  # nothing computed is lost
+
+
+def test_a_rerun_that_scores_the_same_reuses_the_samples(tmp_path, monkeypatch):
+    # another strategy, seed, budget or objectives, or another base value of a knob
+    # that every sample sets: the same scores, reused
+    arguments = {"datasets": [SQUARES], "budget": "4", "out": tmp_path}
+    tune_module.tune_method(load_method("fd"), strategy="grid", **arguments)
+    calls = []
+    monkeypatch.setattr(
+        tune_module, "evaluate_shared", lambda *a, **k: calls.append(a) or [], raising=True
+    )
+    summary = tune_module.tune_method(
+        load_method("fd:background.k=3"),
+        strategy="grid",
+        objectives=["f1", "fp"],
+        **arguments,
+    )
+    assert calls == [] and summary["sequences"]
+    manifest = json.loads((tmp_path / "tune.json").read_text())
+    assert manifest["sequences"] == {"squares-0": SQUARES} and manifest["protocol"] == "final"
+    assert "k" not in manifest["stages"]["background"]["config"]  # a knob of the space
+
+
+def test_seconds_samples_may_be_reused_by_a_rerun_with_seconds(tmp_path):
+    arguments = {"datasets": [SQUARES], "strategy": "random", "out": tmp_path}
+    timed = ["precision", "recall", "seconds"]
+    tune_module.tune_method(load_method("fd"), budget="2", objectives=timed, **arguments)
+    tune_module.tune_method(load_method("fd"), budget="3", objectives=timed, **arguments)
+    assert json.loads((tmp_path / "tune.json").read_text())["timing"] == "alone"
+    tune_module.tune_method(load_method("fd"), budget="3", **arguments)  # shared from now
+    with pytest.raises(UsageError, match="timed in shared-work batches"):
+        tune_module.tune_method(load_method("fd"), budget="3", objectives=timed, **arguments)
+
+
+def test_samples_without_a_manifest_are_reused_with_a_warning(tmp_path):
+    arguments = {"datasets": [SQUARES], "strategy": "random", "budget": "2", "out": tmp_path}
+    tune_module.tune_method(load_method("fd"), **arguments)
+    (tmp_path / "tune.json").unlink()  # as an earlier version left the folder
+    with pytest.warns(UserWarning, match="no tune.json beside it"):
+        tune_module.tune_method(load_method("fd"), **arguments)
+    assert (tmp_path / "tune.json").is_file()
+
+
 def test_a_surrogate_per_objective_models_each_with_its_own(tmp_path, monkeypatch):
     from spot_framework.tuning import explorers
 
