@@ -83,7 +83,13 @@ class SampleLog:
             with open(path, newline="", encoding="utf-8") as handle:
                 text = handle.read()
             damaged = False
-            for row in csv.DictReader(io.StringIO(text)):
+            reader = csv.DictReader(io.StringIO(text))
+            if text and "key" not in (reader.fieldnames or []):  # e.g. a table's samples
+                raise UsageError(
+                    f"{path}: not the samples of a method's tune (no 'key' column). "
+                    "Use another --out"
+                )
+            for row in reader:
                 # a run killed while appending leaves a short last line: drop it
                 if None in row or any(row.get(c) in (None, "") for c in ("key", "seconds")):
                     damaged = True
@@ -958,6 +964,11 @@ def tune_table(
             else f"--minimise/--maximise: an objective named twice in {objectives}"
         )
     _check_sherlock_objectives(strategy, objectives, "--minimise/--maximise")
+    if (out / "tune.json").is_file():  # its samples.csv would be overwritten
+        raise UsageError(
+            f"--out {out} holds a method's tune (tune.json): its samples are not a "
+            "table's. Use another --out"
+        )
     frame, lines = read_table(table)
     patterns = [p.strip() for p in knobs.split(",")]
     knob_columns = [c for c in frame.columns if any(fnmatch.fnmatch(c, p) for p in patterns)]

@@ -479,6 +479,21 @@ def test_seconds_samples_may_be_reused_by_a_rerun_with_seconds(tmp_path):
         tune_module.tune_method(load_method("fd"), budget="3", objectives=timed, **arguments)
 
 
+def test_a_method_tune_and_a_table_tune_do_not_share_a_folder(tmp_path):
+    table = {"knobs": "knob_*", "minimise": ["time", "error"], "maximise": [], "budget": "5"}
+    tune_module.tune_table(TABLE, strategy="random", out=tmp_path / "a", **table)
+    before = (tmp_path / "a" / "samples.csv").read_text()
+    method = {"datasets": [SQUARES], "strategy": "random", "budget": "2"}
+    with pytest.raises(UsageError, match="no 'key' column"):
+        tune_module.tune_method(load_method("fd"), out=tmp_path / "a", **method)
+    assert (tmp_path / "a" / "samples.csv").read_text() == before  # not dropped as damaged
+    tune_module.tune_method(load_method("fd"), out=tmp_path / "b", **method)
+    before = (tmp_path / "b" / "samples.csv").read_text()
+    with pytest.raises(UsageError, match="holds a method's tune"):
+        tune_module.tune_table(TABLE, strategy="random", out=tmp_path / "b", **table)
+    assert (tmp_path / "b" / "samples.csv").read_text() == before
+
+
 def test_samples_without_a_manifest_are_reused_with_a_warning(tmp_path):
     arguments = {"datasets": [SQUARES], "strategy": "random", "budget": "2", "out": tmp_path}
     tune_module.tune_method(load_method("fd"), **arguments)
