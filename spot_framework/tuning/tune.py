@@ -159,6 +159,7 @@ class Manifest:
     def __init__(self, out: Path, method: Method, protocol: str, alone: bool, rows: int) -> None:
         self.path = out / "tune.json"
         self.out = out
+        self.seen: set[str] = set()  # the sequences of this run
         stages = method.resolved_spec().model_dump(mode="json")["stages"]
         for knob in method.spec.space:  # every sample sets these itself
             kind, _, field_name = knob.partition(".")
@@ -210,6 +211,12 @@ class Manifest:
     def sequence(self, name: str, spec: str) -> None:
         """Before a sequence is scored: it must come from the same dataset spec."""
         known = self.data["sequences"].get(name)
+        if known is not None and known != spec and name in self.seen:
+            raise UsageError(
+                f"two datasets give a sequence named {name!r} ({known!r} and {spec!r}): "
+                "their samples would share keys. Tune them with separate --out folders"
+            )
+        self.seen.add(name)
         if known is not None and known != spec:
             raise UsageError(
                 f"--out {self.out} holds the samples of another tune: sequence {name!r} "
@@ -246,11 +253,16 @@ def _config_key(sequence: str, config: Mapping[str, Any]) -> str:
     return json.dumps([sequence, dict(config)], sort_keys=True)
 
 
-_WARMED: set[str] = set()  # sequences this process has timed a configuration on
+_WARMED: set[tuple[str, str]] = set()  # (dataset, sequence) this process has timed on
 
 
 def _timed_scores(
-    method: Method, configs: list[dict[str, Any]], sequence: Any, protocol: str, alone: bool
+    method: Method,
+    configs: list[dict[str, Any]],
+    dataset: str,
+    sequence: Any,
+    protocol: str,
+    alone: bool,
 ) -> tuple[list[DetectionCounts], float, dict[int, str]]:
     """Score a batch through the shared-work tree; its cost per configuration.
 
@@ -266,9 +278,9 @@ def _timed_scores(
     if alone and isinstance(sequence, CachedSequence):
         for _ in sequence.frames():
             continue
-    if alone and sequence.name not in _WARMED:
+    if alone and (dataset, sequence.name) not in _WARMED:
         evaluate_shared(method, configs, sequence, protocol=protocol, failures={})
-        _WARMED.add(sequence.name)
+        _WARMED.add((dataset, sequence.name))
     start = time.perf_counter()
     failures: dict[int, str] = {}
     counts = evaluate_shared(method, configs, sequence, protocol=protocol, failures=failures)
@@ -302,7 +314,7 @@ def _evaluate_job(
     # a pool worker scores many jobs on the same sequences: open each once and replay
     # its frames (a pool lives for one tune; Dask workers outlive it, and do not)
     sequence = sequence_for(dataset, sequence_name, reuse=reuse)
-    counts, cost, failures = _timed_scores(method, configs, sequence, protocol, alone)
+    counts, cost, failures = _timed_scores(method, configs, dataset, sequence, protocol, alone)
     return [(c.tp, c.fp, c.fn) for c in counts], cost, failures
 
 
@@ -373,7 +385,7 @@ class _Evaluator:
             cached = self.frames.wrap(sequence, (dataset, name))
             for batch in batches:
                 scores, cost, failures = _timed_scores(
-                    self.method, batch, cached, self.protocol, self.alone
+                    self.method, batch, dataset, cached, self.protocol, self.alone
                 )
                 _warn_failed(name, batch, failures)
                 self._log(name, batch, [(c.tp, c.fp, c.fn) for c in scores], cost)

@@ -447,6 +447,17 @@ def test_a_rerun_that_would_score_differently_is_refused(tmp_path, method, extra
     assert (tmp_path / "samples.csv").read_text() == before  # nothing computed is lost
 
 
+def test_two_sequences_of_one_name_from_two_datasets_are_refused(tmp_path):
+    # their samples would share keys (sequence and configuration): one's scores would
+    # be reported as the other's
+    other = SQUARES.replace("frames=15", "frames=9")  # also named squares-0
+    with pytest.raises(UsageError, match="two datasets give a sequence named 'squares-0'"):
+        tune_module.tune_method(
+            load_method("fd"), [SQUARES, other], strategy="random", budget="2", out=tmp_path
+        )
+    assert len(pd.read_csv(tmp_path / "samples.csv")) == 2  # the first one's are kept
+
+
 def test_a_rerun_that_scores_the_same_reuses_the_samples(tmp_path, monkeypatch):
     # another strategy, seed, budget or objectives, or another base value of a knob
     # that every sample sets: the same scores, reused
@@ -817,6 +828,17 @@ def test_the_seconds_objective_times_each_configuration_alone_and_warm(tmp_path,
     )
     assert [size for size, _ in calls] == [6]
     assert pd.read_csv(tmp_path / "shared" / "samples.csv")["seconds"].nunique() == 1
+    for frames in (12, 10):  # another sequence of the same name is warmed up too
+        calls.clear()
+        tune_module.tune_method(
+            method,
+            [SQUARES.replace("frames=15", f"frames={frames}")],
+            strategy="grid",
+            budget="2",
+            out=tmp_path / f"frames{frames}",
+            objectives=["precision", "recall", "seconds"],
+        )
+        assert [size for size, _ in calls] == [1] * 3
 
 
 def _dominance_by_definition(points):
