@@ -625,7 +625,23 @@ def _explore(
     raise UsageError(f"unknown strategy {strategy!r}: grid, random or sherlock")
 
 
-def _plot(path: Path, values: np.ndarray, front: np.ndarray, labels: Sequence[str]) -> None:
+def _draw_front(axis: Any, front: np.ndarray, directions: Sequence[str], label: str) -> None:
+    """The front's points joined as the boundary of what they dominate: a staircase
+    (for precision and recall, the step curve whose area is the AP), not straight
+    segments, which would pass through trade-offs that no configuration reaches."""
+    order = np.argsort(front[:, 0], kind="stable")
+    where = "pre" if directions[0] == "max" else "post"
+    axis.step(front[order, 0], front[order, 1], where=where, c="tab:red", label=label)
+    axis.scatter(front[:, 0], front[:, 1], s=28, c="tab:red", zorder=3)
+
+
+def _plot(
+    path: Path,
+    values: np.ndarray,
+    front: np.ndarray,
+    labels: Sequence[str],
+    directions: Sequence[str],
+) -> None:
     import matplotlib
 
     matplotlib.use("Agg")
@@ -647,8 +663,7 @@ def _plot(path: Path, values: np.ndarray, front: np.ndarray, labels: Sequence[st
         )
     else:
         axis.scatter(values[:, 0], values[:, 1], s=10, c="0.6", label="samples")
-        order = np.argsort(front[:, 0])
-        axis.plot(front[order, 0], front[order, 1], "o-", c="tab:red", label="Pareto front")
+        _draw_front(axis, front, directions, "Pareto front")
     axis.set_xlabel(labels[0])
     axis.set_ylabel(labels[1])
     axis.legend()
@@ -783,7 +798,7 @@ def tune_method(
                     [r for r, k in zip(rows, mask, strict=True) if k],
                 )
                 if len(objectives) in (2, 3):
-                    _plot(out / f"pareto-{name}.png", values, front, objectives)
+                    _plot(out / f"pareto-{name}.png", values, front, objectives, directions)
                 if transferred:
                     entry["transfer"] = _transfer_to(
                         evaluator,
@@ -798,7 +813,13 @@ def tune_method(
                 summary["sequences"][name] = entry
                 if transferred and len(objectives) == 2:
                     _plot_transfer(
-                        out / f"transfer-{name}.png", values, front, transfer_rows, name, objectives
+                        out / f"transfer-{name}.png",
+                        values,
+                        front,
+                        transfer_rows,
+                        name,
+                        objectives,
+                        directions,
                     )
     finally:
         evaluator.close()
@@ -868,6 +889,7 @@ def _plot_transfer(
     transfer_rows: list[dict[str, Any]],
     target: str,
     labels: Sequence[str],
+    directions: Sequence[str],
 ) -> None:
     import matplotlib
 
@@ -876,8 +898,7 @@ def _plot_transfer(
 
     figure, axis = plt.subplots(figsize=(5, 4.5))
     axis.scatter(values[:, 0], values[:, 1], s=10, c="0.7", label="samples")
-    order = np.argsort(front[:, 0])
-    axis.plot(front[order, 0], front[order, 1], "o-", c="tab:red", label="own front")
+    _draw_front(axis, front, directions, "own front")
     sources = sorted({r["source"] for r in transfer_rows if r["target"] == target})
     for number, source in enumerate(sources):
         colour = f"C{number % 10}"
@@ -1041,6 +1062,6 @@ def tune_table(
         bound = values.max(axis=0) * np.where(np.array(directions) == "min", 1.1, 0.0)
         summary["hypervolume"] = hypervolume_2d(found[front_mask], directions, bound)
     if len(objectives) in (2, 3):
-        _plot(out / "pareto.png", found, found[front_mask], objectives)
+        _plot(out / "pareto.png", found, found[front_mask], objectives, directions)
     (out / "summary.json").write_text(json.dumps(summary, indent=2), encoding="utf-8")
     return summary

@@ -841,6 +841,27 @@ def test_the_seconds_objective_times_each_configuration_alone_and_warm(tmp_path,
         assert [size for size, _ in calls] == [1] * 3
 
 
+@pytest.mark.parametrize(
+    ("directions", "corner"),
+    [(["max", "max"], (0.4, 0.4)), (["min", "min"], (0.9, 0.9))],
+)
+def test_the_plotted_front_is_the_boundary_of_what_it_dominates(directions, corner):
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    figure, axis = plt.subplots()
+    front = np.array([[0.9, 0.4], [0.4, 0.9]])  # unsorted on purpose
+    tune_module._draw_front(axis, front, directions, "front")
+    path = axis.lines[0].get_path()  # the staircase as drawn, its steps spelled out
+    plt.close(figure)
+    vertices = [tuple(v) for v in path.vertices]
+    # between two points, the corner of the region they dominate: maximised, down
+    # from the first then across (the step curve of AP); minimised, across then down
+    assert vertices == [(0.4, 0.9), corner, (0.9, 0.4)]
+
+
 def _dominance_by_definition(points):
     keep = np.ones(len(points), bool)
     for i, point in enumerate(points):
