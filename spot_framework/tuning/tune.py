@@ -792,6 +792,15 @@ def tune_method(
                 known = references.get(name, references.get(None))
                 if known is not None:
                     entry["adrs"] = adrs(known, front, directions)
+                elif references:
+                    import warnings
+
+                    listed = ", ".join(repr(str(k)) for k in references)
+                    warnings.warn(
+                        f"--reference {reference}: no front for sequence {name!r} (it has "
+                        f"fronts for {listed}); no ADRS for it",
+                        stacklevel=2,
+                    )
                 _write_rows(
                     out / f"pareto-{name}.csv",
                     columns,

@@ -636,6 +636,18 @@ def test_reference_front_gives_adrs(tmp_path):
     expected = min(max(1 - p, 1 - r) for p, r in front)  # the relative shortfall from (1, 1)
     assert ideal["sequences"][name]["adrs"] == pytest.approx(expected)
     assert ideal["sequences"][name]["adrs"] > 0
+    elsewhere = pd.DataFrame({"sequence": ["other-7"], "precision": [1.0], "recall": [1.0]})
+    elsewhere.to_csv(tmp_path / "elsewhere.csv", index=False)
+    with pytest.warns(UserWarning, match=f"no front for sequence '{name}'.*'other-7'"):
+        none = tune_module.tune_method(
+            method,
+            [SQUARES],
+            strategy="grid",
+            budget=None,
+            out=tmp_path / "a",
+            reference=tmp_path / "elsewhere.csv",
+        )
+    assert "adrs" not in none["sequences"][name]
 
 
 @pytest.mark.parametrize(
