@@ -821,6 +821,7 @@ def tune(
         click.echo(json.dumps(summary, indent=2))
         return
     _print_tune_summary(summary)
+    _print_fronts(summary, out)
     click.echo(f"wrote samples.csv, pareto*.csv and summary.json to {out}", err=True)
 
 
@@ -893,6 +894,42 @@ def _print_tune_summary(summary: dict[str, Any]) -> None:
             )
         table.add_row(*row)
     _console().print(table)
+
+
+FRONT_ROWS = 12
+"""Configurations of a front printed by ``tune``; the rest are in its ``pareto*.csv``."""
+
+
+def _print_fronts(summary: dict[str, Any], out: Path) -> None:
+    """Each front found: its configurations (knob values) and their objectives, in the
+    order of the first objective, best first (what a user picks a setting from)."""
+    import csv
+
+    from rich.table import Table
+
+    knobs, objectives = summary.get("knobs", []), summary["objectives"]
+    first, direction = next(iter(objectives.items()))
+    files = (
+        {name: out / f"pareto-{name}.csv" for name in summary["sequences"]}
+        if "sequences" in summary
+        else {"table": out / "pareto.csv"}
+    )
+    for name, path in files.items():
+        if not path.is_file():
+            continue
+        with open(path, newline="", encoding="utf-8") as handle:
+            rows = list(csv.DictReader(handle))
+        rows.sort(key=lambda row: float(row[first]), reverse=direction == "max")
+        title = f"Pareto front of {name}: {len(rows)} configuration" + "s" * (len(rows) != 1)
+        table = Table(title=title, title_justify="left")
+        for column in [*knobs, *objectives]:
+            table.add_column(column, justify="right")
+        for row in rows[:FRONT_ROWS]:
+            shown = [row.get(k, "") for k in knobs]
+            table.add_row(*shown, *(f"{float(row[o]):.4g}" for o in objectives))
+        if len(rows) > FRONT_ROWS:
+            table.caption = f"{len(rows) - FRONT_ROWS} more in {path}"
+        _console().print(table)
 
 
 def main(argv: Sequence[str] | None = None) -> None:

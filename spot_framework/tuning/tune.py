@@ -724,6 +724,7 @@ def tune_method(
         "budget": chosen,
         "seed": seed,
         "objectives": dict(zip(objectives, directions, strict=True)),
+        "knobs": keys,
         "sequences": {},
     }
     if strategy == "sherlock":
@@ -784,6 +785,7 @@ def tune_method(
                     "pareto_points": int(mask.sum()),
                     "ap": average_precision(pr[pareto_mask(pr, ["max", "max"])]),
                     "best_f1": max(float(r["f1"]) for r in rows),
+                    "best_f1_configuration": _best_f1_configuration(rows, keys),
                 }
                 if len(objectives) == 2:
                     entry["hypervolume"] = hypervolume_2d(
@@ -842,6 +844,26 @@ def tune_method(
     summary["map"] = float(np.mean(aps)) if aps else math.nan
     (out / "summary.json").write_text(json.dumps(summary, indent=2), encoding="utf-8")
     return summary
+
+
+def _best_f1_configuration(
+    rows: Sequence[Mapping[str, Any]], keys: Sequence[str]
+) -> dict[str, Any]:
+    """The knob values of the sample with the highest F1 (the first of any tie)."""
+    best = max(rows, key=lambda row: float(row["f1"]))
+    return {key: _number(best[key]) for key in keys}
+
+
+def _number(text: Any) -> Any:
+    """A knob value as read back from ``samples.csv``: an int or float where it is one."""
+    if not isinstance(text, str):
+        return text
+    for kind in (int, float):
+        try:
+            return kind(text)
+        except ValueError:
+            continue
+    return text
 
 
 def _write_rows(path: Path, columns: Sequence[str], rows: Sequence[Mapping[str, Any]]) -> None:
@@ -1057,6 +1079,7 @@ def tune_table(
         "space": size,
         "budget": chosen,
         "objectives": dict(zip(objectives, directions, strict=True)),
+        "knobs": knob_columns,
         "samples": len(run.indices),
         "pareto_points": int(front_mask.sum()),
         "reference_points": len(reference),

@@ -7,6 +7,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pandas as pd
 import pytest
 
 from spot_framework.cli import main
@@ -266,3 +267,24 @@ def test_every_public_name_of_the_package_resolves():
         assert getattr(spot_framework, name) is not None, name
     assert set(spot_framework.__all__) <= set(dir(spot_framework))
     assert spot_framework.Pipeline.__module__ == "spot_framework.pipeline"
+
+
+def test_tune_prints_each_front_and_names_the_best_f1_configuration(capsys, tmp_path, monkeypatch):
+    from spot_framework import cli
+
+    monkeypatch.setattr(cli, "FRONT_ROWS", 2)
+    dataset = "synthetic-squares:frames=8,size=48,squares=2,contrast=30"
+    out = tmp_path / "t"
+    code, printed, _ = run_cli(capsys, "tune", "--method", "fd", "-d", dataset, "--out", str(out))
+    assert code == 0
+    summary = json.loads((out / "summary.json").read_text())
+    (name,) = summary["sequences"]
+    front = pd.read_csv(out / f"pareto-{name}.csv")
+    assert f"Pareto front of {name}: {len(front)} configuration" in printed
+    assert "background.threshold" in printed and "precision" in printed
+    assert len(front) > 2 and f"{len(front) - 2} more in" in printed  # the rest: a caption
+    best = summary["sequences"][name]["best_f1_configuration"]
+    samples = pd.read_csv(out / "samples.csv")
+    chosen = samples[(samples[list(best)] == pd.Series(best)).all(axis=1)]
+    assert chosen["f1"].iloc[0] == pytest.approx(samples["f1"].max())
+    assert summary["knobs"] == list(best)
