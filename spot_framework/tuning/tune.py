@@ -72,6 +72,20 @@ def parse_budget(text: str | None, size: int) -> int:
     return min(value, size)
 
 
+def _warn_partial_grid(strategy: str, chosen: int, size: int) -> None:
+    """A grid cut short is the first configurations in the grid's order (the first
+    values of the first knobs only), not a sample of the space: say so."""
+    if strategy == "grid" and chosen < size:
+        import warnings
+
+        warnings.warn(
+            f"--strategy grid with a budget of {chosen} of {size} tries the first {chosen} "
+            "configurations in grid order, not a sample of the whole space (use --strategy "
+            "random or sherlock for that)",
+            stacklevel=3,
+        )
+
+
 class SampleLog:
     """``samples.csv``, appended row by row; rows already there are reused."""
 
@@ -713,6 +727,7 @@ def tune_method(
     features = _features(configs, keys)
     size = len(configs)
     chosen = parse_budget(budget, size)
+    _warn_partial_grid(strategy, chosen, size)
     columns = ["key", "sequence", *keys, "precision", "recall", "f1", "tp", "fp", "fn", "seconds"]
     log = SampleLog(out / "samples.csv", columns)
     manifest = Manifest(out, method, protocol, "seconds" in objectives, len(log.rows))
@@ -1050,6 +1065,7 @@ def tune_table(
     features = np.log(raw) if np.all(raw > 0) else raw
     size = len(frame)
     chosen = parse_budget(budget, size)
+    _warn_partial_grid(strategy, chosen, size)
     out.mkdir(parents=True, exist_ok=True)
     start = time.perf_counter()
     if strategy == "grid":

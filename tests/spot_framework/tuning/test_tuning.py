@@ -40,6 +40,9 @@ from spot_framework.tuning.pareto import (
 
 TABLE = Path(__file__).parents[3] / "benchmarks" / "data" / "slambench_orbslam2.csv"
 SQUARES = "synthetic-squares:frames=15,size=64,squares=2,contrast=30"
+PARTIAL_GRID = "ignore:--strategy grid with a budget"
+# the tests cut grids short to stay small; the warning that says so is tested below
+pytestmark = pytest.mark.filterwarnings(PARTIAL_GRID)
 
 
 def test_grid_scores_equal_one_by_one_runs():
@@ -244,6 +247,7 @@ def test_a_batch_submitted_to_a_pool_already_broken_runs_on_a_fresh_one(
     pool = {"executor": "process", "jobs": 2}
     with warnings.catch_warnings():
         warnings.simplefilter("error")  # nothing is reported dead: nothing died
+        warnings.filterwarnings("ignore", message="--strategy grid with a budget")
         tune_module.tune_method(
             method, [SQUARES], strategy="grid", budget="8", out=tmp_path / "pool", seed=3, **pool
         )
@@ -456,6 +460,23 @@ def test_two_sequences_of_one_name_from_two_datasets_are_refused(tmp_path):
             load_method("fd"), [SQUARES, other], strategy="random", budget="2", out=tmp_path
         )
     assert len(pd.read_csv(tmp_path / "samples.csv")) == 2  # the first one's are kept
+
+
+def test_a_grid_cut_short_says_it_is_not_a_sample_of_the_space(tmp_path):
+    with pytest.warns(UserWarning, match="tries the first 3 configurations in grid order"):
+        tune_module.tune_method(
+            load_method("fd"), [SQUARES], strategy="grid", budget="3", out=tmp_path / "a"
+        )
+    table = {"knobs": "knob_*", "minimise": ["time", "error"], "maximise": []}
+    with pytest.warns(UserWarning, match="a budget of 12 of 1224"):
+        tune_module.tune_table(TABLE, strategy="grid", budget="1%", out=tmp_path / "b", **table)
+    with warnings.catch_warnings(record=True) as caught:  # the whole grid, or a sample
+        warnings.simplefilter("always")
+        tune_module.tune_table(TABLE, strategy="random", budget="1%", out=tmp_path / "c", **table)
+        tune_module.tune_method(
+            load_method("fd"), [SQUARES], strategy="grid", budget=None, out=tmp_path / "d"
+        )
+    assert not [w for w in caught if "grid order" in str(w.message)]
 
 
 def test_a_rerun_that_scores_the_same_reuses_the_samples(tmp_path, monkeypatch):
