@@ -32,12 +32,30 @@ def load_run(out: Path) -> dict[str, Any]:
 
 def merge_runs(documents: list[dict[str, Any]]) -> list[dict[str, Any]]:
     """Cells of several runs; a later run's cell replaces an earlier identical one."""
-    cells: dict[tuple[str, str, str, str], dict[str, Any]] = {}
+    cells: dict[tuple[Any, ...], dict[str, Any]] = {}
     for document in documents:
         for row in document.get("cells", []):
-            key = (row["method"], row["dataset"], row["sequence"], row.get("protocol", "final"))
+            key = (row["method"], row["dataset"], row["sequence"], scoring_label(row))
             cells[key] = row
     return list(cells.values())
+
+
+def scoring_label(row: dict[str, Any]) -> str:
+    """How a cell (or aggregate) was scored: its protocol, with the size limit of the
+    protocols that have one (``final, max size 35``)."""
+    protocol = str(row.get("protocol", "final"))
+    size = row.get("max_size")
+    if protocol in ("problem2", "final") and size is not None:
+        return f"{protocol}, max size {float(size):g}"
+    return protocol
+
+
+def _apart_by_scoring(rows: list[dict[str, Any]], labels: set[str]) -> list[dict[str, Any]]:
+    """With runs scored in more than one way, each row's dataset names its scoring, so
+    that tables, ranks and plots compare only like with like."""
+    if len(labels) < 2:
+        return rows
+    return [row | {"dataset": f"{row['dataset']} [{scoring_label(row)}]"} for row in rows]
 
 
 def _fmt(value: Any, digits: int = 3) -> str:
@@ -55,7 +73,8 @@ def _markdown_table(headers: list[str], rows: list[list[str]]) -> str:
 
 
 def rank(aggregates: list[dict[str, Any]]) -> dict[str, dict[str, int]]:
-    """Rank of each method per dataset by F1 (1 = best) and overall by mean rank."""
+    """Rank of each method per dataset by F1 (1 = best) and overall by mean rank
+    (methods with equal mean ranks share the place)."""
     by_dataset: dict[str, list[dict[str, Any]]] = {}
     for row in aggregates:
         by_dataset.setdefault(row["dataset"], []).append(row)
@@ -65,8 +84,8 @@ def rank(aggregates: list[dict[str, Any]]) -> dict[str, dict[str, int]]:
         for position, row in enumerate(ordered, start=1):
             ranks.setdefault(row["method"], {})[dataset] = position
     means = {m: sum(r.values()) / len(r) for m, r in ranks.items()}
-    for position, method in enumerate(sorted(means, key=lambda m: means[m]), start=1):
-        ranks[method]["overall"] = position
+    for method, mean in means.items():  # equal mean ranks share a place (1, 1, 3)
+        ranks[method]["overall"] = 1 + sum(other < mean for other in means.values())
     return ranks
 
 
@@ -196,15 +215,23 @@ def write_report(
 ) -> Path:
     """Write ``out/report.md`` and its plots; returns the report's path."""
     out.mkdir(parents=True, exist_ok=True)
-    protocols = sorted({c.get("protocol", "final") for c in cells})
+    labels = {scoring_label(c) for c in cells}
+    cells = _apart_by_scoring(cells, labels)
+    aggregates = _apart_by_scoring(aggregates, labels)
     lines = [f"# {title}", ""]
     if sources:
         lines += ["Merged from: " + ", ".join(f"`{s}`" for s in sources), ""]
     lines += [
-        f"Detection protocol: {', '.join(protocols)} (see docs/evaluation.md). "
+        f"Detection protocol: {'; '.join(sorted(labels))} (see docs/evaluation.md). "
         "MOTA, IDF1 and HOTA: motmetrics and our HOTA, IoU matching as configured.",
         "",
     ]
+    if len(labels) > 1:
+        lines += [
+            "The runs were scored in more than one way: each dataset's name says how, "
+            "and methods are ranked only against methods scored the same way.",
+            "",
+        ]
     ranks = rank([a for a in aggregates if a["status"] == "ok" or a["frames"]])
     datasets = sorted({a["dataset"] for a in aggregates})
     lines += ["## Methods by dataset", ""]

@@ -628,13 +628,15 @@ def killed_dask_worker(error: BaseException) -> bool:
 
 
 def aggregate(rows: Iterable[dict[str, Any]]) -> list[dict[str, Any]]:
-    """Per (method, dataset): pooled counts and their P/R/F1, means of the per-sequence
-    P/R/F1 and tracking metrics, fps over all frames."""
-    groups: dict[tuple[str, str], list[dict[str, Any]]] = {}
+    """Per (method, dataset, protocol, max size): pooled counts and their P/R/F1, means
+    of the per-sequence P/R/F1 and tracking metrics, fps over all frames."""
+    # cells scored another way (a merged report's runs) are never pooled together
+    groups: dict[tuple[Any, ...], list[dict[str, Any]]] = {}
     for row in rows:
-        groups.setdefault((row["method"], row["dataset"]), []).append(row)
+        scoring = (row.get("protocol", "final"), row.get("max_size"))
+        groups.setdefault((row["method"], row["dataset"], *scoring), []).append(row)
     result = []
-    for (method, dataset), members in groups.items():
+    for (method, dataset, *_), members in groups.items():
         ok = [m for m in members if m["status"] == "ok"]
         tp, fp, fn = (sum(m[k] for m in ok) for k in ("tp", "fp", "fn"))
         p = tp / (tp + fp) if tp + fp else 0.0
@@ -665,6 +667,7 @@ def aggregate(rows: Iterable[dict[str, Any]]) -> list[dict[str, Any]]:
                 "fps": frames / busy if busy else 0.0,
                 "status": "ok" if len(ok) == len(members) else f"{len(members) - len(ok)} failed",
                 "protocol": members[0].get("protocol", "final"),
+                "max_size": members[0].get("max_size"),
             }
         )
     return result

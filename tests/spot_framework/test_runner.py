@@ -17,7 +17,7 @@ from typing import ClassVar
 import numpy as np
 import pytest
 
-from spot_framework import hookimpl, runner
+from spot_framework import hookimpl, report, runner
 from spot_framework.cli import main
 from spot_framework.methods import load_method
 from spot_framework.registry import build_catalogue, use_catalogue
@@ -192,7 +192,7 @@ CRASHING_PLUGIN = """
 import os, signal
 from typing import ClassVar
 import numpy as np
-from spot_framework import hookimpl, runner
+from spot_framework import hookimpl, report, runner
 from spot_framework.stages import EmptyConfig
 from spot_framework.types import Foreground
 
@@ -615,6 +615,33 @@ def test_report_merges_runs_without_recomputing(tmp_path, capsys):
     assert "fd:background.threshold=25" in text and "| fd |" in text
     assert "overall rank" in text and "protocol" in text.lower()
     assert {p: p.stat().st_mtime_ns for p in (a / "cells").glob("*.json")} == before
+
+
+def test_a_merged_report_keeps_runs_scored_differently_apart(tmp_path, capsys):
+    final, loose, merged = tmp_path / "final", tmp_path / "loose", tmp_path / "merged"
+    main(["run", "--methods", "fd,mog2", "--datasets", SQUARES, "--out", str(final)])
+    main(["run", "-m", "fd", "-d", SQUARES, "--protocol", "problem1", "--out", str(loose)])
+    capsys.readouterr()
+    main(["report", str(final), str(loose), "--out", str(merged)])
+    text = (merged / "report.md").read_text()
+    # before: fd's cells of both protocols pooled into one aggregate, ranked together
+    assert f"{SQUARES} [final]" in text and f"{SQUARES} [problem1]" in text
+    cells = report.merge_runs([report.load_run(final), report.load_run(loose)])
+    aggregates = runner.aggregate(cells)
+    assert len([a for a in aggregates if a["method"] == "fd"]) == 2
+    loose_fd = next(a for a in aggregates if a["protocol"] == "problem1")
+    loose_cell = json.loads((loose / "results.json").read_text())["cells"][0]
+    assert (loose_fd["tp"], loose_fd["fp"]) == (loose_cell["tp"], loose_cell["fp"])
+
+
+def test_methods_with_equal_mean_ranks_share_their_overall_place():
+    rows = [
+        {"method": "a", "dataset": "x", "f1": 0.9},
+        {"method": "b", "dataset": "y", "f1": 0.2},  # alone on its dataset: rank 1 too
+        {"method": "c", "dataset": "x", "f1": 0.5},
+    ]
+    ranks = report.rank(rows)
+    assert [ranks[m]["overall"] for m in "abc"] == [1, 1, 3]
 
 
 def test_a_viso_run_reports_the_published_figures_beside_ours(tmp_path, capsys):
