@@ -108,6 +108,13 @@ def preload_plotting() -> threading.Thread:
     return thread
 
 
+def _told_apart(dataset: str, sequence: str) -> str:
+    """A sequence's label where another column shows a sequence of the same name: with
+    its scoring (a merged report's bracket), or else its dataset."""
+    head, bracket, scoring = dataset.rpartition(" [")
+    return f"{sequence} [{scoring}" if bracket else f"{sequence} ({dataset})"
+
+
 def _plots(out: Path, cells: list[dict[str, Any]]) -> list[str]:
     import matplotlib
 
@@ -138,7 +145,12 @@ def _plots(out: Path, cells: list[dict[str, Any]]) -> list[str]:
         ]
         axis.bar([j + i * width for j in range(len(columns))], values, width, label=method)
     axis.set_xticks([j + 0.4 - width / 2 for j in range(len(columns))])
-    axis.set_xticklabels([s for _, s in columns], rotation=20, ha="right")
+    sequences = [s for _, s in columns]
+    axis.set_xticklabels(
+        [s if sequences.count(s) == 1 else _told_apart(d, s) for d, s in columns],
+        rotation=20,
+        ha="right",
+    )
     axis.set_ylabel("F1")
     axis.set_ylim(0, 1)
     axis.set_title("F1 per method and sequence")

@@ -634,6 +634,13 @@ def test_a_merged_report_keeps_runs_scored_differently_apart(tmp_path, capsys):
     assert (loose_fd["tp"], loose_fd["fp"]) == (loose_cell["tp"], loose_cell["fp"])
 
 
+def test_plot_labels_tell_apart_sequences_of_one_name():
+    assert report._told_apart("viso:/d [problem1]", "001") == "001 [problem1]"
+    assert report._told_apart("synthetic-viso:seed=2", "viso-000") == (
+        "viso-000 (synthetic-viso:seed=2)"
+    )
+
+
 def test_methods_with_equal_mean_ranks_share_their_overall_place():
     rows = [
         {"method": "a", "dataset": "x", "f1": 0.9},
