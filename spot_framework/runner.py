@@ -686,10 +686,12 @@ def write_results(out: Path, rows: list[dict[str, Any]], *, meta: dict[str, Any]
     path = out / "results.csv"
     temporary = path.with_name(".results.csv.tmp")
     with open(temporary, "w", newline="", encoding="utf-8") as handle:
-        writer = csv.DictWriter(handle, fieldnames=[*ROW_FIELDS, "error"], extrasaction="ignore")
+        # how each row was scored, so that the file says it without results.json
+        columns = [*ROW_FIELDS, "protocol", "max_size", "error"]
+        writer = csv.DictWriter(handle, fieldnames=columns, extrasaction="ignore")
         writer.writeheader()
         for row in [*rows, *aggregates]:
-            writer.writerow({k: _csv_value(row.get(k)) for k in [*ROW_FIELDS, "error"]})
+            writer.writerow({k: _csv_value(row.get(k)) for k in columns})
     temporary.replace(path)
 
 

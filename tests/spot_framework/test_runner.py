@@ -550,6 +550,7 @@ def test_outputs_of_a_run(tmp_path, capsys):
     assert document["aggregates"][0]["sequence"] == "(all)"
     header = (out / "results.csv").read_text().splitlines()[0]
     assert header.startswith("method,dataset,sequence,frames,precision,recall,f1")
+    assert header.endswith(",status,protocol,max_size,error")
     assert (out / "config" / "fd.toml").is_file()
     assert load_method(out / "config" / "fd.toml").digest() == load_method("fd").digest()
     report = (out / "report.md").read_text()
