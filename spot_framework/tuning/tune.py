@@ -93,6 +93,7 @@ class SampleLog:
         self.path = path
         self.columns = list(columns)
         self.rows: dict[str, dict[str, Any]] = {}
+        self.on_add: Callable[[], None] | None = None  # told of each new row, once written
         if path.is_file():
             with open(path, newline="", encoding="utf-8") as handle:
                 text = handle.read()
@@ -129,6 +130,8 @@ class SampleLog:
         with open(self.path, "a", newline="", encoding="utf-8") as handle:
             csv.DictWriter(handle, fieldnames=self.columns, extrasaction="ignore").writerow(row)
             handle.flush()
+        if self.on_add is not None:
+            self.on_add()
 
 
 OBJECTIVE_DIRECTIONS = {
@@ -174,6 +177,7 @@ class Manifest:
         self.path = out / "tune.json"
         self.out = out
         self.seen: set[str] = set()  # the sequences of this run
+        self.alone = alone
         stages = method.resolved_spec().model_dump(mode="json")["stages"]
         for knob in method.spec.space:  # every sample sets these itself
             kind, _, field_name = knob.partition(".")
@@ -219,8 +223,15 @@ class Manifest:
                 "its costs were timed in shared-work batches, and the seconds objective "
                 "needs each configuration timed alone"
             )
-        if alone and earlier.get("timing") == "alone":
-            self.data["timing"] = "alone"
+        # the folder's timing changes only when a sample timed another way is added
+        self.data["timing"] = earlier.get("timing", "shared") if rows else self.data["timing"]
+
+    def scored(self) -> None:
+        """A sample was added: one timed in a shared batch makes the folder's costs
+        shared-work costs."""
+        if not self.alone and self.data["timing"] == "alone":
+            self.data["timing"] = "shared"
+            self._write()
 
     def sequence(self, name: str, spec: str) -> None:
         """Before a sequence is scored: it must come from the same dataset spec."""
@@ -731,6 +742,7 @@ def tune_method(
     columns = ["key", "sequence", *keys, "precision", "recall", "f1", "tp", "fp", "fn", "seconds"]
     log = SampleLog(out / "samples.csv", columns)
     manifest = Manifest(out, method, protocol, "seconds" in objectives, len(log.rows))
+    log.on_add = manifest.scored
     batch = batch if batch is not None else jobs
     summary: dict[str, Any] = {
         "method": method.name,

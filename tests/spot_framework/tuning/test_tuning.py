@@ -506,7 +506,10 @@ def test_seconds_samples_may_be_reused_by_a_rerun_with_seconds(tmp_path):
     tune_module.tune_method(load_method("fd"), budget="2", objectives=timed, **arguments)
     tune_module.tune_method(load_method("fd"), budget="3", objectives=timed, **arguments)
     assert json.loads((tmp_path / "tune.json").read_text())["timing"] == "alone"
-    tune_module.tune_method(load_method("fd"), budget="3", **arguments)  # shared from now
+    tune_module.tune_method(load_method("fd"), budget="3", **arguments)  # nothing new
+    assert json.loads((tmp_path / "tune.json").read_text())["timing"] == "alone"
+    tune_module.tune_method(load_method("fd"), budget="5", **arguments)  # 2 timed shared
+    assert json.loads((tmp_path / "tune.json").read_text())["timing"] == "shared"
     with pytest.raises(UsageError, match="timed in shared-work batches"):
         tune_module.tune_method(load_method("fd"), budget="3", objectives=timed, **arguments)
 
