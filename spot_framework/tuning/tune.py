@@ -163,8 +163,9 @@ def parse_objectives(text: str | Sequence[str]) -> list[str]:
 
 class Manifest:
     """``tune.json``: what the scores in a folder's ``samples.csv`` depend on besides
-    the configuration: the method's stages and their fixed settings, the protocol, the
-    dataset spec each sequence came from, and how the costs were timed.
+    the configuration: the package version, the method's stages and their fixed
+    settings, the protocol, the dataset spec each sequence came from, and how the costs
+    were timed.
 
     A rerun in the same folder reuses the scores only when these agree. When one does
     not, it is refused with a usage error that says what differs (before, a tune on
@@ -182,7 +183,10 @@ class Manifest:
         for knob in method.spec.space:  # every sample sets these itself
             kind, _, field_name = knob.partition(".")
             stages.get(kind, {}).get("config", {}).pop(field_name, None)
+        from spot_framework import __version__
+
         self.data: dict[str, Any] = {
+            "version": __version__,
             "method": method.name,
             "stages": stages,
             "protocol": protocol,
@@ -213,6 +217,10 @@ class Manifest:
                 "--out (its samples.csv is kept as it is)"
             )
 
+        if earlier.get("version", self.data["version"]) != self.data["version"]:
+            refuse(  # as a run's cells are recomputed by another version (their keys)
+                f"scored by spot-framework {earlier.get('version')}, this is {self.data['version']}"
+            )
         if earlier.get("stages") != self.data["stages"]:
             names = f"method {earlier.get('method')!r} there, {self.data['method']!r} here"
             refuse(f"{names}; {_first_difference(earlier.get('stages'), self.data['stages'])}")

@@ -479,6 +479,15 @@ def test_a_grid_cut_short_says_it_is_not_a_sample_of_the_space(tmp_path):
     assert not [w for w in caught if "grid order" in str(w.message)]
 
 
+def test_samples_of_another_version_are_not_reused(tmp_path):
+    arguments = {"datasets": [SQUARES], "strategy": "random", "budget": "2", "out": tmp_path}
+    tune_module.tune_method(load_method("fd"), **arguments)
+    manifest = json.loads((tmp_path / "tune.json").read_text())
+    (tmp_path / "tune.json").write_text(json.dumps(manifest | {"version": "0.0.1"}))
+    with pytest.raises(UsageError, match="scored by spot-framework 0.0.1, this is"):
+        tune_module.tune_method(load_method("fd"), **arguments)
+
+
 def test_a_rerun_that_scores_the_same_reuses_the_samples(tmp_path, monkeypatch):
     # another strategy, seed, budget or objectives, or another base value of a knob
     # that every sample sets: the same scores, reused
