@@ -644,43 +644,24 @@ def test_reference_front_gives_adrs(tmp_path):
     (name,) = first["sequences"]
     own = pd.read_csv(tmp_path / "a" / f"pareto-{name}.csv")
     own[["sequence", "precision", "recall"]].to_csv(tmp_path / "same.csv", index=False)
-    same = tune_module.tune_method(
-        method,
-        [SQUARES],
-        strategy="grid",
-        budget=None,
-        out=tmp_path / "a",
-        reference=tmp_path / "same.csv",
-    )
-    assert same["sequences"][name]["adrs"] == 0.0
-    better = pd.DataFrame(
-        {"precision": [1.0], "recall": [1.0]}
-    )  # an ideal point, no sequence column
-    better.to_csv(tmp_path / "ideal.csv", index=False)
-    ideal = tune_module.tune_method(
-        method,
-        [SQUARES],
-        strategy="grid",
-        budget=None,
-        out=tmp_path / "a",
-        reference=tmp_path / "ideal.csv",
+
+    def against(reference):  # the same samples, scored against another reference front
+        return tune_module.tune_method(
+            method, [SQUARES], strategy="grid", budget=None, out=tmp_path / "a",
+            reference=tmp_path / reference,
+        )["sequences"][name]  # fmt: skip
+
+    assert against("same.csv")["adrs"] == 0.0
+    pd.DataFrame({"precision": [1.0], "recall": [1.0]}).to_csv(  # ideal, no sequence column
+        tmp_path / "ideal.csv", index=False
     )
     front = own[["precision", "recall"]].to_numpy()
     expected = min(max(1 - p, 1 - r) for p, r in front)  # the relative shortfall from (1, 1)
-    assert ideal["sequences"][name]["adrs"] == pytest.approx(expected)
-    assert ideal["sequences"][name]["adrs"] > 0
+    assert against("ideal.csv")["adrs"] == pytest.approx(expected) and expected > 0
     elsewhere = pd.DataFrame({"sequence": ["other-7"], "precision": [1.0], "recall": [1.0]})
     elsewhere.to_csv(tmp_path / "elsewhere.csv", index=False)
     with pytest.warns(UserWarning, match=f"no front for sequence '{name}'.*'other-7'"):
-        none = tune_module.tune_method(
-            method,
-            [SQUARES],
-            strategy="grid",
-            budget=None,
-            out=tmp_path / "a",
-            reference=tmp_path / "elsewhere.csv",
-        )
-    assert "adrs" not in none["sequences"][name]
+        assert "adrs" not in against("elsewhere.csv")
 
 
 @pytest.mark.parametrize(
