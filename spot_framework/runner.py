@@ -103,6 +103,26 @@ class CellSpec:
         )
 
     @property
+    def record_path(self) -> Path:
+        return self._output("record", "mcap")
+
+    @property
+    def preview_path(self) -> Path:
+        return self._output("preview", "mp4")
+
+    def _output(self, kind: str, suffix: str) -> Path:
+        folder = Path(self.out) / kind / slug(self.label) / slug(self.dataset)
+        return folder / f"{slug(self.sequence)}.{suffix}"
+
+    @property
+    def outputs_present(self) -> bool:
+        """Whether the recording and preview asked of this cell exist (each is written
+        under its final name only when complete)."""
+        return (not self.record or self.record_path.is_file()) and (
+            not self.preview or self.preview_path.is_file()
+        )
+
+    @property
     def result_path(self) -> Path:
         return Path(self.out) / "cells" / f"{self.key}.json"
 
@@ -191,14 +211,11 @@ def _execute(cell: CellSpec, progress: Any) -> dict[str, Any]:
     base = Path(cell.out)
     recorder = preview = None
     if cell.record:
-        recorder = McapRecorder(
-            base / "record" / slug(cell.label) / slug(cell.dataset) / f"{slug(cell.sequence)}.mcap",
-            truth=sequence.ground_truth,
-        )
+        recorder = McapRecorder(cell.record_path, truth=sequence.ground_truth)
         observers.append(recorder)
     if cell.preview:
         preview = PreviewWriter(
-            base / "preview" / slug(cell.label) / slug(cell.dataset) / f"{slug(cell.sequence)}.mp4",
+            cell.preview_path,
             truth=sequence.ground_truth,
             fps=sequence.fps,
         )
@@ -344,7 +361,8 @@ def run_cells(
     finished = {} if force else load_finished(out)
     rows: dict[str, dict[str, Any]] = {}
     for cell in cells:
-        if cell.key in finished:
+        # a finished cell without the recording or preview asked now is run again
+        if cell.key in finished and cell.outputs_present:
             rows[cell.key] = finished[cell.key]
             if events.on_cell_done:
                 events.on_cell_done(cell, finished[cell.key], True)

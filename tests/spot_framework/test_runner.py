@@ -143,6 +143,20 @@ def test_rerun_skips_every_cell(tmp_path):
     assert forced == [False, False]
 
 
+def test_a_rerun_asking_for_a_recording_runs_the_cells_that_have_none(tmp_path):
+    first = runner.run_cells(plan(tmp_path))
+    seen: list[bool] = []
+    events = runner.RunEvents(on_cell_done=lambda cell, row, skipped: seen.append(skipped))
+    recorded = plan(tmp_path, record=True)
+    second = runner.run_cells(recorded, events=events)
+    assert seen == [False, False]  # before: both skipped, and no recording written
+    assert all(cell.record_path.is_file() for cell in recorded)
+    assert stable(first) == stable(second)
+    seen.clear()
+    runner.run_cells(plan(tmp_path, record=True), events=events)
+    assert seen == [True, True]  # recorded now: nothing to do
+
+
 def test_cell_key_depends_on_the_resolved_spec(tmp_path):
     a, b = plan(tmp_path)
     assert a.key != b.key
