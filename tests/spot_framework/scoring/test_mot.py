@@ -142,6 +142,22 @@ def test_directories_matched_by_name_and_combined(tmp_path):
     assert combined["mean_recall"] == pytest.approx(0.5)
 
 
+def test_unmatched_files_on_either_side_are_named(tmp_path):
+    gts, preds = tmp_path / "gt", tmp_path / "pred"
+    for name in ("a", "b"):
+        (gts / name / "gt").mkdir(parents=True)
+        (gts / name / "gt" / "gt.txt").write_text("1,1,0,0,4,4,1\n")
+    preds.mkdir()
+    (preds / "a.txt").write_text("1,7,0,0,4,4,1\n")
+    (preds / "c.txt").write_text("1,7,0,0,4,4,1\n")  # no sequence c: before, dropped silently
+    with pytest.warns(UserWarning) as caught:
+        report = evaluate(gts, preds)
+    messages = [str(w.message) for w in caught]
+    assert any("c.txt: no ground-truth sequence 'c'" in m for m in messages)
+    assert any(m.startswith("b: no prediction file") for m in messages)
+    assert sorted(report["sequences"]) == ["a", "b"]
+
+
 def test_predictions_outside_the_ground_truth_are_false_positives(tmp_path):
     (tmp_path / "gt.txt").write_text("1,1,0,0,4,4,1\n2,1,0,0,4,4,1\n")
     (tmp_path / "pred.txt").write_text("1,1,0,0,4,4,1\n5,1,0,0,4,4,1\n")
