@@ -115,9 +115,7 @@ def evaluate(
             f"{', '.join(unknown[:5])}; ground truth {', '.join(list(gts)[:5])}"
         )
     for name in unknown:  # e.g. a misspelt file name: say so rather than drop it
-        warnings.warn(
-            f"{preds[name]}: no ground-truth sequence {name!r}: not scored", stacklevel=2
-        )
+        warnings.warn(f"{preds[name]}: no ground-truth sequence {name!r}: not scored", stacklevel=2)
     sequences = {}
     for name, gt_path in gts.items():
         pred_path = preds.get(name)
