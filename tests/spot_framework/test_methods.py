@@ -149,3 +149,17 @@ def test_create_stage_validates():
         create_stage("denoiser", "generic.morphology", colour="red")
     with pytest.raises(UnknownNameError):
         create_stage("denoiser", "generic.nothing")
+
+
+def test_the_space_example_of_the_tuning_docs_is_what_it_says(tmp_path):
+    from pathlib import Path
+
+    text = (Path(__file__).parents[2] / "docs" / "tuning.md").read_text(encoding="utf-8")
+    section = text.split("## The design space of a method", 1)[1]
+    example = section.split("```toml\n", 1)[1].split("```", 1)[0]
+    base = GOOD.split("[space]")[0] + '[denoiser]\nuse = "generic.morphology"\n\n'
+    method = load_method(write(tmp_path, base + example))
+    grid = space_grid(method)
+    assert len(grid) == 12  # "here 4 x 3 = 12 configurations"
+    assert sorted({c["background.threshold"] for c in grid}) == [10, 20, 30, 40]
+    assert sorted({c["denoiser.kernel"] for c in grid}) == [3, 5, 7]
