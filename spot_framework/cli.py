@@ -664,6 +664,7 @@ def _fmt(value: Any) -> str:
 )
 @click.option("--seed", default=0, show_default=True, type=int)
 @_protocol_option
+@_max_size_option("default: each sequence's own (VISO 35, baboons 55)")
 @click.option(
     "--table",
     type=click.Path(path_type=Path),
@@ -742,6 +743,7 @@ def tune(
     out: Path | None,
     seed: int,
     protocol: str,
+    max_size: float | None,
     table: Path | None,
     knobs: str,
     minimise: str,
@@ -762,12 +764,13 @@ def tune(
     if (method_name is None) == (table is None):
         raise click.UsageError("give either --method or --table")
     if table is not None:
-        method_only = ("datasets", "objectives", "protocol", "reference", "transfer")
+        method_only = ("datasets", "objectives", "protocol", "max_size", "reference", "transfer")
         _refuse_given((*method_only, "jobs", "executor", "batch"), "with --method only")
     else:
         _refuse_given(("knobs", "minimise", "maximise"), "with --table only")
     if strategy != "sherlock":
         _refuse_given(("surrogate", "patience", "batch"), f"to --strategy sherlock, not {strategy}")
+    _check_size_limit(protocol)
     if table is None:
         from spot_framework._pool import start_workers_early
 
@@ -808,6 +811,7 @@ def tune(
             out=out,
             seed=seed,
             protocol=parse_protocol(protocol),
+            max_size=max_size,
             objectives=parse_objectives(objectives),
             reference=reference,
             transfer=transfer,

@@ -174,7 +174,14 @@ class Manifest:
     choose among the configurations, they do not change a configuration's scores.
     """
 
-    def __init__(self, out: Path, method: Method, protocol: str, alone: bool, rows: int) -> None:
+    def __init__(
+        self,
+        out: Path,
+        method: Method,
+        scoring: tuple[str, float | None],
+        alone: bool,
+        rows: int,
+    ) -> None:
         self.path = out / "tune.json"
         self.out = out
         self.seen: set[str] = set()  # the sequences of this run
@@ -189,7 +196,8 @@ class Manifest:
             "version": __version__,
             "method": method.name,
             "stages": stages,
-            "protocol": protocol,
+            "protocol": scoring[0],
+            "max_size": scoring[1],  # None: each sequence's own
             "timing": "alone" if alone else "shared",
             "sequences": {},
         }
@@ -226,6 +234,11 @@ class Manifest:
             refuse(f"{names}; {_first_difference(earlier.get('stages'), self.data['stages'])}")
         if earlier.get("protocol") != self.data["protocol"]:
             refuse(f"protocol {earlier.get('protocol')!r} there, {self.data['protocol']!r} here")
+        if earlier.get("max_size") != self.data["max_size"]:
+            refuse(
+                f"--max-size {earlier.get('max_size')} there, {self.data['max_size']} here "
+                "(None: each sequence's own)"
+            )
         if alone and rows and earlier.get("timing") != "alone":
             refuse(
                 "its costs were timed in shared-work batches, and the seconds objective "
@@ -294,7 +307,7 @@ def _timed_scores(
     configs: list[dict[str, Any]],
     dataset: str,
     sequence: Any,
-    protocol: str,
+    scoring: tuple[str, float | None],
     alone: bool,
 ) -> tuple[list[DetectionCounts], float, dict[int, str]]:
     """Score a batch through the shared-work tree; its cost per configuration.
@@ -304,19 +317,26 @@ def _timed_scores(
     configuration on a sequence is not charged for decoding or rendering it, and the
     first configuration a process times on a sequence is run once untimed before (it
     was charged with the process's one-off costs, 19 ms against 6 for a small
-    frame-differencing configuration).
+    frame-differencing configuration). ``scoring``: the protocol and the size limit
+    (None: the sequence's own).
     """
     from spot_framework.datasets.cache import CachedSequence
+
+    protocol, max_size = scoring
 
     if alone and isinstance(sequence, CachedSequence):
         for _ in sequence.frames():
             continue
     if alone and (dataset, sequence.name) not in _WARMED:
-        evaluate_shared(method, configs, sequence, protocol=protocol, failures={})
+        evaluate_shared(
+            method, configs, sequence, protocol=protocol, max_size=max_size, failures={}
+        )
         _WARMED.add((dataset, sequence.name))
     start = time.perf_counter()
     failures: dict[int, str] = {}
-    counts = evaluate_shared(method, configs, sequence, protocol=protocol, failures=failures)
+    counts = evaluate_shared(
+        method, configs, sequence, protocol=protocol, max_size=max_size, failures=failures
+    )
     return counts, (time.perf_counter() - start) / max(len(configs), 1), failures
 
 
@@ -325,7 +345,7 @@ def _evaluate_job(
     configs: list[dict[str, Any]],
     dataset: str,
     sequence_name: str,
-    protocol: str,
+    scoring: tuple[str, float | None],
     reuse: bool = False,
     alone: bool = False,
 ) -> tuple[list[tuple[int, int, int]], float, dict[int, str]]:
@@ -347,7 +367,7 @@ def _evaluate_job(
     # a pool worker scores many jobs on the same sequences: open each once and replay
     # its frames (a pool lives for one tune; Dask workers outlive it, and do not)
     sequence = sequence_for(dataset, sequence_name, reuse=reuse)
-    counts, cost, failures = _timed_scores(method, configs, dataset, sequence, protocol, alone)
+    counts, cost, failures = _timed_scores(method, configs, dataset, sequence, scoring, alone)
     return [(c.tp, c.fp, c.fn) for c in counts], cost, failures
 
 
@@ -373,7 +393,7 @@ class _Evaluator:
         method: Method,
         log: SampleLog,
         *,
-        protocol: str,
+        scoring: tuple[str, float | None],
         executor: str,
         jobs: int,
         progress: Callable[[int, int], None] | None,
@@ -387,7 +407,7 @@ class _Evaluator:
         self.alone = alone
         self.method = method
         self.log = log
-        self.protocol = protocol
+        self.scoring = scoring
         self.progress = progress
         self.total = total
         self.jobs = jobs
@@ -418,7 +438,7 @@ class _Evaluator:
             cached = self.frames.wrap(sequence, (dataset, name))
             for batch in batches:
                 scores, cost, failures = _timed_scores(
-                    self.method, batch, dataset, cached, self.protocol, self.alone
+                    self.method, batch, dataset, cached, self.scoring, self.alone
                 )
                 _warn_failed(name, batch, failures)
                 self._log(name, batch, [(c.tp, c.fp, c.fn) for c in scores], cost)
@@ -438,7 +458,7 @@ class _Evaluator:
             submitted: dict[futures.Future[Any], list[dict[str, Any]]] = {}
             unsent: list[list[dict[str, Any]]] = []
             for batch in window:
-                job = (self.toml, batch, dataset, name, self.protocol, self.reuse, self.alone)
+                job = (self.toml, batch, dataset, name, self.scoring, self.reuse, self.alone)
                 if not unsent:
                     try:
                         future = self.pool.submit(call_relaying_warnings, _evaluate_job, *job)
@@ -714,6 +734,7 @@ def tune_method(
     out: Path,
     seed: int = 0,
     protocol: str = "final",
+    max_size: float | None = None,
     objectives: Sequence[str] = ("precision", "recall"),
     reference: Path | None = None,
     transfer: Path | None = None,
@@ -749,7 +770,8 @@ def tune_method(
     _warn_partial_grid(strategy, chosen, size)
     columns = ["key", "sequence", *keys, "precision", "recall", "f1", "tp", "fp", "fn", "seconds"]
     log = SampleLog(out / "samples.csv", columns)
-    manifest = Manifest(out, method, protocol, "seconds" in objectives, len(log.rows))
+    scoring = (protocol, max_size)
+    manifest = Manifest(out, method, scoring, "seconds" in objectives, len(log.rows))
     log.on_add = manifest.scored
     batch = batch if batch is not None else jobs
     summary: dict[str, Any] = {
@@ -760,6 +782,8 @@ def tune_method(
         "seed": seed,
         "objectives": dict(zip(objectives, directions, strict=True)),
         "knobs": keys,
+        "protocol": protocol,
+        "max_size": max_size,
         "sequences": {},
     }
     if strategy == "sherlock":
@@ -769,7 +793,7 @@ def tune_method(
     evaluator = _Evaluator(
         method,
         log,
-        protocol=protocol,
+        scoring=scoring,
         executor=executor,
         jobs=jobs,
         progress=progress,

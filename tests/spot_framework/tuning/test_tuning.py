@@ -55,6 +55,29 @@ def test_grid_scores_equal_one_by_one_runs():
         assert (counts.tp, counts.fp, counts.fn) == (alone.tp, alone.fp, alone.fn), config
 
 
+def test_tune_scores_with_the_size_limit_it_is_given(tmp_path):
+    method = load_method("fd")
+    (sequence,) = open_dataset(SQUARES).sequences()
+    summaries = {}
+    for limit in (None, 3.0):
+        out = tmp_path / str(limit)
+        summaries[limit] = tune_module.tune_method(
+            method, [SQUARES], strategy="random", budget="4", out=out, max_size=limit
+        )
+        rows = pd.read_csv(out / "samples.csv")
+        for _, row in rows.iterrows():
+            config = {k: int(row[k]) for k in method.spec.space}
+            alone = run_cell(method.with_overrides(config), sequence, dataset="t", max_size=limit)
+            assert (row["tp"], row["fp"], row["fn"]) == (alone.tp, alone.fp, alone.fn)
+    # squares of 6 px: a 3 px limit turns their detections into false positives
+    assert summaries[3.0]["sequences"] != summaries[None]["sequences"]
+    assert summaries[3.0]["max_size"] == 3.0
+    with pytest.raises(UsageError, match="--max-size None there, 3.0 here"):
+        tune_module.tune_method(
+            method, [SQUARES], strategy="random", budget="4", out=tmp_path / "None", max_size=3.0
+        )
+
+
 # a background stage that fails on one frame when its threshold is above 20: by
 # raising (in process), or by killing its own process (a segfault, the OOM killer)
 FAILING_STAGE = """
