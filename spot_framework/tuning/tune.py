@@ -789,6 +789,7 @@ def tune_method(
     if strategy == "sherlock":
         summary["batch"] = batch  # the samples depend on it: what repeats this run
         summary["surrogate"] = surrogate or DEFAULT_SURROGATE  # so do the models
+    _write_summary(out, summary, complete=False)  # not an earlier run's, if this one stops
     transfer_rows: list[dict[str, Any]] = []
     evaluator = _Evaluator(
         method,
@@ -881,6 +882,7 @@ def tune_method(
                         keys,
                     )
                 summary["sequences"][name] = entry
+                _write_summary(out, summary, complete=False)  # kept if the tune stops
                 if transferred and len(objectives) == 2:
                     _plot_transfer(
                         out / f"transfer-{name}.png",
@@ -899,10 +901,20 @@ def tune_method(
             ["source", "target", *keys, *objectives, "distance"],
             transfer_rows,
         )
+    _write_summary(out, summary, complete=True)
+    return summary
+
+
+def _write_summary(out: Path, summary: dict[str, Any], *, complete: bool) -> None:
+    """``summary.json`` with the mAP of the sequences done so far; ``complete`` is
+    false until every sequence is (a tune stopped on its second sequence leaves the
+    first one's summary, not an earlier run's)."""
     aps = [s["ap"] for s in summary["sequences"].values()]
     summary["map"] = float(np.mean(aps)) if aps else math.nan
-    (out / "summary.json").write_text(json.dumps(summary, indent=2), encoding="utf-8")
-    return summary
+    summary["complete"] = complete
+    temporary = out / ".summary.json.tmp"
+    temporary.write_text(json.dumps(summary, indent=2), encoding="utf-8")
+    temporary.replace(out / "summary.json")
 
 
 def _best_f1_configuration(
@@ -1145,6 +1157,7 @@ def tune_table(
         "reference_points": len(reference),
         "adrs": adrs(reference, found[front_mask], directions),
         "explorer_seconds_per_sample": overhead,
+        "complete": True,  # a lookup: written once, at the end
     }
     if strategy in ("random", "sherlock"):
         summary["seed"] = seed

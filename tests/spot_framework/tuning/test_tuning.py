@@ -55,6 +55,27 @@ def test_grid_scores_equal_one_by_one_runs():
         assert (counts.tp, counts.fp, counts.fn) == (alone.tp, alone.fp, alone.fn), config
 
 
+def test_a_tune_stopped_on_its_second_sequence_leaves_the_first_ones_summary(tmp_path, monkeypatch):
+    real = tune_module.open_dataset
+
+    def stopping(spec):
+        if spec == SQUARES_B:
+            raise KeyboardInterrupt  # Ctrl-C while the second sequence starts
+        return real(spec)
+
+    arguments = {"strategy": "random", "budget": "2", "out": tmp_path}
+    tune_module.tune_method(load_method("fd"), [SQUARES_B], **arguments)  # an earlier run
+    monkeypatch.setattr(tune_module, "open_dataset", stopping)
+    with pytest.raises(KeyboardInterrupt):
+        tune_module.tune_method(load_method("fd"), [SQUARES, SQUARES_B], **arguments)
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    assert summary["complete"] is False
+    assert list(summary["sequences"]) == ["squares-0"]  # not the earlier run's squares-5
+    monkeypatch.undo()
+    done = tune_module.tune_method(load_method("fd"), [SQUARES, SQUARES_B], **arguments)
+    assert done["complete"] is True and len(done["sequences"]) == 2
+
+
 def test_tune_scores_with_the_size_limit_it_is_given(tmp_path):
     method = load_method("fd")
     (sequence,) = open_dataset(SQUARES).sequences()
