@@ -7,6 +7,7 @@ without a traceback, and exit with 2; other failures exit with 1.
 from __future__ import annotations
 
 import json
+import math
 import sys
 from collections.abc import Callable, Sequence
 from pathlib import Path
@@ -98,6 +99,9 @@ def _catalogue_document(verbose: bool) -> dict[str, Any]:
             "description": m.spec.description,
             "stages": {k: s.use for k, s in m.spec.stages.items()},
             "space": list(m.spec.space),
+            "configurations": math.prod(len(r.grid()) for r in m.spec.space.values())
+            if m.spec.space
+            else 0,
             "source": str(m.source) if m.source else None,
         }
         for m in sorted(catalogue.methods.values(), key=lambda m: m.name)
@@ -152,10 +156,16 @@ def list_command(verbose: bool, as_json: bool) -> None:
                     )
                 console.print(fields)
     table = Table(title="methods", title_justify="left", show_edge=False)
-    for column in ("name", "plugin", "description"):
+    for column in ("name", "plugin", "description", "tune space"):
         table.add_column(column)
     for item in document["methods"]:
-        table.add_row(item["name"], item["plugin"], item["description"])
+        space = (
+            f"{len(item['space'])} parameters, {item['configurations']:,} configurations"
+            + (": " + ", ".join(item["space"]) if verbose else "")
+            if item["space"]
+            else "-"
+        )
+        table.add_row(item["name"], item["plugin"], item["description"], space)
     console.print(table)
     table = Table(title="datasets", title_justify="left", show_edge=False)
     for column in ("kind", "plugin", "description"):

@@ -47,6 +47,17 @@ def test_list_prints_tables(capsys):
     assert "background stages" in out and "baseline.frame_difference" in out
 
 
+def test_list_gives_each_methods_tune_space(capsys):
+    from spot_framework.methods import load_method, space_grid
+
+    code, out, _ = run_cli(capsys, "list", "--json")
+    methods = {m["name"]: m for m in json.loads(out)["methods"]}
+    assert methods["spot"]["configurations"] == 14400  # the thesis's Table 3.1 space
+    assert methods["fd"]["configurations"] == len(space_grid(load_method("fd")))
+    code, out, _ = run_cli(capsys, "list")
+    assert "6 parameters, 14,400 configurations" in out
+
+
 def test_usage_errors_exit_2_without_traceback(capsys):
     code, _, err = run_cli(capsys, "list", "--nope")
     assert code == 2 and "No such option" in err
