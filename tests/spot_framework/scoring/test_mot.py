@@ -125,14 +125,22 @@ def test_perfect_predictions_score_one(tmp_path):
         assert row[key] == pytest.approx(1.0), key
 
 
-def test_directories_matched_by_name_and_combined(tmp_path):
+def layout(tmp_path, truth: str, predictions: dict[str, str]):
+    """A ground-truth folder of sequences a and b (MOTChallenge), and a folder of
+    prediction files by name."""
     gts, preds = tmp_path / "gt", tmp_path / "pred"
     for name in ("a", "b"):
         (gts / name / "gt").mkdir(parents=True)
-        (gts / name / "gt" / "gt.txt").write_text("1,1,0,0,4,4,1\n2,1,1,0,4,4,1\n")
+        (gts / name / "gt" / "gt.txt").write_text(truth)
     preds.mkdir()
-    (preds / "a.txt").write_text("1,7,0,0,4,4,1\n2,7,1,0,4,4,1\n")
-    (preds / "b.txt").write_text("")  # empty: everything missed
+    for name, text in predictions.items():
+        (preds / f"{name}.txt").write_text(text)
+    return gts, preds
+
+
+def test_directories_matched_by_name_and_combined(tmp_path):
+    truth, found = "1,1,0,0,4,4,1\n2,1,1,0,4,4,1\n", "1,7,0,0,4,4,1\n2,7,1,0,4,4,1\n"
+    gts, preds = layout(tmp_path, truth, {"a": found, "b": ""})  # b empty: all missed
     report = evaluate(gts, preds)
     assert report["sequences"]["a"]["tp"] == 2
     assert report["sequences"]["b"]["fn"] == 2 and report["sequences"]["b"]["tp"] == 0
@@ -143,13 +151,9 @@ def test_directories_matched_by_name_and_combined(tmp_path):
 
 
 def test_unmatched_files_on_either_side_are_named(tmp_path):
-    gts, preds = tmp_path / "gt", tmp_path / "pred"
-    for name in ("a", "b"):
-        (gts / name / "gt").mkdir(parents=True)
-        (gts / name / "gt" / "gt.txt").write_text("1,1,0,0,4,4,1\n")
-    preds.mkdir()
-    (preds / "a.txt").write_text("1,7,0,0,4,4,1\n")
-    (preds / "c.txt").write_text("1,7,0,0,4,4,1\n")  # no sequence c: before, dropped silently
+    box = "1,7,0,0,4,4,1\n"
+    # no prediction for b; one for c, which has no sequence (before: dropped silently)
+    gts, preds = layout(tmp_path, "1,1,0,0,4,4,1\n", {"a": box, "c": box})
     with pytest.warns(UserWarning) as caught:
         report = evaluate(gts, preds)
     messages = [str(w.message) for w in caught]
