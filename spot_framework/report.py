@@ -139,11 +139,18 @@ def _plots(out: Path, cells: list[dict[str, Any]]) -> list[str]:
                     for c in ok
                     if c["method"] == method and (c["dataset"], c["sequence"]) == col
                 ),
-                0.0,
+                None,
             )
             for col in columns
         ]
-        axis.bar([j + i * width for j in range(len(columns))], values, width, label=method)
+        where = [j + i * width for j in range(len(columns))]
+        shown = [math.nan if v is None else v for v in values]
+        axis.bar(where, shown, width, label=method)
+        for x, value in zip(where, values, strict=True):
+            if value is None:  # not run there: said so, not drawn as an F1 of 0
+                axis.text(x, 0.01, "n/a", ha="center", va="bottom", fontsize=7, rotation=90)
+    # every slot in view, also a last one with no bar (NaN bars do not widen the axis)
+    axis.set_xlim(-width, len(columns) - 1 + len(methods) * width)
     axis.set_xticks([j + 0.4 - width / 2 for j in range(len(columns))])
     sequences = [s for _, s in columns]
     axis.set_xticklabels(
