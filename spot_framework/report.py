@@ -50,12 +50,23 @@ def scoring_label(row: dict[str, Any]) -> str:
     return protocol
 
 
-def _apart_by_scoring(rows: list[dict[str, Any]], labels: set[str]) -> list[dict[str, Any]]:
-    """With runs scored in more than one way, each row's dataset names its scoring, so
-    that tables, ranks and plots compare only like with like."""
-    if len(labels) < 2:
-        return rows
-    return [row | {"dataset": f"{row['dataset']} [{scoring_label(row)}]"} for row in rows]
+def _mixed_datasets(cells: list[dict[str, Any]]) -> set[str]:
+    """The datasets whose cells were scored in more than one way (merged runs)."""
+    labels: dict[str, set[str]] = {}
+    for cell in cells:
+        labels.setdefault(cell["dataset"], set()).add(scoring_label(cell))
+    return {dataset for dataset, seen in labels.items() if len(seen) > 1}
+
+
+def _apart_by_scoring(rows: list[dict[str, Any]], mixed: set[str]) -> list[dict[str, Any]]:
+    """On a dataset scored in more than one way, each row's dataset names its scoring,
+    so that tables, ranks and plots compare only like with like."""
+    return [
+        row | {"dataset": f"{row['dataset']} [{scoring_label(row)}]"}
+        if row["dataset"] in mixed
+        else row
+        for row in rows
+    ]
 
 
 def _fmt(value: Any, digits: int = 3) -> str:
@@ -235,8 +246,9 @@ def write_report(
     """Write ``out/report.md`` and its plots; returns the report's path."""
     out.mkdir(parents=True, exist_ok=True)
     labels = {scoring_label(c) for c in cells}
-    cells = _apart_by_scoring(cells, labels)
-    aggregates = _apart_by_scoring(aggregates, labels)
+    mixed = _mixed_datasets(cells)
+    cells = _apart_by_scoring(cells, mixed)
+    aggregates = _apart_by_scoring(aggregates, mixed)
     lines = [f"# {title}", ""]
     if sources:
         lines += ["Merged from: " + ", ".join(f"`{s}`" for s in sources), ""]
@@ -245,10 +257,11 @@ def write_report(
         "MOTA, IDF1 and HOTA: motmetrics and our HOTA, IoU matching as configured.",
         "",
     ]
-    if len(labels) > 1:
+    if mixed:
         lines += [
-            "The runs were scored in more than one way: each dataset's name says how, "
-            "and methods are ranked only against methods scored the same way.",
+            f"{', '.join(sorted(mixed))}: scored in more than one way by the merged runs. "
+            "Each such column names its scoring, and methods are ranked only against "
+            "methods scored the same way.",
             "",
         ]
     ranks = rank([a for a in aggregates if a["status"] == "ok" or a["frames"]])

@@ -641,6 +641,9 @@ def test_a_merged_report_keeps_runs_scored_differently_apart(tmp_path, capsys):
     text = (merged / "report.md").read_text()
     # before: fd's cells of both protocols pooled into one aggregate, ranked together
     assert f"{SQUARES} [final]" in text and f"{SQUARES} [problem1]" in text
+    assert "scored in more than one way" in text
+    one_way = (final / "report.md").read_text()  # one run: its datasets keep their names
+    assert "[final]" not in one_way and "more than one way" not in one_way
     cells = report.merge_runs([report.load_run(final), report.load_run(loose)])
     aggregates = runner.aggregate(cells)
     assert len([a for a in aggregates if a["method"] == "fd"]) == 2
