@@ -162,7 +162,8 @@ def test_console_script_is_installed():
     assert result.stdout.startswith("spot-framework ")
 
 
-def test_run_scores_fd_on_squares(capsys):
+def test_run_scores_fd_on_squares(capsys, tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)  # its default --out is ./spot-results/<time>
     code, out, _ = run_cli(
         capsys, "run", "--methods", "fd", "--datasets", "synthetic-squares", "--json"
     )
@@ -170,6 +171,7 @@ def test_run_scores_fd_on_squares(capsys):
     (cell,) = json.loads(out)
     assert cell["method"] == "fd" and cell["status"] == "ok"
     assert cell["tp"] + cell["fn"] == 40 * 3  # 3 squares in each of 40 frames
+    assert len(list((tmp_path / "spot-results").glob("*/results.json"))) == 1
     assert cell["f1"] > 0.7
 
 
