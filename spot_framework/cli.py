@@ -933,17 +933,23 @@ def _print_fronts(summary: dict[str, Any], out: Path) -> None:
             continue
         with open(path, newline="", encoding="utf-8") as handle:
             rows = list(csv.DictReader(handle))
-        rows.sort(key=lambda row: float(row[first]), reverse=direction == "max")
+        rows.sort(key=lambda row: _number(row[first]), reverse=direction == "max")
         title = f"Pareto front of {name}: {len(rows)} configuration" + "s" * (len(rows) != 1)
         table = Table(title=title, title_justify="left")
         for column in [*knobs, *objectives]:
             table.add_column(column, justify="right")
         for row in rows[:FRONT_ROWS]:
             shown = [row.get(k, "") for k in knobs]
-            table.add_row(*shown, *(f"{float(row[o]):.4g}" for o in objectives))
+            table.add_row(*shown, *(f"{_number(row[o]):.4g}" for o in objectives))
         if len(rows) > FRONT_ROWS:
             table.caption = f"{len(rows) - FRONT_ROWS} more in {path}"
         _console().print(table)
+
+
+def _number(text: str) -> float:
+    """A CSV field as a number; an empty one (a configuration whose run died has no
+    cost) is NaN, not a ValueError."""
+    return float(text) if text.strip() else math.nan
 
 
 def main(argv: Sequence[str] | None = None) -> None:

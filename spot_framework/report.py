@@ -16,6 +16,7 @@ from pathlib import Path
 from typing import Any
 
 from spot_framework.errors import UsageError
+from spot_framework.runner import scoring_label
 
 
 def load_run(out: Path) -> dict[str, Any]:
@@ -38,16 +39,6 @@ def merge_runs(documents: list[dict[str, Any]]) -> list[dict[str, Any]]:
             key = (row["method"], row["dataset"], row["sequence"], scoring_label(row))
             cells[key] = row
     return list(cells.values())
-
-
-def scoring_label(row: dict[str, Any]) -> str:
-    """How a cell (or aggregate) was scored: its protocol, with the size limit of the
-    protocols that have one (``final, max size 35``)."""
-    protocol = str(row.get("protocol", "final"))
-    size = row.get("max_size")
-    if protocol in ("problem2", "final") and size is not None:
-        return f"{protocol}, max size {float(size):g}"
-    return protocol
 
 
 def _mixed_datasets(cells: list[dict[str, Any]]) -> set[str]:

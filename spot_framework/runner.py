@@ -645,16 +645,25 @@ def killed_dask_worker(error: BaseException) -> bool:
 # -- outputs ----------------------------------------------------------------------
 
 
+def scoring_label(row: dict[str, Any]) -> str:
+    """How a cell (or aggregate) was scored: its protocol, with the size limit of the
+    protocols that have one (``final, max size 35``)."""
+    protocol = str(row.get("protocol", "final"))
+    size = row.get("max_size")
+    if protocol in ("problem2", "final") and size is not None:
+        return f"{protocol}, max size {float(size):g}"
+    return protocol
+
+
 def aggregate(rows: Iterable[dict[str, Any]]) -> list[dict[str, Any]]:
-    """Per (method, dataset, protocol, max size): pooled counts and their P/R/F1, means
+    """Per (method, dataset, scoring label): pooled counts and their P/R/F1, means
     of the per-sequence P/R/F1 and tracking metrics, fps over all frames."""
     # cells scored another way (a merged report's runs) are never pooled together
-    groups: dict[tuple[Any, ...], list[dict[str, Any]]] = {}
+    groups: dict[tuple[str, str, str], list[dict[str, Any]]] = {}
     for row in rows:
-        scoring = (row.get("protocol", "final"), row.get("max_size"))
-        groups.setdefault((row["method"], row["dataset"], *scoring), []).append(row)
+        groups.setdefault((row["method"], row["dataset"], scoring_label(row)), []).append(row)
     result = []
-    for (method, dataset, *_), members in groups.items():
+    for (method, dataset, _), members in groups.items():
         ok = [m for m in members if m["status"] == "ok"]
         tp, fp, fn = (sum(m[k] for m in ok) for k in ("tp", "fp", "fn"))
         p = tp / (tp + fp) if tp + fp else 0.0

@@ -324,19 +324,20 @@ def _timed_scores(
 
     protocol, max_size = scoring
 
+    def score(failures: dict[int, str]) -> list[DetectionCounts]:
+        return evaluate_shared(
+            method, configs, sequence, protocol=protocol, max_size=max_size, failures=failures
+        )
+
     if alone and isinstance(sequence, CachedSequence):
         for _ in sequence.frames():
             continue
     if alone and (dataset, sequence.name) not in _WARMED:
-        evaluate_shared(
-            method, configs, sequence, protocol=protocol, max_size=max_size, failures={}
-        )
+        score({})
         _WARMED.add((dataset, sequence.name))
     start = time.perf_counter()
     failures: dict[int, str] = {}
-    counts = evaluate_shared(
-        method, configs, sequence, protocol=protocol, max_size=max_size, failures=failures
-    )
+    counts = score(failures)
     return counts, (time.perf_counter() - start) / max(len(configs), 1), failures
 
 
@@ -920,21 +921,12 @@ def _write_summary(out: Path, summary: dict[str, Any], *, complete: bool) -> Non
 def _best_f1_configuration(
     rows: Sequence[Mapping[str, Any]], keys: Sequence[str]
 ) -> dict[str, Any]:
-    """The knob values of the sample with the highest F1 (the first of any tie)."""
+    """The configuration of the sample with the highest F1 (the first of any tie), in
+    the order of the space's knobs, with the values its sample key holds (typed, not
+    read back from the CSV's text)."""
     best = max(rows, key=lambda row: float(row["f1"]))
-    return {key: _number(best[key]) for key in keys}
-
-
-def _number(text: Any) -> Any:
-    """A knob value as read back from ``samples.csv``: an int or float where it is one."""
-    if not isinstance(text, str):
-        return text
-    for kind in (int, float):
-        try:
-            return kind(text)
-        except ValueError:
-            continue
-    return text
+    config = json.loads(best["key"])[1]
+    return {key: config[key] for key in keys}
 
 
 def _write_rows(path: Path, columns: Sequence[str], rows: Sequence[Mapping[str, Any]]) -> None:
