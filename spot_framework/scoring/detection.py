@@ -10,8 +10,11 @@ The thesis (Crutchfield 2023, Section 3.4.2.1) defines three objective functions
     As ``problem1``, but a detection wider or taller than ``max_size`` is a false
     positive whatever it overlaps.
 ``final`` (the default)
-    As ``problem2``, and each ground-truth box is matched by at most one detection:
-    the one with the largest IoU. Every other detection is a false positive.
+    As ``problem2``, and matching is one-to-one: pairs (IoU > 0) are taken in
+    decreasing IoU, each detection and each ground-truth box used at most once
+    (Section 3.4.2.1.3: "only allowed a single region with the largest IOU to be
+    considered a true positive. All other regions are considered false positives").
+    So a blob that merges two objects is one true positive, never two.
 
 ``iou:T`` and ``distance:D``
     The protocols of the later VISO detection papers (DSFNet, HiEUM): one-to-one
@@ -19,11 +22,10 @@ The thesis (Crutchfield 2023, Section 3.4.2.1) defines three objective functions
     ground-truth boxes, a pair allowed when its IoU is at least ``T`` or its centres
     are at most ``D`` px apart; no size limit.
 
-Ties in ``final`` (two detections with the same IoU on one box) go to the detection
-whose box is first in ``(x1, y1, x2, y2)`` order, so the counts never depend on the
-order in which boxes are listed. A detection that is the best match of several
-ground-truth boxes counts once for each (the size limit is what stops one box from
-covering many).
+Ties in ``final`` (pairs of equal IoU) go to the pair whose ground-truth box, then
+detection, is first in ``(x1, y1, x2, y2)`` order, so the counts never depend on the
+order in which boxes are listed. ``tp`` never exceeds the number of detections nor
+the number of ground-truth boxes.
 """
 
 from __future__ import annotations
@@ -107,6 +109,26 @@ def _canonical(boxes: FloatArray) -> FloatArray:
     return boxes[order]
 
 
+def _greedy_one_to_one(iou: FloatArray) -> int:
+    """Pairs (IoU > 0) taken in decreasing IoU, each row and column used once.
+
+    Rows and columns are in canonical box order, and a tie goes to the lower row,
+    then the lower column: the order of the pairs is total, so is the result.
+    """
+    rows, cols = np.nonzero(iou > 0)
+    if rows.size == 0:
+        return 0
+    order = np.lexsort((cols, rows, -iou[rows, cols]))
+    row_used = np.zeros(iou.shape[0], bool)
+    col_used = np.zeros(iou.shape[1], bool)
+    matched = 0
+    for row, col in zip(rows[order].tolist(), cols[order].tolist(), strict=True):
+        if not row_used[row] and not col_used[col]:
+            row_used[row] = col_used[col] = True
+            matched += 1
+    return matched
+
+
 def count_frame(
     truth: FloatArray,
     detections: FloatArray,
@@ -146,21 +168,11 @@ def count_frame(
         wh = detections[:, 2:] - detections[:, :2]
         oversized = np.any(wh > max_size, axis=1)
     valid = detections[~oversized]
-    overlap = (
-        iou_matrix(truth, valid) > 0
-        if len(truth) and len(valid)
-        else np.zeros((len(truth), len(valid)), bool)
-    )
-    found = overlap.any(axis=1)
-    fn = int((~found).sum())
     if protocol == "final":
-        iou = iou_matrix(truth, valid)
-        best = np.argmax(iou, axis=1) if len(valid) else np.zeros(len(truth), np.int64)
-        used = np.zeros(len(valid), bool)
-        used[best[found]] = True
-        tp = int(found.sum())
-        fp = int(oversized.sum()) + int((~used).sum())
-    else:
-        tp = int(overlap.sum())
-        fp = int(oversized.sum()) + int((~overlap.any(axis=0)).sum())
+        tp = _greedy_one_to_one(iou_matrix(_canonical(truth), valid))
+        return DetectionCounts(tp, len(detections) - tp, len(truth) - tp)
+    overlap = iou_matrix(truth, valid) > 0
+    tp = int(overlap.sum())
+    fp = int(oversized.sum()) + int((~overlap.any(axis=0)).sum())
+    fn = int((~overlap.any(axis=1)).sum())
     return DetectionCounts(tp, fp, fn)

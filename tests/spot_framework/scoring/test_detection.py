@@ -17,7 +17,8 @@ def test_one_big_box_over_three_ground_truth_boxes():
     assert count_frame(GT, BIG, protocol="problem1") == DetectionCounts(tp=3, fp=0, fn=0)
     assert count_frame(GT, BIG, protocol="problem2", max_size=35) == DetectionCounts(0, 1, 3)
     assert count_frame(GT, BIG, protocol="final", max_size=35) == DetectionCounts(0, 1, 3)
-    assert count_frame(GT, BIG, protocol="final") == DetectionCounts(3, 0, 0)
+    # one-to-one: one blob over three objects is one hit and two misses, never three hits
+    assert count_frame(GT, BIG, protocol="final") == DetectionCounts(1, 0, 2)
 
 
 def test_two_detections_on_one_box():
@@ -26,6 +27,18 @@ def test_two_detections_on_one_box():
     assert count_frame(truth, two, protocol="problem1") == DetectionCounts(2, 0, 0)
     # final: only the larger IoU counts, the other is a false positive
     assert count_frame(truth, two, protocol="final") == DetectionCounts(1, 1, 0)
+
+
+def test_final_takes_pairs_in_decreasing_iou_once_each():
+    truth = np.array([[0, 0, 4, 4], [3, 0, 7, 4]], float)
+    # d0 covers box 0 exactly (IoU 1) and touches box 1 (4/28); d1 overlaps box 0 only (1/4)
+    dets = np.array([[0, 0, 4, 4], [0, 0, 1, 4]], float)
+    # (box 0, d0) is taken first; box 0 and d0 are then used, so box 1 is missed and
+    # d1 is a false positive (greedy by IoU, as the thesis's scorer; not a maximum matching)
+    assert count_frame(truth, dets, protocol="final") == DetectionCounts(1, 1, 1)
+    # one box over both objects (IoU 0.5 with each) is one hit, not two
+    lone = np.array([[1, 0, 6, 4]], float)
+    assert count_frame(truth, lone, protocol="final") == DetectionCounts(1, 0, 1)
 
 
 def test_oversized_detection_is_false_positive():
@@ -65,6 +78,21 @@ def test_shuffling_boxes_never_changes_counts(truth, detections, random):
             np.array(t).reshape(-1, 4), np.array(d).reshape(-1, 4), protocol=protocol, max_size=8
         )
         assert shuffled == reference
+
+
+@given(boxes, boxes, st.randoms(use_true_random=False))
+def test_final_is_one_to_one(truth, detections, random):
+    for limit in (None, 8):
+        counts = count_frame(truth, detections, protocol="final", max_size=limit)
+        assert counts.tp <= min(len(truth), len(detections))
+        assert counts.tp + counts.fp == len(detections)
+        assert counts.tp + counts.fn == len(truth)
+        # the same counts whichever order the rows come in (ties by box order)
+        t, d = list(truth), list(detections)
+        random.shuffle(t)
+        random.shuffle(d)
+        shuffled = np.array(t).reshape(-1, 4), np.array(d).reshape(-1, 4)
+        assert count_frame(*shuffled, protocol="final", max_size=limit) == counts
 
 
 @given(boxes)

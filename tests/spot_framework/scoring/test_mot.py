@@ -59,6 +59,13 @@ def run_json(capsys, *args):
     return json.loads(capsys.readouterr().out)
 
 
+def test_final_never_counts_more_hits_than_detections():
+    folder = DATA / "motmetrics" / "TUD-Campus"
+    row = evaluate(folder / "gt.txt", folder / "test.txt", mot_threshold=0.5)["combined"]
+    # 222 predicted boxes, 359 ground-truth boxes, each predicted box on some object
+    assert (row["tp"], row["fp"], row["fn"]) == (222, 0, 137)
+
+
 @pytest.mark.parametrize("name", list(EXPECTED))
 def test_motmetrics_expected_values(capsys, name):
     folder = DATA / "motmetrics" / name
