@@ -49,8 +49,6 @@ class GroundTruth:
         object.__setattr__(
             self, "xyxy", np.asarray(self.xyxy, dtype=np.float64).reshape(-1, 4)[order]
         )
-        bounds = np.searchsorted(self.frames, np.arange(self.num_frames + 1))
-        object.__setattr__(self, "_bounds", bounds)
 
     def __len__(self) -> int:
         return int(self.frames.shape[0])
@@ -59,9 +57,14 @@ class GroundTruth:
         """The ground-truth boxes of frame ``index`` (0-based)."""
         if not 0 <= index < self.num_frames:
             return Tracks.empty()
-        bounds: IntArray = self._bounds  # type: ignore[attr-defined]
-        lo, hi = int(bounds[index]), int(bounds[index + 1])
+        # looked up, not tabulated: memory follows the rows, not the last frame number
+        lo, hi = np.searchsorted(self.frames, [index, index + 1]).tolist()
         return Tracks(self.xyxy[lo:hi], self.ids[lo:hi])
+
+    @property
+    def frames_with_boxes(self) -> IntArray:
+        """The 0-based indices of the frames that have at least one box, in order."""
+        return np.unique(self.frames)
 
     @property
     def track_ids(self) -> IntArray:

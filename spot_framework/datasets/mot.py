@@ -22,6 +22,8 @@ import numpy as np
 from spot_framework.datasets.base import GroundTruth
 from spot_framework.errors import DataError
 
+_LARGEST = 2**53  # the largest frame or id number a float64 still holds exactly
+
 
 class MotFormatWarning(UserWarning):
     """Something in a MOTChallenge file was dropped or changed, with a count."""
@@ -35,6 +37,7 @@ def read_mot_file(
     ignore_zero_confidence: bool = True,
     zero_based: bool = False,
     unique_ids: bool = True,
+    keep_past: bool = False,
 ) -> GroundTruth:
     """Read a MOTChallenge file into a :class:`GroundTruth` (0-based frames, ``xyxy``).
 
@@ -52,6 +55,9 @@ def read_mot_file(
         The file numbers frames from 0 (otherwise such a file is an error).
     unique_ids
         An id repeated within one frame is an error.
+    keep_past
+        Boxes in frames past ``num_frames`` are kept (a result file's, to be counted
+        as false positives) instead of dropped; either way a warning names the line.
 
     Raises
     ------
@@ -94,6 +100,11 @@ def read_mot_file(
             raise DataError(f"{path}:{number}: negative, infinite or NaN box size in {line!r}")
         if values[0] != int(values[0]) or values[1] != int(values[1]):
             raise DataError(f"{path}:{number}: frame and id must be whole numbers: {line!r}")
+        for name, value, text in (("frame", values[0], fields[0]), ("id", values[1], fields[1])):
+            if abs(value) > _LARGEST:  # beyond it, a float no longer holds every integer
+                raise DataError(
+                    f"{path}:{number}: {name} {text} is too large (at most {_LARGEST:,})"
+                )
         rows.append(values)
         lines.append(number)
     if not rows:
@@ -150,7 +161,21 @@ def read_mot_file(
                 f"{path}:{int(line_numbers[at])}: id {int(ids[at])} appears twice in frame "
                 f"{int(frames[at]) + (0 if zero_based else 1)}"
             )
-    length = num_frames if num_frames is not None else int(frames.max(initial=-1)) + 1
+    if num_frames is not None and len(frames) and frames.max() >= num_frames:
+        past = frames >= num_frames
+        first = int(line_numbers[np.argmax(past)])
+        fate = "counted as false positives" if keep_past else "dropped"
+        warnings.warn(
+            f"{path}:{first}: {int(past.sum())} boxes in frames past the sequence's "
+            f"{num_frames} frames (the first on this line): {fate}",
+            MotFormatWarning,
+            stacklevel=2,
+        )
+        if not keep_past:
+            frames, ids, xyxy = frames[~past], ids[~past], xyxy[~past]
+    length = int(frames.max(initial=-1)) + 1
+    if num_frames is not None:
+        length = max(length, num_frames) if keep_past else num_frames
     return GroundTruth(frames, ids, xyxy, length)
 
 

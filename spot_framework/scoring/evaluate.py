@@ -16,10 +16,6 @@ from spot_framework.scoring.sequence import SCORE_KEYS, SequenceScorer, combine
 KEYS = SCORE_KEYS
 
 
-class OutsideFramesWarning(UserWarning):
-    """Predictions for frames the ground truth does not have (counted as false positives)."""
-
-
 def _gt_files(path: Path) -> dict[str, Path]:
     if path.is_file():
         if path.name != "gt.txt":
@@ -51,16 +47,22 @@ def _pred_files(path: Path, names: list[str]) -> dict[str, Path]:
     return found
 
 
-def _frame_count(gt_path: Path, truth: GroundTruth) -> int:
+def _sequence_length(gt_path: Path) -> int | None:
+    """``seqLength`` of the sequence's ``seqinfo.ini``, when it has one."""
     ini = gt_path.parent.parent / "seqinfo.ini"
-    if gt_path.parent.name == "gt" and ini.is_file():
-        import configparser
+    if gt_path.parent.name != "gt" or not ini.is_file():
+        return None
+    import configparser
 
-        parser = configparser.ConfigParser()
-        parser.read(ini)
-        if parser.has_option("Sequence", "seqLength"):
-            return max(int(parser["Sequence"]["seqLength"]), truth.num_frames)
-    return truth.num_frames
+    parser = configparser.ConfigParser()
+    parser.read(ini)
+    if not parser.has_option("Sequence", "seqLength"):
+        return None
+    text = parser["Sequence"]["seqLength"]
+    try:
+        return int(text)
+    except ValueError:
+        raise UsageError(f"{ini}: seqLength {text!r} is not a whole number") from None
 
 
 def evaluate_sequence(
@@ -71,29 +73,26 @@ def evaluate_sequence(
     max_size: float | None,
     mot_threshold: float,
 ) -> dict[str, Any]:
-    """Score one result file (``None``: no file, everything missed)."""
-    truth = read_mot_file(gt_path)
-    frames = _frame_count(gt_path, truth)
+    """Score one result file (``None``: no file, everything missed).
+
+    Only frames with a box on either side are visited: the cost follows the rows of
+    the files, not the largest frame number in them.
+    """
+    truth = read_mot_file(gt_path, num_frames=_sequence_length(gt_path))
+    frames = truth.num_frames
     if pred_path is None:
         predictions = GroundTruth.empty(frames)
     else:
-        predictions = read_mot_file(pred_path, ignore_zero_confidence=False)
-    outside = predictions.frames >= frames
-    scorer = SequenceScorer(protocol=protocol, max_size=max_size, mot_threshold=mot_threshold)
-    if outside.any():
-        warnings.warn(
-            f"{pred_path}: {int(outside.sum())} predictions in frames past the ground truth's "
-            f"last frame {frames}: counted as false positives",
-            OutsideFramesWarning,
-            stacklevel=2,
+        predictions = read_mot_file(
+            pred_path, num_frames=frames, ignore_zero_confidence=False, keep_past=True
         )
-    last = max(frames, predictions.num_frames)
-    for index in range(last):
-        gt = truth.for_frame(index) if index < frames else None
+    scorer = SequenceScorer(protocol=protocol, max_size=max_size, mot_threshold=mot_threshold)
+    visited = np.union1d(truth.frames_with_boxes, predictions.frames_with_boxes)
+    for index in visited.tolist():
+        gt = truth.for_frame(index)
         pred = predictions.for_frame(index)
-        gt_ids = gt.ids if gt is not None else np.zeros(0, np.int64)
-        gt_xyxy = gt.xyxy if gt is not None else np.zeros((0, 4))
-        scorer.update(gt_ids, gt_xyxy, pred.ids, pred.xyxy)
+        scorer.update(gt.ids, gt.xyxy, pred.ids, pred.xyxy)
+    scorer.skip_empty_frames(max(frames, predictions.num_frames) - len(visited))
     return scorer.result()
 
 

@@ -29,8 +29,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from spot_framework.geometry import iou_matrix
-from spot_framework.types import FloatArray, IntArray
+from spot_framework.scoring.mot import FramePairs, dense_pairs
+from spot_framework.types import FloatArray
 
 ALPHAS = np.arange(0.05, 0.99, 0.05)
 _EPS = np.finfo(float).eps
@@ -73,6 +73,22 @@ class HotaCounts:
             "hota0": float(self.hota_per_alpha[0]),
         }
 
+    def as_dict(self) -> dict[str, list[float]]:
+        """The per-alpha counts, for a JSON file (:meth:`from_dict` reads them back)."""
+        return {
+            name: [float(v) for v in getattr(self, name)]
+            for name in ("tp", "fn", "fp", "loc_sum", "assoc_sum")
+        }
+
+    @classmethod
+    def from_dict(cls, counts: dict[str, list[float]]) -> HotaCounts:
+        return cls(
+            *(
+                np.asarray(counts[name], np.float64)
+                for name in ("tp", "fn", "fp", "loc_sum", "assoc_sum")
+            )
+        )
+
     def __add__(self, other: HotaCounts) -> HotaCounts:
         return HotaCounts(
             self.tp + other.tp,
@@ -83,74 +99,68 @@ class HotaCounts:
         )
 
 
-def _relabel(ids: Sequence[IntArray]) -> tuple[list[IntArray], int]:
-    every = np.concatenate([np.asarray(i, np.int64) for i in ids]) if ids else np.zeros(0, int)
-    unique = np.unique(every)
-    return [np.searchsorted(unique, np.asarray(i, np.int64)) for i in ids], int(unique.size)
+def hota_counts(frames: Sequence[FramePairs], n_gt: int, n_pred: int) -> HotaCounts:
+    """HOTA counts of one sequence from its per-frame overlaps (IoU similarity).
 
-
-def hota_counts(
-    gt_ids: Sequence[IntArray],
-    gt_boxes: Sequence[FloatArray],
-    pred_ids: Sequence[IntArray],
-    pred_boxes: Sequence[FloatArray],
-) -> HotaCounts:
-    """HOTA counts of one sequence from per-frame ids and ``xyxy`` boxes (IoU similarity)."""
+    Only the pairs that overlap are ever stored: time and memory follow the boxes and
+    their overlaps, not (ground-truth ids x predicted ids).
+    """
     from scipy.optimize import linear_sum_assignment  # slow to import: on first use
 
-    gts, n_gt = _relabel(gt_ids)
-    prs, n_pr = _relabel(pred_ids)
-    similarities = [iou_matrix(g, p) for g, p in zip(gt_boxes, pred_boxes, strict=True)]
     a = len(ALPHAS)
     tp, fn, fp, loc = np.zeros(a), np.zeros(a), np.zeros(a), np.zeros(a)
-    if n_gt == 0 or n_pr == 0:
-        fn += sum(len(g) for g in gts)
-        fp += sum(len(p) for p in prs)
+    gt_count = np.zeros(n_gt)
+    pr_count = np.zeros(n_pred)
+    for pairs in frames:
+        gt_count[pairs.gt] += 1
+        pr_count[pairs.pred] += 1
+    overlapping = [p for p in frames if p.iou.size]
+    if n_gt == 0 or n_pred == 0 or not overlapping:
+        fn += gt_count.sum()
+        fp += pr_count.sum()
         return HotaCounts(tp, fn, fp, loc, np.zeros(a))
 
-    # 1. global alignment between ids
-    potential = np.zeros((n_gt, n_pr))
-    gt_count = np.zeros((n_gt, 1))
-    pr_count = np.zeros((1, n_pr))
-    for g, p, sim in zip(gts, prs, similarities, strict=True):
-        if len(g) and len(p):
-            denominator = sim.sum(0)[None, :] + sim.sum(1)[:, None] - sim
-            normalised = np.zeros_like(sim)
-            ok = denominator > 0 + _EPS
-            normalised[ok] = sim[ok] / denominator[ok]
-            potential[g[:, None], p[None, :]] += normalised
-        gt_count[g] += 1
-        pr_count[0, p] += 1
-    alignment = potential / (gt_count + pr_count - potential)
+    # 1. global alignment between ids, over the id pairs that ever overlap
+    keys, normalised = [], []
+    for pairs in overlapping:
+        row_sum = np.bincount(pairs.rows, pairs.iou, minlength=len(pairs.gt))
+        col_sum = np.bincount(pairs.cols, pairs.iou, minlength=len(pairs.pred))
+        denominator = row_sum[pairs.rows] + col_sum[pairs.cols] - pairs.iou
+        keys.append(pairs.gt[pairs.rows].astype(np.int64) * n_pred + pairs.pred[pairs.cols])
+        normalised.append(pairs.iou / denominator)
+    pair, pair_at = np.unique(np.concatenate(keys), return_inverse=True)
+    potential = np.bincount(pair_at, np.concatenate(normalised), minlength=pair.size)
+    pair_gt, pair_pred = pair // n_pred, pair % n_pred
+    union = gt_count[pair_gt] + pr_count[pair_pred]
+    alignment = potential / (union - potential)
 
     # 2. per-frame matching, counted at every alpha
-    matches = np.zeros((a, n_gt, n_pr))
-    for g, p, sim in zip(gts, prs, similarities, strict=True):
-        if len(g) == 0:
-            fp += len(p)
-            continue
-        if len(p) == 0:
-            fn += len(g)
-            continue
-        score = alignment[g[:, None], p[None, :]] * sim
-        rows, cols = linear_sum_assignment(-score)
-        matched = sim[rows, cols]
+    matches = np.zeros((a, pair.size))
+    offsets = np.cumsum([0, *(p.iou.size for p in overlapping)])
+    for pairs in frames:
+        fn += len(pairs.gt)
+        fp += len(pairs.pred)
+    for pairs, start in zip(overlapping, offsets[:-1], strict=True):
+        at = pair_at[start : start + pairs.iou.size]
+        rows, cols, score, similarity, index = dense_pairs(
+            pairs.rows, pairs.cols, alignment[at] * pairs.iou, pairs.iou, at.astype(float)
+        )
+        r, c = linear_sum_assignment(-score)
+        matched = similarity[r, c]
+        which = index[r, c].astype(np.int64)
         for k, alpha in enumerate(ALPHAS):
             ok = matched >= alpha - _EPS
             count = int(ok.sum())
             tp[k] += count
-            fn[k] += len(g) - count
-            fp[k] += len(p) - count
+            fn[k] -= count
+            fp[k] -= count
             if count:
                 loc[k] += matched[ok].sum()
-                matches[k, g[rows[ok]], p[cols[ok]]] += 1
+                matches[k, which[ok]] += 1
 
     # 3. association accuracy of each id pair, weighted by its TPs
-    assoc = np.zeros(a)
-    for k in range(a):
-        count = matches[k]
-        pair_iou = count / np.maximum(1, gt_count + pr_count - count)
-        assoc[k] = float((count * pair_iou).sum())
+    pair_iou = matches / np.maximum(1, union[None, :] - matches)
+    assoc = (matches * pair_iou).sum(axis=1)
     return HotaCounts(tp, fn, fp, loc, assoc)
 
 

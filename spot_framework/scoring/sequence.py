@@ -2,15 +2,14 @@
 
 :class:`SequenceScorer` takes each frame's ground truth and predictions (boxes with
 ids) and keeps what every metric needs: the detection counts of the chosen protocol,
-a motmetrics accumulator (with our own ``1 - IoU`` distance matrices: motmetrics'
-``iou_matrix`` fails on numpy 2) and the per-frame data for HOTA. :func:`combine`
-merges finished sequences into dataset figures, both pooled and as per-sequence means.
+and each frame's ids with its overlapping pairs only (sparse), from which CLEAR, the
+identity metrics and HOTA are computed at the end. Memory follows the boxes and their
+overlaps, never (ground-truth ids x predicted ids). :func:`combine` merges finished
+sequences into dataset figures as TrackEval does: counts summed, then divided.
 """
 
 from __future__ import annotations
 
-import math
-import warnings
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -20,26 +19,16 @@ from spot_framework.errors import UsageError
 from spot_framework.geometry import iou_matrix
 from spot_framework.scoring.detection import DetectionCounts, count_frame, parse_protocol
 from spot_framework.scoring.hota import HotaCounts, hota_counts
+from spot_framework.scoring.mot import (
+    ClearCounts,
+    FramePairs,
+    IdentityCounts,
+    clear_counts,
+    counts_as_dict,
+    identity_counts,
+)
 from spot_framework.types import FloatArray, IntArray
 
-MOT_METRICS = (
-    "num_frames",
-    "mota",
-    "motp",
-    "idf1",
-    "idp",
-    "idr",
-    "num_switches",
-    "num_fragmentations",
-    "mostly_tracked",
-    "partially_tracked",
-    "mostly_lost",
-    "num_false_positives",
-    "num_misses",
-    "num_objects",
-    "recall",
-    "precision",
-)
 SCORE_KEYS = (
     "tp",
     "fp",
@@ -49,6 +38,7 @@ SCORE_KEYS = (
     "f1",
     "mota",
     "motp",
+    "motp_iou",
     "idf1",
     "idp",
     "idr",
@@ -57,25 +47,15 @@ SCORE_KEYS = (
     "pt",
     "ml",
     "frag",
+    "mot_fp",
+    "mot_fn",
     "hota",
     "deta",
     "assa",
+    "loca",
 )
-"""The scores of a sequence, as ``spot-bench evaluate --json`` reports them."""
-CELL_SCORES = tuple(k for k in SCORE_KEYS if k not in ("idp", "idr", "mt", "pt", "ml", "frag"))
-"""The subset kept in a benchmark cell's row."""
-RENAME = {
-    "num_switches": "idsw",
-    "num_fragmentations": "frag",
-    "mostly_tracked": "mt",
-    "partially_tracked": "pt",
-    "mostly_lost": "ml",
-    "num_false_positives": "mot_fp",
-    "num_misses": "mot_fn",
-    "num_objects": "gt_boxes",
-    "recall": "mot_recall",
-    "precision": "mot_precision",
-}
+"""The scores of a sequence or dataset, as ``spot-bench evaluate --json`` and every
+cell of a run report them (``motp`` is the mean ``1 - IoU``: lower is better)."""
 
 
 def parse_mot_threshold(value: str | float) -> float:
@@ -106,8 +86,8 @@ class SequenceScorer:
     max_size
         Largest allowed detection width or height (``problem2``, ``final``).
     mot_threshold
-        IoU at or above which a prediction may match a ground-truth box in the MOT
-        metrics and HOTA's FP/FN are unaffected (HOTA sweeps its own thresholds).
+        IoU at or above which a prediction may match a ground-truth box in CLEAR and
+        the identity metrics (HOTA sweeps its own thresholds).
     """
 
     protocol: str = "final"
@@ -116,15 +96,11 @@ class SequenceScorer:
     counts: DetectionCounts = field(default_factory=DetectionCounts)
     frames: int = 0
     _gt_ids: list[IntArray] = field(default_factory=list, repr=False)
-    _gt_boxes: list[FloatArray] = field(default_factory=list, repr=False)
     _pred_ids: list[IntArray] = field(default_factory=list, repr=False)
-    _pred_boxes: list[FloatArray] = field(default_factory=list, repr=False)
+    _pairs: list[tuple[IntArray, IntArray, FloatArray]] = field(default_factory=list, repr=False)
 
     def __post_init__(self) -> None:
         self.protocol = parse_protocol(self.protocol)
-        import motmetrics
-
-        self._accumulator = motmetrics.MOTAccumulator(auto_id=True)
 
     def update(
         self, gt_ids: IntArray, gt_xyxy: FloatArray, pred_ids: IntArray, pred_xyxy: FloatArray
@@ -137,58 +113,73 @@ class SequenceScorer:
         )
         self.counts += frame_counts
         iou = iou_matrix(gt_xyxy, pred_xyxy)
-        distance = 1.0 - iou
-        distance[iou < self.mot_threshold - 1e-12] = np.nan
-        self._accumulator.update(
-            list(np.asarray(gt_ids).tolist()), list(np.asarray(pred_ids).tolist()), distance
-        )
-        self._gt_ids.append(np.asarray(gt_ids, np.int64))
-        self._gt_boxes.append(gt_xyxy)
-        self._pred_ids.append(np.asarray(pred_ids, np.int64))
-        self._pred_boxes.append(pred_xyxy)
+        rows, cols = np.nonzero(iou > 0)
+        self._pairs.append((rows.astype(np.int32), cols.astype(np.int32), iou[rows, cols]))
+        self._gt_ids.append(np.asarray(gt_ids, np.int64).reshape(-1))
+        self._pred_ids.append(np.asarray(pred_ids, np.int64).reshape(-1))
         self.frames += 1
         return frame_counts
 
-    def hota(self) -> HotaCounts:
-        return hota_counts(self._gt_ids, self._gt_boxes, self._pred_ids, self._pred_boxes)
+    def skip_empty_frames(self, count: int) -> None:
+        """Count ``count`` frames without ground truth or predictions (no metric moves)."""
+        self.frames += count
+
+    def _frame_pairs(self) -> tuple[list[FramePairs], int, int]:
+        """Every frame's pairs with ids relabelled 0..n-1 over the sequence."""
+        gt, n_gt = _relabel(self._gt_ids)
+        pred, n_pred = _relabel(self._pred_ids)
+        frames = [
+            FramePairs(g, p, rows, cols, iou)
+            for g, p, (rows, cols, iou) in zip(gt, pred, self._pairs, strict=True)
+        ]
+        return frames, n_gt, n_pred
 
     def result(self) -> dict[str, Any]:
-        """Every figure of the sequence: detection counts, MOT metrics, HOTA."""
-        import motmetrics
-
-        c = self.counts
-        row: dict[str, Any] = {
-            "frames": self.frames,
-            "tp": c.tp,
-            "fp": c.fp,
-            "fn": c.fn,
-            "precision": c.precision,
-            "recall": c.recall,
-            "f1": c.f1,
-            "protocol": self.protocol,
+        """Every figure of the sequence: detection counts, CLEAR, identity, HOTA, and
+        under ``counts`` what :func:`combine` needs to merge it with others."""
+        frames, n_gt, n_pred = self._frame_pairs()
+        clear = clear_counts(frames, n_gt, threshold=self.mot_threshold)
+        identity = identity_counts(frames, n_gt, n_pred, threshold=self.mot_threshold)
+        hota = hota_counts(frames, n_gt, n_pred)
+        row = {"frames": self.frames, **_detection_scores(self.counts)}
+        row["protocol"] = self.protocol
+        row |= clear.summary() | identity.summary() | hota.summary()
+        row["counts"] = {
+            "clear": counts_as_dict(clear),
+            "identity": counts_as_dict(identity),
+            "hota": hota.as_dict(),
         }
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore")  # pandas deprecations inside motmetrics
-            summary = motmetrics.metrics.create().compute(
-                self._accumulator, metrics=list(MOT_METRICS), name="sequence"
-            )
-        for metric in MOT_METRICS:
-            value = summary[metric].iloc[0]
-            value = float(value) if value is not None else math.nan
-            row[RENAME.get(metric, metric)] = (
-                int(value)
-                if metric.startswith(("num_", "mostly", "partially")) and math.isfinite(value)
-                else value
-            )
-        hota = self.hota()
-        row.update(hota.summary())
-        row["_hota"] = hota
         return row
 
 
+def _relabel(ids: list[IntArray]) -> tuple[list[IntArray], int]:
+    if not ids:
+        return [], 0
+    every = np.concatenate(ids)
+    unique, inverse = np.unique(every, return_inverse=True)
+    return np.split(inverse, np.cumsum([len(i) for i in ids])[:-1]), int(unique.size)
+
+
+def _detection_scores(counts: DetectionCounts) -> dict[str, Any]:
+    return {
+        "tp": counts.tp,
+        "fp": counts.fp,
+        "fn": counts.fn,
+        "precision": counts.precision,
+        "recall": counts.recall,
+        "f1": counts.f1,
+    }
+
+
 def combine(rows: list[dict[str, Any]]) -> dict[str, Any]:
-    """Dataset figures: pooled counts (and their P/R/F1), means of per-sequence P/R/F1
-    (as Yin et al. report), and HOTA combined as TrackEval does."""
+    """Dataset figures from finished sequences.
+
+    The detection counts are pooled (and their P/R/F1 computed), beside the means of
+    the per-sequence P/R/F1 (as Yin et al. report). CLEAR, identity and HOTA combine
+    as TrackEval's COMBINED row: their counts are summed over the sequences, then
+    divided (so MOTA, IDF1, MOTP and HOTA are not means of the sequences' values).
+    Rows without ``counts`` (written by an earlier version) leave those ``None``.
+    """
     if not rows:
         return {}
     pooled = DetectionCounts()
@@ -197,26 +188,27 @@ def combine(rows: list[dict[str, Any]]) -> dict[str, Any]:
     out: dict[str, Any] = {
         "sequences": len(rows),
         "frames": sum(r["frames"] for r in rows),
-        "tp": pooled.tp,
-        "fp": pooled.fp,
-        "fn": pooled.fn,
-        "precision": pooled.precision,
-        "recall": pooled.recall,
-        "f1": pooled.f1,
+        **_detection_scores(pooled),
         "mean_precision": float(np.mean([r["precision"] for r in rows])),
         "mean_recall": float(np.mean([r["recall"] for r in rows])),
         "mean_f1": float(np.mean([r["f1"] for r in rows])),
     }
-    gt_boxes = sum(r.get("gt_boxes", 0) for r in rows)
-    if gt_boxes:
-        misses = sum(r["mot_fn"] for r in rows)
-        false = sum(r["mot_fp"] for r in rows)
-        switches = sum(r["idsw"] for r in rows)
-        out["mota"] = 1.0 - (misses + false + switches) / gt_boxes
-        out["idsw"] = switches
-    hotas = [r["_hota"] for r in rows if "_hota" in r]
-    if hotas:
-        from spot_framework.scoring.hota import combine as combine_hota
-
-        out.update(combine_hota(hotas).summary())
+    if not all("counts" in r for r in rows):
+        out.update(dict.fromkeys(k for k in SCORE_KEYS if k not in out))
+        return out
+    clear, identity = ClearCounts(), IdentityCounts()
+    hota: HotaCounts | None = None
+    for row in rows:
+        counts = row["counts"]
+        clear += ClearCounts(**counts["clear"])
+        identity += IdentityCounts(**counts["identity"])
+        sequence_hota = HotaCounts.from_dict(counts["hota"])
+        hota = sequence_hota if hota is None else hota + sequence_hota
+    assert hota is not None
+    out |= clear.summary() | identity.summary() | hota.summary()
+    out["counts"] = {
+        "clear": counts_as_dict(clear),
+        "identity": counts_as_dict(identity),
+        "hota": hota.as_dict(),
+    }
     return out

@@ -1,4 +1,5 @@
-"""Produce TrackEval's own HOTA numbers for the golden table (run once, outside the project).
+"""Produce TrackEval's own HOTA, CLEAR and identity numbers for the golden table, per
+sequence and COMBINED (run once, outside the project).
 
 This is not part of the test suite and is never imported by it. It was run as:
 
@@ -8,8 +9,9 @@ This is not part of the test suite and is never imported by it. It was run as:
 (trackeval depends on opencv-python, which must never enter the project's own
 environment; hence the throwaway one.) It reads MOTChallenge files with plain numpy,
 builds TrackEval's per-sequence data dict (ids relabelled 0..n-1 per sequence, IoU
-similarity from TrackEval's own ``_calculate_box_ious``) and calls
-``trackeval.metrics.HOTA().eval_sequence`` and ``CLEAR().eval_sequence``.
+similarity from TrackEval's own ``_calculate_box_ious``) and calls each metric's
+``eval_sequence``, then ``combine_sequences`` over all the cases for the COMBINED row
+(what TrackEval prints for a benchmark). ``noisy_*.txt`` come from ``make_noisy.py``.
 """
 
 from __future__ import annotations
@@ -32,7 +34,10 @@ CASES = {
         HERE.parent / "motmetrics" / "TUD-Stadtmitte" / "test.txt",
     ),
     "small-objects": (HERE / "small_gt.txt", HERE / "small_pred.txt"),
+    "noisy": (HERE / "noisy_gt.txt", HERE / "noisy_pred.txt"),
 }
+CLEAR_FIELDS = ("MOTA", "MOTP", "CLR_TP", "CLR_FN", "CLR_FP", "IDSW", "MT", "PT", "ML", "Frag")
+IDENTITY_FIELDS = ("IDF1", "IDP", "IDR", "IDTP", "IDFP", "IDFN")
 
 
 def load(path: Path) -> np.ndarray:
@@ -65,25 +70,42 @@ def data_dict(gt: np.ndarray, pred: np.ndarray) -> dict:
     return data
 
 
+def figures(hota: dict, clear: dict, identity: dict) -> dict:
+    row = {
+        "HOTA": float(np.mean(hota["HOTA"])),
+        "DetA": float(np.mean(hota["DetA"])),
+        "AssA": float(np.mean(hota["AssA"])),
+        "LocA": float(np.mean(hota["LocA"])),
+        "HOTA(0)": float(hota["HOTA(0)"]),
+    }
+    row.update({k: float(clear[k]) for k in CLEAR_FIELDS})
+    row.update({k: float(identity[k]) for k in IDENTITY_FIELDS})
+    return row
+
+
 def main() -> None:
+    metrics = {
+        "hota": HOTA(),
+        "clear": CLEAR({"THRESHOLD": 0.5, "PRINT_CONFIG": False}),
+        "identity": Identity({"THRESHOLD": 0.5, "PRINT_CONFIG": False}),
+    }
     table = {}
+    results: dict[str, dict] = {name: {} for name in metrics}
     for name, (gt_path, pred_path) in CASES.items():
         data = data_dict(load(gt_path), load(pred_path))
-        hota = HOTA().eval_sequence(data)
-        clear = CLEAR({"THRESHOLD": 0.5, "PRINT_CONFIG": False}).eval_sequence(data)
-        identity = Identity({"THRESHOLD": 0.5, "PRINT_CONFIG": False}).eval_sequence(data)
-        table[name] = {
-            "HOTA": float(np.mean(hota["HOTA"])),
-            "DetA": float(np.mean(hota["DetA"])),
-            "AssA": float(np.mean(hota["AssA"])),
-            "LocA": float(np.mean(hota["LocA"])),
-            "HOTA(0)": float(hota["HOTA(0)"]),
-            "MOTA": float(clear["MOTA"]),
-            "IDF1": float(identity["IDF1"]),
-        }
+        for key, metric in metrics.items():
+            results[key][name] = metric.eval_sequence(data)
+        table[name] = figures(*(results[key][name] for key in metrics))
+    combined = figures(*(metric.combine_sequences(results[key]) for key, metric in metrics.items()))
     print(
         json.dumps(
-            {"produced_by": "trackeval 1.3.0, HOTA().eval_sequence", "sequences": table}, indent=2
+            {
+                "produced_by": "trackeval 1.3.0: eval_sequence, then combine_sequences "
+                "(CLEAR and Identity at THRESHOLD 0.5)",
+                "sequences": table,
+                "combined": combined,
+            },
+            indent=2,
         )
     )
 

@@ -97,7 +97,7 @@ def test_motmetrics_expected_values(capsys, name):
     assert set(KEYS) <= set(row)
 
 
-GOLDEN = json.loads((DATA / "hota" / "golden.json").read_text())["sequences"]
+GOLDEN = json.loads((DATA / "hota" / "golden.json").read_text())
 HOTA_CASES = {
     "TUD-Campus": (DATA / "motmetrics/TUD-Campus/gt.txt", DATA / "motmetrics/TUD-Campus/test.txt"),
     "TUD-Stadtmitte": (
@@ -105,24 +105,59 @@ HOTA_CASES = {
         DATA / "motmetrics/TUD-Stadtmitte/test.txt",
     ),
     "small-objects": (DATA / "hota/small_gt.txt", DATA / "hota/small_pred.txt"),
+    "noisy": (DATA / "hota/noisy_gt.txt", DATA / "hota/noisy_pred.txt"),
+}
+# ours -> TrackEval's name, and how ours reads: motp is 1 - TrackEval's MOTP (lower better)
+TRACKEVAL_NAMES = {
+    "hota": "HOTA",
+    "deta": "DetA",
+    "assa": "AssA",
+    "loca": "LocA",
+    "hota0": "HOTA(0)",
+    "mota": "MOTA",
+    "motp_iou": "MOTP",
+    "mot_fp": "CLR_FP",
+    "mot_fn": "CLR_FN",
+    "idsw": "IDSW",
+    "mt": "MT",
+    "pt": "PT",
+    "ml": "ML",
+    "frag": "Frag",
+    "idf1": "IDF1",
+    "idp": "IDP",
+    "idr": "IDR",
+    "idtp": "IDTP",
+    "idfp": "IDFP",
+    "idfn": "IDFN",
 }
 
 
+def assert_trackeval(row, want):
+    for ours, theirs in TRACKEVAL_NAMES.items():
+        assert row[ours] == pytest.approx(want[theirs], abs=1e-9), ours
+    assert row["motp"] == pytest.approx(1 - want["MOTP"], abs=1e-9)
+
+
 @pytest.mark.parametrize("name", list(HOTA_CASES))
-def test_hota_matches_trackeval(name):
+def test_every_tracking_metric_matches_trackeval(name):
     gt, pred = HOTA_CASES[name]
     row = next(iter(evaluate(gt, pred, mot_threshold=0.5)["sequences"].values()))
-    want = GOLDEN[name]
-    for ours, theirs in (
-        ("hota", "HOTA"),
-        ("deta", "DetA"),
-        ("assa", "AssA"),
-        ("loca", "LocA"),
-        ("hota0", "HOTA(0)"),
-    ):
-        assert row[ours] == pytest.approx(want[theirs], abs=1e-6), ours
-    assert row["mota"] == pytest.approx(want["MOTA"], abs=1e-6)
-    assert row["idf1"] == pytest.approx(want["IDF1"], abs=1e-6)
+    assert_trackeval(row, GOLDEN["sequences"][name])
+
+
+def test_the_dataset_line_combines_as_trackevals_combined_row(tmp_path):
+    gts, preds = tmp_path / "gt", tmp_path / "pred"
+    preds.mkdir()
+    for name, (gt, pred) in HOTA_CASES.items():
+        (gts / name / "gt").mkdir(parents=True)
+        (gts / name / "gt" / "gt.txt").write_text(gt.read_text())
+        (preds / f"{name}.txt").write_text(pred.read_text())
+    report = evaluate(gts, preds, mot_threshold=0.5)
+    assert sorted(report["sequences"]) == sorted(HOTA_CASES)
+    assert_trackeval(report["combined"], GOLDEN["combined"])
+    # summed, then divided: not the mean of the sequences' values
+    mean_mota = np.mean([r["mota"] for r in report["sequences"].values()])
+    assert abs(report["combined"]["mota"] - mean_mota) > 0.01
 
 
 def test_perfect_predictions_score_one(tmp_path):
@@ -172,7 +207,7 @@ def test_unmatched_files_on_either_side_are_named(tmp_path):
 def test_predictions_outside_the_ground_truth_are_false_positives(tmp_path):
     (tmp_path / "gt.txt").write_text("1,1,0,0,4,4,1\n2,1,0,0,4,4,1\n")
     (tmp_path / "pred.txt").write_text("1,1,0,0,4,4,1\n5,1,0,0,4,4,1\n")
-    with pytest.warns(UserWarning, match="1 predictions in frames past"):
+    with pytest.warns(UserWarning, match=r"pred.txt:2: 1 boxes in frames past the sequence's 2"):
         report = evaluate(tmp_path / "gt.txt", tmp_path / "pred.txt")
     row = report["combined"]
     assert row["tp"] == 1 and row["fp"] == 1 and row["fn"] == 1
