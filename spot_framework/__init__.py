@@ -62,6 +62,11 @@ try:
 except PackageNotFoundError:  # running from a source tree that is not installed
     __version__ = "0.0.0+unknown"
 
+SCORING_VERSION = 2
+"""Raised whenever the same cell would now score differently (2: ``final`` matched
+one-to-one; CLEAR and identity metrics as TrackEval's). A run's cells and a tune's
+samples scored under another are recomputed, never reused."""
+
 
 def create_stage(kind: StageKind, name: str, **config: Any) -> Any:
     """Instantiate a registered stage with a validated config.

@@ -7,7 +7,6 @@ them and knows nothing about them.
 
 from __future__ import annotations
 
-import math
 import time
 import traceback
 from collections.abc import Callable, Sequence
@@ -21,31 +20,47 @@ from spot_framework.datasets.base import Sequence as VideoSequence
 from spot_framework.methods import Method
 from spot_framework.pipeline import FrameResult, Observer, Pipeline
 from spot_framework.scoring.detection import DetectionCounts, ProtocolName
-from spot_framework.scoring.sequence import CELL_SCORES, SequenceScorer
+from spot_framework.scoring.sequence import SCORE_KEYS, SequenceScorer
 from spot_framework.types import Frame, ImageArray
 
 
 @dataclass
 class CellResult:
-    """The outcome of one method on one sequence."""
+    """The outcome of one method on one sequence.
+
+    A cell without ground truth (``video:``, ``images:``) or without a result (a
+    failed cell) has no score: its score fields stay ``None`` (``null`` in JSON,
+    "-" in tables), and it is left out of rankings and dataset aggregates.
+    """
 
     method: str
     dataset: str
     sequence: str
     frames: int = 0
-    precision: float = 0.0
-    recall: float = 0.0
-    f1: float = 0.0
-    tp: int = 0
-    fp: int = 0
-    fn: int = 0
-    mota: float = math.nan
-    motp: float = math.nan
-    idf1: float = math.nan
-    idsw: int = 0
-    hota: float = math.nan
-    deta: float = math.nan
-    assa: float = math.nan
+    precision: float | None = None
+    recall: float | None = None
+    f1: float | None = None
+    tp: int | None = None
+    fp: int | None = None
+    fn: int | None = None
+    mota: float | None = None
+    motp: float | None = None  # mean 1 - IoU of the MOT matches: lower is better
+    motp_iou: float | None = None  # TrackEval's MOTP, their mean IoU
+    idf1: float | None = None
+    idp: float | None = None
+    idr: float | None = None
+    idsw: int | None = None
+    mt: int | None = None
+    pt: int | None = None
+    ml: int | None = None
+    frag: int | None = None
+    mot_fp: int | None = None
+    mot_fn: int | None = None
+    hota: float | None = None
+    deta: float | None = None
+    assa: float | None = None
+    loca: float | None = None
+    counts: dict[str, Any] | None = None  # what the dataset figures are combined from
     seconds: float = 0.0
     fps: float = 0.0
     status: str = "ok"
@@ -107,11 +122,14 @@ def run_cell(
     label: str | None = None,
     observers: Sequence[Observer] = (),
     collector: TrackCollector | None = None,
+    score_failed: bool = False,
 ) -> CellResult:
     """Run ``method`` over ``sequence`` and score it; a raising stage fails the cell only.
 
-    Frames with ground truth but no output (the method's warm-up included, or frames
-    after a failure) count their boxes as missed.
+    Frames with ground truth but no output (the method's warm-up included) count their
+    boxes as missed. A failed cell has no score, unless ``score_failed``: then it is
+    scored as a run that stopped where it failed (its later boxes missed), as tuning
+    scores a configuration that raises.
     """
     limit = max_size if max_size is not None else sequence.max_target_size
     result = CellResult(
@@ -150,13 +168,13 @@ def run_cell(
     busy = sum(stage_seconds.values())
     result.fps = result.frames / busy if busy > 0 else 0.0
     result.stage_seconds = stage_seconds
-    if truth is not None:
+    if truth is not None and (result.status == "ok" or score_failed):
         # frames the method never produced are misses
         empty = np.zeros(0, np.int64), np.zeros((0, 4))
         for index in range(scorer.frames, truth.num_frames):
             gt = truth.for_frame(index)
             scorer.update(gt.ids, gt.xyxy, *empty)
         scores = scorer.result()
-        for key in CELL_SCORES:
+        for key in (*SCORE_KEYS, "counts"):
             setattr(result, key, scores[key])
     return result

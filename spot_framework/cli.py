@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import json
 import math
+import os
 import sys
 from collections.abc import Callable, Sequence
 from pathlib import Path
@@ -15,6 +16,7 @@ from typing import Any, TypeVar
 
 import click
 
+from spot_framework import _json as strict_json
 from spot_framework._warnings import show_each_warning_once
 from spot_framework.allocator import reuse_freed_memory
 from spot_framework.errors import SpotError
@@ -130,7 +132,7 @@ def list_command(verbose: bool, as_json: bool) -> None:
     """List the installed plugins: stages by kind, methods, datasets, broken plugins."""
     document = _catalogue_document(verbose)
     if as_json:
-        click.echo(json.dumps(document, indent=2, default=str))
+        click.echo(strict_json.dumps(document, indent=2, default=str))
         return
     from rich.table import Table
 
@@ -317,8 +319,17 @@ def run(
         "max_size": max_size,
         "mot_threshold": threshold,
         "version": runner.package_version(),
+        "scoring_version": runner.scoring_version(),
     }
     executor = executor or ("process" if jobs > 1 else "local")
+    # what this invocation's fps depend on (each cell keeps its own, under "timing")
+    meta["timing"] = {
+        "executor": executor,
+        "jobs": jobs,
+        "threads": threads if threads is not None else ("all cores" if jobs == 1 else 1),
+        "cpus": os.cpu_count(),
+        "cpu": runner.cpu_model(),
+    }
     if executor != "local":
         preload_plotting()  # this process only waits while the cells run
     rows: list[dict[str, Any]] = []
@@ -345,7 +356,7 @@ def run(
         raise stopped
     if as_json:
         document = json.loads((out / "results.json").read_text())
-        click.echo(json.dumps(document["cells"], indent=2))
+        click.echo(strict_json.dumps(document["cells"], indent=2))
     else:
         _print_summary(runner.aggregate(rows), chosen)
         click.echo(f"results, tracks and report.md in {out}", err=True)
@@ -449,11 +460,13 @@ def _print_summary(aggregates: list[dict[str, Any]], protocol: str) -> None:
         table.add_column(header, justify="right")
     table.add_column("status")
     best = {}
+    # fps measured under different conditions (a resumed run's cells) are not ranked
+    comparable = len({a.get("timing") for a in aggregates if a.get("fps") is not None}) <= 1
     for key, _ in columns:
         values = [
             a[key] for a in aggregates if isinstance(a.get(key), float) and not math.isnan(a[key])
         ]
-        best[key] = max(values) if values else None
+        best[key] = max(values) if values and (key != "fps" or comparable) else None
     for a in aggregates:
         cells = []
         for key, _ in columns:
@@ -555,7 +568,7 @@ def dataset_stats(spec: str, as_json: bool, no_luminance: bool) -> None:
         for s in open_dataset(spec).sequences()
     ]
     if as_json:
-        click.echo(json.dumps(rows, indent=2))
+        click.echo(strict_json.dumps(rows, indent=2))
         return
     from rich.table import Table
 
@@ -622,7 +635,7 @@ def evaluate(
         mot_threshold=parse_mot_threshold(mot_threshold),
     )
     if as_json:
-        click.echo(json.dumps(report, indent=2, default=float))
+        click.echo(strict_json.dumps(report, indent=2))
         return
     from rich.table import Table
 
@@ -832,7 +845,7 @@ def tune(
             batch=batch,
         )
     if as_json:
-        click.echo(json.dumps(summary, indent=2))
+        click.echo(strict_json.dumps(summary, indent=2))
         return
     _print_tune_summary(summary)
     _print_fronts(summary, out)

@@ -22,6 +22,7 @@ from typing import Any
 import cv2
 import numpy as np
 
+from spot_framework import _json as strict_json
 from spot_framework.datasets.base import GroundTruth
 from spot_framework.pipeline import FrameResult
 from spot_framework.types import Frame, ImageArray
@@ -174,7 +175,7 @@ class McapRecorder:
             channel_id=channel,
             log_time=time_ns,
             publish_time=time_ns,
-            data=json.dumps(metrics).encode(),
+            data=strict_json.dumps(metrics).encode(),
         )
 
     def close(self, *, complete: bool = True) -> None:

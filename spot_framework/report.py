@@ -16,7 +16,7 @@ from pathlib import Path
 from typing import Any
 
 from spot_framework.errors import UsageError
-from spot_framework.runner import scoring_label
+from spot_framework.runner import is_scored, left_out, scoring_label, timing_label
 
 
 def load_run(out: Path) -> dict[str, Any]:
@@ -76,10 +76,12 @@ def _markdown_table(headers: list[str], rows: list[list[str]]) -> str:
 
 def rank(aggregates: list[dict[str, Any]]) -> dict[str, dict[str, int]]:
     """Rank of each method per dataset by F1 (1 = best) and overall by mean rank
-    (methods with equal mean ranks share the place)."""
+    (methods with equal mean ranks share the place); a dataset line without a score
+    (no ground truth, or every cell failed) has no rank."""
     by_dataset: dict[str, list[dict[str, Any]]] = {}
     for row in aggregates:
-        by_dataset.setdefault(row["dataset"], []).append(row)
+        if row.get("f1") is not None:
+            by_dataset.setdefault(row["dataset"], []).append(row)
     ranks: dict[str, dict[str, int]] = {}
     for dataset, rows in by_dataset.items():
         ordered = sorted(rows, key=lambda r: -r["f1"])
@@ -123,14 +125,36 @@ def _plots(out: Path, cells: list[dict[str, Any]]) -> list[str]:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    ok = [c for c in cells if c["status"] == "ok"]
-    if not ok:
+    ran = [c for c in cells if c["status"] == "ok"]
+    ok = [c for c in ran if is_scored(c)]
+    if not ran:
         return []
     out.mkdir(parents=True, exist_ok=True)
+    names = []
+    if ok:
+        names += _score_plots(out, ok, plt)
+    figure, axis = plt.subplots(figsize=(6, 3.5))
+    methods = sorted({c["method"] for c in ran})
+    fps = []
+    for method in methods:
+        frames = sum(c["frames"] for c in ran if c["method"] == method)
+        busy = sum(c["frames"] / c["fps"] for c in ran if c["method"] == method and c["fps"])
+        fps.append(frames / busy if busy else 0.0)
+    axis.bar(methods, fps)
+    axis.set_ylabel("frames per second")
+    axis.set_title("speed (pipeline time only)")
+    figure.tight_layout()
+    figure.savefig(out / "fps.png", dpi=110)
+    plt.close(figure)
+    names.append("fps.png")
+    return names
+
+
+def _score_plots(out: Path, ok: list[dict[str, Any]], plt: Any) -> list[str]:
+    """F1 per method and sequence, and precision against recall, of scored cells."""
     methods = sorted({c["method"] for c in ok})
     columns = sorted({(c["dataset"], c["sequence"]) for c in ok})
     names = []
-
     figure, axis = plt.subplots(figsize=(max(6, 1.2 * len(columns) * len(methods) / 2), 4))
     width = 0.8 / len(methods)
     for i, method in enumerate(methods):
@@ -183,20 +207,6 @@ def _plots(out: Path, cells: list[dict[str, Any]]) -> list[str]:
     figure.savefig(out / "precision_recall.png", dpi=110)
     plt.close(figure)
     names.append("precision_recall.png")
-
-    figure, axis = plt.subplots(figsize=(6, 3.5))
-    fps = []
-    for method in methods:
-        frames = sum(c["frames"] for c in ok if c["method"] == method)
-        busy = sum(c["frames"] / c["fps"] for c in ok if c["method"] == method and c["fps"])
-        fps.append(frames / busy if busy else 0.0)
-    axis.bar(methods, fps)
-    axis.set_ylabel("frames per second")
-    axis.set_title("speed (pipeline time only)")
-    figure.tight_layout()
-    figure.savefig(out / "fps.png", dpi=110)
-    plt.close(figure)
-    names.append("fps.png")
     return names
 
 
@@ -245,7 +255,9 @@ def write_report(
         lines += ["Merged from: " + ", ".join(f"`{s}`" for s in sources), ""]
     lines += [
         f"Detection protocol: {'; '.join(sorted(labels))} (see docs/evaluation.md). "
-        "MOTA, IDF1 and HOTA: motmetrics and our HOTA, IoU matching as configured.",
+        "MOTA, IDF1 and HOTA as TrackEval defines them, IoU matching as configured; "
+        "a dataset line sums their counts over its sequences before dividing, as "
+        "TrackEval's COMBINED row.",
         "",
     ]
     if mixed:
@@ -255,30 +267,58 @@ def write_report(
             "methods scored the same way.",
             "",
         ]
-    ranks = rank([a for a in aggregates if a["status"] == "ok" or a["frames"]])
+    ranks = rank(aggregates)
+    timings = sorted({timing_label(c.get("timing")) for c in cells if c["status"] == "ok"})
+    if len(timings) > 1:
+        lines += [
+            "**fps measured under different conditions** (not comparable across them; "
+            "a dataset line mixing them has no fps): "
+            + "; ".join(f"[{chr(65 + i)}] {t}" for i, t in enumerate(timings))
+            + ". Each fps below is marked with its conditions.",
+            "",
+        ]
+    marks = {t: f" [{chr(65 + i)}]" for i, t in enumerate(timings)} if len(timings) > 1 else {}
+
+    def shown(row: dict[str, Any], key: str, timing: str | None) -> str:
+        if key != "fps" or row.get(key) is None:
+            return _fmt(row.get(key))
+        return _fmt(row[key]) + marks.get(timing or "", "")
+
+    unscored = left_out(cells)
+    if unscored:
+        lines += [
+            "Cells without a score (shown as -, not ranked, left out of the dataset "
+            "lines): " + ", ".join(f"{n} {why}" for why, n in sorted(unscored.items())) + ".",
+            "",
+        ]
     datasets = sorted({a["dataset"] for a in aggregates})
     lines += ["## Methods by dataset", ""]
     headers = ["method", *[f"{d} F1 (rank)" for d in datasets], "overall rank"]
     rows = []
-    for method in sorted(ranks, key=lambda m: ranks[m]["overall"]):
+    methods = sorted({a["method"] for a in aggregates})
+    for method in sorted(methods, key=lambda m: ranks.get(m, {}).get("overall", math.inf)):
         row = [method]
         for dataset in datasets:
             match = next(
                 (a for a in aggregates if a["method"] == method and a["dataset"] == dataset), None
             )
-            row.append(
-                "-" if match is None else f"{_fmt(match['f1'])} ({ranks[method].get(dataset, '-')})"
-            )
-        row.append(str(ranks[method]["overall"]))
+            place = ranks.get(method, {}).get(dataset, "-")
+            row.append("-" if match is None else f"{_fmt(match['f1'])} ({place})")
+        row.append(str(ranks.get(method, {}).get("overall", "-")))
         rows.append(row)
     lines += [_markdown_table(headers, rows), ""]
-    lines += ["## Aggregates (pooled counts; tracking metrics are means over sequences)", ""]
+    lines += ["## Aggregates (detection counts pooled; MOTA, IDF1, HOTA combined)", ""]
     keys = ["precision", "recall", "f1", "mean_f1", "mota", "idf1", "hota", "fps"]
     lines += [
         _markdown_table(
             ["method", "dataset", *keys, "status"],
             [
-                [a["method"], a["dataset"], *(_fmt(a.get(k)) for k in keys), a["status"]]
+                [
+                    a["method"],
+                    a["dataset"],
+                    *(shown(a, k, a.get("timing")) for k in keys),
+                    a["status"],
+                ]
                 for a in aggregates
             ],
         ),
@@ -307,7 +347,7 @@ def write_report(
                     c["method"],
                     c["dataset"],
                     c["sequence"],
-                    *(_fmt(c.get(k)) for k in keys),
+                    *(shown(c, k, timing_label(c.get("timing"))) for k in keys),
                     c["status"],
                 ]
                 for c in cells

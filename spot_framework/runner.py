@@ -27,6 +27,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from spot_framework import _json as strict_json
 from spot_framework._pool import worker_context
 from spot_framework._warnings import call_relaying_warnings, relay, show_each_warning_once
 from spot_framework.allocator import reuse_freed_memory
@@ -65,6 +66,12 @@ def package_version() -> str:
     return __version__
 
 
+def scoring_version() -> int:
+    from spot_framework import SCORING_VERSION
+
+    return SCORING_VERSION
+
+
 def slug(text: str) -> str:
     """A file-system-safe name for a label or spec."""
     cleaned = re.sub(r"[^A-Za-z0-9._+-]+", "_", text).strip("_")
@@ -88,6 +95,9 @@ class CellSpec:
     preview: bool = False
     threads: int | None = None
     """OpenCV threads in the job (1 when several jobs share the cores)."""
+    executor: str = "local"
+    jobs: int = 1
+    """How the run ran its cells: kept with each cell's fps, which depends on it."""
     reuse_frames: bool = False
     """Keep the sequence and its frames in this process for the next cells on it (set
     by :func:`run_cells` for in-process runs and pool workers, which end with the run)."""
@@ -140,7 +150,16 @@ def cell_key(
     mot_threshold: float,
 ) -> str:
     text = json.dumps(
-        [method.digest(), dataset, sequence, protocol, max_size, mot_threshold, package_version()]
+        [
+            method.digest(),
+            dataset,
+            sequence,
+            protocol,
+            max_size,
+            mot_threshold,
+            package_version(),
+            scoring_version(),
+        ]
     )
     return hashlib.sha256(text.encode()).hexdigest()[:20]
 
@@ -201,6 +220,45 @@ def execute_cell(cell: CellSpec, progress: Any = None) -> dict[str, Any]:
         cv2.setNumThreads(threads)
 
 
+def cpu_model() -> str:
+    """The processor's model name (``/proc/cpuinfo``), or what the platform says."""
+    import platform
+
+    try:
+        with open("/proc/cpuinfo", encoding="utf-8") as info:
+            for line in info:
+                if line.startswith("model name"):
+                    return line.partition(":")[2].strip()
+    except OSError:
+        pass
+    return platform.processor() or platform.machine()
+
+
+def timing_conditions(executor: str, jobs: int) -> dict[str, Any]:
+    """What a cell's fps depends on besides the method: how many cells shared the
+    machine, with how many OpenCV threads each, on which processor."""
+    import cv2
+
+    return {
+        "executor": "dask" if executor.startswith("dask://") else executor,
+        "jobs": jobs,
+        "threads": cv2.getNumThreads(),
+        "cpus": os.cpu_count(),
+        "cpu": cpu_model(),
+    }
+
+
+def timing_label(timing: dict[str, Any] | None) -> str:
+    """One line for a cell's timing conditions (``unknown`` for a cell without)."""
+    if not timing:
+        return "unknown"
+    jobs = f"{timing['jobs']} job{'s' if timing['jobs'] != 1 else ''}"
+    return (
+        f"{timing['executor']}, {jobs}, {timing['threads']} OpenCV threads each, "
+        f"{timing['cpus']} CPUs ({timing['cpu']})"
+    )
+
+
 def _execute(cell: CellSpec, progress: Any) -> dict[str, Any]:
     from spot_framework.recording import McapRecorder, PreviewWriter
 
@@ -245,14 +303,9 @@ def _execute(cell: CellSpec, progress: Any) -> dict[str, Any]:
     write_mot_file(cell.tracks_path, frames, ids, boxes)
     row = result.as_row()
     row.update(key=cell.key, tracks=str(cell.tracks_path.relative_to(base)))
-    _atomic_write(cell.result_path, json.dumps(row, default=_json_default, indent=1))
+    row["timing"] = timing_conditions(cell.executor, cell.jobs)
+    _atomic_write(cell.result_path, strict_json.dumps(row, indent=1))
     return row
-
-
-def _json_default(value: Any) -> Any:
-    if hasattr(value, "item"):
-        return value.item()
-    raise TypeError(f"cannot serialise {type(value).__name__}")
 
 
 class InlineExecutor(futures.Executor):
@@ -383,14 +436,21 @@ def run_cells(
                 if events.on_cell_start:
                     events.on_cell_start(cell)
                 local = _LocalProgress(events.on_frame)
-                job = dataclasses.replace(cell, threads=threads, reuse_frames=True)
+                job = dataclasses.replace(
+                    cell, threads=threads, reuse_frames=True, executor=executor, jobs=jobs
+                )
                 rows[cell.key] = _guarded(job, local)
                 if events.on_cell_done:
                     events.on_cell_done(cell, rows[cell.key], False)
         elif executor == "process":
             # one OpenCV thread per job unless told; a worker keeps its sequence's
             # frames for its next cells (the pool ends with the run)
-            pooled = {"threads": threads or 1, "reuse_frames": True}
+            pooled = {
+                "threads": threads or 1,
+                "reuse_frames": True,
+                "executor": executor,
+                "jobs": jobs,
+            }
 
             def renew() -> futures.Executor:
                 # a fresh progress queue too: a worker killed while it wrote to the old
@@ -406,7 +466,7 @@ def run_cells(
         else:
             # Dask workers outlive the run: no frames kept; every cell submitted at once
             job_progress = progress if isinstance(progress, DaskProgress) else None
-            remote = {"threads": threads or 1}
+            remote = {"threads": threads or 1, "executor": executor, "jobs": jobs}
             _run_parallel(pool, todo, rows, len(todo), remote, job_progress, drain, events)
         drain()  # the last updates, before the client closes
     finally:
@@ -655,9 +715,31 @@ def scoring_label(row: dict[str, Any]) -> str:
     return protocol
 
 
+def is_scored(row: dict[str, Any]) -> bool:
+    """A cell with a score: it finished, and its sequence has ground truth."""
+    return row.get("status") == "ok" and row.get("f1") is not None
+
+
+def left_out(rows: Iterable[dict[str, Any]]) -> dict[str, int]:
+    """How many cells have no score, by reason (``failed``, ``no ground truth``)."""
+    reasons: dict[str, int] = {}
+    for row in rows:
+        if not is_scored(row):
+            reason = "failed" if row.get("status") != "ok" else "no ground truth"
+            reasons[reason] = reasons.get(reason, 0) + 1
+    return reasons
+
+
 def aggregate(rows: Iterable[dict[str, Any]]) -> list[dict[str, Any]]:
-    """Per (method, dataset, scoring label): pooled counts and their P/R/F1, means
-    of the per-sequence P/R/F1 and tracking metrics, fps over all frames."""
+    """Per (method, dataset, scoring label): the dataset figures of the scored cells.
+
+    Detection counts are pooled, CLEAR, identity and HOTA combined as TrackEval's
+    COMBINED row (:func:`spot_framework.scoring.sequence.combine`); fps over all
+    frames. Cells without a score (failed, or without ground truth) are left out,
+    and counted under ``left_out``; a group with none scored has no score at all.
+    """
+    from spot_framework.scoring.sequence import SCORE_KEYS, combine
+
     # cells scored another way (a merged report's runs) are never pooled together
     groups: dict[tuple[str, str, str], list[dict[str, Any]]] = {}
     for row in rows:
@@ -665,33 +747,27 @@ def aggregate(rows: Iterable[dict[str, Any]]) -> list[dict[str, Any]]:
     result = []
     for (method, dataset, _), members in groups.items():
         ok = [m for m in members if m["status"] == "ok"]
-        tp, fp, fn = (sum(m[k] for m in ok) for k in ("tp", "fp", "fn"))
-        p = tp / (tp + fp) if tp + fp else 0.0
-        r = tp / (tp + fn) if tp + fn else 0.0
+        scored = [m for m in ok if is_scored(m)]
         busy = sum(m["frames"] / m["fps"] for m in ok if m.get("fps"))
         frames = sum(m["frames"] for m in ok)
+        combined = combine(scored) if scored else dict.fromkeys(SCORE_KEYS)
+        combined.pop("frames", None)
+        timings = {timing_label(m.get("timing")) for m in ok}
+        # fps measured under different conditions do not pool into one figure
+        timing = timings.pop() if len(timings) == 1 else ("mixed" if timings else None)
         result.append(
             {
                 "method": method,
                 "dataset": dataset,
                 "sequence": "(all)",
                 "frames": frames,
-                "precision": p,
-                "recall": r,
-                "f1": 2 * p * r / (p + r) if p + r else 0.0,
-                "tp": tp,
-                "fp": fp,
-                "fn": fn,
-                "mean_precision": _mean(m["precision"] for m in ok),
-                "mean_recall": _mean(m["recall"] for m in ok),
-                "mean_f1": _mean(m["f1"] for m in ok),
-                "mota": _mean(m["mota"] for m in ok),
-                "motp": _mean(m["motp"] for m in ok),
-                "idf1": _mean(m["idf1"] for m in ok),
-                "idsw": sum(m["idsw"] for m in ok),
-                "hota": _mean(m["hota"] for m in ok),
+                **combined,
+                "cells": len(members),
+                "scored": len(scored),
+                "left_out": left_out(members),
                 "seconds": sum(m["seconds"] for m in ok),
-                "fps": frames / busy if busy else 0.0,
+                "fps": frames / busy if busy and timing != "mixed" else None,
+                "timing": timing,
                 "status": "ok" if len(ok) == len(members) else f"{len(members) - len(ok)} failed",
                 "protocol": members[0].get("protocol", "final"),
                 "max_size": members[0].get("max_size"),
@@ -700,16 +776,11 @@ def aggregate(rows: Iterable[dict[str, Any]]) -> list[dict[str, Any]]:
     return result
 
 
-def _mean(values: Iterable[float]) -> float:
-    finite = [v for v in values if v is not None and not math.isnan(v)]
-    return sum(finite) / len(finite) if finite else math.nan
-
-
 def write_results(out: Path, rows: list[dict[str, Any]], *, meta: dict[str, Any]) -> None:
     """``results.json`` (cells, aggregates, run settings) and ``results.csv``."""
     aggregates = aggregate(rows)
     document = {"meta": meta, "cells": rows, "aggregates": aggregates}
-    _atomic_write(out / "results.json", json.dumps(document, indent=2, default=_json_default))
+    _atomic_write(out / "results.json", strict_json.dumps(document, indent=2))
     path = out / "results.csv"
     temporary = path.with_name(".results.csv.tmp")
     with open(temporary, "w", newline="", encoding="utf-8") as handle:
@@ -725,7 +796,7 @@ def write_results(out: Path, rows: list[dict[str, Any]], *, meta: dict[str, Any]
 def _csv_value(value: Any) -> Any:
     if isinstance(value, float):
         return "" if math.isnan(value) else f"{value:.6g}"
-    return value
+    return "" if value is None else value
 
 
 def write_configs(out: Path, methods: list[tuple[str, Method]]) -> None:

@@ -22,6 +22,7 @@ from typing import Any, get_args
 
 import numpy as np
 
+from spot_framework import _json as strict_json
 from spot_framework._warnings import call_relaying_warnings, relay
 from spot_framework.datasets.base import open_dataset
 from spot_framework.datasets.cache import FrameCache, sequence_for
@@ -190,10 +191,11 @@ class Manifest:
         for knob in method.spec.space:  # every sample sets these itself
             kind, _, field_name = knob.partition(".")
             stages.get(kind, {}).get("config", {}).pop(field_name, None)
-        from spot_framework import __version__
+        from spot_framework import SCORING_VERSION, __version__
 
         self.data: dict[str, Any] = {
             "version": __version__,
+            "scoring_version": SCORING_VERSION,
             "method": method.name,
             "stages": stages,
             "protocol": scoring[0],
@@ -228,6 +230,11 @@ class Manifest:
         if earlier.get("version", self.data["version"]) != self.data["version"]:
             refuse(  # as a run's cells are recomputed by another version (their keys)
                 f"scored by spot-framework {earlier.get('version')}, this is {self.data['version']}"
+            )
+        if earlier.get("scoring_version", 1) != self.data["scoring_version"]:
+            refuse(
+                f"scored under scoring version {earlier.get('scoring_version', 1)}, "
+                f"this is {self.data['scoring_version']}"
             )
         if earlier.get("stages") != self.data["stages"]:
             names = f"method {earlier.get('method')!r} there, {self.data['method']!r} here"
@@ -275,7 +282,7 @@ class Manifest:
 
     def _write(self) -> None:
         temporary = self.path.with_name(".tune.json.tmp")
-        temporary.write_text(json.dumps(self.data, indent=2) + "\n", encoding="utf-8")
+        temporary.write_text(strict_json.dumps(self.data, indent=2) + "\n", encoding="utf-8")
         temporary.replace(self.path)
 
 
@@ -914,7 +921,7 @@ def _write_summary(out: Path, summary: dict[str, Any], *, complete: bool) -> Non
     summary["map"] = float(np.mean(aps)) if aps else math.nan
     summary["complete"] = complete
     temporary = out / ".summary.json.tmp"
-    temporary.write_text(json.dumps(summary, indent=2), encoding="utf-8")
+    temporary.write_text(strict_json.dumps(summary, indent=2), encoding="utf-8")
     temporary.replace(out / "summary.json")
 
 
@@ -1160,5 +1167,5 @@ def tune_table(
         summary["hypervolume"] = hypervolume_2d(found[front_mask], directions, bound)
     if len(objectives) in (2, 3):
         _plot(out / "pareto.png", found, found[front_mask], objectives, directions)
-    (out / "summary.json").write_text(json.dumps(summary, indent=2), encoding="utf-8")
+    (out / "summary.json").write_text(strict_json.dumps(summary, indent=2), encoding="utf-8")
     return summary

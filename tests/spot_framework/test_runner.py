@@ -715,3 +715,110 @@ def test_a_cell_that_kills_its_dask_workers_fails_alone(tmp_path, monkeypatch, p
     assert dead["status"] == "failed" and "worker" in dead["error"]
     local = runner.run_cells(plan(tmp_path / "local"))
     assert stable([by_method["fd"], by_method["fd:background.threshold=20"]]) == stable(local)
+
+
+def _strict(text: str):
+    """Parse JSON as JavaScript's JSON.parse or jq would: NaN and Infinity are errors."""
+
+    def refuse(constant):
+        raise ValueError(f"not JSON: {constant}")
+
+    return json.loads(text, parse_constant=refuse)
+
+
+def _images(folder: Path, count: int = 6) -> Path:
+    import cv2
+
+    folder.mkdir(parents=True)
+    for index in range(count):
+        frame = np.full((48, 48), 90, np.uint8)
+        frame[10:16, 4 + 3 * index : 10 + 3 * index] = 200
+        cv2.imwrite(str(folder / f"{index:04d}.png"), frame)
+    return folder
+
+
+def test_cells_without_ground_truth_or_result_have_no_score(tmp_path, capsys):
+    @hookimpl
+    def spot_register_stages(registry):
+        registry.add(Exploding)
+
+    plugin = types.SimpleNamespace(spot_register_stages=spot_register_stages)
+    unlabelled = f"images:{_images(tmp_path / 'frames')}"
+    out = tmp_path / "run"
+    with (
+        use_catalogue(build_catalogue([("exploding", plugin)])),
+        pytest.raises(SystemExit) as exit_,
+    ):
+        main(
+            [
+                "run",
+                "--methods",
+                "fd,fd:background.use=test.exploding",
+                "--datasets",
+                f"{SQUARES},{unlabelled}",
+                "--out",
+                str(out),
+            ]
+        )
+    assert exit_.value.code == 1  # two cells failed
+    printed = capsys.readouterr().out
+    document = _strict((out / "results.json").read_text())
+    cells = {(c["method"], c["dataset"]): c for c in document["cells"]}
+    broken = "fd:background.use=test.exploding"
+    for key in ((broken, SQUARES), ("fd", unlabelled), (broken, unlabelled)):
+        for score in ("precision", "recall", "f1", "tp", "mota", "idf1", "hota"):
+            assert cells[key][score] is None, (key, score)
+    assert cells[("fd", SQUARES)]["f1"] > 0.5
+    lines = {(a["method"], a["dataset"]): a for a in document["aggregates"]}
+    # the dataset line of fd on squares is its one scored cell; the broken one has none
+    assert lines[("fd", SQUARES)]["f1"] == cells[("fd", SQUARES)]["f1"]
+    assert lines[(broken, SQUARES)]["f1"] is None
+    assert lines[(broken, SQUARES)]["left_out"] == {"failed": 1}
+    assert lines[("fd", unlabelled)]["left_out"] == {"no ground truth": 1}
+    ranks = report.rank(document["aggregates"])
+    assert ranks["fd"] == {SQUARES: 1, "overall": 1} and broken not in ranks
+    text = (out / "report.md").read_text()
+    assert "2 failed, 1 no ground truth" in text
+    row = next(line for line in text.splitlines() if line.startswith(f"| {broken} |"))
+    assert "0.000" not in row and row.endswith("| - |")  # no score, no rank
+    # the printed table: "-" (no 0.000, no star) in every score column of such a line
+    table_lines = [line.split("│") for line in printed.splitlines() if "images:" in line]
+    assert len(table_lines) == 2
+    for fields in table_lines:  # method, dataset, P, R, F1, MOTA, IDF1, HOTA, fps, status
+        assert [f.strip() for f in fields[3:9]] == ["-"] * 6
+
+
+def test_every_json_the_run_writes_is_strict(tmp_path, capsys):
+    # no detection at all: MOTA is defined (-0 FP, all missed) but MOTP has no match
+    out = tmp_path / "run"
+    main(["run", "--methods", "fd:background.threshold=254", "--datasets", SQUARES,
+          "--out", str(out), "--json"])  # fmt: skip
+    printed = _strict(capsys.readouterr().out)
+    document = _strict((out / "results.json").read_text())
+    (cell,) = document["cells"]
+    assert cell["motp"] is None and cell["motp_iou"] is None and cell["tp"] == 0
+    assert printed == document["cells"]
+    for path in (out / "cells").glob("*.json"):
+        _strict(path.read_text())
+
+
+def test_fps_keep_the_conditions_they_were_measured_under(tmp_path, capsys):
+    out = tmp_path / "run"
+    main(["run", "--methods", "fd", "--datasets", SQUARES, "--out", str(out)])
+    capsys.readouterr()
+    main(["run", "--methods", "fd,fd:background.threshold=20", "--datasets", SQUARES,
+          "--out", str(out), "--jobs", "2"])  # fmt: skip
+    printed = capsys.readouterr().out
+    document = json.loads((out / "results.json").read_text())
+    meta = document["meta"]["timing"]
+    assert meta["jobs"] == 2 and meta["executor"] == "process" and meta["threads"] == 1
+    assert meta["cpus"] == os.cpu_count() and meta["cpu"]
+    first, second = document["cells"]  # the first cell was kept from the one-job run
+    assert first["timing"]["jobs"] == 1 and first["timing"]["executor"] == "local"
+    assert second["timing"]["jobs"] == 2 and second["timing"]["threads"] == 1
+    text = (out / "report.md").read_text()
+    assert "fps measured under different conditions" in text
+    assert "[A] local, 1 job" in text and "[B] process, 2 jobs, 1 OpenCV threads each" in text
+    # not ranked against each other: no "best" star in the fps column
+    fps_cells = [line.split("│")[-3] for line in printed.splitlines() if "synthetic" in line]
+    assert fps_cells and not any("*" in cell for cell in fps_cells)

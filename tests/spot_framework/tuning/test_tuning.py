@@ -171,7 +171,9 @@ def test_a_raising_configuration_fails_alone_and_scores_as_its_failed_run():
         shared = evaluate_shared(method, configs, sequence, failures=failures)
         assert sorted(failures) == [2, 3] and "boom on frame 6" in failures[2]
         for config, counts in zip(configs, shared, strict=True):
-            alone = run_cell(method.with_overrides(config), sequence, dataset="t")
+            alone = run_cell(
+                method.with_overrides(config), sequence, dataset="t", score_failed=True
+            )
             assert alone.status == ("failed" if config["background.threshold"] > 20 else "ok")
             assert (counts.tp, counts.fp, counts.fn) == (alone.tp, alone.fp, alone.fn), config
         assert shared[0].tp > 0
