@@ -440,7 +440,8 @@ def _check_space_entry(method: Method, key: str, param: ParamRange, source: _Sou
             ) from None
 
 
-_ASSIGNMENT = re.compile(r",(?=\s*[a-z_]+\.[a-z_]+\s*=)")
+_KEY = r"[a-z_]+\.[a-z_][a-z0-9_]*"  # a kind, then a field (which may hold digits)
+_ASSIGNMENT = re.compile(rf",(?=\s*{_KEY}\s*=)")
 
 
 def parse_overrides(text: str) -> dict[str, Any]:
@@ -449,7 +450,7 @@ def parse_overrides(text: str) -> dict[str, Any]:
     for part in _ASSIGNMENT.split(text):
         key, sep, raw = part.partition("=")
         key = key.strip()
-        if not sep or not re.fullmatch(r"[a-z_]+\.[a-z_]+", key):
+        if not sep or not re.fullmatch(_KEY, key):
             raise ConfigError(f"override {part!r} must look like '<kind>.<field>=<value>'")
         overrides[key] = _parse_value(raw.strip())
     return overrides

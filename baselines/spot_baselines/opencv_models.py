@@ -56,6 +56,9 @@ class KnnConfig(CompensatedConfig):
     learning_rate: float = Field(
         -1.0, ge=-1, le=1, description="-1: automatic (1/history); 0: frozen model"
     )
+    seed: int = Field(
+        0, ge=0, le=2**31 - 1, description="seed of the model's random sample replacement"
+    )
 
 
 class StatefulModel(abc.ABC):
@@ -139,3 +142,12 @@ class Knn(_OpenCvSubtractor):
         self._model = cv2.createBackgroundSubtractorKNN(
             history=c.history, dist2Threshold=c.dist2_threshold, detectShadows=c.detect_shadows
         )
+        self._updates = 0
+
+    def _classify(self, image: ImageArray) -> np.ndarray:
+        # KNN replaces samples at random from OpenCV's one global generator: seeded
+        # before each frame from this model's own count, a cell's counts depend on its
+        # config and frames only, not on what ran before it in the process
+        cv2.setRNGSeed((self.config.seed * 1_000_003 + self._updates) % 2**31)
+        self._updates += 1
+        return super()._classify(image)

@@ -163,3 +163,14 @@ def test_the_space_example_of_the_tuning_docs_is_what_it_says(tmp_path):
     assert len(grid) == 12  # "here 4 x 3 = 12 configurations"
     assert sorted({c["background.threshold"] for c in grid}) == [10, 20, 30, 40]
     assert sorted({c["denoiser.kernel"] for c in grid}) == [3, 5, 7]
+
+
+def test_an_override_may_name_a_field_with_digits():
+    from spot_framework.methods import parse_overrides
+
+    assert parse_overrides("background.dist2_threshold=100,denoiser.kernel=3") == {
+        "background.dist2_threshold": 100,
+        "denoiser.kernel": 3,
+    }
+    method = load_method("knn:background.dist2_threshold=100")
+    assert method.resolved_spec().stages["background"].config["dist2_threshold"] == 100

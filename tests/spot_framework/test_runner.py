@@ -822,3 +822,32 @@ def test_fps_keep_the_conditions_they_were_measured_under(tmp_path, capsys):
     # not ranked against each other: no "best" star in the fps column
     fps_cells = [line.split("│")[-3] for line in printed.splitlines() if "synthetic" in line]
     assert fps_cells and not any("*" in cell for cell in fps_cells)
+
+
+DETERMINISM = "synthetic-viso:frames=16,size=96"
+COUNTED = ("tp", "fp", "fn", "mot_fp", "mot_fn", "idsw", "frag", "idf1", "hota")
+
+
+def test_a_cells_counts_depend_only_on_its_method_config_and_sequence(tmp_path):
+    from spot_framework.registry import get_catalogue
+
+    names = sorted(get_catalogue().methods)
+    assert {"spot", "fd", "mog2", "knn", "vibe", "knn+reg"} <= set(names)
+    # each method alone, in plan order, in this process
+    first = runner.run_cells(plan(tmp_path / "a", methods=names, datasets=(DETERMINISM,)))
+    # again, in reverse order, each after a knn of another config (OpenCV's global
+    # random generator: KNN drew on it), in this process and on a pool of two
+    noise = "knn:background.dist2_threshold=100"
+    interleaved = [m for name in reversed(names) for m in (noise, name)]
+    local = runner.run_cells(plan(tmp_path / "b", methods=interleaved, datasets=(DETERMINISM,)))
+    pooled = runner.run_cells(
+        plan(tmp_path / "c", methods=interleaved, datasets=(DETERMINISM,)),
+        executor="process",
+        jobs=2,
+    )
+    for rows in (local, pooled):
+        again = {r["method"]: r for r in rows if r["method"] != noise}
+        for row in first:
+            assert row["status"] == "ok", row["method"]
+            theirs = again[row["method"]]
+            assert [row[k] for k in COUNTED] == [theirs[k] for k in COUNTED], row["method"]
