@@ -260,3 +260,46 @@ def test_shuffling_rows_never_changes_any_score(tmp_path):
     b = next(iter(evaluate(gt, tmp_path / "shuffled.txt")["sequences"].values()))
     for key in KEYS:
         assert a[key] == pytest.approx(b[key], abs=1e-12), key
+
+
+def test_clear_and_identity_agree_with_motmetrics_accumulator_on_a_noisy_sequence():
+    import warnings
+
+    import motmetrics as mm
+
+    from spot_framework.datasets.mot import read_mot_file
+    from spot_framework.geometry import iou_matrix
+
+    gt_path, pred_path = HOTA_CASES["noisy"]
+    truth = read_mot_file(gt_path)
+    predictions = read_mot_file(pred_path, ignore_zero_confidence=False)
+    accumulator = mm.MOTAccumulator(auto_id=True)
+    for index in range(max(truth.num_frames, predictions.num_frames)):
+        g, p = truth.for_frame(index), predictions.for_frame(index)
+        iou = iou_matrix(g.xyxy, p.xyxy)
+        distance = np.where(iou >= 0.5, 1 - iou, np.nan)
+        accumulator.update(g.ids.tolist(), p.ids.tolist(), distance)
+    names = {
+        "mota": "mota",
+        "motp": "motp",
+        "idf1": "idf1",
+        "idp": "idp",
+        "idr": "idr",
+        "idsw": "num_switches",
+        "mt": "mostly_tracked",
+        "pt": "partially_tracked",
+        "ml": "mostly_lost",
+        "mot_fp": "num_false_positives",
+        "mot_fn": "num_misses",
+        "frag": "num_fragmentations",
+    }
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # pandas deprecations inside motmetrics
+        theirs = mm.metrics.create().compute(accumulator, metrics=list(names.values()))
+    row = next(iter(evaluate(gt_path, pred_path, mot_threshold=0.5)["sequences"].values()))
+    for ours, name in names.items():
+        if ours != "frag":
+            assert row[ours] == pytest.approx(float(theirs[name].iloc[0]), abs=1e-9), ours
+    # Frag follows TrackEval: a frame without any prediction (three here) breaks no
+    # track, where motmetrics counts a fragment across it
+    assert (row["frag"], int(theirs["num_fragmentations"].iloc[0])) == (90, 99)
