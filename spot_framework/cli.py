@@ -312,7 +312,7 @@ def run(
         preview=preview,
     )
     runner.write_configs(out, resolved)
-    meta = {
+    meta: dict[str, Any] = {
         "methods": [n for n, _ in resolved],
         "datasets": specs,
         "protocol": chosen,

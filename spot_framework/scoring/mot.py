@@ -240,7 +240,8 @@ def identity_counts(
     order = np.argsort(component[gt_at], kind="stable")
     groups = np.split(order, np.flatnonzero(np.diff(component[gt_at][order])) + 1)
     for members in groups:  # one maximum-weight matching per component
-        _, _, weight = dense_pairs(gt_at[members], pred_at[members], overlaps[members])
+        counts = overlaps[members].astype(np.float64)
+        _, _, weight = dense_pairs(gt_at[members], pred_at[members], counts)
         r, c = linear_sum_assignment(weight, maximize=True)
         idtp += int(weight[r, c].sum())
     return IdentityCounts(idtp, pred_boxes - idtp, gt_boxes - idtp)
