@@ -303,3 +303,45 @@ def test_clear_and_identity_agree_with_motmetrics_accumulator_on_a_noisy_sequenc
     # Frag follows TrackEval: a frame without any prediction (three here) breaks no
     # track, where motmetrics counts a fragment across it
     assert (row["frag"], int(theirs["num_fragmentations"].iloc[0])) == (90, 99)
+
+
+def _noisy_files(tmp_path, *, predicted_ids: int, far_frame: int | None = None):
+    """Ten objects over 40 frames, and ``predicted_ids`` one-box tracks, some on them."""
+    rng = np.random.default_rng(3)
+    truth = [f"{t},{k},{20 * k},{2 * t},6,6,1" for t in range(1, 41) for k in range(1, 11)]
+    if far_frame is not None:
+        truth.append(f"{far_frame},1,0,0,6,6,1")
+    boxes = [
+        f"{rng.integers(1, 41)},{i},{rng.integers(0, 200)},{rng.integers(0, 80)},6,6,1"
+        for i in range(1, predicted_ids + 1)
+    ]
+    (tmp_path / "gt.txt").write_text("\n".join(truth) + "\n")
+    (tmp_path / "pred.txt").write_text("\n".join(boxes) + "\n")
+    return tmp_path / "gt.txt", tmp_path / "pred.txt"
+
+
+def test_scoring_memory_follows_the_boxes_not_the_number_of_ids(tmp_path):
+    import tracemalloc
+
+    gt, pred = _noisy_files(tmp_path, predicted_ids=6000)
+    tracemalloc.start()
+    row = evaluate(gt, pred)["combined"]
+    _, peak = tracemalloc.get_traced_memory()
+    tracemalloc.stop()
+    # a (ids x ids) matrix of 6,010 ids would be 289 MB; the boxes are a few hundred kB
+    assert peak < 40 * 2**20, f"{peak / 2**20:.0f} MB"
+    assert row["idtp"] + row["idfn"] == 400 and row["idtp"] + row["idfp"] == 6000
+
+
+def test_evaluate_visits_only_frames_with_rows(tmp_path, monkeypatch):
+    gt, pred = _noisy_files(tmp_path, predicted_ids=50, far_frame=200_000)
+    visited: list[int] = []
+    update = SequenceScorer.update
+
+    def counted(self, *args):
+        visited.append(1)
+        return update(self, *args)
+
+    monkeypatch.setattr(SequenceScorer, "update", counted)
+    row = next(iter(evaluate(gt, pred)["sequences"].values()))
+    assert len(visited) == 41 and row["frames"] == 200_000 and row["fn"] >= 1
