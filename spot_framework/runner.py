@@ -224,14 +224,10 @@ def cpu_model() -> str:
     """The processor's model name (``/proc/cpuinfo``), or what the platform says."""
     import platform
 
-    try:
-        with open("/proc/cpuinfo", encoding="utf-8") as info:
-            for line in info:
-                if line.startswith("model name"):
-                    return line.partition(":")[2].strip()
-    except OSError:
-        pass
-    return platform.processor() or platform.machine()
+    info = Path("/proc/cpuinfo")  # Linux; elsewhere the platform's own word
+    lines = info.read_text(encoding="utf-8").splitlines() if info.is_file() else []
+    names = [line.partition(":")[2].strip() for line in lines if line.startswith("model name")]
+    return names[0] if names else platform.processor() or platform.machine()
 
 
 def timing_conditions(executor: str, jobs: int) -> dict[str, Any]:

@@ -19,6 +19,7 @@ from spot_framework.errors import UsageError
 from spot_framework.geometry import iou_matrix
 from spot_framework.scoring.detection import DetectionCounts, count_frame, parse_protocol
 from spot_framework.scoring.hota import HotaCounts, hota_counts
+from spot_framework.scoring.hota import combine as combine_hota
 from spot_framework.scoring.mot import (
     ClearCounts,
     FramePairs,
@@ -196,15 +197,10 @@ def combine(rows: list[dict[str, Any]]) -> dict[str, Any]:
     if not all("counts" in r for r in rows):
         out.update(dict.fromkeys(k for k in SCORE_KEYS if k not in out))
         return out
-    clear, identity = ClearCounts(), IdentityCounts()
-    hota: HotaCounts | None = None
-    for row in rows:
-        counts = row["counts"]
-        clear += ClearCounts(**counts["clear"])
-        identity += IdentityCounts(**counts["identity"])
-        sequence_hota = HotaCounts.from_dict(counts["hota"])
-        hota = sequence_hota if hota is None else hota + sequence_hota
-    assert hota is not None
+    counts = [row["counts"] for row in rows]
+    clear = sum((ClearCounts(**c["clear"]) for c in counts), ClearCounts())
+    identity = sum((IdentityCounts(**c["identity"]) for c in counts), IdentityCounts())
+    hota = combine_hota([HotaCounts.from_dict(c["hota"]) for c in counts])
     out |= clear.summary() | identity.summary() | hota.summary()
     out["counts"] = {
         "clear": counts_as_dict(clear),
