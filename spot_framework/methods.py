@@ -371,7 +371,58 @@ def resolve(spec: MethodSpec, *, catalogue: Catalogue | None = None) -> Method:
     method = Method(spec, tuple(resolved))
     for key, param in spec.space.items():
         _check_space_entry(method, key, param, source)
+    _check_motion_coverage(method, source)
     return method
+
+
+def _check_motion_coverage(method: Method, source: _Source) -> None:
+    """Refuse a method whose background reads registered motion further back than its
+    registration estimates, at its defaults or anywhere in its ``[space]`` (frames
+    beyond it would be taken as not moved, silently)."""
+    import itertools
+
+    background, registration = method.stage("background"), method.stage("registration")
+    needed = getattr(background.entry.cls, "motion_lags", None)
+    served = getattr(registration.entry.cls, "motion_lags_served", None)
+    if needed is None or served is None:
+        return
+    knobs = {
+        key: param.grid()
+        for key, param in method.spec.space.items()
+        if key.partition(".")[0] in ("background", "registration")
+    }
+    # the defaults first, then every configuration of the knobs on these two stages
+    combos: list[dict[str, Any]] = [{}] + [
+        dict(zip(knobs, combo, strict=True)) for combo in itertools.product(*knobs.values())
+    ]
+    for chosen in combos:
+        configs = {
+            stage.kind: stage.config.model_copy(
+                update={
+                    k.partition(".")[2]: v
+                    for k, v in chosen.items()
+                    if k.partition(".")[0] == stage.kind
+                }
+            )
+            for stage in (background, registration)
+        }
+        need = needed(configs["background"])
+        have = served(configs["registration"])
+        if need > have:
+            at = f" at [space] {chosen}" if chosen else ""
+            overridden = sorted(k for k in source.overridden if k.partition(".")[0] in configs)
+            if chosen:
+                where = source.where("space")
+            elif overridden:  # the disagreement is the override's, not the file's
+                where = f"override {', '.join(overridden)}: "
+            else:
+                where = source.where("registration")
+            raise ConfigError(
+                f"{where}method {method.name!r}{at}: background {background.entry.name!r} "
+                f"reads the registered motion {need} frames back, but registration "
+                f"{registration.entry.name!r} estimates {have}: raise the registration's "
+                f"reach (e.g. registration.history={need}) or lower the background's"
+            )
 
 
 def _as_kind(name: str) -> StageKind | None:

@@ -74,7 +74,15 @@ class Registration(Stage, Protocol):
 
 
 class Background(Stage, Protocol):
-    """A background model: separates moving foreground from the scene."""
+    """A background model: separates moving foreground from the scene.
+
+    A model that warps earlier frames by the registration's homographies says how far
+    back it reads them with an optional classmethod ``motion_lags(config) -> int``;
+    a registration says how far back it serves them with ``motion_lags_served(config)
+    -> int``. When both stages of a method declare theirs, the method loader refuses
+    a method (its defaults, or any configuration of its ``[space]``) whose background
+    would read a lag its registration does not estimate.
+    """
 
     def apply(self, image: ImageArray, motion: Motion) -> Foreground:
         """Return the foreground of the preprocessed ``image``."""

@@ -76,6 +76,11 @@ class History:
     kind: ClassVar[str] = "background"
     Config: ClassVar[type[HistoryConfig]] = HistoryConfig
 
+    @classmethod
+    def motion_lags(cls, config: HistoryConfig) -> int:
+        """The window's oldest frame is ``h - 1`` frames back (Algorithm 4.1.2)."""
+        return int(config.h) - 1
+
     def __init__(self, config: HistoryConfig | None = None) -> None:
         self.config = config or HistoryConfig()
         self._table = quantize_table(self.config.s)

@@ -222,6 +222,11 @@ class Homography:
     kind: ClassVar[str] = "registration"
     Config: ClassVar[type[HomographyConfig]] = HomographyConfig
 
+    @classmethod
+    def motion_lags_served(cls, config: HomographyConfig) -> int:
+        """Homographies are kept for the ``history`` earlier frames, no further."""
+        return int(config.history)
+
     def __init__(self, config: HomographyConfig | None = None) -> None:
         self.config = config or HomographyConfig()
         self._fast = cv2.FastFeatureDetector.create(

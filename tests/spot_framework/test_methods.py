@@ -174,3 +174,38 @@ def test_an_override_may_name_a_field_with_digits():
     }
     method = load_method("knn:background.dist2_threshold=100")
     assert method.resolved_spec().stages["background"].config["dist2_threshold"] == 100
+
+
+def test_a_background_reading_motion_further_back_than_registered_is_refused(tmp_path):
+    # h = 9 reads 8 frames back; the registration keeps 7
+    with pytest.raises(ConfigError, match=r"override background.h: .*8 frames back.*estimates 7"):
+        load_method("spot:background.h=9")
+    assert load_method("spot:background.h=9,registration.history=8").stage("background")
+    # in the [space] too: every configuration is checked, not the defaults alone
+    text = (
+        'name = "short"\n[preprocessor]\nuse = "spot.blur_gray"\n'
+        '[registration]\nuse = "spot.homography"\nhistory = 5\n'
+        '[background]\nuse = "spot.history"\nh = 6\n'
+        '[space]\n"background.h" = { min = 3, max = 8, step = 1 }\n'
+    )
+    (tmp_path / "short.toml").write_text(text)
+    with pytest.raises(ConfigError, match=r"short.toml:\d+: .*\[space\] \{'background.h': 7\}"):
+        load_method(tmp_path / "short.toml")
+
+
+@pytest.mark.filterwarnings("ignore::UserWarning")  # spot-wide's eps < 1 corner warns
+def test_every_registered_method_registers_every_lag_its_window_reads():
+    from spot_framework.registry import get_catalogue
+
+    for name in get_catalogue().methods:
+        method = load_method(name)  # the loader's check, defaults and [space]
+        background = method.stage("background")
+        needed = getattr(background.entry.cls, "motion_lags", None)
+        if needed is None:
+            continue
+        served = method.stage("registration").entry.cls.motion_lags_served
+        grid = space_grid(method)
+        for config in grid[:: max(1, len(grid) // 50)]:  # a spread of the space
+            variant = method.with_overrides(config)
+            lags = needed(variant.stage("background").config)
+            assert served(variant.stage("registration").config) >= lags, (name, config)

@@ -132,3 +132,20 @@ def test_the_stage_equals_the_plain_algorithm_on_random_windows():
         for t in range(h - 1, len(frames)):
             expected = _plain(frames[t - h + 1 : t + 1], s, weights)
             np.testing.assert_array_equal(results[t].mask, expected)
+
+
+def test_spot_at_the_largest_window_of_its_space_gets_every_lag_registered():
+    # before: spot.toml kept 5 homographies while its [space] reached h = 8, and the
+    # window's two oldest frames were taken as not moved
+    from spot_framework.datasets import open_dataset
+    from spot_framework.methods import load_method
+
+    method = load_method("spot:background.h=8")
+    pipeline = method.pipeline()
+    registration = pipeline.stages["registration"]
+    (sequence,) = open_dataset("synthetic-viso:frames=12,size=96,jitter=0.8").sequences()
+    lengths = []
+    for frame in sequence.frames():
+        image = pipeline.stages["preprocessor"].preprocess(frame.image)
+        lengths.append(len(registration.register(image)))
+    assert max(lengths) >= 7
