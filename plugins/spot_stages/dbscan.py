@@ -8,7 +8,7 @@ from typing import ClassVar, Literal
 
 import cv2
 import numpy as np
-from pydantic import Field, field_validator
+from pydantic import Field, model_validator
 
 from spot_framework.stages import StageConfig
 from spot_framework.types import BoolArray
@@ -31,12 +31,10 @@ def dbscan_survivors_grid(mask: BoolArray, eps: float, min_samples: int) -> Bool
     one dilation of the core mask by the same disc. This is DBSCAN's noise test
     (Ester et al. 1996) with scikit-learn's semantics, without building clusters.
     """
-    if eps < 1:
-        return np.zeros_like(mask, dtype=bool)
-    disc = disc_kernel(eps)
-    foreground = mask.astype(np.uint8)
-    if min_samples <= 1:
+    if min_samples <= 1:  # every point is a core point, whatever eps
         return mask.astype(bool)
+    disc = disc_kernel(eps)  # eps < 1: the pixel alone (its neighbours are 1 px away)
+    foreground = mask.astype(np.uint8)
     # counts fit in uint8 while the disc has at most 255 pixels (eps < 9): faster
     depth = cv2.CV_8U if disc.sum() <= 255 else cv2.CV_32F
     counts = cv2.filter2D(foreground, depth, disc, borderType=cv2.BORDER_CONSTANT)
@@ -71,16 +69,16 @@ class DbscanConfig(StageConfig):
         "grid", description="'grid': exact convolution form; 'sklearn': the reference"
     )
 
-    @field_validator("eps")
-    @classmethod
-    def _warn_small_eps(cls, value: float) -> float:
-        if value < 1:
+    @model_validator(mode="after")
+    def _warn_small_eps(self) -> DbscanConfig:
+        if self.eps < 1 and self.m > 1:
             warnings.warn(
-                f"spot.dbscan: eps={value} < 1 px: pixels are at least 1 apart, so no pixel "
-                "has a neighbour and everything is noise (the mask will be empty)",
+                f"spot.dbscan: eps={self.eps} < 1 px with m={self.m}: pixels are at least "
+                "1 apart, so no pixel has a neighbour and everything is noise (the mask "
+                "will be empty; with m = 1 every pixel is kept)",
                 stacklevel=2,
             )
-        return value
+        return self
 
 
 class Dbscan:

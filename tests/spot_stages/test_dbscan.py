@@ -19,7 +19,7 @@ from spot_stages.dbscan import (
 @given(
     seed=st.integers(0, 2**31 - 1),
     density=st.floats(0.02, 0.5),
-    eps=st.sampled_from([1, 1.5, 2, 2.5, 3.5, 4.5]),
+    eps=st.sampled_from([0.5, 0.9, 1, 1.5, 2, 2.5, 3.5, 4.5]),
     min_samples=st.integers(1, 20),
 )
 def test_grid_equals_sklearn(seed, density, eps, min_samples):
@@ -39,11 +39,22 @@ def test_blobs_survive_scattered_noise_does_not():
     assert survivors.sum() == 42
 
 
-def test_eps_below_one_warns_and_empties():
-    with pytest.warns(UserWarning, match="eps=0.5 < 1 px"):
-        config = DbscanConfig(eps=0.5)
+def test_eps_below_one_warns_and_empties_unless_every_point_is_core():
+    with pytest.warns(UserWarning, match="eps=0.5 < 1 px with m=9"):
+        config = DbscanConfig(eps=0.5, m=9)
     mask = np.ones((10, 10), bool)
     assert not Dbscan(config).denoise(mask).any()
+    # m = 1: every point is a core point (scikit-learn keeps them all), and no warning
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        single = DbscanConfig(eps=0.5, m=1, ko=1)
+    mask = np.zeros((10, 10), bool)
+    mask[[2, 5, 7], [3, 5, 1]] = True
+    assert np.array_equal(dbscan_survivors_grid(mask, 0.5, 1), mask)
+    assert np.array_equal(dbscan_survivors_sklearn(mask, 0.5, 1), mask)
+    assert np.array_equal(Dbscan(single).denoise(mask), mask)
 
 
 def test_closing_joins_nearby_groups():
