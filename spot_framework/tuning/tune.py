@@ -55,11 +55,14 @@ def parse_budget(text: str | None, size: int) -> int:
         return size
     try:
         if text.endswith("%"):
-            value = int(round(float(text[:-1]) / 100 * size))
+            percent = float(text[:-1])
+            value = int(round(percent / 100 * size))
         else:
-            value = int(text)
+            percent, value = None, int(text)
     except ValueError:
         raise UsageError(f"--budget must be a number or a percentage, got {text!r}") from None
+    if percent is not None and percent > 100:
+        raise UsageError(f"--budget {text}: a share of the space is at most 100%")
     if value < 1:
         raise UsageError(f"--budget {text!r} is less than one sample of {size}")
     if value > size:

@@ -398,8 +398,10 @@ def test_sherlock_batches_are_distinct_proposals_scored_together():
 def test_a_budget_larger_than_the_space_says_so_and_tries_all_of_it():
     with pytest.warns(UserWarning, match="more than the 1224 configurations"):
         assert tune_module.parse_budget("2000", 1224) == 1224
-    with pytest.warns(UserWarning, match="150%"):
-        assert tune_module.parse_budget("150%", 1224) == 1224
+    # a share over 100 % is a mistake, not a large budget
+    for share in ("150%", "200%"):
+        with pytest.raises(UsageError, match="at most 100%"):
+            tune_module.parse_budget(share, 1224)
     with warnings.catch_warnings():
         warnings.simplefilter("error")  # exactly the space, or less: nothing to say
         assert tune_module.parse_budget("100%", 1224) == 1224
