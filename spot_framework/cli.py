@@ -536,8 +536,11 @@ def dataset() -> None:
     type=click.IntRange(1, 100),
     help="JPEG quality of the written frames.",
 )
-def dataset_make(preset: str, out: Path, quality: int) -> None:
+@click.option("--force", is_flag=True, help="Clear a non-empty --out folder first.")
+def dataset_make(preset: str, out: Path, quality: int, force: bool) -> None:
     """Write a synthetic scene (viso or baboon, with options: viso:frames=60,seed=2)."""
+    import shutil
+
     from spot_framework.datasets.base import open_dataset
     from spot_framework.datasets.stats import export_viso
 
@@ -548,6 +551,11 @@ def dataset_make(preset: str, out: Path, quality: int) -> None:
         raise click.UsageError(f"PRESET must be viso or baboon (with options), got {preset!r}")
     spec = f"{kind}:{options}" if options else kind
     sequences = list(open_dataset(spec).sequences())
+    if out.is_dir() and any(out.iterdir()):
+        # writing over an earlier scene leaves its extra frames and mixes the two
+        if not force:
+            raise click.UsageError(f"--out {out} is not empty: choose another, or add --force")
+        shutil.rmtree(out)
     for sequence in sequences:
         target = out if len(sequences) == 1 else out / sequence.name
         export_viso(sequence, target, quality=quality)

@@ -305,3 +305,16 @@ def test_tune_prints_each_front_and_names_the_best_f1_configuration(capsys, tmp_
     chosen = samples[(samples[list(best)] == pd.Series(best)).all(axis=1)]
     assert chosen["f1"].iloc[0] == pytest.approx(samples["f1"].max())
     assert summary["knobs"] == list(best)
+
+
+def test_dataset_make_refuses_a_non_empty_folder_unless_forced(capsys, tmp_path):
+    out = tmp_path / "scene"
+    assert run_cli(capsys, "dataset", "make", "viso:frames=6,size=64", "--out", str(out))[0] == 0
+    code, _, err = run_cli(capsys, "dataset", "make", "viso:frames=3,size=64", "--out", str(out))
+    assert code == 2 and "is not empty" in err and "--force" in err
+    assert len(list((out / "img").iterdir())) == 6  # untouched
+    code, _, _ = run_cli(
+        capsys, "dataset", "make", "viso:frames=3,size=64", "--out", str(out), "--force"
+    )
+    assert code == 0 and len(list((out / "img").iterdir())) == 3  # no frame of the old scene
+    assert "seqLength=3" in (out / "seqinfo.ini").read_text().replace(" ", "")
