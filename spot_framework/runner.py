@@ -73,9 +73,18 @@ def scoring_version() -> int:
 
 
 def slug(text: str) -> str:
-    """A file-system-safe name for a label or spec."""
+    """A file-system-safe name for a label or spec, one per text.
+
+    A text that is already a safe name of at most 80 characters is its own name;
+    any other keeps a readable prefix and adds a hash of the whole text, so that two
+    labels differing only past the cut, or only in replaced characters, never share
+    a file.
+    """
     cleaned = re.sub(r"[^A-Za-z0-9._+-]+", "_", text).strip("_")
-    return cleaned[:80] or "x"
+    if cleaned == text and 0 < len(text) <= 80:
+        return text
+    digest = hashlib.sha256(text.encode()).hexdigest()[:10]
+    return f"{cleaned[:60]}-{digest}" if cleaned else digest
 
 
 @dataclass(frozen=True)

@@ -73,9 +73,9 @@ class DbscanConfig(StageConfig):
     def _warn_small_eps(self) -> DbscanConfig:
         if self.eps < 1 and self.m > 1:
             warnings.warn(
-                f"spot.dbscan: eps={self.eps} < 1 px with m={self.m}: pixels are at least "
-                "1 apart, so no pixel has a neighbour and everything is noise (the mask "
-                "will be empty; with m = 1 every pixel is kept)",
+                f"spot.dbscan: eps={self.eps} < 1 px with m > 1: pixels are at least 1 "
+                "apart, so no pixel has a neighbour and everything is noise (the mask will "
+                "be empty; with m = 1 every pixel is kept)",
                 stacklevel=2,
             )
         return self

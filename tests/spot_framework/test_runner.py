@@ -851,3 +851,16 @@ def test_a_cells_counts_depend_only_on_its_method_config_and_sequence(tmp_path):
             assert row["status"] == "ok", row["method"]
             theirs = again[row["method"]]
             assert [row[k] for k in COUNTED] == [theirs[k] for k in COUNTED], row["method"]
+
+
+def test_output_names_are_unique_per_label(tmp_path):
+    long = "fd:background.threshold=20"
+    shared = "fd:background.threshold=20," + "denoiser.kernel=3," * 4
+    first, second = shared + "regions.min_area=2", shared + "regions.min_area=3"
+    assert first[:80] == second[:80]
+    names = {runner.slug(x) for x in (first, second, "fd:a_b", "fd_a_b", "fd:a b", long)}
+    assert len(names) == 6
+    assert runner.slug("fd") == "fd" and runner.slug("mog2+reg") == "mog2+reg"
+    cells = plan(tmp_path, methods=(first, second))
+    for attribute in ("tracks_path", "record_path", "preview_path"):
+        assert len({getattr(c, attribute) for c in cells}) == 2

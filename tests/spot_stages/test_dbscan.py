@@ -40,7 +40,7 @@ def test_blobs_survive_scattered_noise_does_not():
 
 
 def test_eps_below_one_warns_and_empties_unless_every_point_is_core():
-    with pytest.warns(UserWarning, match="eps=0.5 < 1 px with m=9"):
+    with pytest.warns(UserWarning, match="eps=0.5 < 1 px with m > 1"):
         config = DbscanConfig(eps=0.5, m=9)
     mask = np.ones((10, 10), bool)
     assert not Dbscan(config).denoise(mask).any()
