@@ -232,7 +232,9 @@ def _call_hook(
         registry = registry_factory(impl.plugin_name)
         try:
             impl.function(registry=registry)
-        except Exception as error:  # a plugin's bug must not stop the others
+        except KeyboardInterrupt:
+            raise
+        except BaseException as error:  # a plugin's bug (or sys.exit) must not stop the others
             yield impl.plugin_name, registry, error
         else:
             yield impl.plugin_name, registry, None
@@ -287,7 +289,9 @@ def build_catalogue(
                 continue  # the same distribution seen twice on sys.path
             try:
                 module = point.load()
-            except Exception as error:
+            except KeyboardInterrupt:
+                raise
+            except BaseException as error:  # sys.exit() at import included
                 catalogue.broken[point.name] = f"failed to import {point.value}: " + _describe(
                     error
                 )

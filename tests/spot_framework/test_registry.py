@@ -143,3 +143,30 @@ def test_autoload_can_be_disabled(monkeypatch):
     monkeypatch.setenv("SPOT_FRAMEWORK_DISABLE_PLUGIN_AUTOLOAD", "1")
     catalogue = build_catalogue()
     assert not catalogue.plugins
+
+
+def test_a_plugin_calling_sys_exit_is_a_broken_plugin_like_any_other(monkeypatch, tmp_path):
+    import importlib.metadata as metadata
+    import sys
+
+    (tmp_path / "exits_at_import.py").write_text("import sys\nsys.exit(3)\n")
+    monkeypatch.syspath_prepend(str(tmp_path))
+    real = metadata.entry_points
+
+    def entry_points(**kwargs):
+        found = list(real(**kwargs))
+        if kwargs.get("group") == "spot_framework.plugins":
+            found.append(metadata.EntryPoint("exits", "exits_at_import", "spot_framework.plugins"))
+        return found
+
+    @hookimpl
+    def spot_register_stages(registry):
+        sys.exit(4)
+
+    monkeypatch.setattr(metadata, "entry_points", entry_points)
+    catalogue = build_catalogue(
+        [("exits_in_hook", types.SimpleNamespace(spot_register_stages=spot_register_stages))]
+    )
+    assert "SystemExit: 3" in catalogue.broken["exits"]
+    assert "SystemExit: 4" in catalogue.broken["exits_in_hook"]
+    assert catalogue.method("fd")  # the others load
