@@ -220,6 +220,13 @@ def mot_sequence(
     """A MOTChallenge-layout sequence: ``seqinfo.ini``, ``img1/`` (or imDir), ``gt/gt.txt``."""
     info = _seqinfo(directory)
     candidates = [info["imdir"]] if "imdir" in info else ["img1", "img"]
+    if "imdir" in info and not (directory / info["imdir"]).resolve().is_relative_to(
+        directory.resolve()
+    ):
+        raise DataError(
+            f"{directory / 'seqinfo.ini'}: imDir {info['imdir']!r} leads out of the sequence's "
+            "own folder; it must name a folder inside it (e.g. img1)"
+        )
     folder = next((directory / c for c in candidates if (directory / c).is_dir()), None)
     if folder is None:
         raise DataError(f"{directory}: no image folder ({' or '.join(candidates)})")
@@ -287,7 +294,16 @@ def open_viso(argument: str | None, options: dict[str, str]) -> FolderDataset:
     base = root / "mot" / parsed.cls if (root / "mot").is_dir() else root
     if not base.is_dir():
         raise DataError(f"{base}: no such folder (a VISO root has mot/{parsed.cls}/NNN)")
-    available = sorted(p.name for p in base.iterdir() if p.is_dir())
+    folders = sorted(p for p in base.iterdir() if p.is_dir())
+    hidden = [p.name for p in folders if p.name.startswith(".")]
+    if hidden:  # .ipynb_checkpoints and the like are not videos
+        warnings.warn(f"{base}: skipped hidden folders {', '.join(hidden)}", stacklevel=2)
+    available = [p.name for p in folders if not p.name.startswith(".")]
+    if not available:
+        raise DataError(
+            f"{base}: no video folders; a VISO root holds mot/{parsed.cls}/NNN/ with img/ "
+            "and gt/gt.txt in each (or give one sequence folder)"
+        )
     chosen = _select_videos(parsed.videos, available)
     found = [
         mot_sequence(base / v, options=parsed, default_max_size=35.0, name=f"{parsed.cls}-{v}")

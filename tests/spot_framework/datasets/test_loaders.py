@@ -156,3 +156,27 @@ def test_a_file_that_is_not_cvat(tmp_path):
 def test_a_loader_without_its_path_says_what_it_needs(kind):
     with pytest.raises(UsageError, match=rf"{kind} needs a path: {kind}:"):
         open_dataset(kind)
+
+
+def test_an_empty_viso_root_is_an_error_naming_the_layout(tmp_path):
+    (tmp_path / "VISO").mkdir()
+    with pytest.raises(DataError, match=r"VISO: no video folders; a VISO root holds mot/car/NNN"):
+        list(open_dataset(f"viso:{tmp_path / 'VISO'}").sequences())
+
+
+def test_hidden_folders_of_a_viso_root_are_skipped_with_a_note(tmp_path):
+    root = make_viso_root(tmp_path / "VISO", videos=("003",))
+    (root / "mot" / "car" / ".ipynb_checkpoints").mkdir()
+    with pytest.warns(UserWarning, match=r"skipped hidden folders \.ipynb_checkpoints"):
+        sequences = list(open_dataset(f"viso:{root}").sequences())
+    assert [s.name for s in sequences] == ["car-003"]
+
+
+def test_an_image_folder_outside_the_sequence_is_refused(tmp_path):
+    outside = tmp_path / "elsewhere"
+    make_frames(outside, 2)
+    sequence = tmp_path / "data" / "SEQ"
+    make_frames(sequence / "img1", 2)
+    (sequence / "seqinfo.ini").write_text("[Sequence]\nimDir=../../elsewhere\n")
+    with pytest.raises(DataError, match=r"imDir '../../elsewhere' leads out of the sequence"):
+        list(open_dataset(f"mot:{sequence}").sequences())
