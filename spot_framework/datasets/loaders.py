@@ -36,6 +36,10 @@ from spot_framework.errors import DataError, UsageError
 from spot_framework.types import Frame
 
 IMAGE_SUFFIXES = {".jpg", ".jpeg", ".png", ".bmp", ".tif", ".tiff", ".webp"}
+VIDEO_SUFFIXES = {
+    ".mp4", ".m4v", ".mov", ".avi", ".mkv", ".webm", ".mpg", ".mpeg", ".ts", ".mts",
+    ".m2ts", ".wmv", ".flv", ".3gp", ".ogv", ".mxf", ".y4m", ".h264", ".h265", ".hevc",
+}  # fmt: skip
 THESIS_VIDEOS = ("003", "004", "005", "006", "007", "008", "009")
 TEST_VIDEOS = ("002", "003", "005", "006", "008", "009", "010")
 
@@ -349,6 +353,13 @@ def open_video(argument: str | None, options: dict[str, str]) -> FolderDataset:
     path, parsed = path_and_options("video", argument, options, LoaderOptions, "video:clip.mp4")
     if not path.is_file():
         raise DataError(f"{path}: no such video file")
+    if path.suffix.lower() not in VIDEO_SUFFIXES:
+        # FFmpeg opens almost anything (a text file becomes a rendering of its text)
+        kind = "an image: use images:FOLDER" if path.suffix.lower() in IMAGE_SUFFIXES else ""
+        raise DataError(
+            f"{path}: not a video file{' (' + kind + ')' if kind else ''}; video: reads "
+            f"{', '.join(sorted(VIDEO_SUFFIXES))}"
+        )
     sequence = VideoSequence(
         path.stem, path, on_error=parsed.on_error, max_target_size=parsed.max_size
     )

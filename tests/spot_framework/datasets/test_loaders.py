@@ -180,3 +180,13 @@ def test_an_image_folder_outside_the_sequence_is_refused(tmp_path):
     (sequence / "seqinfo.ini").write_text("[Sequence]\nimDir=../../elsewhere\n")
     with pytest.raises(DataError, match=r"imDir '../../elsewhere' leads out of the sequence"):
         list(open_dataset(f"mot:{sequence}").sequences())
+
+
+def test_a_file_that_is_not_a_video_is_refused(tmp_path):
+    (tmp_path / "notes.txt").write_text("a text file FFmpeg would render as 23 frames\n")
+    with pytest.raises(DataError, match=r"notes.txt: not a video file; video: reads"):
+        open_dataset(f"video:{tmp_path / 'notes.txt'}")
+    make_frames(tmp_path / "f", 1)
+    (image,) = (tmp_path / "f").iterdir()
+    with pytest.raises(DataError, match=r"not a video file \(an image: use images:FOLDER\)"):
+        open_dataset(f"video:{image}")
