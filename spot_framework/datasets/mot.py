@@ -116,7 +116,8 @@ def read_mot_file(
         first = int(line_numbers[np.argmin(frames)])
         raise DataError(
             f"{path}:{first}: frame {frames.min()}: MOTChallenge frames are numbered from 1; "
-            "this file looks 0-based (read it with zero_based=True, or add 1 to its frames)"
+            "this file looks 0-based: add 1 to its frames (from Python, "
+            "read_mot_file(..., zero_based=True) reads it as it is)"
         )
     frames = frames if zero_based else frames - 1
     keep = np.ones(len(table), bool)

@@ -90,3 +90,15 @@ def test_write_then_read_round_trips(tmp_path):
     assert np.allclose(truth.xyxy, boxes)
     line = (tmp_path / "out.txt").read_text().splitlines()[0]
     assert line == "1,1,0,0,4,5,1,-1,-1,-1"
+
+
+def test_frame_numbers_too_large_are_printed_as_written(tmp_path):
+    path = write(tmp_path, "1,1,0,0,4,4\n1e20,2,0,0,4,4\n")
+    with pytest.raises(DataError, match=r"gt.txt:2: frame 1e20 is too large"):
+        read_mot_file(path)
+
+
+def test_the_zero_based_hint_is_one_a_command_line_user_can_follow(tmp_path):
+    path = write(tmp_path, "0,2,0,0,4,4\n")
+    with pytest.raises(DataError, match=r"add 1 to its frames \(from Python"):
+        read_mot_file(path)
