@@ -184,7 +184,29 @@ def plan_cells(
     record: bool = False,
     preview: bool = False,
 ) -> list[CellSpec]:
-    """The matrix methods x sequences, dataset by dataset."""
+    """The matrix methods x sequences, dataset by dataset.
+
+    A label given twice is planned once; labels naming the same configuration (e.g.
+    ``fd`` and ``fd:background.threshold=<its default>``) are kept, each reported
+    under its own label, and computed once (their cells share a key).
+    """
+    import warnings
+
+    unique: dict[str, Method] = {}
+    for label, method in methods:
+        if label in unique:
+            warnings.warn(f"method {label!r} is given twice: run once", stacklevel=2)
+        unique.setdefault(label, method)
+    first_of: dict[str, str] = {}
+    for label, method in unique.items():
+        earlier = first_of.setdefault(method.digest(), label)
+        if earlier != label:
+            warnings.warn(
+                f"{label!r} is the same configuration as {earlier!r}: computed once, "
+                "reported under both labels",
+                stacklevel=2,
+            )
+    methods = list(unique.items())
     cells = []
     for spec in datasets:
         for sequence in open_dataset(spec).sequences():
@@ -424,7 +446,13 @@ def run_cells(
             rows[cell.key] = finished[cell.key]
             if events.on_cell_done:
                 events.on_cell_done(cell, finished[cell.key], True)
-    todo = [c for c in cells if c.key not in rows]
+    # one run per configuration: aliases (labels of one configuration) share a key
+    todo: list[CellSpec] = []
+    planned: set[str] = set()
+    for cell in cells:
+        if cell.key not in rows and cell.key not in planned:
+            planned.add(cell.key)
+            todo.append(cell)
     progress: Any = None
     if events.on_frame is not None and executor == "process":
         progress = worker_context().Queue()
@@ -477,7 +505,12 @@ def run_cells(
     finally:
         release()
         forget_sequences()  # frames are kept for one run only: files may change after it
-    return [rows[c.key] for c in cells if c.key in rows]
+    return [_labelled(rows[c.key], c.label) for c in cells if c.key in rows]
+
+
+def _labelled(row: dict[str, Any], label: str) -> dict[str, Any]:
+    """A cell's row under the label it was asked for (an alias shares the row)."""
+    return row if row["method"] == label else {**row, "method": label}
 
 
 def _run_parallel(

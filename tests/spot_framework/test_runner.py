@@ -864,3 +864,21 @@ def test_output_names_are_unique_per_label(tmp_path):
     cells = plan(tmp_path, methods=(first, second))
     for attribute in ("tracks_path", "record_path", "preview_path"):
         assert len({getattr(c, attribute) for c in cells}) == 2
+
+
+def test_a_configuration_given_twice_runs_once_and_keeps_each_label(tmp_path, monkeypatch):
+    ran: list[str] = []
+    real = runner.execute_cell
+    monkeypatch.setattr(runner, "_guarded", lambda c, p=None: ran.append(c.label) or real(c, p))
+    # fd twice, and an alias of fd (its default threshold spelt out)
+    default = load_method("fd").stage("background").config.threshold
+    alias = f"fd:background.threshold={default}"
+    with pytest.warns(UserWarning) as caught:
+        cells = plan(tmp_path, methods=("fd", "fd", alias))
+    messages = " ".join(str(w.message) for w in caught)
+    assert "'fd' is given twice: run once" in messages
+    assert f"{alias!r} is the same configuration as 'fd'" in messages
+    rows = runner.run_cells(cells)
+    assert ran == ["fd"]  # computed once
+    assert [r["method"] for r in rows] == ["fd", alias]
+    assert rows[0]["tp"] == rows[1]["tp"] and rows[0]["key"] == rows[1]["key"]
