@@ -333,17 +333,17 @@ def run(
     if executor != "local":
         preload_plotting()  # this process only waits while the cells run
     rows: list[dict[str, Any]] = []
-    interrupted = False
+    interrupted: KeyboardInterrupt | None = None
     stopped: Exception | None = None
     try:
         rows = _run_with_progress(
             cells, executor=executor, jobs=jobs, threads=threads, force=force, quiet=as_json
         )
-    except KeyboardInterrupt:
-        interrupted = True
+    except KeyboardInterrupt as error:  # Ctrl-C, or SIGTERM
+        interrupted = error
     except Exception as error:  # a bug: reported once the finished cells are written
         stopped = error
-    if interrupted or stopped is not None:  # the cells that finished get their results
+    if interrupted is not None or stopped is not None:  # the finished cells get results
         rows = [r for r in runner.load_finished(out).values() if r["key"] in {c.key for c in cells}]
     runner.write_results(out, rows, meta=meta)
     write_report(out, rows, runner.aggregate(rows))
@@ -360,13 +360,13 @@ def run(
     else:
         _print_summary(runner.aggregate(rows), chosen)
         click.echo(f"results, tracks and report.md in {out}", err=True)
-    if interrupted:
+    if interrupted is not None:
         click.echo(
             f"interrupted: {len(rows)} of {len(cells)} cells finished; rerun with "
             f"--out {out} to resume",
             err=True,
         )
-        sys.exit(130)
+        sys.exit(_interrupt_code(interrupted))
     failed = [r for r in rows if r["status"] != "ok"]
     for row in failed:
         click.echo(
@@ -494,6 +494,11 @@ def report(runs: tuple[Path, ...], out: Path | None) -> None:
     from spot_framework import runner
     from spot_framework.report import load_run, merge_runs, write_report
 
+    for run in runs:  # a run killed before it wrote results.json: rebuilt from its cells
+        if not (run / "results.json").is_file() and (run / "cells").is_dir():
+            rows = runner.read_cells(run)
+            runner.write_results(run, rows, meta={"rebuilt_from": "cells/"})
+            click.echo(f"{run}: no results.json; rebuilt it from {len(rows)} cells", err=True)
     documents = [load_run(r) for r in runs]
     cells = merge_runs(documents)
     target = out or runs[0]
@@ -511,7 +516,7 @@ def _split_specs(text: str) -> list[str]:
     """Split a comma-separated list whose items may carry ``:k.f=v,k.f=v`` overrides."""
     import re
 
-    parts = re.split(r",(?![a-z_]+\.[a-z_]+=)(?![a-z_]+=)", text)
+    parts = re.split(r",(?![a-z_]+\.[a-z_][a-z0-9_]*=)(?![a-z_][a-z0-9_]*=)", text)
     return [p.strip() for p in parts if p.strip()]
 
 
@@ -973,17 +978,35 @@ def _number(text: str) -> float:
     return float(text) if text.strip() else math.nan
 
 
+class Terminated(KeyboardInterrupt):
+    """SIGTERM (what ``timeout`` and schedulers send): handled as Ctrl-C is, exit 143."""
+
+
+def _terminate(signum: int, frame: Any) -> None:
+    raise Terminated()
+
+
+def _interrupt_code(error: KeyboardInterrupt) -> int:
+    return 143 if isinstance(error, Terminated) else 130
+
+
 def main(argv: Sequence[str] | None = None) -> None:
     """Entry point of ``spot-bench``: user errors as one line, exit code 2."""
+    import signal
+    import threading
     import warnings
 
     reuse_freed_memory()
     shown = warnings.showwarning
     show_each_warning_once()
+    in_main = threading.current_thread() is threading.main_thread()
+    previous = signal.signal(signal.SIGTERM, _terminate) if in_main else None
     try:
         _main(argv)
     finally:  # a caller in the same process gets its own way of showing warnings back
         warnings.showwarning = shown
+        if in_main:
+            signal.signal(signal.SIGTERM, previous)
 
 
 def _main(argv: Sequence[str] | None) -> None:
@@ -998,9 +1021,9 @@ def _main(argv: Sequence[str] | None) -> None:
     except SpotError as error:
         click.echo(f"error: {error}", err=True)
         sys.exit(error.exit_code)
-    except KeyboardInterrupt:
+    except KeyboardInterrupt as error:
         click.echo("interrupted", err=True)
-        sys.exit(130)
+        sys.exit(_interrupt_code(error))
     except Exception as error:  # a bug, or bad input no check caught: one line, exit 1
         import os
 

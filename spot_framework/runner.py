@@ -399,17 +399,20 @@ def make_executor(
     raise UsageError(f"unknown executor {name!r}: use local, process or dask://HOST:PORT")
 
 
-def load_finished(out: Path) -> dict[str, dict[str, Any]]:
-    """Cells already finished under ``out`` (failed cells are not finished)."""
-    finished = {}
+def read_cells(out: Path) -> list[dict[str, Any]]:
+    """Every cell row written under ``out/cells`` (a damaged file is skipped)."""
+    rows = []
     for path in sorted((out / "cells").glob("*.json")):
         try:
-            row = json.loads(path.read_text(encoding="utf-8"))
+            rows.append(json.loads(path.read_text(encoding="utf-8")))
         except (OSError, json.JSONDecodeError):
             continue  # a damaged file is simply recomputed
-        if row.get("status") == "ok":
-            finished[row["key"]] = row
-    return finished
+    return rows
+
+
+def load_finished(out: Path) -> dict[str, dict[str, Any]]:
+    """Cells already finished under ``out`` (failed cells are not finished)."""
+    return {row["key"]: row for row in read_cells(out) if row.get("status") == "ok"}
 
 
 @dataclass

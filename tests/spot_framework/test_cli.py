@@ -318,3 +318,10 @@ def test_dataset_make_refuses_a_non_empty_folder_unless_forced(capsys, tmp_path)
     )
     assert code == 0 and len(list((out / "img").iterdir())) == 3  # no frame of the old scene
     assert "seqLength=3" in (out / "seqinfo.ini").read_text().replace(" ", "")
+
+
+def test_method_lists_keep_overrides_of_fields_with_digits_together():
+    from spot_framework.cli import _split_specs
+
+    text = "knn:background.history=100,background.dist2_threshold=100,fd"
+    assert _split_specs(text) == ["knn:background.history=100,background.dist2_threshold=100", "fd"]

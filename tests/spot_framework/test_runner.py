@@ -318,6 +318,11 @@ def test_killed_run_resumes_and_equals_an_uninterrupted_run(tmp_path):
     process.wait()
     finished = len(list((killed / "cells").glob("*.json")))
     assert 1 <= finished < 4, "the run was not interrupted mid-way"
+    # killed before it wrote results.json: report rebuilds it (and report.md) from cells/
+    assert not (killed / "results.json").exists()
+    subprocess.run([*command[:3], "report", str(killed)], check=True, capture_output=True)
+    rebuilt = json.loads((killed / "results.json").read_text())["cells"]
+    assert len(rebuilt) == finished and (killed / "report.md").is_file()
     subprocess.run(command, check=True, capture_output=True)
     resumed = json.loads((killed / "results.json").read_text())["cells"]
     whole = tmp_path / "whole"
@@ -326,6 +331,31 @@ def test_killed_run_resumes_and_equals_an_uninterrupted_run(tmp_path):
     assert len(resumed) == 4
     assert stable(resumed) == stable(uninterrupted)
     assert not list(killed.rglob("*.tmp"))
+
+
+def test_sigterm_is_an_interrupt_that_keeps_the_finished_cells(tmp_path):
+    out = tmp_path / "run"
+    command = [
+        sys.executable,
+        "-m",
+        "spot_framework.cli",
+        "run",
+        "--methods",
+        "fd,fd:background.threshold=20,fd:background.threshold=30,fd:denoiser.kernel=3",
+        "--datasets",
+        "synthetic-squares:frames=150,size=160,squares=3",
+        "--out",
+        str(out),
+    ]
+    process = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    deadline = time.time() + 120
+    while time.time() < deadline and len(list((out / "cells").glob("*.json"))) < 1:
+        time.sleep(0.05)
+    process.send_signal(signal.SIGTERM)  # what timeout and schedulers send
+    _, err = process.communicate(timeout=120)
+    assert process.returncode == 143, err
+    cells = json.loads((out / "results.json").read_text())["cells"]
+    assert 1 <= len(cells) < 4 and b"interrupted:" in err
 
 
 def test_process_pool_equals_local(tmp_path):
