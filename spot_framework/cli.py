@@ -301,79 +301,82 @@ def run(
         stamp = datetime.datetime.now().strftime("%Y%m%d-%H%M%S")
         out = Path("spot-results") / stamp
     out.mkdir(parents=True, exist_ok=True)
-    cells = runner.plan_cells(
-        resolved,
-        specs,
-        out=out,
-        protocol=chosen,
-        max_size=max_size,
-        mot_threshold=threshold,
-        record=record,
-        preview=preview,
-    )
-    runner.write_configs(out, resolved)
-    meta: dict[str, Any] = {
-        "methods": [n for n, _ in resolved],
-        "datasets": specs,
-        "protocol": chosen,
-        "max_size": max_size,
-        "mot_threshold": threshold,
-        "version": runner.package_version(),
-        "scoring_version": runner.scoring_version(),
-    }
-    executor = executor or ("process" if jobs > 1 else "local")
-    # what this invocation's fps depend on (each cell keeps its own, under "timing")
-    meta["timing"] = {
-        "executor": executor,
-        "jobs": jobs,
-        "threads": threads if threads is not None else ("all cores" if jobs == 1 else 1),
-        "cpus": os.cpu_count(),
-        "cpu": runner.cpu_model(),
-    }
-    if executor != "local":
-        preload_plotting()  # this process only waits while the cells run
-    rows: list[dict[str, Any]] = []
-    interrupted: KeyboardInterrupt | None = None
-    stopped: Exception | None = None
-    try:
-        rows = _run_with_progress(
-            cells, executor=executor, jobs=jobs, threads=threads, force=force, quiet=as_json
+    with runner.locked(out):  # a second run on this --out is refused at once
+        cells = runner.plan_cells(
+            resolved,
+            specs,
+            out=out,
+            protocol=chosen,
+            max_size=max_size,
+            mot_threshold=threshold,
+            record=record,
+            preview=preview,
         )
-    except KeyboardInterrupt as error:  # Ctrl-C, or SIGTERM
-        interrupted = error
-    except Exception as error:  # a bug: reported once the finished cells are written
-        stopped = error
-    if interrupted is not None or stopped is not None:  # the finished cells get results
-        rows = [r for r in runner.load_finished(out).values() if r["key"] in {c.key for c in cells}]
-    runner.write_results(out, rows, meta=meta)
-    write_report(out, rows, runner.aggregate(rows))
-    if stopped is not None:
-        click.echo(
-            f"the run stopped: {len(rows)} of {len(cells)} cells finished, their results "
-            f"are in {out}; rerun with --out {out} to resume",
-            err=True,
-        )
-        raise stopped
-    if as_json:
-        document = json.loads((out / "results.json").read_text())
-        click.echo(strict_json.dumps(document["cells"], indent=2))
-    else:
-        _print_summary(runner.aggregate(rows), chosen)
-        click.echo(f"results, tracks and report.md in {out}", err=True)
-    if interrupted is not None:
-        click.echo(
-            f"interrupted: {len(rows)} of {len(cells)} cells finished; rerun with "
-            f"--out {out} to resume",
-            err=True,
-        )
-        sys.exit(_interrupt_code(interrupted))
-    failed = [r for r in rows if r["status"] != "ok"]
-    for row in failed:
-        click.echo(
-            f"error: {row['method']} on {row['sequence']} failed: {row.get('error')}", err=True
-        )
-    if failed:
-        sys.exit(1)
+        runner.write_configs(out, resolved)
+        meta: dict[str, Any] = {
+            "methods": [n for n, _ in resolved],
+            "datasets": specs,
+            "protocol": chosen,
+            "max_size": max_size,
+            "mot_threshold": threshold,
+            "version": runner.package_version(),
+            "scoring_version": runner.scoring_version(),
+        }
+        executor = executor or ("process" if jobs > 1 else "local")
+        # what this invocation's fps depend on (each cell keeps its own, under "timing")
+        meta["timing"] = {
+            "executor": executor,
+            "jobs": jobs,
+            "threads": threads if threads is not None else ("all cores" if jobs == 1 else 1),
+            "cpus": os.cpu_count(),
+            "cpu": runner.cpu_model(),
+        }
+        if executor != "local":
+            preload_plotting()  # this process only waits while the cells run
+        rows: list[dict[str, Any]] = []
+        interrupted: KeyboardInterrupt | None = None
+        stopped: Exception | None = None
+        try:
+            rows = _run_with_progress(
+                cells, executor=executor, jobs=jobs, threads=threads, force=force, quiet=as_json
+            )
+        except KeyboardInterrupt as error:  # Ctrl-C, or SIGTERM
+            interrupted = error
+        except Exception as error:  # a bug: reported once the finished cells are written
+            stopped = error
+        if interrupted is not None or stopped is not None:  # the finished cells get results
+            rows = [
+                r for r in runner.load_finished(out).values() if r["key"] in {c.key for c in cells}
+            ]
+        runner.write_results(out, rows, meta=meta)
+        write_report(out, rows, runner.aggregate(rows))
+        if stopped is not None:
+            click.echo(
+                f"the run stopped: {len(rows)} of {len(cells)} cells finished, their results "
+                f"are in {out}; rerun with --out {out} to resume",
+                err=True,
+            )
+            raise stopped
+        if as_json:
+            document = json.loads((out / "results.json").read_text())
+            click.echo(strict_json.dumps(document["cells"], indent=2))
+        else:
+            _print_summary(runner.aggregate(rows), chosen)
+            click.echo(f"results, tracks and report.md in {out}", err=True)
+        if interrupted is not None:
+            click.echo(
+                f"interrupted: {len(rows)} of {len(cells)} cells finished; rerun with "
+                f"--out {out} to resume",
+                err=True,
+            )
+            sys.exit(_interrupt_code(interrupted))
+        failed = [r for r in rows if r["status"] != "ok"]
+        for row in failed:
+            click.echo(
+                f"error: {row['method']} on {row['sequence']} failed: {row.get('error')}", err=True
+            )
+        if failed:
+            sys.exit(1)
 
 
 def _run_with_progress(

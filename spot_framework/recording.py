@@ -16,6 +16,7 @@ and renamed once complete, so a killed run never leaves a truncated file.
 from __future__ import annotations
 
 import json
+import os
 from pathlib import Path
 from typing import Any
 
@@ -53,7 +54,8 @@ class McapRecorder:
         from mcap.writer import CompressionType, Writer
 
         self.path = Path(path)
-        self.temporary = self.path.with_name(self.path.name + ".part")
+        # one per process: two runs writing the same cell never share a temporary file
+        self.temporary = self.path.with_name(f"{self.path.name}.{os.getpid()}.part")
         self.path.parent.mkdir(parents=True, exist_ok=True)
         self._file = open(self.temporary, "wb")  # noqa: SIM115 - closed in close()
         self._writer = Writer(self._file, compression=CompressionType.ZSTD)
@@ -193,7 +195,7 @@ class PreviewWriter:
 
     def __init__(self, path: Path, *, truth: GroundTruth | None, fps: float) -> None:
         self.path = Path(path)
-        self.temporary = self.path.with_name(self.path.stem + ".part.mp4")
+        self.temporary = self.path.with_name(f"{self.path.stem}.{os.getpid()}.part.mp4")
         self.path.parent.mkdir(parents=True, exist_ok=True)
         self.truth = truth
         self.fps = fps

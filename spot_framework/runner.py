@@ -12,16 +12,18 @@ cells, an interrupted run loses only the cells in flight.
 from __future__ import annotations
 
 import concurrent.futures as futures
+import contextlib
 import csv
 import dataclasses
 import hashlib
 import json
 import math
 import os
+import platform
 import queue
 import re
 import tomllib
-from collections.abc import Callable, Iterable
+from collections.abc import Callable, Iterable, Iterator
 from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass
 from pathlib import Path
@@ -134,12 +136,15 @@ class CellSpec:
         return folder / f"{slug(self.sequence)}.{suffix}"
 
     @property
-    def outputs_present(self) -> bool:
-        """Whether the recording and preview asked of this cell exist (each is written
-        under its final name only when complete)."""
-        return (not self.record or self.record_path.is_file()) and (
-            not self.preview or self.preview_path.is_file()
-        )
+    def outputs_complete(self) -> bool:
+        """Whether a finished cell's outputs are all there and whole: its tracks file,
+        and the recording (readable to its summary) and preview (a decodable frame)
+        asked of it. A cell whose outputs are not is run again."""
+        if not self.tracks_path.is_file():
+            return False
+        if self.record and not _mcap_complete(self.record_path):
+            return False
+        return not self.preview or _video_decodes(self.preview_path)
 
     @property
     def result_path(self) -> Path:
@@ -148,6 +153,62 @@ class CellSpec:
     @property
     def sequence_key(self) -> str:
         return f"{self.dataset}\0{self.sequence}"
+
+
+def _mcap_complete(path: Path) -> bool:
+    if not path.is_file():
+        return False
+    try:
+        from mcap.reader import make_reader
+
+        with open(path, "rb") as stream:
+            return make_reader(stream).get_summary() is not None
+    except Exception:  # any damage: the recording is written again
+        return False
+
+
+def _video_decodes(path: Path) -> bool:
+    if not path.is_file():
+        return False
+    import cv2
+
+    capture = cv2.VideoCapture(str(path))
+    try:
+        return bool(capture.isOpened() and capture.read()[0])
+    finally:
+        capture.release()
+
+
+@contextlib.contextmanager
+def locked(out: Path) -> Iterator[None]:
+    """Hold ``out/.lock`` for a run: a second run on the same folder is refused at
+    once (naming the process that holds it) instead of corrupting the first's files."""
+    out.mkdir(parents=True, exist_ok=True)
+    try:
+        import fcntl
+    except ImportError:  # not POSIX: no lock
+        yield
+        return
+    with open(out / ".lock", "a+", encoding="utf-8") as handle:
+        try:
+            fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            handle.seek(0)
+            holder = handle.read().strip() or "another process"
+            raise UsageError(
+                f"--out {out} is in use by another spot-bench run ({holder}); wait for it, "
+                "or choose another --out"
+            ) from None
+        handle.seek(0)
+        handle.truncate()
+        handle.write(f"pid {os.getpid()} on {platform.node()}\n")
+        handle.flush()
+        try:
+            yield
+        finally:
+            handle.seek(0)
+            handle.truncate()
+            fcntl.flock(handle, fcntl.LOCK_UN)
 
 
 def cell_key(
@@ -253,8 +314,6 @@ def execute_cell(cell: CellSpec, progress: Any = None) -> dict[str, Any]:
 
 def cpu_model() -> str:
     """The processor's model name (``/proc/cpuinfo``), or what the platform says."""
-    import platform
-
     info = Path("/proc/cpuinfo")  # Linux; elsewhere the platform's own word
     lines = info.read_text(encoding="utf-8").splitlines() if info.is_file() else []
     names = [line.partition(":")[2].strip() for line in lines if line.startswith("model name")]
@@ -445,7 +504,7 @@ def run_cells(
     rows: dict[str, dict[str, Any]] = {}
     for cell in cells:
         # a finished cell without the recording or preview asked now is run again
-        if cell.key in finished and cell.outputs_present:
+        if cell.key in finished and cell.outputs_complete:
             rows[cell.key] = finished[cell.key]
             if events.on_cell_done:
                 events.on_cell_done(cell, finished[cell.key], True)
@@ -508,10 +567,10 @@ def run_cells(
     finally:
         release()
         forget_sequences()  # frames are kept for one run only: files may change after it
-    return [_labelled(rows[c.key], c.label) for c in cells if c.key in rows]
+    return [labelled(rows[c.key], c.label) for c in cells if c.key in rows]
 
 
-def _labelled(row: dict[str, Any], label: str) -> dict[str, Any]:
+def labelled(row: dict[str, Any], label: str) -> dict[str, Any]:
     """A cell's row under the label it was asked for (an alias shares the row)."""
     return row if row["method"] == label else {**row, "method": label}
 

@@ -912,3 +912,54 @@ def test_a_configuration_given_twice_runs_once_and_keeps_each_label(tmp_path, mo
     assert ran == ["fd"]  # computed once
     assert [r["method"] for r in rows] == ["fd", alias]
     assert rows[0]["tp"] == rows[1]["tp"] and rows[0]["key"] == rows[1]["key"]
+
+
+def test_a_second_run_on_the_same_out_is_refused_and_the_first_completes(tmp_path):
+    out = tmp_path / "run"
+    command = [
+        sys.executable,
+        "-m",
+        "spot_framework.cli",
+        "run",
+        "--methods",
+        "fd,fd:background.threshold=20",
+        "--datasets",
+        "synthetic-squares:frames=120,size=160,squares=3",
+        "--out",
+        str(out),
+        "--record",
+    ]
+    first = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    deadline = time.time() + 60
+    while time.time() < deadline and not (out / ".lock").is_file():
+        time.sleep(0.02)
+    while time.time() < deadline and "pid" not in (out / ".lock").read_text():
+        time.sleep(0.02)
+    second = subprocess.run(command, capture_output=True, text=True)
+    _, err = first.communicate(timeout=300)
+    assert first.returncode == 0, err
+    assert second.returncode == 2
+    assert f"in use by another spot-bench run (pid {first.pid}" in second.stderr
+    cells = json.loads((out / "results.json").read_text())["cells"]
+    assert [c["status"] for c in cells] == ["ok", "ok"]
+    for cell in plan(out, methods=("fd", "fd:background.threshold=20"), record=True,
+                     datasets=("synthetic-squares:frames=120,size=160,squares=3",)):  # fmt: skip
+        assert cell.outputs_complete
+    assert not list(out.rglob("*.part"))
+
+
+def test_a_resume_reruns_cells_whose_outputs_are_missing_or_damaged(tmp_path, capsys):
+    out = tmp_path / "run"
+    args = ["run", "--methods", "fd,fd:background.threshold=20", "--datasets", SQUARES,
+            "--out", str(out), "--record", "--json"]  # fmt: skip
+    main(args)
+    first = {c["method"]: c for c in json.loads(capsys.readouterr().out)}
+    (out / first["fd"]["tracks"]).unlink()  # a deleted tracks file
+    cells = plan(out, methods=("fd", "fd:background.threshold=20"), record=True)
+    damaged = cells[1].record_path
+    damaged.write_bytes(damaged.read_bytes()[: damaged.stat().st_size // 2])  # a cut MCAP
+    assert not cells[0].outputs_complete and not cells[1].outputs_complete
+    main(args)
+    again = {c["method"]: c for c in json.loads(capsys.readouterr().out)}
+    assert all(cell.outputs_complete for cell in cells)
+    assert stable(again.values()) == stable(first.values())
