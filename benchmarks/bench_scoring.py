@@ -6,8 +6,9 @@ Run:  .venv/bin/python benchmarks/bench_scoring.py [--lengths 100,200,300,600]
 1. For each length, ``spot-bench run --methods M --datasets synthetic-viso:frames=N,
    size=S`` in a fresh process: its peak resident memory (the process's own
    ``ru_maxrss``, through ``/usr/bin/time``-like accounting of the child) and wall
-   time, with the number of predicted boxes and track ids it wrote. Linear means the
-   peak grows no faster than the boxes.
+   time, with the number of predicted boxes and track ids it wrote, frame cache off;
+   then the same run with the frame cache at its default (a single cell: nothing
+   should be kept). Linear means the peak grows no faster than the boxes.
 2. On the files of ``--evaluate-at`` frames (ground truth written by ``spot-bench dataset make``,
    predictions the run's tracks), ``spot-bench evaluate`` and TrackEval 1.3.0's HOTA,
    CLEAR and Identity (``eval_sequence`` on its own data dict, as
@@ -89,9 +90,11 @@ def main() -> None:
     lengths = [int(n) for n in args.lengths.split(",")]
     work = Path(tempfile.mkdtemp(prefix="bench-scoring-"))
     env = {**os.environ, "SPOT_FRAMEWORK_FRAME_CACHE_MB": "0"}
+    cached = {k: v for k, v in os.environ.items() if k != "SPOT_FRAMEWORK_FRAME_CACHE_MB"}
     print(f"## run + score of {args.method}, synthetic-viso size {args.size}\n")
-    print("| frames | boxes | track ids | wall s | peak MB | peak MB per 1,000 boxes |")
-    print("| --- | --- | --- | --- | --- | --- |")
+    print("| frames | boxes | track ids | wall s | peak MB | peak MB per 1,000 boxes "
+          "| peak MB, frame cache on |")  # fmt: skip
+    print("| --- | --- | --- | --- | --- | --- | --- |")
     tracks = {}
     for frames in sorted(lengths):
         spec = f"synthetic-viso:frames={frames},size={args.size}"
@@ -106,8 +109,15 @@ def main() -> None:
         rows = [line.split(",") for line in path.read_text().splitlines()]
         ids = len({r[1] for r in rows})
         tracks[frames] = (spec, path)
+        # the same single-cell run with the frame cache at its default: nothing replays
+        # the sequence, so nothing should be kept
+        _, peak_cached, _ = measured(
+            [str(BIN / "spot-bench"), "run", "--methods", args.method, "--datasets", spec,
+             "--out", str(work / f"cached-{frames}"), "--json"],
+            env=cached,
+        )  # fmt: skip
         print(f"| {frames} | {len(rows):,} | {ids:,} | {seconds:.1f} | {peak:.0f} | "
-              f"{1000 * peak / max(1, len(rows)):.1f} |")  # fmt: skip
+              f"{1000 * peak / max(1, len(rows)):.1f} | {peak_cached:.0f} |")  # fmt: skip
     longest = args.evaluate_at if args.evaluate_at in tracks else max(lengths)
     spec, predictions = tracks[longest]
     truth = work / "truth"

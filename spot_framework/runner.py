@@ -525,27 +525,25 @@ def run_cells(
     def drain() -> None:  # the current channel: renew() replaces a broken pool's
         _drain(progress, events.on_frame)
 
+    # frames are kept in memory only for a sequence that another cell will replay
+    on_sequence: dict[str, int] = {}
+    for cell in todo:
+        on_sequence[cell.sequence_key] = on_sequence.get(cell.sequence_key, 0) + 1
+    todo = [dataclasses.replace(c, reuse_frames=on_sequence[c.sequence_key] > 1) for c in todo]
     try:
         if inline:
             for cell in todo:
                 if events.on_cell_start:
                     events.on_cell_start(cell)
                 local = _LocalProgress(events.on_frame)
-                job = dataclasses.replace(
-                    cell, threads=threads, reuse_frames=True, executor=executor, jobs=jobs
-                )
+                job = dataclasses.replace(cell, threads=threads, executor=executor, jobs=jobs)
                 rows[cell.key] = _guarded(job, local)
                 if events.on_cell_done:
                     events.on_cell_done(cell, rows[cell.key], False)
         elif executor == "process":
             # one OpenCV thread per job unless told; a worker keeps its sequence's
             # frames for its next cells (the pool ends with the run)
-            pooled = {
-                "threads": threads or 1,
-                "reuse_frames": True,
-                "executor": executor,
-                "jobs": jobs,
-            }
+            pooled = {"threads": threads or 1, "executor": executor, "jobs": jobs}
 
             def renew() -> futures.Executor:
                 # a fresh progress queue too: a worker killed while it wrote to the old

@@ -963,3 +963,20 @@ def test_a_resume_reruns_cells_whose_outputs_are_missing_or_damaged(tmp_path, ca
     again = {c["method"]: c for c in json.loads(capsys.readouterr().out)}
     assert all(cell.outputs_complete for cell in cells)
     assert stable(again.values()) == stable(first.values())
+
+
+def test_frames_are_kept_only_for_a_sequence_another_cell_replays(tmp_path, monkeypatch):
+    asked: list[tuple[str, bool]] = []
+    real = runner.sequence_for
+
+    def recording(dataset, name, *, reuse):
+        asked.append((dataset, reuse))
+        return real(dataset, name, reuse=reuse)
+
+    monkeypatch.setattr(runner, "sequence_for", recording)
+    other = "synthetic-squares:frames=20,size=64,squares=2,contrast=30,seed=4"
+    runner.run_cells(plan(tmp_path / "a", methods=("fd",), datasets=(SQUARES, other)))
+    assert asked == [(SQUARES, False), (other, False)]  # one cell each: nothing kept
+    asked.clear()
+    runner.run_cells(plan(tmp_path / "b", methods=("fd", "mog2"), datasets=(SQUARES,)))
+    assert asked == [(SQUARES, True), (SQUARES, True)]
