@@ -980,3 +980,33 @@ def test_frames_are_kept_only_for_a_sequence_another_cell_replays(tmp_path, monk
     asked.clear()
     runner.run_cells(plan(tmp_path / "b", methods=("fd", "mog2"), datasets=(SQUARES,)))
     assert asked == [(SQUARES, True), (SQUARES, True)]
+
+
+def test_every_registered_method_resumes_after_sigkill_as_if_never_stopped(tmp_path):
+    from spot_framework.registry import get_catalogue
+
+    methods = ",".join(sorted(get_catalogue().methods))
+    data = "synthetic-viso:frames=24,size=96"
+
+    def command_for(out):
+        return [sys.executable, "-m", "spot_framework.cli", "run", "--methods", methods,
+                "--datasets", data, "--out", str(out), "--json"]  # fmt: skip
+
+    killed = tmp_path / "killed"
+    process = subprocess.Popen(
+        command_for(killed), stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL
+    )
+    deadline = time.time() + 120
+    while time.time() < deadline and len(list((killed / "cells").glob("*.json"))) < 3:
+        time.sleep(0.02)
+    os.kill(process.pid, signal.SIGKILL)
+    process.wait()
+    total = len(methods.split(","))
+    assert 3 <= len(list((killed / "cells").glob("*.json"))) < total, "not stopped mid-way"
+    subprocess.run(command_for(killed), check=True, capture_output=True)
+    whole = tmp_path / "whole"
+    subprocess.run(command_for(whole), check=True, capture_output=True)
+    resumed = json.loads((killed / "results.json").read_text())["cells"]
+    uninterrupted = json.loads((whole / "results.json").read_text())["cells"]
+    assert len(resumed) == total
+    assert stable(resumed) == stable(uninterrupted)
