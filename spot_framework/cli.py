@@ -24,6 +24,41 @@ from spot_framework.errors import SpotError
 F = TypeVar("F", bound=Callable[..., Any])
 
 
+def _keep_numbers_whole(table: Any) -> Any:
+    """Right-aligned (number) columns never shrink below their widest cell: on a narrow
+    terminal the text columns fold instead, and no number is cut (``0.96...``)."""
+    from rich.text import Text
+
+    for column in table.columns:
+        if column.justify == "right":
+            cells = [*column._cells, column.header]
+            widest = max(
+                (Text.from_markup(c).cell_len if isinstance(c, str) else 1 for c in cells),
+                default=1,
+            )
+            column.min_width = widest
+            column.no_wrap = True
+    return table
+
+
+def _print_fitted(build: Callable[[list[str]], Any], keys: list[str], keep: int) -> None:
+    """Print ``build(keys)``, leaving out the last keys (beyond the first ``keep``) while
+    the table, its numbers kept whole, would be wider than the terminal."""
+    console = _console()
+    shown = list(keys)
+    while True:
+        table = _keep_numbers_whole(build(shown))
+        narrowest = sum((c.min_width or 1) + 2 for c in table.columns) + len(table.columns) + 1
+        if narrowest <= console.width or len(shown) <= keep:
+            break
+        shown.pop()
+    left_out = keys[len(shown) :]
+    if left_out:
+        table.caption = f"left out at this width: {', '.join(left_out)} (--json has them)"
+        table.caption_justify = "left"
+    console.print(table)
+
+
 def _console(stderr: bool = False) -> Any:
     from rich.console import Console
 
@@ -34,6 +69,7 @@ def _console(stderr: bool = False) -> Any:
 
 
 @click.group(context_settings={"help_option_names": ["-h", "--help"]})
+@click.version_option(package_name="spot-framework", prog_name="spot-framework")
 def cli() -> None:
     """Detect and track small, low-contrast moving objects; benchmark the methods.
 
@@ -445,23 +481,15 @@ def _print_summary(aggregates: list[dict[str, Any]], protocol: str) -> None:
 
     from rich.table import Table
 
-    columns = [
+    columns = [  # most wanted first: on a narrow terminal the last ones are left out
+        ("f1", "F1"),
         ("precision", "P"),
         ("recall", "R"),
-        ("f1", "F1"),
+        ("hota", "HOTA"),
         ("mota", "MOTA"),
         ("idf1", "IDF1"),
-        ("hota", "HOTA"),
         ("fps", "fps"),
     ]
-    table = Table(
-        title=f"method x dataset (protocol {protocol}; * best in column)", title_justify="left"
-    )
-    table.add_column("method", overflow="fold")
-    table.add_column("dataset", overflow="fold")
-    for _, header in columns:
-        table.add_column(header, justify="right")
-    table.add_column("status")
     best = {}
     # fps measured under different conditions (a resumed run's cells) are not ranked
     comparable = len({a.get("timing") for a in aggregates if a.get("fps") is not None}) <= 1
@@ -470,17 +498,31 @@ def _print_summary(aggregates: list[dict[str, Any]], protocol: str) -> None:
             a[key] for a in aggregates if isinstance(a.get(key), float) and not math.isnan(a[key])
         ]
         best[key] = max(values) if values and (key != "fps" or comparable) else None
-    for a in aggregates:
-        cells = []
-        for key, _ in columns:
-            value = a.get(key)
-            if value is None or (isinstance(value, float) and math.isnan(value)):
-                cells.append("-")
-                continue
-            text = f"{value:.1f}" if key == "fps" else f"{value:.3f}"
-            cells.append(f"[bold green]{text}*[/]" if value == best[key] else text)
-        table.add_row(a["method"], a["dataset"], *cells, a["status"])
-    _console().print(table)
+
+    def text(a: dict[str, Any], key: str) -> str:
+        value = a.get(key)
+        if value is None or (isinstance(value, float) and math.isnan(value)):
+            return "-"
+        shown = f"{value:.1f}" if key == "fps" else f"{value:.3f}"
+        return f"[bold green]{shown}*[/]" if value == best[key] else shown
+
+    headers = dict(columns)
+
+    def build(shown: list[str]) -> Any:
+        table = Table(
+            title=f"method x dataset (protocol {protocol}; * best in column)",
+            title_justify="left",
+        )
+        table.add_column("method", overflow="fold", min_width=12)
+        table.add_column("dataset", overflow="fold", min_width=12)
+        for key in shown:
+            table.add_column(headers[key], justify="right")
+        table.add_column("status", justify="right")
+        for a in aggregates:
+            table.add_row(a["method"], a["dataset"], *(text(a, k) for k in shown), a["status"])
+        return table
+
+    _print_fitted(build, [k for k, _ in columns], keep=3)  # F1, P and R always
 
 
 @cli.command()
@@ -655,18 +697,22 @@ def evaluate(
         return
     from rich.table import Table
 
-    table = Table(
-        title=f"protocol {protocol}, max size {max_size}, MOT threshold {mot_threshold}",
-        title_justify="left",
-    )
-    table.add_column("sequence", overflow="fold")
-    shown = ("tp", "fp", "fn", "precision", "recall", "f1", "mota", "idf1", "idsw", "hota")
-    for key in shown:
-        table.add_column(key, justify="right")
     rows = list(report["sequences"].items()) + [("combined", report["combined"])]
-    for name, row in rows:
-        table.add_row(name, *(_fmt(row.get(k)) for k in shown))
-    _console().print(table)
+
+    def build(shown: list[str]) -> Any:
+        table = Table(
+            title=f"protocol {protocol}, max size {max_size}, MOT threshold {mot_threshold}",
+            title_justify="left",
+        )
+        table.add_column("sequence", overflow="fold", min_width=12)
+        for key in shown:
+            table.add_column(key, justify="right")
+        for name, row in rows:
+            table.add_row(name, *(_fmt(row.get(k)) for k in shown))
+        return table
+
+    keys = ["tp", "fp", "fn", "precision", "recall", "f1", "hota", "mota", "idf1", "idsw"]
+    _print_fitted(build, keys, keep=6)
 
 
 def _fmt(value: Any) -> str:
@@ -936,7 +982,7 @@ def _print_tune_summary(summary: dict[str, Any]) -> None:
                 )
             )
         table.add_row(*row)
-    _console().print(table)
+    _console().print(_keep_numbers_whole(table))
 
 
 FRONT_ROWS = 12
@@ -972,7 +1018,7 @@ def _print_fronts(summary: dict[str, Any], out: Path) -> None:
             table.add_row(*shown, *(f"{_number(row[o]):.4g}" for o in objectives))
         if len(rows) > FRONT_ROWS:
             table.caption = f"{len(rows) - FRONT_ROWS} more in {path}"
-        _console().print(table)
+        _console().print(_keep_numbers_whole(table))
 
 
 def _number(text: str) -> float:

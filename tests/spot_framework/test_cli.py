@@ -325,3 +325,30 @@ def test_method_lists_keep_overrides_of_fields_with_digits_together():
 
     text = "knn:background.history=100,background.dist2_threshold=100,fd"
     assert _split_specs(text) == ["knn:background.history=100,background.dist2_threshold=100", "fd"]
+
+
+def test_tables_at_80_columns_fold_text_and_never_cut_numbers(monkeypatch, capsys):
+    from rich.console import Console
+
+    from spot_framework import cli as cli_module
+
+    width = [80]
+    monkeypatch.setattr(cli_module, "_console", lambda stderr=False: Console(width=width[0]))
+    long = "fd:background.threshold=20,denoiser.kernel=3,regions.min_area=4"
+    rows = [
+        {"method": long, "dataset": "synthetic-viso:frames=300,size=512", "precision": 0.9612,
+         "recall": 0.5, "f1": 0.6578, "mota": -15.40612, "idf1": 0.25, "hota": 0.1,
+         "fps": 1234.5, "status": "ok", "timing": "a"},
+    ]  # fmt: skip
+    cli_module._print_summary(rows, "final")
+    out = capsys.readouterr().out
+    assert "…" not in out and max(len(line) for line in out.splitlines()) <= 80
+    for number in ("0.658", "0.961", "0.500", " ok "):  # F1, P, R always, whole
+        assert number in out, number
+    assert "left out at this width: mota, idf1, fps" in out
+    width[0] = 160  # room for every column
+    cli_module._print_summary(rows, "final")
+    out = capsys.readouterr().out
+    for number in ("-15.406", "1234.5", "0.250"):
+        assert number in out, number
+    assert "left out" not in out
