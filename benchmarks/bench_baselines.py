@@ -18,7 +18,6 @@ import cv2
 import numpy as np
 
 from spot_framework import create_stage
-from spot_framework.allocator import reuse_freed_memory
 from spot_framework.datasets import open_dataset
 from spot_framework.types import Motion
 
@@ -36,7 +35,6 @@ def main() -> None:
     parser.add_argument("--size", type=int, default=1024)
     parser.add_argument("--frames", type=int, default=40)
     args = parser.parse_args()
-    reuse_freed_memory()  # as the command line does
     (sequence,) = open_dataset(
         f"synthetic-viso:frames={args.frames},size={args.size},seed=1"
     ).sequences()

@@ -15,7 +15,6 @@ from __future__ import annotations
 import argparse
 import time
 
-from spot_framework.allocator import reuse_freed_memory
 from spot_framework.bench import run_cell
 from spot_framework.datasets import open_dataset
 from spot_framework.methods import load_method, space_grid
@@ -28,7 +27,6 @@ def main() -> None:
     parser.add_argument("--frames", type=int, default=120)
     parser.add_argument("--plain", type=int, default=4)
     args = parser.parse_args()
-    reuse_freed_memory()  # as the command line does
     method = load_method("spot")
     everything = space_grid(method)
     first = everything[0]

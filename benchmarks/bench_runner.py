@@ -41,7 +41,6 @@ from typing import TYPE_CHECKING, Any
 if TYPE_CHECKING or __name__ != "__main__" or sys.argv[1:2] not in (["--child"], ["--corun-child"]):
     # a --child run imports the framework inside its clock, as the command does
     from spot_framework import runner
-    from spot_framework.allocator import reuse_freed_memory
     from spot_framework.datasets import open_dataset
     from spot_framework.methods import load_method
     from spot_framework.pipeline import Pipeline
@@ -134,12 +133,10 @@ def corun_child() -> None:
     import cv2
 
     cv2.setNumThreads(1)
-    from spot_framework.allocator import reuse_freed_memory
     from spot_framework.datasets import open_dataset
     from spot_framework.methods import load_method
     from spot_framework.pipeline import Pipeline
 
-    reuse_freed_memory()
     (sequence,) = open_dataset(FOUR[0]).sequences()
     frames = list(sequence.frames())
     method = load_method("spot")
@@ -290,7 +287,6 @@ def overhead(rounds: int = 3) -> None:
 
 
 def main() -> None:
-    reuse_freed_memory()  # as the command line does
     overhead()
 
     throughput()
@@ -313,7 +309,6 @@ if __name__ == "__main__":
     elif sys.argv[1:2] == ["--throughput"]:
         throughput(*map(int, sys.argv[2:3]))
     elif sys.argv[1:2] == ["--overhead"]:
-        reuse_freed_memory()
         overhead(int(sys.argv[2]) if len(sys.argv) > 2 else 5)
     elif sys.argv[1:2] == ["--corun"]:
         corun()

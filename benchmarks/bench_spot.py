@@ -14,7 +14,6 @@ import argparse
 import statistics
 
 from spot_framework import load_method
-from spot_framework.allocator import reuse_freed_memory
 from spot_framework.datasets.synthetic import SquaresOptions, SquaresSequence
 
 
@@ -54,7 +53,6 @@ def main() -> None:
     parser.add_argument("--modes", default="chain,direct")
     parser.add_argument("--set", default="", help="spot overrides, e.g. background.h=8")
     args = parser.parse_args()
-    reuse_freed_memory()  # as the command line does
     stages = ["preprocessor", "registration", "background", "denoiser", "regions", "associator"]
     print(
         "| size | registration mode | "

@@ -17,10 +17,8 @@ try:
 
     import spot_framework.runner  # noqa: F401
     import spot_framework.scoring.sequence  # noqa: F401
-    from spot_framework.allocator import reuse_freed_memory
     from spot_framework.registry import get_catalogue
 
-    reuse_freed_memory()
     get_catalogue()  # plugin discovery and import
 except Exception as error:  # the fork server must outlive a failed warm-up
     print(

@@ -18,7 +18,6 @@ import click
 
 from spot_framework import _json as strict_json
 from spot_framework._warnings import show_each_warning_once
-from spot_framework.allocator import reuse_freed_memory
 from spot_framework.errors import SpotError
 
 F = TypeVar("F", bound=Callable[..., Any])
@@ -1045,7 +1044,6 @@ def main(argv: Sequence[str] | None = None) -> None:
     import threading
     import warnings
 
-    reuse_freed_memory()
     shown = warnings.showwarning
     show_each_warning_once()
     in_main = threading.current_thread() is threading.main_thread()

@@ -32,7 +32,6 @@ from typing import Any
 from spot_framework import _json as strict_json
 from spot_framework._pool import worker_context
 from spot_framework._warnings import call_relaying_warnings, relay, show_each_warning_once
-from spot_framework.allocator import reuse_freed_memory
 from spot_framework.bench import CellResult, TrackCollector, run_cell
 from spot_framework.datasets.base import open_dataset
 from spot_framework.datasets.cache import default_limit, forget_sequences, sequence_for
@@ -302,7 +301,6 @@ def execute_cell(cell: CellSpec, progress: Any = None) -> dict[str, Any]:
     """Run one cell and write its tracks and result (the job every executor runs)."""
     import cv2
 
-    reuse_freed_memory()  # workers are fresh processes: configure each (idempotent)
     threads = cv2.getNumThreads()
     if cell.threads is not None:
         cv2.setNumThreads(cell.threads)  # jobs in parallel: one core each

@@ -369,10 +369,8 @@ def _evaluate_job(
 
     import cv2
 
-    from spot_framework.allocator import reuse_freed_memory
     from spot_framework.methods import parse_method, resolve
 
-    reuse_freed_memory()
     cv2.setNumThreads(1)  # parallel jobs share the cores
     method = resolve(parse_method(tomllib.loads(method_toml)))
     # a pool worker scores many jobs on the same sequences: open each once and replay
