@@ -298,7 +298,9 @@ _mot_threshold_option = click.option(
     help="OpenCV threads per cell (default: all cores with one job, 1 per parallel job).",
 )
 @click.option("--force", is_flag=True, help="Rerun cells that are already finished.")
-@click.option("--json", "as_json", is_flag=True, help="Print the results as JSON.")
+@click.option(
+    "--json", "as_json", is_flag=True, help="Print results.json (meta, cells, aggregates)."
+)
 def run(
     methods: str,
     datasets: str,
@@ -393,8 +395,8 @@ def run(
             )
             raise stopped
         if as_json:
-            document = json.loads((out / "results.json").read_text())
-            click.echo(strict_json.dumps(document["cells"], indent=2))
+            # the same document as results.json: meta, cells and aggregates
+            click.echo((out / "results.json").read_text(encoding="utf-8"))
         else:
             _print_summary(runner.aggregate(rows), chosen)
             click.echo(f"results, tracks and report.md in {out}", err=True)

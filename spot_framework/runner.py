@@ -855,7 +855,8 @@ def aggregate(rows: Iterable[dict[str, Any]]) -> list[dict[str, Any]]:
             {
                 "method": method,
                 "dataset": dataset,
-                "sequence": "(all)",
+                "sequence": None,  # a dataset line: see "level"
+                "level": "dataset",
                 "frames": frames,
                 **combined,
                 "cells": len(members),
@@ -881,11 +882,14 @@ def write_results(out: Path, rows: list[dict[str, Any]], *, meta: dict[str, Any]
     temporary = path.with_name(".results.csv.tmp")
     with open(temporary, "w", newline="", encoding="utf-8") as handle:
         # how each row was scored, so that the file says it without results.json
-        columns = [*ROW_FIELDS, "protocol", "max_size", "error"]
+        # "level" tells a sequence's row from a dataset's line (whose sequence is empty)
+        columns = ["level", *ROW_FIELDS, "protocol", "max_size", "error"]
         writer = csv.DictWriter(handle, fieldnames=columns, extrasaction="ignore")
         writer.writeheader()
         for row in [*rows, *aggregates]:
-            writer.writerow({k: _csv_value(row.get(k)) for k in columns})
+            line = {k: _csv_value(row.get(k)) for k in columns}
+            line["level"] = row.get("level", "sequence")
+            writer.writerow(line)
     temporary.replace(path)
 
 

@@ -697,6 +697,21 @@ def _draw_front(axis: Any, front: np.ndarray, directions: Sequence[str], label: 
     axis.scatter(front[:, 0], front[:, 1], s=28, c="tab:red", zorder=3)
 
 
+def _recall_on_x(
+    labels: Sequence[str], directions: Sequence[str], *arrays: np.ndarray
+) -> tuple[list[str], list[str], list[np.ndarray]]:
+    """Precision and recall are drawn with recall on x, as in the thesis's figures and
+    ``run``'s precision-recall plot; any other objectives in their given order."""
+    order = list(range(len(labels)))
+    if list(labels[:2]) == ["precision", "recall"]:
+        order[:2] = [1, 0]
+    return (
+        [labels[i] for i in order],
+        [directions[i] for i in order],
+        [a[:, order] if a.ndim == 2 and a.shape[1] == len(order) else a for a in arrays],
+    )
+
+
 def _plot(
     path: Path,
     values: np.ndarray,
@@ -709,6 +724,7 @@ def _plot(
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
+    labels, directions, (values, front) = _recall_on_x(labels, directions, values, front)
     figure, axis = plt.subplots(figsize=(5.6 if values.shape[1] == 3 else 5, 4.5))
     if values.shape[1] == 3:
         # the first two objectives, the third as colour; the front (of all three)
@@ -998,6 +1014,7 @@ def _plot_transfer(
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
+    labels, directions, (values, front) = _recall_on_x(labels, directions, values, front)
     figure, axis = plt.subplots(figsize=(5, 4.5))
     axis.scatter(values[:, 0], values[:, 1], s=10, c="0.7", label="samples")
     _draw_front(axis, front, directions, "own front")

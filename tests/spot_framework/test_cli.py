@@ -168,7 +168,7 @@ def test_run_scores_fd_on_squares(capsys, tmp_path, monkeypatch):
         capsys, "run", "--methods", "fd", "--datasets", "synthetic-squares", "--json"
     )
     assert code == 0
-    (cell,) = json.loads(out)
+    (cell,) = json.loads(out)["cells"]
     assert cell["method"] == "fd" and cell["status"] == "ok"
     assert cell["tp"] + cell["fn"] == 40 * 3  # 3 squares in each of 40 frames
     assert len(list((tmp_path / "spot-results").glob("*/results.json"))) == 1

@@ -549,7 +549,7 @@ def test_a_run_stopped_by_a_bug_keeps_the_cells_that_finished(tmp_path, monkeypa
     monkeypatch.setattr(runner, "_guarded", lambda c, p=None: rerun.append(c.label) or real(c, p))
     main(["run", "--methods", methods, "--datasets", SQUARES, "--out", str(out), "--json"])
     assert rerun == ["fd:background.threshold=20"]
-    assert {r["method"] for r in json.loads(capsys.readouterr().out)} == set(methods.split(","))
+    assert {r["method"] for r in json.loads(capsys.readouterr().out)["cells"]} == set(methods.split(","))
 
 
 def test_outputs_of_a_run(tmp_path, capsys):
@@ -591,9 +591,12 @@ def test_outputs_of_a_run(tmp_path, capsys):
         "status",
     ):
         assert key in cell
-    assert document["aggregates"][0]["sequence"] == "(all)"
-    header = (out / "results.csv").read_text().splitlines()[0]
-    assert header.startswith("method,dataset,sequence,frames,precision,recall,f1")
+    assert document["aggregates"][0]["level"] == "dataset"
+    assert document["aggregates"][0]["sequence"] is None
+    lines = (out / "results.csv").read_text().splitlines()
+    header = lines[0]
+    assert header.startswith("level,method,dataset,sequence,frames,precision,recall,f1")
+    assert [line.split(",")[0] for line in lines[1:]] == ["sequence", "dataset"]
     assert header.endswith(",status,protocol,max_size,error")
     assert (out / "config" / "fd.toml").is_file()
     assert load_method(out / "config" / "fd.toml").digest() == load_method("fd").digest()
@@ -827,7 +830,7 @@ def test_every_json_the_run_writes_is_strict(tmp_path, capsys):
     document = _strict((out / "results.json").read_text())
     (cell,) = document["cells"]
     assert cell["motp"] is None and cell["motp_iou"] is None and cell["tp"] == 0
-    assert printed == document["cells"]
+    assert printed == document  # --json prints results.json itself
     for path in (out / "cells").glob("*.json"):
         _strict(path.read_text())
 
@@ -953,14 +956,14 @@ def test_a_resume_reruns_cells_whose_outputs_are_missing_or_damaged(tmp_path, ca
     args = ["run", "--methods", "fd,fd:background.threshold=20", "--datasets", SQUARES,
             "--out", str(out), "--record", "--json"]  # fmt: skip
     main(args)
-    first = {c["method"]: c for c in json.loads(capsys.readouterr().out)}
+    first = {c["method"]: c for c in json.loads(capsys.readouterr().out)["cells"]}
     (out / first["fd"]["tracks"]).unlink()  # a deleted tracks file
     cells = plan(out, methods=("fd", "fd:background.threshold=20"), record=True)
     damaged = cells[1].record_path
     damaged.write_bytes(damaged.read_bytes()[: damaged.stat().st_size // 2])  # a cut MCAP
     assert not cells[0].outputs_complete and not cells[1].outputs_complete
     main(args)
-    again = {c["method"]: c for c in json.loads(capsys.readouterr().out)}
+    again = {c["method"]: c for c in json.loads(capsys.readouterr().out)["cells"]}
     assert all(cell.outputs_complete for cell in cells)
     assert stable(again.values()) == stable(first.values())
 

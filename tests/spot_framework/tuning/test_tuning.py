@@ -1202,3 +1202,13 @@ def test_sherlock_stops_when_the_front_stops_improving(tmp_path):
         pareto_mask(values[: len(rows) - 4], ["min", "min"])[-1]
         or rows["action"].iloc[-5] == "initial"
     )
+
+
+def test_precision_recall_fronts_are_drawn_with_recall_on_x():
+    samples = np.array([[0.9, 0.2], [0.5, 0.7]])  # (precision, recall)
+    labels, directions, (drawn,) = tune_module._recall_on_x(
+        ["precision", "recall"], ["max", "max"], samples
+    )
+    assert labels == ["recall", "precision"] and drawn.tolist() == [[0.2, 0.9], [0.7, 0.5]]
+    other, _, (same,) = tune_module._recall_on_x(["time", "error"], ["min", "min"], samples)
+    assert other == ["time", "error"] and same.tolist() == samples.tolist()
