@@ -6,7 +6,6 @@ without a traceback, and exit with 2; other failures exit with 1.
 
 from __future__ import annotations
 
-import json
 import math
 import os
 import sys

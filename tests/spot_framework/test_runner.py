@@ -549,7 +549,8 @@ def test_a_run_stopped_by_a_bug_keeps_the_cells_that_finished(tmp_path, monkeypa
     monkeypatch.setattr(runner, "_guarded", lambda c, p=None: rerun.append(c.label) or real(c, p))
     main(["run", "--methods", methods, "--datasets", SQUARES, "--out", str(out), "--json"])
     assert rerun == ["fd:background.threshold=20"]
-    assert {r["method"] for r in json.loads(capsys.readouterr().out)["cells"]} == set(methods.split(","))
+    printed = json.loads(capsys.readouterr().out)["cells"]
+    assert {r["method"] for r in printed} == set(methods.split(","))
 
 
 def test_outputs_of_a_run(tmp_path, capsys):
