@@ -275,6 +275,20 @@ _mot_threshold_option = click.option(
 @_max_size_option("default: each sequence's own (VISO 35, baboons 55)")
 @_mot_threshold_option
 @click.option("--record", is_flag=True, help="Write one MCAP file per cell (Foxglove).")
+@click.option(
+    "--record-format",
+    type=click.Choice(["jpeg", "png"]),
+    default="jpeg",
+    show_default=True,
+    help="Frames in the MCAP file: JPEG, or PNG (lossless, about ten times larger).",
+)
+@click.option(
+    "--record-quality",
+    type=click.IntRange(1, 100),
+    default=90,
+    show_default=True,
+    help="JPEG quality of the recorded frames.",
+)
 @click.option("--preview", is_flag=True, help="Write an annotated MP4 per cell.")
 @click.option(
     "--jobs",
@@ -308,6 +322,8 @@ def run(
     max_size: float | None,
     mot_threshold: str,
     record: bool,
+    record_format: str,
+    record_quality: int,
     preview: bool,
     jobs: int,
     executor: str | None,
@@ -347,6 +363,8 @@ def run(
             mot_threshold=threshold,
             record=record,
             preview=preview,
+            record_format=record_format,
+            record_quality=record_quality,
         )
         runner.write_configs(out, resolved)
         meta: dict[str, Any] = {

@@ -6,11 +6,14 @@ MCAP choice: protobuf messages with Foxglove's own schemas
 ``foxglove.ImageAnnotations`` with no set-up; ``/metrics`` is a JSON channel (with a
 JSON schema), which Foxglove's plot panel reads field by field.
 
-Topics: ``/image`` (PNG: JPEG would erase faint targets), ``/foreground`` (the final
-mask), ``/detections``, ``/tracks`` and ``/ground_truth`` (boxes as closed line loops,
+Topics: ``/image`` (JPEG by default, quality 90, about a tenth of PNG's size; PNG,
+lossless, on request, for targets too faint for JPEG), ``/foreground`` (the final
+mask, always PNG: lossless and small), ``/detections``, ``/tracks`` and ``/ground_truth`` (boxes as closed line loops,
 track ids as text, a colour per topic), ``/metrics`` (per-frame tp/fp/fn and stage
-timings). ``log_time`` is the frame's time. Files are written under a temporary name
-and renamed once complete, so a killed run never leaves a truncated file.
+timings). ``log_time`` is the frame's time. A metadata record, ``spot-framework``,
+says what made the file: method (label and full config as TOML), dataset spec,
+sequence and project version. Files are written under a temporary name and renamed
+once complete, so a killed run never leaves a truncated file.
 """
 
 from __future__ import annotations
@@ -50,9 +53,21 @@ METRICS_SCHEMA = {
 class McapRecorder:
     """Writes every frame, mask, box and track of one cell to an MCAP file."""
 
-    def __init__(self, path: Path, *, truth: GroundTruth | None, scoring: Any = None) -> None:
+    def __init__(
+        self,
+        path: Path,
+        *,
+        truth: GroundTruth | None,
+        scoring: Any = None,
+        image_format: str = "jpeg",
+        quality: int = 90,
+        metadata: dict[str, str] | None = None,
+    ) -> None:
         from mcap.writer import CompressionType, Writer
 
+        if image_format not in ("jpeg", "png"):
+            raise ValueError(f"image format must be 'jpeg' or 'png', got {image_format!r}")
+        self.image_format, self.quality = image_format, quality
         self.path = Path(path)
         # one per process: two runs writing the same cell never share a temporary file
         self.temporary = self.path.with_name(f"{self.path.name}.{os.getpid()}.part")
@@ -60,6 +75,8 @@ class McapRecorder:
         self._file = open(self.temporary, "wb")  # noqa: SIM115 - closed in close()
         self._writer = Writer(self._file, compression=CompressionType.ZSTD)
         self._writer.start(profile="", library="spot-framework")
+        if metadata:
+            self._writer.add_metadata(name="spot-framework", data=dict(metadata))
         self._channels: dict[str, int] = {}
         self.truth = truth
         self.scoring = scoring
@@ -105,13 +122,15 @@ class McapRecorder:
         message.timestamp.seconds = time_ns // 1_000_000_000
         message.timestamp.nanos = time_ns % 1_000_000_000
 
-    def _image(self, topic: str, image: np.ndarray, time_ns: int) -> None:
+    def _image(self, topic: str, image: np.ndarray, time_ns: int, *, lossless: bool) -> None:
         from foxglove_schemas_protobuf.CompressedImage_pb2 import CompressedImage
 
-        ok, encoded = cv2.imencode(".png", image)
+        kind = "png" if lossless or self.image_format == "png" else "jpeg"
+        options = [cv2.IMWRITE_JPEG_QUALITY, self.quality] if kind == "jpeg" else []
+        ok, encoded = cv2.imencode(f".{kind}", image, options)
         if not ok:
-            raise OSError(f"{self.path}: PNG encoding failed")
-        message = CompressedImage(frame_id="camera", format="png", data=encoded.tobytes())
+            raise OSError(f"{self.path}: {kind.upper()} encoding failed")
+        message = CompressedImage(frame_id="camera", format=kind, data=encoded.tobytes())
         self._stamp(message, time_ns)
         self._write(topic, message, time_ns)
 
@@ -156,8 +175,8 @@ class McapRecorder:
 
     def on_frame(self, frame: Frame, preprocessed: ImageArray, result: FrameResult) -> None:
         time_ns = int(round(frame.timestamp * 1e9))
-        self._image("/image", frame.image, time_ns)
-        self._image("/foreground", result.mask.astype(np.uint8) * 255, time_ns)
+        self._image("/image", frame.image, time_ns, lossless=False)
+        self._image("/foreground", result.mask.astype(np.uint8) * 255, time_ns, lossless=True)
         self._boxes("/detections", result.detections.xyxy, None, time_ns)
         self._boxes("/tracks", result.tracks.xyxy, result.tracks.ids, time_ns)
         if self.truth is not None:

@@ -105,6 +105,8 @@ class CellSpec:
     preview: bool = False
     threads: int | None = None
     """OpenCV threads in the job (1 when several jobs share the cores)."""
+    record_format: str = "jpeg"
+    record_quality: int = 90
     executor: str = "local"
     jobs: int = 1
     """How the run ran its cells: kept with each cell's fps, which depends on it."""
@@ -243,6 +245,8 @@ def plan_cells(
     mot_threshold: float,
     record: bool = False,
     preview: bool = False,
+    record_format: str = "jpeg",
+    record_quality: int = 90,
 ) -> list[CellSpec]:
     """The matrix methods x sequences, dataset by dataset.
 
@@ -285,6 +289,8 @@ def plan_cells(
                         str(out),
                         record,
                         preview,
+                        record_format=record_format,
+                        record_quality=record_quality,
                     )
                 )
     return cells
@@ -353,7 +359,20 @@ def _execute(cell: CellSpec, progress: Any) -> dict[str, Any]:
     base = Path(cell.out)
     recorder = preview = None
     if cell.record:
-        recorder = McapRecorder(cell.record_path, truth=sequence.ground_truth)
+        recorder = McapRecorder(
+            cell.record_path,
+            truth=sequence.ground_truth,
+            image_format=cell.record_format,
+            quality=cell.record_quality,
+            metadata={
+                "method": cell.label,
+                "config": cell.method_toml,
+                "dataset": cell.dataset,
+                "sequence": cell.sequence,
+                "version": package_version(),
+                "scoring_version": str(scoring_version()),
+            },
+        )
         observers.append(recorder)
     if cell.preview:
         preview = PreviewWriter(

@@ -14,6 +14,7 @@ from concurrent import futures
 from pathlib import Path
 from typing import ClassVar
 
+import cv2
 import numpy as np
 import pytest
 
@@ -205,6 +206,7 @@ def test_a_plugin_raising_fails_its_cell_only(tmp_path):
 CRASHING_PLUGIN = """
 import os, signal
 from typing import ClassVar
+import cv2
 import numpy as np
 from spot_framework import hookimpl, report, runner
 from spot_framework.stages import EmptyConfig
@@ -607,10 +609,30 @@ def test_outputs_of_a_run(tmp_path, capsys):
     tracks = (out / cell["tracks"]).read_text().splitlines()
     assert tracks and len(tracks[0].split(",")) == 10
     assert list((out / "preview").rglob("*.mp4"))
-    check_recording(next((out / "record").rglob("*.mcap")), out / cell["tracks"])
+    about = check_recording(next((out / "record").rglob("*.mcap")), out / cell["tracks"])
+    assert about["method"] == "fd" and about["dataset"] == SQUARES
+    assert about["sequence"] == cell["sequence"] and about["version"]
+    assert load_method_from_toml(about["config"]).digest() == load_method("fd").digest()
+    # PNG on request, for frames that must stay lossless
+    lossless = tmp_path / "png"
+    main(["run", "--methods", "fd", "--datasets", SQUARES, "--out", str(lossless),
+          "--record", "--record-format", "png"])  # fmt: skip
+    (png,) = (lossless / "record").rglob("*.mcap")
+    (jpeg,) = (out / "record").rglob("*.mcap")
+    check_recording(png, out / cell["tracks"], image_format="png")
+    assert jpeg.stat().st_size < png.stat().st_size
 
 
-def check_recording(path: Path, tracks: Path) -> None:
+def load_method_from_toml(text: str):
+    import tomllib
+
+    from spot_framework.methods import parse_method, resolve
+
+    return resolve(parse_method(tomllib.loads(text)))
+
+
+def check_recording(path: Path, tracks: Path, image_format: str = "jpeg") -> dict[str, str]:
+    """Decode every message with Foxglove's schemas; returns the file's metadata record."""
     from mcap.decoder import DecoderFactory as BaseFactory
     from mcap.reader import make_reader
     from mcap_protobuf.decoder import DecoderFactory
@@ -630,7 +652,12 @@ def check_recording(path: Path, tracks: Path) -> None:
                 per_frame[frame] = len(decoded.points)
                 assert len(decoded.texts) == len(decoded.points)
             if channel.topic == "/image":
+                magic = {"png": b"\x89PNG", "jpeg": b"\xff\xd8\xff"}[image_format]
+                assert decoded.format == image_format and decoded.data[:3] == magic[:3]
+                assert cv2.imdecode(np.frombuffer(decoded.data, np.uint8), 0) is not None
+            if channel.topic == "/foreground":  # masks stay lossless
                 assert decoded.format == "png" and decoded.data[:4] == b"\x89PNG"
+        (metadata,) = list(reader.iter_metadata())
     assert names["/image"] == names["/foreground"] == "foxglove.CompressedImage"
     for topic in ("/detections", "/tracks", "/ground_truth"):
         assert names[topic] == "foxglove.ImageAnnotations"
@@ -640,6 +667,8 @@ def check_recording(path: Path, tracks: Path) -> None:
         frame = int(line.split(",")[0]) - 1
         counted[frame] = counted.get(frame, 0) + 1
     assert {f: n for f, n in per_frame.items() if n} == counted
+    assert metadata.name == "spot-framework"
+    return dict(metadata.metadata)
 
 
 def test_report_merges_runs_without_recomputing(tmp_path, capsys):
