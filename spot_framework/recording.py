@@ -6,14 +6,15 @@ MCAP choice: protobuf messages with Foxglove's own schemas
 ``foxglove.ImageAnnotations`` with no set-up; ``/metrics`` is a JSON channel (with a
 JSON schema), which Foxglove's plot panel reads field by field.
 
-Topics: ``/image`` (JPEG by default, quality 90, about a seventh of PNG's size; PNG,
-lossless, on request, for targets too faint for JPEG), ``/foreground`` (the final
-mask, always PNG: lossless and small), ``/detections``, ``/tracks`` and
-``/ground_truth`` (boxes as closed line loops, track ids as text, a colour per topic), ``/metrics`` (per-frame tp/fp/fn and stage
-timings). ``log_time`` is the frame's time. A metadata record, ``spot-framework``,
-says what made the file: method (label and full config as TOML), dataset spec,
-sequence and project version. Files are written under a temporary name and renamed
-once complete, so a killed run never leaves a truncated file.
+Topics: ``/image`` (JPEG by default, quality 90, about a seventh of PNG's size;
+PNG, lossless, on request, for targets too faint for JPEG), ``/foreground`` (the
+final mask, always PNG: lossless and small), ``/detections``, ``/tracks`` and
+``/ground_truth`` (boxes as closed line loops, track ids as text, a colour per
+topic), ``/metrics`` (per-frame tp/fp/fn and stage timings). ``log_time`` is the
+frame's time. A metadata record, ``spot-framework``, says what made the file: method
+(label and full config as TOML), dataset spec, sequence and project version. Files
+are written under a temporary name and renamed once complete, so a killed run never
+leaves a truncated file.
 """
 
 from __future__ import annotations
