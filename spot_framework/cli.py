@@ -134,6 +134,8 @@ def _catalogue_document(verbose: bool) -> dict[str, Any]:
             "plugin": m.plugin,
             "description": m.spec.description,
             "stages": {k: s.use for k, s in m.spec.stages.items()},
+            # kinds the method file leaves out run the identity stage: say which
+            "identity": [k for k in STAGE_KINDS if k not in m.spec.stages],
             "space": list(m.spec.space),
             "configurations": math.prod(len(r.grid()) for r in m.spec.space.values())
             if m.spec.space
@@ -192,7 +194,8 @@ def list_command(verbose: bool, as_json: bool) -> None:
                     )
                 console.print(fields)
     table = Table(title="methods", title_justify="left", show_edge=False)
-    for column in ("name", "plugin", "description", "tune space"):
+    columns = ("name", "plugin", "description", "tune space")
+    for column in (*columns, "identity stages") if verbose else columns:
         table.add_column(column)
     for item in document["methods"]:
         space = (
@@ -201,7 +204,10 @@ def list_command(verbose: bool, as_json: bool) -> None:
             if item["space"]
             else "-"
         )
-        table.add_row(item["name"], item["plugin"], item["description"], space)
+        row = [item["name"], item["plugin"], item["description"], space]
+        if verbose:  # a left-out kind passes its input through: worth seeing
+            row.append(", ".join(item["identity"]) or "-")
+        table.add_row(*row)
     console.print(table)
     table = Table(title="datasets", title_justify="left", show_edge=False)
     for column in ("kind", "plugin", "description"):

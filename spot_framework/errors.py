@@ -29,7 +29,9 @@ class ConfigError(UsageError):
 class UnknownNameError(UsageError, KeyError):
     """A stage, method or dataset name that nothing registered."""
 
-    def __init__(self, what: str, name: str, known: Iterable[str]) -> None:
+    def __init__(
+        self, what: str, name: str, known: Iterable[str], broken: dict[str, str] | None = None
+    ) -> None:
         known = sorted(known)
         close = difflib.get_close_matches(name, known, n=3, cutoff=0.5)
         message = f"unknown {what} {name!r}"
@@ -39,6 +41,10 @@ class UnknownNameError(UsageError, KeyError):
             message += f"; known: {', '.join(known)}"
         else:
             message += "; none are registered (is the plugin installed?)"
+        if broken:  # what a broken plugin would have registered is missing too
+            message += "; broken plugins (not loaded): " + "; ".join(
+                f"{plugin}: {why}" for plugin, why in sorted(broken.items())
+            )
         super().__init__(message)
         self.name = name
         self.close_matches = close

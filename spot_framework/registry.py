@@ -202,21 +202,21 @@ class Catalogue:
             return self.stages[(kind, name)]
         except KeyError:
             known = [n for (k, n) in self.stages if k == kind]
-            raise UnknownNameError(f"{kind} stage", name, known) from None
+            raise UnknownNameError(f"{kind} stage", name, known, self.broken) from None
 
     def method(self, name: str) -> MethodEntry:
         """The method of this name, or an error listing close matches."""
         try:
             return self.methods[name]
         except KeyError:
-            raise UnknownNameError("method", name, self.methods) from None
+            raise UnknownNameError("method", name, self.methods, self.broken) from None
 
     def dataset(self, kind: str) -> DatasetEntry:
         """The dataset kind of this name, or an error listing close matches."""
         try:
             return self.datasets[kind]
         except KeyError:
-            raise UnknownNameError("dataset", kind, self.datasets) from None
+            raise UnknownNameError("dataset", kind, self.datasets, self.broken) from None
 
     def stages_of(self, kind: StageKind) -> list[StageEntry]:
         """The stages of one kind, sorted by name."""

@@ -352,3 +352,12 @@ def test_tables_at_80_columns_fold_text_and_never_cut_numbers(monkeypatch, capsy
     for number in ("-15.406", "1234.5", "0.250"):
         assert number in out, number
     assert "left out" not in out
+
+
+def test_list_verbose_names_the_identity_stages_of_each_method(capsys, tmp_path):
+    code, out, _ = run_cli(capsys, "list", "--json")
+    methods = {m["name"]: m for m in json.loads(out)["methods"]}
+    assert methods["fd"]["identity"] == ["registration"]  # fd registers no motion
+    assert methods["spot"]["identity"] == []
+    code, out, _ = run_cli(capsys, "list", "--verbose")
+    assert "identity stages" in out

@@ -170,3 +170,18 @@ def test_a_plugin_calling_sys_exit_is_a_broken_plugin_like_any_other(monkeypatch
     assert "SystemExit: 3" in catalogue.broken["exits"]
     assert "SystemExit: 4" in catalogue.broken["exits_in_hook"]
     assert catalogue.method("fd")  # the others load
+
+
+def test_an_unknown_name_names_every_broken_plugin(monkeypatch):
+    @hookimpl
+    def spot_register_methods(registry):
+        raise FileNotFoundError("fd_mymedian.toml")  # a method file left out of the wheel
+
+    catalogue = build_catalogue(
+        [("mymedian", types.SimpleNamespace(spot_register_methods=spot_register_methods))]
+    )
+    with pytest.raises(UnknownNameError) as caught:
+        catalogue.method("fd-mymedian")
+    message = str(caught.value)
+    assert "unknown method 'fd-mymedian'" in message
+    assert "broken plugins (not loaded): mymedian: FileNotFoundError: fd_mymedian.toml" in message
