@@ -128,22 +128,34 @@ def _catalogue_document(verbose: bool) -> dict[str, Any]:
             if verbose:
                 item["config"] = _field_rows(entry.cls.Config)
             stages[kind].append(item)
-    methods = [
-        {
-            "name": m.name,
-            "plugin": m.plugin,
-            "description": m.spec.description,
-            "stages": {k: s.use for k, s in m.spec.stages.items()},
-            # kinds the method file leaves out run the identity stage: say which
-            "identity": [k for k in STAGE_KINDS if k not in m.spec.stages],
-            "space": list(m.spec.space),
-            "configurations": math.prod(len(r.grid()) for r in m.spec.space.values())
-            if m.spec.space
-            else 0,
-            "source": str(m.source) if m.source else None,
-        }
-        for m in sorted(catalogue.methods.values(), key=lambda m: m.name)
-    ]
+    from spot_framework.errors import ConfigError
+    from spot_framework.methods import method_spec
+
+    methods = []
+    unreadable: list[dict[str, str]] = []
+    for registered in sorted(catalogue.methods.values(), key=lambda m: m.name):
+        try:
+            spec = method_spec(registered)
+        except ConfigError as error:  # a method file that does not parse: say so here
+            unreadable.append(
+                {"name": f"{registered.plugin} (method {registered.name})", "error": str(error)}
+            )
+            continue
+        methods.append(
+            {
+                "name": registered.name,
+                "plugin": registered.plugin,
+                "description": spec.description,
+                "stages": {k: s.use for k, s in spec.stages.items()},
+                # kinds the method file leaves out run the identity stage: say which
+                "identity": [k for k in STAGE_KINDS if k not in spec.stages],
+                "space": list(spec.space),
+                "configurations": math.prod(len(r.grid()) for r in spec.space.values())
+                if spec.space
+                else 0,
+                "source": str(registered.source) if registered.source else None,
+            }
+        )
     datasets = [
         {"kind": d.kind, "plugin": d.plugin, "description": d.description}
         for d in sorted(catalogue.datasets.values(), key=lambda d: d.kind)
@@ -152,6 +164,7 @@ def _catalogue_document(verbose: bool) -> dict[str, Any]:
         {"name": p.name, "source": p.source, "hooks": p.hooks} for p in catalogue.plugins.values()
     ]
     broken = [{"name": name, "error": error} for name, error in catalogue.broken.items()]
+    broken += unreadable
     return {
         "stages": stages,
         "methods": methods,

@@ -24,6 +24,7 @@ the line where one can be found, the stage and the field.
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import json
 import math
@@ -38,7 +39,7 @@ from typing import Any
 from pydantic import BaseModel, ConfigDict, Field, PrivateAttr, ValidationError, model_validator
 
 from spot_framework.errors import ConfigError, UnknownNameError
-from spot_framework.registry import Catalogue, StageEntry, get_catalogue
+from spot_framework.registry import Catalogue, MethodEntry, StageEntry, get_catalogue
 from spot_framework.stages import STAGE_KINDS, StageConfig, StageKind
 
 IDENTITY_STAGE = "generic.identity"
@@ -286,6 +287,20 @@ def read_method_file(path: str | Path) -> MethodSpec:
     except tomllib.TOMLDecodeError as error:
         raise ConfigError(f"{path}: not valid TOML: {error}") from None
     return parse_method(document, source=_Source(path, text))
+
+
+def method_spec(entry: MethodEntry) -> MethodSpec:
+    """The spec of a registered method: as given, or read from its file (once)."""
+    if entry.spec is not None:
+        return entry.spec
+    assert entry.source is not None  # a file-registered method has its path
+    return _read_cached(entry.source)
+
+
+@functools.lru_cache(maxsize=256)
+def _read_cached(path: Path) -> MethodSpec:
+    spec = read_method_file(path)
+    return spec
 
 
 def _first_error(error: ValidationError) -> str:
@@ -544,7 +559,7 @@ def load_method(
     if base.endswith(".toml") or Path(base).is_file():
         spec = read_method_file(base)
     else:
-        spec = catalogue.method(base).spec
+        spec = method_spec(catalogue.method(base))
     if overrides:
         if isinstance(overrides, Mapping):
             inline.update(overrides)

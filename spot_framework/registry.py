@@ -16,6 +16,7 @@ import importlib.metadata
 import os
 import re
 import threading
+import tomllib
 import traceback
 from collections.abc import Callable, Iterable, Iterator
 from contextlib import contextmanager
@@ -66,10 +67,16 @@ class StageEntry:
 
 @dataclass(frozen=True)
 class MethodEntry:
-    """A registered method and the plugin it came from."""
+    """A registered method and the plugin it came from.
+
+    A method registered from a file holds the file's path only (``spec`` is None):
+    reading and checking it is :mod:`spot_framework.methods`' work, done when the
+    method is first used (``methods.method_spec``), so loading plugins needs neither
+    the method parser nor the pipeline.
+    """
 
     name: str
-    spec: MethodSpec
+    spec: MethodSpec | None
     plugin: str
     source: Path | None = None
     what = "method"
@@ -143,20 +150,31 @@ class MethodRegistry:
 
     def add(self, spec: MethodSpec, *, source: Path | None = None) -> None:
         """Register a method built in Python."""
-        if not _METHOD_PATTERN.match(spec.name):
-            raise PluginError(
-                f"method name {spec.name!r} must be lowercase letters, digits, '_', '-' or '+'"
-            )
-        if any(e.name == spec.name for e in self.entries):
-            raise DuplicateNameError("method", spec.name, self.plugin, self.plugin)
-        self.entries.append(MethodEntry(spec.name, spec, self.plugin, source))
+        self._add(spec.name, spec, source)
 
     def add_file(self, path: str | Path) -> None:
-        """Register a method from its TOML file (its shape is checked now)."""
-        from spot_framework.methods import read_method_file
-
+        """Register a method from its TOML file: its name is read now, the rest when the
+        method is first used."""
         path = Path(path)
-        self.add(read_method_file(path), source=path)
+        try:
+            document = tomllib.loads(path.read_text(encoding="utf-8"))
+        except OSError as error:
+            raise PluginError(f"{path}: cannot read the method file: {error}") from None
+        except tomllib.TOMLDecodeError as error:
+            raise PluginError(f"{path}: not valid TOML: {error}") from None
+        name = document.get("name")
+        if not isinstance(name, str):
+            raise PluginError(f'{path}: a method file needs name = "..."')
+        self._add(name, None, path)
+
+    def _add(self, name: str, spec: MethodSpec | None, source: Path | None) -> None:
+        if not _METHOD_PATTERN.match(name):
+            raise PluginError(
+                f"method name {name!r} must be lowercase letters, digits, '_', '-' or '+'"
+            )
+        if any(e.name == name for e in self.entries):
+            raise DuplicateNameError("method", name, self.plugin, self.plugin)
+        self.entries.append(MethodEntry(name, spec, self.plugin, source))
 
 
 class DatasetRegistry:

@@ -361,3 +361,13 @@ def test_list_verbose_names_the_identity_stages_of_each_method(capsys, tmp_path)
     assert methods["spot"]["identity"] == []
     code, out, _ = run_cli(capsys, "list", "--verbose")
     assert "identity stages" in out
+
+
+def test_a_missing_optional_dependency_is_one_error_before_any_cell(capsys, tmp_path, monkeypatch):
+    monkeypatch.setitem(sys.modules, "distributed", None)  # as if not installed
+    code, _, err = run_cli(
+        capsys, "run", "-m", "fd", "-d", "synthetic-squares:frames=4", "--out", str(tmp_path),
+        "--executor", "dask://127.0.0.1:1",
+    )  # fmt: skip
+    assert code == 2 and "pip install 'spot-framework[dask]'" in err and "Traceback" not in err
+    assert not list((tmp_path / "cells").glob("*.json"))  # nothing ran

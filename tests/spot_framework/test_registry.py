@@ -185,3 +185,24 @@ def test_an_unknown_name_names_every_broken_plugin(monkeypatch):
     message = str(caught.value)
     assert "unknown method 'fd-mymedian'" in message
     assert "broken plugins (not loaded): mymedian: FileNotFoundError: fd_mymedian.toml" in message
+
+
+LAYERS = ["errors", "types", "stages", "hookspecs", "registry", "methods", "pipeline", "runner"]
+
+
+@pytest.mark.parametrize("module", LAYERS)
+def test_the_core_imports_one_way(module, fresh_python):
+    """Each core module, imported alone in a fresh interpreter, imports no module of a
+    later layer; loading every plugin needs neither the method parser nor the pipeline."""
+    code = f"""
+import sys
+import spot_framework.{module}
+if "{module}" == "registry":
+    from spot_framework.registry import build_catalogue
+    assert not build_catalogue().broken
+loaded = {{n.split(".")[1] for n in sys.modules if n.startswith("spot_framework.")}}
+print(sorted(loaded))
+"""
+    loaded = set(eval(fresh_python(code).strip().splitlines()[-1]))  # noqa: S307
+    later = set(LAYERS[LAYERS.index(module) + 1 :])
+    assert loaded & later == set(), f"{module} imports {sorted(loaded & later)}"
