@@ -371,3 +371,13 @@ def test_a_missing_optional_dependency_is_one_error_before_any_cell(capsys, tmp_
     )  # fmt: skip
     assert code == 2 and "pip install 'spot-framework[dask]'" in err and "Traceback" not in err
     assert not list((tmp_path / "cells").glob("*.json"))  # nothing ran
+
+
+def test_version_option_and_help_free_of_markup(capsys):
+    from spot_framework import __version__
+
+    code, out, _ = run_cli(capsys, "--version")
+    assert code == 0 and out.strip() == f"spot-framework, version {__version__}"
+    for command in ([], ["run"], ["tune"], ["evaluate"], ["report"], ["list"], ["dataset"]):
+        code, out, _ = run_cli(capsys, *command, "--help")
+        assert code == 0 and "``" not in out, command

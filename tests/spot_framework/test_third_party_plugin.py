@@ -71,8 +71,13 @@ from spot_framework.datasets.synthetic import SquaresOptions, SquaresSequence
 seq = SquaresSequence(SquaresOptions(frames=12, size=64, squares=1, contrast=40, seed=2))
 method = load_method("fd-median")
 results = list(run_method(method, seq.frames()))
+frames_of = {}
+for r in results:
+    for i in r.tracks.ids.tolist():
+        frames_of[i] = frames_of.get(i, 0) + 1
 print(json.dumps({"denoiser": method.stage("denoiser").entry.name,
-                  "detections": sum(len(r.detections) for r in results)}))
+                  "detections": sum(len(r.detections) for r in results),
+                  "longest_track": max(frames_of.values(), default=0)}))
 """
     result = subprocess.run(
         [sys.executable, "-c", script],
@@ -84,3 +89,5 @@ print(json.dumps({"denoiser": method.stage("denoiser").entry.name,
     report = json.loads(result.stdout)
     assert report["denoiser"] == "example.median"
     assert report["detections"] >= 8
+    # tracked: identity association would give every box a fresh id (a track of 1)
+    assert report["longest_track"] >= 4
