@@ -24,8 +24,27 @@ def _scene_factory(preset: str) -> scenes.SceneDataset | object:
     return open_scene
 
 
+def open_family(argument: str | None, options: dict[str, str]) -> scenes.FamilyDataset:
+    if argument:
+        raise UsageError(
+            f"dataset 'synthetic-family' takes no path (got {argument!r}); options go as "
+            "synthetic-family:split=report,seeds=3"
+        )
+    parsed = synthetic.parse_options(scenes.FamilyOptions, "synthetic-family", options)
+    assert isinstance(parsed, scenes.FamilyOptions)
+    family = scenes.FamilyDataset(parsed)
+    family.kinds()  # an unknown kind is a usage error now, not when iterated
+    return family
+
+
 @hookimpl
 def spot_register_datasets(registry: DatasetRegistry) -> None:
+    registry.add(
+        "synthetic-family",
+        open_family,
+        description="the harder scene family: faint, shimmer, illumination, jitter, dense "
+        "real traffic, sway (split=select|report)",
+    )
     registry.add(
         "synthetic-viso",
         _scene_factory("viso"),  # type: ignore[arg-type]

@@ -51,11 +51,33 @@ class SceneOptions(BaseModel):
     noise: float = Field(2.0, ge=0, le=50, description="sensor noise sigma, grey levels")
     jpeg: int = Field(0, ge=0, le=100, description="JPEG quality of each frame (0: none)")
     jitter: float | None = Field(None, ge=0, le=20, description="camera jitter sigma, px")
+    drift: float | None = Field(
+        None, ge=0, le=10, description="camera drift, px per frame (default: the preset's)"
+    )
+    shimmer: float = Field(
+        1.0, ge=0, le=20, description="water shimmer, a multiple of the preset's (viso)"
+    )
+    sway: float = Field(
+        1.0, ge=0, le=10, description="vegetation sway, a multiple of the preset's 3 px (baboon)"
+    )
+    illumination: float = Field(
+        0.0,
+        ge=0,
+        le=0.5,
+        description="slow illumination change: brightness varies by this fraction, "
+        "one slow cycle over the sequence",
+    )
     fps: float = Field(10.0, gt=0, le=1000, description="frames per second")
     trajectories: Path | None = Field(
         None, description="a MOTChallenge gt.txt whose boxes drive the targets"
     )
     sequences: int = Field(1, ge=1, le=100, description="sequences (seeds seed, seed+1, ...)")
+    window_x: int = Field(
+        0, ge=0, le=100_000, description="with trajectories: the left of the part shown, px"
+    )
+    window_y: int = Field(
+        0, ge=0, le=100_000, description="with trajectories: the top of the part shown, px"
+    )
 
 
 @dataclass(frozen=True)
@@ -147,10 +169,14 @@ class SceneSequence:
         """Per-frame 2x3 affine maps from world to frame coordinates."""
         o, p = self.options, self.preset
         jitter = p.jitter if o.jitter is None else o.jitter
+        drift = np.array(p.drift, dtype=np.float64)
+        if o.drift is not None:  # the preset's direction (or a diagonal), at this speed
+            direction = drift if np.any(drift) else np.array([2.0, 1.0])
+            drift = o.drift * direction / np.linalg.norm(direction)
         frames = o.frames
         t = np.arange(frames)
-        dx = p.drift[0] * t + rng.normal(0, jitter, frames)
-        dy = p.drift[1] * t + rng.normal(0, jitter, frames)
+        dx = drift[0] * t + rng.normal(0, jitter, frames)
+        dy = drift[1] * t + rng.normal(0, jitter, frames)
         if p is VISO:
             angle = p.rotation * t + rng.normal(0, p.rotation, frames)
             scale = np.ones(frames)
@@ -221,7 +247,12 @@ class SceneSequence:
         self._targets = []
         if o.trajectories is not None:
             self._targets = _targets_from_file(
-                o.trajectories, frames, self.preset.margin, rng, self._car_tone(rng, 1.0)
+                o.trajectories,
+                frames,
+                self.preset.margin,
+                rng,
+                self._car_tone(rng, o.contrast),
+                window=(o.window_x, o.window_y),
             )
         else:
             for ident in range(1, self._target_count() + 1):
@@ -275,10 +306,12 @@ class SceneSequence:
         world = np.stack([ground * 0.78, ground * 0.92, ground * 1.02], axis=2)
         # grass tufts and trees: textured patches that sway (shift back and forth)
         self._sway: list[tuple[int, int, int, np.ndarray, float]] = []
+        self._sway_pad = max(4, math.ceil(3 * o.sway) + 1)  # room for the widest swing
         for _ in range(int(rng.integers(6, 12))):
             r = int(rng.integers(18, 45))
             cx, cy = (int(v) for v in rng.integers(r, side - r, 2))
-            patch = 80 + 25 * _smooth_noise(rng, (2 * r + 8, 2 * r + 8), 1.5)
+            pad = 2 * self._sway_pad
+            patch = 80 + 25 * _smooth_noise(rng, (2 * r + pad, 2 * r + pad), 1.5)
             self._sway.append((cx, cy, r, patch.astype(np.float32), rng.uniform(0, 2 * np.pi)))
         # bushes: dark blobs drawn over the animals
         self._bushes = []
@@ -296,7 +329,12 @@ class SceneSequence:
         self._targets = []
         if o.trajectories is not None:
             self._targets = _targets_from_file(
-                o.trajectories, frames, self.preset.margin, rng, np.full(3, -30.0, np.float32)
+                o.trajectories,
+                frames,
+                self.preset.margin,
+                rng,
+                np.full(3, -30.0, np.float32),
+                window=(o.window_x, o.window_y),
             )
         else:
             count = self._target_count()
@@ -352,14 +390,15 @@ class SceneSequence:
         side = self._side
         if self.preset is VISO:
             wx, wy, ww, wh = self._water
-            shimmer = 6 * rng.normal(0, 1, (wh, ww)).astype(np.float32)
+            shimmer = (6 * self.options.shimmer) * rng.normal(0, 1, (wh, ww)).astype(np.float32)
             world[wy : wy + wh, wx : wx + ww] += cv2.GaussianBlur(shimmer, (0, 0), 0.7)[..., None]
             for x, y, w, h, tone in self._parked:
                 world[max(y, 0) : y + h, max(x, 0) : x + w] += tone
         else:
+            pad = self._sway_pad
             for cx, cy, r, patch, phase in self._sway:
-                dx = int(round(3 * math.sin(0.4 * t + phase)))
-                inner = patch[4 + 0 : 4 + 2 * r, 4 + dx : 4 + dx + 2 * r]
+                dx = int(round(3 * self.options.sway * math.sin(0.4 * t + phase)))
+                inner = patch[pad : pad + 2 * r, pad + dx : pad + dx + 2 * r]
                 y0, x0 = cy - r, cx - r
                 region = world[y0 : y0 + 2 * r, x0 : x0 + 2 * r]
                 disc = np.zeros((2 * r, 2 * r), np.float32)
@@ -395,6 +434,10 @@ class SceneSequence:
         else:
             for cx, cy, r in self._bushes:
                 cv2.circle(world, (cx, cy), r, (38.0, 62.0, 48.0), -1)
+        if self.options.illumination:  # sun and haze: the whole scene, slowly
+            world *= np.float32(
+                1.0 + self.options.illumination * math.sin(2 * math.pi * t / self.options.frames)
+            )
         return world
 
     def render(self, index: int) -> np.ndarray:
@@ -472,9 +515,16 @@ class SceneSequence:
 
 
 def _targets_from_file(
-    path: Path, frames: int, margin: int, rng: np.random.Generator, tone: np.ndarray
+    path: Path,
+    frames: int,
+    margin: int,
+    rng: np.random.Generator,
+    tone: np.ndarray,
+    *,
+    window: tuple[int, int] = (0, 0),
 ) -> list[_Target]:
-    """Targets that follow the boxes of a MOTChallenge ``gt.txt`` (1-based frames)."""
+    """Targets that follow the boxes of a MOTChallenge ``gt.txt`` (1-based frames),
+    the part of its frame from ``window`` (left, top) on shown."""
     from spot_framework.datasets.mot import read_mot_file
 
     truth = read_mot_file(path)
@@ -486,7 +536,7 @@ def _targets_from_file(
         centres = np.full((frames, 2), np.nan)
         boxes = truth.xyxy[rows]
         at = truth.frames[rows]
-        centres[at] = (boxes[:, :2] + boxes[:, 2:]) / 2 + margin
+        centres[at] = (boxes[:, :2] + boxes[:, 2:]) / 2 + margin - np.asarray(window)
         size = np.maximum(np.median(boxes[:, 2:] - boxes[:, :2], axis=0), 1.0)
         moving = np.isfinite(centres[:, 0])
         variation = tone + rng.normal(0, 4, 3).astype(np.float32)
@@ -528,3 +578,84 @@ def luminance(image: np.ndarray, xyxy: np.ndarray) -> np.ndarray:
 
 Kind = Literal["viso", "baboon"]
 PRESETS: dict[str, _Preset] = {"viso": VISO, "baboon": BABOON}
+
+
+# -- the scene family -----------------------------------------------------------------
+
+FAMILY: dict[str, tuple[str, dict[str, object]]] = {
+    # kind: (preset, options); each a harder variant of one preset, as the thesis's data
+    "viso-faint": ("viso", {"contrast": 0.4}),  # target luminance about 0.08
+    "viso-shimmer": ("viso", {"shimmer": 4.0}),
+    "viso-illumination": ("viso", {"illumination": 0.15}),
+    "viso-jitter": ("viso", {"jitter": 0.8, "drift": 0.3}),
+    # real traffic: VISO's car-001 where it is densest (about 77 cars a frame in 512 px)
+    "viso-dense": (
+        "viso",
+        {"trajectories": "viso-car-001.txt", "window_x": 512, "window_y": 256, "contrast": 0.6},
+    ),
+    "baboon-faint": ("baboon", {"contrast": 0.5}),
+    "baboon-sway": ("baboon", {"sway": 2.5}),
+    "baboon-illumination": ("baboon", {"illumination": 0.15}),
+    "baboon-steady": ("baboon", {"jitter": 0.5, "drift": 0.2}),
+}
+"""The kinds of ``synthetic-family`` (docs/datasets.md has what each varies and its
+measured statistics)."""
+SPLIT_SEEDS = {"select": 1000, "report": 2000}
+"""First seed of each split: defaults are chosen on ``select``, figures reported on
+``report``; the two never share a seed."""
+
+
+class FamilyOptions(BaseModel):
+    """Options of ``synthetic-family`` (spec: ``synthetic-family:split=report,seeds=3``)."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+    frames: int = Field(60, ge=2, le=100_000, description="number of frames")
+    size: int = Field(512, ge=64, le=8192, description="frame width and height, px")
+    kinds: str | None = Field(
+        None, description="kinds joined by '+' (default: all), e.g. viso-faint+baboon-sway"
+    )
+    split: Literal["select", "report"] = Field(
+        "report", description="seeds to choose defaults on (select) or to report on"
+    )
+    seeds: int = Field(3, ge=1, le=50, description="sequences per kind")
+
+
+@dataclass
+class FamilyDataset:
+    """Every kind of the scene family, ``seeds`` sequences each, of one split."""
+
+    options: FamilyOptions
+
+    @property
+    def name(self) -> str:
+        return "synthetic-family"
+
+    def kinds(self) -> list[str]:
+        if self.options.kinds is None:
+            return list(FAMILY)
+        chosen = [k for k in self.options.kinds.split("+") if k]
+        unknown = [k for k in chosen if k not in FAMILY]
+        if unknown:
+            from spot_framework.errors import UsageError
+
+            raise UsageError(
+                f"synthetic-family: unknown kinds {', '.join(unknown)}; "
+                f"kinds are {', '.join(FAMILY)}"
+            )
+        return chosen
+
+    def sequences(self) -> Iterator[SceneSequence]:
+        from importlib import resources
+
+        o = self.options
+        first = SPLIT_SEEDS[o.split]
+        for kind in self.kinds():
+            preset, extra = FAMILY[kind]
+            settings = dict(extra)
+            if "trajectories" in settings:
+                folder = resources.files("spot_framework") / "data" / "trajectories"
+                settings["trajectories"] = Path(str(folder / str(settings["trajectories"])))
+            for seed in range(first, first + o.seeds):
+                options = SceneOptions(frames=o.frames, size=o.size, seed=seed, **settings)
+                yield SceneSequence(PRESETS[preset], options, name=f"{kind}-{seed}")

@@ -10,6 +10,7 @@ import pytest
 from spot_framework.cli import main
 from spot_framework.datasets import open_dataset
 from spot_framework.datasets.stats import sequence_stats
+from spot_framework.errors import UsageError
 
 
 def digest(spec: str) -> str:
@@ -100,3 +101,55 @@ def test_real_trajectories_drive_the_targets(tmp_path):
     # real density: car-001 has about 120 cars per frame, a few fall outside our frame
     assert truth.track_ids.size >= 90
     assert len(truth.for_frame(0)) >= 90
+
+
+def test_the_scene_family_has_every_kind_and_disjoint_selection_and_report_seeds():
+    from spot_framework.datasets.scenes import FAMILY
+
+    chosen = list(
+        open_dataset("synthetic-family:frames=3,size=96,seeds=2,split=select").sequences()
+    )
+    reported = list(open_dataset("synthetic-family:frames=3,size=96,seeds=2").sequences())
+    assert [s.name for s in chosen][:2] == [
+        f"{next(iter(FAMILY))}-1000",
+        f"{next(iter(FAMILY))}-1001",
+    ]
+    assert len(chosen) == len(reported) == 2 * len(FAMILY)
+    assert {s.options.seed for s in chosen}.isdisjoint({s.options.seed for s in reported})
+    one = list(
+        open_dataset(
+            "synthetic-family:frames=3,size=96,seeds=1,kinds=viso-faint+baboon-sway"
+        ).sequences()
+    )
+    assert [s.name for s in one] == ["viso-faint-2000", "baboon-sway-2000"]
+    with pytest.raises(UsageError, match="unknown kinds viso-foggy"):
+        open_dataset("synthetic-family:kinds=viso-foggy")
+
+
+def _frames(spec):
+    (sequence,) = open_dataset(spec).sequences()
+    return sequence, np.stack([f.image.astype(np.float64) for f in sequence.frames()])
+
+
+def test_each_family_option_changes_what_it_names():
+    base = "frames=12,size=128,seed=3,noise=0"
+    _, viso = _frames(f"synthetic-viso:{base}")
+    _, shimmer = _frames(f"synthetic-viso:{base},shimmer=4")
+    # the water's frame-to-frame change grows with the shimmer (the rest is the same)
+    assert np.abs(np.diff(shimmer, axis=0)).sum() > np.abs(np.diff(viso, axis=0)).sum()
+    _, lit = _frames(f"synthetic-viso:{base},illumination=0.3")
+    brightness = lit.mean(axis=(1, 2, 3)) / viso.mean(axis=(1, 2, 3))
+    assert brightness.max() > 1.15 and brightness.min() < 0.85
+    still, _ = _frames(f"synthetic-viso:{base},jitter=0,drift=0")
+    moving, _ = _frames(f"synthetic-viso:{base},jitter=0,drift=2")
+    shift = moving._camera[-1][:, 2] - still._camera[-1][:, 2]
+    assert np.hypot(*shift) == pytest.approx(2 * 11, rel=1e-6)  # 2 px a frame, 11 frames on
+    _, calm = _frames("synthetic-baboon:frames=8,size=128,seed=3,noise=0,jitter=0,sway=0")
+    _, swaying = _frames("synthetic-baboon:frames=8,size=128,seed=3,noise=0,jitter=0,sway=3")
+    assert np.abs(np.diff(swaying, axis=0)).sum() > np.abs(np.diff(calm, axis=0)).sum()
+
+
+def test_real_trajectories_can_show_another_part_of_their_video():
+    (dense,) = open_dataset("synthetic-family:frames=5,seeds=1,kinds=viso-dense").sequences()
+    (plain,) = open_dataset("synthetic-viso:frames=5,seed=2000").sequences()
+    assert len(dense.ground_truth) > 2.5 * len(plain.ground_truth)  # real, dense traffic
