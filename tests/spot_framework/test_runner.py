@@ -58,6 +58,11 @@ def plan(tmp_path, methods=("fd", "fd:background.threshold=20"), datasets=(SQUAR
     )
 
 
+def cli(*args: str) -> list[str]:
+    """The command line of ``spot-bench ARGS`` in a child process."""
+    return [sys.executable, "-m", "spot_framework.cli", *args]
+
+
 def stable(rows):
     return sorted(tuple(r[k] for k in STABLE) for r in rows)
 
@@ -322,7 +327,7 @@ def test_killed_run_resumes_and_equals_an_uninterrupted_run(tmp_path):
     assert 1 <= finished < 4, "the run was not interrupted mid-way"
     # killed before it wrote results.json: report rebuilds it (and report.md) from cells/
     assert not (killed / "results.json").exists()
-    subprocess.run([*command[:3], "report", str(killed)], check=True, capture_output=True)
+    subprocess.run(cli("report", str(killed)), check=True, capture_output=True)
     rebuilt = json.loads((killed / "results.json").read_text())["cells"]
     assert len(rebuilt) == finished and (killed / "report.md").is_file()
     subprocess.run(command, check=True, capture_output=True)
@@ -337,18 +342,9 @@ def test_killed_run_resumes_and_equals_an_uninterrupted_run(tmp_path):
 
 def test_sigterm_is_an_interrupt_that_keeps_the_finished_cells(tmp_path):
     out = tmp_path / "run"
-    command = [
-        sys.executable,
-        "-m",
-        "spot_framework.cli",
-        "run",
-        "--methods",
-        "fd,fd:background.threshold=20,fd:background.threshold=30,fd:denoiser.kernel=3",
-        "--datasets",
-        "synthetic-squares:frames=150,size=160,squares=3",
-        "--out",
-        str(out),
-    ]
+    methods = "fd,fd:background.threshold=20,fd:background.threshold=30,fd:denoiser.kernel=3"
+    data = "synthetic-squares:frames=150,size=160,squares=3"
+    command = cli("run", "--methods", methods, "--datasets", data, "--out", str(out))
     process = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
     deadline = time.time() + 120
     while time.time() < deadline and len(list((out / "cells").glob("*.json"))) < 1:
@@ -949,19 +945,9 @@ def test_a_configuration_given_twice_runs_once_and_keeps_each_label(tmp_path, mo
 
 def test_a_second_run_on_the_same_out_is_refused_and_the_first_completes(tmp_path):
     out = tmp_path / "run"
-    command = [
-        sys.executable,
-        "-m",
-        "spot_framework.cli",
-        "run",
-        "--methods",
-        "fd,fd:background.threshold=20",
-        "--datasets",
-        "synthetic-squares:frames=120,size=160,squares=3",
-        "--out",
-        str(out),
-        "--record",
-    ]
+    data = "synthetic-squares:frames=120,size=160,squares=3"
+    command = cli("run", "--methods", "fd,fd:background.threshold=20", "--datasets", data,
+                  "--out", str(out), "--record")  # fmt: skip
     first = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
     deadline = time.time() + 60
     while time.time() < deadline and not (out / ".lock").is_file():
@@ -1022,8 +1008,7 @@ def test_every_registered_method_resumes_after_sigkill_as_if_never_stopped(tmp_p
     data = "synthetic-viso:frames=24,size=96"
 
     def command_for(out):
-        return [sys.executable, "-m", "spot_framework.cli", "run", "--methods", methods,
-                "--datasets", data, "--out", str(out), "--json"]  # fmt: skip
+        return cli("run", "--methods", methods, "--datasets", data, "--out", str(out), "--json")
 
     killed = tmp_path / "killed"
     process = subprocess.Popen(
