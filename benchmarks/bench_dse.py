@@ -295,7 +295,7 @@ def compare(
 def overhead_on(method_name: str, samples: int) -> None:
     """Sherlock's own time per sample over a method's whole space (no real objective)."""
     from spot_framework.methods import load_method, space_grid
-    from spot_framework.tuning.tune import _features
+    from spot_framework.tuning.explorers import _features
 
     method = load_method(method_name)
     features = _features(space_grid(method), list(method.spec.space))

@@ -899,7 +899,9 @@ def tune(
         start_workers_early(executor, jobs)  # its imports overlap with ours
 
     from spot_framework.scoring.detection import parse_protocol
-    from spot_framework.tuning.tune import parse_objectives, tune_method, tune_table
+    from spot_framework.tuning.log import parse_objectives
+    from spot_framework.tuning.table import tune_table
+    from spot_framework.tuning.tune import tune_method
 
     if out is None:
         out = Path("spot-results") / ("tune-" + datetime.datetime.now().strftime("%Y%m%d-%H%M%S"))

@@ -87,10 +87,11 @@ from __future__ import annotations
 
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
-from typing import Literal
+from typing import Any, Literal, get_args
 
 import numpy as np
 
+from spot_framework.errors import UsageError
 from spot_framework.tuning.pareto import (
     expected_hypervolume_gains_2d,
     hypervolume_gains,
@@ -519,3 +520,102 @@ def sherlock(
         if stop:
             break
     return result
+
+
+def _check_sherlock_objectives(strategy: str, objectives: Sequence[str], option: str) -> None:
+    if strategy == "sherlock" and len(objectives) not in (2, 3):
+        raise UsageError(
+            f"--strategy sherlock explores two or three objectives; {option} gives "
+            f"{len(objectives)}"
+        )
+
+
+def parse_budget(text: str | None, size: int) -> int:
+    """``N`` samples or ``P%`` of the space (default: the whole space)."""
+    if text is None:
+        return size
+    try:
+        if text.endswith("%"):
+            percent = float(text[:-1])
+            value = int(round(percent / 100 * size))
+        else:
+            percent, value = None, int(text)
+    except ValueError:
+        raise UsageError(f"--budget must be a number or a percentage, got {text!r}") from None
+    if percent is not None and percent > 100:
+        raise UsageError(f"--budget {text}: a share of the space is at most 100%")
+    if value < 1:
+        raise UsageError(f"--budget {text!r} is less than one sample of {size}")
+    if value > size:
+        import warnings
+
+        warnings.warn(
+            f"--budget {text} is more than the {size} configurations of the space: "
+            f"all {size} are tried",
+            stacklevel=2,
+        )
+    return min(value, size)
+
+
+def _warn_partial_grid(strategy: str, chosen: int, size: int) -> None:
+    """A grid cut short is the first configurations in the grid's order (the first
+    values of the first knobs only), not a sample of the space: say so."""
+    if strategy == "grid" and chosen < size:
+        import warnings
+
+        warnings.warn(
+            f"--strategy grid with a budget of {chosen} of {size} tries the first {chosen} "
+            "configurations in grid order, not a sample of the whole space (use --strategy "
+            "random or sherlock for that)",
+            stacklevel=3,
+        )
+
+
+def _features(configs: list[dict[str, Any]], keys: list[str]) -> np.ndarray:
+    columns = []
+    for key in keys:
+        values = [c[key] for c in configs]
+        if all(isinstance(v, int | float) and not isinstance(v, bool) for v in values):
+            columns.append(np.asarray(values, np.float64))
+        else:  # categorical: its index among the distinct values
+            distinct = sorted({str(v) for v in values})
+            columns.append(np.asarray([distinct.index(str(v)) for v in values], np.float64))
+    return np.stack(columns, axis=1) if columns else np.zeros((len(configs), 0))
+
+
+def _explore(
+    strategy: str,
+    features: np.ndarray,
+    objective: Callable[[int], Sequence[float]],
+    directions: list[str],
+    budget: int,
+    *,
+    seed: int,
+    done: Exploration,
+    surrogate: str | None = None,
+    patience: int | None = None,
+    prefetch: Callable[[list[int]], None] | None = None,
+    batch: int = 1,
+) -> Exploration:
+    if strategy == "random":
+        return random_search(features, objective, budget, seed=seed, done=done, prefetch=prefetch)
+    if strategy == "sherlock":
+        extra: dict[str, Any] = {}
+        if surrogate is not None:
+            kinds = [kind.strip() for kind in surrogate.split(",")]
+            if len(kinds) not in (1, len(directions)) or any(
+                kind not in get_args(Surrogate) for kind in kinds
+            ):
+                raise UsageError(
+                    f"--surrogate {surrogate!r}: choose from {', '.join(get_args(Surrogate))}, "
+                    f"or one per objective ({len(directions)}), comma-separated"
+                )
+            extra["surrogate"] = kinds[0] if len(kinds) == 1 else tuple(kinds)
+        if patience is not None:
+            extra["patience"] = patience
+        if prefetch is not None:
+            extra["prefetch"] = prefetch
+        if batch > 1:
+            extra["batch"] = batch
+        return sherlock(features, objective, directions, budget, seed=seed, done=done, **extra)
+    raise UsageError(f"unknown strategy {strategy!r}: grid, random or sherlock")

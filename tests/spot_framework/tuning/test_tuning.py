@@ -17,6 +17,12 @@ from spot_framework.datasets import open_dataset
 from spot_framework.errors import UsageError
 from spot_framework.methods import load_method, space_grid
 from spot_framework.registry import build_catalogue, use_catalogue
+from spot_framework.tuning import evaluator as evaluator_module
+from spot_framework.tuning import explorers as explorers_module
+from spot_framework.tuning import log as log_module
+from spot_framework.tuning import plots as plots_module
+from spot_framework.tuning import references as references_module
+from spot_framework.tuning import table as table_module
 from spot_framework.tuning import tune as tune_module
 from spot_framework.tuning.explorers import (
     SMOOTH_AGREEMENT,
@@ -397,15 +403,15 @@ def test_sherlock_batches_are_distinct_proposals_scored_together():
 
 def test_a_budget_larger_than_the_space_says_so_and_tries_all_of_it():
     with pytest.warns(UserWarning, match="more than the 1224 configurations"):
-        assert tune_module.parse_budget("2000", 1224) == 1224
+        assert explorers_module.parse_budget("2000", 1224) == 1224
     # a share over 100 % is a mistake, not a large budget
     for share in ("150%", "200%"):
         with pytest.raises(UsageError, match="at most 100%"):
-            tune_module.parse_budget(share, 1224)
+            explorers_module.parse_budget(share, 1224)
     with warnings.catch_warnings():
         warnings.simplefilter("error")  # exactly the space, or less: nothing to say
-        assert tune_module.parse_budget("100%", 1224) == 1224
-        assert tune_module.parse_budget("61", 1224) == 61
+        assert explorers_module.parse_budget("100%", 1224) == 1224
+        assert explorers_module.parse_budget("61", 1224) == 61
 
 
 def test_the_initial_design_is_a_quarter_of_a_small_budget():
@@ -454,14 +460,14 @@ def test_tune_reads_each_sequence_once_and_scores_as_without_the_cache(tmp_path,
 
 def test_tune_restarted_computes_no_sample_twice(tmp_path, monkeypatch):
     calls = []
-    real = tune_module.evaluate_shared
+    real = evaluator_module.evaluate_shared
 
     def counting(method, configurations, sequence, **kw):
         configurations = list(configurations)
         calls.append(len(configurations))
         return real(method, configurations, sequence, **kw)
 
-    monkeypatch.setattr(tune_module, "evaluate_shared", counting)
+    monkeypatch.setattr(evaluator_module, "evaluate_shared", counting)
     method = load_method("fd")
     first = tune_module.tune_method(
         method, [SQUARES], strategy="random", budget="6", out=tmp_path, seed=1
@@ -517,10 +523,10 @@ def test_a_grid_cut_short_says_it_is_not_a_sample_of_the_space(tmp_path):
         )
     table = {"knobs": "knob_*", "minimise": ["time", "error"], "maximise": []}
     with pytest.warns(UserWarning, match="a budget of 12 of 1224"):
-        tune_module.tune_table(TABLE, strategy="grid", budget="1%", out=tmp_path / "b", **table)
+        table_module.tune_table(TABLE, strategy="grid", budget="1%", out=tmp_path / "b", **table)
     with warnings.catch_warnings(record=True) as caught:  # the whole grid, or a sample
         warnings.simplefilter("always")
-        tune_module.tune_table(TABLE, strategy="random", budget="1%", out=tmp_path / "c", **table)
+        table_module.tune_table(TABLE, strategy="random", budget="1%", out=tmp_path / "c", **table)
         tune_module.tune_method(
             load_method("fd"), [SQUARES], strategy="grid", budget=None, out=tmp_path / "d"
         )
@@ -543,7 +549,7 @@ def test_a_rerun_that_scores_the_same_reuses_the_samples(tmp_path, monkeypatch):
     tune_module.tune_method(load_method("fd"), strategy="grid", **arguments)
     calls = []
     monkeypatch.setattr(
-        tune_module, "evaluate_shared", lambda *a, **k: calls.append(a) or [], raising=True
+        evaluator_module, "evaluate_shared", lambda *a, **k: calls.append(a) or [], raising=True
     )
     summary = tune_module.tune_method(
         load_method("fd:background.k=3"),
@@ -573,7 +579,7 @@ def test_seconds_samples_may_be_reused_by_a_rerun_with_seconds(tmp_path):
 
 def test_a_method_tune_and_a_table_tune_do_not_share_a_folder(tmp_path):
     table = {"knobs": "knob_*", "minimise": ["time", "error"], "maximise": [], "budget": "5"}
-    tune_module.tune_table(TABLE, strategy="random", out=tmp_path / "a", **table)
+    table_module.tune_table(TABLE, strategy="random", out=tmp_path / "a", **table)
     before = (tmp_path / "a" / "samples.csv").read_text()
     method = {"datasets": [SQUARES], "strategy": "random", "budget": "2"}
     with pytest.raises(UsageError, match="no 'key' column"):
@@ -582,7 +588,7 @@ def test_a_method_tune_and_a_table_tune_do_not_share_a_folder(tmp_path):
     tune_module.tune_method(load_method("fd"), out=tmp_path / "b", **method)
     before = (tmp_path / "b" / "samples.csv").read_text()
     with pytest.raises(UsageError, match="holds a method's tune"):
-        tune_module.tune_table(TABLE, strategy="random", out=tmp_path / "b", **table)
+        table_module.tune_table(TABLE, strategy="random", out=tmp_path / "b", **table)
     assert (tmp_path / "b" / "samples.csv").read_text() == before
 
 
@@ -607,7 +613,7 @@ def test_a_surrogate_per_objective_models_each_with_its_own(tmp_path, monkeypatc
 
     monkeypatch.setattr(explorers._Model, "predict", spy)
     arguments = dict(knobs="knob_*", minimise=["time", "error"], maximise=[], budget="20")
-    tune_module.tune_table(
+    table_module.tune_table(
         TABLE, strategy="sherlock", out=tmp_path / "a", surrogate="rbf,rbf+rf", **arguments
     )
     assert fitted[:2] == ["rbf", "rbf+rf"] and set(fitted[::2]) == {"rbf"}
@@ -615,18 +621,18 @@ def test_a_surrogate_per_objective_models_each_with_its_own(tmp_path, monkeypatc
     summary = json.loads((tmp_path / "a" / "summary.json").read_text())
     assert summary["surrogate"] == "rbf,rbf+rf" and summary["seed"] == 0  # what repeats it
     fitted.clear()
-    tune_module.tune_table(
+    table_module.tune_table(
         TABLE, strategy="sherlock", out=tmp_path / "b", surrogate="auto", **arguments
     )
     assert fitted[0] == "auto" and set(fitted) <= {"auto", "rbf", "rbf+rf"}  # auto delegates
     assert json.loads((tmp_path / "b" / "summary.json").read_text())["surrogate"] == "auto"
     fitted.clear()
-    tune_module.tune_table(TABLE, strategy="sherlock", out=tmp_path / "c", **arguments)
+    table_module.tune_table(TABLE, strategy="sherlock", out=tmp_path / "c", **arguments)
     assert set(fitted) == {"rbf+rf"}  # the default
     assert json.loads((tmp_path / "c" / "summary.json").read_text())["surrogate"] == "rbf+rf"
     for wrong in ("rbf,rbf,rbf", "rbf,svm"):
         with pytest.raises(UsageError, match="one per objective"):
-            tune_module.tune_table(
+            table_module.tune_table(
                 TABLE, strategy="sherlock", out=tmp_path / "b", surrogate=wrong, **arguments
             )
 
@@ -642,7 +648,7 @@ def test_tune_grid_writes_front_and_summary(tmp_path):
 
 
 def test_tune_table_mode(tmp_path):
-    summary = tune_module.tune_table(
+    summary = table_module.tune_table(
         TABLE,
         knobs="knob_*",
         minimise=["time", "error"],
@@ -747,7 +753,7 @@ def test_reference_errors_name_the_file_line_and_column(tmp_path, text, message)
 def test_a_bad_table_is_named_by_file_and_line(tmp_path, text, message):
     (tmp_path / "t.csv").write_text(text)
     with pytest.raises(UsageError, match=message):
-        tune_module.tune_table(
+        table_module.tune_table(
             tmp_path / "t.csv",
             knobs="knob_*",
             minimise=["y", "z"],
@@ -764,7 +770,7 @@ def test_a_table_objective_minimised_and_maximised_at_once_is_a_usage_error(tmp_
         (["time", "time"], [], "named twice"),
     ):
         with pytest.raises(UsageError, match=message):
-            tune_module.tune_table(
+            table_module.tune_table(
                 TABLE,
                 knobs="knob_*",
                 minimise=minimise,
@@ -799,7 +805,7 @@ def test_transfer_places_another_sequences_front_against_the_own_front(tmp_path)
     own = pd.read_csv(tmp_path / "target" / f"pareto-{target}.csv")[
         ["precision", "recall"]
     ].to_numpy()
-    recomputed = tune_module.distance_to_front(
+    recomputed = references_module.distance_to_front(
         landed[["precision", "recall"]].to_numpy(), own, ["max", "max"]
     )
     assert np.allclose(recomputed, landed["distance"])
@@ -826,18 +832,18 @@ def test_transfer_places_another_sequences_front_against_the_own_front(tmp_path)
 def test_distance_to_front():
     front = np.array([[0.8, 0.4], [0.5, 0.9]])
     points = np.array([[0.8, 0.4], [0.4, 0.9], [0.9, 0.9], [0.4, 0.2]])
-    got = tune_module.distance_to_front(points, front, ["max", "max"])
+    got = references_module.distance_to_front(points, front, ["max", "max"])
     # on the front; 20 % short of (0.5, 0.9); beyond it;
     # (0.4, 0.2): 50 % short of (0.8, 0.4), 78 % of (0.5, 0.9)
     assert np.allclose(got, [0.0, 0.2, 0.0, 0.5])
 
 
 def test_objectives_are_checked():
-    assert tune_module.parse_objectives("precision, fp") == ["precision", "fp"]
+    assert log_module.parse_objectives("precision, fp") == ["precision", "fp"]
     with pytest.raises(UsageError, match="unknown speed"):
-        tune_module.parse_objectives("precision,speed")
+        log_module.parse_objectives("precision,speed")
     with pytest.raises(UsageError, match="two or more"):
-        tune_module.parse_objectives("recall")
+        log_module.parse_objectives("recall")
     with pytest.raises(UsageError, match="sherlock explores two or three"):
         tune_module.tune_method(
             load_method("fd"),
@@ -872,14 +878,14 @@ def test_the_seconds_objective_times_each_configuration_alone_and_warm(tmp_path,
     # a shared-work batch gave all its configurations the batch's mean cost, and the
     # first configuration on a sequence paid for rendering its frames
     calls = []
-    shared = tune_module.evaluate_shared
+    shared = evaluator_module.evaluate_shared
 
     def spy(method, configs, sequence, **kwargs):
         calls.append((len(configs), sequence._cache.passes))
         return shared(method, configs, sequence, **kwargs)
 
-    monkeypatch.setattr(tune_module, "evaluate_shared", spy)
-    monkeypatch.setattr(tune_module, "_WARMED", set())  # a process that has timed nothing
+    monkeypatch.setattr(evaluator_module, "evaluate_shared", spy)
+    monkeypatch.setattr(evaluator_module, "_WARMED", set())  # a process that has timed nothing
     method = load_method("fd")
     tune_module.tune_method(
         method,
@@ -927,7 +933,7 @@ def test_the_plotted_front_is_the_boundary_of_what_it_dominates(directions, corn
 
     figure, axis = plt.subplots()
     front = np.array([[0.9, 0.4], [0.4, 0.9]])  # unsorted on purpose
-    tune_module._draw_front(axis, front, directions, "front")
+    plots_module._draw_front(axis, front, directions, "front")
     path = axis.lines[0].get_path()  # the staircase as drawn, its steps spelled out
     plt.close(figure)
     vertices = [tuple(v) for v in path.vertices]
@@ -1182,7 +1188,7 @@ def test_a_truncated_last_sample_is_dropped_and_recomputed(tmp_path):
 
 
 def test_sherlock_stops_when_the_front_stops_improving(tmp_path):
-    summary = tune_module.tune_table(
+    summary = table_module.tune_table(
         TABLE,
         knobs="knob_*",
         minimise=["time", "error"],
@@ -1206,9 +1212,9 @@ def test_sherlock_stops_when_the_front_stops_improving(tmp_path):
 
 def test_precision_recall_fronts_are_drawn_with_recall_on_x():
     samples = np.array([[0.9, 0.2], [0.5, 0.7]])  # (precision, recall)
-    labels, directions, (drawn,) = tune_module._recall_on_x(
+    labels, directions, (drawn,) = plots_module._recall_on_x(
         ["precision", "recall"], ["max", "max"], samples
     )
     assert labels == ["recall", "precision"] and drawn.tolist() == [[0.2, 0.9], [0.7, 0.5]]
-    other, _, (same,) = tune_module._recall_on_x(["time", "error"], ["min", "min"], samples)
+    other, _, (same,) = plots_module._recall_on_x(["time", "error"], ["min", "min"], samples)
     assert other == ["time", "error"] and same.tolist() == samples.tolist()

@@ -1,0 +1,121 @@
+"""``spot-bench tune --table``: explore a table of precomputed samples."""
+
+from __future__ import annotations
+
+import fnmatch
+import time
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from spot_framework import _json as strict_json
+from spot_framework.errors import UsageError
+from spot_framework.tuning.explorers import (
+    DEFAULT_SURROGATE,
+    Exploration,
+    _check_sherlock_objectives,
+    _explore,
+    _warn_partial_grid,
+    parse_budget,
+)
+from spot_framework.tuning.pareto import adrs, hypervolume_2d, pareto_mask
+from spot_framework.tuning.plots import _plot
+from spot_framework.tuning.references import _numeric_column, read_table
+
+
+def tune_table(
+    table: Path,
+    *,
+    knobs: str,
+    minimise: Sequence[str],
+    maximise: Sequence[str],
+    strategy: str,
+    budget: str | None,
+    out: Path,
+    seed: int = 0,
+    surrogate: str | None = None,
+    patience: int | None = None,
+) -> dict[str, Any]:
+    """Explore a table of precomputed samples (a lookup objective); ADRS to its exact front."""
+    objectives = [*minimise, *maximise]
+    both = sorted(set(minimise) & set(maximise))
+    if both or len(set(objectives)) != len(objectives):
+        raise UsageError(
+            f"--minimise/--maximise: {', '.join(both)} cannot be both minimised and maximised"
+            if both
+            else f"--minimise/--maximise: an objective named twice in {objectives}"
+        )
+    _check_sherlock_objectives(strategy, objectives, "--minimise/--maximise")
+    if (out / "tune.json").is_file():  # its samples.csv would be overwritten
+        raise UsageError(
+            f"--out {out} holds a method's tune (tune.json): its samples are not a "
+            "table's. Use another --out"
+        )
+    frame, lines = read_table(table)
+    patterns = [p.strip() for p in knobs.split(",")]
+    knob_columns = [c for c in frame.columns if any(fnmatch.fnmatch(c, p) for p in patterns)]
+    missing = [c for c in objectives if c not in frame.columns]
+    if not knob_columns or missing:
+        raise UsageError(
+            f"{table}: knobs {knobs!r} match {knob_columns or 'no column'}; missing objective "
+            f"columns {missing}; columns are {', '.join(frame.columns)}"
+        )
+    for column in [*knob_columns, *objectives]:
+        frame[column] = _numeric_column(frame[column], table, lines)
+    directions = ["min"] * len(minimise) + ["max"] * len(maximise)
+    values = frame[objectives].to_numpy(np.float64)
+    raw = frame[knob_columns].to_numpy(np.float64)
+    features = np.log(raw) if np.all(raw > 0) else raw
+    size = len(frame)
+    chosen = parse_budget(budget, size)
+    _warn_partial_grid(strategy, chosen, size)
+    out.mkdir(parents=True, exist_ok=True)
+    start = time.perf_counter()
+    if strategy == "grid":
+        run = Exploration(list(range(chosen)), values[:chosen].tolist(), ["grid"] * chosen)
+    else:
+        run = _explore(
+            strategy,
+            features,
+            lambda i: values[i].tolist(),
+            directions,
+            chosen,
+            seed=seed,
+            done=Exploration(),
+            surrogate=surrogate,
+            patience=patience,
+        )
+    overhead = (time.perf_counter() - start) / max(len(run.indices), 1)
+    sampled = frame.iloc[run.indices].assign(action=run.actions)
+    sampled.to_csv(out / "samples.csv", index=False)
+    found = values[run.indices]
+    front_mask = pareto_mask(found, directions)
+    sampled[front_mask].to_csv(out / "pareto.csv", index=False)
+    reference = values[pareto_mask(values, directions)]
+    summary = {
+        "table": str(table),
+        "strategy": strategy,
+        "space": size,
+        "budget": chosen,
+        "objectives": dict(zip(objectives, directions, strict=True)),
+        "knobs": knob_columns,
+        "samples": len(run.indices),
+        "pareto_points": int(front_mask.sum()),
+        "reference_points": len(reference),
+        "adrs": adrs(reference, found[front_mask], directions),
+        "explorer_seconds_per_sample": overhead,
+        "complete": True,  # a lookup: written once, at the end
+    }
+    if strategy in ("random", "sherlock"):
+        summary["seed"] = seed
+    if strategy == "sherlock":
+        summary["surrogate"] = surrogate or DEFAULT_SURROGATE
+    if len(objectives) == 2:
+        bound = values.max(axis=0) * np.where(np.array(directions) == "min", 1.1, 0.0)
+        summary["hypervolume"] = hypervolume_2d(found[front_mask], directions, bound)
+    if len(objectives) in (2, 3):
+        _plot(out / "pareto.png", found, found[front_mask], objectives, directions)
+    (out / "summary.json").write_text(strict_json.dumps(summary, indent=2), encoding="utf-8")
+    return summary
