@@ -9,7 +9,7 @@ from __future__ import annotations
 import math
 import os
 import sys
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 from typing import Any, TypeVar
 
@@ -39,6 +39,11 @@ def _keep_numbers_whole(table: Any) -> Any:
     return table
 
 
+def _narrowest(table: Any) -> int:
+    """The width of a table with every column at its minimum, padding and rules."""
+    return sum((c.min_width or 1) + 2 for c in table.columns) + len(table.columns) + 1
+
+
 def _print_fitted(build: Callable[[list[str]], Any], keys: list[str], keep: int) -> None:
     """Print ``build(keys)``, leaving out the last keys (beyond the first ``keep``) while
     the table, its numbers kept whole, would be wider than the terminal."""
@@ -46,13 +51,13 @@ def _print_fitted(build: Callable[[list[str]], Any], keys: list[str], keep: int)
     shown = list(keys)
     while True:
         table = _keep_numbers_whole(build(shown))
-        narrowest = sum((c.min_width or 1) + 2 for c in table.columns) + len(table.columns) + 1
-        if narrowest <= console.width or len(shown) <= keep:
+        if _narrowest(table) <= console.width or len(shown) <= keep:
             break
         shown.pop()
     left_out = keys[len(shown) :]
     if left_out:
-        table.caption = f"left out at this width: {', '.join(left_out)} (--json has them)"
+        note = f"left out at this width: {', '.join(left_out)} (--json has them)"
+        table.caption = f"{table.caption}; {note}" if table.caption else note
         table.caption_justify = "left"
     console.print(table)
 
@@ -1033,8 +1038,6 @@ def _print_fronts(summary: dict[str, Any], out: Path) -> None:
     order of the first objective, best first (what a user picks a setting from)."""
     import csv
 
-    from rich.table import Table
-
     knobs, objectives = summary.get("knobs", []), summary["objectives"]
     first, direction = next(iter(objectives.items()))
     files = (
@@ -1049,15 +1052,47 @@ def _print_fronts(summary: dict[str, Any], out: Path) -> None:
             rows = list(csv.DictReader(handle))
         rows.sort(key=lambda row: _number(row[first]), reverse=direction == "max")
         title = f"Pareto front of {name}: {len(rows)} configuration" + "s" * (len(rows) != 1)
-        table = Table(title=title, title_justify="left")
-        for column in [*knobs, *objectives]:
-            table.add_column(column, justify="right")
-        for row in rows[:FRONT_ROWS]:
-            shown = [row.get(k, "") for k in knobs]
-            table.add_row(*shown, *(f"{_number(row[o]):.4g}" for o in objectives))
-        if len(rows) > FRONT_ROWS:
-            table.caption = f"{len(rows) - FRONT_ROWS} more in {path}"
-        _console().print(_keep_numbers_whole(table))
+        header = {k: k for k in knobs}
+        fields = [k.rpartition(".")[2] for k in knobs]
+        if len(set(fields)) == len(fields):  # too wide with kind.field: the fields alone
+            full = _keep_numbers_whole(_front_table(title, knobs, header, objectives, rows))
+            if _narrowest(full) > _console().width:
+                header = dict(zip(knobs, fields, strict=True))
+
+        def build(
+            shown: list[str],
+            rows: list[dict[str, str]] = rows,
+            path: Path = path,
+            title: str = title,
+            header: dict[str, str] = header,
+        ) -> Any:
+            table = _front_table(title, [k for k in knobs if k in shown], header, objectives, rows)
+            if len(rows) > FRONT_ROWS:
+                table.caption = f"{len(rows) - FRONT_ROWS} more in {path}"
+            return table
+
+        # the objectives always; on a narrow terminal the last knobs are left out
+        _print_fitted(build, [*objectives, *knobs], keep=len(objectives))
+
+
+def _front_table(
+    title: str,
+    knobs: list[str],
+    header: dict[str, str],
+    objectives: Mapping[str, str],
+    rows: list[dict[str, str]],
+) -> Any:
+    from rich.table import Table
+
+    table = Table(title=title, title_justify="left")
+    for column in knobs:
+        table.add_column(header[column], justify="right")
+    for column in objectives:
+        table.add_column(column, justify="right")
+    for row in rows[:FRONT_ROWS]:
+        values = [row.get(k, "") for k in knobs]
+        table.add_row(*values, *(f"{_number(row[o]):.4g}" for o in objectives))
+    return table
 
 
 def _number(text: str) -> float:

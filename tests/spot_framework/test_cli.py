@@ -381,3 +381,19 @@ def test_version_option_and_help_free_of_markup(capsys):
     for command in ([], ["run"], ["tune"], ["evaluate"], ["report"], ["list"], ["dataset"]):
         code, out, _ = run_cli(capsys, *command, "--help")
         assert code == 0 and "``" not in out, command
+
+
+def test_a_front_at_80_columns_keeps_its_objectives_whole(monkeypatch, capsys, tmp_path):
+    from rich.console import Console
+
+    from spot_framework import cli as cli_module
+
+    monkeypatch.setattr(cli_module, "_console", lambda stderr=False: Console(width=80))
+    args = ["tune", "--method", "spot", "--datasets", "synthetic-squares:frames=6,size=64",
+            "--strategy", "random", "--budget", "3", "--out", str(tmp_path)]  # fmt: skip
+    code, out, _ = run_cli(capsys, *args)
+    front = out[out.index("Pareto front of") :]
+    assert code == 0 and max(len(line) for line in front.splitlines()) <= 80
+    header = front.splitlines()[2]
+    for column in ("kp", "eps", "ko", "precision", "recall"):  # short knob names, all there
+        assert column in header, column
