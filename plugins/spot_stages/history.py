@@ -45,11 +45,30 @@ class HistoryConfig(StageConfig):
     interpolation: Literal["linear", "nearest"] = Field(
         "linear", description="interpolation of warpPerspective for the history frames"
     )
+    levels: Literal["thesis", "noise"] = Field(
+        "thesis",
+        description="Algorithm 4.7's level cuts: 'thesis', 255/3 and 2*255/3; 'noise', "
+        "level_k and 2*level_k times the frame difference's measured noise",
+    )
+    level_k: float = Field(
+        3.0, gt=0, le=50, description="with levels='noise': the low cut in noise sigmas"
+    )
 
 
 def quantize_table(s: int) -> np.ndarray:
     """Lookup table of ``q = floor(P * s / 255)`` for every uint8 ``P`` (Algorithm 4.2)."""
     return np.floor(np.arange(256) * s / 255.0).astype(np.uint8)
+
+
+def _difference_noise(current: np.ndarray, previous: np.ndarray, valid: np.ndarray) -> float:
+    """Robust sigma of ``current - previous`` (median absolute value / 0.6745, on every
+    fourth pixel of each fourth row where both frames have data): the frame
+    difference's noise, which moving targets, being few pixels, barely shift."""
+    step = (slice(None, None, 4), slice(None, None, 4))
+    difference = cv2.absdiff(current, previous)[step][valid[step]]
+    if difference.size == 0:
+        return 1.0
+    return max(float(np.median(difference)) / 0.6745, 0.5)
 
 
 def _is_identity(homography: np.ndarray) -> bool:
@@ -176,8 +195,12 @@ class History:
         np.multiply(subtracted, fill, out=subtracted)
 
         # Algorithm 4.7: three-level rule
-        x = 255.0 / 3.0
-        low, high = int(np.floor(x)), int(np.floor(2 * x))
+        if c.levels == "thesis":
+            x = 255.0 / 3.0
+            low, high = float(np.floor(x)), float(np.floor(2 * x))
+        else:  # cuts in units of the noise of a frame difference, so faint targets reach them
+            sigma = _difference_noise(window[-1], window[-2], valid)
+            low, high = c.level_k * sigma, 2 * c.level_k * sigma
         third = (pairs) // 3
 
         def levels(values: np.ndarray, scale: int = 1) -> np.ndarray:

@@ -149,3 +149,23 @@ def test_spot_at_the_largest_window_of_its_space_gets_every_lag_registered():
         image = pipeline.stages["preprocessor"].preprocess(frame.image)
         lengths.append(len(registration.register(image)))
     assert max(lengths) >= 7
+
+
+def test_noise_relative_levels_see_a_faint_blob_the_thesis_levels_miss(texture):
+    # a blob of 12 grey levels on sensor noise of sigma 2, 2 px per frame, s = 32
+    rng = np.random.default_rng(5)
+    frames = []
+    for t in range(12):
+        frame = texture.astype(np.float64) + rng.normal(0, 2, texture.shape)
+        x = 40 + 2 * t
+        frame[100:110, x : x + 10] += 12
+        frames.append(cv2.blur(np.clip(frame, 0, 255).astype(np.uint8), (3, 3)))
+    x = 40 + 2 * 11
+    found = {}
+    for levels in ("thesis", "noise"):
+        stage = History(HistoryConfig(h=6, s=32, levels=levels, level_k=3.0))
+        mask = run(stage, frames)[-1].mask
+        found[levels] = (int(mask[98:112, x - 4 : x + 12].sum()), int(mask.sum()))
+    thesis, noise = found["thesis"], found["noise"]
+    assert noise[0] >= 20 and noise[0] > 3 * max(thesis[0], 1)  # the blob is found
+    assert noise[1] - noise[0] < 0.02 * texture.size  # and the noise is not
