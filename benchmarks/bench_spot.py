@@ -1,6 +1,7 @@
 """Spot's per-frame time by stage, as a ratio to OpenCV MOG2 on the same frames.
 
 Run:  .venv/bin/python benchmarks/bench_spot.py [--sizes 512,1024] [--frames 40]
+      [--method spot-plus]
 
 Both methods see the same pre-rendered frames in the same process, alternating
 frame by frame, so that machine noise affects both alike. Reported: median ms per
@@ -17,12 +18,14 @@ from spot_framework import load_method
 from spot_framework.datasets.synthetic import SquaresOptions, SquaresSequence
 
 
-def measure(size: int, frames: int, mode: str, overrides: dict[str, object]) -> dict[str, float]:
+def measure(
+    size: int, frames: int, mode: str, overrides: dict[str, object], method: str = "spot"
+) -> dict[str, float]:
     sequence = SquaresSequence(
         SquaresOptions(frames=frames, size=size, squares=size // 10, contrast=20, jitter=1.0)
     )
     images = [f for f in sequence.frames()]
-    spot = load_method("spot", {"registration.mode": mode, **overrides}).pipeline()
+    spot = load_method(method, {"registration.mode": mode, **overrides}).pipeline()
     mog2 = load_method("mog2").pipeline()
     spot.reset()
     mog2.reset()
@@ -52,6 +55,7 @@ def main() -> None:
     parser.add_argument("--frames", type=int, default=40)
     parser.add_argument("--modes", default="chain,direct")
     parser.add_argument("--set", default="", help="spot overrides, e.g. background.h=8")
+    parser.add_argument("--method", default="spot", help="a Spot method: spot, spot-plus")
     args = parser.parse_args()
     stages = ["preprocessor", "registration", "background", "denoiser", "regions", "associator"]
     print(
@@ -65,7 +69,7 @@ def main() -> None:
             from spot_framework.methods import parse_overrides
 
             overrides = parse_overrides(args.set) if args.set else {}
-            row = measure(size, args.frames, mode, overrides)
+            row = measure(size, args.frames, mode, overrides, args.method)
             cells = [f"{row[f'spot.{k}']:.1f}" for k in stages]
             print(
                 f"| {size} | {mode} | "

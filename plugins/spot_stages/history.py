@@ -20,6 +20,16 @@ Readings of the thesis where it is ambiguous (each documented in ``docs/spot.md`
   ``floor(x)`` and ``floor(2x)`` (the thesis prints ``or``: read ``and``), high
   ``>= floor(2x)``.
 - The validity masks of *all* warped history frames are ANDed.
+
+Options that depart from the thesis (each off by default, so ``spot`` is the thesis;
+``spot-plus`` uses the memory gate, docs/spot.md has the ablation):
+
+- ``levels = "noise"``: Algorithm 4.7's cuts in units of the measured noise.
+- ``gate``: a moving pixel must also differ from a background by more than ``gate``
+  noise sigmas; ``gate_against`` picks the window's own background or one remembered
+  across frames (registered each frame, refreshed where the window is stable and
+  nothing moves), which puts the mask on the object in the current frame.
+- ``grow``: keep each gated region the moving rule touches whole.
 """
 
 from __future__ import annotations
@@ -53,6 +63,24 @@ class HistoryConfig(StageConfig):
     level_k: float = Field(
         3.0, gt=0, le=50, description="with levels='noise': the low cut in noise sigmas"
     )
+    gate: float = Field(
+        0.0,
+        ge=0,
+        le=50,
+        description="keep a moving pixel only where the current frame differs from the "
+        "background by more than this many noise sigmas (0: no gate, the thesis)",
+    )
+    gate_against: Literal["window", "memory"] = Field(
+        "window",
+        description="the background the gate compares with: 'window', the window's own "
+        "(Algorithm 4.5); 'memory', one kept across frames, registered each frame and "
+        "refreshed wherever every pair of the window is stable",
+    )
+    grow: bool = Field(
+        False,
+        description="with a gate: keep every connected gated region that the moving rule "
+        "touches, whole (the object's inside too), not only the moving rule's pixels",
+    )
 
 
 def quantize_table(s: int) -> np.ndarray:
@@ -69,6 +97,16 @@ def _difference_noise(current: np.ndarray, previous: np.ndarray, valid: np.ndarr
     if difference.size == 0:
         return 1.0
     return max(float(np.median(difference)) / 0.6745, 0.5)
+
+
+def _reconstruct(region: np.ndarray, seeds: np.ndarray) -> np.ndarray:
+    """The connected components (8-connected) of ``region`` that contain a seed."""
+    count, labels = cv2.connectedComponents(region.view(np.uint8), connectivity=8)
+    keep = np.zeros(count, dtype=bool)
+    keep[labels[seeds]] = True
+    keep[0] = False
+    result: np.ndarray = keep[labels]
+    return result
 
 
 def _is_identity(homography: np.ndarray) -> bool:
@@ -104,12 +142,49 @@ class History:
         self.config = config or HistoryConfig()
         self._table = quantize_table(self.config.s)
         self._history: deque[ImageArray] = deque(maxlen=self.config.h - 1)
+        self._memory: np.ndarray | None = None
         self._flags = (
             cv2.INTER_LINEAR if self.config.interpolation == "linear" else cv2.INTER_NEAREST
         )
 
     def reset(self) -> None:
         self._history.clear()
+        self._memory = None
+
+    def _warp(self, frame: np.ndarray, homography: np.ndarray, flags: int) -> np.ndarray:
+        height, width = frame.shape[:2]
+        return cv2.warpPerspective(
+            frame,
+            homography,
+            (width, height),
+            flags=flags,
+            borderMode=cv2.BORDER_CONSTANT,
+            borderValue=0,
+        )
+
+    def _remembered(
+        self,
+        image: ImageArray,
+        motion: Motion,
+        window_background: np.ndarray,
+        has_value: np.ndarray,
+    ) -> np.ndarray:
+        """The background kept across frames, in the current frame's coordinates.
+
+        It starts as the first full window's background (the current frame where that
+        has no value); each frame it is registered by the previous-to-current
+        homography, and where it has no data (a border the camera uncovered) the
+        current frame fills it. The caller refreshes it where the window is stable.
+        """
+        if self._memory is None:
+            return np.where(has_value, window_background, image)
+        homography = motion.previous_to_current
+        if _is_identity(homography):
+            return self._memory
+        warped = self._warp(self._memory, homography, self._flags)
+        covered = self._warp(np.ones_like(image), homography, cv2.INTER_NEAREST)
+        np.copyto(warped, image, where=covered == 0)
+        return warped
 
     def _warp_window(
         self, image: ImageArray, motion: Motion
@@ -164,6 +239,10 @@ class History:
         self._history.append(image)
         pairs = c.h - 1
 
+        # the frame difference's noise, for the options measured against it
+        noise = c.levels == "noise" or c.gate > 0
+        sigma = _difference_noise(window[-1], window[-2], valid) if noise else 1.0
+
         # Algorithm 4.2: q_i = floor(P_i s / 255), one lookup per frame
         quantized = [cv2.LUT(frame, self._table) for frame in window]
 
@@ -199,7 +278,6 @@ class History:
             x = 255.0 / 3.0
             low, high = float(np.floor(x)), float(np.floor(2 * x))
         else:  # cuts in units of the noise of a frame difference, so faint targets reach them
-            sigma = _difference_noise(window[-1], window[-2], valid)
             low, high = c.level_k * sigma, 2 * c.level_k * sigma
         third = (pairs) // 3
 
@@ -216,6 +294,21 @@ class History:
         w_low = weights <= third
         w_medium = (weights > third) & (weights < pairs)
         moving = (w_medium & (a_level >= d_level)) | (w_low & (a_level > d_level))
+
+        if c.gate > 0:  # the object is where the current frame differs from the background
+            if c.gate_against == "memory":
+                memory = self._remembered(image, motion, background, has_value)
+                gated = cv2.absdiff(image, memory) > c.gate * sigma
+            else:
+                gated = subtracted > c.gate * sigma
+            if c.grow:
+                moving = _reconstruct(gated, moving & gated)
+            else:
+                moving &= gated
+            if c.gate_against == "memory":  # refreshed where stable in every pair, and
+                # not where the object is (a slow object's inside is stable too)
+                np.copyto(memory, image, where=(changes == 0) & ~moving)
+                self._memory = memory
 
         # Algorithm 4.8: only where every warped history frame had data
         moving &= valid

@@ -169,3 +169,70 @@ def test_noise_relative_levels_see_a_faint_blob_the_thesis_levels_miss(texture):
     thesis, noise = found["thesis"], found["noise"]
     assert noise[0] >= 20 and noise[0] > 3 * max(thesis[0], 1)  # the blob is found
     assert noise[1] - noise[0] < 0.02 * texture.size  # and the noise is not
+
+
+def _moving_blob(texture, *, contrast, width, speed, frames=12, seed=7):
+    """A ``width`` px square blob of ``contrast`` grey levels moving ``speed`` px per
+    frame to the right over the texture, with sensor noise of sigma 2, blurred as
+    spot.blur_gray does; returns the frames and the blob's last column span."""
+    rng = np.random.default_rng(seed)
+    out = []
+    for t in range(frames):
+        frame = texture.astype(np.float64) + rng.normal(0, 2, texture.shape)
+        x = 40 + speed * t
+        frame[100 : 100 + width, x : x + width] += contrast
+        out.append(cv2.blur(np.clip(frame, 0, 255).astype(np.uint8), (3, 3)))
+    x = 40 + speed * (frames - 1)
+    return out, (x, x + width)
+
+
+def test_memory_gate_removes_the_trail_the_thesis_rule_leaves_behind_the_object(texture):
+    # the thesis rule flags every pixel the blob covered and left within the window;
+    # the gate keeps only pixels where the current frame differs from the background
+    # remembered across frames, which has the scene from before the blob came
+    frames, (x0, x1) = _moving_blob(texture, contrast=60, width=10, speed=3, frames=20)
+    trail, on_object = {}, {}
+    for name, options in {
+        "thesis": {},
+        "window": {"gate": 3.0},
+        "memory": {"gate": 3.0, "gate_against": "memory"},
+    }.items():
+        mask = run(History(HistoryConfig(h=6, s=32, **options)), frames)[-1].mask
+        trail[name] = int(mask[98:112, : x0 - 2].sum())  # behind the blob's current place
+        on_object[name] = int(mask[100:110, x0:x1].sum())
+    assert trail["thesis"] >= 40  # the defect: a trail of several blob widths
+    assert trail["memory"] <= trail["thesis"] // 10
+    assert on_object["memory"] >= on_object["thesis"] * 0.9  # what is on the object stays
+    # the window's own background holds the blob where it overlaps its last place, so
+    # gating against it cuts the trail but also half of the object
+    assert on_object["window"] < on_object["thesis"] * 0.7
+
+
+def test_grow_fills_the_inside_the_moving_rule_leaves_out(texture):
+    frames, (x0, x1) = _moving_blob(texture, contrast=60, width=10, speed=3, frames=20)
+    inside = {}
+    for grow in (False, True):
+        config = HistoryConfig(h=6, s=32, gate=3.0, gate_against="memory", grow=grow)
+        mask = run(History(config), frames)[-1].mask
+        inside[grow] = float(mask[100:110, x0:x1].mean())
+        assert int(mask[98:112, : x0 - 2].sum()) <= 8  # and no trail either way
+    assert inside[False] < 0.7
+    assert inside[True] > 0.95
+
+
+def test_memory_follows_the_camera_and_is_reset_between_sequences(texture):
+    # a still scene seen by a camera panning 2 px a frame, registration given: the
+    # remembered background moves with it, so nothing is flagged
+    big = np.pad(texture, 40, mode="reflect")
+    frames, motions = [], []
+    for t in range(12):
+        frames.append(np.ascontiguousarray(big[40 : 40 + 256, 40 + 2 * t : 40 + 2 * t + 256]))
+        lags = np.array([[[1, 0, -2.0 * k], [0, 1, 0], [0, 0, 1]] for k in range(1, 6)])
+        motions.append(Motion(lags, np.ones(5, bool)))
+    stage = History(HistoryConfig(h=6, gate=2.0, gate_against="memory", grow=True))
+    first = run(stage, frames, motions)
+    assert sum(int(r.mask.sum()) for r in first) == 0
+    stage.reset()
+    assert stage._memory is None
+    again = run(stage, frames, motions)
+    assert [r.mask.sum() for r in again] == [r.mask.sum() for r in first]
