@@ -577,10 +577,21 @@ def _print_summary(aggregates: list[dict[str, Any]], protocol: str) -> None:
     help="Where to write the merged report (default: the first run's folder).",
 )
 def report(runs: tuple[Path, ...], out: Path | None) -> None:
-    """Rebuild report.md from finished runs, merging several into one comparison."""
+    """Rebuild report.md from finished runs, merging several into one comparison (or a
+    study folder's report from its study.json)."""
     from spot_framework import runner
     from spot_framework.report import load_run, merge_runs, write_report
 
+    studies = [r for r in runs if (r / "study.json").is_file()]
+    if studies:
+        from spot_framework.tuning.study import load_study, write_study
+
+        if len(studies) != len(runs) or out is not None:
+            raise click.UsageError("a study folder is rebuilt alone, in place (no --out)")
+        for folder in studies:
+            write_study(folder, load_study(folder))
+            click.echo(f"wrote {folder / 'report.md'}")
+        return
     for run in runs:  # a run killed before it wrote results.json: rebuilt from its cells
         if not (run / "results.json").is_file() and (run / "cells").is_dir():
             rows = runner.read_cells(run)
@@ -956,6 +967,141 @@ def tune(
     _print_tune_summary(summary)
     _print_fronts(summary, out)
     click.echo(f"wrote samples.csv, pareto*.csv and summary.json to {out}", err=True)
+
+
+@cli.command()
+@click.option(
+    "--methods",
+    "-m",
+    required=True,
+    help="Comma-separated method names, .toml paths or NAME:kind.field=value overrides.",
+)
+@click.option(
+    "--datasets",
+    "-d",
+    default=DEFAULT_DATASETS,
+    show_default=True,
+    help="Comma-separated dataset specs, KIND[:ARGUMENT][:key=value,...].",
+)
+@click.option(
+    "--budget",
+    type=click.IntRange(0, None),
+    default=20,
+    show_default=True,
+    help="Samples per method and sequence, the same for every method (the whole grid "
+    "where a space is smaller); 0 scores the defaults only.",
+)
+@click.option(
+    "--strategy",
+    type=click.Choice(["sherlock", "random", "grid"]),
+    default="sherlock",
+    show_default=True,
+    help="How each method's space is explored within the budget.",
+)
+@click.option(
+    "--sweep",
+    "sweeps",
+    multiple=True,
+    help="KEY=V1,V2,...: every dataset once per value of one of its options (e.g. "
+    "contrast=0.4,0.7,1.0); repeatable.",
+)
+@click.option(
+    "--out",
+    "out",
+    type=click.Path(file_okay=False, path_type=Path),
+    default=None,
+    help="Output folder (default: a new folder under ./spot-results/); rerunning with it "
+    "recomputes nothing finished.",
+)
+@click.option("--seed", default=0, show_default=True, type=int)
+@_protocol_option
+@_max_size_option("default: each sequence's own (VISO 35, baboons 55)")
+@click.option("--jobs", "-j", type=click.IntRange(1, 256), default=1, show_default=True)
+@click.option(
+    "--executor",
+    default=None,
+    help="local, process or dask://HOST:PORT (default: local, or process with --jobs > 1).",
+)
+@click.option("--json", "as_json", is_flag=True, help="Print study.json.")
+def study(
+    methods: str,
+    datasets: str,
+    budget: int,
+    strategy: str,
+    sweeps: tuple[str, ...],
+    out: Path | None,
+    seed: int,
+    protocol: str,
+    max_size: float | None,
+    jobs: int,
+    executor: str | None,
+    as_json: bool,
+) -> None:
+    """Every method at its defaults and tuned with one budget, with held-out scores."""
+    import datetime
+
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TimeElapsedColumn
+
+    from spot_framework.methods import load_method
+    from spot_framework.scoring.detection import parse_protocol
+    from spot_framework.tuning.study import run_study
+
+    _check_size_limit(protocol)
+    _check_jobs(executor, jobs)
+    loaded = [load_method(name) for name in _split_specs(methods)]
+    if out is None:
+        out = Path("spot-results") / ("study-" + datetime.datetime.now().strftime("%Y%m%d-%H%M%S"))
+    out.mkdir(parents=True, exist_ok=True)
+    columns = (BarColumn(), MofNCompleteColumn(), TimeElapsedColumn())
+    with Progress("study", *columns, console=_console(stderr=True), transient=True) as bar:
+        task = bar.add_task("study", total=None)
+
+        def progress(done: int, total: int) -> None:
+            bar.update(task, completed=done, total=total)
+
+        document = run_study(
+            loaded,
+            _split_specs(datasets),
+            budget=budget,
+            strategy=strategy,
+            out=out,
+            sweeps=sweeps,
+            seed=seed,
+            protocol=parse_protocol(protocol),
+            max_size=max_size,
+            executor=executor or ("process" if jobs > 1 else "local"),
+            jobs=jobs,
+            progress=progress,
+        )
+    if as_json:
+        click.echo(strict_json.dumps(document, indent=2))
+        return
+    _print_study(document)
+    click.echo(f"wrote study.json, study.csv and report.md to {out}", err=True)
+
+
+def _print_study(document: dict[str, Any]) -> None:
+    """The study's dataset lines: held-out F1 first, the number a new video gets."""
+    from rich.table import Table
+
+    def build(shown: list[str]) -> Any:
+        table = Table(title="study (held-out F1: chosen without the sequence's own truth)")
+        for name in shown:
+            table.add_column(name, justify="left" if name in ("method", "dataset") else "right")
+        for line in document["datasets"]:
+            values = {
+                "method": line["method"],
+                "dataset": line["dataset"],
+                "held-out F1": _fmt(line["heldout_f1"]),
+                "defaults F1": _fmt(line["default_f1"]),
+                "tuned F1": _fmt(line["best_f1"]),
+                "mAP": _fmt(line["map"]),
+            }
+            table.add_row(*(values[name] for name in shown))
+        return _keep_numbers_whole(table)
+
+    keys = ["method", "dataset", "held-out F1", "defaults F1", "tuned F1", "mAP"]
+    _print_fitted(build, keys, keep=3)
 
 
 def _refuse_given(names: Sequence[str], applies: str) -> None:

@@ -1,0 +1,464 @@
+"""``spot-bench study``: every method scored at its defaults and tuned with one budget,
+with the held-out score a user can expect on a new video.
+
+For each method and dataset, under ``--out``:
+
+- ``tunes/METHOD/DATASET/``: the method's tune on the dataset (:func:`tune_method`,
+  its ``samples.csv``, fronts and ``summary.json``), every method with the same number
+  of samples per sequence (the whole grid when its space is smaller);
+- ``tunes/METHOD/DATASET/study-samples.csv``: the defaults, and each sequence's
+  best-F1 configuration, scored on every sequence of the dataset.
+
+The held-out score of a sequence is that of the configuration chosen *without it*:
+among the defaults and the best-F1 configurations of the dataset's other sequences,
+the one with the best mean F1 over those other sequences. Nothing of the held-out
+sequence's ground truth enters the choice (its own tune is not a candidate, and its
+scores are not in the mean). A dataset of one sequence has no held-out score.
+
+Outputs: ``study.json`` (strict JSON), ``study.csv`` (one row per method, dataset and
+sequence) and ``report.md`` with ``study.png``; ``spot-bench report`` rebuilds the
+report from ``study.json``. Every score is kept where ``tune`` keeps its samples, so
+a study stopped and restarted recomputes nothing it finished.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+from collections.abc import Callable, Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from spot_framework import SCORING_VERSION
+from spot_framework import _json as strict_json
+from spot_framework.datasets.base import open_dataset
+from spot_framework.errors import UsageError
+from spot_framework.methods import Method, space_grid
+from spot_framework.tuning.evaluator import _Evaluator
+from spot_framework.tuning.log import SampleLog, _config_key
+from spot_framework.tuning.tune import tune_method
+
+STRATEGIES = ("sherlock", "random", "grid")
+_EXTRA_COLUMNS = ["key", "sequence", "precision", "recall", "f1", "tp", "fp", "fn", "seconds"]
+ROW_COLUMNS = [
+    "method",
+    "dataset",
+    "sweep_key",
+    "sweep_value",
+    "sequence",
+    "samples",
+    "default_f1",
+    "best_f1",
+    "ap",
+    "heldout_f1",
+    "heldout_from",
+    "best_configuration",
+    "heldout_configuration",
+]
+
+
+def default_configuration(method: Method) -> dict[str, Any]:
+    """The method's own values of the knobs of its ``[space]``."""
+    config = {}
+    for key in method.spec.space:
+        kind, _, field = key.partition(".")
+        config[key] = getattr(method.stage(kind).config, field)  # type: ignore[arg-type]
+    return config
+
+
+def sweep_specs(datasets: Sequence[str], sweeps: Sequence[str]) -> list[tuple[str, str, str]]:
+    """``(spec, key, value)`` for each dataset and each ``KEY=V1,V2,...`` value (the
+    dataset itself, with empty key and value, when there is no sweep)."""
+    if not sweeps:
+        return [(spec, "", "") for spec in datasets]
+    out = []
+    for sweep in sweeps:
+        key, sep, values = sweep.partition("=")
+        if not sep or not key or not values.strip(","):
+            raise UsageError(f"--sweep {sweep!r}: write KEY=V1,V2,... (e.g. contrast=0.4,0.7,1)")
+        for spec in datasets:
+            for value in (v for v in values.split(",") if v):
+                # options follow the last ':' as key=value pairs joined by ','
+                tail = spec.rsplit(":", 1)[-1] if ":" in spec else ""
+                joined = f"{spec},{key}={value}" if "=" in tail else f"{spec}:{key}={value}"
+                out.append((joined, key, value))
+    return out
+
+
+def choose_heldout(
+    f1: Mapping[str, Mapping[str, float]],
+    candidates: Mapping[str, Sequence[str]],
+    sequences: Sequence[str],
+    held_out: str,
+) -> str | None:
+    """The candidate chosen for ``held_out`` without it.
+
+    ``f1[candidate][sequence]``: each candidate's F1 on each sequence; ``candidates``:
+    where each came from (``"defaults"``, or the sequences whose tunes found it). Among
+    the candidates that something other than ``held_out``'s own tune found, the best
+    mean F1 over the other sequences (ties: the first in ``candidates``' order, the
+    defaults first). None when there is no other sequence.
+    """
+    others = [s for s in sequences if s != held_out]
+    if not others:
+        return None
+    best, best_mean = None, -np.inf
+    for candidate, sources in candidates.items():
+        if all(source == held_out for source in sources):
+            continue
+        mean = float(np.mean([f1[candidate][s] for s in others]))
+        if mean > best_mean:
+            best, best_mean = candidate, mean
+    return best
+
+
+def run_study(
+    methods: Sequence[Method],
+    datasets: Sequence[str],
+    *,
+    budget: int,
+    strategy: str,
+    out: Path,
+    sweeps: Sequence[str] = (),
+    seed: int = 0,
+    protocol: str = "final",
+    max_size: float | None = None,
+    executor: str = "local",
+    jobs: int = 1,
+    progress: Callable[[int, int], None] | None = None,
+) -> dict[str, Any]:
+    """Score and tune every method on every dataset; write the study's outputs."""
+    if strategy not in STRATEGIES:
+        raise UsageError(f"--strategy {strategy!r}: choose one of {', '.join(STRATEGIES)}")
+    if budget < 0:
+        raise UsageError(f"--budget {budget}: a number of samples, 0 or more")
+    names = [m.name for m in methods]
+    if len(set(names)) != len(names):
+        raise UsageError(f"--methods names a method twice: {', '.join(names)}")
+    plan = [
+        (spec, key, value, list(open_dataset(spec).sequences()))
+        for spec, key, value in sweep_specs(datasets, sweeps)
+    ]
+    budgets = {m.name: min(budget, len(space_grid(m)) if m.spec.space else 0) for m in methods}
+    total = sum(len(seqs) * (budgets[m.name] + len(seqs) + 1) for m in methods for *_, seqs in plan)
+    done = [0]
+
+    def tick(count: int) -> None:
+        done[0] += count
+        if progress is not None:
+            progress(done[0], total)
+
+    rows: list[dict[str, Any]] = []
+    for method in methods:
+        from spot_framework.runner import slug
+
+        space = len(space_grid(method)) if method.spec.space else 0
+        samples = budgets[method.name]
+        chosen_strategy = "grid" if space and space <= budget else strategy
+        for spec, sweep_key, sweep_value, sequences in plan:
+            folder = out / "tunes" / slug(method.name) / slug(spec)
+            folder.mkdir(parents=True, exist_ok=True)
+            summary: dict[str, Any] = {"sequences": {}}
+            if samples:
+                counted = [0]
+
+                def tune_progress(count: int, _total: int, counted: list[int] = counted) -> None:
+                    tick(count - counted[0])
+                    counted[0] = count
+
+                summary = tune_method(
+                    method,
+                    [spec],
+                    strategy=chosen_strategy,
+                    budget=str(samples),
+                    out=folder,
+                    seed=seed,
+                    protocol=protocol,
+                    max_size=max_size,
+                    executor=executor,
+                    jobs=jobs,
+                    progress=tune_progress,
+                )
+                tick(len(sequences) * samples - counted[0])  # resumed samples count as done
+            rows += _score_candidates(
+                method,
+                spec,
+                sequences,
+                summary,
+                folder,
+                executor=executor,
+                jobs=jobs,
+                scoring=(protocol, max_size),
+                tick=tick,
+                extra={"sweep_key": sweep_key, "sweep_value": sweep_value, "samples": samples},
+            )
+    study = {
+        "meta": {
+            "methods": names,
+            "datasets": list(datasets),
+            "sweeps": list(sweeps),
+            "budget": budget,
+            "strategy": strategy,
+            "seed": seed,
+            "protocol": protocol,
+            "max_size": max_size,
+            "scoring_version": SCORING_VERSION,
+            "budgets": budgets,
+        },
+        "rows": rows,
+        "datasets": dataset_lines(rows),
+    }
+    write_study(out, study)
+    return study
+
+
+def _score_candidates(
+    method: Method,
+    spec: str,
+    sequences: Sequence[Any],
+    summary: Mapping[str, Any],
+    folder: Path,
+    *,
+    executor: str,
+    jobs: int,
+    scoring: tuple[str, float | None],
+    tick: Callable[[int], None],
+    extra: Mapping[str, Any],
+) -> list[dict[str, Any]]:
+    """The defaults and every sequence's best configuration, scored on every sequence;
+    one row per sequence with its defaults, tuned and held-out scores."""
+    names = [s.name for s in sequences]
+    keys = list(method.spec.space)
+    candidates: dict[str, list[str]] = {}  # candidate (JSON of its config) -> its sources
+    configs: dict[str, dict[str, Any]] = {}
+    defaults = default_configuration(method)
+    for source, config in [("defaults", defaults)] + [
+        (name, summary["sequences"][name]["best_f1_configuration"])
+        for name in names
+        if name in summary["sequences"]
+    ]:
+        key = json.dumps(config, sort_keys=True)
+        candidates.setdefault(key, []).append(source)  # defaults first
+        configs.setdefault(key, dict(config))
+    log = SampleLog(folder / "study-samples.csv", [*_EXTRA_COLUMNS[:2], *keys, *_EXTRA_COLUMNS[2:]])
+    evaluator = _Evaluator(
+        method, log, scoring=scoring, executor=executor, jobs=jobs, progress=None, total=0
+    )
+    try:
+        for sequence in sequences:
+            evaluator.measure(spec, sequence, list(configs.values()))
+            tick(len(configs))
+    finally:
+        evaluator.close()
+    f1 = {c: {n: float(log.rows[_config_key(n, configs[c])]["f1"]) for n in names} for c in configs}
+    default_key = json.dumps(defaults, sort_keys=True)
+    rows = []
+    for name in names:
+        tuned = summary["sequences"].get(name)
+        chosen = choose_heldout(f1, candidates, names, name)
+        rows.append(
+            {
+                "method": method.name,
+                "dataset": spec,
+                **extra,
+                "sequence": name,
+                "default_f1": f1[default_key][name],
+                "best_f1": None if tuned is None else tuned["best_f1"],
+                "ap": None if tuned is None else tuned["ap"],
+                "heldout_f1": None if chosen is None else f1[chosen][name],
+                "heldout_from": None
+                if chosen is None
+                else next(s for s in candidates[chosen] if s != name),
+                "best_configuration": None if tuned is None else tuned["best_f1_configuration"],
+                "heldout_configuration": None if chosen is None else configs[chosen],
+            }
+        )
+    return rows
+
+
+def _mean(values: Sequence[Any]) -> float | None:
+    present = [float(v) for v in values if v is not None]
+    return float(np.mean(present)) if present and len(present) == len(values) else None
+
+
+def dataset_lines(rows: Sequence[Mapping[str, Any]]) -> list[dict[str, Any]]:
+    """Per method and dataset: mean F1 at defaults, mean best F1, mAP, mean held-out F1
+    (the thesis's Tables 5.2 and 5.3 by dataset; held-out is the headline)."""
+    groups: dict[tuple[str, str], list[Mapping[str, Any]]] = {}
+    for row in rows:
+        groups.setdefault((row["method"], row["dataset"]), []).append(row)
+    lines = []
+    for (method, dataset), members in groups.items():
+        lines.append(
+            {
+                "method": method,
+                "dataset": dataset,
+                "sweep_key": members[0].get("sweep_key", ""),
+                "sweep_value": members[0].get("sweep_value", ""),
+                "sequences": len(members),
+                "default_f1": _mean([r["default_f1"] for r in members]),
+                "best_f1": _mean([r["best_f1"] for r in members]),
+                "map": _mean([r["ap"] for r in members]),
+                "heldout_f1": _mean([r["heldout_f1"] for r in members]),
+            }
+        )
+    return lines
+
+
+def write_study(out: Path, study: Mapping[str, Any]) -> None:
+    """``study.json``, ``study.csv``, ``report.md`` and ``study.png``."""
+    out.mkdir(parents=True, exist_ok=True)
+    temporary = out / ".study.json.tmp"
+    temporary.write_text(strict_json.dumps(study, indent=2), encoding="utf-8")
+    temporary.replace(out / "study.json")
+    with open(out / "study.csv", "w", newline="", encoding="utf-8") as handle:
+        writer = csv.DictWriter(handle, fieldnames=ROW_COLUMNS, extrasaction="ignore")
+        writer.writeheader()
+        for row in study["rows"]:
+            writer.writerow(
+                {
+                    k: json.dumps(v, sort_keys=True) if isinstance(v, dict) else v
+                    for k, v in row.items()
+                }
+            )
+    _plot_study(out / "study.png", study)
+    (out / "report.md").write_text(study_report(study), encoding="utf-8")
+
+
+def _text(value: Any, digits: int = 3) -> str:
+    return "-" if value is None else f"{value:.{digits}f}"
+
+
+def study_report(study: Mapping[str, Any]) -> str:
+    """The study's report: dataset lines first (held-out the headline), then every
+    sequence, then the sweeps, then the published VISO figures when VISO was studied."""
+    meta = study["meta"]
+    lines = [
+        "# spot-bench study",
+        "",
+        f"Methods: {', '.join(meta['methods'])}. Datasets: {', '.join(meta['datasets'])}.",
+        f"Budget: {meta['budget']} samples per sequence ({meta['strategy']}; the whole grid "
+        "where a space is smaller), seed "
+        f"{meta['seed']}, protocol `{meta['protocol']}`. Samples per method: "
+        + ", ".join(f"{m} {n}" for m, n in meta["budgets"].items())
+        + ".",
+        "",
+        "**Held-out F1** is the headline: each sequence scored with the configuration "
+        "chosen on the dataset's *other* sequences (best mean F1 among the defaults and "
+        "their tunes' best configurations). Tuned F1 chose on the sequence's own ground "
+        "truth: an upper bound, not what a new video gets.",
+        "",
+        "## By dataset",
+        "",
+        "| method | dataset | sequences | F1 at defaults | held-out F1 | tuned F1 | mAP |",
+        "| --- | --- | --- | --- | --- | --- | --- |",
+    ]
+    for d in study["datasets"]:
+        lines.append(
+            f"| {d['method']} | `{d['dataset']}` | {d['sequences']} | {_text(d['default_f1'])}"
+            f" | {_text(d['heldout_f1'])} | {_text(d['best_f1'])} | {_text(d['map'])} |"
+        )
+    lines += [
+        "",
+        "![defaults, held-out and tuned F1 by method and dataset](study.png)",
+        "",
+        "## By sequence",
+        "",
+        "| method | dataset | sequence | F1 at defaults | held-out F1 | chosen on | tuned F1 "
+        "| AP | tuned configuration |",
+        "| --- | --- | --- | --- | --- | --- | --- | --- | --- |",
+    ]
+    for r in study["rows"]:
+        config = r["best_configuration"]
+        shown = "-" if not config else ", ".join(f"{k}={v}" for k, v in config.items())
+        lines.append(
+            f"| {r['method']} | `{r['dataset']}` | {r['sequence']} | {_text(r['default_f1'])}"
+            f" | {_text(r['heldout_f1'])} | {r['heldout_from'] or '-'} | {_text(r['best_f1'])}"
+            f" | {_text(r['ap'])} | {shown} |"
+        )
+    if meta["sweeps"]:
+        lines += [
+            "",
+            "## Sweeps",
+            "",
+            "| method | option | value | F1 at defaults | held-out F1 | tuned F1 |",
+            "| --- | --- | --- | --- | --- | --- |",
+        ]
+        for d in study["datasets"]:
+            lines.append(
+                f"| {d['method']} | {d['sweep_key']} | {d['sweep_value']} | "
+                f"{_text(d['default_f1'])} | {_text(d['heldout_f1'])} | {_text(d['best_f1'])} |"
+            )
+    if any(spec.split(":", 1)[0] == "viso" for spec in meta["datasets"]):
+        lines += ["", *_published_viso()]
+    return "\n".join(lines) + "\n"
+
+
+def _published_viso() -> list[str]:
+    """The published VISO figures, as the repository keeps them, with their protocols."""
+    from importlib import resources
+
+    folder = resources.files("spot_framework") / "data" / "reference"
+    lines = ["## Published VISO figures (not recomputed here)", ""]
+    for name in ("published_viso_prf1.csv", "published_viso_ap.csv"):
+        text = (folder / name).read_text(encoding="utf-8").splitlines()
+        notes = [line.lstrip("# ") for line in text if line.startswith("#")]
+        table = list(csv.reader(line for line in text if line and not line.startswith("#")))
+        lines += [*notes, "", "| " + " | ".join(table[0]) + " |", "|" + " --- |" * len(table[0])]
+        lines += ["| " + " | ".join(row) + " |" for row in table[1:]]
+        lines.append("")
+    return lines
+
+
+def _plot_study(path: Path, study: Mapping[str, Any]) -> None:
+    """Defaults, held-out and tuned F1 of every method, one group of bars per dataset
+    line (sweeps: F1 against the swept value, one line per method and score)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    lines = study["datasets"]
+    figure, axis = plt.subplots(figsize=(max(6.0, 0.9 * len(lines) + 2), 4))
+    if study["meta"]["sweeps"]:
+        for method in study["meta"]["methods"]:
+            mine = [d for d in lines if d["method"] == method]
+            values = [d["sweep_value"] for d in mine]
+            for score, style in (("default_f1", "--"), ("heldout_f1", "-")):
+                axis.plot(
+                    values,
+                    [np.nan if d[score] is None else d[score] for d in mine],
+                    style,
+                    marker="o",
+                    label=f"{method} ({'defaults' if score == 'default_f1' else 'held-out'})",
+                )
+        axis.set_xlabel(", ".join(sorted({d["sweep_key"] for d in lines})))
+    else:
+        labels = [f"{d['method']}\n{d['dataset']}" for d in lines]
+        x = np.arange(len(lines))
+        for offset, (score, name) in zip(
+            (-0.27, 0.0, 0.27),
+            (("default_f1", "defaults"), ("heldout_f1", "held-out"), ("best_f1", "tuned")),
+            strict=True,
+        ):
+            heights = [np.nan if d[score] is None else d[score] for d in lines]
+            axis.bar(x + offset, heights, width=0.27, label=name)
+        axis.set_xticks(x, labels, fontsize=7, rotation=30, ha="right")
+    axis.set_ylabel("F1")
+    axis.set_ylim(0, 1)
+    axis.legend(fontsize=7)
+    figure.tight_layout()
+    figure.savefig(path, dpi=110)
+    plt.close(figure)
+
+
+def load_study(folder: Path) -> dict[str, Any]:
+    """A study folder's ``study.json``."""
+    path = folder / "study.json"
+    try:
+        document: dict[str, Any] = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, json.JSONDecodeError) as error:
+        raise UsageError(f"{path}: not a study's results ({error})") from None
+    return document

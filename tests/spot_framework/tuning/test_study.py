@@ -1,0 +1,164 @@
+"""``spot-bench study``: equal budgets, held-out choices blind to the held-out truth,
+resumption, the report's numbers, sweeps."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+from click.testing import CliRunner
+
+from spot_framework.cli import cli, main
+from spot_framework.datasets import open_dataset
+from spot_framework.datasets.stats import export_viso
+from spot_framework.errors import UsageError
+from spot_framework.methods import load_method, space_grid
+from spot_framework.tuning import evaluator as evaluator_module
+from spot_framework.tuning.study import choose_heldout, run_study, sweep_specs
+
+SMALL = "synthetic-viso:frames=12,size=96,sequences=3"
+
+
+def _study(out: Path, datasets=(SMALL,), methods=("fd", "mog2"), budget=3, **options):
+    return run_study(
+        [load_method(m) for m in methods],
+        list(datasets),
+        budget=budget,
+        strategy=options.pop("strategy", "random"),
+        out=out,
+        **options,
+    )
+
+
+def test_choose_heldout_ignores_the_held_out_sequence():
+    f1 = {
+        "defaults": {"a": 0.2, "b": 0.2, "c": 0.2},
+        "x": {"a": 0.9, "b": 0.1, "c": 0.1},  # found on a, great on a only
+        "y": {"a": 0.0, "b": 0.5, "c": 0.6},  # found on b
+    }
+    candidates = {"defaults": ["defaults"], "x": ["a"], "y": ["b"]}
+    assert choose_heldout(f1, candidates, ["a", "b", "c"], "a") == "y"
+    assert choose_heldout(f1, candidates, ["a", "b", "c"], "b") == "x"  # 0.5 on a and c
+    # whatever the held-out sequence's own scores, the choice stays
+    for value in (0.0, 1.0):
+        changed = {c: {**s, "a": value} for c, s in f1.items()}
+        assert choose_heldout(changed, candidates, ["a", "b", "c"], "a") == "y"
+    # a configuration that another sequence's tune found too stays a candidate
+    only_c = {"defaults": ["defaults"], "x": ["c"], "y": ["b"]}
+    assert choose_heldout(f1, only_c, ["a", "b", "c"], "c") == "y"
+    shared = {"defaults": ["defaults"], "x": ["a", "c"], "y": ["b"]}
+    assert choose_heldout(f1, shared, ["a", "b", "c"], "c") == "x"
+    assert choose_heldout(f1, {"defaults": ["defaults"]}, ["a"], "a") is None
+
+
+def test_corrupting_a_sequences_truth_leaves_its_held_out_choice(tmp_path):
+    sequences = list(open_dataset(SMALL).sequences())
+    for sequence in sequences:
+        export_viso(sequence, tmp_path / "data" / sequence.name, quality=95)
+    clean = _study(tmp_path / "clean", datasets=[f"mot:{tmp_path / 'data'}"], methods=["fd"])
+    # shift every box of the first sequence off its car: its own scores change, the
+    # configuration chosen for it without it must not
+    gt = tmp_path / "data" / sequences[0].name / "gt" / "gt.txt"
+    rows = [line.split(",") for line in gt.read_text().splitlines()]
+    for row in rows:
+        row[2] = str(float(row[2]) + 12.0)
+    gt.write_text("\n".join(",".join(row) for row in rows) + "\n")
+    corrupt = _study(tmp_path / "corrupt", datasets=[f"mot:{tmp_path / 'data'}"], methods=["fd"])
+    first = sequences[0].name
+    before = next(r for r in clean["rows"] if r["sequence"] == first)
+    after = next(r for r in corrupt["rows"] if r["sequence"] == first)
+    assert after["heldout_configuration"] == before["heldout_configuration"]
+    assert after["heldout_from"] == before["heldout_from"]
+    assert after["default_f1"] != before["default_f1"]  # its truth did change
+
+
+def test_every_method_gets_the_same_budget_and_a_resumed_study_recomputes_nothing(
+    tmp_path, monkeypatch
+):
+    study = _study(tmp_path, methods=["fd", "mog2", "sigma-delta"], budget=5)
+    assert study["meta"]["budgets"] == {"fd": 5, "mog2": 5, "sigma-delta": 5}
+    for method in ("fd", "mog2", "sigma-delta"):
+        folders = list((tmp_path / "tunes" / method).iterdir())
+        assert len(folders) == 1
+        lines = (folders[0] / "samples.csv").read_text().splitlines()
+        assert len(lines) - 1 == 5 * 3  # 5 samples on each of 3 sequences
+    calls = []
+    original = evaluator_module._timed_scores
+    monkeypatch.setattr(
+        evaluator_module,
+        "_timed_scores",
+        lambda *a, **k: calls.append(1) or original(*a, **k),
+    )
+    again = _study(tmp_path, methods=["fd", "mog2", "sigma-delta"], budget=5)
+    assert calls == []
+    assert again["rows"] == study["rows"]
+
+
+def test_a_budget_over_the_space_runs_the_whole_grid_and_zero_scores_defaults(tmp_path):
+    whole = _study(tmp_path / "a", methods=["fd"], budget=10_000)
+    assert whole["meta"]["budgets"]["fd"] == len(space_grid(load_method("fd")))
+    defaults = _study(tmp_path / "b", methods=["fd"], budget=0)
+    row = defaults["rows"][0]
+    assert row["best_f1"] is None and row["ap"] is None and row["default_f1"] is not None
+    # held-out with no tunes: the defaults are the only candidate
+    assert {r["heldout_from"] for r in defaults["rows"]} == {"defaults"}
+    assert [r["heldout_f1"] for r in defaults["rows"]] == [
+        r["default_f1"] for r in defaults["rows"]
+    ]
+
+
+def test_the_report_shows_the_numbers_of_study_json_and_is_rebuilt_from_it(tmp_path):
+    study = _study(tmp_path, methods=["fd", "mog2"])
+    report = (tmp_path / "report.md").read_text()
+    for line in study["datasets"]:
+        expected = [f"{line[k]:.3f}" for k in ("default_f1", "heldout_f1", "best_f1", "map")]
+        row = next(r for r in report.splitlines() if r.startswith(f"| {line['method']} | `"))
+        assert row.strip("| ").split(" | ")[3:7] == expected
+    for row in study["rows"]:
+        assert f"| {row['sequence']} | {row['default_f1']:.3f} |" in report
+    assert (tmp_path / "study.png").stat().st_size > 0
+    (tmp_path / "report.md").unlink()
+    result = CliRunner().invoke(cli, ["report", str(tmp_path)])
+    assert result.exit_code == 0, result.output
+    assert (tmp_path / "report.md").read_text() == report
+    assert json.loads((tmp_path / "study.json").read_text())["rows"] == study["rows"]
+
+
+def test_a_sweep_gives_one_dataset_line_per_value(tmp_path):
+    study = _study(tmp_path, methods=["fd"], budget=2, sweeps=["contrast=0.5,1.0", "noise=2"])
+    lines = [(d["sweep_key"], d["sweep_value"]) for d in study["datasets"]]
+    assert lines == [("contrast", "0.5"), ("contrast", "1.0"), ("noise", "2")]
+    assert "## Sweeps" in (tmp_path / "report.md").read_text()
+    assert sweep_specs(["synthetic-viso"], ["contrast=0.5"]) == [
+        ("synthetic-viso:contrast=0.5", "contrast", "0.5")
+    ]
+    assert sweep_specs(["mot:/data"], ["x=1"])[0][0] == "mot:/data:x=1"
+    with pytest.raises(UsageError, match="KEY=V1,V2"):
+        sweep_specs(["synthetic-viso"], ["contrast"])
+
+
+def test_study_cli_prints_held_out_first_and_refuses_bad_input(tmp_path, capsys):
+    def run(*args: str) -> tuple[int, str]:
+        try:
+            main(list(args))
+        except SystemExit as exit_:
+            captured = capsys.readouterr()
+            return int(exit_.code or 0), captured.out + captured.err
+        captured = capsys.readouterr()
+        return 0, captured.out + captured.err
+
+    code, output = run(
+        "study", "-m", "fd", "-d", SMALL, "--budget", "2", "--out", str(tmp_path / "s")
+    )
+    assert code == 0, output
+    assert "held-out F1" in output
+    document = json.loads((tmp_path / "s" / "study.json").read_text())
+    assert np.isfinite(document["rows"][0]["default_f1"])
+    code, output = run("study", "-m", "fd,fd", "-d", SMALL, "--out", str(tmp_path / "t"))
+    assert code == 2 and "twice" in output
+    code, output = run("study", "-m", "fd", "--budget", "-1")
+    assert code == 2
+    code, output = run("study", "-m", "fd", "-d", SMALL, "--sweep", "contrast")
+    assert code == 2 and "KEY=V1,V2" in output
