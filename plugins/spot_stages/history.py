@@ -28,7 +28,10 @@ Options that depart from the thesis (each off by default, so ``spot`` is the the
 - ``gate``: a moving pixel must also differ from a background by more than ``gate``
   noise sigmas; ``gate_against`` picks the window's own background or one remembered
   across frames (registered each frame, refreshed where the window is stable and
-  nothing moves), which puts the mask on the object in the current frame.
+  nothing moves), which puts the mask on the object in the current frame;
+  ``spread_rate`` learns each pixel's own spread about the memory (fine texture that
+  registration cannot align exactly, swaying leaves) and gates at the larger of it
+  and the frame's noise.
 - ``grow``: keep each gated region the moving rule touches whole.
 """
 
@@ -75,6 +78,13 @@ class HistoryConfig(StageConfig):
         description="the background the gate compares with: 'window', the window's own "
         "(Algorithm 4.5); 'memory', one kept across frames, registered each frame and "
         "refreshed wherever every pair of the window is stable",
+    )
+    spread_rate: float = Field(
+        0.0,
+        ge=0,
+        le=1,
+        description="with gate_against='memory': learn each pixel's own spread about the "
+        "memory at this rate, and gate at the larger of it and the frame's noise (0: off)",
     )
     grow: bool = Field(
         False,
@@ -143,6 +153,7 @@ class History:
         self._table = quantize_table(self.config.s)
         self._history: deque[ImageArray] = deque(maxlen=self.config.h - 1)
         self._memory: np.ndarray | None = None
+        self._spread: np.ndarray | None = None
         self._flags = (
             cv2.INTER_LINEAR if self.config.interpolation == "linear" else cv2.INTER_NEAREST
         )
@@ -150,6 +161,7 @@ class History:
     def reset(self) -> None:
         self._history.clear()
         self._memory = None
+        self._spread = None
 
     def _warp(self, frame: np.ndarray, homography: np.ndarray, flags: int) -> np.ndarray:
         height, width = frame.shape[:2]
@@ -185,6 +197,26 @@ class History:
         covered = self._warp(np.ones_like(image), homography, cv2.INTER_NEAREST)
         np.copyto(warped, image, where=covered == 0)
         return warped
+
+    def _spread_of(self, motion: Motion, sigma: float) -> np.ndarray:
+        """Each pixel's mean absolute deviation from the memory, registered into the
+        current frame; it starts at the frame's noise (and so does an uncovered border)."""
+        start = np.float32(sigma / 1.2533)
+        if self._spread is None:
+            height, width = self._history[0].shape[:2]
+            return np.full((height, width), start, np.float32)
+        homography = motion.previous_to_current
+        if _is_identity(homography):
+            return self._spread
+        height, width = self._spread.shape
+        return cv2.warpPerspective(
+            self._spread,
+            homography,
+            (width, height),
+            flags=cv2.INTER_LINEAR,
+            borderMode=cv2.BORDER_CONSTANT,
+            borderValue=float(start),
+        )
 
     def _warp_window(
         self, image: ImageArray, motion: Motion
@@ -298,7 +330,14 @@ class History:
         if c.gate > 0:  # the object is where the current frame differs from the background
             if c.gate_against == "memory":
                 memory = self._remembered(image, motion, background, has_value)
-                gated = cv2.absdiff(image, memory) > c.gate * sigma
+                deviation = cv2.absdiff(image, memory)
+                if c.spread_rate > 0:
+                    spread = self._spread_of(motion, sigma)
+                    # a Gaussian's sigma is 1.2533 times its mean absolute deviation
+                    cut = np.maximum(spread * np.float32(1.2533), np.float32(sigma))
+                    gated = deviation > cut * np.float32(c.gate)
+                else:
+                    gated = deviation > c.gate * sigma
             else:
                 gated = subtracted > c.gate * sigma
             if c.grow:
@@ -307,6 +346,10 @@ class History:
                 moving &= gated
             if c.gate_against == "memory":  # refreshed where stable in every pair, and
                 # not where the object is (a slow object's inside is stable too)
+                if c.spread_rate > 0:  # each pixel's spread, learnt where nothing moves
+                    update = spread + np.float32(c.spread_rate) * (deviation - spread)
+                    np.copyto(spread, update, where=~moving)
+                    self._spread = spread
                 np.copyto(memory, image, where=(changes == 0) & ~moving)
                 self._memory = memory
 

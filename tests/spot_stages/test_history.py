@@ -236,3 +236,37 @@ def test_memory_follows_the_camera_and_is_reset_between_sequences(texture):
     assert stage._memory is None
     again = run(stage, frames, motions)
     assert [r.mask.sum() for r in again] == [r.mask.sum() for r in first]
+
+
+def test_learnt_spread_silences_texture_that_registration_cannot_align(texture):
+    # a textured scene jittering by up to 0.6 px a frame, the motion given exactly: the
+    # interpolation leaves differences on fine texture that a global noise does not
+    # cover; each pixel's own spread about the memory does, and the blob stays
+    rng = np.random.default_rng(3)
+    frames, motions, offsets = [], [], []
+    for t in range(40):
+        dx, dy = rng.uniform(-0.6, 0.6, 2)
+        offsets.append((dx, dy))
+        shift = np.float32([[1, 0, dx], [0, 1, dy]])
+        frame = cv2.warpAffine(texture, shift, (256, 256), borderMode=cv2.BORDER_REFLECT)
+        frame = frame.astype(np.float64) + rng.normal(0, 2, frame.shape)
+        frame[100:110, 40 + 3 * t : 50 + 3 * t] += 60
+        frames.append(cv2.blur(np.clip(frame, 0, 255).astype(np.uint8), (3, 3)))
+        lags = [
+            [[1, 0, dx - offsets[t - k][0]], [0, 1, dy - offsets[t - k][1]], [0, 0, 1]]
+            if t >= k
+            else np.eye(3)
+            for k in range(1, 8)
+        ]
+        motions.append(Motion(np.array(lags, float), np.ones(7, bool)))
+    x0 = 40 + 3 * 39
+    found = {}
+    for rate in (0.0, 0.05):
+        config = HistoryConfig(h=6, s=32, gate=4.0, gate_against="memory", spread_rate=rate)
+        mask = run(History(config), frames, motions)[-1].mask
+        away = mask.copy()
+        away[95:115] = False
+        found[rate] = (float(mask[100:110, x0 : x0 + 10].mean()), int(away.sum()))
+    assert found[0.0][1] >= 100  # the texture's clutter
+    assert found[0.05][1] <= found[0.0][1] // 2
+    assert found[0.05][0] >= 0.9 * found[0.0][0] > 0.3
