@@ -604,9 +604,29 @@ def _check_override_fields(
             )
 
 
+SPACE_LIMIT = 5_000_000
+"""The most configurations a ``[space]`` may have: :func:`space_grid` lists them all."""
+
+
+def space_size(method: Method) -> int:
+    """The number of configurations of a method's ``[space]``, without listing them."""
+    return math.prod(len(method.spec.space[k].grid()) for k in method.spec.space)
+
+
 def space_grid(method: Method) -> list[dict[str, Any]]:
-    """Every configuration of a method's ``[space]`` as override dicts (row-major)."""
+    """Every configuration of a method's ``[space]`` as override dicts (row-major).
+
+    A space of more than :data:`SPACE_LIMIT` configurations is refused with a usage
+    error (listing it would exhaust memory): coarsen its steps.
+    """
     import itertools
+
+    size = space_size(method)
+    if size > SPACE_LIMIT:
+        raise ConfigError(
+            f"method {method.name!r}: its [space] has {size:,} configurations, more than "
+            f"the {SPACE_LIMIT:,} a tune can list; coarsen its steps"
+        )
 
     keys = list(method.spec.space)
     grids: Sequence[list[Any]] = [method.spec.space[k].grid() for k in keys]

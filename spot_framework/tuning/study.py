@@ -35,7 +35,7 @@ from spot_framework import SCORING_VERSION
 from spot_framework import _json as strict_json
 from spot_framework.datasets.base import open_dataset
 from spot_framework.errors import UsageError
-from spot_framework.methods import Method, space_grid
+from spot_framework.methods import Method, space_size
 from spot_framework.tuning.evaluator import _Evaluator
 from spot_framework.tuning.log import SampleLog, _config_key
 from spot_framework.tuning.tune import tune_method
@@ -141,7 +141,7 @@ def run_study(
         (spec, key, value, list(open_dataset(spec).sequences()))
         for spec, key, value in sweep_specs(datasets, sweeps)
     ]
-    budgets = {m.name: min(budget, len(space_grid(m)) if m.spec.space else 0) for m in methods}
+    budgets = {m.name: min(budget, space_size(m) if m.spec.space else 0) for m in methods}
     total = sum(len(seqs) * (budgets[m.name] + len(seqs) + 1) for m in methods for *_, seqs in plan)
     done = [0]
 
@@ -154,7 +154,7 @@ def run_study(
     for method in methods:
         from spot_framework.runner import slug
 
-        space = len(space_grid(method)) if method.spec.space else 0
+        space = space_size(method) if method.spec.space else 0
         samples = budgets[method.name]
         chosen_strategy = "grid" if space and space <= budget else strategy
         for spec, sweep_key, sweep_value, sequences in plan:

@@ -162,3 +162,19 @@ def test_study_cli_prints_held_out_first_and_refuses_bad_input(tmp_path, capsys)
     assert code == 2
     code, output = run("study", "-m", "fd", "-d", SMALL, "--sweep", "contrast")
     assert code == 2 and "KEY=V1,V2" in output
+
+
+def test_a_space_too_large_to_list_is_refused_before_any_memory_goes(tmp_path, monkeypatch):
+    from spot_framework import methods as methods_module
+
+    # fd's space has 12 x 3 x 3 = 108 configurations: over a limit of 100 it is refused
+    monkeypatch.setattr(methods_module, "SPACE_LIMIT", 100)
+    fd = load_method("fd")
+    assert methods_module.space_size(fd) == 108
+    with pytest.raises(UsageError, match="108 configurations, more than the 100 a tune"):
+        methods_module.space_grid(fd)
+    with pytest.raises(UsageError, match="coarsen its steps"):
+        _study(tmp_path, methods=["fd"], budget=2)
+    monkeypatch.undo()
+    for name in ("spot", "spot-wide", "spot-plus"):  # the shipped spaces can be listed
+        assert methods_module.space_size(load_method(name)) <= methods_module.SPACE_LIMIT
