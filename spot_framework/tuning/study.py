@@ -257,6 +257,11 @@ def _score_candidates(
     rows = []
     for name in names:
         tuned = summary["sequences"].get(name)
+        best_f1, best_config = None, None
+        if tuned is not None:  # the best configuration found, the defaults included
+            best_f1, best_config = tuned["best_f1"], tuned["best_f1_configuration"]
+            if f1[default_key][name] > best_f1:
+                best_f1, best_config = f1[default_key][name], defaults
         chosen = choose_heldout(f1, candidates, names, name)
         rows.append(
             {
@@ -265,13 +270,13 @@ def _score_candidates(
                 **extra,
                 "sequence": name,
                 "default_f1": f1[default_key][name],
-                "best_f1": None if tuned is None else tuned["best_f1"],
+                "best_f1": best_f1,
                 "ap": None if tuned is None else tuned["ap"],
                 "heldout_f1": None if chosen is None else f1[chosen][name],
                 "heldout_from": None
                 if chosen is None
                 else next(s for s in candidates[chosen] if s != name),
-                "best_configuration": None if tuned is None else tuned["best_f1_configuration"],
+                "best_configuration": best_config,
                 "heldout_configuration": None if chosen is None else configs[chosen],
             }
         )

@@ -79,6 +79,8 @@ def test_every_method_gets_the_same_budget_and_a_resumed_study_recomputes_nothin
 ):
     study = _study(tmp_path, methods=["fd", "mog2", "sigma-delta"], budget=5)
     assert study["meta"]["budgets"] == {"fd": 5, "mog2": 5, "sigma-delta": 5}
+    # tuned: the best of the samples and the defaults, never below the defaults
+    assert all(r["best_f1"] >= r["default_f1"] for r in study["rows"])
     for method in ("fd", "mog2", "sigma-delta"):
         folders = list((tmp_path / "tunes" / method).iterdir())
         assert len(folders) == 1
