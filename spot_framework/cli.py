@@ -265,6 +265,19 @@ def _max_size_option(default_help: str) -> Callable[[F], F]:
     )
 
 
+_methods_option = click.option(
+    "--methods",
+    "-m",
+    required=True,
+    help="Comma-separated method names, .toml paths or NAME:kind.field=value overrides.",
+)
+_datasets_option = click.option(
+    "--datasets",
+    "-d",
+    default=DEFAULT_DATASETS,
+    show_default=True,
+    help="Comma-separated dataset specs, KIND[:ARGUMENT][:key=value,...].",
+)
 _mot_threshold_option = click.option(
     "--mot-threshold",
     default="any",
@@ -274,19 +287,8 @@ _mot_threshold_option = click.option(
 
 
 @cli.command()
-@click.option(
-    "--methods",
-    "-m",
-    required=True,
-    help="Comma-separated method names, .toml paths or NAME:kind.field=value overrides.",
-)
-@click.option(
-    "--datasets",
-    "-d",
-    default=DEFAULT_DATASETS,
-    show_default=True,
-    help="Comma-separated dataset specs, KIND[:ARGUMENT][:key=value,...].",
-)
+@_methods_option
+@_datasets_option
 @click.option(
     "--out",
     "out",
@@ -970,19 +972,8 @@ def tune(
 
 
 @cli.command()
-@click.option(
-    "--methods",
-    "-m",
-    required=True,
-    help="Comma-separated method names, .toml paths or NAME:kind.field=value overrides.",
-)
-@click.option(
-    "--datasets",
-    "-d",
-    default=DEFAULT_DATASETS,
-    show_default=True,
-    help="Comma-separated dataset specs, KIND[:ARGUMENT][:key=value,...].",
-)
+@_methods_option
+@_datasets_option
 @click.option(
     "--budget",
     type=click.IntRange(0, None),
