@@ -163,7 +163,11 @@ class History:
         self._memory = None
         self._spread = None
 
-    def _warp(self, frame: np.ndarray, homography: np.ndarray, flags: int) -> np.ndarray:
+    @staticmethod
+    def _warp(
+        frame: np.ndarray, homography: np.ndarray, flags: int, border: float = 0
+    ) -> np.ndarray:
+        """``frame`` in the current frame's coordinates; outside it, ``border``."""
         height, width = frame.shape[:2]
         return cv2.warpPerspective(
             frame,
@@ -171,7 +175,7 @@ class History:
             (width, height),
             flags=flags,
             borderMode=cv2.BORDER_CONSTANT,
-            borderValue=0,
+            borderValue=border,
         )
 
     def _remembered(
@@ -208,15 +212,7 @@ class History:
         homography = motion.previous_to_current
         if _is_identity(homography):
             return self._spread
-        height, width = self._spread.shape
-        return cv2.warpPerspective(
-            self._spread,
-            homography,
-            (width, height),
-            flags=cv2.INTER_LINEAR,
-            borderMode=cv2.BORDER_CONSTANT,
-            borderValue=float(start),
-        )
+        return self._warp(self._spread, homography, cv2.INTER_LINEAR, float(start))
 
     def _warp_window(
         self, image: ImageArray, motion: Motion
@@ -237,25 +233,9 @@ class History:
             if _is_identity(homography):
                 window.append(frame)
                 continue
-            window.append(
-                cv2.warpPerspective(
-                    frame,
-                    homography,
-                    (width, height),
-                    flags=self._flags,
-                    borderMode=cv2.BORDER_CONSTANT,
-                    borderValue=0,
-                )
-            )
+            window.append(self._warp(frame, homography, self._flags))
             # M_i <- warp_perspective(ones, T_i); nearest, so a partial pixel is invalid
-            covered = cv2.warpPerspective(
-                ones,
-                homography,
-                (width, height),
-                flags=cv2.INTER_NEAREST,
-                borderMode=cv2.BORDER_CONSTANT,
-                borderValue=0,
-            )
+            covered = self._warp(ones, homography, cv2.INTER_NEAREST)
             valid &= covered.astype(bool)
         window.append(image)
         return window, valid

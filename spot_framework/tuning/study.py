@@ -151,12 +151,12 @@ def run_study(
             progress(done[0], total)
 
     rows: list[dict[str, Any]] = []
-    for method in methods:
-        from spot_framework.runner import slug
+    from spot_framework.runner import slug
 
-        space = space_size(method) if method.spec.space else 0
+    for method in methods:
         samples = budgets[method.name]
-        chosen_strategy = "grid" if space and space <= budget else strategy
+        # a space no larger than the budget is explored whole
+        chosen_strategy = "grid" if samples and space_size(method) <= budget else strategy
         for spec, sweep_key, sweep_value, sequences in plan:
             folder = out / "tunes" / slug(method.name) / slug(spec)
             folder.mkdir(parents=True, exist_ok=True)
