@@ -17,10 +17,16 @@ them in order, once per frame. Data flow for one frame::
     image + Motion --background--> Foreground
     mask --denoiser--> mask --regions--> Detections
     Detections + Motion --associator--> Tracks
+
+A stage may also declare *steps* (:class:`Step`), so that the shared-work grid
+(``spot-bench tune``) reuses each step's output across every configuration that agrees
+on the fields it depends on; see :func:`stage_steps`.
 """
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+from dataclasses import dataclass
 from typing import Any, ClassVar, Literal, Protocol, get_args, runtime_checkable
 
 from pydantic import BaseModel, ConfigDict
@@ -128,3 +134,51 @@ FRAME_METHODS: dict[StageKind, str] = {
     "associator": "associate",
 }
 """The per-frame method of each kind."""
+
+
+@dataclass(frozen=True)
+class Step:
+    """One step of a stage's per-frame work, and the config fields it reads.
+
+    A stage that declares ``steps: ClassVar[tuple[Step, ...]]`` also defines
+    ``step(name, value)``. The first step receives the per-frame method's arguments as
+    a tuple (``(mask,)`` for a denoiser, ``(image, motion)`` for a background); each
+    later step receives the previous step's output; the last step returns what the
+    per-frame method returns. The per-frame method must equal the steps run in order.
+
+    The contract that makes sharing exact: a step's output (and any state it keeps
+    across frames) depends only on its input and on ``fields``. Its result may then
+    depend on the fields of earlier steps only through that input. A config field no
+    step names is taken to be read by the first step.
+    """
+
+    name: str
+    fields: tuple[str, ...] = ()
+
+
+def stage_steps(cls: type[Any]) -> tuple[Step, ...]:
+    """The steps a stage class declares (empty: the stage is one step), checked.
+
+    Raises
+    ------
+    TypeError
+        If the declaration names a field the stage's config does not have, repeats a
+        step or a field, or comes without a ``step`` method.
+    """
+    steps: Sequence[Step] = getattr(cls, "steps", ())
+    if not steps:
+        return ()
+    where = getattr(cls, "name", cls.__name__)
+    fields = set(cls.Config.model_fields)
+    names = [s.name for s in steps]
+    named = [f for s in steps for f in s.fields]
+    if len(set(names)) != len(names):
+        raise TypeError(f"{where}: steps repeat a name: {names}")
+    if len(set(named)) != len(named):
+        raise TypeError(f"{where}: a field belongs to two steps: {named}")
+    unknown = sorted(set(named) - fields)
+    if unknown:
+        raise TypeError(f"{where}: steps name fields its Config lacks: {', '.join(unknown)}")
+    if not callable(getattr(cls, "step", None)):
+        raise TypeError(f"{where}: declares steps but has no step(name, value) method")
+    return tuple(steps)

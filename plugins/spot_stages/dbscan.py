@@ -4,13 +4,13 @@ from __future__ import annotations
 
 import math
 import warnings
-from typing import ClassVar, Literal
+from typing import Any, ClassVar, Literal
 
 import cv2
 import numpy as np
 from pydantic import Field, model_validator
 
-from spot_framework.stages import StageConfig
+from spot_framework.stages import StageConfig, Step
 from spot_framework.types import BoolArray
 
 
@@ -20,6 +20,31 @@ def disc_kernel(eps: float) -> np.ndarray:
     offsets = np.arange(-radius, radius + 1)
     dy, dx = np.meshgrid(offsets, offsets, indexing="ij")
     return (dy * dy + dx * dx <= eps * eps).astype(np.uint8)
+
+
+def neighbour_counts(mask: BoolArray, eps: float) -> np.ndarray:
+    """How many foreground pixels (itself included) lie within ``eps`` of each pixel."""
+    disc = disc_kernel(eps)  # eps < 1: the pixel alone (its neighbours are 1 px away)
+    # counts fit in uint8 while the disc has at most 255 pixels (eps < 9): faster
+    depth = cv2.CV_8U if disc.sum() <= 255 else cv2.CV_32F
+    counts: np.ndarray = cv2.filter2D(
+        mask.astype(np.uint8), depth, disc, borderType=cv2.BORDER_CONSTANT
+    )
+    return counts
+
+
+def survivors_from_counts(
+    mask: BoolArray, counts: np.ndarray, eps: float, min_samples: int
+) -> BoolArray:
+    """Core pixels (``counts >= min_samples``) and the pixels within ``eps`` of one."""
+    if min_samples <= 1:  # every point is a core point, whatever eps
+        return mask.astype(bool)
+    core = (counts >= min_samples) & mask
+    near_core = cv2.dilate(
+        core.astype(np.uint8), disc_kernel(eps), borderType=cv2.BORDER_CONSTANT, borderValue=0
+    )
+    survivors: BoolArray = mask & (near_core > 0)
+    return survivors
 
 
 def dbscan_survivors_grid(mask: BoolArray, eps: float, min_samples: int) -> BoolArray:
@@ -33,17 +58,7 @@ def dbscan_survivors_grid(mask: BoolArray, eps: float, min_samples: int) -> Bool
     """
     if min_samples <= 1:  # every point is a core point, whatever eps
         return mask.astype(bool)
-    disc = disc_kernel(eps)  # eps < 1: the pixel alone (its neighbours are 1 px away)
-    foreground = mask.astype(np.uint8)
-    # counts fit in uint8 while the disc has at most 255 pixels (eps < 9): faster
-    depth = cv2.CV_8U if disc.sum() <= 255 else cv2.CV_32F
-    counts = cv2.filter2D(foreground, depth, disc, borderType=cv2.BORDER_CONSTANT)
-    core = (counts >= min_samples) & mask
-    near_core = cv2.dilate(
-        core.astype(np.uint8), disc, borderType=cv2.BORDER_CONSTANT, borderValue=0
-    )
-    survivors: BoolArray = mask & (near_core > 0)
-    return survivors
+    return survivors_from_counts(mask, neighbour_counts(mask, eps), eps, min_samples)
 
 
 def dbscan_survivors_sklearn(mask: BoolArray, eps: float, min_samples: int) -> BoolArray:
@@ -95,6 +110,13 @@ class Dbscan:
     name: ClassVar[str] = "spot.dbscan"
     kind: ClassVar[str] = "denoiser"
     Config: ClassVar[type[DbscanConfig]] = DbscanConfig
+    # the shared-work grid counts neighbours once per eps, finds the survivors once per
+    # (eps, m), and closes once per (eps, m, ko)
+    steps: ClassVar[tuple[Step, ...]] = (
+        Step("neighbours", ("eps", "backend")),
+        Step("survivors", ("m",)),
+        Step("closing", ("ko",)),
+    )
 
     def __init__(self, config: DbscanConfig | None = None) -> None:
         self.config = config or DbscanConfig()
@@ -104,9 +126,26 @@ class Dbscan:
         """Nothing to forget."""
 
     def denoise(self, mask: BoolArray) -> BoolArray:
+        value: object = (mask,)
+        for step in self.steps:
+            value = self.step(step.name, value)
+        return value  # type: ignore[return-value]
+
+    def step(self, name: str, value: Any) -> Any:
+        """One of :attr:`steps`: neighbours ``(mask,) -> (mask, counts)``, survivors
+        ``-> survivors``, closing ``-> mask``."""
         c = self.config
-        survive = dbscan_survivors_grid if c.backend == "grid" else dbscan_survivors_sklearn
-        kept = survive(mask, c.eps, c.m).astype(np.uint8)
-        if c.ko > 1:
-            kept = np.asarray(cv2.morphologyEx(kept, cv2.MORPH_CLOSE, self._kernel))
-        return kept.astype(bool)
+        if name == "neighbours":
+            (mask,) = value
+            return mask, (neighbour_counts(mask, c.eps) if c.backend == "grid" else None)
+        if name == "survivors":
+            mask, counts = value
+            if counts is None:  # the reference backend
+                return dbscan_survivors_sklearn(mask, c.eps, c.m)
+            return survivors_from_counts(mask, counts, c.eps, c.m)
+        if name == "closing":
+            kept = value.astype(np.uint8)
+            if c.ko > 1:
+                kept = np.asarray(cv2.morphologyEx(kept, cv2.MORPH_CLOSE, self._kernel))
+            return kept.astype(bool)
+        raise ValueError(f"spot.dbscan has no step {name!r}")

@@ -7,6 +7,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from spot_framework.stages import Step, stage_steps
 from spot_stages.dbscan import (
     Dbscan,
     DbscanConfig,
@@ -63,3 +64,29 @@ def test_closing_joins_nearby_groups():
     mask[10:16, 11:16] = True  # a one-pixel gap
     out = Dbscan(DbscanConfig(eps=1.5, m=3, ko=3)).denoise(mask)
     assert out[10:16, 10].all()
+
+
+@pytest.mark.parametrize("backend", ["grid", "sklearn"])
+@pytest.mark.parametrize(("eps", "m", "ko"), [(2.5, 9, 5), (1.5, 1, 1), (4.5, 15, 9)])
+def test_steps_run_in_order_are_the_denoiser(backend, eps, m, ko):
+    mask = np.random.default_rng(4).random((48, 64)) < 0.2
+    stage = Dbscan(DbscanConfig(eps=eps, m=m, ko=ko, backend=backend))
+    value: object = (mask,)
+    for step in stage_steps(Dbscan):
+        value = stage.step(step.name, value)
+    assert np.array_equal(value, stage.denoise(mask))
+    assert value.any() and not value.all()
+
+
+def test_a_step_declaration_is_checked_against_the_config():
+    class Wrong(Dbscan):
+        steps = (Step("neighbours", ("eps", "radius")),)
+
+    with pytest.raises(TypeError, match="radius"):
+        stage_steps(Wrong)
+
+    class Twice(Dbscan):
+        steps = (Step("a", ("eps",)), Step("b", ("eps",)))
+
+    with pytest.raises(TypeError, match="two steps"):
+        stage_steps(Twice)

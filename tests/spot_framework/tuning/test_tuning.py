@@ -324,7 +324,29 @@ def test_the_tree_shares_upstream_stages():
     with pytest.warns(UserWarning, match="eps=0.5 < 1 px"):
         nodes = count_nodes(build_tree([method.with_overrides(c) for c in configs[:320]]))
     assert nodes["preprocessor"] == 1 and nodes["background"] == 2
-    assert nodes["denoiser"] == 320
+    # spot.dbscan's steps: neighbours counted per eps, survivors per (eps, m), closed
+    # per (eps, m, ko), under each of the two background groups
+    assert nodes["denoiser.neighbours"] == 2 * 5
+    assert nodes["denoiser.survivors"] == 2 * 5 * 8
+    assert nodes["denoiser.closing"] == 320
+    assert nodes["regions"] == nodes["associator"] == 320
+
+
+def test_grid_with_stage_steps_scores_equal_one_by_one_runs():
+    # Spot's denoiser shares its steps across configurations; every count stays that of
+    # the configuration's own plain run
+    method = load_method("spot", {"registration.history": 7})
+    every = space_grid(method)
+    upstream = {"preprocessor.kp": 3, "background.h": 3, "background.s": 5}
+    group = [c for c in every if all(c[k] == v for k, v in upstream.items())]
+    picked = [c for c in group if c["denoiser.eps"] >= 1.5][::7]  # 19 of 128
+    assert len({(c["denoiser.eps"], c["denoiser.m"]) for c in picked}) > 10
+    (sequence,) = open_dataset("synthetic-viso:frames=16,size=160,seed=1").sequences()
+    shared = evaluate_shared(method, picked, sequence)
+    assert sum(c.tp > 0 for c in shared) >= 5
+    for config, counts in zip(picked, shared, strict=True):
+        alone = run_cell(method.with_overrides(config), sequence, dataset="t")
+        assert (counts.tp, counts.fp, counts.fn) == (alone.tp, alone.fp, alone.fn), config
 
 
 def test_adrs_is_zero_on_the_reference_and_grows_as_points_go():
