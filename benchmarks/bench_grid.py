@@ -1,11 +1,12 @@
 """Shared-work grid against one-by-one runs on Spot's Table 3.1 space.
 
 Run:  .venv/bin/python benchmarks/bench_grid.py [--size 512] [--frames 120] [--plain 4]
-      [--profile FILE]
+      [--groups 1] [--profile FILE]
 
 Subset: the 160 downstream configurations (eps x m x ko) of one upstream group
-(kp, h, s), the shape of the whole space (90 such groups). The shared grid evaluates
-all 160 in one pass over the frames; the plain pipeline runs ``--plain`` of them one
+(kp, h, s), the shape of the whole space (90 such groups); ``--groups N``: those of
+the first N groups, in one tree, as a tune scores batches of up to 512. The shared
+grid evaluates them all in one pass over the frames; the plain pipeline runs ``--plain`` of them one
 by one (each through ``run_cell``, scoring included) in the same process. Reported:
 seconds per configuration and configurations per second for both, and their ratio.
 The scores of the plain runs are checked against the grid's. The grid also runs once
@@ -33,16 +34,17 @@ def main() -> None:
     parser.add_argument("--size", type=int, default=512)
     parser.add_argument("--frames", type=int, default=120)
     parser.add_argument("--plain", type=int, default=4)
+    parser.add_argument(
+        "--groups", type=int, default=1, help="whole (kp, h, s) groups scored in one tree"
+    )
     parser.add_argument("--profile", help="write a cProfile of the grid (with steps) here")
     args = parser.parse_args()
     method = load_method("spot")
     everything = space_grid(method)
-    first = everything[0]
-    group = [
-        c
-        for c in everything
-        if all(c[k] == first[k] for k in ("preprocessor.kp", "background.h", "background.s"))
-    ]
+    upstream = ("preprocessor.kp", "background.h", "background.s")
+    keys = list(dict.fromkeys(tuple(c[k] for k in upstream) for c in everything))
+    chosen = set(keys[: args.groups])  # the first groups in the grid's own order
+    group = [c for c in everything if tuple(c[k] for k in upstream) in chosen]
     (sequence,) = open_dataset(
         f"synthetic-viso:frames={args.frames},size={args.size},seed=1"
     ).sequences()
@@ -69,7 +71,8 @@ def main() -> None:
         assert (result.tp, result.fp, result.fn) == (counts.tp, counts.fp, counts.fn)
     plain_seconds = (time.perf_counter() - start) / len(picked)
     print(
-        f"space {len(everything)} configurations; subset {len(group)} (one kp, h, s group); "
+        f"space {len(everything)} configurations; subset {len(group)} "
+        f"({args.groups} whole kp, h, s group(s)); "
         f"{args.size}x{args.size}, {args.frames} frames"
     )
     print("| way | s per configuration | configurations per s |")

@@ -37,9 +37,10 @@ class Contours:
         """Nothing to forget."""
 
     def extract(self, mask: BoolArray) -> Detections:
-        contours, _ = cv2.findContours(
-            mask.astype(np.uint8), cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_SIMPLE
-        )
+        if not mask.any():
+            return Detections.empty()
+        pixels = mask.view(np.uint8) if mask.dtype == bool else mask.astype(np.uint8)
+        contours, _ = cv2.findContours(pixels, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_SIMPLE)
         if not contours:
             return Detections.empty()
         rects = np.array([cv2.boundingRect(c) for c in contours], dtype=np.float64)

@@ -40,10 +40,12 @@ def survivors_from_counts(
     if min_samples <= 1:  # every point is a core point, whatever eps
         return mask.astype(bool)
     core = (counts >= min_samples) & mask
+    if not core.any():  # no core pixel: everything is noise
+        return np.zeros(mask.shape, dtype=bool)
     near_core = cv2.dilate(
-        core.astype(np.uint8), disc_kernel(eps), borderType=cv2.BORDER_CONSTANT, borderValue=0
+        core.view(np.uint8), disc_kernel(eps), borderType=cv2.BORDER_CONSTANT, borderValue=0
     )
-    survivors: BoolArray = mask & (near_core > 0)
+    survivors: BoolArray = mask & np.asarray(near_core).view(bool)  # 0 and 1
     return survivors
 
 
@@ -144,8 +146,9 @@ class Dbscan:
                 return dbscan_survivors_sklearn(mask, c.eps, c.m)
             return survivors_from_counts(mask, counts, c.eps, c.m)
         if name == "closing":
-            kept = value.astype(np.uint8)
-            if c.ko > 1:
-                kept = np.asarray(cv2.morphologyEx(kept, cv2.MORPH_CLOSE, self._kernel))
-            return kept.astype(bool)
+            if c.ko == 1 or not value.any():  # a closing keeps an empty mask empty
+                return value
+            pixels = np.asarray(value, dtype=bool).view(np.uint8)
+            kept = cv2.morphologyEx(pixels, cv2.MORPH_CLOSE, self._kernel)
+            return np.asarray(kept).view(bool)  # 0 and 1
         raise ValueError(f"spot.dbscan has no step {name!r}")

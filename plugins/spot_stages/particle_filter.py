@@ -34,6 +34,23 @@ from spot_framework.stages import StageConfig
 from spot_framework.types import Detections, FloatArray, Motion, Tracks
 from spot_stages.iou_tracker import greedy_match
 
+_EYE = np.eye(3)
+_EYE_TOLERANCE = 1e-8 + 1e-5 * _EYE  # np.allclose's, against the identity
+
+
+def _is_identity(homography: FloatArray) -> bool:
+    """``np.allclose(homography, I)``, without its overhead on a 3x3 matrix."""
+    return bool((np.abs(homography - _EYE) <= _EYE_TOLERANCE).all())
+
+
+def _well_formed(boxes: FloatArray) -> FloatArray:
+    """The boxes with their corners ordered: x1 <= x2, y1 <= y2, (..., 4)."""
+    x1, y1, x2, y2 = boxes[..., 0], boxes[..., 1], boxes[..., 2], boxes[..., 3]
+    return np.stack(
+        [np.minimum(x1, x2), np.minimum(y1, y2), np.maximum(x1, x2), np.maximum(y1, y2)],
+        axis=-1,
+    )
+
 
 class ParticleFilterConfig(StageConfig):
     particles: int = Field(5, ge=1, le=1000, description="particles per track (thesis P)")
@@ -82,22 +99,22 @@ class ParticleFilter:
         diagonal = np.hypot(size[..., 0], size[..., 1])
         step = np.abs(self.rng.normal(0.0, self.config.sigma, (t, p))) * diagonal
         angle = self.rng.uniform(0.0, 2 * np.pi, (t, p))
-        shift = np.stack([np.cos(angle), np.sin(angle)], axis=-1) * step[..., None]
-        jitter = self.rng.integers(-1, 2, (t, p, 4)).astype(np.float64)
-        self.phi = self.phi + np.concatenate([shift, shift], axis=-1) + jitter
-        # keep boxes well-formed after jitter: x1 <= x2, y1 <= y2
-        x = np.sort(self.phi[..., [0, 2]], axis=-1)
-        y = np.sort(self.phi[..., [1, 3]], axis=-1)
-        self.phi = np.stack([x[..., 0], y[..., 0], x[..., 1], y[..., 1]], axis=-1)
+        dx, dy = np.cos(angle) * step, np.sin(angle) * step
+        jitter = self.rng.integers(-1, 2, (t, p, 4))
+        moved = self.phi.copy()
+        moved[..., 0] += dx
+        moved[..., 2] += dx
+        moved[..., 1] += dy
+        moved[..., 3] += dy
+        moved += jitter
+        self.phi = _well_formed(moved)  # x1 <= x2, y1 <= y2 after the jitter
 
     def _transform(self, homography: FloatArray) -> None:
         """Algorithm 6.2: both corners through the homography, with the divide."""
-        if self.phi.shape[0] == 0 or np.allclose(homography, np.eye(3)):
+        if self.phi.shape[0] == 0 or _is_identity(homography):
             return
         corners = transform_points(homography, self.phi.reshape(-1, 2)).reshape(self.phi.shape)
-        x = np.sort(corners[..., [0, 2]], axis=-1)
-        y = np.sort(corners[..., [1, 3]], axis=-1)
-        self.phi = np.stack([x[..., 0], y[..., 0], x[..., 1], y[..., 1]], axis=-1)
+        self.phi = _well_formed(corners)
 
     def _update_and_resample(self, iou: FloatArray, regions: FloatArray) -> np.ndarray:
         """Algorithms 6.3 and 6.4; returns which tracks were observed, (T,)."""
@@ -146,7 +163,9 @@ class ParticleFilter:
         box_of_track = np.full((t, 4), np.nan)
         box_of_track[rows] = regions[cols]
 
-        fresh = np.setdiff1d(np.arange(len(regions)), cols)
+        unassigned = np.ones(len(regions), bool)
+        unassigned[cols] = False
+        fresh = np.flatnonzero(unassigned)
         new_ids = np.arange(self._next_id, self._next_id + fresh.size, dtype=np.int64)
         self._next_id += fresh.size
 

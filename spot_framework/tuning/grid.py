@@ -15,6 +15,15 @@ step and of every earlier one. ``spot.dbscan`` counts each pixel's neighbours on
 ``eps``, finds the survivors once per (``eps``, ``m``) and closes once per
 (``eps``, ``m``, ``ko``).
 
+Below the regions the configurations rarely differ as much as their configs do: many
+give the same boxes on every frame (for Spot's Table 3.1 groups, 81 distinct box
+streams among 160 configurations). Associators of one config whose inputs have been
+the same on every frame so far are *twins*: they hold the same state, so the grid
+calls one and scores its tracks once for all of them; when their inputs part, each
+part carries on from a copy (``copy.deepcopy``) of the state they shared. This is
+exact for any associator whose output depends only on its config and its inputs (its
+random generator seeded from the config), which a plain run assumes too.
+
 A stage that raises fails the configurations below it only, as a run fails its cell:
 their frames from the failing one on count their boxes as missed, and the rest of the
 tree goes on.
@@ -22,6 +31,7 @@ tree goes on.
 
 from __future__ import annotations
 
+import copy
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field
 from typing import Any
@@ -113,31 +123,18 @@ def evaluate_shared(
     """
     methods = [method.with_overrides(dict(c)) for c in configurations]
     root = build_tree(methods)
-    counts = [DetectionCounts() for _ in methods]
     truth = sequence.ground_truth
     limit = max_size if max_size is not None else sequence.max_target_size
-    for node in _walk(root):
-        node.stage.reset()
-    failed: dict[int, str] = {}
+    run = _Pass(root, len(methods), protocol, limit)
     for frame in sequence.frames():
         gt = truth.for_frame(frame.index).xyxy if truth is not None else None
-        _visit(
-            root,
-            frame.image,
-            frame.image,
-            Motion.empty(),
-            None,
-            gt,
-            counts,
-            protocol,
-            limit,
-            failed,
-        )
+        run.frame(frame.image, gt)
         if gt is not None:
-            for leaf in failed:  # frames a failed configuration did not produce: misses
-                counts[leaf] = counts[leaf] + DetectionCounts(fn=len(gt))
+            for leaf in run.failed:  # frames a failed configuration did not produce: misses
+                run.counts[leaf] = run.counts[leaf] + DetectionCounts(fn=len(gt))
     if failures is not None:
-        failures.update(failed)
+        failures.update(run.failed)
+    counts = run.counts
     if truth is not None:
         frames_seen = sequence.num_frames
         for index in range(frames_seen, truth.num_frames):
@@ -152,6 +149,10 @@ def _walk(node: _Node) -> Iterable[_Node]:
         yield from _walk(child)
 
 
+def _leaves(node: _Node) -> list[int]:
+    return [leaf for node_ in (node, *_walk(node)) for leaf in node_.leaves]
+
+
 def _arguments(kind: str, image: Any, value: Any, motion: Motion) -> tuple[Any, ...]:
     """The arguments of a stage's per-frame method."""
     if kind in ("preprocessor", "registration"):
@@ -164,31 +165,79 @@ def _arguments(kind: str, image: Any, value: Any, motion: Motion) -> tuple[Any, 
     return (detections, motion)
 
 
-def _visit(
-    node: _Node,
-    image: Any,
-    value: Any,
-    motion: Motion,
-    partial: Any,
-    gt: Any,
-    counts: list[DetectionCounts],
-    protocol: str,
-    limit: float | None,
-    failed: dict[int, str],
-) -> None:
-    """Run every child of ``node`` on this frame. ``partial`` is the output of the step
-    before, inside a stage with steps."""
-    dead: list[str] = []
-    for key, child in node.children.items():
-        kind = child.kind
-        next_image, next_value, next_motion, next_partial = image, value, motion, None
-        try:
-            if child.step is None:
-                call = getattr(child.stage, FRAME_METHODS[kind])  # type: ignore[index]
-                output = call(*_arguments(kind, image, value, motion))
-            else:
-                given = _arguments(kind, image, value, motion) if child.first else partial
-                output = child.stage.step(child.step, given)
+class _Twin:
+    """Associator nodes whose inputs have been the same on every frame so far: they
+    hold the same state, so one stage instance serves them all."""
+
+    def __init__(self, stage: Any) -> None:
+        self.stage = stage
+
+
+class _Pass:
+    """Frames through the tree: every stage down to the regions is called per node;
+    the associators last, once per group of twins (nodes of one associator config
+    whose every input so far was the same). A group whose inputs part on a frame is
+    split, each part carrying on from a copy of the state they shared."""
+
+    def __init__(self, root: _Node, size: int, protocol: str, limit: float | None) -> None:
+        self.root = root
+        self.counts = [DetectionCounts() for _ in range(size)]
+        self.protocol = protocol
+        self.limit = limit
+        self.failed: dict[int, str] = {}
+        for node in _walk(root):
+            node.stage.reset()
+        self.twins: dict[int, _Twin] = {}  # id(associator node) -> its group
+        first: dict[str, _Twin] = {}
+        self._parents: dict[int, tuple[_Node, str]] = {}
+        for parent in (root, *_walk(root)):
+            for key, child in parent.children.items():
+                if child.kind == "associator" and child.step is None:
+                    self.twins[id(child)] = first.setdefault(key, _Twin(child.stage))
+                    self._parents[id(child)] = (parent, key)
+        self._pending: list[tuple[_Node, Detections, Motion]] = []
+
+    def frame(self, image: Any, gt: Any) -> None:
+        self._pending = []
+        self._visit(self.root, image, image, Motion.empty(), None, gt)
+        self._associate(gt)
+
+    def _fail(self, parent: _Node, key: str, child: _Node, error: Exception) -> None:
+        for leaf in _leaves(child):
+            self.failed[leaf] = f"{child.kind} {type(error).__name__}: {error}"
+        del parent.children[key]  # a failed subtree is not visited again
+
+    def _score(self, nodes: list[_Node], tracks: Any, gt: Any) -> None:
+        if gt is None:
+            return
+        frame_counts = count_frame(gt, tracks.xyxy, protocol=self.protocol, max_size=self.limit)
+        for node in nodes:
+            for leaf in node.leaves:
+                self.counts[leaf] += frame_counts
+
+    def _visit(
+        self, node: _Node, image: Any, value: Any, motion: Motion, partial: Any, gt: Any
+    ) -> None:
+        """Run every child of ``node`` on this frame. ``partial`` is the output of the
+        step before, inside a stage with steps."""
+        dead: list[tuple[str, _Node, Exception]] = []
+        for key, child in node.children.items():
+            kind = child.kind
+            if id(child) in self.twins:  # an associator: later, once per group of twins
+                (detections, motion_) = _arguments(kind, image, value, motion)
+                self._pending.append((child, detections, motion_))
+                continue
+            next_image, next_value, next_motion, next_partial = image, value, motion, None
+            try:
+                if child.step is None:
+                    call = getattr(child.stage, FRAME_METHODS[kind])  # type: ignore[index]
+                    output = call(*_arguments(kind, image, value, motion))
+                else:
+                    given = _arguments(kind, image, value, motion) if child.first else partial
+                    output = child.stage.step(child.step, given)
+            except Exception as error:  # a plugin's failure is its configurations'
+                dead.append((key, child, error))
+                continue
             if not child.last:
                 next_partial = output
             elif kind == "preprocessor":
@@ -199,30 +248,38 @@ def _visit(
                 next_value = output.mask
             elif kind in ("denoiser", "regions"):
                 next_value = output
-            else:  # associator
-                tracks = output
-        except Exception as error:  # a plugin's failure is its configurations', not the tree's
-            for leaf in [leaf for node_ in (child, *_walk(child)) for leaf in node_.leaves]:
-                failed[leaf] = f"{kind} {type(error).__name__}: {error}"
-            dead.append(key)
-            continue
-        if kind == "associator" and child.last:
-            if gt is not None:
-                frame_counts = count_frame(gt, tracks.xyxy, protocol=protocol, max_size=limit)
-                for leaf in child.leaves:
-                    counts[leaf] += frame_counts
-            continue
-        _visit(
-            child,
-            next_image,
-            next_value,
-            next_motion,
-            next_partial,
-            gt,
-            counts,
-            protocol,
-            limit,
-            failed,
-        )
-    for key in dead:  # a failed subtree is not visited again
-        del node.children[key]
+            else:  # an associator's last step
+                self._score([child], output, gt)
+                continue
+            self._visit(child, next_image, next_value, next_motion, next_partial, gt)
+        for key, child, raised in dead:
+            self._fail(node, key, child, raised)
+
+    def _associate(self, gt: Any) -> None:
+        """Each group of twins is called once per distinct input it gets this frame."""
+        groups: dict[int, dict[tuple[Any, ...], list[_Node]]] = {}
+        for node, detections, motion in self._pending:
+            scores = b"" if detections.scores is None else detections.scores.tobytes()
+            same = (detections.xyxy.tobytes(), scores, id(motion))
+            groups.setdefault(id(self.twins[id(node)]), {}).setdefault(same, []).append(node)
+        inputs = {id(node): (d, m) for node, d, m in self._pending}
+        for parts in groups.values():
+            nodes_by_input = list(parts.values())
+            twin = self.twins[id(nodes_by_input[0][0])]
+            # parts beyond the first carry on from a copy of the state before this frame
+            for nodes in nodes_by_input[1:]:
+                split = _Twin(copy.deepcopy(twin.stage))
+                for node in nodes:
+                    self.twins[id(node)] = split
+            for nodes in nodes_by_input:
+                stage = self.twins[id(nodes[0])].stage
+                detections, motion = inputs[id(nodes[0])]
+                try:
+                    tracks = stage.associate(detections, motion)
+                except Exception as error:  # the same input and state: the same failure
+                    for node in nodes:
+                        parent, key = self._parents[id(node)]
+                        self._fail(parent, key, node, error)
+                        del self.twins[id(node)]
+                    continue
+                self._score(nodes, tracks, gt)

@@ -7,6 +7,7 @@ import types
 import warnings
 from pathlib import Path
 from typing import Any, get_args
+from unittest import mock
 
 import numpy as np
 import pandas as pd
@@ -43,6 +44,7 @@ from spot_framework.tuning.pareto import (
     pareto_mask,
     reference_distances,
 )
+from spot_stages.particle_filter import ParticleFilter
 
 TABLE = Path(__file__).parents[3] / "benchmarks" / "data" / "slambench_orbslam2.csv"
 SQUARES = "synthetic-squares:frames=15,size=64,squares=2,contrast=30"
@@ -183,6 +185,67 @@ def test_a_raising_configuration_fails_alone_and_scores_as_its_failed_run():
             assert alone.status == ("failed" if config["background.threshold"] > 20 else "ok")
             assert (counts.tp, counts.fp, counts.fn) == (alone.tp, alone.fp, alone.fn), config
         assert shared[0].tp > 0
+
+
+RAISING_TRACKER = """
+from typing import ClassVar
+
+import numpy as np
+from pydantic import Field
+
+from spot_framework.hookspecs import hookimpl
+from spot_framework.stages import StageConfig
+from spot_framework.types import Tracks
+
+
+class RaisesWhenItSeesBoxes:
+    name: ClassVar[str] = "test.raises_on_boxes"
+    kind: ClassVar[str] = "associator"
+
+    class Config(StageConfig):
+        frame: int = Field(6, ge=1, description="the frame on which boxes make it raise")
+
+    def __init__(self, config):
+        self.at = config.frame
+        self.count = 0
+
+    def reset(self):
+        self.count = 0
+
+    def associate(self, detections, motion):
+        self.count += 1
+        if self.count == self.at and len(detections):
+            raise RuntimeError(f"boxes on frame {self.at}")
+        return Tracks(detections.xyxy, np.arange(len(detections)))
+
+
+@hookimpl
+def spot_register_stages(registry):
+    registry.add(RaisesWhenItSeesBoxes)
+"""
+
+
+def test_a_raising_associator_fails_the_configurations_that_gave_it_that_input_only():
+    # the grid calls one associator per group of configurations whose inputs were the
+    # same so far; a failure is still each configuration's own, as in its plain run
+    namespace: dict[str, Any] = {}
+    exec(compile(RAISING_TRACKER, "raising_tracker", "exec"), namespace)
+    plugin = types.SimpleNamespace(spot_register_stages=namespace["spot_register_stages"])
+    with use_catalogue(build_catalogue([("tracker", plugin)])):
+        method = load_method("fd:associator.use=test.raises_on_boxes")
+        configs = [
+            {"background.threshold": t, "denoiser.kernel": k} for t in (10, 250) for k in (1, 3)
+        ]
+        (sequence,) = open_dataset(SQUARES).sequences()
+        failures: dict[int, str] = {}
+        shared = evaluate_shared(method, configs, sequence, failures=failures)
+        assert sorted(failures) == [0, 1] and "boxes on frame 6" in failures[0]
+        for config, counts in zip(configs, shared, strict=True):
+            alone = run_cell(
+                method.with_overrides(config), sequence, dataset="t", score_failed=True
+            )
+            assert alone.status == ("failed" if config["background.threshold"] < 100 else "ok")
+            assert (counts.tp, counts.fp, counts.fn) == (alone.tp, alone.fp, alone.fn), config
 
 
 def test_a_tune_goes_on_past_raising_configurations_and_names_them(tmp_path):
@@ -342,8 +405,19 @@ def test_grid_with_stage_steps_scores_equal_one_by_one_runs():
     picked = [c for c in group if c["denoiser.eps"] >= 1.5][::7]  # 19 of 128
     assert len({(c["denoiser.eps"], c["denoiser.m"]) for c in picked}) > 10
     (sequence,) = open_dataset("synthetic-viso:frames=16,size=160,seed=1").sequences()
-    shared = evaluate_shared(method, picked, sequence)
+    calls = []
+    real = ParticleFilter.associate
+
+    def counted(self, detections, motion):
+        calls.append(1)
+        return real(self, detections, motion)
+
+    with mock.patch.object(ParticleFilter, "associate", counted):
+        shared = evaluate_shared(method, picked, sequence)
     assert sum(c.tp > 0 for c in shared) >= 5
+    # configurations whose regions were the same on every frame so far share one
+    # filter: fewer calls than configurations x frames, the counts unchanged
+    assert len(calls) < len(picked) * sequence.num_frames
     for config, counts in zip(picked, shared, strict=True):
         alone = run_cell(method.with_overrides(config), sequence, dataset="t")
         assert (counts.tp, counts.fp, counts.fn) == (alone.tp, alone.fp, alone.fn), config
