@@ -1,7 +1,7 @@
 """Shared-work grid against one-by-one runs on Spot's Table 3.1 space.
 
 Run:  .venv/bin/python benchmarks/bench_grid.py [--size 512] [--frames 120] [--plain 4]
-      [--groups 1] [--profile FILE]
+      [--groups 1] [--spread] [--no-unstepped] [--profile FILE]
 
 Subset: the 160 downstream configurations (eps x m x ko) of one upstream group
 (kp, h, s), the shape of the whole space (90 such groups); ``--groups N``: those of
@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import argparse
 import cProfile
+import resource
 import time
 from unittest import mock
 
@@ -37,14 +38,30 @@ def main() -> None:
     parser.add_argument(
         "--groups", type=int, default=1, help="whole (kp, h, s) groups scored in one tree"
     )
+    parser.add_argument(
+        "--spread",
+        action="store_true",
+        help="the groups evenly spaced over the space (a stratified sample), one tree each",
+    )
+    parser.add_argument(
+        "--no-unstepped", action="store_true", help="skip the grid with the steps ignored"
+    )
     parser.add_argument("--profile", help="write a cProfile of the grid (with steps) here")
     args = parser.parse_args()
     method = load_method("spot")
     everything = space_grid(method)
     upstream = ("preprocessor.kp", "background.h", "background.s")
     keys = list(dict.fromkeys(tuple(c[k] for k in upstream) for c in everything))
-    chosen = set(keys[: args.groups])  # the first groups in the grid's own order
-    group = [c for c in everything if tuple(c[k] for k in upstream) in chosen]
+    if args.spread:  # every len/n-th group: each kp, h and s value in proportion
+        chosen = [
+            keys[round(i * (len(keys) - 1) / max(args.groups - 1, 1))] for i in range(args.groups)
+        ]
+        trees = [[c for c in everything if tuple(c[k] for k in upstream) == key] for key in chosen]
+    else:  # the first groups in the grid's own order, in one tree
+        first = set(keys[: args.groups])
+        chosen = keys[: args.groups]
+        trees = [[c for c in everything if tuple(c[k] for k in upstream) in first]]
+    group = [c for tree in trees for c in tree]
     (sequence,) = open_dataset(
         f"synthetic-viso:frames={args.frames},size={args.size},seed=1"
     ).sequences()
@@ -52,16 +69,18 @@ def main() -> None:
     start = time.perf_counter()
     if profile:
         profile.enable()
-    shared = evaluate_shared(method, group, sequence)
+    shared = [counts for tree in trees for counts in evaluate_shared(method, tree, sequence)]
     if profile:
         profile.disable()
         profile.dump_stats(args.profile)
     shared_seconds = (time.perf_counter() - start) / len(group)
-    start = time.perf_counter()
-    with mock.patch.object(grid_module, "stage_steps", lambda cls: ()):
-        whole = evaluate_shared(method, group, sequence)
-    whole_seconds = (time.perf_counter() - start) / len(group)
-    assert [(c.tp, c.fp, c.fn) for c in whole] == [(c.tp, c.fp, c.fn) for c in shared]
+    whole_seconds = None
+    if not args.no_unstepped:
+        start = time.perf_counter()
+        with mock.patch.object(grid_module, "stage_steps", lambda cls: ()):
+            whole = [c for tree in trees for c in evaluate_shared(method, tree, sequence)]
+        whole_seconds = (time.perf_counter() - start) / len(group)
+        assert [(c.tp, c.fp, c.fn) for c in whole] == [(c.tp, c.fp, c.fn) for c in shared]
     step = max(1, len(group) // args.plain)
     picked = list(range(0, len(group), step))[: args.plain]
     start = time.perf_counter()
@@ -70,22 +89,32 @@ def main() -> None:
         counts = shared[index]
         assert (result.tp, result.fp, result.fn) == (counts.tp, counts.fp, counts.fn)
     plain_seconds = (time.perf_counter() - start) / len(picked)
+    peak_mb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
     print(
         f"space {len(everything)} configurations; subset {len(group)} "
-        f"({args.groups} whole kp, h, s group(s)); "
-        f"{args.size}x{args.size}, {args.frames} frames"
+        f"({len(chosen)} whole kp, h, s group(s): {', '.join(map(str, chosen))}); "
+        f"{args.size}x{args.size}, {args.frames} frames; peak RSS {peak_mb:.0f} MB"
     )
     print("| way | s per configuration | configurations per s |")
     print("| --- | --- | --- |")
     print(f"| shared grid | {shared_seconds:.3f} | {1 / shared_seconds:.2f} |")
-    print(f"| shared grid, steps ignored | {whole_seconds:.3f} | {1 / whole_seconds:.2f} |")
+    if whole_seconds is not None:
+        print(f"| shared grid, steps ignored | {whole_seconds:.3f} | {1 / whole_seconds:.2f} |")
     print(
         f"| plain pipeline ({len(picked)} configs) | {plain_seconds:.2f} | "
         f"{1 / plain_seconds:.3f} |"
     )
+    unstepped = (
+        f" ({plain_seconds / whole_seconds:.1f}x with the steps ignored)" if whole_seconds else ""
+    )
     print(
-        f"speed-up per configuration: {plain_seconds / shared_seconds:.1f}x "
-        f"({plain_seconds / whole_seconds:.1f}x with the steps ignored; scores identical)"
+        f"speed-up per configuration: {plain_seconds / shared_seconds:.1f}x{unstepped}; "
+        "scores identical"
+    )
+    hours = shared_seconds * len(everything) / 3600
+    print(
+        f"the whole space at this rate, one process: {hours:.2f} h "
+        f"({hours / 2:.2f} h if two processes scale perfectly)"
     )
 
 
