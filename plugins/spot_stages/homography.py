@@ -232,7 +232,9 @@ class Homography:
         self._fast = cv2.FastFeatureDetector.create(
             threshold=self.config.fast_threshold, nonmaxSuppression=True
         )
-        self._orb = cv2.ORB.create(nfeatures=self.config.n)
+        # descriptors of FAST keypoints (octave 0) only: one pyramid level gives the same
+        # descriptors as ORB's default eight, without building the seven unused ones
+        self._orb = cv2.ORB.create(nfeatures=self.config.n, nlevels=1)
         self.reset()
 
     def reset(self) -> None:

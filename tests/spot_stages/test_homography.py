@@ -195,3 +195,20 @@ def test_cross_check_with_no_descriptors_on_one_side_matches_nothing():
     for query, train in ((some, none), (none, some)):
         # (OpenCV's matcher raises here; the stage never asks, but the function is public)
         assert [len(a) for a in cross_check_match(query, train)] == [0, 0, 0]
+
+
+def test_one_pyramid_level_gives_orbs_own_descriptors_of_fast_keypoints(texture):
+    # the stage builds ORB with nlevels=1 (faster): FAST keypoints sit on octave 0,
+    # so ORB's default pyramid of eight levels gives the very same descriptors
+    stage = Homography(HomographyConfig(n=300))
+    features = stage.features(texture)
+    keypoints = stage._fast.detect(texture, None)
+    described = {k.pt for k in keypoints}
+    assert {tuple(p) for p in features.points.tolist()} <= described
+    chosen = [k for k in keypoints if k.pt in {tuple(p) for p in features.points.tolist()}]
+    full = cv2.ORB.create(nfeatures=300)  # OpenCV's defaults: 8 levels, scale 1.2
+    ours, mine = stage._orb.compute(texture, chosen)
+    theirs, reference = full.compute(texture, chosen)
+    assert len(ours) == len(theirs) > 100
+    assert [k.pt for k in ours] == [k.pt for k in theirs]
+    assert np.array_equal(mine, reference)
