@@ -1087,11 +1087,12 @@ def _print_study(document: dict[str, Any]) -> None:
                 "defaults F1": _fmt(line["default_f1"]),
                 "tuned F1": _fmt(line["best_f1"]),
                 "mAP": _fmt(line["map"]),
+                "held-out HOTA": _fmt(line.get("heldout_hota")),
             }
             table.add_row(*(values[name] for name in shown))
         return _keep_numbers_whole(table)
 
-    keys = ["method", "dataset", "held-out F1", "defaults F1", "tuned F1", "mAP"]
+    keys = ["method", "dataset", "held-out F1", "defaults F1", "tuned F1", "mAP", "held-out HOTA"]
     _print_fitted(build, keys, keep=3)
 
 

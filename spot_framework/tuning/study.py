@@ -7,7 +7,10 @@ For each method and dataset, under ``--out``:
   its ``samples.csv``, fronts and ``summary.json``), every method with the same number
   of samples per sequence (the whole grid when its space is smaller);
 - ``tunes/METHOD/DATASET/study-samples.csv``: the defaults, and each sequence's
-  best-F1 configuration, scored on every sequence of the dataset.
+  best-F1 configuration, scored on every sequence of the dataset;
+- ``tunes/METHOD/DATASET/study-tracks.json``: the tracking scores (HOTA, MOTA, IDF1)
+  of each sequence's defaults, tuned and held-out configurations, from full runs (a
+  tune counts detections only).
 
 The held-out score of a sequence is that of the configuration chosen *without it*:
 among the defaults and the best-F1 configurations of the dataset's other sequences,
@@ -56,7 +59,19 @@ ROW_COLUMNS = [
     "heldout_from",
     "best_configuration",
     "heldout_configuration",
+    "default_hota",
+    "best_hota",
+    "heldout_hota",
+    "default_mota",
+    "best_mota",
+    "heldout_mota",
+    "default_idf1",
+    "best_idf1",
+    "heldout_idf1",
 ]
+TRACK_SCORES = ("hota", "mota", "idf1")
+"""Scores of a full run kept for the defaults, tuned and held-out configurations."""
+_ROLES = ("default", "best", "heldout")
 
 
 def default_configuration(method: Method) -> dict[str, Any]:
@@ -142,7 +157,8 @@ def run_study(
         for spec, key, value in sweep_specs(datasets, sweeps)
     ]
     budgets = {m.name: min(budget, space_size(m) if m.spec.space else 0) for m in methods}
-    total = sum(len(seqs) * (budgets[m.name] + len(seqs) + 1) for m in methods for *_, seqs in plan)
+    # per sequence: the samples, the candidates scored on it, its three full runs
+    total = sum(len(seqs) * (budgets[m.name] + len(seqs) + 4) for m in methods for *_, seqs in plan)
     done = [0]
 
     def tick(count: int) -> None:
@@ -280,7 +296,104 @@ def _score_candidates(
                 "heldout_configuration": None if chosen is None else configs[chosen],
             }
         )
+    defaults_of = dict.fromkeys(names, defaults)
+    _add_track_scores(
+        method, spec, sequences, rows, defaults_of, folder, executor, jobs, scoring, tick
+    )
     return rows
+
+
+def _track_job(
+    method_toml: str,
+    config: dict[str, Any],
+    dataset: str,
+    sequence_name: str,
+    scoring: tuple[str, float | None],
+) -> dict[str, float | None]:
+    """One configuration run in full on one sequence (in this process or a worker):
+    its F1 and tracking scores."""
+    import tomllib
+
+    import cv2
+
+    from spot_framework.bench import run_cell
+    from spot_framework.datasets.cache import sequence_for
+    from spot_framework.methods import parse_method, resolve
+
+    cv2.setNumThreads(1)  # parallel jobs share the cores
+    method = resolve(parse_method(tomllib.loads(method_toml))).with_overrides(config)
+    sequence = sequence_for(dataset, sequence_name, reuse=True)
+    protocol, max_size = scoring
+    cell = run_cell(
+        method,
+        sequence,
+        dataset=dataset,
+        protocol=protocol,
+        max_size=max_size,
+        score_failed=True,  # scored as the tune scored it
+    )
+    return {name: getattr(cell, name) for name in ("f1", *TRACK_SCORES)}
+
+
+def _add_track_scores(
+    method: Method,
+    spec: str,
+    sequences: Sequence[Any],
+    rows: list[dict[str, Any]],
+    defaults_of: Mapping[str, dict[str, Any]],
+    folder: Path,
+    executor: str,
+    jobs: int,
+    scoring: tuple[str, float | None],
+    tick: Callable[[int], None],
+) -> None:
+    """Each row's defaults, tuned and held-out configurations run in full for HOTA,
+    MOTA and IDF1 (``{role}_{score}`` in the row). Kept in ``study-tracks.json``, so a
+    resumed study runs none again."""
+    from concurrent import futures
+
+    from spot_framework import runner
+
+    path = folder / "study-tracks.json"
+    kept: dict[str, dict[str, float | None]] = {}
+    if path.is_file():
+        kept = json.loads(path.read_text(encoding="utf-8"))
+    wanted: dict[str, tuple[str, dict[str, Any]]] = {}
+    for row in rows:
+        configs = [defaults_of[row["sequence"]], row["best_configuration"]]
+        configs.append(row["heldout_configuration"])
+        for config in configs:
+            if config is not None:
+                wanted.setdefault(_config_key(row["sequence"], config), (row["sequence"], config))
+    todo = {k: v for k, v in wanted.items() if k not in kept}
+    tick(3 * len(rows) - len(todo))
+    if todo:
+        toml = method.resolved_spec().to_toml()
+        pool, _, release = runner.make_executor(executor, jobs)
+        try:
+            submitted = {
+                pool.submit(_track_job, toml, config, spec, name, scoring): key
+                for key, (name, config) in todo.items()
+            }
+            for future in futures.as_completed(submitted):
+                kept[submitted[future]] = future.result()
+                temporary = path.with_suffix(".tmp")
+                temporary.write_text(strict_json.dumps(kept, indent=1), encoding="utf-8")
+                temporary.replace(path)  # each result kept as it comes
+                tick(1)
+        finally:
+            release()
+    for row in rows:
+        roles = {
+            "default": defaults_of[row["sequence"]],
+            "best": row["best_configuration"],
+            "heldout": row["heldout_configuration"],
+        }
+        for role in _ROLES:
+            config = roles[role]
+            found = None if config is None else kept[_config_key(row["sequence"], config)]
+            for score in TRACK_SCORES:
+                row[f"{role}_{score}"] = None if found is None else found[score]
 
 
 def _mean(values: Sequence[Any]) -> float | None:
@@ -307,6 +420,11 @@ def dataset_lines(rows: Sequence[Mapping[str, Any]]) -> list[dict[str, Any]]:
                 "best_f1": _mean([r["best_f1"] for r in members]),
                 "map": _mean([r["ap"] for r in members]),
                 "heldout_f1": _mean([r["heldout_f1"] for r in members]),
+                **{
+                    f"{role}_{score}": _mean([r.get(f"{role}_{score}") for r in members])
+                    for role in _ROLES
+                    for score in TRACK_SCORES
+                },
             }
         )
     return lines
@@ -357,13 +475,16 @@ def study_report(study: Mapping[str, Any]) -> str:
         "",
         "## By dataset",
         "",
-        "| method | dataset | sequences | F1 at defaults | held-out F1 | tuned F1 | mAP |",
-        "| --- | --- | --- | --- | --- | --- | --- |",
+        "| method | dataset | sequences | F1 at defaults | held-out F1 | tuned F1 | mAP "
+        "| HOTA at defaults | held-out HOTA | tuned HOTA |",
+        "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |",
     ]
     for d in study["datasets"]:
         lines.append(
             f"| {d['method']} | `{d['dataset']}` | {d['sequences']} | {_text(d['default_f1'])}"
-            f" | {_text(d['heldout_f1'])} | {_text(d['best_f1'])} | {_text(d['map'])} |"
+            f" | {_text(d['heldout_f1'])} | {_text(d['best_f1'])} | {_text(d['map'])}"
+            f" | {_text(d.get('default_hota'))} | {_text(d.get('heldout_hota'))}"
+            f" | {_text(d.get('best_hota'))} |"
         )
     lines += [
         "",
@@ -372,8 +493,8 @@ def study_report(study: Mapping[str, Any]) -> str:
         "## By sequence",
         "",
         "| method | dataset | sequence | F1 at defaults | held-out F1 | chosen on | tuned F1 "
-        "| AP | tuned configuration |",
-        "| --- | --- | --- | --- | --- | --- | --- | --- | --- |",
+        "| AP | HOTA: defaults / held-out / tuned | tuned configuration |",
+        "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |",
     ]
     for r in study["rows"]:
         config = r["best_configuration"]
@@ -381,20 +502,23 @@ def study_report(study: Mapping[str, Any]) -> str:
         lines.append(
             f"| {r['method']} | `{r['dataset']}` | {r['sequence']} | {_text(r['default_f1'])}"
             f" | {_text(r['heldout_f1'])} | {r['heldout_from'] or '-'} | {_text(r['best_f1'])}"
-            f" | {_text(r['ap'])} | {shown} |"
+            f" | {_text(r['ap'])} | {_text(r.get('default_hota'))} / "
+            f"{_text(r.get('heldout_hota'))} / {_text(r.get('best_hota'))} | {shown} |"
         )
     if meta["sweeps"]:
         lines += [
             "",
             "## Sweeps",
             "",
-            "| method | option | value | F1 at defaults | held-out F1 | tuned F1 |",
-            "| --- | --- | --- | --- | --- | --- |",
+            "| method | option | value | F1 at defaults | held-out F1 | tuned F1 "
+            "| HOTA at defaults | held-out HOTA |",
+            "| --- | --- | --- | --- | --- | --- | --- | --- |",
         ]
         for d in study["datasets"]:
             lines.append(
                 f"| {d['method']} | {d['sweep_key']} | {d['sweep_value']} | "
-                f"{_text(d['default_f1'])} | {_text(d['heldout_f1'])} | {_text(d['best_f1'])} |"
+                f"{_text(d['default_f1'])} | {_text(d['heldout_f1'])} | {_text(d['best_f1'])}"
+                f" | {_text(d.get('default_hota'))} | {_text(d.get('heldout_hota'))} |"
             )
     if any(spec.split(":", 1)[0] == "viso" for spec in meta["datasets"]):
         lines += ["", *_published_viso()]

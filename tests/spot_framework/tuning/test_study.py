@@ -16,6 +16,8 @@ from spot_framework.datasets.stats import export_viso
 from spot_framework.errors import UsageError
 from spot_framework.methods import load_method, space_grid
 from spot_framework.tuning import evaluator as evaluator_module
+from spot_framework.tuning import study as study_module
+from spot_framework.tuning.log import _config_key
 from spot_framework.tuning.study import choose_heldout, run_study, sweep_specs
 
 SMALL = "synthetic-viso:frames=12,size=96,sequences=3"
@@ -93,9 +95,30 @@ def test_every_method_gets_the_same_budget_and_a_resumed_study_recomputes_nothin
         "_timed_scores",
         lambda *a, **k: calls.append(1) or original(*a, **k),
     )
+    runs = []
+    monkeypatch.setattr(study_module, "_track_job", lambda *a: runs.append(a) or {})
     again = _study(tmp_path, methods=["fd", "mog2", "sigma-delta"], budget=5)
-    assert calls == []
+    assert calls == [] and runs == []  # no sample, no full run
     assert again["rows"] == study["rows"]
+
+
+def test_tracking_scores_come_from_full_runs_of_the_chosen_configurations(tmp_path):
+    study = _study(tmp_path, methods=["fd"], budget=4)
+    folder = next((tmp_path / "tunes" / "fd").iterdir())
+    kept = json.loads((folder / "study-tracks.json").read_text())
+    for row in study["rows"]:
+        for role in ("default", "best", "heldout"):
+            assert 0 <= row[f"{role}_hota"] <= 1
+            assert row[f"{role}_mota"] is None or row[f"{role}_mota"] <= 1  # None: no objects
+        # a full run's F1 is the tune's F1 of the same configuration: one scorer
+        best = kept[_config_key(row["sequence"], row["best_configuration"])]
+        assert best["f1"] == pytest.approx(row["best_f1"], abs=1e-12)
+        assert best["hota"] == row["best_hota"]
+    assert any(row["best_hota"] != row["default_hota"] for row in study["rows"])
+    report = (tmp_path / "report.md").read_text()
+    line = study["datasets"][0]
+    expected = " | ".join(f"{line[k]:.3f}" for k in ("default_hota", "heldout_hota", "best_hota"))
+    assert expected in report
 
 
 def test_a_budget_over_the_space_runs_the_whole_grid_and_zero_scores_defaults(tmp_path):
