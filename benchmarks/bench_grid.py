@@ -1,7 +1,7 @@
 """Shared-work grid against one-by-one runs on Spot's Table 3.1 space.
 
 Run:  .venv/bin/python benchmarks/bench_grid.py [--size 512] [--frames 120] [--plain 4]
-      [--groups 1] [--spread] [--no-unstepped] [--profile FILE]
+      [--groups 1] [--spread] [--jobs 1] [--no-unstepped] [--profile FILE]
 
 Subset: the 160 downstream configurations (eps x m x ko) of one upstream group
 (kp, h, s), the shape of the whole space (90 such groups); ``--groups N``: those of
@@ -21,13 +21,42 @@ import argparse
 import cProfile
 import resource
 import time
+from concurrent import futures
 from unittest import mock
+
+import numpy as np
 
 from spot_framework.bench import run_cell
 from spot_framework.datasets import open_dataset
 from spot_framework.methods import load_method, space_grid
+from spot_framework.runner import worker_context
 from spot_framework.tuning import grid as grid_module
 from spot_framework.tuning.grid import evaluate_shared
+
+
+def _latin_hypercube(keys: list[tuple], count: int, seed: int = 0) -> list[tuple]:
+    """``count`` groups such that each knob's values are taken in equal shares (a
+    Latin hypercube, each knob's order shuffled), the nearest existing group each."""
+    rng = np.random.default_rng(seed)
+    values = [sorted({key[i] for key in keys}) for i in range(len(keys[0]))]
+    picks = []
+    for knob in values:
+        shares = [knob[int(j * len(knob) / count)] for j in range(count)]
+        picks.append([shares[i] for i in rng.permutation(count)])
+    chosen = []
+    for j in range(count):
+        wanted = tuple(p[j] for p in picks)
+        if wanted in keys and wanted not in chosen:
+            chosen.append(wanted)
+    return chosen
+
+
+def _score_tree(spec: str, tree: list[dict]) -> list:
+    import cv2
+
+    cv2.setNumThreads(1)  # the processes share the cores, as a tune's do
+    (sequence,) = open_dataset(spec).sequences()
+    return evaluate_shared(load_method("spot"), tree, sequence)
 
 
 def main() -> None:
@@ -46,16 +75,17 @@ def main() -> None:
     parser.add_argument(
         "--no-unstepped", action="store_true", help="skip the grid with the steps ignored"
     )
+    parser.add_argument(
+        "--jobs", type=int, default=1, help="score the groups on this many processes (wall time)"
+    )
     parser.add_argument("--profile", help="write a cProfile of the grid (with steps) here")
     args = parser.parse_args()
     method = load_method("spot")
     everything = space_grid(method)
     upstream = ("preprocessor.kp", "background.h", "background.s")
     keys = list(dict.fromkeys(tuple(c[k] for k in upstream) for c in everything))
-    if args.spread:  # every len/n-th group: each kp, h and s value in proportion
-        chosen = [
-            keys[round(i * (len(keys) - 1) / max(args.groups - 1, 1))] for i in range(args.groups)
-        ]
+    if args.spread:  # a Latin hypercube over kp, h and s: each knob's values in proportion
+        chosen = _latin_hypercube(keys, args.groups)
         trees = [[c for c in everything if tuple(c[k] for k in upstream) == key] for key in chosen]
     else:  # the first groups in the grid's own order, in one tree
         first = set(keys[: args.groups])
@@ -69,7 +99,13 @@ def main() -> None:
     start = time.perf_counter()
     if profile:
         profile.enable()
-    shared = [counts for tree in trees for counts in evaluate_shared(method, tree, sequence)]
+    if args.jobs > 1:  # one group per job, each process rendering the frames itself
+        spec = f"synthetic-viso:frames={args.frames},size={args.size},seed=1"
+        with futures.ProcessPoolExecutor(args.jobs, mp_context=worker_context()) as pool:
+            parts = list(pool.map(_score_tree, [spec] * len(trees), trees))
+        shared = [counts for part in parts for counts in part]
+    else:
+        shared = [counts for tree in trees for counts in evaluate_shared(method, tree, sequence)]
     if profile:
         profile.disable()
         profile.dump_stats(args.profile)
@@ -112,10 +148,8 @@ def main() -> None:
         "scores identical"
     )
     hours = shared_seconds * len(everything) / 3600
-    print(
-        f"the whole space at this rate, one process: {hours:.2f} h "
-        f"({hours / 2:.2f} h if two processes scale perfectly)"
-    )
+    ways = f"{args.jobs} processes" if args.jobs > 1 else "one process"
+    print(f"the whole space at this rate ({ways}, wall time): {hours:.2f} h")
 
 
 if __name__ == "__main__":
