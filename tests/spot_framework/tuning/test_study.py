@@ -203,3 +203,15 @@ def test_a_space_too_large_to_list_is_refused_before_any_memory_goes(tmp_path, m
     monkeypatch.undo()
     for name in ("spot", "spot-wide", "spot-plus"):  # the shipped spaces can be listed
         assert methods_module.space_size(load_method(name)) <= methods_module.SPACE_LIMIT
+
+
+def test_a_study_on_dask_gives_the_rows_of_a_study_on_a_pool(tmp_path):
+    distributed = pytest.importorskip("distributed")
+    pool = _study(tmp_path / "pool", methods=["fd"], budget=3, executor="process", jobs=2)
+    with distributed.LocalCluster(
+        n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None
+    ) as cluster:
+        address = f"dask://{cluster.scheduler_address}"
+        dask = _study(tmp_path / "dask", methods=["fd"], budget=3, executor=address, jobs=2)
+    assert dask["rows"] == pool["rows"]
+    assert all(r["heldout_hota"] is not None for r in dask["rows"])
