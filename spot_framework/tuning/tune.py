@@ -119,6 +119,25 @@ def tune_method(
         "max_size": max_size,
         "sequences": {},
     }
+    # an exploration depends on these alone (and on the scores, which the log keeps):
+    # a resumed tune with the same ones reuses each finished sequence's samples
+    # without replaying the explorer (for sherlock, a model fit per step)
+    fingerprint = json.dumps(
+        {
+            "strategy": strategy,
+            "seed": seed,
+            "samples": chosen,
+            "batch": batch,
+            "surrogate": surrogate or DEFAULT_SURROGATE,
+            "patience": patience,
+            "objectives": list(objectives),
+            "space": {
+                k: json.dumps(v, sort_keys=True, default=str) for k, v in method.spec.space.items()
+            },
+        },
+        sort_keys=True,
+    )
+    explored = _read_explored(out)
     if strategy == "sherlock":
         summary["batch"] = batch  # the samples depend on it: what repeats this run
         summary["surrogate"] = surrogate or DEFAULT_SURROGATE  # so do the models
@@ -150,9 +169,14 @@ def tune_method(
                     # batches; in process they are scored (and logged) one by one
                     evaluator.measure(spec, seq, [configs[i] for i in picked])
 
+                recorded = explored.get(name, {})
                 if strategy == "grid":
                     indices = list(range(size))[:chosen]
                     evaluator.measure(spec, sequence, [configs[i] for i in indices])
+                elif recorded.get("fingerprint") == fingerprint and all(
+                    _config_key(name, configs[i]) in log.rows for i in recorded["indices"]
+                ):  # explored before with the same settings, every sample logged
+                    indices = list(recorded["indices"])
                 else:
                     run = _explore(
                         strategy,
@@ -168,6 +192,8 @@ def tune_method(
                         batch=batch,
                     )
                     indices = run.indices
+                    explored[name] = {"fingerprint": fingerprint, "indices": list(indices)}
+                    _write_explored(out, explored)
                 rows = [log.rows[_config_key(name, configs[i])] for i in indices]
                 values = _objective_values(rows, objectives)
                 mask = pareto_mask(values, directions)
@@ -236,6 +262,24 @@ def tune_method(
         )
     _write_summary(out, summary, complete=True)
     return summary
+
+
+def _read_explored(out: Path) -> dict[str, Any]:
+    """``explored.json``: each finished sequence's samples, in the explorer's order."""
+    path = out / "explored.json"
+    if not path.is_file():
+        return {}
+    try:
+        document: dict[str, Any] = json.loads(path.read_text(encoding="utf-8"))
+    except json.JSONDecodeError:
+        return {}  # a damaged record costs a replay, nothing else
+    return document
+
+
+def _write_explored(out: Path, explored: Mapping[str, Any]) -> None:
+    temporary = out / ".explored.json.tmp"
+    temporary.write_text(strict_json.dumps(explored), encoding="utf-8")
+    temporary.replace(out / "explored.json")
 
 
 def _write_summary(out: Path, summary: dict[str, Any], *, complete: bool) -> None:

@@ -1314,3 +1314,20 @@ def test_precision_recall_fronts_are_drawn_with_recall_on_x():
     assert labels == ["recall", "precision"] and drawn.tolist() == [[0.2, 0.9], [0.7, 0.5]]
     other, _, (same,) = plots_module._recall_on_x(["time", "error"], ["min", "min"], samples)
     assert other == ["time", "error"] and same.tolist() == samples.tolist()
+
+
+def test_a_resumed_sherlock_tune_reuses_finished_sequences_without_replaying(tmp_path, monkeypatch):
+    method = load_method("fd")
+    arguments = {"strategy": "sherlock", "budget": "16", "out": tmp_path, "seed": 2}
+    first = tune_module.tune_method(method, [SQUARES], **arguments)
+    assert (tmp_path / "explored.json").is_file()
+
+    def refuse(*args, **kwargs):
+        raise AssertionError("the explorer ran again")
+
+    monkeypatch.setattr(tune_module, "_explore", refuse)
+    again = tune_module.tune_method(method, [SQUARES], **arguments)
+    assert again["sequences"] == first["sequences"]
+    # other settings are another exploration: it runs
+    with pytest.raises(AssertionError, match="explorer ran again"):
+        tune_module.tune_method(method, [SQUARES], **{**arguments, "seed": 3})
