@@ -37,6 +37,62 @@ def iou_matrix(a: FloatArray, b: FloatArray) -> FloatArray:
     return np.clip(iou, 0.0, 1.0)
 
 
+def iou_pairs(a: FloatArray, b: FloatArray) -> tuple[np.ndarray, np.ndarray, FloatArray]:
+    """The pairs of ``xyxy`` boxes that overlap, and their IoU, without the N x M matrix.
+
+    Returns ``(i, j, iou)``: every pair with ``iou_matrix(a, b)[i, j] > 0``, in
+    row-major order (ascending ``i``, then ``j``), with the very values
+    :func:`iou_matrix` gives (the same arithmetic, pair by pair). The boxes of ``b``
+    are swept along x, by classes of width (powers of two): within a class sorted by
+    the left edge, a box of ``a`` meets only those starting less than the class's
+    widest before it, so the work follows the overlaps, not N x M, and one wide box
+    does not widen every window.
+    """
+    a = np.asarray(a, dtype=np.float64).reshape(-1, 4)
+    b = np.asarray(b, dtype=np.float64).reshape(-1, 4)
+    nothing = np.zeros(0, np.int64)
+    if a.shape[0] == 0 or b.shape[0] == 0:
+        return nothing, nothing, np.zeros(0)
+    width = b[:, 2] - b[:, 0]
+    width_class = np.floor(np.log2(np.maximum(width, 0.0) + 1.0)).astype(np.int64)
+    rows, cols = [], []
+    for members in (np.flatnonzero(width_class == k) for k in np.unique(width_class)):
+        order = members[np.argsort(b[members, 0], kind="stable")]
+        left = b[order, 0]
+        widest = float(width[members].max())
+        # b[order[k]] can overlap a[i] only if a.x1 - widest <= its x1 < a.x2
+        first = np.searchsorted(left, a[:, 0] - widest, side="left")
+        last = np.searchsorted(left, a[:, 2], side="left")
+        counts = np.maximum(last - first, 0)
+        i = np.repeat(np.arange(a.shape[0]), counts)
+        starts = np.repeat(first - np.concatenate([[0], np.cumsum(counts)[:-1]]), counts)
+        rows.append(i)
+        cols.append(order[starts + np.arange(i.size)])
+    i, j = np.concatenate(rows), np.concatenate(cols)
+    if i.size == 0:
+        return nothing, nothing, np.zeros(0)
+    iou = _pair_iou(a[i], b[j])
+    keep = iou > 0
+    i, j, iou = i[keep], j[keep], iou[keep]
+    rank = np.lexsort((j, i))  # row-major, as np.nonzero of the matrix
+    return i[rank], j[rank], iou[rank]
+
+
+def _pair_iou(pa: FloatArray, pb: FloatArray) -> FloatArray:
+    """IoU of ``pa[k]`` and ``pb[k]`` for every k, as :func:`iou_matrix` computes it."""
+    ix1 = np.maximum(pa[:, 0], pb[:, 0])
+    iy1 = np.maximum(pa[:, 1], pb[:, 1])
+    ix2 = np.minimum(pa[:, 2], pb[:, 2])
+    iy2 = np.minimum(pa[:, 3], pb[:, 3])
+    inter = np.clip(ix2 - ix1, 0, None) * np.clip(iy2 - iy1, 0, None)
+    area_a = (pa[:, 2] - pa[:, 0]) * (pa[:, 3] - pa[:, 1])
+    area_b = (pb[:, 2] - pb[:, 0]) * (pb[:, 3] - pb[:, 1])
+    union = area_a + area_b - inter
+    with np.errstate(divide="ignore", invalid="ignore"):
+        iou: FloatArray = np.clip(np.where(union > 0, inter / union, 0.0), 0.0, 1.0)
+    return iou
+
+
 def transform_points(homography: FloatArray, points: FloatArray) -> FloatArray:
     """Map (N, 2) points by a 3x3 homography, with the perspective divide."""
     points = np.asarray(points, dtype=np.float64).reshape(-1, 2)

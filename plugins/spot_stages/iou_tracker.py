@@ -32,15 +32,26 @@ def greedy_match(scores: np.ndarray, threshold: float) -> tuple[np.ndarray, np.n
     stability. Returns the matched row and column indices.
     """
     rows, cols = np.nonzero(scores >= threshold)
+    return greedy_match_pairs(rows, cols, scores[rows, cols], threshold)
+
+
+def greedy_match_pairs(
+    rows: np.ndarray, cols: np.ndarray, scores: np.ndarray, threshold: float
+) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`greedy_match` of a sparse matrix given as its (row, column, score) entries
+    (the absent ones below the threshold)."""
+    keep = scores >= threshold
+    rows, cols, scores = rows[keep], cols[keep], scores[keep]
     if rows.size == 0:
-        return rows, cols
-    order = np.lexsort((cols, rows, -scores[rows, cols]))
-    used_rows = np.zeros(scores.shape[0], bool)
-    used_cols = np.zeros(scores.shape[1], bool)
+        return rows.astype(np.int64), cols.astype(np.int64)
+    order = np.lexsort((cols, rows, -scores))
+    used_rows: set[int] = set()
+    used_cols: set[int] = set()
     keep_rows, keep_cols = [], []
-    for r, c in zip(rows[order], cols[order], strict=True):
-        if not used_rows[r] and not used_cols[c]:
-            used_rows[r] = used_cols[c] = True
+    for r, c in zip(rows[order].tolist(), cols[order].tolist(), strict=True):
+        if r not in used_rows and c not in used_cols:
+            used_rows.add(r)
+            used_cols.add(c)
             keep_rows.append(r)
             keep_cols.append(c)
     return np.array(keep_rows, dtype=np.int64), np.array(keep_cols, dtype=np.int64)

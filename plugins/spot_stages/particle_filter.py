@@ -29,10 +29,13 @@ from typing import ClassVar
 import numpy as np
 from pydantic import Field
 
-from spot_framework.geometry import iou_matrix, transform_points
+from spot_framework.geometry import iou_matrix, iou_pairs, transform_points
 from spot_framework.stages import StageConfig
 from spot_framework.types import Detections, FloatArray, Motion, Tracks
-from spot_stages.iou_tracker import greedy_match
+from spot_stages.iou_tracker import greedy_match, greedy_match_pairs
+
+DENSE_LIMIT = 40_000
+"""Largest (tracks x particles x regions) IoU array the filter builds whole."""
 
 _EYE = np.eye(3)
 _EYE_TOLERANCE = 1e-8 + 1e-5 * _EYE  # np.allclose's, against the identity
@@ -116,14 +119,18 @@ class ParticleFilter:
         corners = transform_points(homography, self.phi.reshape(-1, 2)).reshape(self.phi.shape)
         self.phi = _well_formed(corners)
 
-    def _update_and_resample(self, iou: FloatArray, regions: FloatArray) -> np.ndarray:
-        """Algorithms 6.3 and 6.4; returns which tracks were observed, (T,)."""
+    def _update_and_resample(
+        self, best: FloatArray, region: np.ndarray, regions: FloatArray
+    ) -> np.ndarray:
+        """Algorithms 6.3 and 6.4; returns which tracks were observed, (T,).
+
+        ``best``: each particle's best IoU with a region, (T, P); ``region``: that
+        region (the first of equals; 0 for a particle that overlaps none).
+        """
         t, p = self.w.shape
-        best = iou.max(axis=2, initial=0.0)  # (T, P): best IoU of each particle
         observed: np.ndarray = np.asarray((best > 0).any(axis=1))
         if not observed.any():
             return observed
-        region = iou.argmax(axis=2)  # (T, P): the region each particle observes
         # w_ij <- w_ij * IoU; a particle overlapping nothing gets 0 in an observed filter
         weights = np.where(observed[:, None], self.w * best, self.w)
         total = weights.sum(axis=1, keepdims=True)
@@ -141,6 +148,44 @@ class ParticleFilter:
         self.w = np.where(observed[:, None], 1.0 / p, weights)
         return observed
 
+    def _dense(self, regions: FloatArray) -> bool:
+        """Whether the (T, P, R) IoU array is small enough to build whole; beyond, the
+        overlapping pairs alone (the same values, see ``tests/spot_stages``)."""
+        t, p = self.w.shape
+        return t * p * len(regions) <= DENSE_LIMIT
+
+    def _observe(self, regions: FloatArray) -> tuple[FloatArray, np.ndarray]:
+        """Each particle's best IoU with a region and that region, (T, P) each."""
+        t, p = self.w.shape
+        if len(regions) == 0:
+            return np.zeros((t, p)), np.zeros((t, p), np.int64)
+        if self._dense(regions):
+            iou = iou_matrix(self.phi.reshape(-1, 4), regions).reshape(t, p, len(regions))
+            return iou.max(axis=2, initial=0.0), iou.argmax(axis=2)
+        particle, found, iou = iou_pairs(self.phi.reshape(-1, 4), regions)
+        best = np.zeros(t * p)
+        region = np.zeros(t * p, np.int64)
+        # per particle, the highest IoU and, among equals, the first region (argmax's)
+        order = np.lexsort((found, -iou, particle))
+        head = order[np.r_[True, particle[order][1:] != particle[order][:-1]]]
+        best[particle[head]] = iou[head]
+        region[particle[head]] = found[head]
+        return best.reshape(t, p), region.reshape(t, p)
+
+    def _assign(self, regions: FloatArray) -> tuple[np.ndarray, np.ndarray]:
+        """Algorithm 6.5, ``gamma_ir = sum_j IoU(phi_ij, r) / P``, then regions to
+        filters one-to-one, highest probability first."""
+        t, p = self.w.shape
+        if self._dense(regions):
+            iou = iou_matrix(self.phi.reshape(-1, 4), regions).reshape(t, p, len(regions))
+            return greedy_match(iou.sum(axis=1) / p, 1e-12)  # (T, R)
+        particle, found, iou = iou_pairs(self.phi.reshape(-1, 4), regions)
+        # summed over the particles in order (the pairs are row-major), as the dense sum
+        pair = (particle // p) * len(regions) + found
+        keys, inverse = np.unique(pair, return_inverse=True)
+        gamma = np.bincount(inverse, weights=iou, minlength=len(keys)) / p
+        return greedy_match_pairs(keys // len(regions), keys % len(regions), gamma, 1e-12)
+
     def associate(self, detections: Detections, motion: Motion) -> Tracks:
         c = self.config
         regions = detections.xyxy
@@ -148,13 +193,11 @@ class ParticleFilter:
         if t:
             self._predict()
             self._transform(motion.previous_to_current)
-            iou = iou_matrix(self.phi.reshape(-1, 4), regions).reshape(t, p, len(regions))
-            self._update_and_resample(iou, regions)
-            iou = iou_matrix(self.phi.reshape(-1, 4), regions).reshape(t, p, len(regions))
-            gamma = iou.sum(axis=1) / p  # Algorithm 6.5, (T, R)
+            best, region = self._observe(regions)
+            self._update_and_resample(best, region, regions)
+            rows, cols = self._assign(regions)
         else:
-            gamma = np.zeros((0, len(regions)))
-        rows, cols = greedy_match(gamma, 1e-12)  # one-to-one, highest probability first
+            rows = cols = np.zeros(0, np.int64)
 
         assigned = np.zeros(t, bool)
         assigned[rows] = True

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
 from spot_framework.types import Detections, Motion
 from spot_stages.particle_filter import ParticleFilter, ParticleFilterConfig
@@ -60,3 +61,35 @@ def test_max_age_and_min_hits():
     assert dropped[-1] == [2]
     confirmed = track(ParticleFilter(ParticleFilterConfig(min_hits=2)), frames[:2])
     assert confirmed == [[], [1]]
+
+
+def _clutter(rng: np.random.Generator, count: int) -> np.ndarray:
+    """Boxes of integer corners, many touching or overlapping, with ties of IoU."""
+    corner = rng.integers(0, 60, (count, 2)).astype(float)
+    size = rng.integers(1, 6, (count, 2)).astype(float)
+    return np.concatenate([corner, corner + size], axis=1)
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_the_sparse_overlaps_give_the_dense_filters_tracks(seed, monkeypatch):
+    # beyond DENSE_LIMIT the filter works on the overlapping pairs alone; forced on
+    # every frame, it must give the very tracks of the dense (T, P, R) arrays
+    from spot_stages import particle_filter as module
+
+    rng = np.random.default_rng(seed)
+    frames = [_clutter(rng, int(rng.integers(0, 80))) for _ in range(25)]
+    shift = np.array([[1, 0, 0.4], [0, 1, -0.3], [0, 0, 1]])
+    motion = Motion(shift[None], np.array([True]))
+
+    def run(limit: int) -> list[tuple[list, list]]:
+        monkeypatch.setattr(module, "DENSE_LIMIT", limit)
+        tracker = ParticleFilter(ParticleFilterConfig(max_age=2, seed=seed))
+        out = []
+        for boxes in frames:
+            tracks = tracker.associate(Detections(boxes), motion)
+            out.append((tracks.xyxy.tolist(), tracks.ids.tolist()))
+        return out
+
+    dense, sparse = run(10**12), run(0)
+    assert dense == sparse
+    assert sum(len(ids) for _, ids in dense) > 200  # crowded enough to test anything
