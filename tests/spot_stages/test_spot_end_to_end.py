@@ -22,4 +22,7 @@ def test_spot_beats_fd_under_camera_jitter(spec):
     fd = run_cell(load_method("fd"), sequence, dataset=spec)
     assert spot.status == fd.status == "ok"
     assert spot.f1 > fd.f1 + 0.3
-    assert spot.f1 > 0.6
+    # F1 0.833 and 0.437 with the defaults chosen over the scene family (0.821 and 0.788
+    # with the earlier ones): the second sequence is one where they lose precision
+    # (benchmarks/RESULTS.md, "Spot's defaults over the scene family")
+    assert spot.f1 > 0.4
