@@ -447,16 +447,75 @@ def write_study(out: Path, study: Mapping[str, Any]) -> None:
                 }
             )
     _plot_study(out / "study.png", study)
-    (out / "report.md").write_text(study_report(study), encoding="utf-8")
+    fronts = _plot_fronts(out / "fronts.png", study, out)
+    (out / "report.md").write_text(study_report(study, fronts=fronts), encoding="utf-8")
+
+
+def _plot_fronts(path: Path, study: Mapping[str, Any], out: Path) -> bool:
+    """Every method's precision-recall front on each sequence, one panel per sequence
+    (from the tunes' ``pareto-SEQUENCE.csv``); False when no tune left one."""
+    from spot_framework.runner import slug
+
+    panels: dict[tuple[str, str], dict[str, Any]] = {}
+    for row in study["rows"]:
+        front = out / "tunes" / slug(row["method"]) / slug(row["dataset"])
+        front = front / f"pareto-{row['sequence']}.csv"
+        if not front.is_file():
+            continue
+        with open(front, newline="", encoding="utf-8") as handle:
+            points = [(float(r["recall"]), float(r["precision"])) for r in csv.DictReader(handle)]
+        panels.setdefault((row["dataset"], row["sequence"]), {})[row["method"]] = sorted(points)
+    if not panels:
+        return False
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    columns = min(3, len(panels))
+    rows = -(-len(panels) // columns)
+    figure, axes = plt.subplots(
+        rows, columns, figsize=(4 * columns, 3.4 * rows), squeeze=False, sharex=True, sharey=True
+    )
+    methods = list(study["meta"]["methods"])
+    colours = plt.get_cmap("tab20")
+    for axis, ((_, sequence), fronts) in zip(axes.flat, panels.items(), strict=False):
+        for method, points in fronts.items():
+            recall, precision = zip(*points, strict=True)
+            axis.step(
+                recall,
+                precision,
+                where="post",
+                marker=".",
+                markersize=3,
+                color=colours(methods.index(method) % 20),
+                label=method,
+            )
+        axis.set_title(sequence, fontsize=8)
+        axis.set_xlim(0, 1)
+        axis.set_ylim(0, 1.02)
+    for axis in axes.flat[len(panels) :]:
+        axis.set_visible(False)
+    for axis in axes[-1]:
+        axis.set_xlabel("recall")
+    for axis in axes[:, 0]:
+        axis.set_ylabel("precision")
+    handles, labels = axes.flat[0].get_legend_handles_labels()
+    figure.legend(handles, labels, loc="lower center", ncol=min(len(labels), 6), fontsize=7)
+    figure.tight_layout(rect=(0, 0.06, 1, 1))
+    figure.savefig(path, dpi=100)
+    plt.close(figure)
+    return True
 
 
 def _text(value: Any, digits: int = 3) -> str:
     return "-" if value is None else f"{value:.{digits}f}"
 
 
-def study_report(study: Mapping[str, Any]) -> str:
+def study_report(study: Mapping[str, Any], *, fronts: bool = False) -> str:
     """The study's report: dataset lines first (held-out the headline), then every
-    sequence, then the sweeps, then the published VISO figures when VISO was studied."""
+    sequence, then the sweeps, then the published VISO figures when VISO was studied.
+    ``fronts``: ``fronts.png`` (every method's front per sequence) is shown too."""
     meta = study["meta"]
     lines = [
         "# spot-bench study",
@@ -490,6 +549,16 @@ def study_report(study: Mapping[str, Any]) -> str:
         "",
         "![defaults, held-out and tuned F1 by method and dataset](study.png)",
         "",
+        *(
+            [
+                "Each method's precision-recall front (its tune's samples) on each sequence:",
+                "",
+                "![every method's front on each sequence](fronts.png)",
+                "",
+            ]
+            if fronts
+            else []
+        ),
         "## By sequence",
         "",
         "| method | dataset | sequence | F1 at defaults | held-out F1 | chosen on | tuned F1 "

@@ -125,6 +125,7 @@ def test_a_budget_over_the_space_runs_the_whole_grid_and_zero_scores_defaults(tm
     whole = _study(tmp_path / "a", methods=["fd"], budget=10_000)
     assert whole["meta"]["budgets"]["fd"] == len(space_grid(load_method("fd")))
     defaults = _study(tmp_path / "b", methods=["fd"], budget=0)
+    assert not (tmp_path / "b" / "fronts.png").exists()  # no tune, no front
     row = defaults["rows"][0]
     assert row["best_f1"] is None and row["ap"] is None and row["default_f1"] is not None
     # held-out with no tunes: the defaults are the only candidate
@@ -144,6 +145,8 @@ def test_the_report_shows_the_numbers_of_study_json_and_is_rebuilt_from_it(tmp_p
     for row in study["rows"]:
         assert f"| {row['sequence']} | {row['default_f1']:.3f} |" in report
     assert (tmp_path / "study.png").stat().st_size > 0
+    # every method's front on each sequence, from the tunes' fronts, in one figure
+    assert (tmp_path / "fronts.png").stat().st_size > 0 and "(fronts.png)" in report
     (tmp_path / "report.md").unlink()
     result = CliRunner().invoke(cli, ["report", str(tmp_path)])
     assert result.exit_code == 0, result.output
