@@ -162,10 +162,15 @@ def _failing_method(folder: Path, name: str, stage: str) -> Path:
 
 
 def _raising_catalogue():
+    return _catalogue_of(RAISING, "raises")
+
+
+def _catalogue_of(source: str, name: str):
+    """The installed plugins and one more, ``source`` run as a plugin module in process."""
     namespace: dict[str, Any] = {}
-    exec(compile(RAISING, "raising_plugin", "exec"), namespace)  # a plugin module, in process
+    exec(compile(source, f"{name}_plugin", "exec"), namespace)
     plugin = types.SimpleNamespace(spot_register_stages=namespace["spot_register_stages"])
-    return use_catalogue(build_catalogue([("raises", plugin)]))
+    return use_catalogue(build_catalogue([(name, plugin)]))
 
 
 def test_a_raising_configuration_fails_alone_and_scores_as_its_failed_run():
@@ -228,10 +233,7 @@ def spot_register_stages(registry):
 def test_a_raising_associator_fails_the_configurations_that_gave_it_that_input_only():
     # the grid calls one associator per group of configurations whose inputs were the
     # same so far; a failure is still each configuration's own, as in its plain run
-    namespace: dict[str, Any] = {}
-    exec(compile(RAISING_TRACKER, "raising_tracker", "exec"), namespace)
-    plugin = types.SimpleNamespace(spot_register_stages=namespace["spot_register_stages"])
-    with use_catalogue(build_catalogue([("tracker", plugin)])):
+    with _catalogue_of(RAISING_TRACKER, "tracker"):
         method = load_method("fd:associator.use=test.raises_on_boxes")
         configs = [
             {"background.threshold": t, "denoiser.kernel": k} for t in (10, 250) for k in (1, 3)
