@@ -24,17 +24,27 @@ def iou_matrix(a: FloatArray, b: FloatArray) -> FloatArray:
     b = np.asarray(b, dtype=np.float64).reshape(-1, 4)
     if a.shape[0] == 0 or b.shape[0] == 0:
         return np.zeros((a.shape[0], b.shape[0]))
-    ix1 = np.maximum(a[:, None, 0], b[None, :, 0])
-    iy1 = np.maximum(a[:, None, 1], b[None, :, 1])
-    ix2 = np.minimum(a[:, None, 2], b[None, :, 2])
-    iy2 = np.minimum(a[:, None, 3], b[None, :, 3])
+    return _iou(a[:, None, :], b[None, :, :], _area(a)[:, None], _area(b)[None, :])
+
+
+def _area(boxes: FloatArray) -> FloatArray:
+    area: FloatArray = (boxes[:, 2] - boxes[:, 0]) * (boxes[:, 3] - boxes[:, 1])
+    return area
+
+
+def _iou(a: FloatArray, b: FloatArray, area_a: FloatArray, area_b: FloatArray) -> FloatArray:
+    """IoU of boxes ``a`` and ``b`` (broadcast against each other, ``(..., 4)``) whose
+    areas are given; the one arithmetic of :func:`iou_matrix` and :func:`iou_pairs`."""
+    ix1 = np.maximum(a[..., 0], b[..., 0])
+    iy1 = np.maximum(a[..., 1], b[..., 1])
+    ix2 = np.minimum(a[..., 2], b[..., 2])
+    iy2 = np.minimum(a[..., 3], b[..., 3])
     inter = np.clip(ix2 - ix1, 0, None) * np.clip(iy2 - iy1, 0, None)
-    area_a = (a[:, 2] - a[:, 0]) * (a[:, 3] - a[:, 1])
-    area_b = (b[:, 2] - b[:, 0]) * (b[:, 3] - b[:, 1])
-    union = area_a[:, None] + area_b[None, :] - inter
+    union = area_a + area_b - inter
     with np.errstate(divide="ignore", invalid="ignore"):
         iou = np.where(union > 0, inter / union, 0.0)
-    return np.clip(iou, 0.0, 1.0)
+    clipped: FloatArray = np.clip(iou, 0.0, 1.0)
+    return clipped
 
 
 def iou_pairs(a: FloatArray, b: FloatArray) -> tuple[np.ndarray, np.ndarray, FloatArray]:
@@ -71,26 +81,26 @@ def iou_pairs(a: FloatArray, b: FloatArray) -> tuple[np.ndarray, np.ndarray, Flo
     i, j = np.concatenate(rows), np.concatenate(cols)
     if i.size == 0:
         return nothing, nothing, np.zeros(0)
-    iou = _pair_iou(a[i], b[j])
+    iou = _iou(a[i], b[j], _area(a)[i], _area(b)[j])
     keep = iou > 0
     i, j, iou = i[keep], j[keep], iou[keep]
     rank = np.lexsort((j, i))  # row-major, as np.nonzero of the matrix
     return i[rank], j[rank], iou[rank]
 
 
-def _pair_iou(pa: FloatArray, pb: FloatArray) -> FloatArray:
-    """IoU of ``pa[k]`` and ``pb[k]`` for every k, as :func:`iou_matrix` computes it."""
-    ix1 = np.maximum(pa[:, 0], pb[:, 0])
-    iy1 = np.maximum(pa[:, 1], pb[:, 1])
-    ix2 = np.minimum(pa[:, 2], pb[:, 2])
-    iy2 = np.minimum(pa[:, 3], pb[:, 3])
-    inter = np.clip(ix2 - ix1, 0, None) * np.clip(iy2 - iy1, 0, None)
-    area_a = (pa[:, 2] - pa[:, 0]) * (pa[:, 3] - pa[:, 1])
-    area_b = (pb[:, 2] - pb[:, 0]) * (pb[:, 3] - pb[:, 1])
-    union = area_a + area_b - inter
-    with np.errstate(divide="ignore", invalid="ignore"):
-        iou: FloatArray = np.clip(np.where(union > 0, inter / union, 0.0), 0.0, 1.0)
-    return iou
+def is_identity(homography: FloatArray, atol: float = 1e-8) -> bool:
+    """``np.allclose(homography, I, atol=atol)``, without its overhead on a 3x3 matrix."""
+    eye = np.eye(3)
+    return bool((np.abs(np.asarray(homography) - eye) <= atol + 1e-5 * eye).all())
+
+
+def ordered_corners(boxes: FloatArray) -> FloatArray:
+    """Boxes ``(..., 4)`` with their corners ordered: ``x1 <= x2``, ``y1 <= y2``."""
+    x1, y1, x2, y2 = boxes[..., 0], boxes[..., 1], boxes[..., 2], boxes[..., 3]
+    return np.stack(
+        [np.minimum(x1, x2), np.minimum(y1, y2), np.maximum(x1, x2), np.maximum(y1, y2)],
+        axis=-1,
+    )
 
 
 def transform_points(homography: FloatArray, points: FloatArray) -> FloatArray:
@@ -112,7 +122,4 @@ def transform_boxes(homography: FloatArray, xyxy: FloatArray) -> FloatArray:
     xyxy = np.asarray(xyxy, dtype=np.float64).reshape(-1, 4)
     if xyxy.shape[0] == 0:
         return xyxy.copy()
-    corners = transform_points(homography, xyxy.reshape(-1, 2)).reshape(-1, 4)
-    x = np.sort(corners[:, [0, 2]], axis=1)
-    y = np.sort(corners[:, [1, 3]], axis=1)
-    return np.stack([x[:, 0], y[:, 0], x[:, 1], y[:, 1]], axis=1)
+    return ordered_corners(transform_points(homography, xyxy.reshape(-1, 2)).reshape(-1, 4))

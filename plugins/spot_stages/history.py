@@ -44,6 +44,7 @@ import cv2
 import numpy as np
 from pydantic import Field
 
+from spot_framework.geometry import is_identity
 from spot_framework.stages import StageConfig
 from spot_framework.types import Foreground, ImageArray, Motion
 
@@ -119,10 +120,6 @@ def _reconstruct(region: np.ndarray, seeds: np.ndarray) -> np.ndarray:
     return result
 
 
-def _is_identity(homography: np.ndarray) -> bool:
-    return bool(np.allclose(homography, np.eye(3), atol=1e-9))
-
-
 class History:
     """Ray–Chakraborty history background with camera-motion compensation.
 
@@ -195,7 +192,7 @@ class History:
         if self._memory is None:
             return np.where(has_value, window_background, image)
         homography = motion.previous_to_current
-        if _is_identity(homography):
+        if is_identity(homography, atol=1e-9):
             return self._memory
         warped = self._warp(self._memory, homography, self._flags)
         covered = self._warp(np.ones_like(image), homography, cv2.INTER_NEAREST)
@@ -210,7 +207,7 @@ class History:
             height, width = self._history[0].shape[:2]
             return np.full((height, width), start, np.float32)
         homography = motion.previous_to_current
-        if _is_identity(homography):
+        if is_identity(homography, atol=1e-9):
             return self._spread
         return self._warp(self._spread, homography, cv2.INTER_LINEAR, float(start))
 
@@ -230,7 +227,7 @@ class History:
         for position, frame in enumerate(self._history):
             lag = count - position  # the oldest frame is `count` steps back
             homography = motion.to_current(lag)
-            if _is_identity(homography):
+            if is_identity(homography, atol=1e-9):
                 window.append(frame)
                 continue
             window.append(self._warp(frame, homography, self._flags))

@@ -29,30 +29,19 @@ from typing import ClassVar
 import numpy as np
 from pydantic import Field
 
-from spot_framework.geometry import iou_matrix, iou_pairs, transform_points
+from spot_framework.geometry import (
+    iou_matrix,
+    iou_pairs,
+    is_identity,
+    ordered_corners,
+    transform_boxes,
+)
 from spot_framework.stages import StageConfig
 from spot_framework.types import Detections, FloatArray, Motion, Tracks
 from spot_stages.iou_tracker import greedy_match, greedy_match_pairs
 
 DENSE_LIMIT = 40_000
 """Largest (tracks x particles x regions) IoU array the filter builds whole."""
-
-_EYE = np.eye(3)
-_EYE_TOLERANCE = 1e-8 + 1e-5 * _EYE  # np.allclose's, against the identity
-
-
-def _is_identity(homography: FloatArray) -> bool:
-    """``np.allclose(homography, I)``, without its overhead on a 3x3 matrix."""
-    return bool((np.abs(homography - _EYE) <= _EYE_TOLERANCE).all())
-
-
-def _well_formed(boxes: FloatArray) -> FloatArray:
-    """The boxes with their corners ordered: x1 <= x2, y1 <= y2, (..., 4)."""
-    x1, y1, x2, y2 = boxes[..., 0], boxes[..., 1], boxes[..., 2], boxes[..., 3]
-    return np.stack(
-        [np.minimum(x1, x2), np.minimum(y1, y2), np.maximum(x1, x2), np.maximum(y1, y2)],
-        axis=-1,
-    )
 
 
 class ParticleFilterConfig(StageConfig):
@@ -110,14 +99,13 @@ class ParticleFilter:
         moved[..., 1] += dy
         moved[..., 3] += dy
         moved += jitter
-        self.phi = _well_formed(moved)  # x1 <= x2, y1 <= y2 after the jitter
+        self.phi = ordered_corners(moved)  # x1 <= x2, y1 <= y2 after the jitter
 
     def _transform(self, homography: FloatArray) -> None:
         """Algorithm 6.2: both corners through the homography, with the divide."""
-        if self.phi.shape[0] == 0 or _is_identity(homography):
+        if self.phi.shape[0] == 0 or is_identity(homography):
             return
-        corners = transform_points(homography, self.phi.reshape(-1, 2)).reshape(self.phi.shape)
-        self.phi = _well_formed(corners)
+        self.phi = transform_boxes(homography, self.phi.reshape(-1, 4)).reshape(self.phi.shape)
 
     def _update_and_resample(
         self, best: FloatArray, region: np.ndarray, regions: FloatArray

@@ -296,10 +296,7 @@ def _score_candidates(
                 "heldout_configuration": None if chosen is None else configs[chosen],
             }
         )
-    defaults_of = dict.fromkeys(names, defaults)
-    _add_track_scores(
-        method, spec, sequences, rows, defaults_of, folder, executor, jobs, scoring, tick
-    )
+    _add_track_scores(method, spec, rows, defaults, folder, executor, jobs, scoring, tick)
     return rows
 
 
@@ -338,9 +335,8 @@ def _track_job(
 def _add_track_scores(
     method: Method,
     spec: str,
-    sequences: Sequence[Any],
     rows: list[dict[str, Any]],
-    defaults_of: Mapping[str, dict[str, Any]],
+    defaults: dict[str, Any],
     folder: Path,
     executor: str,
     jobs: int,
@@ -360,9 +356,7 @@ def _add_track_scores(
         kept = json.loads(path.read_text(encoding="utf-8"))
     wanted: dict[str, tuple[str, dict[str, Any]]] = {}
     for row in rows:
-        configs = [defaults_of[row["sequence"]], row["best_configuration"]]
-        configs.append(row["heldout_configuration"])
-        for config in configs:
+        for config in (defaults, row["best_configuration"], row["heldout_configuration"]):
             if config is not None:
                 wanted.setdefault(_config_key(row["sequence"], config), (row["sequence"], config))
     todo = {k: v for k, v in wanted.items() if k not in kept}
@@ -385,7 +379,7 @@ def _add_track_scores(
             release()
     for row in rows:
         roles = {
-            "default": defaults_of[row["sequence"]],
+            "default": defaults,
             "best": row["best_configuration"],
             "heldout": row["heldout_configuration"],
         }
