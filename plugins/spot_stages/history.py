@@ -37,6 +37,7 @@ Options that depart from the thesis (each off by default, so ``spot`` is the the
 
 from __future__ import annotations
 
+import math
 from collections import deque
 from typing import ClassVar, Literal
 
@@ -44,7 +45,7 @@ import cv2
 import numpy as np
 from pydantic import Field
 
-from spot_framework.geometry import is_identity
+from spot_framework.geometry import is_identity, transform_points
 from spot_framework.stages import StageConfig
 from spot_framework.types import Foreground, ImageArray, Motion
 
@@ -108,6 +109,83 @@ def _difference_noise(current: np.ndarray, previous: np.ndarray, valid: np.ndarr
     if difference.size == 0:
         return 1.0
     return max(float(np.median(difference)) / 0.6745, 0.5)
+
+
+_BAND_PIXELS = 131_072  # pixels per band of the per-pixel rule (128 rows of a 1024 px frame)
+
+
+def _copy_where(destination: np.ndarray, source: np.ndarray, where: np.ndarray) -> None:
+    """``np.copyto(destination, source, where=where)``, through OpenCV's masked copy:
+    the same pixels, some fifty times faster on a scattered mask."""
+    result = cv2.copyTo(source, where.view(np.uint8), destination)
+    if result is not destination:  # OpenCV wrote elsewhere (not expected for C-order arrays)
+        np.copyto(destination, result)
+
+
+def _ones(height: int, width: int, cache: dict[tuple[int, int], np.ndarray] = {}) -> np.ndarray:  # noqa: B006
+    """A read-only frame of ones, kept per size (the source of every coverage warp)."""
+    ones = cache.get((height, width))
+    if ones is None:
+        ones = np.ones((height, width), np.uint8)
+        ones.flags.writeable = False
+        cache[(height, width)] = ones
+    return ones
+
+
+def _covered(homography: np.ndarray, height: int, width: int) -> np.ndarray:
+    """Where a frame warped by ``homography`` has data: ``warpPerspective`` of a frame of
+    ones with nearest interpolation, as bool, but warped on the border strips only.
+
+    The interior rectangle ``r`` pixels in from every edge is covered whole when its
+    four corners map (by the inverse, as OpenCV maps) at least half a pixel inside the
+    frame: a homography whose denominator keeps its sign on a convex region maps it to
+    the convex hull of its corners' images. ``r`` starts at the largest displacement
+    of a corner and doubles until that holds; only the strips outside it are warped.
+    """
+    ones = _ones(height, width)
+    # the inverse as warpPerspective computes it (cv::invert, LU)
+    inverse: np.ndarray = np.asarray(cv2.invert(np.asarray(homography, np.float64))[1], np.float64)
+
+    def warped(x0: int, y0: int, x1: int, y1: int) -> np.ndarray:
+        shift = np.array([[1.0, 0.0, x0], [0.0, 1.0, y0], [0.0, 0.0, 1.0]])
+        return cv2.warpPerspective(
+            ones,
+            inverse @ shift,
+            (x1 - x0, y1 - y0),
+            flags=cv2.INTER_NEAREST | cv2.WARP_INVERSE_MAP,
+            borderMode=cv2.BORDER_CONSTANT,
+            borderValue=0,
+        )
+
+    frame = np.array([[0, 0], [width - 1, 0], [width - 1, height - 1], [0, height - 1]], float)
+    reach = float(np.abs(transform_points(inverse, frame) - frame).max())
+    r = int(np.ceil(reach)) + 2
+    while 4 * r < min(height, width):
+        inner = np.array(
+            [[r, r], [width - 1 - r, r], [width - 1 - r, height - 1 - r], [r, height - 1 - r]],
+            float,
+        )
+        denominators = inner @ inverse[2, :2] + inverse[2, 2]
+        mapped = transform_points(inverse, inner)
+        if (
+            np.all(denominators > 0)
+            and np.all(mapped >= 0.0)
+            and np.all(mapped[:, 0] <= width - 1)
+            and np.all(mapped[:, 1] <= height - 1)
+        ):
+            break
+        r *= 2
+    else:  # large motion: warp the whole frame
+        whole: np.ndarray = warped(0, 0, width, height).view(bool)
+        return whole
+    mask = np.zeros((height, width), np.uint8)
+    mask[r : height - r, r : width - r] = 1
+    mask[:r] = warped(0, 0, width, r)
+    mask[height - r :] = warped(0, height - r, width, height)
+    mask[r : height - r, :r] = warped(0, r, r, height - r)
+    mask[r : height - r, width - r :] = warped(width - r, r, width, height - r)
+    covered: np.ndarray = mask.view(bool)
+    return covered
 
 
 def _reconstruct(region: np.ndarray, seeds: np.ndarray) -> np.ndarray:
@@ -195,8 +273,8 @@ class History:
         if is_identity(homography, atol=1e-9):
             return self._memory
         warped = self._warp(self._memory, homography, self._flags)
-        covered = self._warp(np.ones_like(image), homography, cv2.INTER_NEAREST)
-        np.copyto(warped, image, where=covered == 0)
+        height, width = image.shape[:2]
+        _copy_where(warped, image, ~_covered(homography, height, width))
         return warped
 
     def _spread_of(self, motion: Motion, sigma: float) -> np.ndarray:
@@ -221,7 +299,6 @@ class History:
         """
         height, width = image.shape[:2]
         valid = np.ones((height, width), dtype=bool)
-        ones = np.ones((height, width), dtype=np.uint8)
         window: list[np.ndarray] = []
         count = len(self._history)
         for position, frame in enumerate(self._history):
@@ -232,10 +309,84 @@ class History:
                 continue
             window.append(self._warp(frame, homography, self._flags))
             # M_i <- warp_perspective(ones, T_i); nearest, so a partial pixel is invalid
-            covered = self._warp(ones, homography, cv2.INTER_NEAREST)
-            valid &= covered.astype(bool)
+            valid &= _covered(homography, height, width)
         window.append(image)
         return window, valid
+
+    def _rule(
+        self,
+        window: list[np.ndarray],
+        cuts: tuple[float, float],
+        changes: np.ndarray,
+        background: np.ndarray,
+        has_value: np.ndarray,
+        subtracted: np.ndarray,
+        moving: np.ndarray,
+    ) -> None:
+        """Algorithms 4.2 to 4.7 on some rows of the window (oldest first, current frame
+        last), into the given outputs: the count of changed pairs, the background and
+        where it has a value, the subtraction, and the moving mask."""
+        c = self.config
+        pairs = c.h - 1
+        image = window[-1]
+        shape = image.shape
+        # Algorithm 4.2: q_i = floor(P_i s / 255), one lookup per frame
+        quantized = [cv2.LUT(frame, self._table) for frame in window]
+
+        # Algorithms 4.3 and 4.4: weights and dissimilarity over consecutive pairs
+        changes.fill(0)
+        dissimilarity = np.zeros(shape, dtype=np.uint16)
+        # Algorithms 4.5.1 and 4.5.2: the newest stable pair fills the background first
+        background.fill(0)
+        has_value.fill(False)
+        fill = np.empty(shape, dtype=bool)
+        changed = np.empty(shape, dtype=bool)
+        difference = np.empty(shape, dtype=np.uint8)
+        for i in range(pairs, 0, -1):  # newest pair first
+            cv2.absdiff(quantized[i], quantized[i - 1], dst=difference)
+            np.greater(difference, 1, out=changed)
+            changes += changed
+            cv2.absdiff(window[i], window[i - 1], dst=difference)
+            # D_i[M_i] <- 0 where the pair is stable (in place, no masked indexing)
+            np.multiply(difference, changed, out=difference)
+            np.add(dissimilarity, difference, out=dissimilarity)
+            np.logical_or(changed, has_value, out=fill)  # fill: stable, and no value yet
+            np.logical_not(fill, out=fill)
+            _copy_where(background, window[i - 1], fill)  # I_ij <- H'_i[M_ij], older
+            has_value |= fill
+        weights = changes if c.weights == "changes" else (pairs - changes).astype(np.uint8)
+
+        # Algorithms 4.6 and 4.6.1: zero what moved in every pair, then subtract
+        always = weights >= pairs
+        cv2.absdiff(image, background, dst=subtracted)  # |P'_t - U'_t| ...
+        # ... is 0 where both are zeroed or U has no value (in place, no masked indexing)
+        np.greater(has_value, always, out=fill)  # has a value and not always moving
+        np.multiply(subtracted, fill, out=subtracted)
+
+        # Algorithm 4.7: three-level rule
+        low, high = cuts
+        third = pairs // 3
+
+        def levels(values: np.ndarray, scale: int = 1) -> np.ndarray:
+            # 0 (low, <= floor(x)), 1 (medium), 2 (high, >= floor(2x)), of values / scale;
+            # the values are integers, so "> low" is "> floor(low)" and ">= high" is
+            # ">= ceil(high)": integer comparisons, never a float image
+            level: np.ndarray = np.greater(values, math.floor(low * scale)).view(np.uint8)
+            level += np.greater_equal(values, math.ceil(high * scale)).view(np.uint8)
+            return level
+
+        a_level = levels(subtracted)
+        # the mean change D_t / n against the levels, as D_t against n times them: the
+        # same comparisons (D_t and n are integers), without a float image
+        d_level = levels(dissimilarity, pairs)
+        w_low = weights <= third
+        w_medium = weights > third
+        w_medium &= weights < pairs
+        np.greater_equal(a_level, d_level, out=moving)
+        moving &= w_medium
+        strictly = np.greater(a_level, d_level)
+        strictly &= w_low
+        moving |= strictly
 
     def apply(self, image: ImageArray, motion: Motion) -> Foreground:
         if image.ndim != 2:
@@ -246,63 +397,38 @@ class History:
             return Foreground.empty(*image.shape[:2])
         window, valid = self._warp_window(image, motion)
         self._history.append(image)
-        pairs = c.h - 1
 
         # the frame difference's noise, for the options measured against it
         noise = c.levels == "noise" or c.gate > 0
         sigma = _difference_noise(window[-1], window[-2], valid) if noise else 1.0
 
-        # Algorithm 4.2: q_i = floor(P_i s / 255), one lookup per frame
-        quantized = [cv2.LUT(frame, self._table) for frame in window]
-
-        # Algorithms 4.3 and 4.4: weights and dissimilarity over consecutive pairs
-        changes = np.zeros(image.shape, dtype=np.uint8)
-        dissimilarity = np.zeros(image.shape, dtype=np.uint16)
-        # Algorithms 4.5.1 and 4.5.2: the newest stable pair fills the background first
-        background = np.zeros(image.shape, dtype=np.uint8)
-        has_value = np.zeros(image.shape, dtype=bool)
-        fill = np.empty(image.shape, dtype=bool)
-        for i in range(pairs, 0, -1):  # newest pair first
-            changed = cv2.absdiff(quantized[i], quantized[i - 1]) > 1
-            changes += changed
-            difference: np.ndarray = cv2.absdiff(window[i], window[i - 1])
-            # D_i[M_i] <- 0 where the pair is stable (in place, no masked indexing)
-            np.multiply(difference, changed, out=difference)
-            np.add(dissimilarity, difference, out=dissimilarity)
-            np.logical_or(changed, has_value, out=fill)  # fill: stable, and no value yet
-            np.logical_not(fill, out=fill)
-            np.copyto(background, window[i - 1], where=fill)  # I_ij <- H'_i[M_ij], older
-            has_value |= fill
-        weights = changes if c.weights == "changes" else (pairs - changes).astype(np.uint8)
-
-        # Algorithms 4.6 and 4.6.1: zero what moved in every pair, then subtract
-        always = weights >= pairs
-        subtracted = cv2.absdiff(image, background)  # |P'_t - U'_t| ...
-        # ... is 0 where both are zeroed or U has no value (in place, no masked indexing)
-        np.greater(has_value, always, out=fill)  # has a value and not always moving
-        np.multiply(subtracted, fill, out=subtracted)
-
-        # Algorithm 4.7: three-level rule
+        # Algorithm 4.7's cuts
         if c.levels == "thesis":
             x = 255.0 / 3.0
             low, high = float(np.floor(x)), float(np.floor(2 * x))
         else:  # cuts in units of the noise of a frame difference, so faint targets reach them
             low, high = c.level_k * sigma, 2 * c.level_k * sigma
-        third = (pairs) // 3
 
-        def levels(values: np.ndarray, scale: int = 1) -> np.ndarray:
-            # 1 (low, <= floor(x)), 2 (medium), 3 (high, >= floor(2x)), of values / scale
-            level: np.ndarray = (values > low * scale).view(np.uint8)
-            level += (values >= high * scale).view(np.uint8)
-            return level + 1
-
-        a_level = levels(subtracted)
-        # the mean change D_t / n against the levels, as D_t against n times them: the
-        # same comparisons (D_t and n are integers), without a float image
-        d_level = levels(dissimilarity, pairs)
-        w_low = weights <= third
-        w_medium = (weights > third) & (weights < pairs)
-        moving = (w_medium & (a_level >= d_level)) | (w_low & (a_level > d_level))
+        # Algorithms 4.2 to 4.7 are per pixel: run them a band of rows at a time, so that
+        # the dozen images they go through stay in the processor's cache
+        height, width = image.shape[:2]
+        changes = np.empty((height, width), np.uint8)
+        background = np.empty((height, width), np.uint8)
+        has_value = np.empty((height, width), bool)
+        subtracted = np.empty((height, width), np.uint8)
+        moving = np.empty((height, width), bool)
+        band = max(1, _BAND_PIXELS // width)
+        for top in range(0, height, band):
+            rows = slice(top, min(top + band, height))
+            self._rule(
+                [frame[rows] for frame in window],
+                (low, high),
+                changes[rows],
+                background[rows],
+                has_value[rows],
+                subtracted[rows],
+                moving[rows],
+            )
 
         if c.gate > 0:  # the object is where the current frame differs from the background
             if c.gate_against == "memory":
@@ -314,9 +440,9 @@ class History:
                     cut = np.maximum(spread * np.float32(1.2533), np.float32(sigma))
                     gated = deviation > cut * np.float32(c.gate)
                 else:
-                    gated = deviation > c.gate * sigma
+                    gated = deviation > math.floor(c.gate * sigma)  # integers: the same
             else:
-                gated = subtracted > c.gate * sigma
+                gated = subtracted > math.floor(c.gate * sigma)
             if c.grow:
                 moving = _reconstruct(gated, moving & gated)
             else:
@@ -325,9 +451,11 @@ class History:
                 # not where the object is (a slow object's inside is stable too)
                 if c.spread_rate > 0:  # each pixel's spread, learnt where nothing moves
                     update = spread + np.float32(c.spread_rate) * (deviation - spread)
-                    np.copyto(spread, update, where=~moving)
+                    _copy_where(spread, update, ~moving)
                     self._spread = spread
-                np.copyto(memory, image, where=(changes == 0) & ~moving)
+                refresh = changes == 0
+                refresh &= ~moving
+                _copy_where(memory, image, refresh)
                 self._memory = memory
 
         # Algorithm 4.8: only where every warped history frame had data

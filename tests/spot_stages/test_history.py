@@ -6,6 +6,7 @@ import cv2
 import numpy as np
 
 from spot_framework.types import Motion
+from spot_stages import history
 from spot_stages.history import History, HistoryConfig
 
 
@@ -132,6 +133,79 @@ def test_the_stage_equals_the_plain_algorithm_on_random_windows():
         for t in range(h - 1, len(frames)):
             expected = _plain(frames[t - h + 1 : t + 1], s, weights)
             np.testing.assert_array_equal(results[t].mask, expected)
+
+
+def test_the_rule_run_band_by_band_equals_the_plain_algorithm(monkeypatch):
+    # bands of three rows of a 32 px frame, the last one short: the per-pixel rule is cut
+    # into eight bands, and must not see it
+    monkeypatch.setattr(history, "_BAND_PIXELS", 3 * 32)
+    rng = np.random.default_rng(4)
+    stage = History(HistoryConfig(h=5, s=20))
+    frames = [rng.integers(0, 256, (23, 32), dtype=np.uint8) for _ in range(8)]
+    for f in frames[::2]:
+        f[4:12, 4:12] = 255
+    results = run(stage, frames)
+    for t in range(4, len(frames)):
+        np.testing.assert_array_equal(results[t].mask, _plain(frames[t - 4 : t + 1], 20, "changes"))
+
+
+def _source_coordinates(homography, height, width):
+    """Where warpPerspective samples each pixel of its output (float64, no rounding)."""
+    inverse = np.linalg.inv(homography)
+    ys, xs = np.mgrid[0:height, 0:width].astype(np.float64)
+    w = inverse[2, 0] * xs + inverse[2, 1] * ys + inverse[2, 2]
+    x = (inverse[0, 0] * xs + inverse[0, 1] * ys + inverse[0, 2]) / w
+    y = (inverse[1, 0] * xs + inverse[1, 1] * ys + inverse[1, 2]) / w
+    return x, y
+
+
+def test_coverage_from_the_border_strips_is_the_warp_of_ones():
+    rng = np.random.default_rng(5)
+    height, width = 90, 120
+    ones = np.ones((height, width), np.uint8)
+    cases = []
+    for _ in range(150):  # small camera motions: shifts, rotation and scale, perspective
+        homography = np.eye(3)
+        homography[:2, 2] = rng.normal(0, 2.5, 2)
+        homography[:2, :2] += rng.normal(0, 2e-3, (2, 2))
+        homography[2, :2] = rng.normal(0, 2e-5, 2)
+        cases.append(homography)
+    shift = np.eye(3)
+    shift[:2, 2] = (40.0, -35.0)  # beyond a quarter of the frame: the whole-frame warp
+    cases.append(shift)
+    ties = 0
+    for homography in cases:
+        expected = cv2.warpPerspective(ones, homography, (width, height), flags=cv2.INTER_NEAREST)
+        covered = history._covered(homography, height, width)
+        assert covered.dtype == bool and covered.shape == (height, width)
+        differ = covered != expected.astype(bool)
+        if differ.any():
+            # only where the sampled point lies on a rounding tie at the frame's edge,
+            # which floating point may round either way
+            x, y = _source_coordinates(homography, height, width)
+            edge = np.minimum.reduce(
+                [
+                    np.abs(x + 0.5),
+                    np.abs(x - width + 0.5),
+                    np.abs(y + 0.5),
+                    np.abs(y - height + 0.5),
+                ]
+            )
+            assert edge[differ].max() < 1e-6
+            ties += int(differ.sum())
+    assert ties <= 5  # a handful of ties in 151 warps, not a systematic difference
+
+
+def test_masked_copy_is_numpys():
+    rng = np.random.default_rng(6)
+    for dtype in (np.uint8, np.float32):
+        destination = rng.integers(0, 200, (17, 33)).astype(dtype)
+        source = rng.integers(0, 200, (17, 33)).astype(dtype)
+        where = rng.random((17, 33)) < 0.4
+        expected = destination.copy()
+        np.copyto(expected, source, where=where)
+        history._copy_where(destination, source, where)
+        np.testing.assert_array_equal(destination, expected)
 
 
 def test_spot_at_the_largest_window_of_its_space_gets_every_lag_registered():
