@@ -188,6 +188,47 @@ def _covered(homography: np.ndarray, height: int, width: int) -> np.ndarray:
     return covered
 
 
+def _bands(height: int, width: int) -> list[slice]:
+    """Rows cut into bands of about ``_BAND_PIXELS`` pixels."""
+    band = max(1, _BAND_PIXELS // width)
+    return [slice(top, min(top + band, height)) for top in range(0, height, band)]
+
+
+def _over_spread(
+    deviation: np.ndarray, spread: np.ndarray, sigma: float, gate: float
+) -> np.ndarray:
+    """``deviation > gate * max(1.2533 spread, sigma)``, float32, a band at a time (a
+    Gaussian's sigma is 1.2533 times its mean absolute deviation)."""
+    gated = np.empty(deviation.shape, bool)
+    height, width = deviation.shape
+    cut = np.empty((min(height, max(1, _BAND_PIXELS // width)), width), np.float32)
+    for rows in _bands(height, width):
+        part = cut[: rows.stop - rows.start]
+        np.multiply(spread[rows], np.float32(1.2533), out=part)
+        np.maximum(part, np.float32(sigma), out=part)
+        part *= np.float32(gate)
+        np.greater(deviation[rows], part, out=gated[rows])
+    return gated
+
+
+def _learn_spread(
+    spread: np.ndarray, deviation: np.ndarray, rate: float, moving: np.ndarray
+) -> None:
+    """``spread += rate * (deviation - spread)`` where nothing moves, in place, a band at
+    a time."""
+    height, width = spread.shape
+    update = np.empty((min(height, max(1, _BAND_PIXELS // width)), width), np.float32)
+    still = np.empty(update.shape, bool)
+    for rows in _bands(height, width):
+        n = rows.stop - rows.start
+        part = update[:n]
+        np.subtract(deviation[rows], spread[rows], out=part)
+        part *= np.float32(rate)
+        part += spread[rows]
+        np.logical_not(moving[rows], out=still[:n])
+        _copy_where(spread[rows], part, still[:n])
+
+
 def _reconstruct(region: np.ndarray, seeds: np.ndarray) -> np.ndarray:
     """The connected components (8-connected) of ``region`` that contain a seed."""
     count, labels = cv2.connectedComponents(region.view(np.uint8), connectivity=8)
@@ -417,9 +458,7 @@ class History:
         has_value = np.empty((height, width), bool)
         subtracted = np.empty((height, width), np.uint8)
         moving = np.empty((height, width), bool)
-        band = max(1, _BAND_PIXELS // width)
-        for top in range(0, height, band):
-            rows = slice(top, min(top + band, height))
+        for rows in _bands(height, width):
             self._rule(
                 [frame[rows] for frame in window],
                 (low, high),
@@ -436,9 +475,7 @@ class History:
                 deviation = cv2.absdiff(image, memory)
                 if c.spread_rate > 0:
                     spread = self._spread_of(motion, sigma)
-                    # a Gaussian's sigma is 1.2533 times its mean absolute deviation
-                    cut = np.maximum(spread * np.float32(1.2533), np.float32(sigma))
-                    gated = deviation > cut * np.float32(c.gate)
+                    gated = _over_spread(deviation, spread, sigma, c.gate)
                 else:
                     gated = deviation > math.floor(c.gate * sigma)  # integers: the same
             else:
@@ -450,8 +487,7 @@ class History:
             if c.gate_against == "memory":  # refreshed where stable in every pair, and
                 # not where the object is (a slow object's inside is stable too)
                 if c.spread_rate > 0:  # each pixel's spread, learnt where nothing moves
-                    update = spread + np.float32(c.spread_rate) * (deviation - spread)
-                    _copy_where(spread, update, ~moving)
+                    _learn_spread(spread, deviation, c.spread_rate, moving)
                     self._spread = spread
                 refresh = changes == 0
                 refresh &= ~moving
