@@ -23,13 +23,39 @@ def disc_kernel(eps: float) -> np.ndarray:
 
 
 def neighbour_counts(mask: BoolArray, eps: float) -> np.ndarray:
-    """How many foreground pixels (itself included) lie within ``eps`` of each pixel."""
+    """How many foreground pixels (itself included) lie within ``eps`` of each pixel.
+
+    The disc is a stack of horizontal runs: each row of it, ``dy`` from the centre, is
+    ``2 w + 1`` pixels wide. So the count is the sum over ``dy`` of a horizontal box sum
+    of width ``2 w + 1``, shifted by ``dy``: one box filter per distinct width and one
+    addition per row, two to three times cheaper than the 2-D convolution for the
+    radii Spot uses (which is kept for a disc of five pixels or fewer). The counts
+    are exact integers at any radius (a float convolution gave 35.999996 for 36).
+    """
     disc = disc_kernel(eps)  # eps < 1: the pixel alone (its neighbours are 1 px away)
-    # counts fit in uint8 while the disc has at most 255 pixels (eps < 9): faster
-    depth = cv2.CV_8U if disc.sum() <= 255 else cv2.CV_32F
-    counts: np.ndarray = cv2.filter2D(
-        mask.astype(np.uint8), depth, disc, borderType=cv2.BORDER_CONSTANT
-    )
+    pixels = np.ascontiguousarray(mask, dtype=bool).view(np.uint8)
+    if disc.sum() <= 5:
+        small: np.ndarray = cv2.filter2D(pixels, cv2.CV_8U, disc, borderType=cv2.BORDER_CONSTANT)
+        return small
+    radius = disc.shape[0] // 2
+    height = pixels.shape[0]
+    half_widths = [(int(row.sum()) - 1) // 2 for row in disc]  # per dy = -radius .. radius
+    # integer counts, in uint8 while the disc has at most 255 pixels (eps < 9)
+    narrow = disc.sum() <= 255
+    counts = np.zeros(pixels.shape, np.uint8 if narrow else np.uint16)
+    depth = cv2.CV_8U if narrow else cv2.CV_16U
+    for half in sorted(set(half_widths)):
+        line = cv2.boxFilter(
+            pixels, depth, (2 * half + 1, 1), normalize=False, borderType=cv2.BORDER_CONSTANT
+        )
+        for row, width in enumerate(half_widths):
+            if width != half:
+                continue
+            dy = row - radius  # counts[y] += line[y + dy]; rows beyond the frame add nothing
+            if dy >= 0:
+                np.add(counts[: height - dy], line[dy:], out=counts[: height - dy])
+            else:
+                np.add(counts[-dy:], line[: height + dy], out=counts[-dy:])
     return counts
 
 

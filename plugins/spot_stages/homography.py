@@ -154,24 +154,32 @@ def hamming_distances(rows: np.ndarray, columns: np.ndarray, block: int = 64) ->
     """Hamming distances between binary descriptors (uint8, one per row), rows x columns.
 
     XOR and popcount over 64-bit words, a block of rows at a time so that the
-    temporaries stay in cache. uint16: a 32-byte ORB descriptor differs in at most 256
-    bits.
+    temporaries stay in cache; the counts of up to three words are summed in uint8 (at
+    most 192), the rest added into the uint16 result (a 32-byte ORB descriptor differs
+    in at most 256 bits).
     """
     width = rows.shape[1]
     word = np.uint64 if width % 8 == 0 else np.uint8
     left = np.ascontiguousarray(rows).view(word)
-    right = np.ascontiguousarray(columns).view(word)
-    out = np.zeros((len(left), len(right)), np.uint16)
-    xor = np.empty((min(block, len(left)), len(right)), word)
+    right = np.ascontiguousarray(np.ascontiguousarray(columns).view(word).T)  # word-major
+    words = left.shape[1]
+    group = 3 if word is np.uint64 else 31  # popcounts summed in uint8 without overflow
+    out = np.zeros((len(left), right.shape[1]), np.uint16)
+    xor = np.empty((min(block, len(left)), right.shape[1]), word)
     count = np.empty(xor.shape, np.uint8)
+    total = np.empty(xor.shape, np.uint8)
     for start in range(0, len(left), block):
         part = left[start : start + block]
         n = len(part)
-        total = out[start : start + n]
-        for k in range(left.shape[1]):
-            np.bitwise_xor(part[:, k : k + 1], right[None, :, k], out=xor[:n])
-            np.bitwise_count(xor[:n], out=count[:n])
-            total += count[:n]
+        for first in range(0, words, group):
+            for k in range(first, min(first + group, words)):
+                np.bitwise_xor(part[:, k : k + 1], right[k][None, :], out=xor[:n])
+                if k == first:
+                    np.bitwise_count(xor[:n], out=total[:n])
+                else:
+                    np.bitwise_count(xor[:n], out=count[:n])
+                    total[:n] += count[:n]
+            out[start : start + n] += total[:n]
     return out
 
 

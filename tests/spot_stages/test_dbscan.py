@@ -13,6 +13,7 @@ from spot_stages.dbscan import (
     DbscanConfig,
     dbscan_survivors_grid,
     dbscan_survivors_sklearn,
+    neighbour_counts,
 )
 
 
@@ -20,7 +21,7 @@ from spot_stages.dbscan import (
 @given(
     seed=st.integers(0, 2**31 - 1),
     density=st.floats(0.02, 0.5),
-    eps=st.sampled_from([0.5, 0.9, 1, 1.5, 2, 2.5, 3.5, 4.5]),
+    eps=st.sampled_from([0.5, 0.9, 1, 1.5, 2, 2.5, 3.5, 4.5, 9.5]),
     min_samples=st.integers(1, 20),
 )
 def test_grid_equals_sklearn(seed, density, eps, min_samples):
@@ -29,6 +30,18 @@ def test_grid_equals_sklearn(seed, density, eps, min_samples):
     grid = dbscan_survivors_grid(mask, eps, min_samples)
     reference = dbscan_survivors_sklearn(mask, eps, min_samples)
     assert np.array_equal(grid, reference)
+
+
+@pytest.mark.parametrize("eps", [0.5, 1, 1.5, 2.5, 3.5, 4.5, 6.2, 8.5, 9.5])
+def test_neighbour_counts_are_the_brute_force_counts(eps):
+    rng = np.random.default_rng(int(eps * 10))
+    mask = rng.random((31, 37)) < 0.3
+    mask[3:12, 5:20] = True  # a dense block: counts near the disc's size
+    rows, cols = np.nonzero(mask)
+    ys, xs = np.mgrid[0:31, 0:37]
+    distance2 = (ys[..., None] - rows) ** 2 + (xs[..., None] - cols) ** 2
+    expected = (distance2 <= eps * eps).sum(axis=-1)
+    np.testing.assert_array_equal(neighbour_counts(mask, eps), expected)
 
 
 def test_blobs_survive_scattered_noise_does_not():

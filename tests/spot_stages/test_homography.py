@@ -160,6 +160,11 @@ def test_hamming_distances_equal_opencv_norms():
     odd = rng.integers(0, 256, (5, 7), dtype=np.uint8)  # width not a multiple of 8 bytes
     expected = [[cv2.norm(r, c, cv2.NORM_HAMMING) for c in odd] for r in odd]
     assert hamming_distances(odd, odd).tolist() == expected
+    wide = rng.integers(0, 256, (4, 45), dtype=np.uint8)  # bytes summed in two groups
+    other = wide.copy()
+    other[0] = ~wide[0]  # 360 bits differ
+    expected = [[cv2.norm(r, c, cv2.NORM_HAMMING) for c in other] for r in wide]
+    assert hamming_distances(wide, other).tolist() == expected
 
 
 @pytest.mark.parametrize("seed", range(6))
