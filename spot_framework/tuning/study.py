@@ -425,7 +425,8 @@ def dataset_lines(rows: Sequence[Mapping[str, Any]]) -> list[dict[str, Any]]:
 
 
 def write_study(out: Path, study: Mapping[str, Any]) -> None:
-    """``study.json``, ``study.csv``, ``report.md`` and ``study.png``."""
+    """``study.json``, ``study.csv``, ``report.md``, ``study.png``, ``fronts.png`` and
+    one ``sweep-KEY.png`` per swept option."""
     out.mkdir(parents=True, exist_ok=True)
     temporary = out / ".study.json.tmp"
     temporary.write_text(strict_json.dumps(study, indent=2), encoding="utf-8")
@@ -441,8 +442,29 @@ def write_study(out: Path, study: Mapping[str, Any]) -> None:
                 }
             )
     _plot_study(out / "study.png", study)
+    for key in sweep_keys(study):
+        _plot_sweep(out / sweep_figure(key), study, key)
     fronts = _plot_fronts(out / "fronts.png", study, out)
     (out / "report.md").write_text(study_report(study, fronts=fronts), encoding="utf-8")
+
+
+def sweep_keys(study: Mapping[str, Any]) -> list[str]:
+    """The options swept, in the order of the dataset lines."""
+    return list(dict.fromkeys(d["sweep_key"] for d in study["datasets"] if d["sweep_key"]))
+
+
+def sweep_figure(key: str) -> str:
+    """The file name of one sweep's figure (the option's name made safe for a path)."""
+    safe = "".join(ch if ch.isalnum() or ch in "-_." else "-" for ch in key)
+    return f"sweep-{safe}.png"
+
+
+def _unswept(dataset: str, key: str, value: str) -> str:
+    """The dataset spec without the swept ``key=value`` (its base dataset)."""
+    for joined in (f",{key}={value}", f":{key}={value}"):
+        if dataset.endswith(joined):
+            return dataset[: -len(joined)]
+    return dataset
 
 
 def _plot_fronts(path: Path, study: Mapping[str, Any], out: Path) -> bool:
@@ -574,15 +596,21 @@ def study_report(study: Mapping[str, Any], *, fronts: bool = False) -> str:
             "## Sweeps",
             "",
             "| method | option | value | F1 at defaults | held-out F1 | tuned F1 "
-            "| HOTA at defaults | held-out HOTA |",
-            "| --- | --- | --- | --- | --- | --- | --- | --- |",
+            "| HOTA at defaults | held-out HOTA | tuned HOTA |",
+            "| --- | --- | --- | --- | --- | --- | --- | --- | --- |",
         ]
         for d in study["datasets"]:
             lines.append(
                 f"| {d['method']} | {d['sweep_key']} | {d['sweep_value']} | "
                 f"{_text(d['default_f1'])} | {_text(d['heldout_f1'])} | {_text(d['best_f1'])}"
-                f" | {_text(d.get('default_hota'))} | {_text(d.get('heldout_hota'))} |"
+                f" | {_text(d.get('default_hota'))} | {_text(d.get('heldout_hota'))} "
+                f"| {_text(d.get('best_hota'))} |"
             )
+        for key in sweep_keys(study):
+            lines += [
+                "",
+                f"![F1 and HOTA against {key}: defaults, held-out and tuned]({sweep_figure(key)})",
+            ]
     if any(spec.split(":", 1)[0] == "viso" for spec in meta["datasets"]):
         lines += ["", *_published_viso()]
     return "\n".join(lines) + "\n"
@@ -606,7 +634,7 @@ def _published_viso() -> list[str]:
 
 def _plot_study(path: Path, study: Mapping[str, Any]) -> None:
     """Defaults, held-out and tuned F1 of every method, one group of bars per dataset
-    line (sweeps: F1 against the swept value, one line per method and score)."""
+    line (a swept dataset has one line per value)."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -614,33 +642,76 @@ def _plot_study(path: Path, study: Mapping[str, Any]) -> None:
 
     lines = study["datasets"]
     figure, axis = plt.subplots(figsize=(max(6.0, 0.9 * len(lines) + 2), 4))
-    if study["meta"]["sweeps"]:
-        for method in study["meta"]["methods"]:
-            mine = [d for d in lines if d["method"] == method]
-            values = [d["sweep_value"] for d in mine]
-            for score, style in (("default_f1", "--"), ("heldout_f1", "-")):
-                axis.plot(
-                    values,
-                    [np.nan if d[score] is None else d[score] for d in mine],
-                    style,
-                    marker="o",
-                    label=f"{method} ({'defaults' if score == 'default_f1' else 'held-out'})",
-                )
-        axis.set_xlabel(", ".join(sorted({d["sweep_key"] for d in lines})))
-    else:
-        labels = [f"{d['method']}\n{d['dataset']}" for d in lines]
-        x = np.arange(len(lines))
-        for offset, (score, name) in zip(
-            (-0.27, 0.0, 0.27),
-            (("default_f1", "defaults"), ("heldout_f1", "held-out"), ("best_f1", "tuned")),
-            strict=True,
-        ):
-            heights = [np.nan if d[score] is None else d[score] for d in lines]
-            axis.bar(x + offset, heights, width=0.27, label=name)
-        axis.set_xticks(x, labels, fontsize=7, rotation=30, ha="right")
+    labels = [f"{d['method']}\n{d['dataset']}" for d in lines]
+    x = np.arange(len(lines))
+    for offset, (score, name) in zip(
+        (-0.27, 0.0, 0.27),
+        (("default_f1", "defaults"), ("heldout_f1", "held-out"), ("best_f1", "tuned")),
+        strict=True,
+    ):
+        heights = [np.nan if d[score] is None else d[score] for d in lines]
+        axis.bar(x + offset, heights, width=0.27, label=name)
+    axis.set_xticks(x, labels, fontsize=7, rotation=30, ha="right")
     axis.set_ylabel("F1")
     axis.set_ylim(0, 1)
     axis.legend(fontsize=7)
+    figure.tight_layout()
+    figure.savefig(path, dpi=110)
+    plt.close(figure)
+
+
+_SWEEP_ROLES = (("default", "--", "defaults"), ("heldout", "-", "held-out"), ("best", ":", "tuned"))
+
+
+def _plot_sweep(path: Path, study: Mapping[str, Any], key: str) -> None:
+    """One sweep: F1 and HOTA against the swept value, one line per method (and base
+    dataset, when several were swept) and per role: defaults, held-out, tuned. Values
+    that all read as numbers are placed by value, others in their order."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    lines = [d for d in study["datasets"] if d["sweep_key"] == key]
+    values = list(dict.fromkeys(d["sweep_value"] for d in lines))
+    try:
+        position = {v: float(v) for v in values}
+        ticks = None
+    except ValueError:
+        position = {v: float(i) for i, v in enumerate(values)}
+        ticks = values
+    groups: dict[tuple[str, str], list[Mapping[str, Any]]] = {}
+    for d in lines:
+        base = _unswept(d["dataset"], key, d["sweep_value"])
+        groups.setdefault((d["method"], base), []).append(d)
+    several = len({base for _, base in groups}) > 1
+    figure, axes = plt.subplots(1, 2, figsize=(10, 4), sharex=True)
+    for (method, base), members in groups.items():
+        members = sorted(members, key=lambda d: position[d["sweep_value"]])
+        xs = [position[d["sweep_value"]] for d in members]
+        name = f"{method} ({base})" if several else method
+        for axis, score in zip(axes, ("f1", "hota"), strict=True):
+            colour = None
+            for role, style, role_name in _SWEEP_ROLES:
+                ys = [d.get(f"{role}_{score}") for d in members]
+                if all(y is None for y in ys):
+                    continue
+                (drawn,) = axis.plot(
+                    xs,
+                    [np.nan if y is None else y for y in ys],
+                    style,
+                    marker="o",
+                    color=colour,
+                    label=f"{name}, {role_name}",
+                )
+                colour = drawn.get_color()  # one colour per method, one style per role
+    for axis, title in zip(axes, ("F1", "HOTA"), strict=True):
+        axis.set_title(title)
+        axis.set_xlabel(key)
+        axis.set_ylim(0, 1)
+        if ticks is not None:
+            axis.set_xticks(range(len(ticks)), ticks)
+    axes[1].legend(fontsize=7)
     figure.tight_layout()
     figure.savefig(path, dpi=110)
     plt.close(figure)

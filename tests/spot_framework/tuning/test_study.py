@@ -158,7 +158,13 @@ def test_a_sweep_gives_one_dataset_line_per_value(tmp_path):
     study = _study(tmp_path, methods=["fd"], budget=2, sweeps=["contrast=0.5,1.0", "noise=2"])
     lines = [(d["sweep_key"], d["sweep_value"]) for d in study["datasets"]]
     assert lines == [("contrast", "0.5"), ("contrast", "1.0"), ("noise", "2")]
-    assert "## Sweeps" in (tmp_path / "report.md").read_text()
+    report = (tmp_path / "report.md").read_text()
+    assert "## Sweeps" in report
+    # one figure per swept option (F1 and HOTA; defaults, held-out, tuned), in the report
+    for key in ("contrast", "noise"):
+        assert (tmp_path / f"sweep-{key}.png").stat().st_size > 0
+        assert f"](sweep-{key}.png)" in report
+    assert "| fd | contrast | 0.5 |" in report
     assert sweep_specs(["synthetic-viso"], ["contrast=0.5"]) == [
         ("synthetic-viso:contrast=0.5", "contrast", "0.5")
     ]
