@@ -60,6 +60,9 @@ def main() -> None:
     )
     parser.add_argument("--schedule", default=None, help="comma-separated sherlock actions")
     parser.add_argument("--initial", type=int, default=None)
+    parser.add_argument(
+        "--pool", type=int, default=None, help="sherlock: candidates predicted per step"
+    )
     parser.add_argument("--batch", type=int, default=None, help="sherlock: proposals per step")
     parser.add_argument(
         "--margin", type=float, default=None, help="sherlock: hypervolume bound past the worst"
@@ -154,7 +157,7 @@ def main() -> None:
     print("| strategy | " + " | ".join(headings) + " | explorer ms per sample |")
     print("|" + " --- |" * (len(budgets) + 2))
     extra: dict[str, Any] = {}
-    for name in ("initial", "batch", "margin", "transform", "kappa", "surrogate"):
+    for name in ("initial", "batch", "margin", "transform", "kappa", "surrogate", "pool"):
         if getattr(args, name) is not None:
             extra[name] = getattr(args, name)
     if args.schedule:

@@ -874,6 +874,13 @@ def _fmt(value: Any) -> str:
     help="sherlock: configurations proposed per step and scored together (default: "
     "--jobs). The samples depend on it, not on the executor.",
 )
+@click.option(
+    "--pool",
+    type=click.IntRange(0, None),
+    default=None,
+    help="sherlock, on a space larger than this: candidates its models predict per step "
+    "(a fresh random draw, with the measured front's neighbours; default 50000; 0: all).",
+)
 @click.option("--json", "as_json", is_flag=True, help="Print the summary as JSON.")
 def tune(
     method_name: str | None,
@@ -896,6 +903,7 @@ def tune(
     surrogate: str | None,
     patience: int | None,
     batch: int | None,
+    pool: int | None,
     as_json: bool,
 ) -> None:
     """Explore a method's design space for the Pareto front of precision and recall."""
@@ -905,11 +913,13 @@ def tune(
         raise click.UsageError("give either --method or --table")
     if table is not None:
         method_only = ("datasets", "objectives", "protocol", "max_size", "reference", "transfer")
-        _refuse_given((*method_only, "jobs", "executor", "batch"), "with --method only")
+        _refuse_given((*method_only, "jobs", "executor", "batch", "pool"), "with --method only")
     else:
         _refuse_given(("knobs", "minimise", "maximise"), "with --table only")
     if strategy != "sherlock":
-        _refuse_given(("surrogate", "patience", "batch"), f"to --strategy sherlock, not {strategy}")
+        _refuse_given(
+            ("surrogate", "patience", "batch", "pool"), f"to --strategy sherlock, not {strategy}"
+        )
     _check_size_limit(protocol)
     if table is None:
         from spot_framework._pool import start_workers_early
@@ -917,6 +927,7 @@ def tune(
         start_workers_early(executor, jobs)  # its imports overlap with ours
 
     from spot_framework.scoring.detection import parse_protocol
+    from spot_framework.tuning.explorers import DEFAULT_POOL
     from spot_framework.tuning.log import parse_objectives
     from spot_framework.tuning.table import tune_table
     from spot_framework.tuning.tune import tune_method
@@ -962,6 +973,7 @@ def tune(
             surrogate=surrogate,
             patience=patience,
             batch=batch,
+            pool=DEFAULT_POOL if pool is None else (pool or None),
         )
     if as_json:
         click.echo(strict_json.dumps(summary, indent=2))

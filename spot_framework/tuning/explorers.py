@@ -386,6 +386,24 @@ ACTIONS = (
 """The steps a sherlock schedule may name (see the module docstring)."""
 
 
+DEFAULT_POOL = 50_000
+"""Candidates sherlock predicts per step on a larger space (see :func:`sherlock`)."""
+
+
+def _candidate_pool(
+    x: FloatArray, open_: np.ndarray, front_rows: np.ndarray, pool: int, rng: np.random.Generator
+) -> np.ndarray:
+    """``pool`` open candidates drawn at random, with every open one a knob away from a
+    measured front point, in ascending order."""
+    drawn = open_[rng.choice(open_.size, pool, replace=False)]
+    near = np.zeros(open_.size, bool)
+    candidates = x[open_]
+    for row in front_rows:  # one front point at a time: no (open x front x knobs) array
+        near |= (candidates != x[row]).sum(axis=1) == 1
+    pooled: np.ndarray = np.union1d(drawn, open_[near])
+    return pooled
+
+
 def initial_size(budget: int) -> int:
     """The default size of sherlock's initial design: 14 points, or a quarter of a
     budget under 56 (at least 4)."""
@@ -410,8 +428,15 @@ def sherlock(
     transform: Literal["scale", "rank"] = "rank",
     done: Exploration | None = None,
     batch: int = 1,
+    pool: int | None = DEFAULT_POOL,
 ) -> Exploration:
-    """Active learning over a finite design space (see the module docstring)."""
+    """Active learning over a finite design space (see the module docstring).
+
+    ``pool``: on a space with more open candidates than this, each fit of the
+    surrogates predicts only a fresh random draw of ``pool`` of them, plus every open
+    candidate one knob away from a measured Pareto point (the *neighbour* step's own
+    ground); ``None``: every candidate, every step. Below it nothing changes.
+    """
     if len(directions) not in (2, 3):
         raise ValueError(
             f"the sherlock explorer's hypervolume steps take two or three objectives, "
@@ -471,12 +496,15 @@ def sherlock(
         open_ = np.flatnonzero(~sampled)
         if open_.size == 0:
             break
+        on_measured_front = pareto_mask(scaled, ["min"] * m)
+        front = scaled[on_measured_front]
+        front_rows = np.asarray(result.indices)[on_measured_front]
+        if pool is not None and open_.size > pool:
+            open_ = _candidate_pool(x, open_, front_rows, pool, rng)
         mean = np.zeros((open_.size, m))
         std = np.zeros((open_.size, m))
         for j in range(m):
             mean[:, j], std[:, j] = models[j].predict(x[result.indices], scaled[:, j], x[open_])
-        front = scaled[pareto_mask(scaled, ["min"] * m)]
-        front_rows = np.asarray(result.indices)[pareto_mask(scaled, ["min"] * m)]
         bound = np.maximum(scaled.max(axis=0), mean.max(axis=0)) + margin
         picks: list[tuple[int, str]] = []
         for _ in range(min(batch, budget - len(result.indices))):
@@ -596,6 +624,7 @@ def _explore(
     patience: int | None = None,
     prefetch: Callable[[list[int]], None] | None = None,
     batch: int = 1,
+    pool: int | None = DEFAULT_POOL,
 ) -> Exploration:
     if strategy == "random":
         return random_search(features, objective, budget, seed=seed, done=done, prefetch=prefetch)
@@ -617,5 +646,7 @@ def _explore(
             extra["prefetch"] = prefetch
         if batch > 1:
             extra["batch"] = batch
-        return sherlock(features, objective, directions, budget, seed=seed, done=done, **extra)
+        return sherlock(
+            features, objective, directions, budget, seed=seed, done=done, pool=pool, **extra
+        )
     raise UsageError(f"unknown strategy {strategy!r}: grid, random or sherlock")

@@ -32,6 +32,7 @@ from spot_framework.methods import Method, space_grid
 from spot_framework.scoring.ap import average_precision
 from spot_framework.tuning.evaluator import _Evaluator
 from spot_framework.tuning.explorers import (
+    DEFAULT_POOL,
     DEFAULT_SURROGATE,
     Exploration,
     _check_sherlock_objectives,
@@ -77,8 +78,12 @@ def tune_method(
     patience: int | None = None,
     progress: Callable[[int, int], None] | None = None,
     batch: int | None = None,
+    pool: int | None = DEFAULT_POOL,
 ) -> dict[str, Any]:
     """Explore ``method``'s ``[space]`` on every sequence of ``datasets``.
+
+    ``pool``: on a larger space, the candidates sherlock's models predict per step (a
+    fresh random draw each step, with the measured front's neighbours); ``None``: all.
 
     ``batch``: configurations sherlock proposes per step, scored together (default
     ``jobs``, so that a pool has one for each worker). The samples depend on it,
@@ -107,6 +112,7 @@ def tune_method(
     manifest = Manifest(out, method, scoring, "seconds" in objectives, len(log.rows))
     log.on_add = manifest.scored
     batch = batch if batch is not None else jobs
+    pooled = strategy == "sherlock" and pool is not None and size > pool
     summary: dict[str, Any] = {
         "method": method.name,
         "strategy": strategy,
@@ -131,6 +137,8 @@ def tune_method(
             "surrogate": surrogate or DEFAULT_SURROGATE,
             "patience": patience,
             "objectives": list(objectives),
+            # the pool changes the samples only on a space larger than it
+            **({"pool": pool} if pooled else {}),
             "space": {
                 k: json.dumps(v, sort_keys=True, default=str) for k, v in method.spec.space.items()
             },
@@ -141,6 +149,8 @@ def tune_method(
     if strategy == "sherlock":
         summary["batch"] = batch  # the samples depend on it: what repeats this run
         summary["surrogate"] = surrogate or DEFAULT_SURROGATE  # so do the models
+        if pooled:
+            summary["pool"] = pool  # and, on a space larger than it, the pool
     _write_summary(out, summary, complete=False)  # not an earlier run's, if this one stops
     transfer_rows: list[dict[str, Any]] = []
     evaluator = _Evaluator(
@@ -190,6 +200,7 @@ def tune_method(
                         patience=patience,
                         prefetch=None if evaluator.inline else prefetch,
                         batch=batch,
+                        pool=pool,
                     )
                     indices = run.indices
                     explored[name] = {"fingerprint": fingerprint, "indices": list(indices)}

@@ -84,6 +84,7 @@ SLAMBENCH = Path(__file__).parents[2] / "benchmarks" / "data" / "slambench_orbsl
         (("--method", "fd", "--strategy", "random", "--surrogate", "rf", "--batch", "2"),
          "--surrogate, --batch apply to --strategy sherlock, not random"),
         (("--method", "fd", "--patience", "3"), "--patience applies to --strategy sherlock"),
+        (("--method", "fd", "--pool", "1000"), "--pool applies to --strategy sherlock"),
         (("--method", "fd", "--protocol", "iou:0.5", "--max-size", "9"),
          "--max-size applies to --protocol problem2 or final, not iou:0.5"),
         (("--table", str(SLAMBENCH), "--minimise", "time,error", "--max-size", "9"),

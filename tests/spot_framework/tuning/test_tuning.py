@@ -499,6 +499,54 @@ def test_sherlock_batches_are_distinct_proposals_scored_together():
     assert single.indices != run.indices  # later picks believe in the pending ones
 
 
+def test_sherlock_predicts_a_pool_of_candidates_on_a_large_space(monkeypatch):
+    table = pd.read_csv(TABLE)
+    knobs = [c for c in table.columns if c.startswith("knob_")]
+    features = np.log(table[knobs].to_numpy(float))
+    values = table[["time", "error"]].to_numpy()
+    reference = values[pareto_mask(values, ["min", "min"])]
+    whole = sherlock(features, lambda i: values[i], ["min", "min"], 40, seed=3, pool=None)
+    # a pool at least the space is no pool: the same samples
+    same = sherlock(features, lambda i: values[i], ["min", "min"], 40, seed=3, pool=len(values))
+    assert same.indices == whole.indices
+    predicted: list[int] = []
+    real_predict = explorers_module._Model.predict
+
+    def counting(self, x_train, y_train, x_all):
+        predicted.append(len(x_all))
+        return real_predict(self, x_train, y_train, x_all)
+
+    monkeypatch.setattr(explorers_module._Model, "predict", counting)
+    pooled = sherlock(features, lambda i: values[i], ["min", "min"], 40, seed=3, pool=150)
+    monkeypatch.undo()
+    assert len(set(pooled.indices)) == 40
+    # each fit predicts the draw and the front's one-knob neighbours, not the 1,200 open
+    assert predicted and min(predicted) >= 150 and max(predicted) < 600
+    again = sherlock(features, lambda i: values[i], ["min", "min"], 40, seed=3, pool=150)
+    assert again.indices == pooled.indices  # the draws come from the seed
+    found = pooled.array()
+    ours = adrs(reference, found[pareto_mask(found, ["min", "min"])], ["min", "min"])
+    chance = []
+    for seed in range(5):
+        r = random_search(features, lambda i: values[i], 40, seed=seed).array()
+        chance.append(adrs(reference, r[pareto_mask(r, ["min", "min"])], ["min", "min"]))
+    assert ours < np.median(chance)
+
+
+def test_the_pool_holds_every_open_neighbour_of_the_front():
+    grid = np.stack(np.meshgrid(*[np.arange(8.0)] * 3, indexing="ij"), axis=-1).reshape(-1, 3)
+    open_ = np.arange(0, len(grid), 2)  # half the space still open
+    front_rows = np.array([1, 73, 300])
+    pooled = explorers_module._candidate_pool(
+        grid, open_, front_rows, 20, np.random.default_rng(0)
+    )
+    assert set(pooled) <= set(open_) and len(pooled) >= 20
+    assert np.all(np.diff(pooled) > 0)
+    for row in front_rows:
+        neighbours = open_[(grid[open_] != grid[row]).sum(axis=1) == 1]
+        assert set(neighbours) <= set(pooled)
+
+
 def test_a_budget_larger_than_the_space_says_so_and_tries_all_of_it():
     with pytest.warns(UserWarning, match="more than the 1224 configurations"):
         assert explorers_module.parse_budget("2000", 1224) == 1224
