@@ -7,9 +7,13 @@ from typing import ClassVar
 import numpy as np
 from pydantic import Field
 
-from spot_framework.geometry import iou_matrix, transform_boxes
+from spot_framework.geometry import iou_matrix, iou_pairs, transform_boxes
 from spot_framework.stages import StageConfig
 from spot_framework.types import Detections, Motion, Tracks
+
+DENSE_LIMIT = 40_000
+"""Track x detection pairs up to which the whole IoU matrix is built; beyond it (a
+noisy mask of thousands of regions) only the overlapping pairs are."""
 
 
 class IouTrackerConfig(StageConfig):
@@ -80,7 +84,10 @@ class IouTracker:
         boxes = self._boxes
         if c.compensate and len(boxes) and len(motion):
             boxes = transform_boxes(motion.previous_to_current, boxes)
-        rows, cols = greedy_match(iou_matrix(boxes, detections.xyxy), c.min_iou)
+        if len(boxes) * len(detections) <= DENSE_LIMIT:
+            rows, cols = greedy_match(iou_matrix(boxes, detections.xyxy), c.min_iou)
+        else:  # the same pairs: min_iou > 0, and the pairs left out have IoU 0
+            rows, cols = greedy_match_pairs(*iou_pairs(boxes, detections.xyxy), c.min_iou)
 
         matched = np.zeros(len(boxes), bool)
         matched[rows] = True

@@ -537,9 +537,7 @@ def test_the_pool_holds_every_open_neighbour_of_the_front():
     grid = np.stack(np.meshgrid(*[np.arange(8.0)] * 3, indexing="ij"), axis=-1).reshape(-1, 3)
     open_ = np.arange(0, len(grid), 2)  # half the space still open
     front_rows = np.array([1, 73, 300])
-    pooled = explorers_module._candidate_pool(
-        grid, open_, front_rows, 20, np.random.default_rng(0)
-    )
+    pooled = explorers_module._candidate_pool(grid, open_, front_rows, 20, np.random.default_rng(0))
     assert set(pooled) <= set(open_) and len(pooled) >= 20
     assert np.all(np.diff(pooled) > 0)
     for row in front_rows:
