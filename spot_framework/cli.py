@@ -1047,11 +1047,14 @@ def study(
 
     from spot_framework.methods import load_method
     from spot_framework.scoring.detection import parse_protocol
-    from spot_framework.tuning.study import run_study
+    from spot_framework.tuning.study import check_study_options, run_study
 
     _check_size_limit(protocol)
     _check_jobs(executor, jobs)
     loaded = [load_method(name) for name in _split_specs(methods)]
+    check_study_options(
+        loaded, _split_specs(datasets), budget=budget, strategy=strategy, sweeps=sweeps
+    )
     if out is None:
         out = Path("spot-results") / ("study-" + datetime.datetime.now().strftime("%Y%m%d-%H%M%S"))
     out.mkdir(parents=True, exist_ok=True)

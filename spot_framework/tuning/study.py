@@ -129,6 +129,25 @@ def choose_heldout(
     return best
 
 
+def check_study_options(
+    methods: Sequence[Method],
+    datasets: Sequence[str],
+    *,
+    budget: int,
+    strategy: str,
+    sweeps: Sequence[str] = (),
+) -> None:
+    """Refuse a study's bad options (a usage error) before anything is written."""
+    if strategy not in STRATEGIES:
+        raise UsageError(f"--strategy {strategy!r}: choose one of {', '.join(STRATEGIES)}")
+    if budget < 0:
+        raise UsageError(f"--budget {budget}: a number of samples, 0 or more")
+    names = [m.name for m in methods]
+    if len(set(names)) != len(names):
+        raise UsageError(f"--methods names a method twice: {', '.join(names)}")
+    sweep_specs(datasets, sweeps)  # raises on a sweep written wrongly
+
+
 def run_study(
     methods: Sequence[Method],
     datasets: Sequence[str],
@@ -145,13 +164,8 @@ def run_study(
     progress: Callable[[int, int], None] | None = None,
 ) -> dict[str, Any]:
     """Score and tune every method on every dataset; write the study's outputs."""
-    if strategy not in STRATEGIES:
-        raise UsageError(f"--strategy {strategy!r}: choose one of {', '.join(STRATEGIES)}")
-    if budget < 0:
-        raise UsageError(f"--budget {budget}: a number of samples, 0 or more")
+    check_study_options(methods, datasets, budget=budget, strategy=strategy, sweeps=sweeps)
     names = [m.name for m in methods]
-    if len(set(names)) != len(names):
-        raise UsageError(f"--methods names a method twice: {', '.join(names)}")
     plan = [
         (spec, key, value, list(open_dataset(spec).sequences()))
         for spec, key, value in sweep_specs(datasets, sweeps)

@@ -173,7 +173,9 @@ def test_a_sweep_gives_one_dataset_line_per_value(tmp_path):
         sweep_specs(["synthetic-viso"], ["contrast"])
 
 
-def test_study_cli_prints_held_out_first_and_refuses_bad_input(tmp_path, capsys):
+def test_study_cli_prints_held_out_first_and_refuses_bad_input(tmp_path, capsys, monkeypatch):
+    monkeypatch.chdir(tmp_path)  # the default output folder is under the working directory
+
     def run(*args: str) -> tuple[int, str]:
         try:
             main(list(args))
@@ -196,6 +198,7 @@ def test_study_cli_prints_held_out_first_and_refuses_bad_input(tmp_path, capsys)
     assert code == 2
     code, output = run("study", "-m", "fd", "-d", SMALL, "--sweep", "contrast")
     assert code == 2 and "KEY=V1,V2" in output
+    assert not (tmp_path / "spot-results").exists()  # refused before anything is written
 
 
 def test_a_space_too_large_to_list_is_refused_before_any_memory_goes(tmp_path, monkeypatch):
