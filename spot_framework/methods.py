@@ -553,10 +553,10 @@ def load_method(
     text = str(name_or_path)
     inline: dict[str, Any] = {}
     base = text
-    if not text.endswith(".toml") and ":" in text and not Path(text).exists():
+    if not text.endswith(".toml") and ":" in text and not _is_path(text, exists=True):
         base, _, assignments = text.partition(":")
         inline = parse_overrides(assignments)
-    if base.endswith(".toml") or Path(base).is_file():
+    if base.endswith(".toml") or _is_path(base):
         spec = read_method_file(base)
     else:
         spec = method_spec(catalogue.method(base))
@@ -570,6 +570,16 @@ def load_method(
         _check_override_fields(spec, inline, catalogue)
         spec = spec.with_overrides(inline)
     return resolve(spec, catalogue=catalogue)
+
+
+def _is_path(text: str, *, exists: bool = False) -> bool:
+    """Whether ``text`` names a file (or, with ``exists``, anything) on disk; a string
+    no file system could hold (too long, a NUL) names nothing."""
+    try:
+        path = Path(text)
+        return path.exists() if exists else path.is_file()
+    except (OSError, ValueError):
+        return False
 
 
 def _check_override_fields(

@@ -120,6 +120,14 @@ def test_inline_overrides_are_typed_and_validated():
     assert parse_overrides("a.b=2.5,c.d=true,e.f=word") == {"a.b": 2.5, "c.d": True, "e.f": "word"}
 
 
+def test_a_name_longer_than_a_file_name_is_still_a_method_spec():
+    # Path(text).exists() raises for a name no file system can hold (ENAMETOOLONG)
+    overrides = ",".join(["background.threshold=40"] * 60)  # > 255 characters
+    assert load_method(f"fd:{overrides}").stage("background").config.threshold == 40
+    with pytest.raises(UnknownNameError, match="unknown method"):
+        load_method("x" * 300)
+
+
 def test_override_of_a_missing_field_is_an_error_with_a_hint():
     with pytest.raises(ConfigError, match="has no field 'treshold'; did you mean 'threshold'"):
         load_method("fd:background.treshold=40")
