@@ -105,7 +105,10 @@ def _difference_noise(current: np.ndarray, previous: np.ndarray, valid: np.ndarr
     fourth pixel of each fourth row where both frames have data): the frame
     difference's noise, which moving targets, being few pixels, barely shift."""
     step = (slice(None, None, 4), slice(None, None, 4))
-    difference = cv2.absdiff(current, previous)[step][valid[step]]
+    # the difference of the sampled pixels alone (the same values, a sixteenth the work)
+    difference = cv2.absdiff(
+        np.ascontiguousarray(current[step]), np.ascontiguousarray(previous[step])
+    )[valid[step]]
     if difference.size == 0:
         return 1.0
     return max(float(np.median(difference)) / 0.6745, 0.5)
