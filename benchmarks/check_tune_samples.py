@@ -3,7 +3,8 @@
 Run:  .venv/bin/python benchmarks/check_tune_samples.py TUNE_DIR [--sample 3] [--seed 0]
 
 Reads the tune's ``tune.json`` (method, dataset spec of each sequence, protocol) and
-``samples.csv``; picks ``--sample`` logged configurations at random (seeded) and runs
+``samples.csv``; picks ``--sample`` logged configurations at random (seeded; with
+``--detecting``, among those that detected something) and runs
 each through the plain pipeline (``run_cell``, the scoring of ``spot-bench run``);
 asserts that tp, fp and fn equal the logged ones, and prints the plain run's time beside
 the tune's mean wall time per configuration (from the samples' ``seconds``, which for a
@@ -31,6 +32,11 @@ def main() -> None:
     parser.add_argument("tune", type=Path, help="a tune's output folder")
     parser.add_argument("--sample", type=int, default=3)
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument(
+        "--detecting",
+        action="store_true",
+        help="sample only configurations that detected something (tp + fp > 0)",
+    )
     args = parser.parse_args()
     manifest = json.loads((args.tune / "tune.json").read_text(encoding="utf-8"))
     method = load_method(manifest["method"])
@@ -39,7 +45,8 @@ def main() -> None:
         rows = list(csv.DictReader(handle))
     keys = list(method.spec.space)
     rng = np.random.default_rng(args.seed)
-    picked = [rows[i] for i in rng.choice(len(rows), min(args.sample, len(rows)), replace=False)]
+    pool = [r for r in rows if int(r["tp"]) + int(r["fp"]) > 0] if args.detecting else rows
+    picked = [pool[i] for i in rng.choice(len(pool), min(args.sample, len(pool)), replace=False)]
     specs = manifest["sequences"]
     sequences = {}
     for row in picked:
