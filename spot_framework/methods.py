@@ -615,7 +615,7 @@ def _check_override_fields(
 
 
 SPACE_LIMIT = 5_000_000
-"""The most configurations a ``[space]`` may have: :func:`space_grid` lists them all."""
+"""The most configurations a ``[space]`` may have (a tune keeps a feature row for each)."""
 
 
 def space_size(method: Method) -> int:
@@ -623,21 +623,67 @@ def space_size(method: Method) -> int:
     return math.prod(len(method.spec.space[k].grid()) for k in method.spec.space)
 
 
-def space_grid(method: Method) -> list[dict[str, Any]]:
-    """Every configuration of a method's ``[space]`` as override dicts (row-major).
+class SpaceGrid(Sequence[dict[str, Any]]):
+    """Every configuration of a ``[space]`` as override dicts, row-major (the last knob
+    varies fastest, as ``itertools.product``), made on demand from its index: a space of
+    a million configurations is not a million dicts in memory."""
+
+    def __init__(self, keys: Sequence[str], grids: Sequence[Sequence[Any]]) -> None:
+        self.keys = list(keys)
+        self.grids = [list(grid) for grid in grids]
+        self.shape = tuple(len(grid) for grid in self.grids)
+
+    def __len__(self) -> int:
+        return math.prod(self.shape)
+
+    def _at(self, index: int) -> dict[str, Any]:
+        config: dict[str, Any] = {}
+        for key, grid, size in zip(
+            reversed(self.keys), reversed(self.grids), reversed(self.shape), strict=True
+        ):
+            index, level = divmod(index, size)
+            config[key] = grid[level]
+        return {key: config[key] for key in self.keys}
+
+    def __getitem__(self, index: Any) -> Any:
+        if isinstance(index, slice):
+            return [self._at(i) for i in range(*index.indices(len(self)))]
+        position = int(index)
+        if position < 0:
+            position += len(self)
+        if not 0 <= position < len(self):
+            raise IndexError(f"configuration {index} of a space of {len(self)}")
+        return self._at(position)
+
+    def __eq__(self, other: object) -> bool:
+        if isinstance(other, SpaceGrid):
+            return self.keys == other.keys and self.grids == other.grids
+        if isinstance(other, Sequence):
+            return len(self) == len(other) and list(self) == list(other)
+        return NotImplemented
+
+    __hash__ = None  # type: ignore[assignment]
+
+    def levels(self) -> list[Any]:
+        """Per knob, the index of each configuration's value in that knob's grid (one
+        integer array of ``len(self)`` per knob)."""
+        import numpy as np
+
+        return list(np.unravel_index(np.arange(len(self)), self.shape))
+
+
+def space_grid(method: Method) -> SpaceGrid:
+    """Every configuration of a method's ``[space]`` as override dicts (row-major), a
+    sequence made on demand.
 
     A space of more than :data:`SPACE_LIMIT` configurations is refused with a usage
-    error (listing it would exhaust memory): coarsen its steps.
+    error: coarsen its steps.
     """
-    import itertools
-
     size = space_size(method)
     if size > SPACE_LIMIT:
         raise ConfigError(
             f"method {method.name!r}: its [space] has {size:,} configurations, more than "
             f"the {SPACE_LIMIT:,} a tune can list; coarsen its steps"
         )
-
     keys = list(method.spec.space)
-    grids: Sequence[list[Any]] = [method.spec.space[k].grid() for k in keys]
-    return [dict(zip(keys, combo, strict=True)) for combo in itertools.product(*grids)]
+    return SpaceGrid(keys, [method.spec.space[k].grid() for k in keys])

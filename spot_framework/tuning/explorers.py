@@ -599,7 +599,26 @@ def _warn_partial_grid(strategy: str, chosen: int, size: int) -> None:
         )
 
 
-def _features(configs: list[dict[str, Any]], keys: list[str]) -> np.ndarray:
+def _features(configs: Sequence[dict[str, Any]], keys: list[str]) -> np.ndarray:
+    """One row per configuration, one column per knob: its value where every value of
+    the knob is a number, else the value's index among the knob's distinct values (as
+    text, sorted). A :class:`~spot_framework.methods.SpaceGrid` is read by its knobs'
+    grids, without making its dicts."""
+    from spot_framework.methods import SpaceGrid
+
+    if isinstance(configs, SpaceGrid) and set(keys) <= set(configs.keys):
+        levels = configs.levels()
+        grid_columns = []
+        for key in keys:
+            position = configs.keys.index(key)
+            grid = configs.grids[position]
+            if all(isinstance(v, int | float) and not isinstance(v, bool) for v in grid):
+                per_level = np.asarray(grid, np.float64)
+            else:
+                distinct = sorted({str(v) for v in grid})
+                per_level = np.asarray([distinct.index(str(v)) for v in grid], np.float64)
+            grid_columns.append(per_level[levels[position]])
+        return np.stack(grid_columns, axis=1) if grid_columns else np.zeros((len(configs), 0))
     columns = []
     for key in keys:
         values = [c[key] for c in configs]

@@ -48,6 +48,29 @@ def test_method_file_round_trips_and_space_grid(tmp_path):
     assert again.digest() == method.digest()
 
 
+def test_the_space_grid_is_made_on_demand_in_itertools_order():
+    import itertools
+
+    import numpy as np
+
+    from spot_framework.methods import SpaceGrid
+    from spot_framework.tuning.explorers import _features
+
+    keys = ["a.x", "b.y", "c.z"]
+    grids = [[1, 2, 3], ["open", "close"], [0.5, 1.5, 2.5, 3.5]]
+    grid = SpaceGrid(keys, grids)
+    listed = [dict(zip(keys, combo, strict=True)) for combo in itertools.product(*grids)]
+    assert len(grid) == 24 and list(grid) == listed and grid == listed
+    assert grid[7] == listed[7] and grid[-1] == listed[-1] and grid[3:20:4] == listed[3:20:4]
+    with pytest.raises(IndexError):
+        grid[24]
+    # the features read from the knobs' grids are those of the listed dicts (a
+    # categorical knob by its sorted distinct values), in any order of the keys
+    for order in (keys, ["c.z", "a.x"]):
+        np.testing.assert_array_equal(_features(grid, order), _features(listed, order))
+    assert len(space_grid(load_method("spot-plus"))) == 840_000  # not 840,000 dicts
+
+
 def test_malformed_toml_names_file_and_line(tmp_path):
     path = write(tmp_path, 'name = "x"\n[background]\nuse = "baseline.frame_difference"\nk = \n')
     with pytest.raises(ConfigError, match=r"method\.toml: not valid TOML.*line 4"):
