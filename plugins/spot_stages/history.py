@@ -32,9 +32,8 @@ Options that depart from the thesis (each off by default, so ``spot`` is the the
   ``spread_rate`` learns each pixel's own spread about the memory (fine texture that
   registration cannot align exactly, swaying leaves) and gates at the larger of it
   and the frame's noise.
-- ``grow``: keep each gated region the moving rule touches whole; with
-  ``grow_fraction`` below 1, the regions over that fraction of the gate which hold
-  such a pixel (hysteresis).
+- ``grow``: keep each gated region the moving rule touches whole; with ``grow_gate``,
+  the regions over that lower gate which hold such a pixel (hysteresis).
 """
 
 from __future__ import annotations
@@ -45,7 +44,7 @@ from typing import ClassVar, Literal
 
 import cv2
 import numpy as np
-from pydantic import Field
+from pydantic import Field, model_validator
 
 from spot_framework.geometry import is_identity, transform_points
 from spot_framework.stages import StageConfig
@@ -95,13 +94,24 @@ class HistoryConfig(StageConfig):
         description="with a gate: keep every connected gated region that the moving rule "
         "touches, whole (the object's inside too), not only the moving rule's pixels",
     )
-    grow_fraction: float = Field(
-        1.0,
-        gt=0,
-        le=1,
-        description="with grow: grow into the pixels over this fraction of the gate "
-        "(hysteresis) connected to a moving gated pixel; 1: the gate itself",
+    grow_gate: float = Field(
+        0.0,
+        ge=0,
+        le=50,
+        description="with grow: grow into the pixels over this lower gate (hysteresis, "
+        "in the same units as gate) connected to a moving gated pixel; 0: the gate itself",
     )
+
+    @model_validator(mode="after")
+    def _grow_gate_below_gate(self) -> HistoryConfig:
+        if self.grow_gate > 0 and not self.grow:
+            raise ValueError("grow_gate needs grow = true")
+        if self.grow_gate > self.gate:
+            raise ValueError(
+                f"grow_gate ({self.grow_gate}) must not exceed gate ({self.gate}): "
+                "it is the lower of the two thresholds"
+            )
+        return self
 
 
 def quantize_table(s: int) -> np.ndarray:
@@ -496,12 +506,11 @@ class History:
                 gated = subtracted > math.floor(c.gate * sigma)
             if c.grow:
                 seeds = moving & gated
-                if c.grow_fraction < 1:  # hysteresis: seeds over the gate, grown over less
-                    lower = c.gate * c.grow_fraction
+                if c.grow_gate > 0:  # hysteresis: seeds over the gate, grown over the lower
                     if c.gate_against == "memory" and c.spread_rate > 0:
-                        region = _over_spread(compared, spread, sigma, lower)
+                        region = _over_spread(compared, spread, sigma, c.grow_gate)
                     else:
-                        region = compared > math.floor(lower * sigma)
+                        region = compared > math.floor(c.grow_gate * sigma)
                     moving = _reconstruct(region, seeds)
                 else:
                     moving = _reconstruct(gated, seeds)
