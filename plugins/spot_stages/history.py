@@ -32,8 +32,7 @@ Options that depart from the thesis (each off by default, so ``spot`` is the the
   ``spread_rate`` learns each pixel's own spread about the memory (fine texture that
   registration cannot align exactly, swaying leaves) and gates at the larger of it
   and the frame's noise.
-- ``grow``: keep each gated region the moving rule touches whole; with ``grow_gate``,
-  the regions over that lower gate which hold such a pixel (hysteresis).
+- ``grow``: keep each gated region the moving rule touches whole.
 """
 
 from __future__ import annotations
@@ -44,7 +43,7 @@ from typing import ClassVar, Literal
 
 import cv2
 import numpy as np
-from pydantic import Field, model_validator
+from pydantic import Field
 
 from spot_framework.geometry import is_identity, transform_points
 from spot_framework.stages import StageConfig
@@ -94,24 +93,6 @@ class HistoryConfig(StageConfig):
         description="with a gate: keep every connected gated region that the moving rule "
         "touches, whole (the object's inside too), not only the moving rule's pixels",
     )
-    grow_gate: float = Field(
-        0.0,
-        ge=0,
-        le=50,
-        description="with grow: grow into the pixels over this lower gate (hysteresis, "
-        "in the same units as gate) connected to a moving gated pixel; 0: the gate itself",
-    )
-
-    @model_validator(mode="after")
-    def _grow_gate_below_gate(self) -> HistoryConfig:
-        if self.grow_gate > 0 and not self.grow:
-            raise ValueError("grow_gate needs grow = true")
-        if self.grow_gate > self.gate:
-            raise ValueError(
-                f"grow_gate ({self.grow_gate}) must not exceed gate ({self.gate}): "
-                "it is the lower of the two thresholds"
-            )
-        return self
 
 
 def quantize_table(s: int) -> np.ndarray:
@@ -495,25 +476,15 @@ class History:
             if c.gate_against == "memory":
                 memory = self._remembered(image, motion, background, has_value)
                 deviation = cv2.absdiff(image, memory)
-                compared = deviation
                 if c.spread_rate > 0:
                     spread = self._spread_of(motion, sigma)
                     gated = _over_spread(deviation, spread, sigma, c.gate)
                 else:
                     gated = deviation > math.floor(c.gate * sigma)  # integers: the same
             else:
-                compared = subtracted
                 gated = subtracted > math.floor(c.gate * sigma)
             if c.grow:
-                seeds = moving & gated
-                if c.grow_gate > 0:  # hysteresis: seeds over the gate, grown over the lower
-                    if c.gate_against == "memory" and c.spread_rate > 0:
-                        region = _over_spread(compared, spread, sigma, c.grow_gate)
-                    else:
-                        region = compared > math.floor(c.grow_gate * sigma)
-                    moving = _reconstruct(region, seeds)
-                else:
-                    moving = _reconstruct(gated, seeds)
+                moving = _reconstruct(gated, moving & gated)
             else:
                 moving &= gated
             if c.gate_against == "memory":  # refreshed where stable in every pair, and

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import cv2
 import numpy as np
-import pytest
 
 from spot_framework.types import Motion
 from spot_stages import history
@@ -293,39 +292,6 @@ def test_grow_fills_the_inside_the_moving_rule_leaves_out(texture):
         assert int(mask[98:112, : x0 - 2].sum()) <= 8  # and no trail either way
     assert inside[False] < 0.7
     assert inside[True] > 0.95
-
-
-def test_a_lower_grow_gate_keeps_the_faint_rim_of_an_object(texture):
-    # a 10 px core of contrast 60 inside an 18 px square of contrast 10: the gate at
-    # 8 sigmas keeps the core and little of the rim; growing into the pixels over 4
-    # sigmas that touch the core (hysteresis) keeps the rim too, and nothing else
-    rng = np.random.default_rng(7)
-    frames = []
-    for t in range(20):
-        frame = texture.astype(np.float64) + rng.normal(0, 2, texture.shape)
-        x = 40 + 3 * t
-        frame[96:114, x - 4 : x + 14] += 10
-        frame[100:110, x : x + 10] += 50
-        frames.append(cv2.blur(np.clip(frame, 0, 255).astype(np.uint8), (3, 3)))
-    x = 40 + 3 * 19
-    rim = np.zeros(texture.shape, bool)
-    rim[96:114, x - 4 : x + 14] = True
-    rim[100:110, x : x + 10] = False
-    kept = {}
-    for grow_gate in (0.0, 4.0):
-        config = HistoryConfig(
-            h=6, s=32, gate=8.0, gate_against="memory", grow=True, grow_gate=grow_gate
-        )
-        mask = run(History(config), frames)[-1].mask
-        assert mask[100:110, x : x + 10].mean() > 0.95  # the core either way
-        assert int(mask.sum() - mask[96:114, x - 4 : x + 14].sum()) <= 5  # nothing else
-        kept[grow_gate] = float(mask[rim].mean())
-    assert kept[0.0] < 0.3
-    assert kept[4.0] > 0.7
-    with pytest.raises(ValueError, match="must not exceed gate"):
-        HistoryConfig(gate=4.0, grow=True, grow_gate=6.0)
-    with pytest.raises(ValueError, match="grow_gate needs grow"):
-        HistoryConfig(gate=4.0, grow_gate=2.0)
 
 
 def test_memory_follows_the_camera_and_is_reset_between_sequences(texture):
