@@ -670,7 +670,7 @@ def _plot_study(path: Path, study: Mapping[str, Any]) -> None:
     axis.set_ylim(0, 1)
     axis.legend(fontsize=7)
     figure.tight_layout()
-    figure.savefig(path, dpi=110)
+    figure.savefig(path, dpi=110, bbox_inches="tight")  # long dataset labels stay whole
     plt.close(figure)
 
 
