@@ -63,32 +63,17 @@ def test_max_age_and_min_hits():
     assert confirmed == [[], [1]]
 
 
-def _clutter(rng: np.random.Generator, count: int) -> np.ndarray:
-    """Boxes of integer corners, many touching or overlapping, with ties of IoU."""
-    corner = rng.integers(0, 60, (count, 2)).astype(float)
-    size = rng.integers(1, 6, (count, 2)).astype(float)
-    return np.concatenate([corner, corner + size], axis=1)
-
-
 @pytest.mark.parametrize("seed", [0, 1, 2])
-def test_the_sparse_overlaps_give_the_dense_filters_tracks(seed, monkeypatch):
+def test_the_sparse_overlaps_give_the_dense_filters_tracks(seed, monkeypatch, clutter, tracked):
     # beyond DENSE_LIMIT the filter works on the overlapping pairs alone; forced on
     # every frame, it must give the very tracks of the dense (T, P, R) arrays
     from spot_stages import particle_filter as module
 
-    rng = np.random.default_rng(seed)
-    frames = [_clutter(rng, int(rng.integers(0, 80))) for _ in range(25)]
-    shift = np.array([[1, 0, 0.4], [0, 1, -0.3], [0, 0, 1]])
-    motion = Motion(shift[None], np.array([True]))
+    frames = clutter(seed, 80)
 
     def run(limit: int) -> list[tuple[list, list]]:
         monkeypatch.setattr(module, "DENSE_LIMIT", limit)
-        tracker = ParticleFilter(ParticleFilterConfig(max_age=2, seed=seed))
-        out = []
-        for boxes in frames:
-            tracks = tracker.associate(Detections(boxes), motion)
-            out.append((tracks.xyxy.tolist(), tracks.ids.tolist()))
-        return out
+        return tracked(ParticleFilter(ParticleFilterConfig(max_age=2, seed=seed)), frames)
 
     dense, sparse = run(10**12), run(0)
     assert dense == sparse

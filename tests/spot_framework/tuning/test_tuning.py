@@ -458,22 +458,33 @@ def test_hypervolume_2d():
     assert hypervolume_2d(points, ["max", "max"], np.zeros(2)) == pytest.approx(6.0)
 
 
-def test_sherlock_is_deterministic_and_beats_chance_on_a_real_table():
+def _slambench() -> tuple[np.ndarray, np.ndarray]:
+    """The SLAMBench table's features (log knobs) and objectives (time, error)."""
     table = pd.read_csv(TABLE)
     knobs = [c for c in table.columns if c.startswith("knob_")]
-    features = np.log(table[knobs].to_numpy(float))
-    values = table[["time", "error"]].to_numpy()
-    reference = values[pareto_mask(values, ["min", "min"])]
+    return np.log(table[knobs].to_numpy(float)), table[["time", "error"]].to_numpy()
+
+
+def _beats_chance(run, features: np.ndarray, values: np.ndarray) -> bool:
+    """Whether ``run``'s front is nearer the exact one (ADRS) than the median of five
+    random searches of as many samples."""
+    directions = ["min", "min"]
+    reference = values[pareto_mask(values, directions)]
+    found = run.array()
+    ours = adrs(reference, found[pareto_mask(found, directions)], directions)
+    chance = []
+    for seed in range(5):
+        r = random_search(features, lambda i: values[i], len(run.indices), seed=seed).array()
+        chance.append(adrs(reference, r[pareto_mask(r, directions)], directions))
+    return bool(ours < np.median(chance))
+
+
+def test_sherlock_is_deterministic_and_beats_chance_on_a_real_table():
+    features, values = _slambench()
     a = sherlock(features, lambda i: values[i], ["min", "min"], 40, seed=3)  # the defaults
     b = sherlock(features, lambda i: values[i], ["min", "min"], 40, seed=3)
     assert a.indices == b.indices and len(set(a.indices)) == 40
-    found = a.array()
-    ours = adrs(reference, found[pareto_mask(found, ["min", "min"])], ["min", "min"])
-    chance = []
-    for seed in range(5):
-        r = random_search(features, lambda i: values[i], 40, seed=seed).array()
-        chance.append(adrs(reference, r[pareto_mask(r, ["min", "min"])], ["min", "min"]))
-    assert ours < np.median(chance)
+    assert _beats_chance(a, features, values)
 
 
 def test_sherlock_batches_are_distinct_proposals_scored_together():
@@ -500,11 +511,7 @@ def test_sherlock_batches_are_distinct_proposals_scored_together():
 
 
 def test_sherlock_predicts_a_pool_of_candidates_on_a_large_space(monkeypatch):
-    table = pd.read_csv(TABLE)
-    knobs = [c for c in table.columns if c.startswith("knob_")]
-    features = np.log(table[knobs].to_numpy(float))
-    values = table[["time", "error"]].to_numpy()
-    reference = values[pareto_mask(values, ["min", "min"])]
+    features, values = _slambench()
     whole = sherlock(features, lambda i: values[i], ["min", "min"], 40, seed=3, pool=None)
     # a pool at least the space is no pool: the same samples
     same = sherlock(features, lambda i: values[i], ["min", "min"], 40, seed=3, pool=len(values))
@@ -524,13 +531,7 @@ def test_sherlock_predicts_a_pool_of_candidates_on_a_large_space(monkeypatch):
     assert predicted and min(predicted) >= 150 and max(predicted) < 600
     again = sherlock(features, lambda i: values[i], ["min", "min"], 40, seed=3, pool=150)
     assert again.indices == pooled.indices  # the draws come from the seed
-    found = pooled.array()
-    ours = adrs(reference, found[pareto_mask(found, ["min", "min"])], ["min", "min"])
-    chance = []
-    for seed in range(5):
-        r = random_search(features, lambda i: values[i], 40, seed=seed).array()
-        chance.append(adrs(reference, r[pareto_mask(r, ["min", "min"])], ["min", "min"]))
-    assert ours < np.median(chance)
+    assert _beats_chance(pooled, features, values)
 
 
 def test_the_pool_holds_every_open_neighbour_of_the_front():
