@@ -71,6 +71,61 @@ def _console(stderr: bool = False) -> Any:
     return Console(stderr=stderr, highlight=False, width=width)
 
 
+class _Progress:
+    """A long command's progress on standard error: a live bar in a terminal; in a log
+    (no terminal), a plain line at most every ``every`` seconds and one at the end."""
+
+    def __init__(self, label: str, every: float = 30.0) -> None:
+        self.label = label
+        self.every = every
+        self.console = _console(stderr=True)
+        self.bar: Any = None
+        self.task: Any = None
+        self.start = 0.0
+        self.printed = 0.0
+        self.last: tuple[int, int | None] | None = None
+
+    def __enter__(self) -> _Progress:
+        import time
+
+        self.start = self.printed = time.monotonic()
+        if self.console.is_terminal:
+            from rich.progress import BarColumn, MofNCompleteColumn, Progress, TimeElapsedColumn
+
+            columns = (BarColumn(), MofNCompleteColumn(), TimeElapsedColumn())
+            self.bar = Progress(self.label, *columns, console=self.console, transient=True)
+            self.bar.__enter__()
+            self.task = self.bar.add_task(self.label, total=None)
+        return self
+
+    def update(self, done: int, total: int | None) -> None:
+        """``done`` of ``total`` (None, or fewer than done: the count alone)."""
+        import time
+
+        known = total if total is not None and total >= done else None
+        self.last = (done, known)
+        if self.bar is not None:
+            self.bar.update(self.task, completed=done, total=known)
+            return
+        now = time.monotonic()
+        if now - self.printed >= self.every:
+            self.printed = now
+            self._line(done, known, now)
+
+    def _line(self, done: int, total: int | None, now: float) -> None:
+        minutes, seconds = divmod(int(now - self.start), 60)
+        share = f"/{total} ({100 * done / total:.0f} %)" if total else ""
+        click.echo(f"{self.label}: {done}{share}, {minutes}m{seconds:02d}s", err=True)
+
+    def __exit__(self, *exc: object) -> None:
+        import time
+
+        if self.bar is not None:
+            self.bar.__exit__(*exc)
+        elif self.last is not None:
+            self._line(*self.last, time.monotonic())
+
+
 @click.group(context_settings={"help_option_names": ["-h", "--help"]})
 @click.version_option(package_name="spot-framework", prog_name="spot-framework")
 def cli() -> None:
@@ -956,25 +1011,27 @@ def tune(
         from spot_framework.methods import load_method
 
         assert method_name is not None
-        summary = tune_method(
-            load_method(method_name),
-            _split_specs(datasets),
-            strategy=strategy,
-            budget=budget,
-            out=out,
-            seed=seed,
-            protocol=parse_protocol(protocol),
-            max_size=max_size,
-            objectives=parse_objectives(objectives),
-            reference=reference,
-            transfer=transfer,
-            executor=executor or ("process" if jobs > 1 else "local"),
-            jobs=jobs,
-            surrogate=surrogate,
-            patience=patience,
-            batch=batch,
-            pool=DEFAULT_POOL if pool is None else (pool or None),
-        )
+        with _Progress("samples") as bar:
+            summary = tune_method(
+                load_method(method_name),
+                _split_specs(datasets),
+                strategy=strategy,
+                budget=budget,
+                out=out,
+                seed=seed,
+                protocol=parse_protocol(protocol),
+                max_size=max_size,
+                objectives=parse_objectives(objectives),
+                reference=reference,
+                transfer=transfer,
+                executor=executor or ("process" if jobs > 1 else "local"),
+                jobs=jobs,
+                surrogate=surrogate,
+                patience=patience,
+                batch=batch,
+                pool=DEFAULT_POOL if pool is None else (pool or None),
+                progress=bar.update,
+            )
     if as_json:
         click.echo(strict_json.dumps(summary, indent=2))
         return
@@ -1043,8 +1100,6 @@ def study(
     """Every method at its defaults and tuned with one budget, with held-out scores."""
     import datetime
 
-    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TimeElapsedColumn
-
     from spot_framework.methods import load_method
     from spot_framework.scoring.detection import parse_protocol
     from spot_framework.tuning.study import check_study_options, run_study
@@ -1058,13 +1113,7 @@ def study(
     if out is None:
         out = Path("spot-results") / ("study-" + datetime.datetime.now().strftime("%Y%m%d-%H%M%S"))
     out.mkdir(parents=True, exist_ok=True)
-    columns = (BarColumn(), MofNCompleteColumn(), TimeElapsedColumn())
-    with Progress("study", *columns, console=_console(stderr=True), transient=True) as bar:
-        task = bar.add_task("study", total=None)
-
-        def progress(done: int, total: int) -> None:
-            bar.update(task, completed=done, total=total)
-
+    with _Progress("study") as bar:
         document = run_study(
             loaded,
             _split_specs(datasets),
@@ -1077,7 +1126,7 @@ def study(
             max_size=max_size,
             executor=executor or ("process" if jobs > 1 else "local"),
             jobs=jobs,
-            progress=progress,
+            progress=bar.update,
         )
     if as_json:
         click.echo(strict_json.dumps(document, indent=2))

@@ -398,3 +398,28 @@ def test_a_front_at_80_columns_keeps_its_objectives_whole(monkeypatch, capsys, t
     header = front.splitlines()[2]
     for column in ("kp", "eps", "ko", "precision", "recall"):  # short knob names, all there
         assert column in header, column
+
+
+def test_progress_outside_a_terminal_is_a_plain_line_now_and_then(capsys):
+    from spot_framework.cli import _Progress
+
+    with _Progress("samples", every=0.0) as bar:  # a line on every update
+        bar.update(3, 10)
+        bar.update(12, 10)  # more than the total (several sequences): the count alone
+    lines = capsys.readouterr().err.strip().splitlines()
+    assert lines[0].startswith("samples: 3/10 (30 %), 0m0")
+    assert lines[1].startswith("samples: 12, 0m0") and lines[-1] == lines[1]
+    with _Progress("samples") as bar:  # every 30 s: only the final line
+        for done in range(1, 6):
+            bar.update(done, 5)
+    assert capsys.readouterr().err.strip().splitlines() == ["samples: 5/5 (100 %), 0m00s"]
+
+
+def test_a_tune_in_a_log_reports_its_progress(capsys, tmp_path):
+    code, out, err = run_cli(
+        capsys,
+        "tune", "--method", "fd", "--strategy", "grid", "--budget", "4",
+        "-d", "synthetic-viso:frames=6,size=96", "--out", str(tmp_path / "t"),
+    )  # fmt: skip
+    assert code == 0, err
+    assert "samples: 4/4 (100 %)" in err
