@@ -1082,6 +1082,13 @@ def tune(
     default=None,
     help="local, process or dask://HOST:PORT (default: local, or process with --jobs > 1).",
 )
+@click.option(
+    "--pool",
+    type=click.IntRange(0, None),
+    default=None,
+    help="sherlock, on a space larger than this: candidates its models predict per step "
+    "(as spot-bench tune; default 50000; 0: all).",
+)
 @click.option("--json", "as_json", is_flag=True, help="Print study.json.")
 def study(
     methods: str,
@@ -1095,6 +1102,7 @@ def study(
     max_size: float | None,
     jobs: int,
     executor: str | None,
+    pool: int | None,
     as_json: bool,
 ) -> None:
     """Every method at its defaults and tuned with one budget, with held-out scores."""
@@ -1102,6 +1110,7 @@ def study(
 
     from spot_framework.methods import load_method
     from spot_framework.scoring.detection import parse_protocol
+    from spot_framework.tuning.explorers import DEFAULT_POOL
     from spot_framework.tuning.study import check_study_options, run_study
 
     _check_size_limit(protocol)
@@ -1127,6 +1136,7 @@ def study(
             executor=executor or ("process" if jobs > 1 else "local"),
             jobs=jobs,
             progress=bar.update,
+            pool=DEFAULT_POOL if pool is None else (pool or None),
         )
     if as_json:
         click.echo(strict_json.dumps(document, indent=2))

@@ -40,6 +40,7 @@ from spot_framework.datasets.base import open_dataset
 from spot_framework.errors import UsageError
 from spot_framework.methods import Method, space_size
 from spot_framework.tuning.evaluator import _Evaluator
+from spot_framework.tuning.explorers import DEFAULT_POOL
 from spot_framework.tuning.log import SampleLog, _config_key
 from spot_framework.tuning.tune import tune_method
 
@@ -162,8 +163,11 @@ def run_study(
     executor: str = "local",
     jobs: int = 1,
     progress: Callable[[int, int], None] | None = None,
+    pool: int | None = DEFAULT_POOL,
 ) -> dict[str, Any]:
-    """Score and tune every method on every dataset; write the study's outputs."""
+    """Score and tune every method on every dataset; write the study's outputs.
+
+    ``pool``: sherlock's candidate pool on a larger space (see ``tune_method``)."""
     check_study_options(methods, datasets, budget=budget, strategy=strategy, sweeps=sweeps)
     names = [m.name for m in methods]
     plan = [
@@ -210,6 +214,7 @@ def run_study(
                     executor=executor,
                     jobs=jobs,
                     progress=tune_progress,
+                    pool=pool,
                 )
                 tick(len(sequences) * samples - counted[0])  # resumed samples count as done
             rows += _score_candidates(
@@ -231,6 +236,7 @@ def run_study(
             "sweeps": list(sweeps),
             "budget": budget,
             "strategy": strategy,
+            "pool": pool,
             "seed": seed,
             "protocol": protocol,
             "max_size": max_size,

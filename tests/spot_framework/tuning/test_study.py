@@ -186,12 +186,17 @@ def test_study_cli_prints_held_out_first_and_refuses_bad_input(tmp_path, capsys,
         return 0, captured.out + captured.err
 
     code, output = run(
-        "study", "-m", "fd", "-d", SMALL, "--budget", "2", "--out", str(tmp_path / "s")
-    )
+        "study", "-m", "fd", "-d", SMALL, "--budget", "2", "--pool", "7", "--out",
+        str(tmp_path / "s"),
+    )  # fmt: skip
     assert code == 0, output
     assert "held-out F1" in output
+    assert "study: " in output  # the progress line a log gets
     document = json.loads((tmp_path / "s" / "study.json").read_text())
     assert np.isfinite(document["rows"][0]["default_f1"])
+    assert document["meta"]["pool"] == 7
+    summaries = list((tmp_path / "s" / "tunes").rglob("summary.json"))  # it reached the tune
+    assert summaries and all(json.loads(p.read_text())["pool"] == 7 for p in summaries)
     code, output = run("study", "-m", "fd,fd", "-d", SMALL, "--out", str(tmp_path / "t"))
     assert code == 2 and "twice" in output
     code, output = run("study", "-m", "fd", "--budget", "-1")
