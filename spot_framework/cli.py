@@ -301,6 +301,22 @@ DEFAULT_DATASETS = "synthetic-viso,synthetic-baboon"
 
 
 # options that mean the same in every command that takes them
+_pool_option = click.option(
+    "--pool",
+    type=click.IntRange(0, None),
+    default=None,
+    help="sherlock, on a space larger than this: candidates its models predict per step "
+    "(a fresh random draw, with the measured front's neighbours; default 50000; 0: all).",
+)
+
+
+def _pool(pool: int | None) -> int | None:
+    """``--pool`` as the explorers take it: the default when not given, None for 0."""
+    from spot_framework.tuning.explorers import DEFAULT_POOL
+
+    return DEFAULT_POOL if pool is None else (pool or None)
+
+
 _protocol_option = click.option(
     "--protocol",
     default="final",
@@ -929,13 +945,7 @@ def _fmt(value: Any) -> str:
     help="sherlock: configurations proposed per step and scored together (default: "
     "--jobs). The samples depend on it, not on the executor.",
 )
-@click.option(
-    "--pool",
-    type=click.IntRange(0, None),
-    default=None,
-    help="sherlock, on a space larger than this: candidates its models predict per step "
-    "(a fresh random draw, with the measured front's neighbours; default 50000; 0: all).",
-)
+@_pool_option
 @click.option("--json", "as_json", is_flag=True, help="Print the summary as JSON.")
 def tune(
     method_name: str | None,
@@ -982,7 +992,6 @@ def tune(
         start_workers_early(executor, jobs)  # its imports overlap with ours
 
     from spot_framework.scoring.detection import parse_protocol
-    from spot_framework.tuning.explorers import DEFAULT_POOL
     from spot_framework.tuning.log import parse_objectives
     from spot_framework.tuning.table import tune_table
     from spot_framework.tuning.tune import tune_method
@@ -1029,7 +1038,7 @@ def tune(
                 surrogate=surrogate,
                 patience=patience,
                 batch=batch,
-                pool=DEFAULT_POOL if pool is None else (pool or None),
+                pool=_pool(pool),
                 progress=bar.update,
             )
     if as_json:
@@ -1082,13 +1091,7 @@ def tune(
     default=None,
     help="local, process or dask://HOST:PORT (default: local, or process with --jobs > 1).",
 )
-@click.option(
-    "--pool",
-    type=click.IntRange(0, None),
-    default=None,
-    help="sherlock, on a space larger than this: candidates its models predict per step "
-    "(as spot-bench tune; default 50000; 0: all).",
-)
+@_pool_option
 @click.option("--json", "as_json", is_flag=True, help="Print study.json.")
 def study(
     methods: str,
@@ -1110,7 +1113,6 @@ def study(
 
     from spot_framework.methods import load_method
     from spot_framework.scoring.detection import parse_protocol
-    from spot_framework.tuning.explorers import DEFAULT_POOL
     from spot_framework.tuning.study import check_study_options, run_study
 
     _check_size_limit(protocol)
@@ -1136,7 +1138,7 @@ def study(
             executor=executor or ("process" if jobs > 1 else "local"),
             jobs=jobs,
             progress=bar.update,
-            pool=DEFAULT_POOL if pool is None else (pool or None),
+            pool=_pool(pool),
         )
     if as_json:
         click.echo(strict_json.dumps(document, indent=2))
