@@ -191,9 +191,14 @@ def _covered(homography: np.ndarray, height: int, width: int) -> np.ndarray:
     return covered
 
 
+def _band_rows(height: int, width: int) -> int:
+    """Rows per band: about ``_BAND_PIXELS`` pixels, at least one row, at most all."""
+    return min(height, max(1, _BAND_PIXELS // width))
+
+
 def _bands(height: int, width: int) -> list[slice]:
-    """Rows cut into bands of about ``_BAND_PIXELS`` pixels."""
-    band = max(1, _BAND_PIXELS // width)
+    """Rows cut into bands of :func:`_band_rows` rows."""
+    band = _band_rows(height, width)
     return [slice(top, min(top + band, height)) for top in range(0, height, band)]
 
 
@@ -204,7 +209,7 @@ def _over_spread(
     Gaussian's sigma is 1.2533 times its mean absolute deviation)."""
     gated = np.empty(deviation.shape, bool)
     height, width = deviation.shape
-    cut = np.empty((min(height, max(1, _BAND_PIXELS // width)), width), np.float32)
+    cut = np.empty((_band_rows(height, width), width), np.float32)
     for rows in _bands(height, width):
         part = cut[: rows.stop - rows.start]
         np.multiply(spread[rows], np.float32(1.2533), out=part)
@@ -220,7 +225,7 @@ def _learn_spread(
     """``spread += rate * (deviation - spread)`` where nothing moves, in place, a band at
     a time."""
     height, width = spread.shape
-    update = np.empty((min(height, max(1, _BAND_PIXELS // width)), width), np.float32)
+    update = np.empty((_band_rows(height, width), width), np.float32)
     still = np.empty(update.shape, bool)
     for rows in _bands(height, width):
         n = rows.stop - rows.start
