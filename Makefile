@@ -1,11 +1,12 @@
 # Two commands set everything up on a fresh machine:
 #   make demo   creates .venv, installs the project, runs the main job on built-in data
 #   make test   creates .venv, installs the project with its dev tools, runs the tests
+#   make test-fast  the same without the tests marked slow
 PYTHON ?= python3
 VENV ?= .venv
 BIN := $(VENV)/bin
 
-.PHONY: demo test lint install clean
+.PHONY: demo test test-fast lint install clean
 
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
@@ -22,6 +23,10 @@ demo: install
 
 test: install
 	$(BIN)/python -m pytest
+
+# the edit-test loop: every test but those marked slow (under a minute on 2 idle cores)
+test-fast: install
+	$(BIN)/python -m pytest -m "not slow" -q
 
 lint: install
 	$(BIN)/ruff check .

@@ -246,6 +246,7 @@ def spot_register_stages(registry):
 """
 
 
+@pytest.mark.slow
 def test_a_worker_that_dies_fails_its_cell_only(tmp_path, plugin_environment, run_group):
     env = plugin_environment(tmp_path / "site", "crashtest", CRASHING_PLUGIN)
     methods = "fd,fd:background.use=crashtest.crash,fd:background.threshold=20"
@@ -296,6 +297,7 @@ def test_a_pool_that_breaks_as_a_cell_is_submitted_takes_it_on_a_fresh_pool(
     assert stable(rows) == stable(runner.run_cells(plan(tmp_path / "local", methods)))
 
 
+@pytest.mark.slow
 def test_killed_run_resumes_and_equals_an_uninterrupted_run(tmp_path):
     methods = "fd,fd:background.threshold=20,fd:background.threshold=30,fd:denoiser.kernel=3"
     data = "synthetic-squares:frames=150,size=160,squares=3"
@@ -340,6 +342,7 @@ def test_killed_run_resumes_and_equals_an_uninterrupted_run(tmp_path):
     assert not list(killed.rglob("*.tmp"))
 
 
+@pytest.mark.slow
 def test_sigterm_is_an_interrupt_that_keeps_the_finished_cells(tmp_path):
     out = tmp_path / "run"
     methods = "fd,fd:background.threshold=20,fd:background.threshold=30,fd:denoiser.kernel=3"
@@ -423,6 +426,7 @@ def test_pool_workers_show_each_warning_once():
     assert hook == "spot_framework._warnings"
 
 
+@pytest.mark.slow
 def test_a_pool_runs_warnings_are_shown_once_by_the_command(
     tmp_path, plugin_environment, warning_plugin
 ):
@@ -439,6 +443,7 @@ def test_a_pool_runs_warnings_are_shown_once_by_the_command(
     assert "warning: RuntimeWarning: this stage warns on every frame" in result.stderr
 
 
+@pytest.mark.slow
 def test_a_dask_runs_warnings_are_shown_by_the_run_once(
     tmp_path, monkeypatch, plugin_environment, warning_plugin
 ):
@@ -750,6 +755,7 @@ def test_plotting_preloads_in_a_thread_with_the_file_backend(fresh_python):
     assert fresh_python(code).split() == ["True", "agg"]
 
 
+@pytest.mark.slow
 def test_a_cell_that_kills_its_dask_workers_fails_alone(tmp_path, monkeypatch, plugin_environment):
     distributed = pytest.importorskip("distributed")
     import dask
@@ -943,6 +949,7 @@ def test_a_configuration_given_twice_runs_once_and_keeps_each_label(tmp_path, mo
     assert rows[0]["tp"] == rows[1]["tp"] and rows[0]["key"] == rows[1]["key"]
 
 
+@pytest.mark.slow
 def test_a_second_run_on_the_same_out_is_refused_and_the_first_completes(tmp_path):
     out = tmp_path / "run"
     data = "synthetic-squares:frames=120,size=160,squares=3"
@@ -1001,6 +1008,7 @@ def test_frames_are_kept_only_for_a_sequence_another_cell_replays(tmp_path, monk
     assert asked == [(SQUARES, True), (SQUARES, True)]
 
 
+@pytest.mark.slow
 def test_every_registered_method_resumes_after_sigkill_as_if_never_stopped(tmp_path):
     from spot_framework.registry import get_catalogue
 

@@ -55,6 +55,7 @@ def test_choose_heldout_ignores_the_held_out_sequence():
     assert choose_heldout(f1, {"defaults": ["defaults"]}, ["a"], "a") is None
 
 
+@pytest.mark.slow
 def test_corrupting_a_sequences_truth_leaves_its_held_out_choice(tmp_path):
     sequences = list(open_dataset(SMALL).sequences())
     for sequence in sequences:
@@ -76,6 +77,7 @@ def test_corrupting_a_sequences_truth_leaves_its_held_out_choice(tmp_path):
     assert after["default_f1"] != before["default_f1"]  # its truth did change
 
 
+@pytest.mark.slow
 def test_every_method_gets_the_same_budget_and_a_resumed_study_recomputes_nothing(
     tmp_path, monkeypatch
 ):
@@ -121,6 +123,7 @@ def test_tracking_scores_come_from_full_runs_of_the_chosen_configurations(tmp_pa
     assert expected in report
 
 
+@pytest.mark.slow
 def test_a_budget_over_the_space_runs_the_whole_grid_and_zero_scores_defaults(tmp_path):
     whole = _study(tmp_path / "a", methods=["fd"], budget=10_000)
     assert whole["meta"]["budgets"]["fd"] == len(space_grid(load_method("fd")))
@@ -135,6 +138,7 @@ def test_a_budget_over_the_space_runs_the_whole_grid_and_zero_scores_defaults(tm
     ]
 
 
+@pytest.mark.slow
 def test_the_report_shows_the_numbers_of_study_json_and_is_rebuilt_from_it(tmp_path):
     study = _study(tmp_path, methods=["fd", "mog2"])
     report = (tmp_path / "report.md").read_text()
@@ -154,6 +158,7 @@ def test_the_report_shows_the_numbers_of_study_json_and_is_rebuilt_from_it(tmp_p
     assert json.loads((tmp_path / "study.json").read_text())["rows"] == study["rows"]
 
 
+@pytest.mark.slow
 def test_a_sweep_gives_one_dataset_line_per_value(tmp_path):
     study = _study(tmp_path, methods=["fd"], budget=2, sweeps=["contrast=0.5,1.0", "noise=2"])
     lines = [(d["sweep_key"], d["sweep_value"]) for d in study["datasets"]]
@@ -222,6 +227,7 @@ def test_a_space_too_large_to_list_is_refused_before_any_memory_goes(tmp_path, m
         assert methods_module.space_size(load_method(name)) <= methods_module.SPACE_LIMIT
 
 
+@pytest.mark.slow
 def test_a_study_on_dask_gives_the_rows_of_a_study_on_a_pool(tmp_path):
     distributed = pytest.importorskip("distributed")
     pool = _study(tmp_path / "pool", methods=["fd"], budget=3, executor="process", jobs=2)

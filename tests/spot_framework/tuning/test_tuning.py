@@ -273,6 +273,7 @@ def _pool_grid_command(toml: Path, out: Path) -> list[str]:
     return command + ["--out", str(out)]
 
 
+@pytest.mark.slow
 def test_a_tune_on_a_pool_goes_on_past_a_configuration_that_kills_its_worker(
     tmp_path, plugin_environment, run_group
 ):
@@ -296,6 +297,7 @@ def test_a_tune_on_a_pool_goes_on_past_a_configuration_that_kills_its_worker(
     assert len(pd.read_csv(tmp_path / "out" / "samples.csv")) == 4
 
 
+@pytest.mark.slow
 def test_a_tune_on_a_pool_shows_its_workers_warnings_once(
     tmp_path, plugin_environment, run_group, warning_plugin
 ):
@@ -309,6 +311,7 @@ def test_a_tune_on_a_pool_shows_its_workers_warnings_once(
     assert result.stderr.count("this stage warns on every frame") == 1, result.stderr
 
 
+@pytest.mark.slow
 def test_a_tune_on_dask_goes_on_past_a_configuration_that_kills_its_workers(
     tmp_path, monkeypatch, plugin_environment
 ):
@@ -479,6 +482,7 @@ def _beats_chance(run, features: np.ndarray, values: np.ndarray) -> bool:
     return bool(ours < np.median(chance))
 
 
+@pytest.mark.slow
 def test_sherlock_is_deterministic_and_beats_chance_on_a_real_table():
     features, values = _slambench()
     a = sherlock(features, lambda i: values[i], ["min", "min"], 40, seed=3)  # the defaults
@@ -487,6 +491,7 @@ def test_sherlock_is_deterministic_and_beats_chance_on_a_real_table():
     assert _beats_chance(a, features, values)
 
 
+@pytest.mark.slow
 def test_sherlock_batches_are_distinct_proposals_scored_together():
     table = pd.read_csv(TABLE)
     knobs = [c for c in table.columns if c.startswith("knob_")]
@@ -510,6 +515,7 @@ def test_sherlock_batches_are_distinct_proposals_scored_together():
     assert single.indices != run.indices  # later picks believe in the pending ones
 
 
+@pytest.mark.slow
 def test_sherlock_predicts_a_pool_of_candidates_on_a_large_space(monkeypatch):
     features, values = _slambench()
     whole = sherlock(features, lambda i: values[i], ["min", "min"], 40, seed=3, pool=None)
@@ -559,6 +565,7 @@ def test_a_budget_larger_than_the_space_says_so_and_tries_all_of_it():
         assert explorers_module.parse_budget("61", 1224) == 61
 
 
+@pytest.mark.slow
 def test_the_initial_design_is_a_quarter_of_a_small_budget():
     # bench_dse.py relies on this rule to give small budgets their own run
     sizes = {budget: initial_size(budget) for budget in (3, 10, 24, 55, 56, 245, 10_000)}
@@ -746,6 +753,7 @@ def test_samples_without_a_manifest_are_reused_with_a_warning(tmp_path):
     assert (tmp_path / "tune.json").is_file()
 
 
+@pytest.mark.slow
 def test_a_surrogate_per_objective_models_each_with_its_own(tmp_path, monkeypatch):
     from spot_framework.tuning import explorers
 
@@ -1176,6 +1184,7 @@ def test_three_objective_hypervolume_gains_match_the_definition():
     )
 
 
+@pytest.mark.slow
 def test_sherlock_explores_three_objectives():
     levels = np.arange(5) / 4
     x = np.array(np.meshgrid(levels, levels, levels, indexing="ij")).reshape(3, -1).T
@@ -1200,6 +1209,7 @@ def test_sherlock_explores_three_objectives():
         sherlock(x, lambda i: [*values[i], 1.0], ["min"] * 4, 30)
 
 
+@pytest.mark.slow
 def test_sherlock_takes_the_expected_gain_step_and_refuses_an_unknown_one():
     features = np.array(np.meshgrid(np.arange(6), np.arange(6))).reshape(2, -1).T.astype(float)
 
@@ -1276,6 +1286,7 @@ def test_sherlock_starts_from_fewer_samples_than_knobs(surrogate, transform):
     assert len(set(run.indices)) == 12 and run.actions[:3] == ["initial"] * 3
 
 
+@pytest.mark.slow
 def test_a_killed_tune_run_resumes_without_computing_a_sample_twice(tmp_path):
     import os
     import signal
