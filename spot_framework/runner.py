@@ -1,8 +1,8 @@
 """``spot-bench run``: methods x sequences, each cell an independent job.
 
-Every cell runs on a ``concurrent.futures`` executor: in-process (``local``), a local
-process pool (``process``, ``--jobs N``) or a Dask cluster (``dask://HOST:PORT``,
-``distributed.Client(address).get_executor()``). A cell's result is written
+Every cell is a job of :mod:`spot_framework.jobs`: in this process (``local``), on a
+local process pool (``process``, ``--jobs N``) or on a Dask cluster
+(``dask://HOST:PORT``). A cell's result is written
 atomically to ``OUT/cells/<key>.json`` (temporary file, then rename) by the job that
 computed it, keyed by a hash of the resolved method spec, the dataset spec, the
 sequence, the scoring settings and the package version: a rerun skips finished
@@ -11,7 +11,6 @@ cells, an interrupted run loses only the cells in flight.
 
 from __future__ import annotations
 
-import concurrent.futures as futures
 import contextlib
 import csv
 import dataclasses
@@ -20,23 +19,20 @@ import json
 import math
 import os
 import platform
-import queue
 import re
 import tomllib
 from collections.abc import Callable, Iterable, Iterator
-from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 from spot_framework import _json as strict_json
-from spot_framework._pool import worker_context
-from spot_framework._warnings import call_relaying_warnings, relay, show_each_warning_once
 from spot_framework.bench import CellResult, TrackCollector, run_cell
 from spot_framework.datasets.base import open_dataset
 from spot_framework.datasets.cache import default_limit, forget_sequences, sequence_for
 from spot_framework.datasets.mot import write_mot_file
 from spot_framework.errors import UsageError
+from spot_framework.jobs import Execution, Job, JobExecutor, report_progress
 from spot_framework.methods import Method, parse_method, resolve
 
 ROW_FIELDS = (
@@ -103,8 +99,6 @@ class CellSpec:
     out: str
     record: bool = False
     preview: bool = False
-    threads: int | None = None
-    """OpenCV threads in the job (1 when several jobs share the cores)."""
     record_format: str = "jpeg"
     record_quality: int = 90
     executor: str = "local"
@@ -303,17 +297,9 @@ def _atomic_write(path: Path, text: str) -> None:
     temporary.replace(path)
 
 
-def execute_cell(cell: CellSpec, progress: Any = None) -> dict[str, Any]:
+def execute_cell(cell: CellSpec) -> dict[str, Any]:
     """Run one cell and write its tracks and result (the job every executor runs)."""
-    import cv2
-
-    threads = cv2.getNumThreads()
-    if cell.threads is not None:
-        cv2.setNumThreads(cell.threads)  # jobs in parallel: one core each
-    try:
-        return _execute(cell, progress)
-    finally:
-        cv2.setNumThreads(threads)
+    return _execute(cell)
 
 
 def cpu_model() -> str:
@@ -349,7 +335,7 @@ def timing_label(timing: dict[str, Any] | None) -> str:
     )
 
 
-def _execute(cell: CellSpec, progress: Any) -> dict[str, Any]:
+def _execute(cell: CellSpec) -> dict[str, Any]:
     from spot_framework.recording import McapRecorder, PreviewWriter
 
     method = resolve(parse_method(tomllib.loads(cell.method_toml)))
@@ -383,8 +369,7 @@ def _execute(cell: CellSpec, progress: Any) -> dict[str, Any]:
         observers.append(preview)
 
     def report(index: int) -> None:
-        if progress is not None:
-            progress.put((cell.key, index + 1, sequence.num_frames))
+        report_progress(cell.key, index + 1, sequence.num_frames)
 
     result = run_cell(
         method,
@@ -409,70 +394,6 @@ def _execute(cell: CellSpec, progress: Any) -> dict[str, Any]:
     row["timing"] = timing_conditions(cell.executor, cell.jobs)
     _atomic_write(cell.result_path, strict_json.dumps(row, indent=1))
     return row
-
-
-class InlineExecutor(futures.Executor):
-    """Runs each job at submission, in this process (the ``local`` executor)."""
-
-    def submit(self, fn: Callable[..., Any], /, *args: Any, **kwargs: Any) -> futures.Future[Any]:
-        future: futures.Future[Any] = futures.Future()
-        try:
-            future.set_result(fn(*args, **kwargs))
-        except BaseException as error:  # noqa: BLE001 - handed to the caller via the future
-            if isinstance(error, KeyboardInterrupt):
-                raise
-            future.set_exception(error)
-        return future
-
-
-_WORKER_PROGRESS: Any = None
-
-
-def _set_worker_progress(channel: Any) -> None:
-    """A process worker's start: its progress channel, and the command line's warnings."""
-    global _WORKER_PROGRESS
-    _WORKER_PROGRESS = channel
-    show_each_warning_once()
-
-
-def make_executor(
-    name: str, jobs: int, progress: Any = None
-) -> tuple[futures.Executor, bool, Callable[[], None]]:
-    """An executor, whether its jobs run in this process, and how to release it.
-
-    ``progress`` (a multiprocessing queue) is handed to process workers when they
-    start, for per-frame progress.
-    """
-    if name == "local":
-        inline = InlineExecutor()
-        return inline, True, lambda: inline.shutdown(wait=True)
-    if name == "process":
-        pool = futures.ProcessPoolExecutor(
-            max_workers=jobs,
-            mp_context=worker_context(),
-            initializer=_set_worker_progress,
-            initargs=(progress,),
-        )
-        return pool, False, lambda: pool.shutdown(wait=True, cancel_futures=True)
-    if name.startswith("dask://"):
-        if progress is not None:
-            raise ValueError("dask executors take progress per job (DaskProgress)")
-        try:
-            from distributed import Client
-        except ImportError:
-            raise UsageError(
-                "--executor dask:// needs the optional extra: pip install 'spot-framework[dask]'"
-            ) from None
-        address = name.removeprefix("dask://")
-        client: Any = Client(address)  # type: ignore[no-untyped-call]
-        executor: futures.Executor = client.get_executor()
-
-        def release() -> None:
-            executor.shutdown(wait=True)
-            client.close()
-
-        return executor, False, release
-    raise UsageError(f"unknown executor {name!r}: use local, process or dask://HOST:PORT")
 
 
 def read_cells(out: Path) -> list[dict[str, Any]]:
@@ -512,9 +433,11 @@ def run_cells(
     """Run the cells not yet finished; returns every cell's row, in plan order.
 
     ``threads``: OpenCV threads per cell; by default all cores when cells run one
-    at a time in this process, one per worker when they run in parallel.
+    at a time in this process, one per worker when they run in parallel. A cell
+    whose worker died (alone, or on every Dask retry) is a failed cell.
     """
     events = events or RunEvents()
+    execution = Execution(executor, jobs, threads)
     default_limit()  # a bad SPOT_FRAMEWORK_FRAME_CACHE_MB is a usage error, not failed cells
     out = Path(cells[0].out) if cells else Path(".")
     finished = {} if force else load_finished(out)
@@ -526,61 +449,35 @@ def run_cells(
             if events.on_cell_done:
                 events.on_cell_done(cell, finished[cell.key], True)
     # one run per configuration: aliases (labels of one configuration) share a key
-    todo: list[CellSpec] = []
-    planned: set[str] = set()
+    todo: dict[str, CellSpec] = {}
     for cell in cells:
-        if cell.key not in rows and cell.key not in planned:
-            planned.add(cell.key)
-            todo.append(cell)
-    progress: Any = None
-    if events.on_frame is not None and executor == "process":
-        progress = worker_context().Queue()
-    pool, inline, release = make_executor(executor, jobs, progress)
-    if events.on_frame is not None and executor.startswith("dask://"):
-        progress = DaskProgress.create()
-
-    def drain() -> None:  # the current channel: renew() replaces a broken pool's
-        _drain(progress, events.on_frame)
-
+        if cell.key not in rows:
+            todo.setdefault(cell.key, cell)
     # frames are kept in memory only for a sequence that another cell will replay
     on_sequence: dict[str, int] = {}
-    for cell in todo:
+    for cell in todo.values():
         on_sequence[cell.sequence_key] = on_sequence.get(cell.sequence_key, 0) + 1
-    todo = [dataclasses.replace(c, reuse_frames=on_sequence[c.sequence_key] > 1) for c in todo]
+    todo = {
+        key: dataclasses.replace(
+            c, reuse_frames=on_sequence[c.sequence_key] > 1, executor=executor, jobs=jobs
+        )
+        for key, c in todo.items()
+    }
+    work = [Job(key, _guarded, (c,), group=c.sequence_key) for key, c in todo.items()]
+
+    def started(job: Job) -> None:
+        if events.on_cell_start:
+            events.on_cell_start(todo[job.key])
+
     try:
-        if inline:
-            for cell in todo:
-                if events.on_cell_start:
-                    events.on_cell_start(cell)
-                local = _LocalProgress(events.on_frame)
-                job = dataclasses.replace(cell, threads=threads, executor=executor, jobs=jobs)
-                rows[cell.key] = _guarded(job, local)
+        with JobExecutor(execution, on_frame=events.on_frame) as pool:
+            for done in pool.run(work, on_start=started):
+                cell = todo[done.job.key]
+                row = done.value if done.died is None else _failed_row(cell, done.died)
+                rows[cell.key] = row
                 if events.on_cell_done:
-                    events.on_cell_done(cell, rows[cell.key], False)
-        elif executor == "process":
-            # one OpenCV thread per job unless told; a worker keeps its sequence's
-            # frames for its next cells (the pool ends with the run)
-            pooled = {"threads": threads or 1, "executor": executor, "jobs": jobs}
-
-            def renew() -> futures.Executor:
-                # a fresh progress queue too: a worker killed while it wrote to the old
-                # one may have left its lock held, which would hang every later writer
-                nonlocal release, progress
-                release()
-                if progress is not None:
-                    progress = worker_context().Queue()
-                fresh, _, release = make_executor(executor, jobs, progress)
-                return fresh
-
-            _run_parallel(pool, todo, rows, jobs, pooled, None, drain, events, renew)
-        else:
-            # Dask workers outlive the run: no frames kept; every cell submitted at once
-            job_progress = progress if isinstance(progress, DaskProgress) else None
-            remote = {"threads": threads or 1, "executor": executor, "jobs": jobs}
-            _run_parallel(pool, todo, rows, len(todo), remote, job_progress, drain, events)
-        drain()  # the last updates, before the client closes
+                    events.on_cell_done(cell, row, False)
     finally:
-        release()
         forget_sequences()  # frames are kept for one run only: files may change after it
     return [labelled(rows[c.key], c.label) for c in cells if c.key in rows]
 
@@ -590,206 +487,10 @@ def labelled(row: dict[str, Any], label: str) -> dict[str, Any]:
     return row if row["method"] == label else {**row, "method": label}
 
 
-def _run_parallel(
-    pool: futures.Executor,
-    todo: list[CellSpec],
-    rows: dict[str, dict[str, Any]],
-    window: int,
-    settings: dict[str, Any],
-    job_progress: Any,
-    drain: Callable[[], None],
-    events: RunEvents,
-    renew: Callable[[], futures.Executor] | None = None,
-) -> None:
-    """Cells on an executor, at most ``window`` in flight (``settings``: CellSpec fields).
-
-    With a window of one cell per pool worker, the worker that finishes a cell is the
-    one that takes the next submission, so the next cell is chosen on the same
-    sequence when there is one: the worker still holds that sequence's frames. The
-    first cells go to distinct sequences.
-
-    A worker that dies (a segfault in a stage, a kill) breaks a process pool and every
-    cell in flight with it. With ``renew`` (a fresh pool), those cells are run again
-    one at a time: a cell that dies alone is recorded as failed, the others finish,
-    and the rest of the run goes on at the full window.
-
-    The cells' warnings come back with their rows and are shown here, each distinct
-    one once per run.
-    """
-    waiting = list(todo)
-    running: dict[futures.Future[Any], CellSpec] = {}
-    suspects: list[CellSpec] = []  # in flight when a worker died: rerun one at a time
-    alone: set[str] = set()  # keys of the cells being rerun alone
-    shown: dict[Any, Any] = {}  # the workers' warnings, each shown here once per run
-
-    def submit(previous: str | None) -> bool:
-        """One more cell in flight; ``False`` if the pool broke before it took it."""
-        if suspects:
-            cell = suspects[0]
-        else:
-            busy = {c.sequence_key for c in running.values()}
-            same = [c for c in waiting if c.sequence_key == previous]
-            fresh = [c for c in waiting if c.sequence_key not in busy]
-            cell = (same or fresh or waiting)[0]
-        job = dataclasses.replace(cell, **settings)
-        try:
-            future = pool.submit(call_relaying_warnings, _guarded, job, job_progress)
-        except BrokenProcessPool:
-            # a worker died after the last wait: this cell never ran, it stays queued
-            if renew is None:
-                raise
-            return False
-        if suspects:
-            suspects.pop(0)
-            alone.add(cell.key)
-        else:
-            waiting.remove(cell)
-        running[future] = cell
-        if events.on_cell_start:
-            events.on_cell_start(cell)
-        return True
-
-    def fill(previous: list[str]) -> bool:
-        """Up to the window; the next cells on the sequences of those just finished.
-
-        ``False`` if the pool turned out to be broken.
-        """
-        while (suspects or waiting) and len(running) < (1 if suspects or alone else window):
-            if not submit(previous.pop(0) if previous else None):
-                return False
-        return True
-
-    def finish(cell: CellSpec, row: dict[str, Any]) -> None:
-        rows[cell.key] = row
-        alone.discard(cell.key)
-        if events.on_cell_done:
-            events.on_cell_done(cell, row, False)
-
-    def settle(cell: CellSpec, future: futures.Future[Any]) -> bool:
-        """Record a finished cell; ``False`` if its worker died (the pool is broken)."""
-        try:
-            row = relay(future.result(), shown)
-        except BrokenProcessPool:
-            if renew is None:
-                raise
-            if cell.key in alone:
-                finish(cell, _failed_row(cell, WORKER_DIED))
-            else:
-                suspects.append(cell)
-            return False
-        except Exception as error:
-            if not killed_dask_worker(error):
-                raise
-            # Dask retried the cell on other workers itself; the cluster is fine
-            finish(cell, _failed_row(cell, f"{DASK_WORKER_DIED}: {error}"))
-            return True
-        finish(cell, row)
-        return True
-
-    broken = not fill([])
-    while running or broken:
-        if broken:
-            # the pool is gone, and every other cell in flight with it
-            futures.wait(list(running))
-            for future, cell in running.items():
-                settle(cell, future)
-            running.clear()
-            assert renew is not None  # a break without it was raised above
-            pool = renew()
-            broken = not fill([])
-            continue
-        done, _ = futures.wait(list(running), timeout=0.2, return_when=futures.FIRST_COMPLETED)
-        drain()
-        previous: list[str] = []
-        for future in done:
-            cell = running.pop(future)
-            if settle(cell, future):
-                previous.append(cell.sequence_key)
-            else:
-                broken = True
-        if not broken:
-            broken = not fill(previous)
-
-
-class DaskProgress:
-    """Per-frame progress from Dask workers: a named ``distributed.Queue``.
-
-    Workers put at most a few updates a second (every update crosses the scheduler);
-    the last frame of a cell is always sent.
-    """
-
-    interval = 0.25
-
-    def __init__(self, name: str) -> None:
-        self.name = name
-        self._queue: Any = None
-        self._last = 0.0
-
-    @classmethod
-    def create(cls) -> DaskProgress:
-        import uuid
-
-        progress = cls(f"spot-progress-{uuid.uuid4().hex}")
-        progress._connect()
-        return progress
-
-    def _connect(self) -> Any:
-        if self._queue is None:
-            from distributed import Queue
-
-            self._queue = Queue(self.name)  # type: ignore[no-untyped-call]
-        return self._queue
-
-    def __getstate__(self) -> dict[str, Any]:
-        return {"name": self.name}
-
-    def __setstate__(self, state: dict[str, Any]) -> None:
-        self.__init__(state["name"])  # type: ignore[misc]
-
-    def put(self, item: tuple[str, int, int]) -> None:
-        import time
-
-        now = time.monotonic()
-        _, done, total = item
-        if done < total and now - self._last < self.interval:
-            return
-        self._last = now
-        self._connect().put(item)
-
-    def drain(self) -> list[tuple[str, int, int]]:
-        """Every update waiting (without blocking)."""
-        return [tuple(item) for item in self._connect().get(batch=True)]
-
-
-class _LocalProgress:
-    def __init__(self, on_frame: Callable[[str, int, int], None] | None) -> None:
-        self.on_frame = on_frame
-
-    def put(self, item: tuple[str, int, int]) -> None:
-        if self.on_frame is not None:
-            self.on_frame(*item)
-
-
-def _drain(progress: Any, on_frame: Callable[[str, int, int], None] | None) -> None:
-    if progress is None or on_frame is None:
-        return
-    if isinstance(progress, DaskProgress):
-        for item in progress.drain():
-            on_frame(*item)
-        return
-    while True:
-        try:
-            on_frame(*progress.get_nowait())
-        except queue.Empty:
-            return
-        except (EOFError, OSError):
-            return
-
-
-def _guarded(cell: CellSpec, progress: Any = None) -> dict[str, Any]:
+def _guarded(cell: CellSpec) -> dict[str, Any]:
     """A cell whose set-up fails (not only its stages) is a failed cell, not a crash."""
     try:
-        return execute_cell(cell, progress if progress is not None else _WORKER_PROGRESS)
+        return execute_cell(cell)
     except Exception as error:
         return _failed_row(cell, f"{type(error).__name__}: {error}")
 
@@ -798,23 +499,6 @@ def _failed_row(cell: CellSpec, error: str) -> dict[str, Any]:
     row = CellResult(cell.label, cell.dataset, cell.sequence, status="failed", error=error).as_row()
     row["key"] = cell.key
     return row
-
-
-WORKER_DIED = (
-    "the worker process running this cell died (a crash inside a stage, or the process "
-    "was killed, e.g. for want of memory); the cell was run again alone and died again"
-)
-
-DASK_WORKER_DIED = (
-    "the Dask workers running this cell died each time it was tried (a crash inside a "
-    "stage, or a worker killed for want of memory)"
-)
-
-
-def killed_dask_worker(error: BaseException) -> bool:
-    """Whether ``error`` is Dask's KilledWorker: the task's workers died as it ran."""
-    kind = type(error)
-    return kind.__name__ == "KilledWorker" and kind.__module__.startswith("distributed")
 
 
 # -- outputs ----------------------------------------------------------------------

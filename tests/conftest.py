@@ -14,8 +14,8 @@ from typing import Any
 import pytest
 
 from spot_framework.datasets.synthetic import SquaresOptions, SquaresSequence
+from spot_framework.jobs import InlineExecutor
 from spot_framework.registry import Catalogue, build_catalogue, use_catalogue
-from spot_framework.runner import InlineExecutor
 
 
 @pytest.fixture

@@ -7,8 +7,8 @@ import time
 from collections.abc import Callable, Mapping, Sequence
 from typing import Any
 
-from spot_framework._warnings import call_relaying_warnings, relay
 from spot_framework.datasets.cache import FrameCache, sequence_for
+from spot_framework.jobs import Execution, Job, JobExecutor
 from spot_framework.methods import Method
 from spot_framework.scoring.detection import DetectionCounts
 from spot_framework.tuning.grid import evaluate_shared
@@ -72,11 +72,8 @@ def _evaluate_job(
     """
     import tomllib
 
-    import cv2
-
     from spot_framework.methods import parse_method, resolve
 
-    cv2.setNumThreads(1)  # parallel jobs share the cores
     method = resolve(parse_method(tomllib.loads(method_toml)))
     # a pool worker scores many jobs on the same sequences: open each once and replay
     # its frames (a pool lives for one tune; Dask workers outlive it, and do not)
@@ -108,14 +105,11 @@ class _Evaluator:
         log: SampleLog,
         *,
         scoring: tuple[str, float | None],
-        executor: str,
-        jobs: int,
+        execution: Execution,
         progress: Callable[[int, int], None] | None,
         total: int,
         alone: bool = False,
     ) -> None:
-        from spot_framework import runner
-
         # alone: each configuration scored and timed by itself (the seconds objective
         # is a configuration's own cost, not its share of a shared-work batch)
         self.alone = alone
@@ -124,16 +118,14 @@ class _Evaluator:
         self.scoring = scoring
         self.progress = progress
         self.total = total
-        self.jobs = jobs
-        self.executor = executor
-        self.pool, self.inline, self.release = runner.make_executor(executor, jobs)
-        self.reuse = not executor.startswith("dask://")  # pool workers end with the tune
+        self.execution = execution
+        self.jobs = JobExecutor(execution)
+        self.reuse = not execution.dask  # pool workers end with the tune
         self.toml = method.resolved_spec().to_toml()
         self.frames = FrameCache()  # in process: each sequence rendered or read once
-        self.shown: dict[Any, Any] = {}  # the workers' warnings, each shown once per tune
 
     def close(self) -> None:
-        self.release()
+        self.jobs.close()
 
     def measure(self, dataset: str, sequence: Any, configs: Sequence[Mapping[str, Any]]) -> None:
         name = sequence.name
@@ -145,75 +137,45 @@ class _Evaluator:
         if not todo:
             return
         pending = list(todo.values())
-        size = self.BATCH if self.inline else min(self.BATCH, -(-len(pending) // self.jobs))
+        inline = self.execution.inline
+        size = self.BATCH if inline else min(self.BATCH, -(-len(pending) // self.execution.jobs))
         size = 1 if self.alone else size
         batches = [pending[i : i + size] for i in range(0, len(pending), size)]
-        if self.inline:
-            cached = self.frames.wrap(sequence, (dataset, name))
-            for batch in batches:
-                scores, cost, failures = _timed_scores(
-                    self.method, batch, dataset, cached, self.scoring, self.alone
-                )
-                _warn_failed(name, batch, failures)
-                self._log(name, batch, [(c.tp, c.fp, c.fn) for c in scores], cost)
-            return
-        from concurrent import futures
-        from concurrent.futures.process import BrokenProcessPool
-
-        from spot_framework import runner
-
-        # a worker that dies (a segfault, a kill) breaks the pool and every batch in
-        # flight: their configurations are then scored one at a time on a fresh pool,
-        # and one that dies alone is logged as a run that produced nothing. A batch
-        # whose submission finds the pool broken never ran: it waits for the fresh pool.
-        alone = False
+        # in this process: the sequence object given, its frames kept for the tune
+        cached = self.frames.wrap(sequence, (dataset, name)) if inline else None
+        # a batch whose worker died (alone, or on every Dask retry) is tried again
+        # configuration by configuration; one that dies by itself is logged as a run
+        # that produced nothing
         while batches:
-            window, batches = (batches[:1], batches[1:]) if alone else (batches, [])
-            submitted: dict[futures.Future[Any], list[dict[str, Any]]] = {}
-            unsent: list[list[dict[str, Any]]] = []
-            for batch in window:
-                job = (self.toml, batch, dataset, name, self.scoring, self.reuse, self.alone)
-                if not unsent:
-                    try:
-                        future = self.pool.submit(call_relaying_warnings, _evaluate_job, *job)
-                        submitted[future] = batch
-                        continue
-                    except BrokenProcessPool:
-                        if self.executor != "process":
-                            raise
-                unsent.append(batch)
-            broken: list[list[dict[str, Any]]] = []
-            for future in futures.as_completed(submitted):
-                try:
-                    counts, cost, failed = relay(future.result(), self.shown)
-                except BrokenProcessPool:
-                    if self.executor != "process":
-                        raise
-                    broken.append(submitted[future])
-                    continue
-                except Exception as error:
-                    if not runner.killed_dask_worker(error):
-                        raise
-                    # Dask retried the batch on other workers itself, and the cluster
-                    # goes on: its configurations are tried one by one, in parallel
-                    killed = submitted[future]
-                    if len(killed) == 1:
-                        self._log_died(sequence, killed[0])
-                    else:
-                        batches += [[config] for config in killed]
-                    continue
-                _warn_failed(name, submitted[future], failed)
-                self._log(name, submitted[future], counts, cost)
-            if broken or unsent:
-                self.release()
-                self.pool, _, self.release = runner.make_executor(self.executor, self.jobs)
-                for batch in broken:
-                    if alone and len(batch) == 1:  # one configuration, dead by itself
+            work = [self._job(dataset, name, cached, i, batch) for i, batch in enumerate(batches)]
+            batches = []
+            for done in self.jobs.run(work):
+                batch = done.job.args[-1] if inline else done.job.args[1]
+                if done.died is not None:
+                    if len(batch) == 1:
                         self._log_died(sequence, batch[0])
                     else:
-                        batches = [[config] for config in batch] + batches
-                batches = unsent + batches
-                alone = alone or bool(broken)
+                        batches += [[config] for config in batch]
+                    continue
+                counts, cost, failed = done.value
+                _warn_failed(name, batch, failed)
+                self._log(name, batch, counts, cost)
+
+    def _job(
+        self, dataset: str, name: str, cached: Any, index: int, batch: list[dict[str, Any]]
+    ) -> Job:
+        if cached is not None:
+            return Job(str(index), self._score_here, (dataset, cached, batch), group=name)
+        arguments = (self.toml, batch, dataset, name, self.scoring, self.reuse, self.alone)
+        return Job(str(index), _evaluate_job, arguments, group=name)
+
+    def _score_here(
+        self, dataset: str, cached: Any, batch: list[dict[str, Any]]
+    ) -> tuple[list[tuple[int, int, int]], float, dict[int, str]]:
+        scores, cost, failures = _timed_scores(
+            self.method, batch, dataset, cached, self.scoring, self.alone
+        )
+        return [(c.tp, c.fp, c.fn) for c in scores], cost, failures
 
     def _log_died(self, sequence: Any, config: dict[str, Any]) -> None:
         import warnings

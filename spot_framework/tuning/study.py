@@ -38,6 +38,7 @@ from spot_framework import SCORING_VERSION
 from spot_framework import _json as strict_json
 from spot_framework.datasets.base import open_dataset
 from spot_framework.errors import UsageError
+from spot_framework.jobs import Execution, Job, JobExecutor
 from spot_framework.methods import Method, space_size
 from spot_framework.tuning.evaluator import _Evaluator
 from spot_framework.tuning.explorers import DEFAULT_POOL
@@ -279,8 +280,9 @@ def _score_candidates(
         candidates.setdefault(key, []).append(source)  # defaults first
         configs.setdefault(key, dict(config))
     log = SampleLog(folder / "study-samples.csv", [*_EXTRA_COLUMNS[:2], *keys, *_EXTRA_COLUMNS[2:]])
+    execution = Execution(executor, jobs)
     evaluator = _Evaluator(
-        method, log, scoring=scoring, executor=executor, jobs=jobs, progress=None, total=0
+        method, log, scoring=scoring, execution=execution, progress=None, total=0
     )
     try:
         for sequence in sequences:
@@ -316,7 +318,7 @@ def _score_candidates(
                 "heldout_configuration": None if chosen is None else configs[chosen],
             }
         )
-    _add_track_scores(method, spec, rows, defaults, folder, executor, jobs, scoring, tick)
+    _add_track_scores(method, spec, rows, defaults, folder, execution, scoring, tick)
     return rows
 
 
@@ -331,13 +333,10 @@ def _track_job(
     its F1 and tracking scores."""
     import tomllib
 
-    import cv2
-
     from spot_framework.bench import run_cell
     from spot_framework.datasets.cache import sequence_for
     from spot_framework.methods import parse_method, resolve
 
-    cv2.setNumThreads(1)  # parallel jobs share the cores
     method = resolve(parse_method(tomllib.loads(method_toml))).with_overrides(config)
     sequence = sequence_for(dataset, sequence_name, reuse=True)
     protocol, max_size = scoring
@@ -358,17 +357,15 @@ def _add_track_scores(
     rows: list[dict[str, Any]],
     defaults: dict[str, Any],
     folder: Path,
-    executor: str,
-    jobs: int,
+    execution: Execution,
     scoring: tuple[str, float | None],
     tick: Callable[[int], None],
 ) -> None:
     """Each row's defaults, tuned and held-out configurations run in full for HOTA,
     MOTA and IDF1 (``{role}_{score}`` in the row). Kept in ``study-tracks.json``, so a
-    resumed study runs none again."""
-    from concurrent import futures
-
-    from spot_framework import runner
+    resumed study runs none again. A run whose worker died has no tracking scores
+    (and is tried again by a resumed study)."""
+    import warnings
 
     path = folder / "study-tracks.json"
     kept: dict[str, dict[str, float | None]] = {}
@@ -381,22 +378,30 @@ def _add_track_scores(
                 wanted.setdefault(_config_key(row["sequence"], config), (row["sequence"], config))
     todo = {k: v for k, v in wanted.items() if k not in kept}
     tick(3 * len(rows) - len(todo))
+    died: dict[str, dict[str, float | None]] = {}
     if todo:
         toml = method.resolved_spec().to_toml()
-        pool, _, release = runner.make_executor(executor, jobs)
-        try:
-            submitted = {
-                pool.submit(_track_job, toml, config, spec, name, scoring): key
-                for key, (name, config) in todo.items()
-            }
-            for future in futures.as_completed(submitted):
-                kept[submitted[future]] = future.result()
-                temporary = path.with_suffix(".tmp")
-                temporary.write_text(strict_json.dumps(kept, indent=1), encoding="utf-8")
-                temporary.replace(path)  # each result kept as it comes
+        work = [
+            Job(key, _track_job, (toml, config, spec, name, scoring), group=name)
+            for key, (name, config) in todo.items()
+        ]
+        with JobExecutor(execution) as jobs:
+            for done in jobs.run(work):
+                name, config = todo[done.job.key]
+                if done.died is not None:
+                    warnings.warn(
+                        f"{name}: the full run of {config} for its tracking scores failed "
+                        f"({done.died}); its HOTA, MOTA and IDF1 are left empty",
+                        stacklevel=2,
+                    )
+                    died[done.job.key] = dict.fromkeys(TRACK_SCORES)
+                else:
+                    kept[done.job.key] = done.value
+                    temporary = path.with_suffix(".tmp")
+                    temporary.write_text(strict_json.dumps(kept, indent=1), encoding="utf-8")
+                    temporary.replace(path)  # each result kept as it comes
                 tick(1)
-        finally:
-            release()
+    kept = {**kept, **died}
     for row in rows:
         roles = {
             "default": defaults,

@@ -28,6 +28,7 @@ import numpy as np
 from spot_framework import _json as strict_json
 from spot_framework.datasets.base import open_dataset
 from spot_framework.errors import UsageError
+from spot_framework.jobs import Execution
 from spot_framework.methods import Method, space_grid
 from spot_framework.scoring.ap import average_precision
 from spot_framework.tuning.evaluator import _Evaluator
@@ -157,8 +158,7 @@ def tune_method(
         method,
         log,
         scoring=scoring,
-        executor=executor,
-        jobs=jobs,
+        execution=Execution(executor, jobs),
         progress=progress,
         total=chosen,
         alone="seconds" in objectives,
@@ -198,7 +198,7 @@ def tune_method(
                         done=Exploration(),
                         surrogate=surrogate,
                         patience=patience,
-                        prefetch=None if evaluator.inline else prefetch,
+                        prefetch=None if evaluator.execution.inline else prefetch,
                         batch=batch,
                         pool=pool,
                     )

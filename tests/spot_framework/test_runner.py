@@ -18,7 +18,7 @@ import cv2
 import numpy as np
 import pytest
 
-from spot_framework import hookimpl, report, runner
+from spot_framework import hookimpl, jobs, report, runner
 from spot_framework.cli import main
 from spot_framework.methods import load_method
 from spot_framework.registry import build_catalogue, use_catalogue
@@ -113,20 +113,22 @@ def test_a_pool_worker_takes_the_next_cell_on_its_sequence(tmp_path, monkeypatch
 
     ran: list[tuple[str, str]] = []
 
-    def fake(cell, progress=None):
+    def fake(cell):
         time.sleep(0.02 if cell.sequence_key.endswith("squares-0") else 0.5)
         ran.append((threading.current_thread().name, cell.sequence))
-        return {"key": cell.key}
+        return {"key": cell.key, "method": cell.label}
 
     monkeypatch.setattr(runner, "_guarded", fake)
+    threads = futures.ThreadPoolExecutor(2)
+    monkeypatch.setattr(
+        jobs, "make_pool", lambda name, count, channel=None: (threads, threads.shutdown)
+    )
     other = "synthetic-squares:frames=20,size=64,squares=2,contrast=30,seed=4"
     cells = plan(tmp_path, datasets=(SQUARES, other))  # a1 a2 b1 b2
     assert [c.sequence for c in cells] == ["squares-0", "squares-0", "squares-4", "squares-4"]
-    rows: dict = {}
     started: list[str] = []
     events = runner.RunEvents(on_cell_start=lambda cell: started.append(cell.sequence))
-    with futures.ThreadPoolExecutor(2) as pool:
-        runner._run_parallel(pool, cells, rows, 2, {"threads": 1}, None, lambda: None, events)
+    rows = runner.run_cells(cells, executor="process", jobs=2, events=events)
     assert len(rows) == 4
     assert started[:2] == ["squares-0", "squares-4"]  # one per sequence to start with
     first, second = ran[0], ran[1]
@@ -213,7 +215,7 @@ import os, signal
 from typing import ClassVar
 import cv2
 import numpy as np
-from spot_framework import hookimpl, report, runner
+from spot_framework import hookimpl, jobs, report, runner
 from spot_framework.stages import EmptyConfig
 from spot_framework.types import Foreground
 
@@ -234,8 +236,8 @@ class Crash:
         if self.count == 3:  # as a segfault or the out-of-memory killer would
             # and at the worst moment: while this worker holds the lock of the queue
             # that carries every worker's progress to the parent
-            if runner._WORKER_PROGRESS is not None:  # a process pool's worker
-                runner._WORKER_PROGRESS._wlock.acquire()
+            if jobs._CHANNEL is not None:  # a process pool's worker
+                jobs._CHANNEL._wlock.acquire()
             os.kill(os.getpid(), signal.SIGKILL)
         return Foreground.from_mask(np.zeros(image.shape[:2], bool))
 
@@ -278,14 +280,14 @@ def test_a_pool_that_breaks_as_a_cell_is_submitted_takes_it_on_a_fresh_pool(
     tmp_path, monkeypatch, broken_on_submit
 ):
     methods = ("fd", "fd:background.threshold=20", "fd:background.threshold=30")
-    pools = [broken_on_submit(2), runner.InlineExecutor()]
+    pools = [broken_on_submit(2), jobs.InlineExecutor()]
     made: list[futures.Executor] = []
 
-    def make_executor(name, jobs, progress=None):
+    def make_pool(name, count, channel=None):
         made.append(pools[len(made)])
-        return made[-1], False, lambda: None
+        return made[-1], lambda: None
 
-    monkeypatch.setattr(runner, "make_executor", make_executor)
+    monkeypatch.setattr(jobs, "make_pool", make_pool)
     started: list[str] = []
     events = runner.RunEvents(on_cell_start=lambda cell: started.append(cell.label))
     rows = runner.run_cells(plan(tmp_path, methods), executor="process", jobs=2, events=events)
@@ -417,9 +419,8 @@ def test_a_failed_worker_warm_up_is_reported_and_does_not_raise(monkeypatch, cap
 
 def test_pool_workers_show_each_warning_once():
     # a grid's workers validate the same out-of-range value for every configuration
-    pool, inline, release = runner.make_executor("process", 1)
+    pool, release = jobs.make_pool("process", 1)
     try:
-        assert not inline
         hook = pool.submit(eval, "__import__('warnings').showwarning.__module__").result()
     finally:
         release()
@@ -485,9 +486,9 @@ def test_threads_apply_to_the_cell_and_are_restored(tmp_path, monkeypatch):
     during = []
     execute = runner._execute
 
-    def spy(cell, progress):
+    def spy(cell):
         during.append(cv2.getNumThreads())
-        return execute(cell, progress)
+        return execute(cell)
 
     monkeypatch.setattr(runner, "_execute", spy)
     runner.run_cells(plan(tmp_path, methods=("fd",)), threads=1)
@@ -530,11 +531,11 @@ def test_a_run_stopped_by_a_bug_keeps_the_cells_that_finished(tmp_path, monkeypa
     real = runner.execute_cell
     calls: list[str] = []
 
-    def second_cell_meets_a_bug(cell, progress=None):
+    def second_cell_meets_a_bug(cell):
         calls.append(cell.label)
         if len(calls) == 2:  # outside any stage: not a failed cell, a bug in the run
             raise SystemError("a bug in the runner")
-        return real(cell, progress)
+        return real(cell)
 
     monkeypatch.setattr(runner, "_guarded", second_cell_meets_a_bug)
     out = tmp_path / "run"
@@ -549,7 +550,7 @@ def test_a_run_stopped_by_a_bug_keeps_the_cells_that_finished(tmp_path, monkeypa
     assert "fd" in (out / "report.md").read_text()
     # the rerun computes only the cell that did not finish
     rerun: list[str] = []
-    monkeypatch.setattr(runner, "_guarded", lambda c, p=None: rerun.append(c.label) or real(c, p))
+    monkeypatch.setattr(runner, "_guarded", lambda c: rerun.append(c.label) or real(c))
     main(["run", "--methods", methods, "--datasets", SQUARES, "--out", str(out), "--json"])
     assert rerun == ["fd:background.threshold=20"]
     printed = json.loads(capsys.readouterr().out)["cells"]
@@ -934,7 +935,7 @@ def test_output_names_are_unique_per_label(tmp_path):
 def test_a_configuration_given_twice_runs_once_and_keeps_each_label(tmp_path, monkeypatch):
     ran: list[str] = []
     real = runner.execute_cell
-    monkeypatch.setattr(runner, "_guarded", lambda c, p=None: ran.append(c.label) or real(c, p))
+    monkeypatch.setattr(runner, "_guarded", lambda c: ran.append(c.label) or real(c))
     # fd twice, and an alias of fd (its default threshold spelt out)
     default = load_method("fd").stage("background").config.threshold
     alias = f"fd:background.threshold={default}"

@@ -353,16 +353,16 @@ def test_a_tune_on_dask_goes_on_past_a_configuration_that_kills_its_workers(
 def test_a_batch_submitted_to_a_pool_already_broken_runs_on_a_fresh_one(
     tmp_path, monkeypatch, broken_on_submit
 ):
-    from spot_framework import runner
+    from spot_framework import jobs
 
-    pools = [broken_on_submit(2), runner.InlineExecutor()]
+    pools = [broken_on_submit(2), jobs.InlineExecutor()]
     made: list[Any] = []
 
-    def make_executor(name, jobs, progress=None):
+    def make_pool(name, count, channel=None):
         made.append(pools[len(made)])
-        return made[-1], False, lambda: None
+        return made[-1], lambda: None
 
-    monkeypatch.setattr(runner, "make_executor", make_executor)
+    monkeypatch.setattr(jobs, "make_pool", make_pool)
     method = load_method("fd")
     pool = {"executor": "process", "jobs": 2}
     with warnings.catch_warnings():
