@@ -63,15 +63,14 @@ def _plan(methods: list[str], datasets: list[str], out: Path, *, record: bool) -
     """The cells ``spot-bench run`` would plan (final protocol, default thresholds)."""
     from spot_framework import runner as run_module  # imported here: a --child's clock
     from spot_framework.methods import load_method as load
+    from spot_framework.scoring.settings import Scoring
 
     return run_module.plan_cells(
         [(m, load(m)) for m in methods],
         datasets,
         out=out,
-        protocol="final",
-        max_size=None,
-        mot_threshold=1e-7,
-        record=record,
+        scoring=Scoring(),
+        outputs=run_module.Outputs(record=record),
     )
 
 
@@ -87,7 +86,9 @@ def through_runner(
     out = Path(tempfile.mkdtemp(prefix="bench-runner-"))
     cells = _plan(methods or [method_name], datasets, out, record=record)
     start = time.perf_counter()
-    runner.run_cells(cells, executor="process" if jobs > 1 else "local", jobs=jobs, threads=threads)
+    from spot_framework.jobs import Execution
+
+    runner.run_cells(cells, execution=Execution.from_cli(None, jobs, threads))
     return time.perf_counter() - start, out
 
 
@@ -112,14 +113,13 @@ def child(jobs: int, threads: int | None, frames: int = 60) -> None:
 
     start_workers_early(None, jobs)
     from spot_framework import runner as run_module
+    from spot_framework.jobs import Execution
 
     out = Path(tempfile.mkdtemp(prefix="bench-runner-"))
     cells = _plan(FOUR_METHODS, four(frames), out, record=False)
     planned = time.perf_counter()
     cpu = time.process_time()  # this process, all its threads (not the pool's workers)
-    run_module.run_cells(
-        cells, executor="process" if jobs > 1 else "local", jobs=jobs, threads=threads
-    )
+    run_module.run_cells(cells, execution=Execution.from_cli(None, jobs, threads))
     end = time.perf_counter()
     cpu = time.process_time() - cpu
     shutil.rmtree(out)

@@ -73,15 +73,24 @@ def normalised(path: Path) -> str:
         keep = [i for i, name in enumerate(rows[0]) if name not in TIMING_KEYS]
         lines = [",".join(row[i] for i in keep if i < len(row)) for row in rows]
         # a parallel tune appends samples as they finish: compare them as a set
-        return "\n".join([lines[0], *sorted(lines[1:])]) if path.name.endswith(
-            "samples.csv"
-        ) else "\n".join(lines)
+        return (
+            "\n".join([lines[0], *sorted(lines[1:])])
+            if path.name.endswith("samples.csv")
+            else "\n".join(lines)
+        )
     return text
 
 
 def collect(out: Path) -> dict[str, str]:
     files = {}
-    for pattern in ("results.json", "results.csv", "samples.csv", "tune.json", "summary.json", "study.json"):
+    for pattern in (
+        "results.json",
+        "results.csv",
+        "samples.csv",
+        "tune.json",
+        "summary.json",
+        "study.json",
+    ):
         for path in sorted(out.rglob(pattern)):
             files[str(path.relative_to(out))] = normalised(path)
     return files

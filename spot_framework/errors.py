@@ -3,7 +3,22 @@
 from __future__ import annotations
 
 import difflib
+import enum
 from collections.abc import Iterable
+
+
+class ExitCode(enum.IntEnum):
+    """How ``spot-bench`` exits (the shell's conventions)."""
+
+    OK = 0
+    FAILED = 1
+    """An error of the framework's own, or a cell or job that failed."""
+    USAGE = 2
+    """The request itself is wrong: a bad name, path, option or value."""
+    INTERRUPTED = 130
+    """Ctrl-C (128 + SIGINT)."""
+    TERMINATED = 143
+    """SIGTERM, from ``timeout`` or a scheduler (128 + SIGTERM)."""
 
 
 class SpotError(Exception):
@@ -13,13 +28,13 @@ class SpotError(Exception):
     :attr:`exit_code`.
     """
 
-    exit_code = 1
+    exit_code: int = ExitCode.FAILED
 
 
 class UsageError(SpotError):
     """The request itself is wrong: a bad name, path, option or value."""
 
-    exit_code = 2
+    exit_code = ExitCode.USAGE
 
 
 class ConfigError(UsageError):

@@ -20,7 +20,6 @@ leaves a truncated file.
 from __future__ import annotations
 
 import json
-import os
 from pathlib import Path
 from typing import Any
 
@@ -29,6 +28,7 @@ import numpy as np
 
 from spot_framework import _json as strict_json
 from spot_framework.datasets.base import GroundTruth
+from spot_framework.files import temporary_path
 from spot_framework.pipeline import FrameResult
 from spot_framework.types import Frame, ImageArray
 
@@ -71,7 +71,7 @@ class McapRecorder:
         self.image_format, self.quality = image_format, quality
         self.path = Path(path)
         # one per process: two runs writing the same cell never share a temporary file
-        self.temporary = self.path.with_name(f"{self.path.name}.{os.getpid()}.part")
+        self.temporary = temporary_path(self.path)
         self.path.parent.mkdir(parents=True, exist_ok=True)
         self._file = open(self.temporary, "wb")  # noqa: SIM115 - closed in close()
         self._writer = Writer(self._file, compression=CompressionType.ZSTD)
@@ -215,7 +215,7 @@ class PreviewWriter:
 
     def __init__(self, path: Path, *, truth: GroundTruth | None, fps: float) -> None:
         self.path = Path(path)
-        self.temporary = self.path.with_name(f"{self.path.stem}.{os.getpid()}.part.mp4")
+        self.temporary = temporary_path(self.path, keep_suffix=True)  # OpenCV reads it
         self.path.parent.mkdir(parents=True, exist_ok=True)
         self.truth = truth
         self.fps = fps

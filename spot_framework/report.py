@@ -16,7 +16,8 @@ from pathlib import Path
 from typing import Any
 
 from spot_framework.errors import UsageError
-from spot_framework.runner import is_scored, left_out, scoring_label, timing_label
+from spot_framework.files import atomic_write
+from spot_framework.results import is_scored, left_out, scoring_label, timing_label
 
 
 def load_run(out: Path) -> dict[str, Any]:
@@ -366,7 +367,5 @@ def write_report(
     if any(d.startswith("viso:") for d in datasets):
         lines += [_published(), ""]
     path = out / "report.md"
-    temporary = path.with_name(".report.md.tmp")
-    temporary.write_text("\n".join(lines), encoding="utf-8")
-    temporary.replace(path)
+    atomic_write(path, "\n".join(lines))
     return path

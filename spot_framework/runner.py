@@ -11,17 +11,12 @@ cells, an interrupted run loses only the cells in flight.
 
 from __future__ import annotations
 
-import contextlib
-import csv
 import dataclasses
 import hashlib
 import json
-import math
 import os
-import platform
-import re
 import tomllib
-from collections.abc import Callable, Iterable, Iterator
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -31,57 +26,31 @@ from spot_framework.bench import CellResult, TrackCollector, run_cell
 from spot_framework.datasets.base import open_dataset
 from spot_framework.datasets.cache import default_limit, forget_sequences, sequence_for
 from spot_framework.datasets.mot import write_mot_file
-from spot_framework.errors import UsageError
+from spot_framework.files import atomic_write, locked, slug
 from spot_framework.jobs import Execution, Job, JobExecutor, report_progress
 from spot_framework.methods import Method, parse_method, resolve
-
-ROW_FIELDS = (
-    "method",
-    "dataset",
-    "sequence",
-    "frames",
-    "precision",
-    "recall",
-    "f1",
-    "tp",
-    "fp",
-    "fn",
-    "mota",
-    "motp",
-    "idf1",
-    "idsw",
-    "hota",
-    "seconds",
-    "fps",
-    "status",
+from spot_framework.results import (
+    aggregate,
+    cpu_model,
+    labelled,
+    load_finished,
+    package_version,
+    scoring_version,
+    timing_conditions,
+    write_results,
 )
+from spot_framework.scoring.settings import Scoring
 
 
-def package_version() -> str:
-    from spot_framework import __version__
+@dataclass(frozen=True)
+class Outputs:
+    """What a run writes per cell besides its tracks: an MCAP recording (its frames
+    JPEG at ``record_quality``, or PNG) and an annotated preview video."""
 
-    return __version__
-
-
-def scoring_version() -> int:
-    from spot_framework import SCORING_VERSION
-
-    return SCORING_VERSION
-
-
-def slug(text: str) -> str:
-    """A file-system-safe name for a label or spec, one per text.
-
-    A text that is already a safe name of at most 80 characters is its own name;
-    any other keeps a readable prefix and adds a hash of the whole text, so that two
-    labels differing only past the cut, or only in replaced characters, never share
-    a file.
-    """
-    cleaned = re.sub(r"[^A-Za-z0-9._+-]+", "_", text).strip("_")
-    if cleaned == text and 0 < len(text) <= 80:
-        return text
-    digest = hashlib.sha256(text.encode()).hexdigest()[:10]
-    return f"{cleaned[:60]}-{digest}" if cleaned else digest
+    record: bool = False
+    preview: bool = False
+    record_format: str = "jpeg"
+    record_quality: int = 90
 
 
 @dataclass(frozen=True)
@@ -93,14 +62,9 @@ class CellSpec:
     dataset: str
     sequence: str
     key: str
-    protocol: str
-    max_size: float | None
-    mot_threshold: float
+    scoring: Scoring
     out: str
-    record: bool = False
-    preview: bool = False
-    record_format: str = "jpeg"
-    record_quality: int = 90
+    outputs: Outputs = Outputs()
     executor: str = "local"
     jobs: int = 1
     """How the run ran its cells: kept with each cell's fps, which depends on it."""
@@ -137,9 +101,9 @@ class CellSpec:
         asked of it. A cell whose outputs are not is run again."""
         if not self.tracks_path.is_file():
             return False
-        if self.record and not _mcap_complete(self.record_path):
+        if self.outputs.record and not _mcap_complete(self.record_path):
             return False
-        return not self.preview or _video_decodes(self.preview_path)
+        return not self.outputs.preview or _video_decodes(self.preview_path)
 
     @property
     def result_path(self) -> Path:
@@ -174,54 +138,14 @@ def _video_decodes(path: Path) -> bool:
         capture.release()
 
 
-@contextlib.contextmanager
-def locked(out: Path) -> Iterator[None]:
-    """Hold ``out/.lock`` for a run: a second run on the same folder is refused at
-    once (naming the process that holds it) instead of corrupting the first's files."""
-    out.mkdir(parents=True, exist_ok=True)
-    try:
-        import fcntl
-    except ImportError:  # not POSIX: no lock
-        yield
-        return
-    with open(out / ".lock", "a+", encoding="utf-8") as handle:
-        try:
-            fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except BlockingIOError:
-            handle.seek(0)
-            holder = handle.read().strip() or "another process"
-            raise UsageError(
-                f"--out {out} is in use by another spot-bench run ({holder}); wait for it, "
-                "or choose another --out"
-            ) from None
-        handle.seek(0)
-        handle.truncate()
-        handle.write(f"pid {os.getpid()} on {platform.node()}\n")
-        handle.flush()
-        try:
-            yield
-        finally:
-            handle.seek(0)
-            handle.truncate()
-            fcntl.flock(handle, fcntl.LOCK_UN)
-
-
-def cell_key(
-    method: Method,
-    dataset: str,
-    sequence: str,
-    protocol: str,
-    max_size: float | None,
-    mot_threshold: float,
-) -> str:
+def cell_key(method: Method, dataset: str, sequence: str, scoring: Scoring) -> str:
+    """A cell's name: a hash of what its result depends on."""
     text = json.dumps(
         [
             method.digest(),
             dataset,
             sequence,
-            protocol,
-            max_size,
-            mot_threshold,
+            *scoring.key(),
             package_version(),
             scoring_version(),
         ]
@@ -234,13 +158,8 @@ def plan_cells(
     datasets: list[str],
     *,
     out: Path,
-    protocol: str,
-    max_size: float | None,
-    mot_threshold: float,
-    record: bool = False,
-    preview: bool = False,
-    record_format: str = "jpeg",
-    record_quality: int = 90,
+    scoring: Scoring,
+    outputs: Outputs = Outputs(),
 ) -> list[CellSpec]:
     """The matrix methods x sequences, dataset by dataset.
 
@@ -264,75 +183,28 @@ def plan_cells(
                 "reported under both labels",
                 stacklevel=2,
             )
-    methods = list(unique.items())
     cells = []
     for spec in datasets:
         for sequence in open_dataset(spec).sequences():
-            for label, method in methods:
-                key = cell_key(method, spec, sequence.name, protocol, max_size, mot_threshold)
+            for label, method in unique.items():
                 cells.append(
                     CellSpec(
                         label,
                         method.resolved_spec().to_toml(),
                         spec,
                         sequence.name,
-                        key,
-                        protocol,
-                        max_size,
-                        mot_threshold,
+                        cell_key(method, spec, sequence.name, scoring),
+                        scoring,
                         str(out),
-                        record,
-                        preview,
-                        record_format=record_format,
-                        record_quality=record_quality,
+                        outputs,
                     )
                 )
     return cells
 
 
-def _atomic_write(path: Path, text: str) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    temporary = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-    temporary.write_text(text, encoding="utf-8")
-    temporary.replace(path)
-
-
 def execute_cell(cell: CellSpec) -> dict[str, Any]:
     """Run one cell and write its tracks and result (the job every executor runs)."""
     return _execute(cell)
-
-
-def cpu_model() -> str:
-    """The processor's model name (``/proc/cpuinfo``), or what the platform says."""
-    info = Path("/proc/cpuinfo")  # Linux; elsewhere the platform's own word
-    lines = info.read_text(encoding="utf-8").splitlines() if info.is_file() else []
-    names = [line.partition(":")[2].strip() for line in lines if line.startswith("model name")]
-    return names[0] if names else platform.processor() or platform.machine()
-
-
-def timing_conditions(executor: str, jobs: int) -> dict[str, Any]:
-    """What a cell's fps depends on besides the method: how many cells shared the
-    machine, with how many OpenCV threads each, on which processor."""
-    import cv2
-
-    return {
-        "executor": "dask" if executor.startswith("dask://") else executor,
-        "jobs": jobs,
-        "threads": cv2.getNumThreads(),
-        "cpus": os.cpu_count(),
-        "cpu": cpu_model(),
-    }
-
-
-def timing_label(timing: dict[str, Any] | None) -> str:
-    """One line for a cell's timing conditions (``unknown`` for a cell without)."""
-    if not timing:
-        return "unknown"
-    jobs = f"{timing['jobs']} job{'s' if timing['jobs'] != 1 else ''}"
-    return (
-        f"{timing['executor']}, {jobs}, {timing['threads']} OpenCV threads each, "
-        f"{timing['cpus']} CPUs ({timing['cpu']})"
-    )
 
 
 def _execute(cell: CellSpec) -> dict[str, Any]:
@@ -344,12 +216,12 @@ def _execute(cell: CellSpec) -> dict[str, Any]:
     observers: list[Any] = []
     base = Path(cell.out)
     recorder = preview = None
-    if cell.record:
+    if cell.outputs.record:
         recorder = McapRecorder(
             cell.record_path,
             truth=sequence.ground_truth,
-            image_format=cell.record_format,
-            quality=cell.record_quality,
+            image_format=cell.outputs.record_format,
+            quality=cell.outputs.record_quality,
             metadata={
                 "method": cell.label,
                 "config": cell.method_toml,
@@ -360,7 +232,7 @@ def _execute(cell: CellSpec) -> dict[str, Any]:
             },
         )
         observers.append(recorder)
-    if cell.preview:
+    if cell.outputs.preview:
         preview = PreviewWriter(
             cell.preview_path,
             truth=sequence.ground_truth,
@@ -375,9 +247,9 @@ def _execute(cell: CellSpec) -> dict[str, Any]:
         method,
         sequence,
         dataset=cell.dataset,
-        protocol=cell.protocol,
-        max_size=cell.max_size,
-        mot_threshold=cell.mot_threshold,
+        protocol=cell.scoring.protocol,
+        max_size=cell.scoring.max_size,
+        mot_threshold=cell.scoring.mot_threshold,
         on_frame=report,
         label=cell.label,
         observers=observers,
@@ -392,30 +264,16 @@ def _execute(cell: CellSpec) -> dict[str, Any]:
     row = result.as_row()
     row.update(key=cell.key, tracks=str(cell.tracks_path.relative_to(base)))
     row["timing"] = timing_conditions(cell.executor, cell.jobs)
-    _atomic_write(cell.result_path, strict_json.dumps(row, indent=1))
+    atomic_write(cell.result_path, strict_json.dumps(row, indent=1))
     return row
-
-
-def read_cells(out: Path) -> list[dict[str, Any]]:
-    """Every cell row written under ``out/cells`` (a damaged file is skipped)."""
-    rows = []
-    for path in sorted((out / "cells").glob("*.json")):
-        try:
-            rows.append(json.loads(path.read_text(encoding="utf-8")))
-        except (OSError, json.JSONDecodeError):
-            continue  # a damaged file is simply recomputed
-    return rows
-
-
-def load_finished(out: Path) -> dict[str, dict[str, Any]]:
-    """Cells already finished under ``out`` (failed cells are not finished)."""
-    return {row["key"]: row for row in read_cells(out) if row.get("status") == "ok"}
 
 
 @dataclass
 class RunEvents:
     """Callbacks for progress display (all optional)."""
 
+    on_plan: Callable[[int], None] | None = None
+    """Told how many cells the run has, before any runs."""
     on_cell_start: Callable[[CellSpec], None] | None = None
     on_frame: Callable[[str, int, int], None] | None = None
     on_cell_done: Callable[[CellSpec, dict[str, Any], bool], None] | None = None
@@ -424,20 +282,17 @@ class RunEvents:
 def run_cells(
     cells: list[CellSpec],
     *,
-    executor: str = "local",
-    jobs: int = 1,
+    execution: Execution = Execution(),
     force: bool = False,
     events: RunEvents | None = None,
-    threads: int | None = None,
 ) -> list[dict[str, Any]]:
     """Run the cells not yet finished; returns every cell's row, in plan order.
 
-    ``threads``: OpenCV threads per cell; by default all cores when cells run one
-    at a time in this process, one per worker when they run in parallel. A cell
-    whose worker died (alone, or on every Dask retry) is a failed cell.
+    A cell whose worker died (alone, or on every Dask retry) is a failed cell.
     """
     events = events or RunEvents()
-    execution = Execution(executor, jobs, threads)
+    if events.on_plan:
+        events.on_plan(len(cells))
     default_limit()  # a bad SPOT_FRAMEWORK_FRAME_CACHE_MB is a usage error, not failed cells
     out = Path(cells[0].out) if cells else Path(".")
     finished = {} if force else load_finished(out)
@@ -459,7 +314,10 @@ def run_cells(
         on_sequence[cell.sequence_key] = on_sequence.get(cell.sequence_key, 0) + 1
     todo = {
         key: dataclasses.replace(
-            c, reuse_frames=on_sequence[c.sequence_key] > 1, executor=executor, jobs=jobs
+            c,
+            reuse_frames=on_sequence[c.sequence_key] > 1,
+            executor=execution.executor,
+            jobs=execution.jobs,
         )
         for key, c in todo.items()
     }
@@ -482,11 +340,6 @@ def run_cells(
     return [labelled(rows[c.key], c.label) for c in cells if c.key in rows]
 
 
-def labelled(row: dict[str, Any], label: str) -> dict[str, Any]:
-    """A cell's row under the label it was asked for (an alias shares the row)."""
-    return row if row["method"] == label else {**row, "method": label}
-
-
 def _guarded(cell: CellSpec) -> dict[str, Any]:
     """A cell whose set-up fails (not only its stages) is a failed cell, not a crash."""
     try:
@@ -504,105 +357,99 @@ def _failed_row(cell: CellSpec, error: str) -> dict[str, Any]:
 # -- outputs ----------------------------------------------------------------------
 
 
-def scoring_label(row: dict[str, Any]) -> str:
-    """How a cell (or aggregate) was scored: its protocol, with the size limit of the
-    protocols that have one (``final, max size 35``)."""
-    protocol = str(row.get("protocol", "final"))
-    size = row.get("max_size")
-    if protocol in ("problem2", "final") and size is not None:
-        return f"{protocol}, max size {float(size):g}"
-    return protocol
-
-
-def is_scored(row: dict[str, Any]) -> bool:
-    """A cell with a score: it finished, and its sequence has ground truth."""
-    return row.get("status") == "ok" and row.get("f1") is not None
-
-
-def left_out(rows: Iterable[dict[str, Any]]) -> dict[str, int]:
-    """How many cells have no score, by reason (``failed``, ``no ground truth``)."""
-    reasons: dict[str, int] = {}
-    for row in rows:
-        if not is_scored(row):
-            reason = "failed" if row.get("status") != "ok" else "no ground truth"
-            reasons[reason] = reasons.get(reason, 0) + 1
-    return reasons
-
-
-def aggregate(rows: Iterable[dict[str, Any]]) -> list[dict[str, Any]]:
-    """Per (method, dataset, scoring label): the dataset figures of the scored cells.
-
-    Detection counts are pooled, CLEAR, identity and HOTA combined as TrackEval's
-    COMBINED row (:func:`spot_framework.scoring.sequence.combine`); fps over all
-    frames. Cells without a score (failed, or without ground truth) are left out,
-    and counted under ``left_out``; a group with none scored has no score at all.
-    """
-    from spot_framework.scoring.sequence import SCORE_KEYS, combine
-
-    # cells scored another way (a merged report's runs) are never pooled together
-    groups: dict[tuple[str, str, str], list[dict[str, Any]]] = {}
-    for row in rows:
-        groups.setdefault((row["method"], row["dataset"], scoring_label(row)), []).append(row)
-    result = []
-    for (method, dataset, _), members in groups.items():
-        ok = [m for m in members if m["status"] == "ok"]
-        scored = [m for m in ok if is_scored(m)]
-        busy = sum(m["frames"] / m["fps"] for m in ok if m.get("fps"))
-        frames = sum(m["frames"] for m in ok)
-        combined = combine(scored) if scored else dict.fromkeys(SCORE_KEYS)
-        combined.pop("frames", None)
-        timings = {timing_label(m.get("timing")) for m in ok}
-        # fps measured under different conditions do not pool into one figure
-        timing = timings.pop() if len(timings) == 1 else ("mixed" if timings else None)
-        result.append(
-            {
-                "method": method,
-                "dataset": dataset,
-                "sequence": None,  # a dataset line: see "level"
-                "level": "dataset",
-                "frames": frames,
-                **combined,
-                "cells": len(members),
-                "scored": len(scored),
-                "left_out": left_out(members),
-                "seconds": sum(m["seconds"] for m in ok),
-                "fps": frames / busy if busy and timing != "mixed" else None,
-                "timing": timing,
-                "status": "ok" if len(ok) == len(members) else f"{len(members) - len(ok)} failed",
-                "protocol": members[0].get("protocol", "final"),
-                "max_size": members[0].get("max_size"),
-            }
-        )
-    return result
-
-
-def write_results(out: Path, rows: list[dict[str, Any]], *, meta: dict[str, Any]) -> None:
-    """``results.json`` (cells, aggregates, run settings) and ``results.csv``."""
-    aggregates = aggregate(rows)
-    document = {"meta": meta, "cells": rows, "aggregates": aggregates}
-    _atomic_write(out / "results.json", strict_json.dumps(document, indent=2))
-    path = out / "results.csv"
-    temporary = path.with_name(".results.csv.tmp")
-    with open(temporary, "w", newline="", encoding="utf-8") as handle:
-        # how each row was scored, so that the file says it without results.json
-        # "level" tells a sequence's row from a dataset's line (whose sequence is empty)
-        columns = ["level", *ROW_FIELDS, "protocol", "max_size", "error"]
-        writer = csv.DictWriter(handle, fieldnames=columns, extrasaction="ignore")
-        writer.writeheader()
-        for row in [*rows, *aggregates]:
-            line = {k: _csv_value(row.get(k)) for k in columns}
-            line["level"] = row.get("level", "sequence")
-            writer.writerow(line)
-    temporary.replace(path)
-
-
-def _csv_value(value: Any) -> Any:
-    if isinstance(value, float):
-        return "" if math.isnan(value) else f"{value:.6g}"
-    return "" if value is None else value
-
-
 def write_configs(out: Path, methods: list[tuple[str, Method]]) -> None:
     """``config/<label>.toml``: the fully resolved specs, to repeat the run exactly."""
     for label, method in methods:
-        _atomic_write(out / "config" / f"{slug(label)}.toml", method.resolved_spec().to_toml())
+        atomic_write(out / "config" / f"{slug(label)}.toml", method.resolved_spec().to_toml())
+
+
+@dataclass
+class RunOutcome:
+    """What :func:`run` did: its cells, the rows of those that finished, its meta, and
+    why it stopped early, if it did (``interrupted``: Ctrl-C or SIGTERM; ``stopped``:
+    an error of the framework's own)."""
+
+    out: Path
+    cells: list[CellSpec]
+    rows: list[dict[str, Any]]
+    meta: dict[str, Any]
+    interrupted: KeyboardInterrupt | None = None
+    stopped: Exception | None = None
+
+    @property
+    def failed(self) -> list[dict[str, Any]]:
+        """The rows of the cells that failed (a stage raised, or its worker died)."""
+        return [row for row in self.rows if row["status"] != "ok"]
+
+    def raise_if_stopped(self) -> None:
+        """Re-raise what stopped the run, if anything did."""
+        if self.stopped is not None:
+            raise self.stopped
+        if self.interrupted is not None:
+            raise self.interrupted
+
+
+def run_meta(
+    methods: list[tuple[str, Method]], datasets: list[str], scoring: Scoring, execution: Execution
+) -> dict[str, Any]:
+    """``results.json``'s ``meta``: what was run, how it was scored, on what."""
+    return {
+        "methods": [name for name, _ in methods],
+        "datasets": list(datasets),
+        **scoring.as_meta(),
+        "version": package_version(),
+        "scoring_version": scoring_version(),
+        # what this invocation's fps depend on (each cell keeps its own, under "timing")
+        "timing": {
+            "executor": execution.executor,
+            "jobs": execution.jobs,
+            "threads": execution.threads
+            if execution.threads is not None
+            else ("all cores" if execution.jobs == 1 else 1),
+            "cpus": os.cpu_count(),
+            "cpu": cpu_model(),
+        },
+    }
+
+
+def run(
+    methods: list[tuple[str, Method]],
+    datasets: list[str],
+    *,
+    out: Path,
+    scoring: Scoring = Scoring(),
+    execution: Execution = Execution(),
+    outputs: Outputs = Outputs(),
+    force: bool = False,
+    events: RunEvents | None = None,
+) -> RunOutcome:
+    """Run methods x sequences into ``out`` with every guarantee ``spot-bench run`` has.
+
+    Every option is checked (the plan made) before anything is written; ``out`` is
+    locked for the run (a second run on it is refused); each cell's result is written
+    as it finishes and a rerun skips finished cells; when the run is interrupted or
+    stopped by an error, ``results.json`` and ``report.md`` are still written for
+    the cells that finished, and the outcome says what stopped it
+    (:meth:`RunOutcome.raise_if_stopped`).
+    """
+    from spot_framework.report import preload_plotting, write_report
+
+    cells = plan_cells(methods, datasets, out=out, scoring=scoring, outputs=outputs)
+    with locked(out, "run"):
+        write_configs(out, methods)
+        meta = run_meta(methods, datasets, scoring, execution)
+        if not execution.inline:
+            preload_plotting()  # this process only waits while the cells run
+        outcome = RunOutcome(out, cells, [], meta)
+        try:
+            outcome.rows = run_cells(cells, execution=execution, force=force, events=events)
+        except KeyboardInterrupt as error:  # Ctrl-C, or SIGTERM
+            outcome.interrupted = error
+        except Exception as error:  # a bug: reported once the finished cells are written
+            outcome.stopped = error
+        if outcome.interrupted is not None or outcome.stopped is not None:
+            keys = {cell.key for cell in cells}
+            outcome.rows = [row for row in load_finished(out).values() if row["key"] in keys]
+        write_results(out, outcome.rows, meta=meta)
+        write_report(out, outcome.rows, aggregate(outcome.rows))
+    return outcome

@@ -21,6 +21,7 @@ import numpy as np
 
 from spot_framework.datasets.base import GroundTruth
 from spot_framework.errors import DataError
+from spot_framework.files import atomic_write
 
 _LARGEST = 2**53  # the largest frame or id number a float64 still holds exactly
 
@@ -213,9 +214,7 @@ def write_mot_file(
         lines.append(
             f"{int(f) + 1},{int(i)},{_num(x)},{_num(y)},{_num(w)},{_num(h)},{confidence},-1,-1,-1"
         )
-    temporary = path.with_name(path.name + ".tmp")
-    temporary.write_text("\n".join(lines) + ("\n" if lines else ""), encoding="utf-8")
-    temporary.replace(path)
+    atomic_write(path, "\n".join(lines) + ("\n" if lines else ""))
 
 
 def _num(value: float) -> str:

@@ -11,6 +11,7 @@ import cv2
 from spot_framework.datasets.base import Sequence
 from spot_framework.datasets.mot import write_mot_file
 from spot_framework.datasets.scenes import luminance
+from spot_framework.files import atomic_write
 
 
 @dataclass
@@ -75,9 +76,7 @@ def export_viso(sequence: Sequence, out: Path, *, quality: int = 95) -> Path:
         ok, encoded = cv2.imencode(".jpg", frame.image, [cv2.IMWRITE_JPEG_QUALITY, quality])
         if not ok:
             raise OSError(f"{path}: JPEG encoding failed")
-        temporary = path.with_suffix(".tmp")
-        temporary.write_bytes(encoded.tobytes())
-        temporary.replace(path)
+        atomic_write(path, encoded.tobytes())
     truth = sequence.ground_truth
     if truth is not None:
         write_mot_file(

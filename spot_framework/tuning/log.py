@@ -12,6 +12,7 @@ from typing import Any
 
 from spot_framework import _json as strict_json
 from spot_framework.errors import DataError, UsageError
+from spot_framework.files import atomic_open, atomic_write
 from spot_framework.methods import Method
 
 
@@ -47,12 +48,10 @@ class SampleLog:
                 csv.DictWriter(handle, fieldnames=self.columns).writeheader()
 
     def _rewrite(self) -> None:
-        temporary = self.path.with_name(f".{self.path.name}.tmp")
-        with open(temporary, "w", newline="", encoding="utf-8") as handle:
+        with atomic_open(self.path, "w", newline="") as handle:
             writer = csv.DictWriter(handle, fieldnames=self.columns, extrasaction="ignore")
             writer.writeheader()
             writer.writerows(self.rows.values())
-        temporary.replace(self.path)
 
     def add(self, row: dict[str, Any]) -> None:
         self.rows[row["key"]] = row
@@ -209,9 +208,7 @@ class Manifest:
             self._write()
 
     def _write(self) -> None:
-        temporary = self.path.with_name(".tune.json.tmp")
-        temporary.write_text(strict_json.dumps(self.data, indent=2) + "\n", encoding="utf-8")
-        temporary.replace(self.path)
+        atomic_write(self.path, strict_json.dumps(self.data, indent=2) + "\n")
 
 
 def _first_difference(there: Any, here: dict[str, Any]) -> str:

@@ -38,6 +38,7 @@ from spot_framework import SCORING_VERSION
 from spot_framework import _json as strict_json
 from spot_framework.datasets.base import open_dataset
 from spot_framework.errors import UsageError
+from spot_framework.files import atomic_write, locked
 from spot_framework.jobs import Execution, Job, JobExecutor
 from spot_framework.methods import Method, space_size
 from spot_framework.tuning.evaluator import _Evaluator
@@ -175,80 +176,85 @@ def run_study(
         (spec, key, value, list(open_dataset(spec).sequences()))
         for spec, key, value in sweep_specs(datasets, sweeps)
     ]
-    budgets = {m.name: min(budget, space_size(m) if m.spec.space else 0) for m in methods}
-    # per sequence: the samples, the candidates scored on it, its three full runs
-    total = sum(len(seqs) * (budgets[m.name] + len(seqs) + 4) for m in methods for *_, seqs in plan)
-    done = [0]
+    with locked(out, "study"):  # every option checked: a second study on out is refused
+        budgets = {m.name: min(budget, space_size(m) if m.spec.space else 0) for m in methods}
+        # per sequence: the samples, the candidates scored on it, its three full runs
+        total = sum(
+            len(seqs) * (budgets[m.name] + len(seqs) + 4) for m in methods for *_, seqs in plan
+        )
+        done = [0]
 
-    def tick(count: int) -> None:
-        done[0] += count
-        if progress is not None:
-            progress(done[0], total)
+        def tick(count: int) -> None:
+            done[0] += count
+            if progress is not None:
+                progress(done[0], total)
 
-    rows: list[dict[str, Any]] = []
-    from spot_framework.runner import slug
+        rows: list[dict[str, Any]] = []
+        from spot_framework.files import slug
 
-    for method in methods:
-        samples = budgets[method.name]
-        # a space no larger than the budget is explored whole
-        chosen_strategy = "grid" if samples and space_size(method) <= budget else strategy
-        for spec, sweep_key, sweep_value, sequences in plan:
-            folder = out / "tunes" / slug(method.name) / slug(spec)
-            folder.mkdir(parents=True, exist_ok=True)
-            summary: dict[str, Any] = {"sequences": {}}
-            if samples:
-                counted = [0]
+        for method in methods:
+            samples = budgets[method.name]
+            # a space no larger than the budget is explored whole
+            chosen_strategy = "grid" if samples and space_size(method) <= budget else strategy
+            for spec, sweep_key, sweep_value, sequences in plan:
+                folder = out / "tunes" / slug(method.name) / slug(spec)
+                folder.mkdir(parents=True, exist_ok=True)
+                summary: dict[str, Any] = {"sequences": {}}
+                if samples:
+                    counted = [0]
 
-                def tune_progress(count: int, _total: int, counted: list[int] = counted) -> None:
-                    tick(count - counted[0])
-                    counted[0] = count
+                    def tune_progress(
+                        count: int, _total: int, counted: list[int] = counted
+                    ) -> None:
+                        tick(count - counted[0])
+                        counted[0] = count
 
-                summary = tune_method(
+                    summary = tune_method(
+                        method,
+                        [spec],
+                        strategy=chosen_strategy,
+                        budget=str(samples),
+                        out=folder,
+                        seed=seed,
+                        protocol=protocol,
+                        max_size=max_size,
+                        executor=executor,
+                        jobs=jobs,
+                        progress=tune_progress,
+                        pool=pool,
+                    )
+                    tick(len(sequences) * samples - counted[0])  # resumed samples count as done
+                rows += _score_candidates(
                     method,
-                    [spec],
-                    strategy=chosen_strategy,
-                    budget=str(samples),
-                    out=folder,
-                    seed=seed,
-                    protocol=protocol,
-                    max_size=max_size,
+                    spec,
+                    sequences,
+                    summary,
+                    folder,
                     executor=executor,
                     jobs=jobs,
-                    progress=tune_progress,
-                    pool=pool,
+                    scoring=(protocol, max_size),
+                    tick=tick,
+                    extra={"sweep_key": sweep_key, "sweep_value": sweep_value, "samples": samples},
                 )
-                tick(len(sequences) * samples - counted[0])  # resumed samples count as done
-            rows += _score_candidates(
-                method,
-                spec,
-                sequences,
-                summary,
-                folder,
-                executor=executor,
-                jobs=jobs,
-                scoring=(protocol, max_size),
-                tick=tick,
-                extra={"sweep_key": sweep_key, "sweep_value": sweep_value, "samples": samples},
-            )
-    study = {
-        "meta": {
-            "methods": names,
-            "datasets": list(datasets),
-            "sweeps": list(sweeps),
-            "budget": budget,
-            "strategy": strategy,
-            "pool": pool,
-            "seed": seed,
-            "protocol": protocol,
-            "max_size": max_size,
-            "scoring_version": SCORING_VERSION,
-            "budgets": budgets,
-        },
-        "rows": rows,
-        "datasets": dataset_lines(rows),
-    }
-    write_study(out, study)
-    return study
+        study = {
+            "meta": {
+                "methods": names,
+                "datasets": list(datasets),
+                "sweeps": list(sweeps),
+                "budget": budget,
+                "strategy": strategy,
+                "pool": pool,
+                "seed": seed,
+                "protocol": protocol,
+                "max_size": max_size,
+                "scoring_version": SCORING_VERSION,
+                "budgets": budgets,
+            },
+            "rows": rows,
+            "datasets": dataset_lines(rows),
+        }
+        write_study(out, study)
+        return study
 
 
 def _score_candidates(
@@ -397,9 +403,7 @@ def _add_track_scores(
                     died[done.job.key] = dict.fromkeys(TRACK_SCORES)
                 else:
                     kept[done.job.key] = done.value
-                    temporary = path.with_suffix(".tmp")
-                    temporary.write_text(strict_json.dumps(kept, indent=1), encoding="utf-8")
-                    temporary.replace(path)  # each result kept as it comes
+                    atomic_write(path, strict_json.dumps(kept, indent=1))  # each as it comes
                 tick(1)
     kept = {**kept, **died}
     for row in rows:
@@ -453,9 +457,7 @@ def write_study(out: Path, study: Mapping[str, Any]) -> None:
     """``study.json``, ``study.csv``, ``report.md``, ``study.png``, ``fronts.png`` and
     one ``sweep-KEY.png`` per swept option."""
     out.mkdir(parents=True, exist_ok=True)
-    temporary = out / ".study.json.tmp"
-    temporary.write_text(strict_json.dumps(study, indent=2), encoding="utf-8")
-    temporary.replace(out / "study.json")
+    atomic_write(out / "study.json", strict_json.dumps(study, indent=2))
     with open(out / "study.csv", "w", newline="", encoding="utf-8") as handle:
         writer = csv.DictWriter(handle, fieldnames=ROW_COLUMNS, extrasaction="ignore")
         writer.writeheader()
@@ -495,7 +497,7 @@ def _unswept(dataset: str, key: str, value: str) -> str:
 def _plot_fronts(path: Path, study: Mapping[str, Any], out: Path) -> bool:
     """Every method's precision-recall front on each sequence, one panel per sequence
     (from the tunes' ``pareto-SEQUENCE.csv``); False when no tune left one."""
-    from spot_framework.runner import slug
+    from spot_framework.files import slug
 
     panels: dict[tuple[str, str], dict[str, Any]] = {}
     for row in study["rows"]:

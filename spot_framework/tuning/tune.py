@@ -28,6 +28,7 @@ import numpy as np
 from spot_framework import _json as strict_json
 from spot_framework.datasets.base import open_dataset
 from spot_framework.errors import UsageError
+from spot_framework.files import atomic_write, locked
 from spot_framework.jobs import Execution
 from spot_framework.methods import Method, space_grid
 from spot_framework.scoring.ap import average_precision
@@ -107,172 +108,185 @@ def tune_method(
     size = len(configs)
     chosen = parse_budget(budget, size)
     _warn_partial_grid(strategy, chosen, size)
-    columns = ["key", "sequence", *keys, "precision", "recall", "f1", "tp", "fp", "fn", "seconds"]
-    log = SampleLog(out / "samples.csv", columns)
-    scoring = (protocol, max_size)
-    manifest = Manifest(out, method, scoring, "seconds" in objectives, len(log.rows))
-    log.on_add = manifest.scored
-    batch = batch if batch is not None else jobs
-    pooled = strategy == "sherlock" and pool is not None and size > pool
-    summary: dict[str, Any] = {
-        "method": method.name,
-        "strategy": strategy,
-        "space": size,
-        "budget": chosen,
-        "seed": seed,
-        "objectives": dict(zip(objectives, directions, strict=True)),
-        "knobs": keys,
-        "protocol": protocol,
-        "max_size": max_size,
-        "sequences": {},
-    }
-    # an exploration depends on these alone (and on the scores, which the log keeps):
-    # a resumed tune with the same ones reuses each finished sequence's samples
-    # without replaying the explorer (for sherlock, a model fit per step)
-    fingerprint = json.dumps(
-        {
+    with locked(out, "tune"):  # every option checked: a second tune on out is refused
+        columns = [
+            "key",
+            "sequence",
+            *keys,
+            "precision",
+            "recall",
+            "f1",
+            "tp",
+            "fp",
+            "fn",
+            "seconds",
+        ]
+        log = SampleLog(out / "samples.csv", columns)
+        scoring = (protocol, max_size)
+        manifest = Manifest(out, method, scoring, "seconds" in objectives, len(log.rows))
+        log.on_add = manifest.scored
+        batch = batch if batch is not None else jobs
+        pooled = strategy == "sherlock" and pool is not None and size > pool
+        summary: dict[str, Any] = {
+            "method": method.name,
             "strategy": strategy,
+            "space": size,
+            "budget": chosen,
             "seed": seed,
-            "samples": chosen,
-            "batch": batch,
-            "surrogate": surrogate or DEFAULT_SURROGATE,
-            "patience": patience,
-            "objectives": list(objectives),
-            # the pool changes the samples only on a space larger than it
-            **({"pool": pool} if pooled else {}),
-            "space": {
-                k: json.dumps(v, sort_keys=True, default=str) for k, v in method.spec.space.items()
+            "objectives": dict(zip(objectives, directions, strict=True)),
+            "knobs": keys,
+            "protocol": protocol,
+            "max_size": max_size,
+            "sequences": {},
+        }
+        # an exploration depends on these alone (and on the scores, which the log keeps):
+        # a resumed tune with the same ones reuses each finished sequence's samples
+        # without replaying the explorer (for sherlock, a model fit per step)
+        fingerprint = json.dumps(
+            {
+                "strategy": strategy,
+                "seed": seed,
+                "samples": chosen,
+                "batch": batch,
+                "surrogate": surrogate or DEFAULT_SURROGATE,
+                "patience": patience,
+                "objectives": list(objectives),
+                # the pool changes the samples only on a space larger than it
+                **({"pool": pool} if pooled else {}),
+                "space": {
+                    k: json.dumps(v, sort_keys=True, default=str)
+                    for k, v in method.spec.space.items()
+                },
             },
-        },
-        sort_keys=True,
-    )
-    explored = _read_explored(out)
-    if strategy == "sherlock":
-        summary["batch"] = batch  # the samples depend on it: what repeats this run
-        summary["surrogate"] = surrogate or DEFAULT_SURROGATE  # so do the models
-        if pooled:
-            summary["pool"] = pool  # and, on a space larger than it, the pool
-    _write_summary(out, summary, complete=False)  # not an earlier run's, if this one stops
-    transfer_rows: list[dict[str, Any]] = []
-    evaluator = _Evaluator(
-        method,
-        log,
-        scoring=scoring,
-        execution=Execution(executor, jobs),
-        progress=progress,
-        total=chosen,
-        alone="seconds" in objectives,
-    )
-    try:
-        for spec in datasets:
-            for sequence in open_dataset(spec).sequences():
-                name = sequence.name
-                manifest.sequence(name, spec)
-
-                def objective(index: int, spec: str = spec, seq: Any = sequence) -> list[float]:
-                    evaluator.measure(spec, seq, [configs[index]])
-                    row = log.rows[_config_key(seq.name, configs[index])]
-                    return [float(row[o]) for o in objectives]
-
-                def prefetch(picked: list[int], spec: str = spec, seq: Any = sequence) -> None:
-                    # with a pool, samples known in advance are scored as parallel
-                    # batches; in process they are scored (and logged) one by one
-                    evaluator.measure(spec, seq, [configs[i] for i in picked])
-
-                recorded = explored.get(name, {})
-                if strategy == "grid":
-                    indices = list(range(size))[:chosen]
-                    evaluator.measure(spec, sequence, [configs[i] for i in indices])
-                elif recorded.get("fingerprint") == fingerprint and all(
-                    _config_key(name, configs[i]) in log.rows for i in recorded["indices"]
-                ):  # explored before with the same settings, every sample logged
-                    indices = list(recorded["indices"])
-                else:
-                    run = _explore(
-                        strategy,
-                        features,
-                        objective,
-                        directions,
-                        chosen,
-                        seed=seed,
-                        done=Exploration(),
-                        surrogate=surrogate,
-                        patience=patience,
-                        prefetch=None if evaluator.execution.inline else prefetch,
-                        batch=batch,
-                        pool=pool,
-                    )
-                    indices = run.indices
-                    explored[name] = {"fingerprint": fingerprint, "indices": list(indices)}
-                    _write_explored(out, explored)
-                rows = [log.rows[_config_key(name, configs[i])] for i in indices]
-                values = _objective_values(rows, objectives)
-                mask = pareto_mask(values, directions)
-                front = values[mask]
-                pr = _objective_values(rows, ["precision", "recall"])
-                entry: dict[str, Any] = {
-                    "samples": len(rows),
-                    "pareto_points": int(mask.sum()),
-                    "ap": average_precision(pr[pareto_mask(pr, ["max", "max"])]),
-                    "best_f1": max(float(r["f1"]) for r in rows),
-                    "best_f1_configuration": _best_f1_configuration(rows, keys),
-                }
-                if len(objectives) == 2:
-                    entry["hypervolume"] = hypervolume_2d(
-                        front, directions, _hypervolume_bound(values, directions)
-                    )
-                known = references.get(name, references.get(None))
-                if known is not None:
-                    entry["adrs"] = adrs(known, front, directions)
-                elif references:
-                    import warnings
-
-                    listed = ", ".join(repr(str(k)) for k in references)
-                    warnings.warn(
-                        f"--reference {reference}: no front for sequence {name!r} (it has "
-                        f"fronts for {listed}); no ADRS for it",
-                        stacklevel=2,
-                    )
-                _write_rows(
-                    out / f"pareto-{name}.csv",
-                    columns,
-                    [r for r, k in zip(rows, mask, strict=True) if k],
-                )
-                if len(objectives) in (2, 3):
-                    _plot(out / f"pareto-{name}.png", values, front, objectives, directions)
-                if transferred:
-                    entry["transfer"] = _transfer_to(
-                        evaluator,
-                        spec,
-                        sequence,
-                        transferred,
-                        front,
-                        objectives,
-                        transfer_rows,
-                        keys,
-                    )
-                summary["sequences"][name] = entry
-                _write_summary(out, summary, complete=False)  # kept if the tune stops
-                if transferred and len(objectives) == 2:
-                    _plot_transfer(
-                        out / f"transfer-{name}.png",
-                        values,
-                        front,
-                        transfer_rows,
-                        name,
-                        objectives,
-                        directions,
-                    )
-    finally:
-        evaluator.close()
-    if transferred:
-        _write_rows(
-            out / "transfer.csv",
-            ["source", "target", *keys, *objectives, "distance"],
-            transfer_rows,
+            sort_keys=True,
         )
-    _write_summary(out, summary, complete=True)
-    return summary
+        explored = _read_explored(out)
+        if strategy == "sherlock":
+            summary["batch"] = batch  # the samples depend on it: what repeats this run
+            summary["surrogate"] = surrogate or DEFAULT_SURROGATE  # so do the models
+            if pooled:
+                summary["pool"] = pool  # and, on a space larger than it, the pool
+        _write_summary(out, summary, complete=False)  # not an earlier run's, if this one stops
+        transfer_rows: list[dict[str, Any]] = []
+        evaluator = _Evaluator(
+            method,
+            log,
+            scoring=scoring,
+            execution=Execution(executor, jobs),
+            progress=progress,
+            total=chosen,
+            alone="seconds" in objectives,
+        )
+        try:
+            for spec in datasets:
+                for sequence in open_dataset(spec).sequences():
+                    name = sequence.name
+                    manifest.sequence(name, spec)
+
+                    def objective(index: int, spec: str = spec, seq: Any = sequence) -> list[float]:
+                        evaluator.measure(spec, seq, [configs[index]])
+                        row = log.rows[_config_key(seq.name, configs[index])]
+                        return [float(row[o]) for o in objectives]
+
+                    def prefetch(picked: list[int], spec: str = spec, seq: Any = sequence) -> None:
+                        # with a pool, samples known in advance are scored as parallel
+                        # batches; in process they are scored (and logged) one by one
+                        evaluator.measure(spec, seq, [configs[i] for i in picked])
+
+                    recorded = explored.get(name, {})
+                    if strategy == "grid":
+                        indices = list(range(size))[:chosen]
+                        evaluator.measure(spec, sequence, [configs[i] for i in indices])
+                    elif recorded.get("fingerprint") == fingerprint and all(
+                        _config_key(name, configs[i]) in log.rows for i in recorded["indices"]
+                    ):  # explored before with the same settings, every sample logged
+                        indices = list(recorded["indices"])
+                    else:
+                        run = _explore(
+                            strategy,
+                            features,
+                            objective,
+                            directions,
+                            chosen,
+                            seed=seed,
+                            done=Exploration(),
+                            surrogate=surrogate,
+                            patience=patience,
+                            prefetch=None if evaluator.execution.inline else prefetch,
+                            batch=batch,
+                            pool=pool,
+                        )
+                        indices = run.indices
+                        explored[name] = {"fingerprint": fingerprint, "indices": list(indices)}
+                        _write_explored(out, explored)
+                    rows = [log.rows[_config_key(name, configs[i])] for i in indices]
+                    values = _objective_values(rows, objectives)
+                    mask = pareto_mask(values, directions)
+                    front = values[mask]
+                    pr = _objective_values(rows, ["precision", "recall"])
+                    entry: dict[str, Any] = {
+                        "samples": len(rows),
+                        "pareto_points": int(mask.sum()),
+                        "ap": average_precision(pr[pareto_mask(pr, ["max", "max"])]),
+                        "best_f1": max(float(r["f1"]) for r in rows),
+                        "best_f1_configuration": _best_f1_configuration(rows, keys),
+                    }
+                    if len(objectives) == 2:
+                        entry["hypervolume"] = hypervolume_2d(
+                            front, directions, _hypervolume_bound(values, directions)
+                        )
+                    known = references.get(name, references.get(None))
+                    if known is not None:
+                        entry["adrs"] = adrs(known, front, directions)
+                    elif references:
+                        import warnings
+
+                        listed = ", ".join(repr(str(k)) for k in references)
+                        warnings.warn(
+                            f"--reference {reference}: no front for sequence {name!r} (it has "
+                            f"fronts for {listed}); no ADRS for it",
+                            stacklevel=2,
+                        )
+                    _write_rows(
+                        out / f"pareto-{name}.csv",
+                        columns,
+                        [r for r, k in zip(rows, mask, strict=True) if k],
+                    )
+                    if len(objectives) in (2, 3):
+                        _plot(out / f"pareto-{name}.png", values, front, objectives, directions)
+                    if transferred:
+                        entry["transfer"] = _transfer_to(
+                            evaluator,
+                            spec,
+                            sequence,
+                            transferred,
+                            front,
+                            objectives,
+                            transfer_rows,
+                            keys,
+                        )
+                    summary["sequences"][name] = entry
+                    _write_summary(out, summary, complete=False)  # kept if the tune stops
+                    if transferred and len(objectives) == 2:
+                        _plot_transfer(
+                            out / f"transfer-{name}.png",
+                            values,
+                            front,
+                            transfer_rows,
+                            name,
+                            objectives,
+                            directions,
+                        )
+        finally:
+            evaluator.close()
+        if transferred:
+            _write_rows(
+                out / "transfer.csv",
+                ["source", "target", *keys, *objectives, "distance"],
+                transfer_rows,
+            )
+        _write_summary(out, summary, complete=True)
+        return summary
 
 
 def _read_explored(out: Path) -> dict[str, Any]:
@@ -288,9 +302,7 @@ def _read_explored(out: Path) -> dict[str, Any]:
 
 
 def _write_explored(out: Path, explored: Mapping[str, Any]) -> None:
-    temporary = out / ".explored.json.tmp"
-    temporary.write_text(strict_json.dumps(explored), encoding="utf-8")
-    temporary.replace(out / "explored.json")
+    atomic_write(out / "explored.json", strict_json.dumps(explored))
 
 
 def _write_summary(out: Path, summary: dict[str, Any], *, complete: bool) -> None:
@@ -300,9 +312,7 @@ def _write_summary(out: Path, summary: dict[str, Any], *, complete: bool) -> Non
     aps = [s["ap"] for s in summary["sequences"].values()]
     summary["map"] = float(np.mean(aps)) if aps else math.nan
     summary["complete"] = complete
-    temporary = out / ".summary.json.tmp"
-    temporary.write_text(strict_json.dumps(summary, indent=2), encoding="utf-8")
-    temporary.replace(out / "summary.json")
+    atomic_write(out / "summary.json", strict_json.dumps(summary, indent=2))
 
 
 def _best_f1_configuration(

@@ -288,9 +288,9 @@ def test_every_public_name_of_the_package_resolves():
 
 
 def test_tune_prints_each_front_and_names_the_best_f1_configuration(capsys, tmp_path, monkeypatch):
-    from spot_framework import cli
+    from spot_framework.cli import tune
 
-    monkeypatch.setattr(cli, "FRONT_ROWS", 2)
+    monkeypatch.setattr(tune, "FRONT_ROWS", 2)
     dataset = "synthetic-squares:frames=8,size=48,squares=2,contrast=30"
     out = tmp_path / "t"
     code, printed, _ = run_cli(capsys, "tune", "--method", "fd", "-d", dataset, "--out", str(out))
@@ -322,33 +322,34 @@ def test_dataset_make_refuses_a_non_empty_folder_unless_forced(capsys, tmp_path)
 
 
 def test_method_lists_keep_overrides_of_fields_with_digits_together():
-    from spot_framework.cli import _split_specs
+    from spot_framework.specs import split_specs
 
     text = "knn:background.history=100,background.dist2_threshold=100,fd"
-    assert _split_specs(text) == ["knn:background.history=100,background.dist2_threshold=100", "fd"]
+    assert split_specs(text) == ["knn:background.history=100,background.dist2_threshold=100", "fd"]
 
 
 def test_tables_at_80_columns_fold_text_and_never_cut_numbers(monkeypatch, capsys):
     from rich.console import Console
 
-    from spot_framework import cli as cli_module
+    from spot_framework.cli import display
+    from spot_framework.cli import run as cli_module
 
     width = [80]
-    monkeypatch.setattr(cli_module, "_console", lambda stderr=False: Console(width=width[0]))
+    monkeypatch.setattr(display, "terminal", lambda stderr=False: Console(width=width[0]))
     long = "fd:background.threshold=20,denoiser.kernel=3,regions.min_area=4"
     rows = [
         {"method": long, "dataset": "synthetic-viso:frames=300,size=512", "precision": 0.9612,
          "recall": 0.5, "f1": 0.6578, "mota": -15.40612, "idf1": 0.25, "hota": 0.1,
          "fps": 1234.5, "status": "ok", "timing": "a"},
     ]  # fmt: skip
-    cli_module._print_summary(rows, "final")
+    cli_module.print_summary(rows, "final")
     out = capsys.readouterr().out
     assert "…" not in out and max(len(line) for line in out.splitlines()) <= 80
     for number in ("0.658", "0.961", "0.500", " ok "):  # F1, P, R always, whole
         assert number in out, number
     assert "left out at this width: mota, idf1, fps" in out
     width[0] = 160  # room for every column
-    cli_module._print_summary(rows, "final")
+    cli_module.print_summary(rows, "final")
     out = capsys.readouterr().out
     for number in ("-15.406", "1234.5", "0.250"):
         assert number in out, number
@@ -387,9 +388,10 @@ def test_version_option_and_help_free_of_markup(capsys):
 def test_a_front_at_80_columns_keeps_its_objectives_whole(monkeypatch, capsys, tmp_path):
     from rich.console import Console
 
-    from spot_framework import cli as cli_module
+    from spot_framework.cli import display, tune
 
-    monkeypatch.setattr(cli_module, "_console", lambda stderr=False: Console(width=80))
+    for module in (display, tune):
+        monkeypatch.setattr(module, "terminal", lambda stderr=False: Console(width=80))
     args = ["tune", "--method", "spot", "--datasets", "synthetic-squares:frames=6,size=64",
             "--strategy", "random", "--budget", "3", "--out", str(tmp_path)]  # fmt: skip
     code, out, _ = run_cli(capsys, *args)
@@ -401,15 +403,15 @@ def test_a_front_at_80_columns_keeps_its_objectives_whole(monkeypatch, capsys, t
 
 
 def test_progress_outside_a_terminal_is_a_plain_line_now_and_then(capsys):
-    from spot_framework.cli import _Progress
+    from spot_framework.cli.display import ProgressLine
 
-    with _Progress("samples", every=0.0) as bar:  # a line on every update
+    with ProgressLine("samples", every=0.0) as bar:  # a line on every update
         bar.update(3, 10)
         bar.update(12, 10)  # more than the total (several sequences): the count alone
     lines = capsys.readouterr().err.strip().splitlines()
     assert lines[0].startswith("samples: 3/10 (30 %), 0m0")
     assert lines[1].startswith("samples: 12, 0m0") and lines[-1] == lines[1]
-    with _Progress("samples") as bar:  # every 30 s: only the final line
+    with ProgressLine("samples") as bar:  # every 30 s: only the final line
         for done in range(1, 6):
             bar.update(done, 5)
     assert capsys.readouterr().err.strip().splitlines() == ["samples: 5/5 (100 %), 0m00s"]

@@ -18,10 +18,13 @@ import cv2
 import numpy as np
 import pytest
 
-from spot_framework import hookimpl, jobs, report, runner
+from spot_framework import hookimpl, jobs, report, results, runner
 from spot_framework.cli import main
+from spot_framework.files import slug
+from spot_framework.jobs import Execution
 from spot_framework.methods import load_method
 from spot_framework.registry import build_catalogue, use_catalogue
+from spot_framework.scoring.settings import Scoring
 from spot_framework.stages import EmptyConfig
 from spot_framework.types import Foreground
 
@@ -48,13 +51,7 @@ STABLE = (
 def plan(tmp_path, methods=("fd", "fd:background.threshold=20"), datasets=(SQUARES,), **kw):
     resolved = [(m, load_method(m)) for m in methods]
     return runner.plan_cells(
-        resolved,
-        list(datasets),
-        out=tmp_path,
-        protocol="final",
-        max_size=None,
-        mot_threshold=1e-7,
-        **kw,
+        resolved, list(datasets), out=tmp_path, scoring=Scoring(), outputs=runner.Outputs(**kw)
     )
 
 
@@ -128,7 +125,7 @@ def test_a_pool_worker_takes_the_next_cell_on_its_sequence(tmp_path, monkeypatch
     assert [c.sequence for c in cells] == ["squares-0", "squares-0", "squares-4", "squares-4"]
     started: list[str] = []
     events = runner.RunEvents(on_cell_start=lambda cell: started.append(cell.sequence))
-    rows = runner.run_cells(cells, executor="process", jobs=2, events=events)
+    rows = runner.run_cells(cells, execution=Execution("process", 2), events=events)
     assert len(rows) == 4
     assert started[:2] == ["squares-0", "squares-4"]  # one per sequence to start with
     first, second = ran[0], ran[1]
@@ -207,7 +204,7 @@ def test_a_plugin_raising_fails_its_cell_only(tmp_path):
     assert bad["status"] == "failed" and "boom on frame 5" in bad["error"]
     assert bad["frames"] == 4
     # a failed cell is not finished: a rerun tries it again
-    assert set(runner.load_finished(tmp_path)) == {good["key"]}
+    assert set(results.load_finished(tmp_path)) == {good["key"]}
 
 
 CRASHING_PLUGIN = """
@@ -270,7 +267,7 @@ def test_a_worker_that_dies_fails_its_cell_only(tmp_path, plugin_environment, ru
     # the failed cell is not finished: a rerun tries it again, and only it
     again = run_group(command, env=env, timeout=120)
     assert again.returncode == 1, again.stderr
-    assert set(runner.load_finished(tmp_path / "out")) == {
+    assert set(results.load_finished(tmp_path / "out")) == {
         rows["fd"]["key"],
         rows["fd:background.threshold=20"]["key"],
     }
@@ -290,7 +287,9 @@ def test_a_pool_that_breaks_as_a_cell_is_submitted_takes_it_on_a_fresh_pool(
     monkeypatch.setattr(jobs, "make_pool", make_pool)
     started: list[str] = []
     events = runner.RunEvents(on_cell_start=lambda cell: started.append(cell.label))
-    rows = runner.run_cells(plan(tmp_path, methods), executor="process", jobs=2, events=events)
+    rows = runner.run_cells(
+        plan(tmp_path, methods), execution=Execution("process", 2), events=events
+    )
     assert len(made) == 2  # the broken pool was renewed once
     # the cell whose submission failed never ran there: it ran once, on the fresh pool
     assert started == list(methods)
@@ -363,7 +362,7 @@ def test_sigterm_is_an_interrupt_that_keeps_the_finished_cells(tmp_path):
 
 def test_process_pool_equals_local(tmp_path):
     local = runner.run_cells(plan(tmp_path / "a"))
-    pooled = runner.run_cells(plan(tmp_path / "b"), executor="process", jobs=2)
+    pooled = runner.run_cells(plan(tmp_path / "b"), execution=Execution("process", 2))
     assert stable(local) == stable(pooled)
 
 
@@ -396,7 +395,7 @@ def test_a_pool_started_early_runs_the_cells(tmp_path):
     start_workers_early("process", 2)
     assert forkserver._forkserver._forkserver_pid is not None  # running, importing
     local = runner.run_cells(plan(tmp_path / "a"))
-    pooled = runner.run_cells(plan(tmp_path / "b"), executor="process", jobs=2)
+    pooled = runner.run_cells(plan(tmp_path / "b"), execution=Execution("process", 2))
     assert stable(local) == stable(pooled)
 
 
@@ -460,7 +459,9 @@ def test_a_dask_runs_warnings_are_shown_by_the_run_once(
         with distributed.LocalCluster(
             n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None
         ) as cluster:
-            rows = runner.run_cells(cells, executor=f"dask://{cluster.scheduler_address}")
+            rows = runner.run_cells(
+                cells, execution=Execution(f"dask://{cluster.scheduler_address}")
+            )
     assert len(rows) == 2 and all(row["status"] == "ok" for row in rows)
     relayed = [w for w in caught if "warns on every frame" in str(w.message)]
     assert len(relayed) == 1 and relayed[0].category is RuntimeWarning
@@ -475,7 +476,9 @@ def test_pool_workers_report_every_frame(tmp_path):
         seen[key] = max(seen.get(key, 0), done)
 
     cells = plan(tmp_path)
-    runner.run_cells(cells, executor="process", jobs=2, events=runner.RunEvents(on_frame=on_frame))
+    runner.run_cells(
+        cells, execution=Execution("process", 2), events=runner.RunEvents(on_frame=on_frame)
+    )
     assert seen == {cell.key: 20 for cell in cells}
 
 
@@ -491,7 +494,7 @@ def test_threads_apply_to_the_cell_and_are_restored(tmp_path, monkeypatch):
         return execute(cell)
 
     monkeypatch.setattr(runner, "_execute", spy)
-    runner.run_cells(plan(tmp_path, methods=("fd",)), threads=1)
+    runner.run_cells(plan(tmp_path, methods=("fd",)), execution=Execution(threads=1))
     assert during == [1]
     assert cv2.getNumThreads() == before
 
@@ -503,7 +506,7 @@ def test_dask_executor_equals_local(tmp_path):
         n_workers=1, threads_per_worker=1, processes=False, dashboard_address=None
     ) as cluster:
         remote = runner.run_cells(
-            plan(tmp_path / "b"), executor=f"dask://{cluster.scheduler_address}"
+            plan(tmp_path / "b"), execution=Execution(f"dask://{cluster.scheduler_address}")
         )
     assert stable(local) == stable(remote)
 
@@ -521,7 +524,7 @@ def test_dask_workers_report_frames(tmp_path):
     ) as cluster:
         runner.run_cells(
             cells,
-            executor=f"dask://{cluster.scheduler_address}",
+            execution=Execution(f"dask://{cluster.scheduler_address}"),
             events=runner.RunEvents(on_frame=on_frame),
         )
     assert seen == {cell.key: 20 for cell in cells}  # the last frame always arrives
@@ -710,7 +713,7 @@ def test_a_merged_report_keeps_runs_scored_differently_apart(tmp_path, capsys):
     one_way = (final / "report.md").read_text()  # one run: its datasets keep their names
     assert "[final]" not in one_way and "more than one way" not in one_way
     cells = report.merge_runs([report.load_run(final), report.load_run(loose)])
-    aggregates = runner.aggregate(cells)
+    aggregates = results.aggregate(cells)
     assert len([a for a in aggregates if a["method"] == "fd"]) == 2
     loose_fd = next(a for a in aggregates if a["protocol"] == "problem1")
     loose_cell = json.loads((loose / "results.json").read_text())["cells"][0]
@@ -775,7 +778,9 @@ def test_a_cell_that_kills_its_dask_workers_fails_alone(tmp_path, monkeypatch, p
         with distributed.LocalCluster(
             n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None
         ) as cluster:
-            rows = runner.run_cells(cells, executor=f"dask://{cluster.scheduler_address}")
+            rows = runner.run_cells(
+                cells, execution=Execution(f"dask://{cluster.scheduler_address}")
+            )
     by_method = {r["method"]: r for r in rows}
     dead = by_method["fd:background.use=crashtest.crash"]
     assert dead["status"] == "failed" and "worker" in dead["error"]
@@ -908,8 +913,7 @@ def test_a_cells_counts_depend_only_on_its_method_config_and_sequence(tmp_path):
     local = runner.run_cells(plan(tmp_path / "b", methods=interleaved, datasets=(DETERMINISM,)))
     pooled = runner.run_cells(
         plan(tmp_path / "c", methods=interleaved, datasets=(DETERMINISM,)),
-        executor="process",
-        jobs=2,
+        execution=Execution("process", 2),
     )
     for rows in (local, pooled):
         again = {r["method"]: r for r in rows if r["method"] != noise}
@@ -924,9 +928,9 @@ def test_output_names_are_unique_per_label(tmp_path):
     shared = "fd:background.threshold=20," + "denoiser.kernel=3," * 4
     first, second = shared + "regions.min_area=2", shared + "regions.min_area=3"
     assert first[:80] == second[:80]
-    names = {runner.slug(x) for x in (first, second, "fd:a_b", "fd_a_b", "fd:a b", long)}
+    names = {slug(x) for x in (first, second, "fd:a_b", "fd_a_b", "fd:a b", long)}
     assert len(names) == 6
-    assert runner.slug("fd") == "fd" and runner.slug("mog2+reg") == "mog2+reg"
+    assert slug("fd") == "fd" and slug("mog2+reg") == "mog2+reg"
     cells = plan(tmp_path, methods=(first, second))
     for attribute in ("tracks_path", "record_path", "preview_path"):
         assert len({getattr(c, attribute) for c in cells}) == 2
@@ -966,7 +970,7 @@ def test_a_second_run_on_the_same_out_is_refused_and_the_first_completes(tmp_pat
     _, err = first.communicate(timeout=300)
     assert first.returncode == 0, err
     assert second.returncode == 2
-    assert f"in use by another spot-bench run (pid {first.pid}" in second.stderr
+    assert f"in use by another spot-bench command (pid {first.pid}" in second.stderr
     cells = json.loads((out / "results.json").read_text())["cells"]
     assert [c["status"] for c in cells] == ["ok", "ok"]
     for cell in plan(out, methods=("fd", "fd:background.threshold=20"), record=True,

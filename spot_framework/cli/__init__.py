@@ -1,0 +1,95 @@
+"""The ``spot-bench`` command line: one module per subcommand, over the library.
+
+Errors that are the user's (a bad name, path or value) are printed as one sentence,
+without a traceback, and exit with 2 (:class:`spot_framework.errors.ExitCode`); other
+failures exit with 1.
+"""
+
+from __future__ import annotations
+
+import sys
+from collections.abc import Sequence
+
+import click
+
+from spot_framework._warnings import show_each_warning_once
+from spot_framework.cli import catalogue, dataset, evaluate, run, study, tune
+from spot_framework.cli.signals import Terminated, interrupt_code, terminate
+from spot_framework.errors import ExitCode, SpotError
+
+__all__ = ["Terminated", "cli", "main"]
+
+
+@click.group(context_settings={"help_option_names": ["-h", "--help"]})
+@click.version_option(package_name="spot-framework", prog_name="spot-framework")
+def cli() -> None:
+    """Detect and track small, low-contrast moving objects; benchmark the methods.
+
+    Methods are compositions of stage plugins (Spot, frame differencing, MOG2, ...);
+    `spot-bench list` shows what is installed.
+    """
+
+
+for command in (
+    catalogue.version,
+    catalogue.list_command,
+    run.run,
+    run.report,
+    dataset.dataset,
+    evaluate.evaluate,
+    tune.tune,
+    study.study,
+):
+    cli.add_command(command)
+
+
+def main(argv: Sequence[str] | None = None) -> None:
+    """Entry point of ``spot-bench``: user errors as one line, exit code 2."""
+    import signal
+    import threading
+    import warnings
+
+    shown = warnings.showwarning
+    show_each_warning_once()
+    in_main = threading.current_thread() is threading.main_thread()
+    previous = signal.signal(signal.SIGTERM, terminate) if in_main else None
+    try:
+        _main(argv)
+    finally:  # a caller in the same process gets its own way of showing warnings back
+        warnings.showwarning = shown
+        if in_main:
+            signal.signal(signal.SIGTERM, previous)
+
+
+def _main(argv: Sequence[str] | None) -> None:
+    try:
+        cli.main(args=list(argv) if argv is not None else None, standalone_mode=False)
+    except click.exceptions.Abort:
+        click.echo("aborted", err=True)
+        sys.exit(ExitCode.INTERRUPTED)
+    except click.ClickException as error:
+        error.show()
+        sys.exit(error.exit_code)
+    except SpotError as error:
+        click.echo(f"error: {error}", err=True)
+        sys.exit(error.exit_code)
+    except KeyboardInterrupt as error:
+        click.echo("interrupted", err=True)
+        sys.exit(interrupt_code(error))
+    except Exception as error:  # a bug, or bad input no check caught: one line, exit 1
+        import os
+
+        if os.environ.get("SPOT_FRAMEWORK_TRACEBACK"):
+            raise
+        where = ""
+        trace = error.__traceback__
+        while trace is not None and trace.tb_next is not None:
+            trace = trace.tb_next
+        if trace is not None:
+            where = f" (at {trace.tb_frame.f_code.co_filename}:{trace.tb_lineno})"
+        click.echo(
+            f"error: {type(error).__name__}: {error}{where}\n"
+            "this is not a usage error; set SPOT_FRAMEWORK_TRACEBACK=1 for the traceback",
+            err=True,
+        )
+        sys.exit(ExitCode.FAILED)

@@ -1,0 +1,75 @@
+"""``spot-bench evaluate``: score result files from any tool."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import click
+
+from spot_framework import _json as strict_json
+from spot_framework.cli.display import fmt, print_fitted
+from spot_framework.cli.options import (
+    check_size_limit,
+    max_size_option,
+    mot_threshold_option,
+    protocol_option,
+)
+
+
+@click.command()
+@click.option(
+    "--gt",
+    "gt",
+    required=True,
+    type=click.Path(path_type=Path),
+    help="Ground truth: a gt.txt, a sequence folder, or a folder of sequences.",
+)
+@click.option(
+    "--pred",
+    "pred",
+    required=True,
+    type=click.Path(path_type=Path),
+    help="Predictions: a result file, or a folder of SEQ.txt files.",
+)
+@protocol_option
+@max_size_option("default: no limit")
+@mot_threshold_option
+@click.option("--json", "as_json", is_flag=True, help="Print JSON.")
+def evaluate(
+    gt: Path, pred: Path, protocol: str, max_size: float | None, mot_threshold: str, as_json: bool
+) -> None:
+    """Score MOTChallenge result files (ours or anyone's) against ground truth."""
+    check_size_limit(protocol)
+    from spot_framework.scoring.detection import parse_protocol
+    from spot_framework.scoring.evaluate import evaluate as run_evaluation
+    from spot_framework.scoring.sequence import parse_mot_threshold
+
+    report = run_evaluation(
+        gt,
+        pred,
+        protocol=parse_protocol(protocol),
+        max_size=max_size,
+        mot_threshold=parse_mot_threshold(mot_threshold),
+    )
+    if as_json:
+        click.echo(strict_json.dumps(report, indent=2))
+        return
+    from rich.table import Table
+
+    rows = list(report["sequences"].items()) + [("combined", report["combined"])]
+
+    def build(shown: list[str]) -> Any:
+        table = Table(
+            title=f"protocol {protocol}, max size {max_size}, MOT threshold {mot_threshold}",
+            title_justify="left",
+        )
+        table.add_column("sequence", overflow="fold", min_width=12)
+        for key in shown:
+            table.add_column(key, justify="right")
+        for name, row in rows:
+            table.add_row(name, *(fmt(row.get(k)) for k in shown))
+        return table
+
+    keys = ["tp", "fp", "fn", "precision", "recall", "f1", "hota", "mota", "idf1", "idsw"]
+    print_fitted(build, keys, keep=6)

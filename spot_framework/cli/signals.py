@@ -1,0 +1,21 @@
+"""SIGTERM handled as Ctrl-C is: what ``timeout`` and schedulers send."""
+
+from __future__ import annotations
+
+from typing import Any
+
+from spot_framework.errors import ExitCode
+
+
+class Terminated(KeyboardInterrupt):
+    """SIGTERM: handled as Ctrl-C is, exit 143."""
+
+
+def terminate(signum: int, frame: Any) -> None:
+    """The SIGTERM handler of the command line."""
+    raise Terminated()
+
+
+def interrupt_code(error: KeyboardInterrupt) -> int:
+    """130 for Ctrl-C, 143 for SIGTERM."""
+    return ExitCode.TERMINATED if isinstance(error, Terminated) else ExitCode.INTERRUPTED

@@ -1,0 +1,143 @@
+"""``spot-bench study``: every method at its defaults and tuned, held out."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import click
+
+from spot_framework import _json as strict_json
+from spot_framework.cli.display import ProgressLine, fmt, keep_numbers_whole, print_fitted
+from spot_framework.cli.options import (
+    check_jobs,
+    check_size_limit,
+    datasets_option,
+    default_out,
+    max_size_option,
+    methods_option,
+    pool_option,
+    pool_value,
+    protocol_option,
+    split_specs,
+)
+from spot_framework.jobs import Execution
+
+
+@click.command()
+@methods_option
+@datasets_option
+@click.option(
+    "--budget",
+    type=click.IntRange(0, None),
+    default=20,
+    show_default=True,
+    help="Samples per method and sequence, the same for every method (the whole grid "
+    "where a space is smaller); 0 scores the defaults only.",
+)
+@click.option(
+    "--strategy",
+    type=click.Choice(["sherlock", "random", "grid"]),
+    default="sherlock",
+    show_default=True,
+    help="How each method's space is explored within the budget.",
+)
+@click.option(
+    "--sweep",
+    "sweeps",
+    multiple=True,
+    help="KEY=V1,V2,...: every dataset once per value of one of its options (e.g. "
+    "contrast=0.4,0.7,1.0); repeatable.",
+)
+@click.option(
+    "--out",
+    "out",
+    type=click.Path(file_okay=False, path_type=Path),
+    default=None,
+    help="Output folder (default: a new folder under ./spot-results/); rerunning with it "
+    "recomputes nothing finished.",
+)
+@click.option("--seed", default=0, show_default=True, type=int)
+@protocol_option
+@max_size_option("default: each sequence's own (VISO 35, baboons 55)")
+@click.option("--jobs", "-j", type=click.IntRange(1, 256), default=1, show_default=True)
+@click.option(
+    "--executor",
+    default=None,
+    help="local, process or dask://HOST:PORT (default: local, or process with --jobs > 1).",
+)
+@pool_option
+@click.option("--json", "as_json", is_flag=True, help="Print study.json.")
+def study(
+    methods: str,
+    datasets: str,
+    budget: int,
+    strategy: str,
+    sweeps: tuple[str, ...],
+    out: Path | None,
+    seed: int,
+    protocol: str,
+    max_size: float | None,
+    jobs: int,
+    executor: str | None,
+    pool: int | None,
+    as_json: bool,
+) -> None:
+    """Every method at its defaults and tuned with one budget, with held-out scores."""
+    from spot_framework.methods import load_method
+    from spot_framework.scoring.detection import parse_protocol
+    from spot_framework.tuning.study import check_study_options, run_study
+
+    check_size_limit(protocol)
+    check_jobs(executor, jobs)
+    loaded = [load_method(name) for name in split_specs(methods)]
+    check_study_options(
+        loaded, split_specs(datasets), budget=budget, strategy=strategy, sweeps=sweeps
+    )
+    out = out or default_out("study-")
+    with ProgressLine("study") as bar:
+        document = run_study(
+            loaded,
+            split_specs(datasets),
+            budget=budget,
+            strategy=strategy,
+            out=out,
+            sweeps=sweeps,
+            seed=seed,
+            protocol=parse_protocol(protocol),
+            max_size=max_size,
+            executor=Execution.from_cli(executor, jobs).executor,
+            jobs=jobs,
+            progress=bar.update,
+            pool=pool_value(pool),
+        )
+    if as_json:
+        click.echo(strict_json.dumps(document, indent=2))
+        return
+    _print_study(document)
+    click.echo(f"wrote study.json, study.csv and report.md to {out}", err=True)
+
+
+def _print_study(document: dict[str, Any]) -> None:
+    """The study's dataset lines: held-out F1 first, the number a new video gets."""
+    from rich.table import Table
+
+    def build(shown: list[str]) -> Any:
+        table = Table(title="study (held-out F1: chosen without the sequence's own truth)")
+        for name in shown:
+            table.add_column(name, justify="left" if name in ("method", "dataset") else "right")
+        for line in document["datasets"]:
+            values = {
+                "method": line["method"],
+                "dataset": line["dataset"],
+                "held-out F1": fmt(line["heldout_f1"]),
+                "defaults F1": fmt(line["default_f1"]),
+                "tuned F1": fmt(line["best_f1"]),
+                "mAP": fmt(line["map"]),
+                "held-out HOTA": fmt(line.get("heldout_hota")),
+            }
+            table.add_row(*(values[name] for name in shown))
+        return keep_numbers_whole(table)
+
+    keys = ["method", "dataset", "held-out F1", "defaults F1", "tuned F1", "mAP", "held-out HOTA"]
+    print_fitted(build, keys, keep=3)

@@ -1,0 +1,330 @@
+"""``spot-bench tune``: explore a method's (or a table's) design space."""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any
+
+import click
+
+from spot_framework import _json as strict_json
+from spot_framework.cli.display import (
+    ProgressLine,
+    keep_numbers_whole,
+    narrowest,
+    number,
+    print_fitted,
+    terminal,
+)
+from spot_framework.cli.options import (
+    DEFAULT_DATASETS,
+    check_size_limit,
+    default_out,
+    max_size_option,
+    pool_option,
+    pool_value,
+    protocol_option,
+    refuse_given,
+    split_specs,
+)
+from spot_framework.jobs import Execution
+
+
+@click.command()
+@click.option("--method", "method_name", default=None, help="Method whose [space] to explore.")
+@click.option(
+    "--datasets",
+    "-d",
+    default=DEFAULT_DATASETS,
+    show_default=True,
+    help="Dataset specs (with --method).",
+)
+@click.option(
+    "--strategy",
+    type=click.Choice(["grid", "random", "sherlock"]),
+    default="grid",
+    show_default=True,
+    help="Exhaustive grid (shared work), random, or active learning.",
+)
+@click.option("--budget", default=None, help="Samples, N or P% of the space (default: all).")
+@click.option(
+    "--out",
+    "out",
+    type=click.Path(file_okay=False, path_type=Path),
+    default=None,
+    help="Output folder; rerunning with it never recomputes a sample.",
+)
+@click.option("--seed", default=0, show_default=True, type=int)
+@protocol_option
+@max_size_option("default: each sequence's own (VISO 35, baboons 55)")
+@click.option(
+    "--table",
+    type=click.Path(path_type=Path),
+    default=None,
+    help="Explore a CSV of precomputed samples instead of a method.",
+)
+@click.option(
+    "--knobs",
+    default="knob_*",
+    show_default=True,
+    help="With --table: the knob columns (comma-separated glob patterns).",
+)
+@click.option("--minimise", default="", help="With --table: objectives to minimise.")
+@click.option("--maximise", default="", help="With --table: objectives to maximise.")
+@click.option(
+    "--objectives",
+    default="precision,recall",
+    show_default=True,
+    help="With --method: objectives (precision, recall, f1, tp: maximised; fp, fn, "
+    "seconds: minimised). sherlock takes two or three.",
+)
+@click.option(
+    "--reference",
+    type=click.Path(path_type=Path),
+    default=None,
+    help="With --method: a CSV of a reference front (objective columns, optional "
+    "'sequence'); summary.json gets the ADRS to it.",
+)
+@click.option(
+    "--transfer",
+    type=click.Path(path_type=Path),
+    default=None,
+    help="With --method: an earlier run's samples.csv; its sequences' Pareto "
+    "configurations are scored here against each sequence's own front.",
+)
+@click.option(
+    "--jobs",
+    "-j",
+    type=click.IntRange(1, 256),
+    default=1,
+    show_default=True,
+    help="With --method: batches of configurations scored at once (a process pool).",
+)
+@click.option(
+    "--executor",
+    default=None,
+    help="With --method: local, process or dask://HOST:PORT (default: local, or "
+    "process with --jobs > 1).",
+)
+@click.option(
+    "--surrogate",
+    default=None,
+    help="sherlock's surrogate model: rbf+rf (default), auto (rbf alone for an objective "
+    "it predicts well, else rbf+rf), rf, et, rbf, gp or ensemble; or one per objective, "
+    "comma-separated, in the order of the objectives (e.g. rbf,rbf+rf).",
+)
+@click.option(
+    "--patience",
+    type=click.IntRange(1, None),
+    default=None,
+    help="sherlock: stop after this many samples in a row that did not enter the front.",
+)
+@click.option(
+    "--batch",
+    type=click.IntRange(1, 256),
+    default=None,
+    help="sherlock: configurations proposed per step and scored together (default: "
+    "--jobs). The samples depend on it, not on the executor.",
+)
+@pool_option
+@click.option("--json", "as_json", is_flag=True, help="Print the summary as JSON.")
+def tune(
+    method_name: str | None,
+    datasets: str,
+    strategy: str,
+    budget: str | None,
+    out: Path | None,
+    seed: int,
+    protocol: str,
+    max_size: float | None,
+    table: Path | None,
+    knobs: str,
+    minimise: str,
+    maximise: str,
+    objectives: str,
+    reference: Path | None,
+    transfer: Path | None,
+    jobs: int,
+    executor: str | None,
+    surrogate: str | None,
+    patience: int | None,
+    batch: int | None,
+    pool: int | None,
+    as_json: bool,
+) -> None:
+    """Explore a method's design space for the Pareto front of precision and recall."""
+    if (method_name is None) == (table is None):
+        raise click.UsageError("give either --method or --table")
+    if table is not None:
+        method_only = ("datasets", "objectives", "protocol", "max_size", "reference", "transfer")
+        refuse_given((*method_only, "jobs", "executor", "batch", "pool"), "with --method only")
+    else:
+        refuse_given(("knobs", "minimise", "maximise"), "with --table only")
+    if strategy != "sherlock":
+        refuse_given(
+            ("surrogate", "patience", "batch", "pool"), f"to --strategy sherlock, not {strategy}"
+        )
+    check_size_limit(protocol)
+    if table is None:
+        from spot_framework._pool import start_workers_early
+
+        start_workers_early(executor, jobs)  # its imports overlap with ours
+
+    from spot_framework.scoring.detection import parse_protocol
+    from spot_framework.tuning.log import parse_objectives
+    from spot_framework.tuning.table import tune_table
+    from spot_framework.tuning.tune import tune_method
+
+    out = out or default_out("tune-")
+    if table is not None:
+        lower = [c for c in minimise.split(",") if c]
+        upper = [c for c in maximise.split(",") if c]
+        if not lower and not upper:
+            raise click.UsageError("--table needs --minimise and/or --maximise columns")
+        out.mkdir(parents=True, exist_ok=True)
+        summary = tune_table(
+            table,
+            knobs=knobs,
+            minimise=lower,
+            maximise=upper,
+            strategy=strategy,
+            budget=budget,
+            out=out,
+            seed=seed,
+            surrogate=surrogate,
+            patience=patience,
+        )
+    else:
+        from spot_framework.methods import load_method
+
+        assert method_name is not None
+        with ProgressLine("samples") as bar:
+            summary = tune_method(
+                load_method(method_name),
+                split_specs(datasets),
+                strategy=strategy,
+                budget=budget,
+                out=out,
+                seed=seed,
+                protocol=parse_protocol(protocol),
+                max_size=max_size,
+                objectives=parse_objectives(objectives),
+                reference=reference,
+                transfer=transfer,
+                executor=Execution.from_cli(executor, jobs).executor,
+                jobs=jobs,
+                surrogate=surrogate,
+                patience=patience,
+                batch=batch,
+                pool=pool_value(pool),
+                progress=bar.update,
+            )
+    if as_json:
+        click.echo(strict_json.dumps(summary, indent=2))
+        return
+    _print_tune_summary(summary)
+    _print_fronts(summary, out)
+    click.echo(f"wrote samples.csv, pareto*.csv and summary.json to {out}", err=True)
+
+
+def _print_tune_summary(summary: dict[str, Any]) -> None:
+    """One row per sequence (or the table's one row): what was found, and how good."""
+    from rich.table import Table
+
+    def cell(value: Any) -> str:
+        return "-" if value is None else f"{value:.4g}" if isinstance(value, float) else str(value)
+
+    table = Table(title=f"tune ({summary['strategy']}, {summary['space']} configurations)")
+    entries = summary.get("sequences") or {"table": summary}
+    columns = ["samples", "pareto_points", "ap", "hypervolume", "adrs"]
+    same_as_ap = "sequences" in summary and sorted(summary["objectives"]) == [
+        "precision",
+        "recall",
+    ]  # the area under the front's step curve is the area it dominates from the origin
+    if same_as_ap or all(entry.get("hypervolume") is None for entry in entries.values()):
+        columns.remove("hypervolume")  # summary.json has both; three objectives: none
+    table.add_column("sequence")
+    for column in columns:
+        table.add_column(column.replace("_", " "), justify="right")
+    has_transfer = any("transfer" in e for e in entries.values())
+    if has_transfer:
+        table.add_column("transferred: on own front / median distance", justify="right")
+    for name, entry in entries.items():
+        row = [name, *(cell(entry.get(c)) for c in columns)]
+        if has_transfer:
+            row.append(
+                "; ".join(
+                    f"{source}: {t['on_own_front']}/{t['configurations']}, "
+                    f"{t['median_distance']:.3g}"
+                    for source, t in entry.get("transfer", {}).items()
+                )
+            )
+        table.add_row(*row)
+    terminal().print(keep_numbers_whole(table))
+
+
+FRONT_ROWS = 12
+"""Configurations of a front printed by ``tune``; the rest are in its ``pareto*.csv``."""
+
+
+def _print_fronts(summary: dict[str, Any], out: Path) -> None:
+    """Each front found: its configurations (knob values) and their objectives, in the
+    order of the first objective, best first (what a user picks a setting from)."""
+    import csv
+
+    knobs, objectives = summary.get("knobs", []), summary["objectives"]
+    first, direction = next(iter(objectives.items()))
+    files = (
+        {name: out / f"pareto-{name}.csv" for name in summary["sequences"]}
+        if "sequences" in summary
+        else {"table": out / "pareto.csv"}
+    )
+    for name, path in files.items():
+        if not path.is_file():
+            continue
+        with open(path, newline="", encoding="utf-8") as handle:
+            rows = list(csv.DictReader(handle))
+        rows.sort(key=lambda row: number(row[first]), reverse=direction == "max")
+        title = f"Pareto front of {name}: {len(rows)} configuration" + "s" * (len(rows) != 1)
+        header = {k: k for k in knobs}
+        fields = [k.rpartition(".")[2] for k in knobs]
+        if len(set(fields)) == len(fields):  # too wide with kind.field: the fields alone
+            full = keep_numbers_whole(_front_table(title, knobs, header, objectives, rows))
+            if narrowest(full) > terminal().width:
+                header = dict(zip(knobs, fields, strict=True))
+
+        def build(
+            shown: list[str],
+            rows: list[dict[str, str]] = rows,
+            path: Path = path,
+            title: str = title,
+            header: dict[str, str] = header,
+        ) -> Any:
+            table = _front_table(title, [k for k in knobs if k in shown], header, objectives, rows)
+            if len(rows) > FRONT_ROWS:
+                table.caption = f"{len(rows) - FRONT_ROWS} more in {path}"
+            return table
+
+        # the objectives always; on a narrow terminal the last knobs are left out
+        print_fitted(build, [*objectives, *knobs], keep=len(objectives))
+
+
+def _front_table(
+    title: str,
+    knobs: list[str],
+    header: dict[str, str],
+    objectives: Mapping[str, str],
+    rows: list[dict[str, str]],
+) -> Any:
+    from rich.table import Table
+
+    table = Table(title=title, title_justify="left")
+    for column in knobs:
+        table.add_column(header[column], justify="right")
+    for column in objectives:
+        table.add_column(column, justify="right")
+    for row in rows[:FRONT_ROWS]:
+        values = [row.get(k, "") for k in knobs]
+        table.add_row(*values, *(f"{number(row[o]):.4g}" for o in objectives))
+    return table

@@ -1,0 +1,202 @@
+"""A run's results, apart from running it: the cells' rows, their aggregation per
+method and dataset, and ``results.json`` / ``results.csv``.
+
+The runner writes what this module reads; the report and the command line read it
+too, without importing the runner.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+import os
+import platform
+from collections.abc import Iterable
+from pathlib import Path
+from typing import Any
+
+from spot_framework import _json as strict_json
+from spot_framework.files import atomic_open, atomic_write
+
+ROW_FIELDS = (
+    "method",
+    "dataset",
+    "sequence",
+    "frames",
+    "precision",
+    "recall",
+    "f1",
+    "tp",
+    "fp",
+    "fn",
+    "mota",
+    "motp",
+    "idf1",
+    "idsw",
+    "hota",
+    "seconds",
+    "fps",
+    "status",
+)
+
+
+def package_version() -> str:
+    from spot_framework import __version__
+
+    return __version__
+
+
+def scoring_version() -> int:
+    from spot_framework import SCORING_VERSION
+
+    return SCORING_VERSION
+
+
+def cpu_model() -> str:
+    """The processor's model name (``/proc/cpuinfo``), or what the platform says."""
+    info = Path("/proc/cpuinfo")  # Linux; elsewhere the platform's own word
+    lines = info.read_text(encoding="utf-8").splitlines() if info.is_file() else []
+    names = [line.partition(":")[2].strip() for line in lines if line.startswith("model name")]
+    return names[0] if names else platform.processor() or platform.machine()
+
+
+def timing_conditions(executor: str, jobs: int) -> dict[str, Any]:
+    """What a cell's fps depends on besides the method: how many cells shared the
+    machine, with how many OpenCV threads each, on which processor."""
+    import cv2
+
+    return {
+        "executor": "dask" if executor.startswith("dask://") else executor,
+        "jobs": jobs,
+        "threads": cv2.getNumThreads(),
+        "cpus": os.cpu_count(),
+        "cpu": cpu_model(),
+    }
+
+
+def timing_label(timing: dict[str, Any] | None) -> str:
+    """One line for a cell's timing conditions (``unknown`` for a cell without)."""
+    if not timing:
+        return "unknown"
+    jobs = f"{timing['jobs']} job{'s' if timing['jobs'] != 1 else ''}"
+    return (
+        f"{timing['executor']}, {jobs}, {timing['threads']} OpenCV threads each, "
+        f"{timing['cpus']} CPUs ({timing['cpu']})"
+    )
+
+
+def read_cells(out: Path) -> list[dict[str, Any]]:
+    """Every cell row written under ``out/cells`` (a damaged file is skipped)."""
+    rows = []
+    for path in sorted((out / "cells").glob("*.json")):
+        try:
+            rows.append(json.loads(path.read_text(encoding="utf-8")))
+        except (OSError, json.JSONDecodeError):
+            continue  # a damaged file is simply recomputed
+    return rows
+
+
+def load_finished(out: Path) -> dict[str, dict[str, Any]]:
+    """Cells already finished under ``out`` (failed cells are not finished)."""
+    return {row["key"]: row for row in read_cells(out) if row.get("status") == "ok"}
+
+
+def labelled(row: dict[str, Any], label: str) -> dict[str, Any]:
+    """A cell's row under the label it was asked for (an alias shares the row)."""
+    return row if row["method"] == label else {**row, "method": label}
+
+
+def scoring_label(row: dict[str, Any]) -> str:
+    """How a cell (or aggregate) was scored: its protocol, with the size limit of the
+    protocols that have one (``final, max size 35``)."""
+    protocol = str(row.get("protocol", "final"))
+    size = row.get("max_size")
+    if protocol in ("problem2", "final") and size is not None:
+        return f"{protocol}, max size {float(size):g}"
+    return protocol
+
+
+def is_scored(row: dict[str, Any]) -> bool:
+    """A cell with a score: it finished, and its sequence has ground truth."""
+    return row.get("status") == "ok" and row.get("f1") is not None
+
+
+def left_out(rows: Iterable[dict[str, Any]]) -> dict[str, int]:
+    """How many cells have no score, by reason (``failed``, ``no ground truth``)."""
+    reasons: dict[str, int] = {}
+    for row in rows:
+        if not is_scored(row):
+            reason = "failed" if row.get("status") != "ok" else "no ground truth"
+            reasons[reason] = reasons.get(reason, 0) + 1
+    return reasons
+
+
+def aggregate(rows: Iterable[dict[str, Any]]) -> list[dict[str, Any]]:
+    """Per (method, dataset, scoring label): the dataset figures of the scored cells.
+
+    Detection counts are pooled, CLEAR, identity and HOTA combined as TrackEval's
+    COMBINED row (:func:`spot_framework.scoring.sequence.combine`); fps over all
+    frames. Cells without a score (failed, or without ground truth) are left out,
+    and counted under ``left_out``; a group with none scored has no score at all.
+    """
+    from spot_framework.scoring.sequence import SCORE_KEYS, combine
+
+    # cells scored another way (a merged report's runs) are never pooled together
+    groups: dict[tuple[str, str, str], list[dict[str, Any]]] = {}
+    for row in rows:
+        groups.setdefault((row["method"], row["dataset"], scoring_label(row)), []).append(row)
+    result = []
+    for (method, dataset, _), members in groups.items():
+        ok = [m for m in members if m["status"] == "ok"]
+        scored = [m for m in ok if is_scored(m)]
+        busy = sum(m["frames"] / m["fps"] for m in ok if m.get("fps"))
+        frames = sum(m["frames"] for m in ok)
+        combined = combine(scored) if scored else dict.fromkeys(SCORE_KEYS)
+        combined.pop("frames", None)
+        timings = {timing_label(m.get("timing")) for m in ok}
+        # fps measured under different conditions do not pool into one figure
+        timing = timings.pop() if len(timings) == 1 else ("mixed" if timings else None)
+        result.append(
+            {
+                "method": method,
+                "dataset": dataset,
+                "sequence": None,  # a dataset line: see "level"
+                "level": "dataset",
+                "frames": frames,
+                **combined,
+                "cells": len(members),
+                "scored": len(scored),
+                "left_out": left_out(members),
+                "seconds": sum(m["seconds"] for m in ok),
+                "fps": frames / busy if busy and timing != "mixed" else None,
+                "timing": timing,
+                "status": "ok" if len(ok) == len(members) else f"{len(members) - len(ok)} failed",
+                "protocol": members[0].get("protocol", "final"),
+                "max_size": members[0].get("max_size"),
+            }
+        )
+    return result
+
+
+def write_results(out: Path, rows: list[dict[str, Any]], *, meta: dict[str, Any]) -> None:
+    """``results.json`` (cells, aggregates, run settings) and ``results.csv``."""
+    aggregates = aggregate(rows)
+    document = {"meta": meta, "cells": rows, "aggregates": aggregates}
+    atomic_write(out / "results.json", strict_json.dumps(document, indent=2))
+    with atomic_open(out / "results.csv", "w", newline="") as handle:
+        # how each row was scored, so that the file says it without results.json
+        # "level" tells a sequence's row from a dataset's line (whose sequence is empty)
+        columns = ["level", *ROW_FIELDS, "protocol", "max_size", "error"]
+        writer = csv.DictWriter(handle, fieldnames=columns, extrasaction="ignore")
+        writer.writeheader()
+        for row in [*rows, *aggregates]:
+            line = {k: _csv_value(row.get(k)) for k in columns}
+            line["level"] = row.get("level", "sequence")
+            writer.writerow(line)
+
+
+def _csv_value(value: Any) -> Any:
+    if isinstance(value, float):
+        return "" if math.isnan(value) else f"{value:.6g}"
+    return "" if value is None else value
