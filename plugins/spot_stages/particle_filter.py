@@ -29,6 +29,7 @@ from typing import ClassVar
 import numpy as np
 from pydantic import Field
 
+from spot_framework.generic.iou_tracker import greedy_match, greedy_match_pairs
 from spot_framework.geometry import (
     iou_matrix,
     iou_pairs,
@@ -38,7 +39,6 @@ from spot_framework.geometry import (
 )
 from spot_framework.stages import StageConfig
 from spot_framework.types import Detections, FloatArray, Motion, Tracks
-from spot_stages.iou_tracker import greedy_match, greedy_match_pairs
 
 DENSE_LIMIT = 40_000
 """Largest (tracks x particles x regions) IoU array the filter builds whole."""

@@ -1,4 +1,4 @@
-"""The ``spot_stages`` plugin: registers the generic stages and Spot's."""
+"""The ``spot_stages`` plugin: registers Spot's stages and methods."""
 
 from __future__ import annotations
 
@@ -6,15 +6,10 @@ from pathlib import Path
 
 from spot_framework.hookspecs import hookimpl
 from spot_framework.registry import MethodRegistry, StageRegistry
-from spot_stages.components import Components
 from spot_stages.contours import Contours
 from spot_stages.dbscan import Dbscan
-from spot_stages.gray import Gray
 from spot_stages.history import History
 from spot_stages.homography import Homography
-from spot_stages.identity import IDENTITY_STAGES
-from spot_stages.iou_tracker import IouTracker
-from spot_stages.morphology import Morphology
 from spot_stages.particle_filter import ParticleFilter
 from spot_stages.preprocess import BlurGray
 
@@ -23,9 +18,7 @@ METHODS = Path(__file__).parent / "methods"
 
 @hookimpl
 def spot_register_stages(registry: StageRegistry) -> None:
-    generic = (*IDENTITY_STAGES, Gray, Morphology, Components, IouTracker)
-    spot = (BlurGray, Homography, History, Dbscan, Contours, ParticleFilter)
-    for stage in (*generic, *spot):
+    for stage in (BlurGray, Homography, History, Dbscan, Contours, ParticleFilter):
         registry.add(stage)
 
 

@@ -7,9 +7,9 @@ from typing import ClassVar, Literal
 import cv2
 from pydantic import Field, model_validator
 
+from spot_framework.generic.gray import to_gray
 from spot_framework.stages import StageConfig
 from spot_framework.types import ImageArray
-from spot_stages.gray import to_gray
 
 
 class BlurGrayConfig(StageConfig):

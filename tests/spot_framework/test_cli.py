@@ -31,7 +31,7 @@ def test_list_json_names_every_stage_with_its_plugin(capsys):
         item["name"]: item["plugin"] for kind in document["stages"].values() for item in kind
     }
     assert plugins["baseline.frame_difference"] == "spot_baselines"
-    assert plugins["generic.morphology"] == "spot_stages"
+    assert plugins["generic.morphology"] == "generic_stages"
     morphology = next(
         s for s in document["stages"]["denoiser"] if s["name"] == "generic.morphology"
     )

@@ -45,9 +45,11 @@ def _plugin(*stages: type) -> object:
 def test_installed_plugins_register_through_entry_points():
     catalogue = build_catalogue()
     assert not catalogue.broken, catalogue.broken
-    assert {"spot_stages", "spot_baselines", "builtin_datasets"} <= set(catalogue.plugins)
+    assert {"spot_stages", "spot_baselines", "builtin_datasets", "generic_stages"} <= set(
+        catalogue.plugins
+    )
     assert catalogue.stage("background", "baseline.frame_difference").plugin == "spot_baselines"
-    assert catalogue.stage("denoiser", "generic.morphology").plugin == "spot_stages"
+    assert catalogue.stage("denoiser", "generic.morphology").plugin == "generic_stages"
     assert catalogue.method("fd").plugin == "spot_baselines"
     assert "spot_register_stages" in catalogue.plugins["spot_stages"].hooks
 

@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import pytest
 
-from spot_stages import iou_tracker as module
-from spot_stages.iou_tracker import IouTracker, IouTrackerConfig
+from spot_framework.generic import iou_tracker as module
+from spot_framework.generic.iou_tracker import IouTracker, IouTrackerConfig
 
 
 @pytest.mark.parametrize(("seed", "min_iou"), [(0, 1e-6), (1, 0.3), (2, 1e-6)])

@@ -6,6 +6,7 @@ from typing import ClassVar
 
 import numpy as np
 
+from spot_framework.generic.components import components_to_boxes
 from spot_framework.stages import EmptyConfig, StageKind
 from spot_framework.types import (
     BoolArray,
@@ -15,7 +16,6 @@ from spot_framework.types import (
     Motion,
     Tracks,
 )
-from spot_stages.components import components_to_boxes
 
 
 class _Identity:
