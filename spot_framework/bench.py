@@ -20,6 +20,7 @@ from spot_framework.datasets.base import Sequence as VideoSequence
 from spot_framework.methods import Method
 from spot_framework.pipeline import FrameResult, Observer, Pipeline
 from spot_framework.scoring.detection import DetectionCounts, ProtocolName
+from spot_framework.scoring.metrics import metric_table
 from spot_framework.scoring.sequence import SCORE_KEYS, SequenceScorer
 from spot_framework.types import Frame, ImageArray
 
@@ -68,9 +69,22 @@ class CellResult:
     max_size: float | None = None
     error: str | None = None
     stage_seconds: dict[str, float] = field(default_factory=dict)
+    metrics: dict[str, Any] = field(default_factory=dict)
+    """Plugins' metrics (the metric table's derived ones), by name."""
 
     def as_row(self) -> dict[str, Any]:
-        return asdict(self)
+        row = asdict(self)
+        extra = row.pop("metrics")
+        if not extra:
+            return row
+        # after the built-in scores, as results.csv and the tables place them
+        keys = list(row)
+        cut = keys.index("counts")
+        return {
+            **{k: row[k] for k in keys[:cut]},
+            **extra,
+            **{k: row[k] for k in keys[cut:]},
+        }
 
 
 class ScoringObserver:
@@ -177,4 +191,5 @@ def run_cell(
         scores = scorer.result()
         for key in (*SCORE_KEYS, "counts"):
             setattr(result, key, scores[key])
+        result.metrics = {m.name: scores[m.name] for m in metric_table().derived()}
     return result

@@ -21,7 +21,12 @@ from typing import TYPE_CHECKING
 import pluggy
 
 if TYPE_CHECKING:
-    from spot_framework.registry import DatasetRegistry, MethodRegistry, StageRegistry
+    from spot_framework.registry import (
+        DatasetRegistry,
+        MethodRegistry,
+        MetricRegistry,
+        StageRegistry,
+    )
 
 PROJECT_NAME = "spot_framework"
 ENTRY_POINT_GROUP = "spot_framework.plugins"
@@ -57,4 +62,16 @@ def spot_register_datasets(registry: DatasetRegistry) -> None:
 
     ``factory(argument, options)`` receives the parts of a dataset spec string
     ``KIND[:ARGUMENT][:key=value,...]`` and returns a ``Dataset``.
+    """
+
+
+@hookspec
+def spot_register_metrics(registry: MetricRegistry) -> None:
+    """Register metrics: ``registry.add(Metric(...))``
+    (:class:`spot_framework.scoring.metrics.Metric`).
+
+    A plugin's metric is computed from the detection counts (``from_counts``): for
+    every sequence, every dataset line (from the pooled counts) and every sample of
+    a tune. Its ``show`` names the outputs it appears in (results.csv, the summary
+    table, the report, evaluate, tune objectives), after the built-in metrics.
     """

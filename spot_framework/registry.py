@@ -33,6 +33,7 @@ from spot_framework.stages import FRAME_METHODS, STAGE_KINDS, StageConfig, Stage
 if TYPE_CHECKING:
     from spot_framework.datasets.base import Dataset
     from spot_framework.methods import MethodSpec
+    from spot_framework.scoring.metrics import Metric, MetricTable
 
 AUTOLOAD_ENV = "SPOT_FRAMEWORK_DISABLE_PLUGIN_AUTOLOAD"
 _NAME_PATTERN = re.compile(r"^[a-z][a-z0-9_]*\.[a-z][a-z0-9_]*$")
@@ -99,6 +100,19 @@ class DatasetEntry:
     @property
     def label(self) -> str:
         return self.kind
+
+
+@dataclass(frozen=True)
+class MetricEntry:
+    """A registered metric and the plugin it came from."""
+
+    metric: Metric
+    plugin: str
+    what = "metric"
+
+    @property
+    def label(self) -> str:
+        return self.metric.name
 
 
 def _check_stage_class(stage: type[Any]) -> tuple[StageKind, str]:
@@ -193,6 +207,31 @@ class DatasetRegistry:
         self.entries.append(DatasetEntry(kind, factory, description, self.plugin))
 
 
+class MetricRegistry:
+    """Where a plugin registers metrics (see ``spot_register_metrics``)."""
+
+    def __init__(self, plugin: str) -> None:
+        self.plugin = plugin
+        self.entries: list[MetricEntry] = []
+
+    def add(self, metric: Metric) -> None:
+        """Register a metric computed from the detection counts (``from_counts``)."""
+        from spot_framework.scoring.metrics import BUILTIN
+
+        if metric.from_counts is None:
+            raise PluginError(
+                f"metric {metric.name!r}: a plugin's metric is computed from the detection "
+                "counts; give it from_counts"
+            )
+        if not re.fullmatch(r"[a-z][a-z0-9_]*", metric.name):
+            raise PluginError(f"metric name {metric.name!r} must be lowercase snake_case")
+        if any(m.name == metric.name for m in BUILTIN):
+            raise DuplicateNameError("metric", metric.name, "spot_framework", self.plugin)
+        if any(e.metric.name == metric.name for e in self.entries):
+            raise DuplicateNameError("metric", metric.name, self.plugin, self.plugin)
+        self.entries.append(MetricEntry(metric, self.plugin))
+
+
 @dataclass
 class PluginInfo:
     """One loaded plugin: its name, where it came from, and the hooks it implements."""
@@ -209,8 +248,16 @@ class Catalogue:
     stages: dict[tuple[StageKind, str], StageEntry] = field(default_factory=dict)
     methods: dict[str, MethodEntry] = field(default_factory=dict)
     datasets: dict[str, DatasetEntry] = field(default_factory=dict)
+    metric_entries: dict[str, MetricEntry] = field(default_factory=dict)
     plugins: dict[str, PluginInfo] = field(default_factory=dict)
     broken: dict[str, str] = field(default_factory=dict)
+
+    @property
+    def metrics(self) -> MetricTable:
+        """The metric table: the built-in metrics, then the plugins'."""
+        from spot_framework.scoring.metrics import BUILTIN, MetricTable
+
+        return MetricTable([*BUILTIN, *(e.metric for e in self.metric_entries.values())])
 
     def stage(self, kind: StageKind, name: str) -> StageEntry:
         """The stage of this kind and name, or an error listing close matches."""
@@ -323,6 +370,7 @@ def build_catalogue(
             catalogue.stages,
             catalogue.methods,
             catalogue.datasets,
+            catalogue.metric_entries,
         )
         for table in tables:
             for key in [k for k, entry in table.items() if entry.plugin == plugin]:
@@ -333,6 +381,7 @@ def build_catalogue(
         ("spot_register_stages", StageRegistry, catalogue.stages, lambda e: (e.kind, e.name)),
         ("spot_register_methods", MethodRegistry, catalogue.methods, lambda e: e.name),
         ("spot_register_datasets", DatasetRegistry, catalogue.datasets, lambda e: e.kind),
+        ("spot_register_metrics", MetricRegistry, catalogue.metric_entries, lambda e: e.label),
     ]
     for hook_name, registry_type, table, key in hooks:
         for plugin, registry, failure in _call_hook(manager, hook_name, registry_type):

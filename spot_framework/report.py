@@ -18,6 +18,7 @@ from typing import Any
 from spot_framework.errors import UsageError
 from spot_framework.files import atomic_write
 from spot_framework.results import is_scored, left_out, scoring_label, timing_label
+from spot_framework.scoring.metrics import metric_table
 
 
 def load_run(out: Path) -> dict[str, Any]:
@@ -309,7 +310,8 @@ def write_report(
         rows.append(row)
     lines += [_markdown_table(headers, rows), ""]
     lines += ["## Aggregates (detection counts pooled; MOTA, IDF1, HOTA combined)", ""]
-    keys = ["precision", "recall", "f1", "mean_f1", "mota", "idf1", "hota", "fps"]
+    table = metric_table()
+    keys = table.names("aggregates")
     lines += [
         _markdown_table(
             ["method", "dataset", *keys, "status"],
@@ -326,20 +328,7 @@ def write_report(
         "",
     ]
     lines += ["## Every cell", ""]
-    keys = [
-        "frames",
-        "precision",
-        "recall",
-        "f1",
-        "tp",
-        "fp",
-        "fn",
-        "mota",
-        "idf1",
-        "idsw",
-        "hota",
-        "fps",
-    ]
+    keys = ["frames", *table.names("cells")]
     lines += [
         _markdown_table(
             ["method", "dataset", "sequence", *keys, "status"],

@@ -19,26 +19,13 @@ from typing import Any
 from spot_framework import _json as strict_json
 from spot_framework.files import atomic_open, atomic_write
 
-ROW_FIELDS = (
-    "method",
-    "dataset",
-    "sequence",
-    "frames",
-    "precision",
-    "recall",
-    "f1",
-    "tp",
-    "fp",
-    "fn",
-    "mota",
-    "motp",
-    "idf1",
-    "idsw",
-    "hota",
-    "seconds",
-    "fps",
-    "status",
-)
+
+def row_fields() -> list[str]:
+    """The columns of results.csv around its level, scoring and error: what a row is,
+    its metrics (the metric table's ``csv`` ones, in their order), its status."""
+    from spot_framework.scoring.metrics import metric_table
+
+    return ["method", "dataset", "sequence", "frames", *metric_table().names("csv"), "status"]
 
 
 def package_version() -> str:
@@ -140,7 +127,7 @@ def aggregate(rows: Iterable[dict[str, Any]]) -> list[dict[str, Any]]:
     frames. Cells without a score (failed, or without ground truth) are left out,
     and counted under ``left_out``; a group with none scored has no score at all.
     """
-    from spot_framework.scoring.sequence import SCORE_KEYS, combine
+    from spot_framework.scoring.sequence import combine, score_keys
 
     # cells scored another way (a merged report's runs) are never pooled together
     groups: dict[tuple[str, str, str], list[dict[str, Any]]] = {}
@@ -152,7 +139,7 @@ def aggregate(rows: Iterable[dict[str, Any]]) -> list[dict[str, Any]]:
         scored = [m for m in ok if is_scored(m)]
         busy = sum(m["frames"] / m["fps"] for m in ok if m.get("fps"))
         frames = sum(m["frames"] for m in ok)
-        combined = combine(scored) if scored else dict.fromkeys(SCORE_KEYS)
+        combined = combine(scored) if scored else dict.fromkeys(score_keys())
         combined.pop("frames", None)
         timings = {timing_label(m.get("timing")) for m in ok}
         # fps measured under different conditions do not pool into one figure
@@ -187,7 +174,7 @@ def write_results(out: Path, rows: list[dict[str, Any]], *, meta: dict[str, Any]
     with atomic_open(out / "results.csv", "w", newline="") as handle:
         # how each row was scored, so that the file says it without results.json
         # "level" tells a sequence's row from a dataset's line (whose sequence is empty)
-        columns = ["level", *ROW_FIELDS, "protocol", "max_size", "error"]
+        columns = ["level", *row_fields(), "protocol", "max_size", "error"]
         writer = csv.DictWriter(handle, fieldnames=columns, extrasaction="ignore")
         writer.writeheader()
         for row in [*rows, *aggregates]:

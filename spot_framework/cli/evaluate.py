@@ -71,5 +71,7 @@ def evaluate(
             table.add_row(name, *(fmt(row.get(k)) for k in shown))
         return table
 
-    keys = ["tp", "fp", "fn", "precision", "recall", "f1", "hota", "mota", "idf1", "idsw"]
+    from spot_framework.scoring.metrics import metric_table
+
+    keys = metric_table().names("evaluate")
     print_fitted(build, keys, keep=6)

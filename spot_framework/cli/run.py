@@ -229,36 +229,27 @@ class ProgressDisplay:
 
 
 def print_summary(aggregates: list[dict[str, Any]], protocol: str) -> None:
-    import math
-
     from rich.table import Table
 
-    columns = [  # most wanted first: on a narrow terminal the last ones are left out
-        ("f1", "F1"),
-        ("precision", "P"),
-        ("recall", "R"),
-        ("hota", "HOTA"),
-        ("mota", "MOTA"),
-        ("idf1", "IDF1"),
-        ("fps", "fps"),
-    ]
-    best = {}
+    from spot_framework.scoring.metrics import metric_table
+
+    # most wanted first: on a narrow terminal the last ones are left out
+    metrics = {m.name: m for m in metric_table().shown("summary")}
     # fps measured under different conditions (a resumed run's cells) are not ranked
     comparable = len({a.get("timing") for a in aggregates if a.get("fps") is not None}) <= 1
-    for key, _ in columns:
-        values = [
-            a[key] for a in aggregates if isinstance(a.get(key), float) and not math.isnan(a[key])
-        ]
-        best[key] = max(values) if values and (key != "fps" or comparable) else None
+    best = {
+        key: metric.best(a.get(key) for a in aggregates if isinstance(a.get(key), float))
+        if key != "fps" or comparable
+        else None
+        for key, metric in metrics.items()
+    }
 
     def text(a: dict[str, Any], key: str) -> str:
         value = a.get(key)
-        if value is None or (isinstance(value, float) and math.isnan(value)):
-            return "-"
-        shown = f"{value:.1f}" if key == "fps" else f"{value:.3f}"
-        return f"[bold green]{shown}*[/]" if value == best[key] else shown
+        shown = metrics[key].text(value)
+        return f"[bold green]{shown}*[/]" if shown != "-" and value == best[key] else shown
 
-    headers = dict(columns)
+    headers = {key: metric.label for key, metric in metrics.items()}
 
     def build(shown: list[str]) -> Any:
         table = Table(
@@ -274,7 +265,7 @@ def print_summary(aggregates: list[dict[str, Any]], protocol: str) -> None:
             table.add_row(a["method"], a["dataset"], *(text(a, k) for k in shown), a["status"])
         return table
 
-    print_fitted(build, [k for k, _ in columns], keep=3)  # F1, P and R always
+    print_fitted(build, list(metrics), keep=3)  # F1, P and R always
 
 
 @click.command()

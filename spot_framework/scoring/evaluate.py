@@ -11,9 +11,7 @@ import numpy as np
 from spot_framework.datasets.base import GroundTruth
 from spot_framework.datasets.mot import read_mot_file
 from spot_framework.errors import UsageError
-from spot_framework.scoring.sequence import SCORE_KEYS, SequenceScorer, combine
-
-KEYS = SCORE_KEYS
+from spot_framework.scoring.sequence import SequenceScorer, combine
 
 
 def _gt_files(path: Path) -> dict[str, Path]:

@@ -20,6 +20,7 @@ from spot_framework.geometry import iou_matrix
 from spot_framework.scoring.detection import DetectionCounts, count_frame, parse_protocol
 from spot_framework.scoring.hota import HotaCounts, hota_counts
 from spot_framework.scoring.hota import combine as combine_hota
+from spot_framework.scoring.metrics import metric_table
 from spot_framework.scoring.mot import (
     ClearCounts,
     FramePairs,
@@ -55,8 +56,14 @@ SCORE_KEYS = (
     "assa",
     "loca",
 )
-"""The scores of a sequence or dataset, as ``spot-bench evaluate --json`` and every
-cell of a run report them (``motp`` is the mean ``1 - IoU``: lower is better)."""
+"""The built-in scores of a sequence or dataset, as ``spot-bench evaluate --json`` and
+every cell of a run report them (``motp`` is the mean ``1 - IoU``: lower is better).
+Plugins' metrics follow them (:func:`score_keys`)."""
+
+
+def score_keys() -> tuple[str, ...]:
+    """Every score of a sequence or dataset: the built-in ones, then the plugins'."""
+    return (*SCORE_KEYS, *(m.name for m in metric_table().derived()))
 
 
 def parse_mot_threshold(value: str | float) -> float:
@@ -145,6 +152,7 @@ class SequenceScorer:
         row = {"frames": self.frames, **_detection_scores(self.counts)}
         row["protocol"] = self.protocol
         row |= clear.summary() | identity.summary() | hota.summary()
+        row |= metric_table().from_counts(self.counts)  # plugins' metrics
         row["counts"] = {
             "clear": counts_as_dict(clear),
             "identity": counts_as_dict(identity),
@@ -193,9 +201,10 @@ def combine(rows: list[dict[str, Any]]) -> dict[str, Any]:
         "mean_precision": float(np.mean([r["precision"] for r in rows])),
         "mean_recall": float(np.mean([r["recall"] for r in rows])),
         "mean_f1": float(np.mean([r["f1"] for r in rows])),
+        **metric_table().from_counts(pooled),  # plugins' metrics, from the pooled counts
     }
     if not all("counts" in r for r in rows):
-        out.update(dict.fromkeys(k for k in SCORE_KEYS if k not in out))
+        out.update(dict.fromkeys(k for k in score_keys() if k not in out))
         return out
     counts = [row["counts"] for row in rows]
     clear = sum((ClearCounts(**c["clear"]) for c in counts), ClearCounts())

@@ -11,6 +11,7 @@ from spot_framework.datasets.cache import FrameCache, sequence_for
 from spot_framework.jobs import Execution, Job, JobExecutor
 from spot_framework.methods import Method
 from spot_framework.scoring.detection import DetectionCounts
+from spot_framework.scoring.metrics import metric_table
 from spot_framework.tuning.grid import evaluate_shared
 from spot_framework.tuning.log import SampleLog, _config_key
 
@@ -123,6 +124,7 @@ class _Evaluator:
         self.reuse = not execution.dask  # pool workers end with the tune
         self.toml = method.resolved_spec().to_toml()
         self.frames = FrameCache()  # in process: each sequence rendered or read once
+        self.derived = metric_table()
 
     def close(self) -> None:
         self.jobs.close()
@@ -211,6 +213,7 @@ class _Evaluator:
                     "fp": fp,
                     "fn": fn,
                     "seconds": cost,
+                    **self.derived.from_counts(scores),  # plugins' objectives
                 }
             )
             if self.progress is not None:

@@ -62,27 +62,30 @@ class SampleLog:
             self.on_add()
 
 
-OBJECTIVE_DIRECTIONS = {
-    "precision": "max",
-    "recall": "max",
-    "f1": "max",
-    "tp": "max",
-    "fp": "min",
-    "fn": "min",
-    "seconds": "min",
-}
-"""Objectives a method can be tuned for (columns of ``samples.csv``) and their sense."""
+def objective_directions() -> dict[str, str]:
+    """Objectives a method can be tuned for (columns of ``samples.csv``) and their
+    sense: the metric table's ``objective`` metrics (precision, recall, f1, tp, fp,
+    fn, seconds, then any a plugin registered)."""
+    from spot_framework.scoring.metrics import metric_table
+
+    return dict(metric_table().objectives())
+
+
+def sample_columns(knobs: Sequence[str]) -> list[str]:
+    """The columns of a tune's ``samples.csv``: its key, the sequence, the knobs, then
+    every objective."""
+    return ["key", "sequence", *knobs, *objective_directions()]
 
 
 def parse_objectives(text: str | Sequence[str]) -> list[str]:
     """``precision,recall`` and the like: two or more known, distinct objectives."""
     names = [n.strip() for n in text.split(",")] if isinstance(text, str) else list(text)
     names = [n for n in names if n]
-    unknown = [n for n in names if n not in OBJECTIVE_DIRECTIONS]
+    known = objective_directions()
+    unknown = [n for n in names if n not in known]
     if unknown:
         raise UsageError(
-            f"--objectives: unknown {', '.join(unknown)}; choose from "
-            f"{', '.join(OBJECTIVE_DIRECTIONS)}"
+            f"--objectives: unknown {', '.join(unknown)}; choose from {', '.join(known)}"
         )
     if len(names) < 2 or len(set(names)) != len(names):
         raise UsageError(f"--objectives needs two or more distinct objectives, got {text!r}")

@@ -12,7 +12,7 @@ from typing import Any
 import numpy as np
 
 from spot_framework.errors import DataError, UsageError
-from spot_framework.tuning.log import OBJECTIVE_DIRECTIONS
+from spot_framework.tuning.log import objective_directions
 from spot_framework.tuning.pareto import pareto_mask
 
 
@@ -95,7 +95,7 @@ def read_transfer(
                 f"method's [space] has {', '.join(sorted(keys))}"
             )
         by_sequence.setdefault(row["sequence"], []).append({**row, "_config": config})
-    directions = [OBJECTIVE_DIRECTIONS[o] for o in objectives]
+    directions = [objective_directions()[o] for o in objectives]
     fronts = {}
     for name, members in by_sequence.items():
         mask = pareto_mask(_objective_values(members, objectives), directions)

@@ -43,11 +43,10 @@ from spot_framework.jobs import Execution, Job, JobExecutor
 from spot_framework.methods import Method, space_size
 from spot_framework.tuning.evaluator import _Evaluator
 from spot_framework.tuning.explorers import DEFAULT_POOL
-from spot_framework.tuning.log import SampleLog, _config_key
+from spot_framework.tuning.log import SampleLog, _config_key, sample_columns
 from spot_framework.tuning.tune import tune_method
 
 STRATEGIES = ("sherlock", "random", "grid")
-_EXTRA_COLUMNS = ["key", "sequence", "precision", "recall", "f1", "tp", "fp", "fn", "seconds"]
 ROW_COLUMNS = [
     "method",
     "dataset",
@@ -285,7 +284,7 @@ def _score_candidates(
         key = json.dumps(config, sort_keys=True)
         candidates.setdefault(key, []).append(source)  # defaults first
         configs.setdefault(key, dict(config))
-    log = SampleLog(folder / "study-samples.csv", [*_EXTRA_COLUMNS[:2], *keys, *_EXTRA_COLUMNS[2:]])
+    log = SampleLog(folder / "study-samples.csv", sample_columns(keys))
     execution = Execution(executor, jobs)
     evaluator = _Evaluator(
         method, log, scoring=scoring, execution=execution, progress=None, total=0

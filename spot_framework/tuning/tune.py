@@ -44,11 +44,12 @@ from spot_framework.tuning.explorers import (
     parse_budget,
 )
 from spot_framework.tuning.log import (
-    OBJECTIVE_DIRECTIONS,
     Manifest,
     SampleLog,
     _config_key,
+    objective_directions,
     parse_objectives,
+    sample_columns,
 )
 from spot_framework.tuning.pareto import adrs, hypervolume_2d, pareto_mask
 from spot_framework.tuning.plots import _plot, _plot_transfer
@@ -99,7 +100,7 @@ def tune_method(
     if not keys:
         raise UsageError(f"method {method.name!r} has no [space] to explore")
     objectives = parse_objectives(objectives)
-    directions = [OBJECTIVE_DIRECTIONS[o] for o in objectives]
+    directions = [objective_directions()[o] for o in objectives]
     _check_sherlock_objectives(strategy, objectives, "--objectives")
     references = read_reference(reference, objectives) if reference is not None else {}
     transferred = read_transfer(transfer, keys, objectives) if transfer is not None else {}
@@ -109,18 +110,7 @@ def tune_method(
     chosen = parse_budget(budget, size)
     _warn_partial_grid(strategy, chosen, size)
     with locked(out, "tune"):  # every option checked: a second tune on out is refused
-        columns = [
-            "key",
-            "sequence",
-            *keys,
-            "precision",
-            "recall",
-            "f1",
-            "tp",
-            "fp",
-            "fn",
-            "seconds",
-        ]
+        columns = sample_columns(keys)
         log = SampleLog(out / "samples.csv", columns)
         scoring = (protocol, max_size)
         manifest = Manifest(out, method, scoring, "seconds" in objectives, len(log.rows))
@@ -344,7 +334,7 @@ def _transfer_to(
     keys: Sequence[str],
 ) -> dict[str, Any]:
     """Score other sequences' Pareto configurations here; how far from the own front."""
-    directions = [OBJECTIVE_DIRECTIONS[o] for o in objectives]
+    directions = [objective_directions()[o] for o in objectives]
     report = {}
     for source, configs in transferred.items():
         evaluator.measure(spec, sequence, configs)

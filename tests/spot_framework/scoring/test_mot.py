@@ -10,7 +10,8 @@ import pytest
 
 from spot_framework.cli import main
 from spot_framework.errors import DataError
-from spot_framework.scoring.evaluate import KEYS, evaluate
+from spot_framework.scoring.evaluate import evaluate
+from spot_framework.scoring.sequence import SCORE_KEYS as KEYS
 from spot_framework.scoring.sequence import SequenceScorer
 
 DATA = Path(__file__).parents[2] / "data"

@@ -1,0 +1,198 @@
+"""The metric table: every score a run, a report, a tune or a study shows, in one place.
+
+Each :class:`Metric` says what it is called, which way is better, how it is printed,
+how a dataset's figure is made from its sequences', and where it is shown: the
+columns of ``results.csv``, the command line's summary table, the report's tables,
+``spot-bench evaluate``'s table and the objectives ``spot-bench tune`` accepts are
+all read from this table, each in its own order (:meth:`MetricTable.names`).
+
+The built-in scores are computed by the scorers (:mod:`spot_framework.scoring`). A
+plugin adds a metric with the ``spot_register_metrics`` hook; its value is computed
+from the detection counts (``from_counts``), the one thing every part of the
+framework has, down to the shared-work evaluation of a tune. It then appears in
+every output it names, after the built-in ones.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Iterable, Iterator, Mapping
+from dataclasses import dataclass, field
+from typing import Any, Literal
+
+from spot_framework.scoring.detection import DetectionCounts
+
+Better = Literal["max", "min"]
+
+OUTPUTS = ("csv", "summary", "aggregates", "cells", "evaluate", "objective")
+"""Where a metric can be shown: ``results.csv``; the summary table ``run`` prints;
+the report's dataset lines and its table of every cell; ``evaluate``'s table; and
+the objectives of ``tune`` (``samples.csv`` has a column for each)."""
+
+LAST = 1000
+"""A place after every built-in metric's, in any output."""
+
+
+@dataclass(frozen=True)
+class Metric:
+    """One score.
+
+    Parameters
+    ----------
+    name
+        Its field in results.json and column in results.csv (``snake_case``).
+    label
+        Its header in printed tables.
+    description
+        One sentence: what it measures.
+    better
+        ``max`` or ``min``: which way is better (the best is starred, a tune
+        maximises or minimises it); ``None`` for a count that is not ranked.
+    combine
+        How a dataset's figure is made from its sequences': ``pooled`` (computed
+        from the summed detection counts), ``counts`` (from the summed CLEAR,
+        identity or HOTA counts, as TrackEval's COMBINED row), ``summed``, or
+        ``timing`` (frames over busy seconds).
+    digits
+        Decimals in printed tables.
+    show
+        Each output it appears in (:data:`OUTPUTS`) and its place there.
+    from_counts
+        For a plugin's metric: its value from a sequence's or a dataset's pooled
+        detection counts (``None`` where it is undefined).
+    """
+
+    name: str
+    label: str
+    description: str
+    better: Better | None = "max"
+    combine: Literal["pooled", "counts", "summed", "timing"] = "pooled"
+    digits: int = 3
+    show: Mapping[str, int] = field(default_factory=dict)
+    from_counts: Callable[[DetectionCounts], float | int | None] | None = None
+
+    def __post_init__(self) -> None:
+        unknown = set(self.show) - set(OUTPUTS)
+        if unknown:
+            raise ValueError(f"metric {self.name!r}: unknown outputs {sorted(unknown)}")
+        if "objective" in self.show and self.from_counts is None and self.name not in _COUNTED:
+            raise ValueError(f"metric {self.name!r}: a tune objective needs from_counts")
+
+    def text(self, value: Any) -> str:
+        """``value`` as a table shows it (``-`` for none)."""
+        if value is None or (isinstance(value, float) and math.isnan(value)):
+            return "-"
+        if isinstance(value, float):
+            return f"{value:.{self.digits}f}"
+        return str(value)
+
+    def best(self, values: Iterable[Any]) -> Any:
+        """The best of ``values`` (numbers only), or ``None``."""
+        numbers = [v for v in values if isinstance(v, int | float) and not math.isnan(v)]
+        if not numbers or self.better is None:
+            return None
+        return max(numbers) if self.better == "max" else min(numbers)
+
+
+_COUNTED = {"precision", "recall", "f1", "tp", "fp", "fn", "seconds"}
+"""The built-in objectives a tune's sample log computes itself."""
+
+
+class MetricTable:
+    """The metrics in effect: the built-in ones, then those plugins registered."""
+
+    def __init__(self, metrics: Iterable[Metric] = ()) -> None:
+        self._metrics: dict[str, Metric] = {}
+        for metric in metrics:
+            self.add(metric)
+
+    def add(self, metric: Metric) -> None:
+        if metric.name in self._metrics:
+            raise ValueError(f"metric {metric.name!r} is already in the table")
+        self._metrics[metric.name] = metric
+
+    def __getitem__(self, name: str) -> Metric:
+        return self._metrics[name]
+
+    def __contains__(self, name: object) -> bool:
+        return name in self._metrics
+
+    def __iter__(self) -> Iterator[Metric]:
+        return iter(self._metrics.values())
+
+    def shown(self, output: str) -> list[Metric]:
+        """The metrics of one output, in their places there."""
+        chosen = [m for m in self if output in m.show]
+        return sorted(chosen, key=lambda m: m.show[output])  # stable: the table's order
+
+    def names(self, output: str) -> list[str]:
+        return [m.name for m in self.shown(output)]
+
+    def derived(self) -> list[Metric]:
+        """The metrics computed from detection counts by the framework (plugins')."""
+        return [m for m in self if m.from_counts is not None]
+
+    def from_counts(self, counts: DetectionCounts) -> dict[str, Any]:
+        """Every derived metric's value for these counts."""
+        return {m.name: _value(m, counts) for m in self.derived()}
+
+    def objectives(self) -> dict[str, Better]:
+        """What ``tune --objectives`` accepts, with the way each is better."""
+        return {m.name: m.better for m in self.shown("objective") if m.better is not None}
+
+
+def _value(metric: Metric, counts: DetectionCounts) -> Any:
+    assert metric.from_counts is not None
+    value = metric.from_counts(counts)
+    return float(value) if isinstance(value, float) else value
+
+
+def _places(**places: int) -> dict[str, int]:
+    return places
+
+
+BUILTIN = (
+    Metric("precision", "P", "Matched detections over all detections.",
+           show=_places(csv=1, summary=2, aggregates=1, cells=2, evaluate=4, objective=1)),
+    Metric("recall", "R", "Matched ground-truth boxes over all ground-truth boxes.",
+           show=_places(csv=2, summary=3, aggregates=2, cells=3, evaluate=5, objective=2)),
+    Metric("f1", "F1", "The harmonic mean of precision and recall (the thesis's final "
+           "objective).", show=_places(csv=3, summary=1, aggregates=3, cells=4, evaluate=6,
+                                       objective=3)),
+    Metric("mean_f1", "mean F1", "The mean of the sequences' F1 (a dataset's figure).",
+           combine="summed", show=_places(aggregates=4)),
+    Metric("tp", "TP", "Detections matched to a ground-truth box.", better="max",
+           combine="summed", show=_places(csv=4, cells=5, evaluate=1, objective=4)),
+    Metric("fp", "FP", "Detections matched to none.", better="min", combine="summed",
+           show=_places(csv=5, cells=6, evaluate=2, objective=5)),
+    Metric("fn", "FN", "Ground-truth boxes no detection matched.", better="min",
+           combine="summed", show=_places(csv=6, cells=7, evaluate=3, objective=6)),
+    Metric("mota", "MOTA", "CLEAR MOT accuracy.", combine="counts",
+           show=_places(csv=7, summary=5, aggregates=5, cells=8, evaluate=8)),
+    Metric("motp", "MOTP", "The mean 1 - IoU of the MOT matches (lower is better).",
+           better="min", combine="counts", show=_places(csv=8)),
+    Metric("idf1", "IDF1", "The F1 of identities.", combine="counts",
+           show=_places(csv=9, summary=6, aggregates=6, cells=9, evaluate=9)),
+    Metric("idsw", "IDSW", "Identity switches.", better="min", combine="counts",
+           show=_places(csv=10, cells=10, evaluate=10)),
+    Metric("hota", "HOTA", "Higher-order tracking accuracy.", combine="counts",
+           show=_places(csv=11, summary=4, aggregates=7, cells=11, evaluate=7)),
+    Metric("seconds", "seconds", "Wall-clock seconds of the cell (a tune: of one "
+           "configuration).", better="min", combine="summed", digits=2,
+           show=_places(csv=12, objective=7)),
+    Metric("fps", "fps", "Frames per second of the method's stages.", combine="timing",
+           digits=1, show=_places(csv=13, summary=7, aggregates=8, cells=12)),
+)  # fmt: skip
+"""The built-in metrics, in the order of results.csv."""
+
+
+def builtin_table() -> MetricTable:
+    return MetricTable(BUILTIN)
+
+
+def metric_table() -> MetricTable:
+    """The metrics in effect: the built-in ones and those the installed plugins
+    registered (``spot_register_metrics``)."""
+    from spot_framework.registry import get_catalogue
+
+    return get_catalogue().metrics
