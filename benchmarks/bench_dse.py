@@ -298,10 +298,10 @@ def compare(
 def overhead_on(method_name: str, samples: int) -> None:
     """Sherlock's own time per sample over a method's whole space (no real objective)."""
     from spot_framework.methods import load_method, space_grid
-    from spot_framework.tuning.explorers import _features
+    from spot_framework.tuning.explorers import knob_features
 
     method = load_method(method_name)
-    features = _features(space_grid(method), list(method.spec.space))
+    features = knob_features(space_grid(method), list(method.spec.space))
     rng = np.random.default_rng(0)
     scaled = (features - features.min(0)) / np.maximum(np.ptp(features, 0), 1e-12)
     weights = rng.random((features.shape[1], 2))

@@ -19,8 +19,8 @@ from spot_framework.datasets.base import GroundTruth
 from spot_framework.datasets.base import Sequence as VideoSequence
 from spot_framework.methods import Method
 from spot_framework.pipeline import FrameResult, Observer, Pipeline
+from spot_framework.registry import metric_table
 from spot_framework.scoring.detection import DetectionCounts, ProtocolName
-from spot_framework.scoring.metrics import metric_table
 from spot_framework.scoring.sequence import SCORE_KEYS, SequenceScorer
 from spot_framework.types import Frame, ImageArray
 

@@ -26,7 +26,7 @@ from typing import Any
 import cv2
 import numpy as np
 
-from spot_framework import _json as strict_json
+from spot_framework import strict_json
 from spot_framework.datasets.base import GroundTruth
 from spot_framework.files import temporary_path
 from spot_framework.pipeline import FrameResult

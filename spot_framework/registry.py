@@ -419,6 +419,12 @@ def get_catalogue() -> Catalogue:
         return _default
 
 
+def metric_table() -> MetricTable:
+    """The metrics in effect: the built-in ones and those the installed plugins
+    registered (``spot_register_metrics``)."""
+    return get_catalogue().metrics
+
+
 @contextmanager
 def use_catalogue(catalogue: Catalogue) -> Iterator[Catalogue]:
     """Make ``catalogue`` the default within a ``with`` block (for tests and tools)."""

@@ -17,8 +17,8 @@ from typing import Any
 
 from spot_framework.errors import UsageError
 from spot_framework.files import atomic_write
+from spot_framework.registry import metric_table
 from spot_framework.results import is_scored, left_out, scoring_label, timing_label
-from spot_framework.scoring.metrics import metric_table
 
 
 def load_run(out: Path) -> dict[str, Any]:

@@ -16,14 +16,14 @@ from collections.abc import Iterable
 from pathlib import Path
 from typing import Any
 
-from spot_framework import _json as strict_json
+from spot_framework import strict_json
 from spot_framework.files import atomic_open, atomic_write
 
 
 def row_fields() -> list[str]:
     """The columns of results.csv around its level, scoring and error: what a row is,
     its metrics (the metric table's ``csv`` ones, in their order), its status."""
-    from spot_framework.scoring.metrics import metric_table
+    from spot_framework.registry import metric_table
 
     return ["method", "dataset", "sequence", "frames", *metric_table().names("csv"), "status"]
 

@@ -21,7 +21,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from spot_framework import _json as strict_json
+from spot_framework import strict_json
 from spot_framework.bench import CellResult, TrackCollector, run_cell
 from spot_framework.datasets.base import open_dataset
 from spot_framework.datasets.cache import default_limit, forget_sequences, sequence_for

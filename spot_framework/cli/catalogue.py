@@ -7,7 +7,7 @@ from typing import Any
 
 import click
 
-from spot_framework import _json as strict_json
+from spot_framework import strict_json
 from spot_framework.cli.display import terminal
 
 

@@ -6,7 +6,7 @@ from pathlib import Path
 
 import click
 
-from spot_framework import _json as strict_json
+from spot_framework import strict_json
 from spot_framework.cli.display import terminal
 
 

@@ -7,7 +7,7 @@ from typing import Any
 
 import click
 
-from spot_framework import _json as strict_json
+from spot_framework import strict_json
 from spot_framework.cli.display import fmt, print_fitted
 from spot_framework.cli.options import (
     check_size_limit,
@@ -71,7 +71,7 @@ def evaluate(
             table.add_row(name, *(fmt(row.get(k)) for k in shown))
         return table
 
-    from spot_framework.scoring.metrics import metric_table
+    from spot_framework.registry import metric_table
 
     keys = metric_table().names("evaluate")
     print_fitted(build, keys, keep=6)

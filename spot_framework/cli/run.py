@@ -231,7 +231,7 @@ class ProgressDisplay:
 def print_summary(aggregates: list[dict[str, Any]], protocol: str) -> None:
     from rich.table import Table
 
-    from spot_framework.scoring.metrics import metric_table
+    from spot_framework.registry import metric_table
 
     # most wanted first: on a narrow terminal the last ones are left out
     metrics = {m.name: m for m in metric_table().shown("summary")}
@@ -285,7 +285,7 @@ def report(runs: tuple[Path, ...], out: Path | None) -> None:
 
     studies = [r for r in runs if (r / "study.json").is_file()]
     if studies:
-        from spot_framework.tuning.study import load_study, write_study
+        from spot_framework.tuning.study_report import load_study, write_study
 
         if len(studies) != len(runs) or out is not None:
             raise click.UsageError("a study folder is rebuilt alone, in place (no --out)")

@@ -23,7 +23,7 @@ from spot_framework.datasets.loaders import (
     ImageSequence,
     LoaderOptions,
     VideoSequence,
-    _images_in,
+    images_in,
     path_and_options,
 )
 from spot_framework.errors import DataError, UsageError
@@ -158,7 +158,7 @@ def open_cvat(argument: str | None, options: dict[str, str]) -> FolderDataset:
         )
         if frames_dir is None:
             raise DataError(f"{folder}: no video file and no folder of frames beside {xml.name}")
-        paths = _images_in(frames_dir)[first - 1 : last]
+        paths = images_in(frames_dir)[first - 1 : last]
         sequence = ImageSequence(
             xml.stem,
             paths,

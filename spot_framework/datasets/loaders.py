@@ -197,7 +197,7 @@ class VideoSequence:
             capture.release()
 
 
-def _images_in(folder: Path) -> list[Path]:
+def images_in(folder: Path) -> list[Path]:
     if not folder.is_dir():
         raise DataError(f"{folder}: no such folder")
     paths = sorted(p for p in folder.iterdir() if p.suffix.lower() in IMAGE_SUFFIXES)
@@ -234,7 +234,7 @@ def mot_sequence(
     folder = next((directory / c for c in candidates if (directory / c).is_dir()), None)
     if folder is None:
         raise DataError(f"{directory}: no image folder ({' or '.join(candidates)})")
-    paths = _images_in(folder)
+    paths = images_in(folder)
     fps = float(info.get("framerate", 10))
     sequence = ImageSequence(
         name,
@@ -343,7 +343,7 @@ def open_images(argument: str | None, options: dict[str, str]) -> FolderDataset:
         "images", argument, options, LoaderOptions, "images:/data/frames"
     )
     sequence = ImageSequence(
-        folder.name, _images_in(folder), on_error=parsed.on_error, max_target_size=parsed.max_size
+        folder.name, images_in(folder), on_error=parsed.on_error, max_target_size=parsed.max_size
     )
     return FolderDataset(f"images:{folder}", [sequence])
 

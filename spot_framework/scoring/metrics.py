@@ -10,7 +10,8 @@ The built-in scores are computed by the scorers (:mod:`spot_framework.scoring`).
 plugin adds a metric with the ``spot_register_metrics`` hook; its value is computed
 from the detection counts (``from_counts``), the one thing every part of the
 framework has, down to the shared-work evaluation of a tune. It then appears in
-every output it names, after the built-in ones.
+every output it names, after the built-in ones. The table in effect is
+:func:`spot_framework.registry.metric_table`.
 """
 
 from __future__ import annotations
@@ -188,11 +189,3 @@ BUILTIN = (
 
 def builtin_table() -> MetricTable:
     return MetricTable(BUILTIN)
-
-
-def metric_table() -> MetricTable:
-    """The metrics in effect: the built-in ones and those the installed plugins
-    registered (``spot_register_metrics``)."""
-    from spot_framework.registry import get_catalogue
-
-    return get_catalogue().metrics

@@ -17,10 +17,10 @@ import numpy as np
 
 from spot_framework.errors import UsageError
 from spot_framework.geometry import iou_matrix
+from spot_framework.registry import metric_table
 from spot_framework.scoring.detection import DetectionCounts, count_frame, parse_protocol
 from spot_framework.scoring.hota import HotaCounts, hota_counts
 from spot_framework.scoring.hota import combine as combine_hota
-from spot_framework.scoring.metrics import metric_table
 from spot_framework.scoring.mot import (
     ClearCounts,
     FramePairs,

@@ -10,10 +10,10 @@ from typing import Any
 from spot_framework.datasets.cache import FrameCache, sequence_for
 from spot_framework.jobs import Execution, Job, JobExecutor
 from spot_framework.methods import Method
+from spot_framework.registry import metric_table
 from spot_framework.scoring.detection import DetectionCounts
-from spot_framework.scoring.metrics import metric_table
 from spot_framework.tuning.grid import evaluate_shared
-from spot_framework.tuning.log import SampleLog, _config_key
+from spot_framework.tuning.log import SampleLog, config_key
 
 _WARMED: set[tuple[str, str]] = set()  # (dataset, sequence) this process has timed on
 
@@ -95,7 +95,7 @@ def _warn_failed(sequence: str, batch: list[dict[str, Any]], failures: dict[int,
         )
 
 
-class _Evaluator:
+class Evaluator:
     """Scores configurations on a sequence, each once: in process, or on an executor."""
 
     BATCH = 512  # configurations per shared-work tree (bounds memory)
@@ -133,7 +133,7 @@ class _Evaluator:
         name = sequence.name
         todo: dict[str, dict[str, Any]] = {}
         for config in configs:
-            key = _config_key(name, config)
+            key = config_key(name, config)
             if key not in self.log.rows:
                 todo.setdefault(key, dict(config))
         if not todo:
@@ -203,7 +203,7 @@ class _Evaluator:
             scores = DetectionCounts(tp, fp, fn)
             self.log.add(
                 {
-                    "key": _config_key(name, config),
+                    "key": config_key(name, config),
                     "sequence": name,
                     **config,
                     "precision": scores.precision,

@@ -550,7 +550,7 @@ def sherlock(
     return result
 
 
-def _check_sherlock_objectives(strategy: str, objectives: Sequence[str], option: str) -> None:
+def check_sherlock_objectives(strategy: str, objectives: Sequence[str], option: str) -> None:
     if strategy == "sherlock" and len(objectives) not in (2, 3):
         raise UsageError(
             f"--strategy sherlock explores two or three objectives; {option} gives "
@@ -585,7 +585,7 @@ def parse_budget(text: str | None, size: int) -> int:
     return min(value, size)
 
 
-def _warn_partial_grid(strategy: str, chosen: int, size: int) -> None:
+def warn_partial_grid(strategy: str, chosen: int, size: int) -> None:
     """A grid cut short is the first configurations in the grid's order (the first
     values of the first knobs only), not a sample of the space: say so."""
     if strategy == "grid" and chosen < size:
@@ -599,7 +599,7 @@ def _warn_partial_grid(strategy: str, chosen: int, size: int) -> None:
         )
 
 
-def _features(configs: Sequence[dict[str, Any]], keys: list[str]) -> np.ndarray:
+def knob_features(configs: Sequence[dict[str, Any]], keys: list[str]) -> np.ndarray:
     """One row per configuration, one column per knob: its value where every value of
     the knob is a number, else the value's index among the knob's distinct values (as
     text, sorted). A :class:`~spot_framework.methods.SpaceGrid` is read by its knobs'
@@ -630,7 +630,7 @@ def _features(configs: Sequence[dict[str, Any]], keys: list[str]) -> np.ndarray:
     return np.stack(columns, axis=1) if columns else np.zeros((len(configs), 0))
 
 
-def _explore(
+def explore(
     strategy: str,
     features: np.ndarray,
     objective: Callable[[int], Sequence[float]],

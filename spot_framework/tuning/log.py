@@ -10,7 +10,7 @@ from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
-from spot_framework import _json as strict_json
+from spot_framework import strict_json
 from spot_framework.errors import DataError, UsageError
 from spot_framework.files import atomic_open, atomic_write
 from spot_framework.methods import Method
@@ -66,7 +66,7 @@ def objective_directions() -> dict[str, str]:
     """Objectives a method can be tuned for (columns of ``samples.csv``) and their
     sense: the metric table's ``objective`` metrics (precision, recall, f1, tp, fp,
     fn, seconds, then any a plugin registered)."""
-    from spot_framework.scoring.metrics import metric_table
+    from spot_framework.registry import metric_table
 
     return dict(metric_table().objectives())
 
@@ -230,5 +230,5 @@ def _first_difference(there: Any, here: dict[str, Any]) -> str:
     return "their stages differ"
 
 
-def _config_key(sequence: str, config: Mapping[str, Any]) -> str:
+def config_key(sequence: str, config: Mapping[str, Any]) -> str:
     return json.dumps([sequence, dict(config)], sort_keys=True)

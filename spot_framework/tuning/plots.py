@@ -35,7 +35,7 @@ def _recall_on_x(
     )
 
 
-def _plot(
+def plot_front(
     path: Path,
     values: np.ndarray,
     front: np.ndarray,
@@ -73,7 +73,7 @@ def _plot(
     plt.close(figure)
 
 
-def _plot_transfer(
+def plot_transfer(
     path: Path,
     values: np.ndarray,
     front: np.ndarray,

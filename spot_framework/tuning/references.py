@@ -16,13 +16,13 @@ from spot_framework.tuning.log import objective_directions
 from spot_framework.tuning.pareto import pareto_mask
 
 
-def _objective_values(rows: Sequence[Mapping[str, Any]], objectives: Sequence[str]) -> np.ndarray:
+def objective_values(rows: Sequence[Mapping[str, Any]], objectives: Sequence[str]) -> np.ndarray:
     return np.array([[float(r[o]) for o in objectives] for r in rows], np.float64).reshape(
         len(rows), len(objectives)
     )
 
 
-def _hypervolume_bound(values: np.ndarray, directions: Sequence[str]) -> np.ndarray:
+def hypervolume_bound(values: np.ndarray, directions: Sequence[str]) -> np.ndarray:
     """Origin for maximised objectives (scores are >= 0), 10 % past the worst for minimised."""
     worst = values.max(axis=0) if len(values) else np.ones(len(directions))
     return np.where(np.array(directions) == "min", worst * 1.1 + 1e-12, 0.0)
@@ -59,7 +59,7 @@ def read_reference(path: Path, objectives: Sequence[str]) -> dict[str | None, np
             f"(columns: {', '.join(map(str, frame.columns))})"
         )
     for name in objectives:
-        frame[name] = _numeric_column(frame[name], path, lines)
+        frame[name] = numeric_column(frame[name], path, lines)
     if "sequence" not in frame.columns:
         return {None: frame[list(objectives)].to_numpy(np.float64)}
     return {
@@ -98,7 +98,7 @@ def read_transfer(
     directions = [objective_directions()[o] for o in objectives]
     fronts = {}
     for name, members in by_sequence.items():
-        mask = pareto_mask(_objective_values(members, objectives), directions)
+        mask = pareto_mask(objective_values(members, objectives), directions)
         fronts[name] = [m["_config"] for m, keep in zip(members, mask, strict=True) if keep]
     return fronts
 
@@ -108,7 +108,7 @@ def read_table(path: Path) -> tuple[Any, list[int]]:
 
     Blank lines are skipped; a row with another number of fields than the header, a
     file that is not UTF-8 text or has no rows is a :class:`DataError` naming the
-    file (and the line). Every field is text: :func:`_numeric_column` makes the
+    file (and the line). Every field is text: :func:`numeric_column` makes the
     columns that must be numbers so, or says where one is not.
     """
     import pandas as pd
@@ -143,7 +143,7 @@ def read_table(path: Path) -> tuple[Any, list[int]]:
     return pd.DataFrame(rows, columns=header), lines
 
 
-def _numeric_column(column: Any, path: Path, lines: list[int]) -> Any:
+def numeric_column(column: Any, path: Path, lines: list[int]) -> Any:
     """``column`` as finite numbers, or a DataError at the first row that is not one."""
     import pandas as pd
 

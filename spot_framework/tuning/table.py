@@ -10,19 +10,19 @@ from typing import Any
 
 import numpy as np
 
-from spot_framework import _json as strict_json
+from spot_framework import strict_json
 from spot_framework.errors import UsageError
 from spot_framework.tuning.explorers import (
     DEFAULT_SURROGATE,
     Exploration,
-    _check_sherlock_objectives,
-    _explore,
-    _warn_partial_grid,
+    check_sherlock_objectives,
+    explore,
     parse_budget,
+    warn_partial_grid,
 )
 from spot_framework.tuning.pareto import adrs, hypervolume_2d, pareto_mask
-from spot_framework.tuning.plots import _plot
-from spot_framework.tuning.references import _numeric_column, read_table
+from spot_framework.tuning.plots import plot_front
+from spot_framework.tuning.references import numeric_column, read_table
 
 
 def tune_table(
@@ -47,7 +47,7 @@ def tune_table(
             if both
             else f"--minimise/--maximise: an objective named twice in {objectives}"
         )
-    _check_sherlock_objectives(strategy, objectives, "--minimise/--maximise")
+    check_sherlock_objectives(strategy, objectives, "--minimise/--maximise")
     if (out / "tune.json").is_file():  # its samples.csv would be overwritten
         raise UsageError(
             f"--out {out} holds a method's tune (tune.json): its samples are not a "
@@ -63,20 +63,20 @@ def tune_table(
             f"columns {missing}; columns are {', '.join(frame.columns)}"
         )
     for column in [*knob_columns, *objectives]:
-        frame[column] = _numeric_column(frame[column], table, lines)
+        frame[column] = numeric_column(frame[column], table, lines)
     directions = ["min"] * len(minimise) + ["max"] * len(maximise)
     values = frame[objectives].to_numpy(np.float64)
     raw = frame[knob_columns].to_numpy(np.float64)
     features = np.log(raw) if np.all(raw > 0) else raw
     size = len(frame)
     chosen = parse_budget(budget, size)
-    _warn_partial_grid(strategy, chosen, size)
+    warn_partial_grid(strategy, chosen, size)
     out.mkdir(parents=True, exist_ok=True)
     start = time.perf_counter()
     if strategy == "grid":
         run = Exploration(list(range(chosen)), values[:chosen].tolist(), ["grid"] * chosen)
     else:
-        run = _explore(
+        run = explore(
             strategy,
             features,
             lambda i: values[i].tolist(),
@@ -116,6 +116,6 @@ def tune_table(
         bound = values.max(axis=0) * np.where(np.array(directions) == "min", 1.1, 0.0)
         summary["hypervolume"] = hypervolume_2d(found[front_mask], directions, bound)
     if len(objectives) in (2, 3):
-        _plot(out / "pareto.png", found, found[front_mask], objectives, directions)
+        plot_front(out / "pareto.png", found, found[front_mask], objectives, directions)
     (out / "summary.json").write_text(strict_json.dumps(summary, indent=2), encoding="utf-8")
     return summary

@@ -25,38 +25,38 @@ from typing import Any
 
 import numpy as np
 
-from spot_framework import _json as strict_json
+from spot_framework import strict_json
 from spot_framework.datasets.base import open_dataset
 from spot_framework.errors import UsageError
 from spot_framework.files import atomic_write, locked
 from spot_framework.jobs import Execution
 from spot_framework.methods import Method, space_grid
 from spot_framework.scoring.ap import average_precision
-from spot_framework.tuning.evaluator import _Evaluator
+from spot_framework.tuning.evaluator import Evaluator
 from spot_framework.tuning.explorers import (
     DEFAULT_POOL,
     DEFAULT_SURROGATE,
     Exploration,
-    _check_sherlock_objectives,
-    _explore,
-    _features,
-    _warn_partial_grid,
+    check_sherlock_objectives,
+    explore,
+    knob_features,
     parse_budget,
+    warn_partial_grid,
 )
 from spot_framework.tuning.log import (
     Manifest,
     SampleLog,
-    _config_key,
+    config_key,
     objective_directions,
     parse_objectives,
     sample_columns,
 )
 from spot_framework.tuning.pareto import adrs, hypervolume_2d, pareto_mask
-from spot_framework.tuning.plots import _plot, _plot_transfer
+from spot_framework.tuning.plots import plot_front, plot_transfer
 from spot_framework.tuning.references import (
-    _hypervolume_bound,
-    _objective_values,
     distance_to_front,
+    hypervolume_bound,
+    objective_values,
     read_reference,
     read_transfer,
 )
@@ -101,14 +101,14 @@ def tune_method(
         raise UsageError(f"method {method.name!r} has no [space] to explore")
     objectives = parse_objectives(objectives)
     directions = [objective_directions()[o] for o in objectives]
-    _check_sherlock_objectives(strategy, objectives, "--objectives")
+    check_sherlock_objectives(strategy, objectives, "--objectives")
     references = read_reference(reference, objectives) if reference is not None else {}
     transferred = read_transfer(transfer, keys, objectives) if transfer is not None else {}
     configs = space_grid(method)
-    features = _features(configs, keys)
+    features = knob_features(configs, keys)
     size = len(configs)
     chosen = parse_budget(budget, size)
-    _warn_partial_grid(strategy, chosen, size)
+    warn_partial_grid(strategy, chosen, size)
     with locked(out, "tune"):  # every option checked: a second tune on out is refused
         columns = sample_columns(keys)
         log = SampleLog(out / "samples.csv", columns)
@@ -158,7 +158,7 @@ def tune_method(
                 summary["pool"] = pool  # and, on a space larger than it, the pool
         _write_summary(out, summary, complete=False)  # not an earlier run's, if this one stops
         transfer_rows: list[dict[str, Any]] = []
-        evaluator = _Evaluator(
+        evaluator = Evaluator(
             method,
             log,
             scoring=scoring,
@@ -175,7 +175,7 @@ def tune_method(
 
                     def objective(index: int, spec: str = spec, seq: Any = sequence) -> list[float]:
                         evaluator.measure(spec, seq, [configs[index]])
-                        row = log.rows[_config_key(seq.name, configs[index])]
+                        row = log.rows[config_key(seq.name, configs[index])]
                         return [float(row[o]) for o in objectives]
 
                     def prefetch(picked: list[int], spec: str = spec, seq: Any = sequence) -> None:
@@ -188,11 +188,11 @@ def tune_method(
                         indices = list(range(size))[:chosen]
                         evaluator.measure(spec, sequence, [configs[i] for i in indices])
                     elif recorded.get("fingerprint") == fingerprint and all(
-                        _config_key(name, configs[i]) in log.rows for i in recorded["indices"]
+                        config_key(name, configs[i]) in log.rows for i in recorded["indices"]
                     ):  # explored before with the same settings, every sample logged
                         indices = list(recorded["indices"])
                     else:
-                        run = _explore(
+                        run = explore(
                             strategy,
                             features,
                             objective,
@@ -209,11 +209,11 @@ def tune_method(
                         indices = run.indices
                         explored[name] = {"fingerprint": fingerprint, "indices": list(indices)}
                         _write_explored(out, explored)
-                    rows = [log.rows[_config_key(name, configs[i])] for i in indices]
-                    values = _objective_values(rows, objectives)
+                    rows = [log.rows[config_key(name, configs[i])] for i in indices]
+                    values = objective_values(rows, objectives)
                     mask = pareto_mask(values, directions)
                     front = values[mask]
-                    pr = _objective_values(rows, ["precision", "recall"])
+                    pr = objective_values(rows, ["precision", "recall"])
                     entry: dict[str, Any] = {
                         "samples": len(rows),
                         "pareto_points": int(mask.sum()),
@@ -223,7 +223,7 @@ def tune_method(
                     }
                     if len(objectives) == 2:
                         entry["hypervolume"] = hypervolume_2d(
-                            front, directions, _hypervolume_bound(values, directions)
+                            front, directions, hypervolume_bound(values, directions)
                         )
                     known = references.get(name, references.get(None))
                     if known is not None:
@@ -243,7 +243,9 @@ def tune_method(
                         [r for r, k in zip(rows, mask, strict=True) if k],
                     )
                     if len(objectives) in (2, 3):
-                        _plot(out / f"pareto-{name}.png", values, front, objectives, directions)
+                        plot_front(
+                            out / f"pareto-{name}.png", values, front, objectives, directions
+                        )
                     if transferred:
                         entry["transfer"] = _transfer_to(
                             evaluator,
@@ -258,7 +260,7 @@ def tune_method(
                     summary["sequences"][name] = entry
                     _write_summary(out, summary, complete=False)  # kept if the tune stops
                     if transferred and len(objectives) == 2:
-                        _plot_transfer(
+                        plot_transfer(
                             out / f"transfer-{name}.png",
                             values,
                             front,
@@ -324,7 +326,7 @@ def _write_rows(path: Path, columns: Sequence[str], rows: Sequence[Mapping[str, 
 
 
 def _transfer_to(
-    evaluator: _Evaluator,
+    evaluator: Evaluator,
     spec: str,
     sequence: Any,
     transferred: dict[str, list[dict[str, Any]]],
@@ -338,8 +340,8 @@ def _transfer_to(
     report = {}
     for source, configs in transferred.items():
         evaluator.measure(spec, sequence, configs)
-        rows = [evaluator.log.rows[_config_key(sequence.name, c)] for c in configs]
-        values = _objective_values(rows, objectives)
+        rows = [evaluator.log.rows[config_key(sequence.name, c)] for c in configs]
+        values = objective_values(rows, objectives)
         distance = distance_to_front(values, own_front, directions)
         for config, row, d in zip(configs, rows, distance, strict=True):
             out_rows.append(

@@ -54,7 +54,7 @@ def test_the_space_grid_is_made_on_demand_in_itertools_order():
     import numpy as np
 
     from spot_framework.methods import SpaceGrid
-    from spot_framework.tuning.explorers import _features
+    from spot_framework.tuning.explorers import knob_features
 
     keys = ["a.x", "b.y", "c.z"]
     grids = [[1, 2, 3], ["open", "close"], [0.5, 1.5, 2.5, 3.5]]
@@ -67,7 +67,7 @@ def test_the_space_grid_is_made_on_demand_in_itertools_order():
     # the features read from the knobs' grids are those of the listed dicts (a
     # categorical knob by its sorted distinct values), in any order of the keys
     for order in (keys, ["c.z", "a.x"]):
-        np.testing.assert_array_equal(_features(grid, order), _features(listed, order))
+        np.testing.assert_array_equal(knob_features(grid, order), knob_features(listed, order))
     assert len(space_grid(load_method("spot-plus"))) == 840_000  # not 840,000 dicts
 
 

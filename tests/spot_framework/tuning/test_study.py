@@ -17,7 +17,7 @@ from spot_framework.errors import UsageError
 from spot_framework.methods import load_method, space_grid
 from spot_framework.tuning import evaluator as evaluator_module
 from spot_framework.tuning import study as study_module
-from spot_framework.tuning.log import _config_key
+from spot_framework.tuning.log import config_key
 from spot_framework.tuning.study import choose_heldout, run_study, sweep_specs
 
 SMALL = "synthetic-viso:frames=12,size=96,sequences=3"
@@ -113,7 +113,7 @@ def test_tracking_scores_come_from_full_runs_of_the_chosen_configurations(tmp_pa
             assert 0 <= row[f"{role}_hota"] <= 1
             assert row[f"{role}_mota"] is None or row[f"{role}_mota"] <= 1  # None: no objects
         # a full run's F1 is the tune's F1 of the same configuration: one scorer
-        best = kept[_config_key(row["sequence"], row["best_configuration"])]
+        best = kept[config_key(row["sequence"], row["best_configuration"])]
         assert best["f1"] == pytest.approx(row["best_f1"], abs=1e-12)
         assert best["hota"] == row["best_hota"]
     assert any(row["best_hota"] != row["default_hota"] for row in study["rows"])

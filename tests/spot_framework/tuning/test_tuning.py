@@ -1385,7 +1385,7 @@ def test_a_resumed_sherlock_tune_reuses_finished_sequences_without_replaying(tmp
     def refuse(*args, **kwargs):
         raise AssertionError("the explorer ran again")
 
-    monkeypatch.setattr(tune_module, "_explore", refuse)
+    monkeypatch.setattr(tune_module, "explore", refuse)
     again = tune_module.tune_method(method, [SQUARES], **arguments)
     assert again["sequences"] == first["sequences"]
     # other settings are another exploration: it runs

@@ -1,0 +1,319 @@
+"""A study's outputs, apart from running it: ``study.json``, ``study.csv``, the report
+and its figures, written from the study document alone (``spot-bench report`` rebuilds
+them without recomputing anything)."""
+
+from __future__ import annotations
+
+import csv
+import json
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from spot_framework import strict_json
+from spot_framework.errors import UsageError
+from spot_framework.files import atomic_open, atomic_write
+from spot_framework.tuning.study import ROW_COLUMNS
+
+
+def write_study(out: Path, study: Mapping[str, Any]) -> None:
+    """``study.json``, ``study.csv``, ``report.md``, ``study.png``, ``fronts.png`` and
+    one ``sweep-KEY.png`` per swept option."""
+    out.mkdir(parents=True, exist_ok=True)
+    atomic_write(out / "study.json", strict_json.dumps(study, indent=2))
+    with atomic_open(out / "study.csv", "w", newline="") as handle:
+        writer = csv.DictWriter(handle, fieldnames=ROW_COLUMNS, extrasaction="ignore")
+        writer.writeheader()
+        for row in study["rows"]:
+            writer.writerow(
+                {
+                    k: json.dumps(v, sort_keys=True) if isinstance(v, dict) else v
+                    for k, v in row.items()
+                }
+            )
+    _plot_study(out / "study.png", study)
+    for key in sweep_keys(study):
+        _plot_sweep(out / sweep_figure(key), study, key)
+    fronts = _plot_fronts(out / "fronts.png", study, out)
+    atomic_write(out / "report.md", study_report(study, fronts=fronts))
+
+
+def sweep_keys(study: Mapping[str, Any]) -> list[str]:
+    """The options swept, in the order of the dataset lines."""
+    return list(dict.fromkeys(d["sweep_key"] for d in study["datasets"] if d["sweep_key"]))
+
+
+def sweep_figure(key: str) -> str:
+    """The file name of one sweep's figure (the option's name made safe for a path)."""
+    safe = "".join(ch if ch.isalnum() or ch in "-_." else "-" for ch in key)
+    return f"sweep-{safe}.png"
+
+
+def _unswept(dataset: str, key: str, value: str) -> str:
+    """The dataset spec without the swept ``key=value`` (its base dataset)."""
+    for joined in (f",{key}={value}", f":{key}={value}"):
+        if dataset.endswith(joined):
+            return dataset[: -len(joined)]
+    return dataset
+
+
+def _plot_fronts(path: Path, study: Mapping[str, Any], out: Path) -> bool:
+    """Every method's precision-recall front on each sequence, one panel per sequence
+    (from the tunes' ``pareto-SEQUENCE.csv``); False when no tune left one."""
+    from spot_framework.files import slug
+
+    panels: dict[tuple[str, str], dict[str, Any]] = {}
+    for row in study["rows"]:
+        front = out / "tunes" / slug(row["method"]) / slug(row["dataset"])
+        front = front / f"pareto-{row['sequence']}.csv"
+        if not front.is_file():
+            continue
+        with open(front, newline="", encoding="utf-8") as handle:
+            points = [(float(r["recall"]), float(r["precision"])) for r in csv.DictReader(handle)]
+        panels.setdefault((row["dataset"], row["sequence"]), {})[row["method"]] = sorted(points)
+    if not panels:
+        return False
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    columns = min(3, len(panels))
+    rows = -(-len(panels) // columns)
+    figure, axes = plt.subplots(
+        rows, columns, figsize=(4 * columns, 3.4 * rows), squeeze=False, sharex=True, sharey=True
+    )
+    methods = list(study["meta"]["methods"])
+    colours = plt.get_cmap("tab20")
+    for axis, ((_, sequence), fronts) in zip(axes.flat, panels.items(), strict=False):
+        for method, points in fronts.items():
+            recall, precision = zip(*points, strict=True)
+            axis.step(
+                recall,
+                precision,
+                where="post",
+                marker=".",
+                markersize=3,
+                color=colours(methods.index(method) % 20),
+                label=method,
+            )
+        axis.set_title(sequence, fontsize=8)
+        axis.set_xlim(0, 1)
+        axis.set_ylim(0, 1.02)
+    for axis in axes.flat[len(panels) :]:
+        axis.set_visible(False)
+    for axis in axes[-1]:
+        axis.set_xlabel("recall")
+    for axis in axes[:, 0]:
+        axis.set_ylabel("precision")
+    handles, labels = axes.flat[0].get_legend_handles_labels()
+    figure.legend(handles, labels, loc="lower center", ncol=min(len(labels), 6), fontsize=7)
+    figure.tight_layout(rect=(0, 0.06, 1, 1))
+    figure.savefig(path, dpi=100)
+    plt.close(figure)
+    return True
+
+
+def _text(value: Any, digits: int = 3) -> str:
+    return "-" if value is None else f"{value:.{digits}f}"
+
+
+def study_report(study: Mapping[str, Any], *, fronts: bool = False) -> str:
+    """The study's report: dataset lines first (held-out the headline), then every
+    sequence, then the sweeps, then the published VISO figures when VISO was studied.
+    ``fronts``: ``fronts.png`` (every method's front per sequence) is shown too."""
+    meta = study["meta"]
+    lines = [
+        "# spot-bench study",
+        "",
+        f"Methods: {', '.join(meta['methods'])}. Datasets: {', '.join(meta['datasets'])}.",
+        f"Budget: {meta['budget']} samples per sequence ({meta['strategy']}; the whole grid "
+        "where a space is smaller), seed "
+        f"{meta['seed']}, protocol `{meta['protocol']}`. Samples per method: "
+        + ", ".join(f"{m} {n}" for m, n in meta["budgets"].items())
+        + ".",
+        "",
+        "**Held-out F1** is the headline: each sequence scored with the configuration "
+        "chosen on the dataset's *other* sequences (best mean F1 among the defaults and "
+        "their tunes' best configurations). Tuned F1 chose on the sequence's own ground "
+        "truth: an upper bound, not what a new video gets.",
+        "",
+        "## By dataset",
+        "",
+        "| method | dataset | sequences | F1 at defaults | held-out F1 | tuned F1 | mAP "
+        "| HOTA at defaults | held-out HOTA | tuned HOTA |",
+        "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |",
+    ]
+    for d in study["datasets"]:
+        lines.append(
+            f"| {d['method']} | `{d['dataset']}` | {d['sequences']} | {_text(d['default_f1'])}"
+            f" | {_text(d['heldout_f1'])} | {_text(d['best_f1'])} | {_text(d['map'])}"
+            f" | {_text(d.get('default_hota'))} | {_text(d.get('heldout_hota'))}"
+            f" | {_text(d.get('best_hota'))} |"
+        )
+    lines += [
+        "",
+        "![defaults, held-out and tuned F1 by method and dataset](study.png)",
+        "",
+        *(
+            [
+                "Each method's precision-recall front (its tune's samples) on each sequence:",
+                "",
+                "![every method's front on each sequence](fronts.png)",
+                "",
+            ]
+            if fronts
+            else []
+        ),
+        "## By sequence",
+        "",
+        "| method | dataset | sequence | F1 at defaults | held-out F1 | chosen on | tuned F1 "
+        "| AP | HOTA: defaults / held-out / tuned | tuned configuration |",
+        "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |",
+    ]
+    for r in study["rows"]:
+        config = r["best_configuration"]
+        shown = "-" if not config else ", ".join(f"{k}={v}" for k, v in config.items())
+        lines.append(
+            f"| {r['method']} | `{r['dataset']}` | {r['sequence']} | {_text(r['default_f1'])}"
+            f" | {_text(r['heldout_f1'])} | {r['heldout_from'] or '-'} | {_text(r['best_f1'])}"
+            f" | {_text(r['ap'])} | {_text(r.get('default_hota'))} / "
+            f"{_text(r.get('heldout_hota'))} / {_text(r.get('best_hota'))} | {shown} |"
+        )
+    if meta["sweeps"]:
+        lines += [
+            "",
+            "## Sweeps",
+            "",
+            "| method | option | value | F1 at defaults | held-out F1 | tuned F1 "
+            "| HOTA at defaults | held-out HOTA | tuned HOTA |",
+            "| --- | --- | --- | --- | --- | --- | --- | --- | --- |",
+        ]
+        for d in study["datasets"]:
+            lines.append(
+                f"| {d['method']} | {d['sweep_key']} | {d['sweep_value']} | "
+                f"{_text(d['default_f1'])} | {_text(d['heldout_f1'])} | {_text(d['best_f1'])}"
+                f" | {_text(d.get('default_hota'))} | {_text(d.get('heldout_hota'))} "
+                f"| {_text(d.get('best_hota'))} |"
+            )
+        for key in sweep_keys(study):
+            lines += [
+                "",
+                f"![F1 and HOTA against {key}: defaults, held-out and tuned]({sweep_figure(key)})",
+            ]
+    if any(spec.split(":", 1)[0] == "viso" for spec in meta["datasets"]):
+        lines += ["", *_published_viso()]
+    return "\n".join(lines) + "\n"
+
+
+def _published_viso() -> list[str]:
+    """The published VISO figures, as the repository keeps them, with their protocols."""
+    from importlib import resources
+
+    folder = resources.files("spot_framework") / "data" / "reference"
+    lines = ["## Published VISO figures (not recomputed here)", ""]
+    for name in ("published_viso_prf1.csv", "published_viso_ap.csv"):
+        text = (folder / name).read_text(encoding="utf-8").splitlines()
+        notes = [line.lstrip("# ") for line in text if line.startswith("#")]
+        table = list(csv.reader(line for line in text if line and not line.startswith("#")))
+        lines += [*notes, "", "| " + " | ".join(table[0]) + " |", "|" + " --- |" * len(table[0])]
+        lines += ["| " + " | ".join(row) + " |" for row in table[1:]]
+        lines.append("")
+    return lines
+
+
+def _plot_study(path: Path, study: Mapping[str, Any]) -> None:
+    """Defaults, held-out and tuned F1 of every method, one group of bars per dataset
+    line (a swept dataset has one line per value)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    lines = study["datasets"]
+    figure, axis = plt.subplots(figsize=(max(6.0, 0.9 * len(lines) + 2), 4))
+    labels = [f"{d['method']}\n{d['dataset']}" for d in lines]
+    x = np.arange(len(lines))
+    for offset, (score, name) in zip(
+        (-0.27, 0.0, 0.27),
+        (("default_f1", "defaults"), ("heldout_f1", "held-out"), ("best_f1", "tuned")),
+        strict=True,
+    ):
+        heights = [np.nan if d[score] is None else d[score] for d in lines]
+        axis.bar(x + offset, heights, width=0.27, label=name)
+    axis.set_xticks(x, labels, fontsize=7, rotation=30, ha="right")
+    axis.set_ylabel("F1")
+    axis.set_ylim(0, 1)
+    axis.legend(fontsize=7)
+    figure.tight_layout()
+    figure.savefig(path, dpi=110, bbox_inches="tight")  # long dataset labels stay whole
+    plt.close(figure)
+
+
+_SWEEP_ROLES = (("default", "--", "defaults"), ("heldout", "-", "held-out"), ("best", ":", "tuned"))
+
+
+def _plot_sweep(path: Path, study: Mapping[str, Any], key: str) -> None:
+    """One sweep: F1 and HOTA against the swept value, one line per method (and base
+    dataset, when several were swept) and per role: defaults, held-out, tuned. Values
+    that all read as numbers are placed by value, others in their order."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    lines = [d for d in study["datasets"] if d["sweep_key"] == key]
+    values = list(dict.fromkeys(d["sweep_value"] for d in lines))
+    try:
+        position = {v: float(v) for v in values}
+        ticks = None
+    except ValueError:
+        position = {v: float(i) for i, v in enumerate(values)}
+        ticks = values
+    groups: dict[tuple[str, str], list[Mapping[str, Any]]] = {}
+    for d in lines:
+        base = _unswept(d["dataset"], key, d["sweep_value"])
+        groups.setdefault((d["method"], base), []).append(d)
+    several = len({base for _, base in groups}) > 1
+    figure, axes = plt.subplots(1, 2, figsize=(10, 4), sharex=True)
+    for (method, base), members in groups.items():
+        members = sorted(members, key=lambda d: position[d["sweep_value"]])
+        xs = [position[d["sweep_value"]] for d in members]
+        name = f"{method} ({base})" if several else method
+        for axis, score in zip(axes, ("f1", "hota"), strict=True):
+            colour = None
+            for role, style, role_name in _SWEEP_ROLES:
+                ys = [d.get(f"{role}_{score}") for d in members]
+                if all(y is None for y in ys):
+                    continue
+                (drawn,) = axis.plot(
+                    xs,
+                    [np.nan if y is None else y for y in ys],
+                    style,
+                    marker="o",
+                    color=colour,
+                    label=f"{name}, {role_name}",
+                )
+                colour = drawn.get_color()  # one colour per method, one style per role
+    for axis, title in zip(axes, ("F1", "HOTA"), strict=True):
+        axis.set_title(title)
+        axis.set_xlabel(key)
+        axis.set_ylim(0, 1)
+        if ticks is not None:
+            axis.set_xticks(range(len(ticks)), ticks)
+    axes[1].legend(fontsize=7)
+    figure.tight_layout()
+    figure.savefig(path, dpi=110)
+    plt.close(figure)
+
+
+def load_study(folder: Path) -> dict[str, Any]:
+    """A study folder's ``study.json``."""
+    path = folder / "study.json"
+    try:
+        document: dict[str, Any] = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, json.JSONDecodeError) as error:
+        raise UsageError(f"{path}: not a study's results ({error})") from None
+    return document

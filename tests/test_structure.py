@@ -1,0 +1,151 @@
+"""The structure holds: modules of a readable size, imports one way down the layers,
+no private name used outside its module (docs/architecture.md describes the layers)."""
+
+from __future__ import annotations
+
+import ast
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+PACKAGES = {
+    "spot_framework": ROOT / "spot_framework",
+    "spot_stages": ROOT / "plugins" / "spot_stages",
+    "spot_baselines": ROOT / "baselines" / "spot_baselines",
+}
+
+LAYERS: list[tuple[str, list[str]]] = [
+    # (layer, its modules and packages); a module belongs to its longest listed prefix
+    ("foundation", ["errors", "strict_json", "_warnings", "_pool", "files", "specs", "types",
+                    "geometry", "scoring.detection", "scoring.metrics"]),
+    ("core", ["stages", "hookspecs", "registry", "methods", "pipeline", "generic", "jobs"]),
+    ("data and measures", ["datasets", "scoring"]),
+    ("cells", ["bench", "recording"]),
+    ("results", ["results", "report"]),
+    ("orchestration", ["runner", "tuning"]),
+    ("interface", ["cli"]),
+]  # fmt: skip
+"""spot_framework's layers, lowest first: a module imports its own layer and those
+below it. The package's ``__init__`` (the public API) and ``_worker_preload`` (which
+warms a pool worker up by importing the framework) stand above them all."""
+
+ABOVE_ALL = {"spot_framework", "spot_framework._worker_preload"}
+
+MAX_LINES = 700
+ALGORITHM_STAGES = {"spot_stages.history"}  # thesis algorithms kept whole, one per module
+
+
+def modules() -> dict[str, Path]:
+    found = {}
+    for package, root in PACKAGES.items():
+        for path in sorted(root.rglob("*.py")):
+            parts = [package, *path.relative_to(root).with_suffix("").parts]
+            if parts[-1] == "__init__":
+                parts = parts[:-1]
+            found[".".join(parts)] = path
+    return found
+
+
+def imports(path: Path, name: str) -> list[tuple[str, str, int]]:
+    """(module imported, name imported or '', line) for every import, in functions too;
+    not those for type checkers only (``if TYPE_CHECKING:``), which never run."""
+    tree = ast.parse(path.read_text(encoding="utf-8"))
+    for node in ast.walk(tree):
+        if isinstance(node, ast.If) and getattr(node.test, "id", None) == "TYPE_CHECKING":
+            node.body = []
+    package = name if path.name == "__init__.py" else name.rpartition(".")[0]
+    found = []
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Import):
+            found += [(alias.name, "", node.lineno) for alias in node.names]
+        elif isinstance(node, ast.ImportFrom):
+            base = node.module or ""
+            if node.level:
+                base = ".".join(package.split(".")[: len(package.split(".")) - node.level + 1])
+                base = f"{base}.{node.module}" if node.module else base
+            found += [(base, alias.name, node.lineno) for alias in node.names]
+    return found
+
+
+def layer_of(module: str) -> int | None:
+    if not module.startswith("spot_framework.") or module in ABOVE_ALL:
+        return None
+    inner = module.removeprefix("spot_framework.")
+    best: tuple[int, int] | None = None  # (prefix length, layer)
+    for index, (_, members) in enumerate(LAYERS):
+        for prefix in members:
+            if inner == prefix or inner.startswith(prefix + "."):
+                if best is None or len(prefix) > best[0]:
+                    best = (len(prefix), index)
+    return None if best is None else best[1]
+
+
+def test_every_module_of_the_framework_has_a_layer():
+    unplaced = [m for m in modules() if m.startswith("spot_framework.") and m not in ABOVE_ALL
+                and layer_of(m) is None]  # fmt: skip
+    assert unplaced == [], "add them to LAYERS (and to docs/architecture.md)"
+
+
+def test_no_module_is_over_700_lines_outside_the_algorithm_stages():
+    long = {
+        name: count
+        for name, path in modules().items()
+        if (count := len(path.read_text(encoding="utf-8").splitlines())) > MAX_LINES
+        and name not in ALGORITHM_STAGES
+    }
+    assert long == {}, "split them by what they own"
+
+
+def test_imports_go_down_the_layers_only():
+    wrong = []
+    for name, path in modules().items():
+        mine = layer_of(name)
+        if mine is None:
+            continue
+        for target, imported, line in imports(path, name):
+            full = f"{target}.{imported}" if imported and target == "spot_framework" else target
+            theirs = layer_of(full)
+            if theirs is not None and theirs > mine:
+                wrong.append(f"{path.relative_to(ROOT)}:{line}: {LAYERS[mine][0]} module "
+                             f"{name} imports {full} ({LAYERS[theirs][0]})")  # fmt: skip
+    assert wrong == [], "\n".join(wrong)
+
+
+def test_plugins_use_the_framework_and_not_each_other():
+    wrong = []
+    for name, path in modules().items():
+        package = name.split(".")[0]
+        for target, _, line in imports(path, name):
+            other = target.split(".")[0]
+            if (
+                package != "spot_framework"
+                and other in PACKAGES
+                and other
+                not in (
+                    package,
+                    "spot_framework",
+                )
+            ):
+                wrong.append(f"{path.relative_to(ROOT)}:{line}: {name} imports {target}")
+            if package == "spot_framework" and other in ("spot_stages", "spot_baselines"):
+                wrong.append(f"{path.relative_to(ROOT)}:{line}: the core imports {target}")
+    assert wrong == [], "\n".join(wrong)
+
+
+def test_no_private_name_is_imported_from_another_module():
+    wrong = []
+    for name, path in modules().items():
+        for target, imported, line in imports(path, name):
+            if target.split(".")[0] in PACKAGES and imported.startswith("_"):
+                if imported != "__version__":
+                    wrong.append(f"{path.relative_to(ROOT)}:{line}: {imported} from {target}")
+    assert wrong == [], "\n".join(wrong)
+
+
+@pytest.mark.parametrize("check", [layer_of])
+def test_the_layer_table_reads_the_longest_prefix(check):
+    assert check("spot_framework.scoring.metrics") == 0  # foundation, not scoring's layer
+    assert check("spot_framework.scoring.sequence") == 2
+    assert check("spot_framework.cli.run") == 6
+    assert check("spot_framework") is None
