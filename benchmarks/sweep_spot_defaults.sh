@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# The sweep behind the spot defaults (benchmarks/RESULTS.md): 12 configurations of
+# The sweep behind the spot defaults (benchmarks/results/accuracy.md): 12 configurations of
 # (h, s, m) on the default synthetic scenes, each cell scored with the final objective.
 cd "$(dirname "$0")/.."
 M=""

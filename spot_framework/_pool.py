@@ -31,7 +31,7 @@ def start_workers_early(executor: str | None, jobs: int) -> None:
 
     It returns at once; the server imports the framework in the background, and the
     pool's first workers fork from it when the cells are submitted (0.6 s sooner on
-    this project's reference machine, see ``benchmarks/RESULTS.md``).
+    this project's reference machine, see ``benchmarks/results/runner.md``).
     """
     if (executor or ("process" if jobs > 1 else "local")) != "process":
         return

@@ -26,7 +26,7 @@ alone while its leave-one-out predictions of the samples agree with them (Spearm
 correlation at least ``SMOOTH_AGREEMENT``, 0.85), both models otherwise and below 3
 (d + 1) samples for d knobs. It was the default for a while: on SLAMBench it is a
 little better than ``rbf+rf``, on Spot's own design spaces much worse (see
-benchmarks/RESULTS.md), so ``rbf+rf`` is the default again.
+benchmarks/results/tuning.md), so ``rbf+rf`` is the default again.
 
 Objectives are modelled after a transform (``transform``): ``rank`` (the default), a
 Gaussian copula, the normal scores of the ranks of the measured values (log values
@@ -46,7 +46,7 @@ The steps of the schedule:
 - *expected*: the candidate with the largest expected hypervolume improvement, each
   prediction a normal distribution (mean and spread), in closed form (Emmerich et
   al. 2016); not in the default schedule (on SLAMBench it did no better than
-  *optimistic*, see benchmarks/RESULTS.md);
+  *optimistic*, see benchmarks/results/tuning.md);
 - *neighbour*: among the candidates one knob away from a measured Pareto point, the
   one with the largest optimistic hypervolume gain (a discrete local search);
 - *spread*: the predicted-Pareto candidate farthest, in objective space, from the
