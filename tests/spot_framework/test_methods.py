@@ -224,6 +224,7 @@ def test_a_background_reading_motion_further_back_than_registered_is_refused(tmp
         load_method(tmp_path / "short.toml")
 
 
+@pytest.mark.slow
 @pytest.mark.filterwarnings("ignore::UserWarning")  # spot-wide's eps < 1 corner warns
 def test_every_registered_method_registers_every_lag_its_window_reads():
     from spot_framework.registry import get_catalogue

@@ -899,6 +899,7 @@ DETERMINISM = "synthetic-viso:frames=16,size=96"
 COUNTED = ("tp", "fp", "fn", "mot_fp", "mot_fn", "idsw", "frag", "idf1", "hota")
 
 
+@pytest.mark.slow
 def test_a_cells_counts_depend_only_on_its_method_config_and_sequence(tmp_path):
     from spot_framework.registry import get_catalogue
 

@@ -1,0 +1,140 @@
+"""Tuning: a method's tune, from options to its outputs."""
+
+from __future__ import annotations
+
+import json
+import warnings
+from pathlib import Path
+
+import pandas as pd
+import pytest
+
+from spot_framework.bench import run_cell
+from spot_framework.datasets import open_dataset
+from spot_framework.errors import UsageError
+from spot_framework.methods import load_method, space_grid
+from spot_framework.tuning import log as log_module
+from spot_framework.tuning import table as table_module
+from spot_framework.tuning import tune as tune_module
+
+TABLE = Path(__file__).parents[3] / "benchmarks" / "data" / "slambench_orbslam2.csv"
+
+
+SQUARES = "synthetic-squares:frames=15,size=64,squares=2,contrast=30"
+
+
+PARTIAL_GRID = "ignore:--strategy grid with a budget"
+
+
+# the tests cut grids short to stay small; the warning that says so is tested below
+pytestmark = pytest.mark.filterwarnings(PARTIAL_GRID)
+
+
+SQUARES_B = "synthetic-squares:frames=15,size=64,squares=2,contrast=30,seed=5"
+
+
+def test_a_tune_stopped_on_its_second_sequence_leaves_the_first_ones_summary(tmp_path, monkeypatch):
+    real = tune_module.open_dataset
+
+    def stopping(spec):
+        if spec == SQUARES_B:
+            raise KeyboardInterrupt  # Ctrl-C while the second sequence starts
+        return real(spec)
+
+    arguments = {"strategy": "random", "budget": "2", "out": tmp_path}
+    tune_module.tune_method(load_method("fd"), [SQUARES_B], **arguments)  # an earlier run
+    monkeypatch.setattr(tune_module, "open_dataset", stopping)
+    with pytest.raises(KeyboardInterrupt):
+        tune_module.tune_method(load_method("fd"), [SQUARES, SQUARES_B], **arguments)
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    assert summary["complete"] is False
+    assert list(summary["sequences"]) == ["squares-0"]  # not the earlier run's squares-5
+    monkeypatch.undo()
+    done = tune_module.tune_method(load_method("fd"), [SQUARES, SQUARES_B], **arguments)
+    assert done["complete"] is True and len(done["sequences"]) == 2
+
+
+def test_tune_scores_with_the_size_limit_it_is_given(tmp_path):
+    method = load_method("fd")
+    (sequence,) = open_dataset(SQUARES).sequences()
+    summaries = {}
+    for limit in (None, 3.0):
+        out = tmp_path / str(limit)
+        summaries[limit] = tune_module.tune_method(
+            method, [SQUARES], strategy="random", budget="4", out=out, max_size=limit
+        )
+        rows = pd.read_csv(out / "samples.csv")
+        for _, row in rows.iterrows():
+            config = {k: int(row[k]) for k in method.spec.space}
+            alone = run_cell(method.with_overrides(config), sequence, dataset="t", max_size=limit)
+            assert (row["tp"], row["fp"], row["fn"]) == (alone.tp, alone.fp, alone.fn)
+    # squares of 6 px: a 3 px limit turns their detections into false positives
+    assert summaries[3.0]["sequences"] != summaries[None]["sequences"]
+    assert summaries[3.0]["max_size"] == 3.0
+    with pytest.raises(UsageError, match="--max-size None there, 3.0 here"):
+        tune_module.tune_method(
+            method, [SQUARES], strategy="random", budget="4", out=tmp_path / "None", max_size=3.0
+        )
+
+
+def test_a_grid_cut_short_says_it_is_not_a_sample_of_the_space(tmp_path):
+    with pytest.warns(UserWarning, match="tries the first 3 configurations in grid order"):
+        tune_module.tune_method(
+            load_method("fd"), [SQUARES], strategy="grid", budget="3", out=tmp_path / "a"
+        )
+    table = {"knobs": "knob_*", "minimise": ["time", "error"], "maximise": []}
+    with pytest.warns(UserWarning, match="a budget of 12 of 1224"):
+        table_module.tune_table(TABLE, strategy="grid", budget="1%", out=tmp_path / "b", **table)
+    with warnings.catch_warnings(record=True) as caught:  # the whole grid, or a sample
+        warnings.simplefilter("always")
+        table_module.tune_table(TABLE, strategy="random", budget="1%", out=tmp_path / "c", **table)
+        tune_module.tune_method(
+            load_method("fd"), [SQUARES], strategy="grid", budget=None, out=tmp_path / "d"
+        )
+    assert not [w for w in caught if "grid order" in str(w.message)]
+
+
+def test_tune_grid_writes_front_and_summary(tmp_path):
+    summary = tune_module.tune_method(
+        load_method("fd"), [SQUARES], strategy="grid", budget="100%", out=tmp_path
+    )
+    (name,) = summary["sequences"]
+    assert summary["sequences"][name]["samples"] == len(space_grid(load_method("fd")))
+    assert 0 <= summary["map"] <= 1
+    assert (tmp_path / f"pareto-{name}.csv").is_file()
+
+
+def test_objectives_are_checked():
+    assert log_module.parse_objectives("precision, fp") == ["precision", "fp"]
+    with pytest.raises(UsageError, match="unknown speed"):
+        log_module.parse_objectives("precision,speed")
+    with pytest.raises(UsageError, match="two or more"):
+        log_module.parse_objectives("recall")
+    with pytest.raises(UsageError, match="sherlock explores two or three"):
+        tune_module.tune_method(
+            load_method("fd"),
+            [SQUARES],
+            strategy="sherlock",
+            budget="3",
+            out=Path("unused"),
+            objectives=["precision", "recall", "fp", "fn"],
+        )
+
+
+def test_tune_minimising_false_positives(tmp_path):
+    summary = tune_module.tune_method(
+        load_method("fd"),
+        [SQUARES],
+        strategy="grid",
+        budget=None,
+        out=tmp_path,
+        objectives=["recall", "fp"],
+    )
+    (name,) = summary["sequences"]
+    front = pd.read_csv(tmp_path / f"pareto-{name}.csv")
+    everything = pd.read_csv(tmp_path / "samples.csv")
+    for _, row in front.iterrows():  # nothing sampled has more recall and fewer fp
+        better = (everything["recall"] >= row["recall"]) & (everything["fp"] <= row["fp"])
+        strictly = (everything["recall"] > row["recall"]) | (everything["fp"] < row["fp"])
+        assert not (better & strictly).any()
+    assert summary["objectives"] == {"recall": "max", "fp": "min"}
