@@ -26,10 +26,10 @@ from unittest import mock
 
 import numpy as np
 
+from spot_framework._pool import worker_context
 from spot_framework.bench import run_cell
 from spot_framework.datasets import open_dataset
 from spot_framework.methods import load_method, space_grid
-from spot_framework.runner import worker_context
 from spot_framework.tuning import grid as grid_module
 from spot_framework.tuning.grid import evaluate_shared
 

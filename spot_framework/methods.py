@@ -40,6 +40,7 @@ from pydantic import BaseModel, ConfigDict, Field, PrivateAttr, ValidationError,
 
 from spot_framework.errors import ConfigError, UnknownNameError
 from spot_framework.registry import Catalogue, MethodEntry, StageEntry, get_catalogue
+from spot_framework.specs import OVERRIDE_KEY, split_overrides
 from spot_framework.stages import STAGE_KINDS, StageConfig, StageKind
 
 IDENTITY_STAGE = "generic.identity"
@@ -506,17 +507,13 @@ def _check_space_entry(method: Method, key: str, param: ParamRange, source: _Sou
             ) from None
 
 
-_KEY = r"[a-z_]+\.[a-z_][a-z0-9_]*"  # a kind, then a field (which may hold digits)
-_ASSIGNMENT = re.compile(rf",(?=\s*{_KEY}\s*=)")
-
-
 def parse_overrides(text: str) -> dict[str, Any]:
     """Parse ``"background.s=48,denoiser.eps=2.5"`` into typed values (TOML syntax)."""
     overrides: dict[str, Any] = {}
-    for part in _ASSIGNMENT.split(text):
+    for part in split_overrides(text):
         key, sep, raw = part.partition("=")
         key = key.strip()
-        if not sep or not re.fullmatch(_KEY, key):
+        if not sep or not re.fullmatch(OVERRIDE_KEY, key):
             raise ConfigError(f"override {part!r} must look like '<kind>.<field>=<value>'")
         overrides[key] = _parse_value(raw.strip())
     return overrides

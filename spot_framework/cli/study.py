@@ -86,6 +86,8 @@ def study(
     """Every method at its defaults and tuned with one budget, with held-out scores."""
     from spot_framework.methods import load_method
     from spot_framework.scoring.detection import parse_protocol
+    from spot_framework.scoring.settings import Scoring
+    from spot_framework.tuning.settings import StudySettings
     from spot_framework.tuning.study import check_study_options, run_study
 
     check_size_limit(protocol)
@@ -99,17 +101,11 @@ def study(
         document = run_study(
             loaded,
             split_specs(datasets),
-            budget=budget,
-            strategy=strategy,
             out=out,
-            sweeps=sweeps,
-            seed=seed,
-            protocol=parse_protocol(protocol),
-            max_size=max_size,
-            executor=Execution.from_cli(executor, jobs).executor,
-            jobs=jobs,
+            design=StudySettings(budget, strategy, tuple(sweeps), seed, pool_value(pool)),
+            scoring=Scoring(parse_protocol(protocol), max_size),
+            execution=Execution.from_cli(executor, jobs),
             progress=bar.update,
-            pool=pool_value(pool),
         )
     if as_json:
         click.echo(strict_json.dumps(document, indent=2))

@@ -172,7 +172,9 @@ def tune(
         start_workers_early(executor, jobs)  # its imports overlap with ours
 
     from spot_framework.scoring.detection import parse_protocol
+    from spot_framework.scoring.settings import Scoring
     from spot_framework.tuning.log import parse_objectives
+    from spot_framework.tuning.settings import ExplorerSettings, TuneTargets
     from spot_framework.tuning.table import tune_table
     from spot_framework.tuning.tune import tune_method
 
@@ -203,22 +205,24 @@ def tune(
             summary = tune_method(
                 load_method(method_name),
                 split_specs(datasets),
-                strategy=strategy,
-                budget=budget,
                 out=out,
-                seed=seed,
-                protocol=parse_protocol(protocol),
-                max_size=max_size,
-                objectives=parse_objectives(objectives),
-                reference=reference,
-                transfer=transfer,
-                executor=Execution.from_cli(executor, jobs).executor,
-                jobs=jobs,
-                surrogate=surrogate,
-                patience=patience,
-                batch=batch,
-                pool=pool_value(pool),
                 progress=bar.update,
+                explorer=ExplorerSettings(
+                    strategy=strategy,
+                    budget=budget,
+                    seed=seed,
+                    surrogate=surrogate,
+                    patience=patience,
+                    batch=batch,
+                    pool=pool_value(pool),
+                ),
+                targets=TuneTargets(
+                    objectives=tuple(parse_objectives(objectives)),
+                    reference=reference,
+                    transfer=transfer,
+                ),
+                scoring=Scoring(protocol=parse_protocol(protocol), max_size=max_size),
+                execution=Execution.from_cli(executor, jobs),
             )
     if as_json:
         click.echo(strict_json.dumps(summary, indent=2))

@@ -17,7 +17,7 @@ from typing import Protocol, runtime_checkable
 
 import numpy as np
 
-from spot_framework.errors import UsageError
+from spot_framework.specs import parse_dataset
 from spot_framework.types import FloatArray, Frame, IntArray, Tracks
 
 
@@ -132,25 +132,9 @@ class DatasetSpec:
 
     @classmethod
     def parse(cls, text: str) -> DatasetSpec:
-        """Split ``KIND[:ARGUMENT][:key=value,...]`` into its parts."""
-        kind, _, rest = text.partition(":")
-        if not kind:
-            raise UsageError(f"dataset spec {text!r}: missing the kind before ':'")
-        argument: str | None = rest or None
-        options: dict[str, str] = {}
-        if rest:
-            head, sep, tail = rest.rpartition(":")
-            candidate = tail if sep else rest
-            if "=" in candidate:
-                argument = head if sep else None
-                for item in candidate.split(","):
-                    key, eq, value = item.partition("=")
-                    if not eq or not key.strip():
-                        raise UsageError(
-                            f"dataset spec {text!r}: option {item!r} must be key=value"
-                        )
-                    options[key.strip()] = value.strip()
-        return cls(kind, argument or None, options)
+        """Split ``KIND[:ARGUMENT][:key=value,...]`` into its parts (the grammar:
+        :mod:`spot_framework.specs`)."""
+        return cls(*parse_dataset(text))
 
 
 def open_dataset(text: str) -> Dataset:

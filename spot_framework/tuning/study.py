@@ -39,9 +39,11 @@ from spot_framework.errors import UsageError
 from spot_framework.files import atomic_write, locked
 from spot_framework.jobs import Execution, Job, JobExecutor
 from spot_framework.methods import Method, space_size
+from spot_framework.scoring.settings import Scoring
+from spot_framework.specs import parse_sweep, with_option
 from spot_framework.tuning.evaluator import Evaluator
-from spot_framework.tuning.explorers import DEFAULT_POOL
 from spot_framework.tuning.log import SampleLog, config_key, sample_columns
+from spot_framework.tuning.settings import ExplorerSettings, StudySettings
 from spot_framework.tuning.tune import tune_method
 
 STRATEGIES = ("sherlock", "random", "grid")
@@ -90,15 +92,9 @@ def sweep_specs(datasets: Sequence[str], sweeps: Sequence[str]) -> list[tuple[st
         return [(spec, "", "") for spec in datasets]
     out = []
     for sweep in sweeps:
-        key, sep, values = sweep.partition("=")
-        if not sep or not key or not values.strip(","):
-            raise UsageError(f"--sweep {sweep!r}: write KEY=V1,V2,... (e.g. contrast=0.4,0.7,1)")
+        key, values = parse_sweep(sweep)
         for spec in datasets:
-            for value in (v for v in values.split(",") if v):
-                # options follow the last ':' as key=value pairs joined by ','
-                tail = spec.rsplit(":", 1)[-1] if ":" in spec else ""
-                joined = f"{spec},{key}={value}" if "=" in tail else f"{spec}:{key}={value}"
-                out.append((joined, key, value))
+            out += [(with_option(spec, key, value), key, value) for value in values]
     return out
 
 
@@ -152,21 +148,19 @@ def run_study(
     methods: Sequence[Method],
     datasets: Sequence[str],
     *,
-    budget: int,
-    strategy: str,
     out: Path,
-    sweeps: Sequence[str] = (),
-    seed: int = 0,
-    protocol: str = "final",
-    max_size: float | None = None,
-    executor: str = "local",
-    jobs: int = 1,
+    design: StudySettings = StudySettings(),
+    scoring: Scoring = Scoring(),
+    execution: Execution = Execution(),
     progress: Callable[[int, int], None] | None = None,
-    pool: int | None = DEFAULT_POOL,
 ) -> dict[str, Any]:
     """Score and tune every method on every dataset; write the study's outputs.
 
-    ``pool``: sherlock's candidate pool on a larger space (see ``tune_method``)."""
+    ``design``: the budget, strategy, sweeps, seed and sherlock's candidate pool (see
+    ``tune_method``); ``scoring``: the protocol and size limit."""
+    budget, strategy, seed, pool = design.budget, design.strategy, design.seed, design.pool
+    sweeps = design.sweeps
+    protocol, max_size = scoring.protocol, scoring.max_size
     check_study_options(methods, datasets, budget=budget, strategy=strategy, sweeps=sweeps)
     names = [m.name for m in methods]
     plan = [
@@ -209,16 +203,13 @@ def run_study(
                     summary = tune_method(
                         method,
                         [spec],
-                        strategy=chosen_strategy,
-                        budget=str(samples),
                         out=folder,
-                        seed=seed,
-                        protocol=protocol,
-                        max_size=max_size,
-                        executor=executor,
-                        jobs=jobs,
                         progress=tune_progress,
-                        pool=pool,
+                        explorer=ExplorerSettings(
+                            strategy=chosen_strategy, budget=str(samples), seed=seed, pool=pool
+                        ),
+                        scoring=scoring,
+                        execution=execution,
                     )
                     tick(len(sequences) * samples - counted[0])  # resumed samples count as done
                 rows += _score_candidates(
@@ -227,8 +218,7 @@ def run_study(
                     sequences,
                     summary,
                     folder,
-                    executor=executor,
-                    jobs=jobs,
+                    execution=execution,
                     scoring=(protocol, max_size),
                     tick=tick,
                     extra={"sweep_key": sweep_key, "sweep_value": sweep_value, "samples": samples},
@@ -263,8 +253,7 @@ def _score_candidates(
     summary: Mapping[str, Any],
     folder: Path,
     *,
-    executor: str,
-    jobs: int,
+    execution: Execution,
     scoring: tuple[str, float | None],
     tick: Callable[[int], None],
     extra: Mapping[str, Any],
@@ -285,7 +274,6 @@ def _score_candidates(
         candidates.setdefault(key, []).append(source)  # defaults first
         configs.setdefault(key, dict(config))
     log = SampleLog(folder / "study-samples.csv", sample_columns(keys))
-    execution = Execution(executor, jobs)
     evaluator = Evaluator(method, log, scoring=scoring, execution=execution, progress=None, total=0)
     try:
         for sequence in sequences:

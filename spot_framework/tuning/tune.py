@@ -32,9 +32,9 @@ from spot_framework.files import atomic_write, locked
 from spot_framework.jobs import Execution
 from spot_framework.methods import Method, space_grid
 from spot_framework.scoring.ap import average_precision
+from spot_framework.scoring.settings import Scoring
 from spot_framework.tuning.evaluator import Evaluator
 from spot_framework.tuning.explorers import (
-    DEFAULT_POOL,
     DEFAULT_SURROGATE,
     Exploration,
     check_sherlock_objectives,
@@ -60,46 +60,40 @@ from spot_framework.tuning.references import (
     read_reference,
     read_transfer,
 )
+from spot_framework.tuning.settings import ExplorerSettings, TuneTargets
 
 
 def tune_method(
     method: Method,
     datasets: list[str],
     *,
-    strategy: str,
-    budget: str | None,
     out: Path,
-    seed: int = 0,
-    protocol: str = "final",
-    max_size: float | None = None,
-    objectives: Sequence[str] = ("precision", "recall"),
-    reference: Path | None = None,
-    transfer: Path | None = None,
-    executor: str = "local",
-    jobs: int = 1,
-    surrogate: str | None = None,
-    patience: int | None = None,
+    explorer: ExplorerSettings = ExplorerSettings(),
+    targets: TuneTargets = TuneTargets(),
+    scoring: Scoring = Scoring(),
+    execution: Execution = Execution(),
     progress: Callable[[int, int], None] | None = None,
-    batch: int | None = None,
-    pool: int | None = DEFAULT_POOL,
 ) -> dict[str, Any]:
-    """Explore ``method``'s ``[space]`` on every sequence of ``datasets``.
+    """Explore ``method``'s ``[space]`` on every sequence of ``datasets`` into ``out``.
 
-    ``pool``: on a larger space, the candidates sherlock's models predict per step (a
-    fresh random draw each step, with the measured front's neighbours); ``None``: all.
+    ``explorer``: the strategy, budget and seed (and sherlock's batch, surrogate,
+    patience and candidate pool); ``targets``: the objectives, a reference front, an
+    earlier tune to transfer; ``scoring``: the protocol and size limit (a tune has no
+    MOT threshold: it counts detections only); ``execution``: where the samples are
+    scored. ``progress(done, total)`` is told of each sample.
 
-    ``batch``: configurations sherlock proposes per step, scored together (default
-    ``jobs``, so that a pool has one for each worker). The samples depend on it,
-    not on the executor: a batch of 2 in process equals a batch of 2 on a pool.
-
-    With ``transfer`` (an earlier run's ``samples.csv``), each of its sequences'
-    Pareto configurations is also scored on every sequence here, and placed against
-    that sequence's own front (``transfer.csv``, thesis Figure 5.2).
+    With ``targets.transfer`` (an earlier run's ``samples.csv``), each of its
+    sequences' Pareto configurations is also scored on every sequence here, and placed
+    against that sequence's own front (``transfer.csv``, thesis Figure 5.2).
     """
+    strategy, budget, seed = explorer.strategy, explorer.budget, explorer.seed
+    surrogate, patience, pool = explorer.surrogate, explorer.patience, explorer.pool
+    reference, transfer = targets.reference, targets.transfer
+    protocol, max_size = scoring.protocol, scoring.max_size
     keys = list(method.spec.space)
     if not keys:
         raise UsageError(f"method {method.name!r} has no [space] to explore")
-    objectives = parse_objectives(objectives)
+    objectives = parse_objectives(targets.objectives)
     directions = [objective_directions()[o] for o in objectives]
     check_sherlock_objectives(strategy, objectives, "--objectives")
     references = read_reference(reference, objectives) if reference is not None else {}
@@ -112,11 +106,11 @@ def tune_method(
     with locked(out, "tune"):  # every option checked: a second tune on out is refused
         columns = sample_columns(keys)
         log = SampleLog(out / "samples.csv", columns)
-        scoring = (protocol, max_size)
-        manifest = Manifest(out, method, scoring, "seconds" in objectives, len(log.rows))
+        counted = (protocol, max_size)  # what a tune's counts depend on
+        manifest = Manifest(out, method, counted, "seconds" in objectives, len(log.rows))
         log.on_add = manifest.scored
-        batch = batch if batch is not None else jobs
-        pooled = strategy == "sherlock" and pool is not None and size > pool
+        batch = explorer.batch_for(execution.jobs)
+        pooled = explorer.pooled(size)
         summary: dict[str, Any] = {
             "method": method.name,
             "strategy": strategy,
@@ -132,23 +126,12 @@ def tune_method(
         # an exploration depends on these alone (and on the scores, which the log keeps):
         # a resumed tune with the same ones reuses each finished sequence's samples
         # without replaying the explorer (for sherlock, a model fit per step)
-        fingerprint = json.dumps(
-            {
-                "strategy": strategy,
-                "seed": seed,
-                "samples": chosen,
-                "batch": batch,
-                "surrogate": surrogate or DEFAULT_SURROGATE,
-                "patience": patience,
-                "objectives": list(objectives),
-                # the pool changes the samples only on a space larger than it
-                **({"pool": pool} if pooled else {}),
-                "space": {
-                    k: json.dumps(v, sort_keys=True, default=str)
-                    for k, v in method.spec.space.items()
-                },
-            },
-            sort_keys=True,
+        fingerprint = explorer.fingerprint(
+            samples=chosen,
+            batch=batch,
+            objectives=list(objectives),
+            space=method.spec.space,
+            size=size,
         )
         explored = _read_explored(out)
         if strategy == "sherlock":
@@ -161,8 +144,8 @@ def tune_method(
         evaluator = Evaluator(
             method,
             log,
-            scoring=scoring,
-            execution=Execution(executor, jobs),
+            scoring=counted,
+            execution=execution,
             progress=progress,
             total=chosen,
             alone="seconds" in objectives,

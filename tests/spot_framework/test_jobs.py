@@ -90,6 +90,7 @@ def test_a_job_that_kills_its_dask_workers_is_reported_died():
 
 def test_opencv_threads_are_restored_after_a_study(tmp_path):
     from spot_framework.methods import load_method
+    from spot_framework.tuning.settings import StudySettings
     from spot_framework.tuning.study import run_study
 
     before = cv2.getNumThreads()
@@ -98,9 +99,8 @@ def test_opencv_threads_are_restored_after_a_study(tmp_path):
         run_study(
             [load_method("fd")],
             ["synthetic-squares:frames=12,size=48,squares=1,contrast=30"],
-            budget=2,
-            strategy="random",
             out=tmp_path / "study",
+            design=StudySettings(budget=2, strategy="random"),
         )
         assert cv2.getNumThreads() == 2  # a local study used to leave it at 1
     finally:

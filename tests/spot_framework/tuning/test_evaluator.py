@@ -12,11 +12,13 @@ import pytest
 
 from spot_framework.bench import run_cell
 from spot_framework.datasets import open_dataset
+from spot_framework.jobs import Execution
 from spot_framework.methods import load_method, space_grid
 from spot_framework.registry import build_catalogue, use_catalogue
 from spot_framework.tuning import evaluator as evaluator_module
 from spot_framework.tuning import tune as tune_module
 from spot_framework.tuning.grid import evaluate_shared
+from spot_framework.tuning.settings import ExplorerSettings, TuneTargets
 
 SQUARES = "synthetic-squares:frames=15,size=64,squares=2,contrast=30"
 
@@ -188,7 +190,12 @@ def test_a_tune_goes_on_past_raising_configurations_and_names_them(tmp_path):
         toml = _failing_method(tmp_path, "raises", "test.raises_above")
         method = load_method(str(toml))
         with pytest.warns(UserWarning, match="failed .*boom on frame 6") as caught:
-            tune_module.tune_method(method, [SQUARES], strategy="grid", budget="100%", out=tmp_path)
+            tune_module.tune_method(
+                method,
+                [SQUARES],
+                out=tmp_path,
+                explorer=ExplorerSettings(strategy="grid", budget="100%"),
+            )
     samples = pd.read_csv(tmp_path / "samples.csv")
     assert len(samples) == len(space_grid(method))
     raised = samples["background.threshold"] > 20
@@ -260,11 +267,9 @@ def test_a_tune_on_dask_goes_on_past_a_configuration_that_kills_its_workers(
                 tune_module.tune_method(
                     method,
                     [SQUARES],
-                    strategy="grid",
-                    budget="100%",
                     out=tmp_path / "out",
-                    executor=f"dask://{cluster.scheduler_address}",
-                    jobs=2,
+                    explorer=ExplorerSettings(strategy="grid", budget="100%"),
+                    execution=Execution(f"dask://{cluster.scheduler_address}", 2),
                 )
     assert len([w for w in caught if "killed its worker" in str(w.message)]) == 2
     samples = pd.read_csv(tmp_path / "out" / "samples.csv")
@@ -275,7 +280,7 @@ def test_a_tune_on_dask_goes_on_past_a_configuration_that_kills_its_workers(
 
 
 def test_a_batch_submitted_to_a_pool_already_broken_runs_on_a_fresh_one(
-    tmp_path, monkeypatch, broken_on_submit
+    tune_flat, tmp_path, monkeypatch, broken_on_submit
 ):
     from spot_framework import jobs
 
@@ -292,13 +297,13 @@ def test_a_batch_submitted_to_a_pool_already_broken_runs_on_a_fresh_one(
     with warnings.catch_warnings():
         warnings.simplefilter("error")  # nothing is reported dead: nothing died
         warnings.filterwarnings("ignore", message="--strategy grid with a budget")
-        tune_module.tune_method(
+        tune_flat(
             method, [SQUARES], strategy="grid", budget="8", out=tmp_path / "pool", seed=3, **pool
         )
     assert len(made) == 2  # two batches of 4: the second found the pool broken
     monkeypatch.undo()
     local = {"executor": "local", "jobs": 2}
-    tune_module.tune_method(
+    tune_flat(
         method, [SQUARES], strategy="grid", budget="8", out=tmp_path / "local", seed=3, **local
     )
     assert _samples(tmp_path / "pool" / "samples.csv") == _samples(
@@ -316,7 +321,12 @@ def test_tune_reads_each_sequence_once_and_scores_as_without_the_cache(tmp_path,
         SquaresSequence, "render", lambda self, i: renders.append(i) or real_render(self, i)
     )
     method = load_method("fd")
-    tune_module.tune_method(method, [SQUARES], strategy="random", budget="6", out=tmp_path, seed=1)
+    tune_module.tune_method(
+        method,
+        [SQUARES],
+        out=tmp_path,
+        explorer=ExplorerSettings(strategy="random", budget="6", seed=1),
+    )
     assert sorted(renders) == list(range(15))  # 6 configurations, one pass over 15 frames
     rows = pd.read_csv(tmp_path / "samples.csv")
     (sequence,) = open_dataset(SQUARES).sequences()
@@ -327,13 +337,13 @@ def test_tune_reads_each_sequence_once_and_scores_as_without_the_cache(tmp_path,
 
 
 @pytest.mark.parametrize("strategy", ["grid", "random", "sherlock"])
-def test_tune_on_a_pool_equals_in_process(tmp_path, strategy):
+def test_tune_on_a_pool_equals_in_process(tune_flat, tmp_path, strategy):
     method = load_method("fd")
     runs = {}
     # jobs=2 in process as well: sherlock proposes as many per step as there are jobs
     local = {"executor": "local", "jobs": 2}
     for name, extra in (("local", local), ("pool", {"executor": "process", "jobs": 2})):
-        runs[name] = tune_module.tune_method(
+        runs[name] = tune_flat(
             method, [SQUARES], strategy=strategy, budget="8", out=tmp_path / name, seed=3, **extra
         )
     assert runs["local"]["sequences"] == runs["pool"]["sequences"]
@@ -361,10 +371,9 @@ def test_the_seconds_objective_times_each_configuration_alone_and_warm(tmp_path,
     tune_module.tune_method(
         method,
         [SQUARES],
-        strategy="grid",
-        budget="6",
         out=tmp_path / "timed",
-        objectives=["precision", "recall", "seconds"],
+        explorer=ExplorerSettings(strategy="grid", budget="6"),
+        targets=TuneTargets(objectives=tuple(["precision", "recall", "seconds"])),
     )
     # the first configuration once untimed (the process's one-off costs), then each alone
     assert [size for size, _ in calls] == [1] * 7
@@ -374,8 +383,11 @@ def test_the_seconds_objective_times_each_configuration_alone_and_warm(tmp_path,
     # three objectives: the first two plotted, the third as colour
     assert len(list((tmp_path / "timed").glob("pareto-*.png"))) == 1
     calls.clear()
-    tune_module.tune_method(  # without it: one shared batch, one mean cost
-        method, [SQUARES], strategy="grid", budget="6", out=tmp_path / "shared"
+    tune_module.tune_method(
+        method,
+        [SQUARES],
+        out=tmp_path / "shared",
+        explorer=ExplorerSettings(strategy="grid", budget="6"),
     )
     assert [size for size, _ in calls] == [6]
     assert pd.read_csv(tmp_path / "shared" / "samples.csv")["seconds"].nunique() == 1
@@ -384,9 +396,8 @@ def test_the_seconds_objective_times_each_configuration_alone_and_warm(tmp_path,
         tune_module.tune_method(
             method,
             [SQUARES.replace("frames=15", f"frames={frames}")],
-            strategy="grid",
-            budget="2",
             out=tmp_path / f"frames{frames}",
-            objectives=["precision", "recall", "seconds"],
+            explorer=ExplorerSettings(strategy="grid", budget="2"),
+            targets=TuneTargets(objectives=tuple(["precision", "recall", "seconds"])),
         )
         assert [size for size, _ in calls] == [1] * 3

@@ -14,6 +14,7 @@ from spot_framework.methods import load_method
 from spot_framework.tuning import evaluator as evaluator_module
 from spot_framework.tuning import table as table_module
 from spot_framework.tuning import tune as tune_module
+from spot_framework.tuning.settings import ExplorerSettings
 
 TABLE = Path(__file__).parents[3] / "benchmarks" / "data" / "slambench_orbslam2.csv"
 
@@ -40,12 +41,18 @@ def test_tune_restarted_computes_no_sample_twice(tmp_path, monkeypatch):
     monkeypatch.setattr(evaluator_module, "evaluate_shared", counting)
     method = load_method("fd")
     first = tune_module.tune_method(
-        method, [SQUARES], strategy="random", budget="6", out=tmp_path, seed=1
+        method,
+        [SQUARES],
+        out=tmp_path,
+        explorer=ExplorerSettings(strategy="random", budget="6", seed=1),
     )
     assert sum(calls) == 6
     calls.clear()
     again = tune_module.tune_method(
-        method, [SQUARES], strategy="random", budget="6", out=tmp_path, seed=1
+        method,
+        [SQUARES],
+        out=tmp_path,
+        explorer=ExplorerSettings(strategy="random", budget="6", seed=1),
     )
     assert sum(calls) == 0
     assert again["sequences"] == first["sequences"]
@@ -65,12 +72,14 @@ def test_tune_restarted_computes_no_sample_twice(tmp_path, monkeypatch):
          "timed in shared-work batches"),
     ],
 )  # fmt: skip
-def test_a_rerun_that_would_score_differently_is_refused(tmp_path, method, extra, message):
+def test_a_rerun_that_would_score_differently_is_refused(
+    tune_flat, tmp_path, method, extra, message
+):
     first = {"datasets": [SQUARES], "strategy": "random", "budget": "3", "out": tmp_path}
-    tune_module.tune_method(load_method("fd"), **first)
+    tune_flat(load_method("fd"), **first)
     before = (tmp_path / "samples.csv").read_text()
     with pytest.raises(UsageError, match="holds the samples of another tune") as refused:
-        tune_module.tune_method(load_method(method), **(first | extra))
+        tune_flat(load_method(method), **(first | extra))
     assert message in str(refused.value)
     assert (tmp_path / "samples.csv").read_text() == before  # nothing computed is lost
 
@@ -81,30 +90,33 @@ def test_two_sequences_of_one_name_from_two_datasets_are_refused(tmp_path):
     other = SQUARES.replace("frames=15", "frames=9")  # also named squares-0
     with pytest.raises(UsageError, match="two datasets give a sequence named 'squares-0'"):
         tune_module.tune_method(
-            load_method("fd"), [SQUARES, other], strategy="random", budget="2", out=tmp_path
+            load_method("fd"),
+            [SQUARES, other],
+            out=tmp_path,
+            explorer=ExplorerSettings(strategy="random", budget="2"),
         )
     assert len(pd.read_csv(tmp_path / "samples.csv")) == 2  # the first one's are kept
 
 
-def test_samples_of_another_version_are_not_reused(tmp_path):
+def test_samples_of_another_version_are_not_reused(tune_flat, tmp_path):
     arguments = {"datasets": [SQUARES], "strategy": "random", "budget": "2", "out": tmp_path}
-    tune_module.tune_method(load_method("fd"), **arguments)
+    tune_flat(load_method("fd"), **arguments)
     manifest = json.loads((tmp_path / "tune.json").read_text())
     (tmp_path / "tune.json").write_text(json.dumps(manifest | {"version": "0.0.1"}))
     with pytest.raises(UsageError, match="scored by spot-framework 0.0.1, this is"):
-        tune_module.tune_method(load_method("fd"), **arguments)
+        tune_flat(load_method("fd"), **arguments)
 
 
-def test_a_rerun_that_scores_the_same_reuses_the_samples(tmp_path, monkeypatch):
+def test_a_rerun_that_scores_the_same_reuses_the_samples(tune_flat, tmp_path, monkeypatch):
     # another strategy, seed, budget or objectives, or another base value of a knob
     # that every sample sets: the same scores, reused
     arguments = {"datasets": [SQUARES], "budget": "4", "out": tmp_path}
-    tune_module.tune_method(load_method("fd"), strategy="grid", **arguments)
+    tune_flat(load_method("fd"), strategy="grid", **arguments)
     calls = []
     monkeypatch.setattr(
         evaluator_module, "evaluate_shared", lambda *a, **k: calls.append(a) or [], raising=True
     )
-    summary = tune_module.tune_method(
+    summary = tune_flat(
         load_method("fd:background.k=3"),
         strategy="grid",
         objectives=["f1", "fp"],
@@ -116,41 +128,41 @@ def test_a_rerun_that_scores_the_same_reuses_the_samples(tmp_path, monkeypatch):
     assert "k" not in manifest["stages"]["background"]["config"]  # a knob of the space
 
 
-def test_seconds_samples_may_be_reused_by_a_rerun_with_seconds(tmp_path):
+def test_seconds_samples_may_be_reused_by_a_rerun_with_seconds(tune_flat, tmp_path):
     arguments = {"datasets": [SQUARES], "strategy": "random", "out": tmp_path}
     timed = ["precision", "recall", "seconds"]
-    tune_module.tune_method(load_method("fd"), budget="2", objectives=timed, **arguments)
-    tune_module.tune_method(load_method("fd"), budget="3", objectives=timed, **arguments)
+    tune_flat(load_method("fd"), budget="2", objectives=timed, **arguments)
+    tune_flat(load_method("fd"), budget="3", objectives=timed, **arguments)
     assert json.loads((tmp_path / "tune.json").read_text())["timing"] == "alone"
-    tune_module.tune_method(load_method("fd"), budget="3", **arguments)  # nothing new
+    tune_flat(load_method("fd"), budget="3", **arguments)  # nothing new
     assert json.loads((tmp_path / "tune.json").read_text())["timing"] == "alone"
-    tune_module.tune_method(load_method("fd"), budget="5", **arguments)  # 2 timed shared
+    tune_flat(load_method("fd"), budget="5", **arguments)  # 2 timed shared
     assert json.loads((tmp_path / "tune.json").read_text())["timing"] == "shared"
     with pytest.raises(UsageError, match="timed in shared-work batches"):
-        tune_module.tune_method(load_method("fd"), budget="3", objectives=timed, **arguments)
+        tune_flat(load_method("fd"), budget="3", objectives=timed, **arguments)
 
 
-def test_a_method_tune_and_a_table_tune_do_not_share_a_folder(tmp_path):
+def test_a_method_tune_and_a_table_tune_do_not_share_a_folder(tune_flat, tmp_path):
     table = {"knobs": "knob_*", "minimise": ["time", "error"], "maximise": [], "budget": "5"}
     table_module.tune_table(TABLE, strategy="random", out=tmp_path / "a", **table)
     before = (tmp_path / "a" / "samples.csv").read_text()
     method = {"datasets": [SQUARES], "strategy": "random", "budget": "2"}
     with pytest.raises(UsageError, match="no 'key' column"):
-        tune_module.tune_method(load_method("fd"), out=tmp_path / "a", **method)
+        tune_flat(load_method("fd"), out=tmp_path / "a", **method)
     assert (tmp_path / "a" / "samples.csv").read_text() == before  # not dropped as damaged
-    tune_module.tune_method(load_method("fd"), out=tmp_path / "b", **method)
+    tune_flat(load_method("fd"), out=tmp_path / "b", **method)
     before = (tmp_path / "b" / "samples.csv").read_text()
     with pytest.raises(UsageError, match="holds a method's tune"):
         table_module.tune_table(TABLE, strategy="random", out=tmp_path / "b", **table)
     assert (tmp_path / "b" / "samples.csv").read_text() == before
 
 
-def test_samples_without_a_manifest_are_reused_with_a_warning(tmp_path):
+def test_samples_without_a_manifest_are_reused_with_a_warning(tune_flat, tmp_path):
     arguments = {"datasets": [SQUARES], "strategy": "random", "budget": "2", "out": tmp_path}
-    tune_module.tune_method(load_method("fd"), **arguments)
+    tune_flat(load_method("fd"), **arguments)
     (tmp_path / "tune.json").unlink()  # as an earlier version left the folder
     with pytest.warns(UserWarning, match="no tune.json beside it"):
-        tune_module.tune_method(load_method("fd"), **arguments)
+        tune_flat(load_method("fd"), **arguments)
     assert (tmp_path / "tune.json").is_file()
 
 
@@ -201,29 +213,41 @@ def test_a_killed_tune_run_resumes_without_computing_a_sample_twice(tmp_path):
 
 def test_a_truncated_last_sample_is_dropped_and_recomputed(tmp_path):
     method = load_method("fd")
-    tune_module.tune_method(method, [SQUARES], strategy="random", budget="5", out=tmp_path, seed=2)
+    tune_module.tune_method(
+        method,
+        [SQUARES],
+        out=tmp_path,
+        explorer=ExplorerSettings(strategy="random", budget="5", seed=2),
+    )
     samples = tmp_path / "samples.csv"
     text = samples.read_text()
     samples.write_text(text[: len(text) - 25])  # a kill in the middle of the last row
-    tune_module.tune_method(method, [SQUARES], strategy="random", budget="5", out=tmp_path, seed=2)
+    tune_module.tune_method(
+        method,
+        [SQUARES],
+        out=tmp_path,
+        explorer=ExplorerSettings(strategy="random", budget="5", seed=2),
+    )
     rows = pd.read_csv(samples)
     assert len(rows) == 5 and rows["key"].is_unique
     assert pd.read_csv(samples).equals(rows)
 
 
 @pytest.mark.slow
-def test_a_resumed_sherlock_tune_reuses_finished_sequences_without_replaying(tmp_path, monkeypatch):
+def test_a_resumed_sherlock_tune_reuses_finished_sequences_without_replaying(
+    tune_flat, tmp_path, monkeypatch
+):
     method = load_method("fd")
     arguments = {"strategy": "sherlock", "budget": "16", "out": tmp_path, "seed": 2}
-    first = tune_module.tune_method(method, [SQUARES], **arguments)
+    first = tune_flat(method, [SQUARES], **arguments)
     assert (tmp_path / "explored.json").is_file()
 
     def refuse(*args, **kwargs):
         raise AssertionError("the explorer ran again")
 
     monkeypatch.setattr(tune_module, "explore", refuse)
-    again = tune_module.tune_method(method, [SQUARES], **arguments)
+    again = tune_flat(method, [SQUARES], **arguments)
     assert again["sequences"] == first["sequences"]
     # other settings are another exploration: it runs
     with pytest.raises(AssertionError, match="explorer ran again"):
-        tune_module.tune_method(method, [SQUARES], **{**arguments, "seed": 3})
+        tune_flat(method, [SQUARES], **{**arguments, "seed": 3})

@@ -10,6 +10,7 @@ from spot_framework.errors import UsageError
 from spot_framework.methods import load_method
 from spot_framework.tuning import references as references_module
 from spot_framework.tuning import tune as tune_module
+from spot_framework.tuning.settings import ExplorerSettings, TuneTargets
 
 SQUARES = "synthetic-squares:frames=15,size=64,squares=2,contrast=30"
 
@@ -27,17 +28,24 @@ SQUARES_B = "synthetic-squares:frames=15,size=64,squares=2,contrast=30,seed=5"
 def test_reference_front_gives_adrs(tmp_path):
     method = load_method("fd")
     first = tune_module.tune_method(
-        method, [SQUARES], strategy="grid", budget=None, out=tmp_path / "a"
+        method,
+        [SQUARES],
+        out=tmp_path / "a",
+        explorer=ExplorerSettings(strategy="grid", budget=None),
     )
     (name,) = first["sequences"]
     own = pd.read_csv(tmp_path / "a" / f"pareto-{name}.csv")
     own[["sequence", "precision", "recall"]].to_csv(tmp_path / "same.csv", index=False)
 
     def against(reference):  # the same samples, scored against another reference front
-        return tune_module.tune_method(
-            method, [SQUARES], strategy="grid", budget=None, out=tmp_path / "a",
-            reference=tmp_path / reference,
-        )["sequences"][name]  # fmt: skip
+        summary = tune_module.tune_method(
+            method,
+            [SQUARES],
+            out=tmp_path / "a",
+            explorer=ExplorerSettings(strategy="grid", budget=None),
+            targets=TuneTargets(reference=tmp_path / reference),
+        )
+        return summary["sequences"][name]
 
     assert against("same.csv")["adrs"] == 0.0
     pd.DataFrame({"precision": [1.0], "recall": [1.0]}).to_csv(  # ideal, no sequence column
@@ -65,26 +73,27 @@ def test_reference_errors_name_the_file_line_and_column(tmp_path, text, message)
         tune_module.tune_method(
             load_method("fd"),
             [SQUARES],
-            strategy="grid",
-            budget="1",
             out=tmp_path,
-            reference=tmp_path / "ref.csv",
+            explorer=ExplorerSettings(strategy="grid", budget="1"),
+            targets=TuneTargets(reference=tmp_path / "ref.csv"),
         )
 
 
 def test_transfer_places_another_sequences_front_against_the_own_front(tmp_path):
     method = load_method("fd")
     tune_module.tune_method(
-        method, [SQUARES], strategy="grid", budget=None, out=tmp_path / "source"
+        method,
+        [SQUARES],
+        out=tmp_path / "source",
+        explorer=ExplorerSettings(strategy="grid", budget=None),
     )
     source_samples = tmp_path / "source" / "samples.csv"
     summary = tune_module.tune_method(
         method,
         [SQUARES_B],
-        strategy="grid",
-        budget=None,
         out=tmp_path / "target",
-        transfer=source_samples,
+        explorer=ExplorerSettings(strategy="grid", budget=None),
+        targets=TuneTargets(transfer=source_samples),
     )
     (target,) = summary["sequences"]
     (source,) = pd.read_csv(source_samples)["sequence"].unique()
@@ -106,10 +115,9 @@ def test_transfer_places_another_sequences_front_against_the_own_front(tmp_path)
     itself = tune_module.tune_method(
         method,
         [SQUARES],
-        strategy="grid",
-        budget=None,
         out=tmp_path / "source",
-        transfer=source_samples,
+        explorer=ExplorerSettings(strategy="grid", budget=None),
+        targets=TuneTargets(transfer=source_samples),
     )
     (name,) = itself["sequences"]
     mine = itself["sequences"][name]["transfer"][source]

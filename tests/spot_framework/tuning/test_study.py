@@ -14,23 +14,32 @@ from spot_framework.cli import cli, main
 from spot_framework.datasets import open_dataset
 from spot_framework.datasets.stats import export_viso
 from spot_framework.errors import UsageError
+from spot_framework.jobs import Execution
 from spot_framework.methods import load_method, space_grid
 from spot_framework.tuning import evaluator as evaluator_module
 from spot_framework.tuning import study as study_module
 from spot_framework.tuning.log import config_key
+from spot_framework.tuning.settings import StudySettings
 from spot_framework.tuning.study import choose_heldout, run_study, sweep_specs
 
 SMALL = "synthetic-viso:frames=12,size=96,sequences=3"
 
 
 def _study(out: Path, datasets=(SMALL,), methods=("fd", "mog2"), budget=3, **options):
+    design = StudySettings(
+        budget,
+        options.pop("strategy", "random"),
+        tuple(options.pop("sweeps", ())),
+        options.pop("seed", 0),
+    )
+    execution = Execution(options.pop("executor", "local"), options.pop("jobs", 1))
+    assert not options, options
     return run_study(
         [load_method(m) for m in methods],
         list(datasets),
-        budget=budget,
-        strategy=options.pop("strategy", "random"),
         out=out,
-        **options,
+        design=design,
+        execution=execution,
     )
 
 

@@ -13,9 +13,11 @@ from spot_framework.bench import run_cell
 from spot_framework.datasets import open_dataset
 from spot_framework.errors import UsageError
 from spot_framework.methods import load_method, space_grid
+from spot_framework.scoring.settings import Scoring
 from spot_framework.tuning import log as log_module
 from spot_framework.tuning import table as table_module
 from spot_framework.tuning import tune as tune_module
+from spot_framework.tuning.settings import ExplorerSettings, TuneTargets
 
 TABLE = Path(__file__).parents[3] / "benchmarks" / "data" / "slambench_orbslam2.csv"
 
@@ -33,7 +35,9 @@ pytestmark = pytest.mark.filterwarnings(PARTIAL_GRID)
 SQUARES_B = "synthetic-squares:frames=15,size=64,squares=2,contrast=30,seed=5"
 
 
-def test_a_tune_stopped_on_its_second_sequence_leaves_the_first_ones_summary(tmp_path, monkeypatch):
+def test_a_tune_stopped_on_its_second_sequence_leaves_the_first_ones_summary(
+    tune_flat, tmp_path, monkeypatch
+):
     real = tune_module.open_dataset
 
     def stopping(spec):
@@ -42,15 +46,15 @@ def test_a_tune_stopped_on_its_second_sequence_leaves_the_first_ones_summary(tmp
         return real(spec)
 
     arguments = {"strategy": "random", "budget": "2", "out": tmp_path}
-    tune_module.tune_method(load_method("fd"), [SQUARES_B], **arguments)  # an earlier run
+    tune_flat(load_method("fd"), [SQUARES_B], **arguments)  # an earlier run
     monkeypatch.setattr(tune_module, "open_dataset", stopping)
     with pytest.raises(KeyboardInterrupt):
-        tune_module.tune_method(load_method("fd"), [SQUARES, SQUARES_B], **arguments)
+        tune_flat(load_method("fd"), [SQUARES, SQUARES_B], **arguments)
     summary = json.loads((tmp_path / "summary.json").read_text())
     assert summary["complete"] is False
     assert list(summary["sequences"]) == ["squares-0"]  # not the earlier run's squares-5
     monkeypatch.undo()
-    done = tune_module.tune_method(load_method("fd"), [SQUARES, SQUARES_B], **arguments)
+    done = tune_flat(load_method("fd"), [SQUARES, SQUARES_B], **arguments)
     assert done["complete"] is True and len(done["sequences"]) == 2
 
 
@@ -61,7 +65,11 @@ def test_tune_scores_with_the_size_limit_it_is_given(tmp_path):
     for limit in (None, 3.0):
         out = tmp_path / str(limit)
         summaries[limit] = tune_module.tune_method(
-            method, [SQUARES], strategy="random", budget="4", out=out, max_size=limit
+            method,
+            [SQUARES],
+            out=out,
+            explorer=ExplorerSettings(strategy="random", budget="4"),
+            scoring=Scoring(max_size=limit),
         )
         rows = pd.read_csv(out / "samples.csv")
         for _, row in rows.iterrows():
@@ -73,14 +81,21 @@ def test_tune_scores_with_the_size_limit_it_is_given(tmp_path):
     assert summaries[3.0]["max_size"] == 3.0
     with pytest.raises(UsageError, match="--max-size None there, 3.0 here"):
         tune_module.tune_method(
-            method, [SQUARES], strategy="random", budget="4", out=tmp_path / "None", max_size=3.0
+            method,
+            [SQUARES],
+            out=tmp_path / "None",
+            explorer=ExplorerSettings(strategy="random", budget="4"),
+            scoring=Scoring(max_size=3.0),
         )
 
 
 def test_a_grid_cut_short_says_it_is_not_a_sample_of_the_space(tmp_path):
     with pytest.warns(UserWarning, match="tries the first 3 configurations in grid order"):
         tune_module.tune_method(
-            load_method("fd"), [SQUARES], strategy="grid", budget="3", out=tmp_path / "a"
+            load_method("fd"),
+            [SQUARES],
+            out=tmp_path / "a",
+            explorer=ExplorerSettings(strategy="grid", budget="3"),
         )
     table = {"knobs": "knob_*", "minimise": ["time", "error"], "maximise": []}
     with pytest.warns(UserWarning, match="a budget of 12 of 1224"):
@@ -89,14 +104,20 @@ def test_a_grid_cut_short_says_it_is_not_a_sample_of_the_space(tmp_path):
         warnings.simplefilter("always")
         table_module.tune_table(TABLE, strategy="random", budget="1%", out=tmp_path / "c", **table)
         tune_module.tune_method(
-            load_method("fd"), [SQUARES], strategy="grid", budget=None, out=tmp_path / "d"
+            load_method("fd"),
+            [SQUARES],
+            out=tmp_path / "d",
+            explorer=ExplorerSettings(strategy="grid", budget=None),
         )
     assert not [w for w in caught if "grid order" in str(w.message)]
 
 
 def test_tune_grid_writes_front_and_summary(tmp_path):
     summary = tune_module.tune_method(
-        load_method("fd"), [SQUARES], strategy="grid", budget="100%", out=tmp_path
+        load_method("fd"),
+        [SQUARES],
+        out=tmp_path,
+        explorer=ExplorerSettings(strategy="grid", budget="100%"),
     )
     (name,) = summary["sequences"]
     assert summary["sequences"][name]["samples"] == len(space_grid(load_method("fd")))
@@ -114,10 +135,9 @@ def test_objectives_are_checked():
         tune_module.tune_method(
             load_method("fd"),
             [SQUARES],
-            strategy="sherlock",
-            budget="3",
             out=Path("unused"),
-            objectives=["precision", "recall", "fp", "fn"],
+            explorer=ExplorerSettings(strategy="sherlock", budget="3"),
+            targets=TuneTargets(objectives=tuple(["precision", "recall", "fp", "fn"])),
         )
 
 
@@ -125,10 +145,9 @@ def test_tune_minimising_false_positives(tmp_path):
     summary = tune_module.tune_method(
         load_method("fd"),
         [SQUARES],
-        strategy="grid",
-        budget=None,
         out=tmp_path,
-        objectives=["recall", "fp"],
+        explorer=ExplorerSettings(strategy="grid", budget=None),
+        targets=TuneTargets(objectives=tuple(["recall", "fp"])),
     )
     (name,) = summary["sequences"]
     front = pd.read_csv(tmp_path / f"pareto-{name}.csv")
