@@ -23,6 +23,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
+TABLE = Path(__file__).resolve().parent / "data" / "slambench_orbslam2.csv"
 DATA = "synthetic-viso:frames=24,size=128,sequences=2"
 BABOON = "synthetic-baboon:frames=24,size=128"
 COMMANDS: list[tuple[str, list[str]]] = [
@@ -44,6 +45,13 @@ COMMANDS: list[tuple[str, list[str]]] = [
         ],
     ),
     (
+        "tune-table",
+        [
+            "tune", "--table", str(TABLE), "--minimise", "time,error", "--strategy", "sherlock",
+            "--budget", "30", "--seed", "1",
+        ],
+    ),
+    (
         "study",
         [
             "study", "--methods", "fd,mog2", "--datasets", DATA, "--budget", "6", "-j", "2",
@@ -51,7 +59,10 @@ COMMANDS: list[tuple[str, list[str]]] = [
     ),
 ]  # fmt: skip
 
-TIMING_KEYS = {"seconds", "fps", "timing", "stage_seconds", "elapsed", "started", "finished"}
+TIMING_KEYS = {
+    "seconds", "fps", "timing", "stage_seconds", "elapsed", "started", "finished",
+    "explorer_seconds_per_sample",
+}  # fmt: skip
 
 
 def strip_timing(value: Any) -> Any:

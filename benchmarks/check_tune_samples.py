@@ -25,6 +25,7 @@ import numpy as np
 from spot_framework.bench import run_cell
 from spot_framework.datasets import open_dataset
 from spot_framework.methods import load_method
+from spot_framework.scoring.settings import Scoring
 
 
 def main() -> None:
@@ -68,8 +69,7 @@ def main() -> None:
             method.with_overrides(overrides),
             sequences[row["sequence"]],
             dataset="check",
-            protocol=protocol,
-            max_size=manifest.get("max_size"),
+            scoring=Scoring(protocol, manifest.get("max_size")),
         )
         plain.append(time.perf_counter() - start)
         logged = (int(row["tp"]), int(row["fp"]), int(row["fn"]))

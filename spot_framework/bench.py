@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import time
 import traceback
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from dataclasses import asdict, dataclass, field
 from typing import Any
 
@@ -20,8 +20,9 @@ from spot_framework.datasets.base import Sequence as VideoSequence
 from spot_framework.methods import Method
 from spot_framework.pipeline import FrameResult, Observer, Pipeline
 from spot_framework.registry import metric_table
-from spot_framework.scoring.detection import DetectionCounts, ProtocolName
+from spot_framework.scoring.detection import DetectionCounts
 from spot_framework.scoring.sequence import SCORE_KEYS, SequenceScorer
+from spot_framework.scoring.settings import Scoring
 from spot_framework.types import Frame, ImageArray
 
 
@@ -129,23 +130,22 @@ def run_cell(
     sequence: VideoSequence,
     *,
     dataset: str,
-    protocol: ProtocolName = "final",
-    max_size: float | None = None,
-    mot_threshold: float = 1e-7,
-    on_frame: Callable[[int], None] | None = None,
+    scoring: Scoring = Scoring(),
     label: str | None = None,
     observers: Sequence[Observer] = (),
-    collector: TrackCollector | None = None,
     score_failed: bool = False,
 ) -> CellResult:
     """Run ``method`` over ``sequence`` and score it; a raising stage fails the cell only.
 
-    Frames with ground truth but no output (the method's warm-up included) count their
-    boxes as missed. A failed cell has no score, unless ``score_failed``: then it is
-    scored as a run that stopped where it failed (its later boxes missed), as tuning
-    scores a configuration that raises.
+    ``scoring``: the protocol, the size limit (``None``: the sequence's own) and the
+    MOT threshold. ``observers`` see every frame after it is scored (a recorder, a
+    track collector, progress). Frames with ground truth but no output (the method's
+    warm-up included) count their boxes as missed. A failed cell has no score, unless
+    ``score_failed``: then it is scored as a run that stopped where it failed (its
+    later boxes missed), as tuning scores a configuration that raises.
     """
-    limit = max_size if max_size is not None else sequence.max_target_size
+    protocol, mot_threshold = scoring.protocol, scoring.mot_threshold
+    limit = scoring.max_size if scoring.max_size is not None else sequence.max_target_size
     result = CellResult(
         label or method.name, dataset, sequence.name, protocol=protocol, max_size=limit
     )
@@ -153,14 +153,12 @@ def run_cell(
     scorer = SequenceScorer(protocol=protocol, max_size=limit, mot_threshold=mot_threshold)
     watchers: list[Observer] = []
     if truth is not None:
-        scoring = ScoringObserver(truth, scorer)
-        watchers.append(scoring)
+        scored = ScoringObserver(truth, scorer)
+        watchers.append(scored)
         for observer in observers:  # a recorder logs each frame's counts beside its boxes
             bind = getattr(observer, "bind_scoring", None)
             if bind is not None:
-                bind(scoring)
-    if collector is not None:
-        watchers.append(collector)
+                bind(scored)
     watchers.extend(observers)
     stage_seconds: dict[str, float] = {}
     start = time.perf_counter()
@@ -170,8 +168,6 @@ def run_cell(
             result.frames += 1
             for kind, seconds in frame_result.seconds.items():
                 stage_seconds[kind] = stage_seconds.get(kind, 0.0) + seconds
-            if on_frame is not None:
-                on_frame(frame_result.index)
     except Exception as error:  # a plugin's failure is this cell's, not the run's
         frames = traceback.extract_tb(error.__traceback__)
         where = f" at {frames[-1].filename}:{frames[-1].lineno}" if frames else ""

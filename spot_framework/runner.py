@@ -202,6 +202,16 @@ def plan_cells(
     return cells
 
 
+class _Progress:
+    """Tells the caller of the job how many of the cell's frames are done."""
+
+    def __init__(self, key: str, total: int) -> None:
+        self.key, self.total = key, total
+
+    def on_frame(self, frame: Any, preprocessed: Any, result: Any) -> None:
+        report_progress(self.key, result.index + 1, self.total)
+
+
 def execute_cell(cell: CellSpec) -> dict[str, Any]:
     """Run one cell and write its tracks and result (the job every executor runs)."""
     return _execute(cell)
@@ -240,20 +250,13 @@ def _execute(cell: CellSpec) -> dict[str, Any]:
         )
         observers.append(preview)
 
-    def report(index: int) -> None:
-        report_progress(cell.key, index + 1, sequence.num_frames)
-
     result = run_cell(
         method,
         sequence,
         dataset=cell.dataset,
-        protocol=cell.scoring.protocol,
-        max_size=cell.scoring.max_size,
-        mot_threshold=cell.scoring.mot_threshold,
-        on_frame=report,
+        scoring=cell.scoring,
         label=cell.label,
-        observers=observers,
-        collector=collector,
+        observers=[collector, *observers, _Progress(cell.key, sequence.num_frames)],
     )
     if recorder is not None:
         recorder.close(complete=result.status == "ok")

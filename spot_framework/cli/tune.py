@@ -190,12 +190,10 @@ def tune(
             knobs=knobs,
             minimise=lower,
             maximise=upper,
-            strategy=strategy,
-            budget=budget,
             out=out,
-            seed=seed,
-            surrogate=surrogate,
-            patience=patience,
+            explorer=ExplorerSettings(
+                strategy=strategy, budget=budget, seed=seed, surrogate=surrogate, patience=patience
+            ),
         )
     else:
         from spot_framework.methods import load_method

@@ -87,7 +87,7 @@ from __future__ import annotations
 
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
-from typing import Any, Literal, get_args
+from typing import TYPE_CHECKING, Any, Literal, get_args
 
 import numpy as np
 
@@ -98,6 +98,9 @@ from spot_framework.tuning.pareto import (
     pareto_mask,
 )
 from spot_framework.types import FloatArray
+
+if TYPE_CHECKING:
+    from spot_framework.tuning.settings import ExplorerSettings
 
 Objective = Callable[[int], Sequence[float]]
 Prefetch = Callable[[list[int]], None]
@@ -304,21 +307,38 @@ def _hypervolume_gain(front: FloatArray, candidates: FloatArray, bound: FloatArr
     return hypervolume_gains(front, candidates, bound)
 
 
+@dataclass(frozen=True)
+class _Predictions:
+    """The surrogates' predictions of the open candidates (scaled objectives,
+    minimised): ``open_`` their rows of ``x`` (the features), ``mean`` and ``std``
+    one row each."""
+
+    x: FloatArray
+    open_: np.ndarray
+    mean: FloatArray
+    std: FloatArray
+
+
+@dataclass(frozen=True)
+class _Front:
+    """The measured front (scaled, minimised), the rows of ``x`` it came from, the
+    hypervolume's reference point, and the objectives' measured range."""
+
+    points: FloatArray
+    rows: np.ndarray
+    bound: FloatArray
+    high: FloatArray
+    low: FloatArray
+
+
 def _acquire(
-    action: str,
-    x: FloatArray,
-    open_: np.ndarray,
-    mean: FloatArray,
-    std: FloatArray,
-    front: FloatArray,
-    front_rows: np.ndarray,
-    bound: FloatArray,
-    high: FloatArray,
-    low: FloatArray,
-    kappa: float,
+    action: str, predicted_: _Predictions, measured: _Front, kappa: float
 ) -> tuple[int | None, str]:
     """One schedule step: the position in ``open_`` it picks (None: expand), and the
     action that picked it (``explore`` when the step found no predicted gain)."""
+    x, open_, mean, std = predicted_.x, predicted_.open_, predicted_.mean, predicted_.std
+    front, front_rows, bound = measured.points, measured.rows, measured.bound
+    high, low = measured.high, measured.low
     choice: int | None = None
     if action in ("exploit", "optimistic"):
         predicted = mean if action == "exploit" else mean - kappa * std
@@ -512,7 +532,10 @@ def sherlock(
             step += 1
             if np.any(high > low):
                 position, action = _acquire(
-                    action, x, open_, mean, std, front, front_rows, bound, high, low, kappa
+                    action,
+                    _Predictions(x, open_, mean, std),
+                    _Front(front, front_rows, bound, high, low),
+                    kappa,
                 )
             else:  # every sample scored the same: the models know nothing yet
                 position, action = None, "expand"
@@ -631,20 +654,19 @@ def knob_features(configs: Sequence[dict[str, Any]], keys: list[str]) -> np.ndar
 
 
 def explore(
-    strategy: str,
+    settings: ExplorerSettings,
     features: np.ndarray,
     objective: Callable[[int], Sequence[float]],
     directions: list[str],
     budget: int,
     *,
-    seed: int,
-    done: Exploration,
-    surrogate: str | None = None,
-    patience: int | None = None,
     prefetch: Callable[[list[int]], None] | None = None,
     batch: int = 1,
-    pool: int | None = DEFAULT_POOL,
 ) -> Exploration:
+    """``budget`` samples of the space (``features``, one row per configuration) by the
+    settings' strategy (random or sherlock), ``batch`` proposals scored together."""
+    strategy, seed, done = settings.strategy, settings.seed, Exploration()
+    surrogate, patience, pool = settings.surrogate, settings.patience, settings.pool
     if strategy == "random":
         return random_search(features, objective, budget, seed=seed, done=done, prefetch=prefetch)
     if strategy == "sherlock":

@@ -335,8 +335,7 @@ def _track_job(
         method,
         sequence,
         dataset=dataset,
-        protocol=protocol,
-        max_size=max_size,
+        scoring=Scoring(protocol, max_size),
         score_failed=True,  # scored as the tune scored it
     )
     return {name: getattr(cell, name) for name in ("f1", *TRACK_SCORES)}

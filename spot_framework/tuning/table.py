@@ -23,6 +23,7 @@ from spot_framework.tuning.explorers import (
 from spot_framework.tuning.pareto import adrs, hypervolume_2d, pareto_mask
 from spot_framework.tuning.plots import plot_front
 from spot_framework.tuning.references import numeric_column, read_table
+from spot_framework.tuning.settings import ExplorerSettings
 
 
 def tune_table(
@@ -31,14 +32,12 @@ def tune_table(
     knobs: str,
     minimise: Sequence[str],
     maximise: Sequence[str],
-    strategy: str,
-    budget: str | None,
     out: Path,
-    seed: int = 0,
-    surrogate: str | None = None,
-    patience: int | None = None,
+    explorer: ExplorerSettings = ExplorerSettings(),
 ) -> dict[str, Any]:
-    """Explore a table of precomputed samples (a lookup objective); ADRS to its exact front."""
+    """Explore a table of precomputed samples (a lookup objective); ADRS to its exact
+    front. ``knobs``: the knob columns (comma-separated glob patterns)."""
+    strategy, budget = explorer.strategy, explorer.budget
     objectives = [*minimise, *maximise]
     both = sorted(set(minimise) & set(maximise))
     if both or len(set(objectives)) != len(objectives):
@@ -76,17 +75,7 @@ def tune_table(
     if strategy == "grid":
         run = Exploration(list(range(chosen)), values[:chosen].tolist(), ["grid"] * chosen)
     else:
-        run = explore(
-            strategy,
-            features,
-            lambda i: values[i].tolist(),
-            directions,
-            chosen,
-            seed=seed,
-            done=Exploration(),
-            surrogate=surrogate,
-            patience=patience,
-        )
+        run = explore(explorer, features, lambda i: values[i].tolist(), directions, chosen)
     overhead = (time.perf_counter() - start) / max(len(run.indices), 1)
     sampled = frame.iloc[run.indices].assign(action=run.actions)
     sampled.to_csv(out / "samples.csv", index=False)
@@ -109,9 +98,9 @@ def tune_table(
         "complete": True,  # a lookup: written once, at the end
     }
     if strategy in ("random", "sherlock"):
-        summary["seed"] = seed
+        summary["seed"] = explorer.seed
     if strategy == "sherlock":
-        summary["surrogate"] = surrogate or DEFAULT_SURROGATE
+        summary["surrogate"] = explorer.surrogate or DEFAULT_SURROGATE
     if len(objectives) == 2:
         bound = values.max(axis=0) * np.where(np.array(directions) == "min", 1.1, 0.0)
         summary["hypervolume"] = hypervolume_2d(found[front_mask], directions, bound)

@@ -36,7 +36,6 @@ from spot_framework.scoring.settings import Scoring
 from spot_framework.tuning.evaluator import Evaluator
 from spot_framework.tuning.explorers import (
     DEFAULT_SURROGATE,
-    Exploration,
     check_sherlock_objectives,
     explore,
     knob_features,
@@ -87,7 +86,7 @@ def tune_method(
     against that sequence's own front (``transfer.csv``, thesis Figure 5.2).
     """
     strategy, budget, seed = explorer.strategy, explorer.budget, explorer.seed
-    surrogate, patience, pool = explorer.surrogate, explorer.patience, explorer.pool
+    surrogate, pool = explorer.surrogate, explorer.pool
     reference, transfer = targets.reference, targets.transfer
     protocol, max_size = scoring.protocol, scoring.max_size
     keys = list(method.spec.space)
@@ -176,18 +175,13 @@ def tune_method(
                         indices = list(recorded["indices"])
                     else:
                         run = explore(
-                            strategy,
+                            explorer,
                             features,
                             objective,
                             directions,
                             chosen,
-                            seed=seed,
-                            done=Exploration(),
-                            surrogate=surrogate,
-                            patience=patience,
                             prefetch=None if evaluator.execution.inline else prefetch,
                             batch=batch,
-                            pool=pool,
                         )
                         indices = run.indices
                         explored[name] = {"fingerprint": fingerprint, "indices": list(indices)}

@@ -10,6 +10,7 @@ import pytest
 from spot_framework.jobs import Execution
 from spot_framework.scoring.settings import Scoring
 from spot_framework.tuning.settings import ExplorerSettings, TuneTargets
+from spot_framework.tuning.table import tune_table
 from spot_framework.tuning.tune import tune_method
 
 _GROUPS = {
@@ -39,3 +40,16 @@ def _tune_flat(method: Any, datasets: list[str], **options: Any) -> dict[str, An
 def tune_flat() -> Callable[..., dict[str, Any]]:
     """``tune_flat(method, datasets, strategy=..., budget=..., out=..., ...)``."""
     return _tune_flat
+
+
+def _table_flat(table: Any, **options: Any) -> dict[str, Any]:
+    """``tune_table`` with its explorer's settings given as flat options."""
+    fields = _GROUPS["explorer"][1]
+    chosen = {f: options.pop(f) for f in fields if f in options}
+    return tune_table(table, **options, explorer=ExplorerSettings(**chosen))
+
+
+@pytest.fixture
+def table_flat() -> Callable[..., dict[str, Any]]:
+    """``table_flat(table, knobs=..., minimise=..., strategy=..., budget=..., out=...)``."""
+    return _table_flat

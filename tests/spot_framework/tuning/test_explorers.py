@@ -13,7 +13,6 @@ import pytest
 
 from spot_framework.errors import UsageError
 from spot_framework.tuning import explorers as explorers_module
-from spot_framework.tuning import table as table_module
 from spot_framework.tuning.explorers import (
     SMOOTH_AGREEMENT,
     Surrogate,
@@ -170,7 +169,7 @@ def test_sherlock_fills_the_space_while_every_sample_scores_the_same():
 
 
 @pytest.mark.slow
-def test_a_surrogate_per_objective_models_each_with_its_own(tmp_path, monkeypatch):
+def test_a_surrogate_per_objective_models_each_with_its_own(table_flat, tmp_path, monkeypatch):
     from spot_framework.tuning import explorers
 
     fitted = []
@@ -182,28 +181,22 @@ def test_a_surrogate_per_objective_models_each_with_its_own(tmp_path, monkeypatc
 
     monkeypatch.setattr(explorers._Model, "predict", spy)
     arguments = dict(knobs="knob_*", minimise=["time", "error"], maximise=[], budget="20")
-    table_module.tune_table(
-        TABLE, strategy="sherlock", out=tmp_path / "a", surrogate="rbf,rbf+rf", **arguments
-    )
+    table_flat(TABLE, strategy="sherlock", out=tmp_path / "a", surrogate="rbf,rbf+rf", **arguments)
     assert fitted[:2] == ["rbf", "rbf+rf"] and set(fitted[::2]) == {"rbf"}
     assert set(fitted[1::2]) == {"rbf+rf"}
     summary = json.loads((tmp_path / "a" / "summary.json").read_text())
     assert summary["surrogate"] == "rbf,rbf+rf" and summary["seed"] == 0  # what repeats it
     fitted.clear()
-    table_module.tune_table(
-        TABLE, strategy="sherlock", out=tmp_path / "b", surrogate="auto", **arguments
-    )
+    table_flat(TABLE, strategy="sherlock", out=tmp_path / "b", surrogate="auto", **arguments)
     assert fitted[0] == "auto" and set(fitted) <= {"auto", "rbf", "rbf+rf"}  # auto delegates
     assert json.loads((tmp_path / "b" / "summary.json").read_text())["surrogate"] == "auto"
     fitted.clear()
-    table_module.tune_table(TABLE, strategy="sherlock", out=tmp_path / "c", **arguments)
+    table_flat(TABLE, strategy="sherlock", out=tmp_path / "c", **arguments)
     assert set(fitted) == {"rbf+rf"}  # the default
     assert json.loads((tmp_path / "c" / "summary.json").read_text())["surrogate"] == "rbf+rf"
     for wrong in ("rbf,rbf,rbf", "rbf,svm"):
         with pytest.raises(UsageError, match="one per objective"):
-            table_module.tune_table(
-                TABLE, strategy="sherlock", out=tmp_path / "b", surrogate=wrong, **arguments
-            )
+            table_flat(TABLE, strategy="sherlock", out=tmp_path / "b", surrogate=wrong, **arguments)
 
 
 @pytest.mark.slow
@@ -309,8 +302,8 @@ def test_sherlock_starts_from_fewer_samples_than_knobs(surrogate, transform):
 
 
 @pytest.mark.slow
-def test_sherlock_stops_when_the_front_stops_improving(tmp_path):
-    summary = table_module.tune_table(
+def test_sherlock_stops_when_the_front_stops_improving(table_flat, tmp_path):
+    summary = table_flat(
         TABLE,
         knobs="knob_*",
         minimise=["time", "error"],

@@ -12,7 +12,6 @@ import pytest
 from spot_framework.errors import UsageError
 from spot_framework.methods import load_method
 from spot_framework.tuning import evaluator as evaluator_module
-from spot_framework.tuning import table as table_module
 from spot_framework.tuning import tune as tune_module
 from spot_framework.tuning.settings import ExplorerSettings
 
@@ -142,9 +141,9 @@ def test_seconds_samples_may_be_reused_by_a_rerun_with_seconds(tune_flat, tmp_pa
         tune_flat(load_method("fd"), budget="3", objectives=timed, **arguments)
 
 
-def test_a_method_tune_and_a_table_tune_do_not_share_a_folder(tune_flat, tmp_path):
+def test_a_method_tune_and_a_table_tune_do_not_share_a_folder(table_flat, tune_flat, tmp_path):
     table = {"knobs": "knob_*", "minimise": ["time", "error"], "maximise": [], "budget": "5"}
-    table_module.tune_table(TABLE, strategy="random", out=tmp_path / "a", **table)
+    table_flat(TABLE, strategy="random", out=tmp_path / "a", **table)
     before = (tmp_path / "a" / "samples.csv").read_text()
     method = {"datasets": [SQUARES], "strategy": "random", "budget": "2"}
     with pytest.raises(UsageError, match="no 'key' column"):
@@ -153,7 +152,7 @@ def test_a_method_tune_and_a_table_tune_do_not_share_a_folder(tune_flat, tmp_pat
     tune_flat(load_method("fd"), out=tmp_path / "b", **method)
     before = (tmp_path / "b" / "samples.csv").read_text()
     with pytest.raises(UsageError, match="holds a method's tune"):
-        table_module.tune_table(TABLE, strategy="random", out=tmp_path / "b", **table)
+        table_flat(TABLE, strategy="random", out=tmp_path / "b", **table)
     assert (tmp_path / "b" / "samples.csv").read_text() == before
 
 

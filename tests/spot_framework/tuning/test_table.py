@@ -8,7 +8,6 @@ import pandas as pd
 import pytest
 
 from spot_framework.errors import UsageError
-from spot_framework.tuning import table as table_module
 
 TABLE = Path(__file__).parents[3] / "benchmarks" / "data" / "slambench_orbslam2.csv"
 
@@ -20,8 +19,8 @@ PARTIAL_GRID = "ignore:--strategy grid with a budget"
 pytestmark = pytest.mark.filterwarnings(PARTIAL_GRID)
 
 
-def test_tune_table_mode(tmp_path):
-    summary = table_module.tune_table(
+def test_tune_table_mode(table_flat, tmp_path):
+    summary = table_flat(
         TABLE,
         knobs="knob_*",
         minimise=["time", "error"],
@@ -48,10 +47,10 @@ def test_tune_table_mode(tmp_path):
         ("knob_a,y,y,z\n1,3,3,4\n", r"t\.csv:1: column 'y' named more than once"),
     ],
 )
-def test_a_bad_table_is_named_by_file_and_line(tmp_path, text, message):
+def test_a_bad_table_is_named_by_file_and_line(table_flat, tmp_path, text, message):
     (tmp_path / "t.csv").write_text(text)
     with pytest.raises(UsageError, match=message):
-        table_module.tune_table(
+        table_flat(
             tmp_path / "t.csv",
             knobs="knob_*",
             minimise=["y", "z"],
@@ -62,13 +61,13 @@ def test_a_bad_table_is_named_by_file_and_line(tmp_path, text, message):
         )
 
 
-def test_a_table_objective_minimised_and_maximised_at_once_is_a_usage_error(tmp_path):
+def test_a_table_objective_minimised_and_maximised_at_once_is_a_usage_error(table_flat, tmp_path):
     for minimise, maximise, message in (
         (["time"], ["time", "error"], "time cannot be both minimised and maximised"),
         (["time", "time"], [], "named twice"),
     ):
         with pytest.raises(UsageError, match=message):
-            table_module.tune_table(
+            table_flat(
                 TABLE,
                 knobs="knob_*",
                 minimise=minimise,

@@ -15,7 +15,6 @@ from spot_framework.errors import UsageError
 from spot_framework.methods import load_method, space_grid
 from spot_framework.scoring.settings import Scoring
 from spot_framework.tuning import log as log_module
-from spot_framework.tuning import table as table_module
 from spot_framework.tuning import tune as tune_module
 from spot_framework.tuning.settings import ExplorerSettings, TuneTargets
 
@@ -74,7 +73,12 @@ def test_tune_scores_with_the_size_limit_it_is_given(tmp_path):
         rows = pd.read_csv(out / "samples.csv")
         for _, row in rows.iterrows():
             config = {k: int(row[k]) for k in method.spec.space}
-            alone = run_cell(method.with_overrides(config), sequence, dataset="t", max_size=limit)
+            alone = run_cell(
+                method.with_overrides(config),
+                sequence,
+                dataset="t",
+                scoring=Scoring(max_size=limit),
+            )
             assert (row["tp"], row["fp"], row["fn"]) == (alone.tp, alone.fp, alone.fn)
     # squares of 6 px: a 3 px limit turns their detections into false positives
     assert summaries[3.0]["sequences"] != summaries[None]["sequences"]
@@ -89,7 +93,7 @@ def test_tune_scores_with_the_size_limit_it_is_given(tmp_path):
         )
 
 
-def test_a_grid_cut_short_says_it_is_not_a_sample_of_the_space(tmp_path):
+def test_a_grid_cut_short_says_it_is_not_a_sample_of_the_space(table_flat, tmp_path):
     with pytest.warns(UserWarning, match="tries the first 3 configurations in grid order"):
         tune_module.tune_method(
             load_method("fd"),
@@ -99,10 +103,10 @@ def test_a_grid_cut_short_says_it_is_not_a_sample_of_the_space(tmp_path):
         )
     table = {"knobs": "knob_*", "minimise": ["time", "error"], "maximise": []}
     with pytest.warns(UserWarning, match="a budget of 12 of 1224"):
-        table_module.tune_table(TABLE, strategy="grid", budget="1%", out=tmp_path / "b", **table)
+        table_flat(TABLE, strategy="grid", budget="1%", out=tmp_path / "b", **table)
     with warnings.catch_warnings(record=True) as caught:  # the whole grid, or a sample
         warnings.simplefilter("always")
-        table_module.tune_table(TABLE, strategy="random", budget="1%", out=tmp_path / "c", **table)
+        table_flat(TABLE, strategy="random", budget="1%", out=tmp_path / "c", **table)
         tune_module.tune_method(
             load_method("fd"),
             [SQUARES],
