@@ -17,10 +17,12 @@ import numpy as np
 
 from spot_framework.datasets.base import GroundTruth
 from spot_framework.datasets.base import Sequence as VideoSequence
+from spot_framework.datasets.cdnet import PixelTruth
 from spot_framework.methods import Method
 from spot_framework.pipeline import FrameResult, Observer, Pipeline
 from spot_framework.registry import metric_table
 from spot_framework.scoring.detection import DetectionCounts
+from spot_framework.scoring.pixels import PixelCounts, count_pixels
 from spot_framework.scoring.sequence import SCORE_KEYS, SequenceScorer
 from spot_framework.scoring.settings import Scoring
 from spot_framework.types import Frame, ImageArray
@@ -89,16 +91,60 @@ class CellResult:
 
 
 class ScoringObserver:
-    """Scores each frame against the ground truth as the pipeline produces it."""
+    """Scores each frame against the ground truth as the pipeline produces it (only
+    the frames of ``scored``, when the sequence scores some frames only)."""
 
-    def __init__(self, truth: GroundTruth, scorer: SequenceScorer) -> None:
+    def __init__(
+        self, truth: GroundTruth, scorer: SequenceScorer, scored: range | None = None
+    ) -> None:
         self.truth = truth
         self.scorer = scorer
+        self.scored = scored
         self.last = DetectionCounts()
+        self.seen = -1  # the last frame index the pipeline produced
 
     def on_frame(self, frame: Frame, preprocessed: ImageArray, result: FrameResult) -> None:
+        self.seen = frame.index
+        if self.scored is not None and frame.index not in self.scored:
+            return
         gt = self.truth.for_frame(frame.index)
         self.last = self.scorer.update(gt.ids, gt.xyxy, result.tracks.ids, result.tracks.xyxy)
+
+
+class PixelObserver:
+    """Counts each scored frame's final mask against CDnet-style pixel labels."""
+
+    def __init__(self, truth: PixelTruth) -> None:
+        self.truth = truth
+        self.counts = PixelCounts()
+        self.seen = -1
+
+    def on_frame(self, frame: Frame, preprocessed: ImageArray, result: FrameResult) -> None:
+        self.seen = frame.index
+        if self.truth.scored(frame.index):
+            labels = self.truth.labels(frame.index)
+            self.counts += count_pixels(result.mask, labels, self.truth.roi)
+
+    def finish(self, last: int) -> PixelCounts:
+        """The counts, with the scored frames up to ``last`` that the method never
+        produced counted as detecting nothing."""
+        for index in range(self.seen + 1, last + 1):
+            if self.truth.scored(index):
+                labels = self.truth.labels(index)
+                self.counts += count_pixels(np.zeros(labels.shape, bool), labels, self.truth.roi)
+        return self.counts
+
+
+PIXEL_METRICS = {
+    "pixel_f": "f_measure",
+    "pixel_precision": "precision",
+    "pixel_recall": "re",
+    "pixel_specificity": "sp",
+    "pixel_fpr": "fpr",
+    "pixel_fnr": "fnr",
+    "pixel_pwc": "pwc",
+}
+"""The metric table's names of CDnet's figures (:mod:`spot_framework.scoring.pixels`)."""
 
 
 class TrackCollector:
@@ -151,9 +197,13 @@ def run_cell(
     )
     truth = sequence.ground_truth
     scorer = SequenceScorer(protocol=protocol, max_size=limit, mot_threshold=mot_threshold)
-    watchers: list[Observer] = []
+    frames_scored: range | None = getattr(sequence, "scored_frames", None)
+    pixel_truth: PixelTruth | None = getattr(sequence, "pixel_truth", None)
+    pixels = PixelObserver(pixel_truth) if pixel_truth is not None else None
+    watchers: list[Observer] = [] if pixels is None else [pixels]
+    scored = None
     if truth is not None:
-        scored = ScoringObserver(truth, scorer)
+        scored = ScoringObserver(truth, scorer, frames_scored)
         watchers.append(scored)
         for observer in observers:  # a recorder logs each frame's counts beside its boxes
             bind = getattr(observer, "bind_scoring", None)
@@ -178,14 +228,20 @@ def run_cell(
     busy = sum(stage_seconds.values())
     result.fps = result.frames / busy if busy > 0 else 0.0
     result.stage_seconds = stage_seconds
-    if truth is not None and (result.status == "ok" or score_failed):
+    if scored is not None and truth is not None and (result.status == "ok" or score_failed):
         # frames the method never produced are misses
         empty = np.zeros(0, np.int64), np.zeros((0, 4))
-        for index in range(scorer.frames, truth.num_frames):
-            gt = truth.for_frame(index)
-            scorer.update(gt.ids, gt.xyxy, *empty)
+        for index in range(scored.seen + 1, truth.num_frames):
+            if frames_scored is None or index in frames_scored:
+                gt = truth.for_frame(index)
+                scorer.update(gt.ids, gt.xyxy, *empty)
         scores = scorer.result()
         for key in (*SCORE_KEYS, "counts"):
             setattr(result, key, scores[key])
         result.metrics = {m.name: scores[m.name] for m in metric_table().derived()}
+    if pixels is not None and (result.status == "ok" or score_failed):
+        counts = pixels.finish(sequence.num_frames - 1)
+        figures = counts.figures()
+        result.metrics |= {name: figures[key] for name, key in PIXEL_METRICS.items()}
+        result.counts = {**(result.counts or {}), "pixels": counts.as_dict()}
     return result

@@ -311,7 +311,7 @@ def write_report(
     lines += [_markdown_table(headers, rows), ""]
     lines += ["## Aggregates (detection counts pooled; MOTA, IDF1, HOTA combined)", ""]
     table = metric_table()
-    keys = table.names("aggregates")
+    keys = [m.name for m in table.present("aggregates", aggregates)]
     lines += [
         _markdown_table(
             ["method", "dataset", *keys, "status"],
@@ -328,7 +328,7 @@ def write_report(
         "",
     ]
     lines += ["## Every cell", ""]
-    keys = ["frames", *table.names("cells")]
+    keys = ["frames", *(m.name for m in table.present("cells", cells))]
     lines += [
         _markdown_table(
             ["method", "dataset", "sequence", *keys, "status"],

@@ -20,12 +20,14 @@ from spot_framework import strict_json
 from spot_framework.files import atomic_open, atomic_write
 
 
-def row_fields() -> list[str]:
+def row_fields(rows: Iterable[dict[str, Any]] = ()) -> list[str]:
     """The columns of results.csv around its level, scoring and error: what a row is,
-    its metrics (the metric table's ``csv`` ones, in their order), its status."""
+    its metrics (the metric table's ``csv`` ones that ``rows`` have, in their order),
+    its status."""
     from spot_framework.registry import metric_table
 
-    return ["method", "dataset", "sequence", "frames", *metric_table().names("csv"), "status"]
+    metrics = [m.name for m in metric_table().present("csv", rows)]
+    return ["method", "dataset", "sequence", "frames", *metrics, "status"]
 
 
 def package_version() -> str:
@@ -174,7 +176,7 @@ def write_results(out: Path, rows: list[dict[str, Any]], *, meta: dict[str, Any]
     with atomic_open(out / "results.csv", "w", newline="") as handle:
         # how each row was scored, so that the file says it without results.json
         # "level" tells a sequence's row from a dataset's line (whose sequence is empty)
-        columns = ["level", *row_fields(), "protocol", "max_size", "error"]
+        columns = ["level", *row_fields([*rows, *aggregates]), "protocol", "max_size", "error"]
         writer = csv.DictWriter(handle, fieldnames=columns, extrasaction="ignore")
         writer.writeheader()
         for row in [*rows, *aggregates]:

@@ -73,5 +73,5 @@ def evaluate(
 
     from spot_framework.registry import metric_table
 
-    keys = metric_table().names("evaluate")
+    keys = [m.name for m in metric_table().present("evaluate", [r for _, r in rows])]
     print_fitted(build, keys, keep=6)

@@ -234,7 +234,7 @@ def print_summary(aggregates: list[dict[str, Any]], protocol: str) -> None:
     from spot_framework.registry import metric_table
 
     # most wanted first: on a narrow terminal the last ones are left out
-    metrics = {m.name: m for m in metric_table().shown("summary")}
+    metrics = {m.name: m for m in metric_table().present("summary", aggregates)}
     # fps measured under different conditions (a resumed run's cells) are not ranked
     comparable = len({a.get("timing") for a in aggregates if a.get("fps") is not None}) <= 1
     best = {

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from spot_framework.datasets import cvat, loaders, scenes, synthetic
+from spot_framework.datasets import cdnet, cvat, loaders, scenes, synthetic
 from spot_framework.errors import UsageError
 from spot_framework.hookspecs import hookimpl
 from spot_framework.registry import DatasetRegistry
@@ -63,5 +63,11 @@ def spot_register_datasets(registry: DatasetRegistry) -> None:
     registry.add("viso", loaders.open_viso, description="VISO root or sequence (mot/<class>/NNN)")
     registry.add("mot", loaders.open_mot, description="MOTChallenge layout (seqinfo.ini, img1)")
     registry.add("cvat", cvat.open_cvat, description="CVAT video XML plus video or frames")
+    registry.add(
+        "cdnet",
+        cdnet.open_cdnet,
+        description="CDnet 2014 layout (category/video/input, groundtruth, ROI): pixel "
+        "and object scores over the temporal ROI",
+    )
     registry.add("video", loaders.open_video, description="a video file OpenCV reads (no GT)")
     registry.add("images", loaders.open_images, description="a folder of images (no GT)")

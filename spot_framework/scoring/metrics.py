@@ -53,7 +53,8 @@ class Metric:
         How a dataset's figure is made from its sequences': ``pooled`` (computed
         from the summed detection counts), ``counts`` (from the summed CLEAR,
         identity or HOTA counts, as TrackEval's COMBINED row), ``summed``, or
-        ``timing`` (frames over busy seconds).
+        ``timing`` (frames over busy seconds), or ``mean`` (the mean of the
+        sequences' values, as CDnet makes a category's figure from its videos').
     digits
         Decimals in printed tables.
     show
@@ -61,16 +62,20 @@ class Metric:
     from_counts
         For a plugin's metric: its value from a sequence's or a dataset's pooled
         detection counts (``None`` where it is undefined).
+    optional
+        Shown only where some row has a value (the pixel-level measures, which only
+        sequences with pixel labels have).
     """
 
     name: str
     label: str
     description: str
     better: Better | None = "max"
-    combine: Literal["pooled", "counts", "summed", "timing"] = "pooled"
+    combine: Literal["pooled", "counts", "summed", "timing", "mean"] = "pooled"
     digits: int = 3
     show: Mapping[str, int] = field(default_factory=dict)
     from_counts: Callable[[DetectionCounts], float | int | None] | None = None
+    optional: bool = False
 
     def __post_init__(self) -> None:
         unknown = set(self.show) - set(OUTPUTS)
@@ -129,6 +134,16 @@ class MetricTable:
     def names(self, output: str) -> list[str]:
         return [m.name for m in self.shown(output)]
 
+    def present(self, output: str, rows: Iterable[Mapping[str, Any]]) -> list[Metric]:
+        """The metrics of one output that ``rows`` have: every one not optional, and
+        the optional ones some row has a value of."""
+        rows = list(rows)
+        return [
+            m
+            for m in self.shown(output)
+            if not m.optional or any(row.get(m.name) is not None for row in rows)
+        ]
+
     def derived(self) -> list[Metric]:
         """The metrics computed from detection counts by the framework (plugins')."""
         return [m for m in self if m.from_counts is not None]
@@ -183,6 +198,26 @@ BUILTIN = (
            show=_places(csv=12, objective=7)),
     Metric("fps", "fps", "Frames per second of the method's stages.", combine="timing",
            digits=1, show=_places(csv=13, summary=7, aggregates=8, cells=12)),
+    # CDnet 2014's pixel-level measures: the final mask against pixel labels, over the
+    # temporal ROI (scoring/pixels.py); a dataset's figure is the mean of its videos'
+    Metric("pixel_f", "pixel F", "CDnet's F-measure of the final foreground mask.",
+           combine="mean", optional=True,
+           show=_places(csv=20, summary=8, aggregates=9, cells=13, evaluate=20)),
+    Metric("pixel_precision", "pixel Pr", "CDnet's precision: foreground pixels on motion.",
+           combine="mean", optional=True,
+           show=_places(csv=21, aggregates=10, cells=14, evaluate=21)),
+    Metric("pixel_recall", "pixel Re", "CDnet's recall: motion pixels found.",
+           combine="mean", optional=True,
+           show=_places(csv=22, aggregates=11, cells=15, evaluate=22)),
+    Metric("pixel_specificity", "pixel Sp", "CDnet's specificity: background kept.",
+           combine="mean", optional=True, show=_places(csv=23, evaluate=23)),
+    Metric("pixel_fpr", "pixel FPR", "CDnet's false positive rate.", better="min",
+           combine="mean", optional=True, show=_places(csv=24, evaluate=24)),
+    Metric("pixel_fnr", "pixel FNR", "CDnet's false negative rate.", better="min",
+           combine="mean", optional=True, show=_places(csv=25, evaluate=25)),
+    Metric("pixel_pwc", "PWC", "CDnet's percentage of wrong classifications.", better="min",
+           combine="mean", optional=True, digits=2,
+           show=_places(csv=26, aggregates=12, cells=16, evaluate=26)),
 )  # fmt: skip
 """The built-in metrics, in the order of results.csv."""
 

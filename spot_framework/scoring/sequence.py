@@ -180,6 +180,22 @@ def _detection_scores(counts: DetectionCounts) -> dict[str, Any]:
     }
 
 
+def _means(rows: list[dict[str, Any]]) -> dict[str, Any]:
+    """The metrics a dataset makes as the mean of its sequences' values (CDnet's pixel
+    measures), for those every row has; none when no row has one."""
+    out: dict[str, Any] = {}
+    for metric in metric_table():
+        if metric.combine != "mean":
+            continue
+        values = [row.get(metric.name) for row in rows]
+        known = [float(v) for v in values if v is not None]
+        if known and len(known) == len(values):
+            out[metric.name] = float(np.mean(known))
+        elif known:
+            out[metric.name] = None
+    return out
+
+
 def combine(rows: list[dict[str, Any]]) -> dict[str, Any]:
     """Dataset figures from finished sequences.
 
@@ -202,6 +218,7 @@ def combine(rows: list[dict[str, Any]]) -> dict[str, Any]:
         "mean_recall": float(np.mean([r["recall"] for r in rows])),
         "mean_f1": float(np.mean([r["f1"] for r in rows])),
         **metric_table().from_counts(pooled),  # plugins' metrics, from the pooled counts
+        **_means(rows),
     }
     if not all("counts" in r for r in rows):
         out.update(dict.fromkeys(k for k in score_keys() if k not in out))

@@ -51,9 +51,15 @@ def test_the_builtin_columns_are_those_of_the_outputs():
     table = MetricTable(BUILTIN)
     assert table.names("csv") == [
         "precision", "recall", "f1", "tp", "fp", "fn", "mota", "motp", "idf1", "idsw",
-        "hota", "seconds", "fps",
+        "hota", "seconds", "fps", "pixel_f", "pixel_precision", "pixel_recall",
+        "pixel_specificity", "pixel_fpr", "pixel_fnr", "pixel_pwc",
     ]  # fmt: skip
-    assert table.names("summary") == ["f1", "precision", "recall", "hota", "mota", "idf1", "fps"]
+    # the pixel measures are shown only where some row has them
+    plain = [{"f1": 0.5}]
+    assert "pixel_f" not in [m.name for m in table.present("csv", plain)]
+    assert "pixel_f" in [m.name for m in table.present("csv", [*plain, {"pixel_f": 0.3}])]
+    summary = ["f1", "precision", "recall", "hota", "mota", "idf1", "fps"]
+    assert [m.name for m in table.present("summary", [{"f1": 0.5}])] == summary
     assert table.objectives() == {
         "precision": "max", "recall": "max", "f1": "max", "tp": "max", "fp": "min",
         "fn": "min", "seconds": "min",

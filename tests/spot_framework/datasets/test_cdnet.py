@@ -1,0 +1,97 @@
+"""The cdnet dataset kind: CDnet 2014's layout, its temporal and spatial ROI."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import cv2
+import numpy as np
+import pytest
+
+from spot_framework.bench import run_cell
+from spot_framework.datasets import open_dataset
+from spot_framework.datasets.cdnet import boxes_from_labels, link_tracks
+from spot_framework.errors import DataError, UsageError
+from spot_framework.methods import load_method
+from spot_framework.scoring.pixels import MOTION, SHADOW, UNKNOWN
+
+FRAMES, SIZE, FIRST, LAST = 12, 40, 4, 10  # temporal ROI: frames 4 to 10 (1-based)
+
+
+def make_video(folder: Path, *, roi_column: int = 36) -> None:
+    """A bright 6x6 square moving right on grey, CDnet's files for it."""
+    (folder / "input").mkdir(parents=True)
+    (folder / "groundtruth").mkdir()
+    for number in range(1, FRAMES + 1):
+        x = 4 + 2 * number
+        image = np.full((SIZE, SIZE, 3), 90, np.uint8)
+        image[10:16, x : x + 6] = 220
+        labels = np.zeros((SIZE, SIZE), np.uint8)
+        labels[9:17, x - 1 : x + 7] = UNKNOWN  # the outline
+        labels[10:16, x : x + 6] = MOTION
+        labels[16:18, x : x + 6] = SHADOW
+        cv2.imwrite(str(folder / "input" / f"in{number:06d}.jpg"), image)
+        cv2.imwrite(str(folder / "groundtruth" / f"gt{number:06d}.png"), labels)
+    roi = np.full((SIZE, SIZE), 255, np.uint8)
+    roi[:, roi_column:] = 0
+    cv2.imwrite(str(folder / "ROI.bmp"), roi)
+    (folder / "temporalROI.txt").write_text(f"{FIRST} {LAST}\n")
+
+
+@pytest.fixture
+def cdnet_root(tmp_path: Path) -> Path:
+    make_video(tmp_path / "cdnet" / "baseline" / "toy")
+    make_video(tmp_path / "cdnet" / "cameraJitter" / "shaky")
+    return tmp_path / "cdnet"
+
+
+def test_the_whole_dataset_a_category_or_a_video_can_be_read(cdnet_root):
+    def read(spec):
+        return [(s.category, s.name) for s in open_dataset(spec).sequences()]
+
+    both = [("baseline", "toy"), ("cameraJitter", "shaky")]
+    assert sorted(read(f"cdnet:{cdnet_root}")) == sorted(both)
+    assert read(f"cdnet:{cdnet_root}:categories=baseline") == [("baseline", "toy")]
+    assert read(f"cdnet:{cdnet_root}:videos=shaky") == [("cameraJitter", "shaky")]
+    assert read(f"cdnet:{cdnet_root / 'baseline'}") == [("baseline", "toy")]
+    assert read(f"cdnet:{cdnet_root / 'baseline' / 'toy'}") == [("baseline", "toy")]
+    with pytest.raises(UsageError, match="matches the options"):
+        open_dataset(f"cdnet:{cdnet_root}:videos=highway")
+
+
+def test_every_frame_is_read_and_only_the_temporal_roi_is_scored(cdnet_root):
+    (sequence,) = open_dataset(f"cdnet:{cdnet_root}:videos=toy").sequences()
+    assert sequence.num_frames == FRAMES and sequence.max_target_size is None
+    assert sequence.scored_frames == range(FIRST - 1, LAST)
+    truth = sequence.ground_truth
+    assert set(truth.frames.tolist()) == set(range(FIRST - 1, LAST))  # one box a frame
+    assert set(truth.ids.tolist()) == {1}  # linked frame to frame
+    x = 4 + 2 * FIRST
+    assert truth.for_frame(FIRST - 1).xyxy.tolist() == [[x, 10, x + 6, 16]]
+    result = run_cell(load_method("fd"), sequence, dataset="toy")
+    assert result.status == "ok"
+    assert result.tp + result.fn == LAST - FIRST + 1  # the boxes of the scored frames only
+    pixels = result.counts["pixels"]
+    # per scored frame: every pixel inside ROI.bmp (36 columns) but the 170 outline
+    # ones (an 8x8 ring around the 6x6 object, less its 6 px overwritten by the shadow)
+    counted = SIZE * 36 - (8 * 8 - 6 * 6 - 6)
+    assert sum(pixels[k] for k in ("tp", "fp", "fn", "tn")) == counted * (LAST - FIRST + 1)
+    assert result.as_row()["pixel_f"] is not None
+
+
+def test_objects_are_the_motion_label_components_of_at_least_the_smallest_area():
+    labels = np.zeros((20, 20), np.uint8)
+    labels[2:6, 2:6] = MOTION  # 16 px
+    labels[10:12, 10:12] = MOTION  # 4 px: too small
+    labels[6, 6] = UNKNOWN
+    boxes, areas = boxes_from_labels(labels, min_area=5)
+    assert boxes.tolist() == [[2, 2, 6, 6]] and areas.tolist() == [16]
+    truth = link_tracks([boxes, boxes + 1, np.zeros((0, 4)), boxes], first=3)
+    assert truth.frames.tolist() == [3, 4, 6] and truth.ids.tolist() == [1, 1, 2]
+
+
+def test_a_bad_temporal_roi_names_its_file(cdnet_root):
+    path = cdnet_root / "baseline" / "toy" / "temporalROI.txt"
+    path.write_text("470\n")
+    with pytest.raises(DataError, match="temporalROI.txt: expected two frame numbers"):
+        list(open_dataset(f"cdnet:{cdnet_root}:videos=toy").sequences())
