@@ -23,14 +23,16 @@ from spot_framework.cli.options import (
     "gt",
     required=True,
     type=click.Path(path_type=Path),
-    help="Ground truth: a gt.txt, a sequence folder, or a folder of sequences.",
+    help="Ground truth: a gt.txt, a sequence folder, or a folder of sequences; or a "
+    "pixel-labelled dataset spec (cdnet:ROOT[:options]) to score masks.",
 )
 @click.option(
     "--pred",
     "pred",
     required=True,
     type=click.Path(path_type=Path),
-    help="Predictions: a result file, or a folder of SEQ.txt files.",
+    help="Predictions: a result file, or a folder of SEQ.txt files; with cdnet: ground "
+    "truth, a results folder of masks (CATEGORY/VIDEO/bin000001.png ...).",
 )
 @protocol_option
 @max_size_option("default: no limit")
@@ -39,7 +41,11 @@ from spot_framework.cli.options import (
 def evaluate(
     gt: Path, pred: Path, protocol: str, max_size: float | None, mot_threshold: str, as_json: bool
 ) -> None:
-    """Score MOTChallenge result files (ours or anyone's) against ground truth."""
+    """Score MOTChallenge result files (ours or anyone's) against ground truth, or
+    foreground masks against CDnet's pixel labels."""
+    if str(gt).startswith("cdnet:"):
+        _evaluate_masks(str(gt), pred, as_json)
+        return
     check_size_limit(protocol)
     from spot_framework.scoring.detection import parse_protocol
     from spot_framework.scoring.evaluate import evaluate as run_evaluation
@@ -75,3 +81,29 @@ def evaluate(
 
     keys = [m.name for m in metric_table().present("evaluate", [r for _, r in rows])]
     print_fitted(build, keys, keep=6)
+
+
+def _evaluate_masks(spec: str, pred: Path, as_json: bool) -> None:
+    """CDnet's pixel-level figures of a results folder of masks."""
+    from rich.table import Table
+
+    from spot_framework.scoring.masks import evaluate_masks
+
+    report = evaluate_masks(spec, pred)
+    if as_json:
+        click.echo(strict_json.dumps(report, indent=2))
+        return
+    rows = [(f"{v['category']}/{name}", v) for name, v in report["videos"].items()]
+    rows += [(f"{name} (mean)", figures) for name, figures in report["categories"].items()]
+    rows.append(("overall (mean of categories)", report["overall"]))
+
+    def build(shown: list[str]) -> Any:
+        table = Table(title="CDnet pixel-level measures", title_justify="left")
+        table.add_column("video", overflow="fold", min_width=12)
+        for key in shown:
+            table.add_column(key, justify="right")
+        for name, row in rows:
+            table.add_row(name, *(fmt(row.get(k)) for k in shown))
+        return table
+
+    print_fitted(build, ["f_measure", "precision", "re", "pwc", "sp", "fpr", "fnr"], keep=4)

@@ -95,3 +95,49 @@ def test_a_bad_temporal_roi_names_its_file(cdnet_root):
     path.write_text("470\n")
     with pytest.raises(DataError, match="temporalROI.txt: expected two frame numbers"):
         list(open_dataset(f"cdnet:{cdnet_root}:videos=toy").sequences())
+
+
+def test_masks_in_cdnets_results_layout_are_scored_as_cdnet_scores_them(
+    cdnet_root, tmp_path, capsys
+):
+    from spot_framework.cli import main
+    from spot_framework.scoring.masks import evaluate_masks
+    from spot_framework.scoring.pixels import PixelCounts, count_pixels
+
+    results = tmp_path / "results"
+    expected = {}
+    for category, video in (("baseline", "toy"), ("cameraJitter", "shaky")):
+        folder = results / category / video
+        folder.mkdir(parents=True)
+        counts = PixelCounts()
+        for number in range(1, FRAMES + 1):
+            mask = np.zeros((SIZE, SIZE), np.uint8)
+            x = 4 + 2 * number + (1 if video == "toy" else 3)  # a little behind the truth
+            mask[10:16, x : x + 6] = 255
+            cv2.imwrite(str(folder / f"bin{number:06d}.png"), mask)
+            if FIRST <= number <= LAST:
+                labels = cv2.imread(
+                    str(cdnet_root / category / video / "groundtruth" / f"gt{number:06d}.png"),
+                    cv2.IMREAD_GRAYSCALE,
+                )
+                roi = cv2.imread(str(cdnet_root / category / video / "ROI.bmp"), 0)
+                counts += count_pixels(mask == 255, labels, roi)
+        expected[video] = counts
+    report = evaluate_masks(f"cdnet:{cdnet_root}", results)
+    for video, counts in expected.items():
+        row = report["videos"][video]
+        assert {k: row[k] for k in counts.as_dict()} == counts.as_dict()
+        assert row["f_measure"] == pytest.approx(counts.figures()["f_measure"])
+    # one video per category: each category's figure is its video's
+    assert report["categories"]["baseline"]["f_measure"] == report["videos"]["toy"]["f_measure"]
+    overall = np.mean([report["videos"][v]["f_measure"] for v in expected])
+    assert report["overall"]["f_measure"] == pytest.approx(overall)
+    main(["evaluate", "--gt", f"cdnet:{cdnet_root}", "--pred", str(results)])
+    printed = capsys.readouterr().out
+    assert "baseline/toy" in printed and "overall (mean of categories)" in printed
+    (results / "baseline" / "toy" / "bin000005.png").unlink()
+    with pytest.raises(DataError, match="bin000005.png: missing or unreadable mask"):
+        evaluate_masks(f"cdnet:{cdnet_root}", results)
+    with pytest.raises(SystemExit) as stopped:
+        main(["evaluate", "--gt", f"cdnet:{cdnet_root}", "--pred", str(results)])
+    assert stopped.value.code == 2

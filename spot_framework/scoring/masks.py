@@ -1,0 +1,66 @@
+"""Scoring foreground masks from any tool as CDnet's own evaluation does.
+
+A results folder in CDnet's layout holds one binary image per frame and video,
+``<category>/<video>/bin000001.png ...`` (foreground 255, background 0); a folder
+for one video may hold the images directly. Each frame of the video's temporal ROI
+is counted against the labels inside its ``ROI.bmp``
+(:func:`spot_framework.scoring.pixels.count_pixels`), and a video's figures come
+from its summed counts, a category's are the mean of its videos', the overall the
+mean of the categories'.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import cv2
+import numpy as np
+
+from spot_framework.datasets.base import open_dataset
+from spot_framework.errors import DataError, UsageError
+from spot_framework.scoring.pixels import PixelCounts, count_pixels, overall_figures
+
+
+def _masks_folder(pred: Path, category: str, video: str, alone: bool) -> Path:
+    for folder in (pred / category / video, pred / video):
+        if folder.is_dir():
+            return folder
+    if alone:
+        return pred
+    raise DataError(f"{pred}: no masks for {category}/{video} ({category}/{video}/bin*.png)")
+
+
+def video_counts(sequence: Any, folder: Path) -> PixelCounts:
+    """One video's counts over its temporal ROI, from ``folder/bin%06d.png``."""
+    truth = sequence.pixel_truth
+    counts = PixelCounts()
+    for index in sequence.scored_frames:
+        path = folder / f"bin{index + 1:06d}.png"
+        image = cv2.imread(str(path), cv2.IMREAD_GRAYSCALE)
+        if image is None:
+            raise DataError(f"{path}: missing or unreadable mask (frame {index + 1})")
+        counts += count_pixels(np.asarray(image) == 255, truth.labels(index), truth.roi)
+    return counts
+
+
+def evaluate_masks(spec: str, pred: Path) -> dict[str, Any]:
+    """Every video of the dataset ``spec`` (pixel-labelled, e.g. ``cdnet:ROOT``)
+    scored from the masks under ``pred``: per video, per category, overall."""
+    sequences = list(open_dataset(spec).sequences())
+    if not sequences or any(getattr(s, "pixel_truth", None) is None for s in sequences):
+        raise UsageError(f"{spec}: mask evaluation needs pixel labels (a cdnet: dataset)")
+    if not pred.is_dir():
+        raise UsageError(f"{pred}: no such folder of masks")
+    videos: dict[str, dict[str, Any]] = {}
+    for sequence in sequences:
+        category = str(getattr(sequence, "category", "unknown"))
+        folder = _masks_folder(pred, category, sequence.name, len(sequences) == 1)
+        counts = video_counts(sequence, folder)
+        videos[sequence.name] = {
+            "category": category,
+            **counts.as_dict(),
+            **counts.figures(),
+        }
+    categories, overall = overall_figures((v["category"], v) for v in videos.values())
+    return {"videos": videos, "categories": categories, "overall": overall}
