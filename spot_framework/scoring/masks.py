@@ -1,7 +1,8 @@
 """Scoring foreground masks from any tool as CDnet's own evaluation does.
 
 A results folder in CDnet's layout holds one binary image per frame and video,
-``<category>/<video>/bin000001.png ...`` (foreground 255, background 0); a folder
+``<category>/<video>/bin000001.png ...`` (foreground 255, background 0; png, jpg,
+jpeg, bmp or ppm, the format of the first scored frame's); a folder
 for one video may hold the images directly. Each frame of the video's temporal ROI
 is counted against the labels inside its ``ROI.bmp``
 (:func:`spot_framework.scoring.pixels.count_pixels`), and a video's figures come
@@ -31,12 +32,30 @@ def _masks_folder(pred: Path, category: str, video: str, alone: bool) -> Path:
     raise DataError(f"{pred}: no masks for {category}/{video} ({category}/{video}/bin*.png)")
 
 
+EXTENSIONS = (".png", ".jpg", ".jpeg", ".bmp", ".ppm")
+"""The image formats CDnet's evaluation reads, in the order it tries them."""
+
+
+def _extension(folder: Path, first: int) -> str:
+    """The format of a video's masks: that of its first scored frame's, as CDnet's
+    evaluation decides it."""
+    for extension in EXTENSIONS:
+        if (folder / f"bin{first + 1:06d}{extension}").is_file():
+            return extension
+    raise DataError(
+        f"{folder}: no bin{first + 1:06d} mask (png, jpg, jpeg, bmp or ppm), the first "
+        "frame of the temporal ROI"
+    )
+
+
 def video_counts(sequence: Any, folder: Path) -> PixelCounts:
-    """One video's counts over its temporal ROI, from ``folder/bin%06d.png``."""
+    """One video's counts over its temporal ROI, from ``folder/bin%06d.EXT``
+    (foreground where the image is exactly 255, as CDnet's comparator reads it)."""
     truth = sequence.pixel_truth
     counts = PixelCounts()
+    extension = _extension(folder, sequence.scored_frames.start)
     for index in sequence.scored_frames:
-        path = folder / f"bin{index + 1:06d}.png"
+        path = folder / f"bin{index + 1:06d}{extension}"
         image = cv2.imread(str(path), cv2.IMREAD_GRAYSCALE)
         if image is None:
             raise DataError(f"{path}: missing or unreadable mask (frame {index + 1})")

@@ -10,7 +10,9 @@ label  meaning, and how it is counted
 0      static: background (a detection there is a false positive)
 50     hard shadow: background, and a detection there is also a
        shadow error
-85     outside the region of interest: never counted
+85     outside the region of interest: not counted where ``ROI.bmp`` is
+       black (CDnet's own comparator counts an 85 inside ``ROI.bmp`` as
+       background; in CDnet's videos there is none)
 170    unknown motion (object boundaries): never counted
 255    motion: foreground
 ====== ================================================================
@@ -100,8 +102,14 @@ def _ratio(numerator: float, denominator: float) -> float | None:
 def count_pixels(
     mask: np.ndarray, labels: np.ndarray, roi: np.ndarray | None = None
 ) -> PixelCounts:
-    """One frame's counts: ``mask`` (foreground where true, or 255 in a CDnet binary
-    image) against ``labels`` (CDnet's ground truth), inside ``roi`` (non-zero)."""
+    """One frame's counts: ``mask`` (foreground where true, or non-zero) against
+    ``labels`` (CDnet's ground truth), inside ``roi`` (non-zero).
+
+    With ``roi``, as CDnet's comparator (``Comparator.cpp`` of its evaluation code):
+    every pixel inside ``roi`` whose label is not 170 counts, 255 as foreground and
+    any other label as background. Without ``roi``, the 85 pixels (outside the region
+    of interest) do not count either.
+    """
     foreground = np.asarray(mask)
     foreground = foreground > 0 if foreground.dtype != bool else foreground
     labels = np.asarray(labels)
@@ -112,9 +120,11 @@ def count_pixels(
             f"mask is {foreground.shape[1]}x{foreground.shape[0]}, the ground truth "
             f"{labels.shape[1]}x{labels.shape[0]}"
         )
-    counted = (labels != OUTSIDE) & (labels != UNKNOWN)
+    counted = labels != UNKNOWN
     if roi is not None:
         counted &= np.asarray(roi) > 0
+    else:
+        counted &= labels != OUTSIDE
     motion = labels == MOTION
     background = counted & ~motion
     motion &= counted

@@ -31,6 +31,16 @@ def test_each_label_is_counted_as_cdnet_counts_it():
     assert count_pixels(np.where(mask, 255, 0).astype(np.uint8), labels) == counts
 
 
+def test_inside_roi_bmp_only_unknown_motion_is_left_out_as_cdnets_comparator_does():
+    # Comparator.cpp: "if (*itROI != BLACK && *itGT != UNKNOWN)", then 255 is
+    # foreground and every other label background, 85 included
+    labels = np.array([[OUTSIDE, OUTSIDE, UNKNOWN, MOTION]], np.uint8)
+    mask = np.array([[True, False, True, True]])
+    inside = np.full((1, 4), 255, np.uint8)
+    assert count_pixels(mask, labels, inside) == PixelCounts(tp=1, fp=1, tn=1)
+    assert count_pixels(mask, labels) == PixelCounts(tp=1)  # no ROI.bmp: 85 left out
+
+
 def test_pixels_outside_the_spatial_roi_never_count():
     labels = np.full((2, 3), MOTION, np.uint8)
     mask = np.ones((2, 3), bool)
