@@ -141,3 +141,16 @@ def test_masks_in_cdnets_results_layout_are_scored_as_cdnet_scores_them(
     with pytest.raises(SystemExit) as stopped:
         main(["evaluate", "--gt", f"cdnet:{cdnet_root}", "--pred", str(results)])
     assert stopped.value.code == 2
+
+
+@pytest.mark.parametrize("method", ["mog2", "knn"])
+def test_a_method_keeps_colour_with_the_identity_preprocessor(cdnet_root, method):
+    (sequence,) = open_dataset(f"cdnet:{cdnet_root}:videos=toy").sequences()
+    colour = load_method(f"{method}:preprocessor.use=generic.identity")
+    frames = list(sequence.frames())
+    assert frames[0].image.ndim == 3  # CDnet is colour
+    pipeline = colour.pipeline()
+    assert pipeline.stages["preprocessor"].preprocess(frames[0].image).ndim == 3  # colour in
+    result = run_cell(colour, sequence, dataset="toy")
+    pixels = result.counts["pixels"]  # scored: every motion pixel found or missed
+    assert result.status == "ok" and pixels["tp"] + pixels["fn"] > 0
