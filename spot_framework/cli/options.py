@@ -18,6 +18,7 @@ __all__ = [
     "datasets_option",
     "default_out",
     "executor_option",
+    "jobs_option",
     "max_size_option",
     "methods_option",
     "mot_threshold_option",
@@ -92,6 +93,18 @@ mot_threshold_option = click.option(
     show_default=True,
     help="IoU for a MOT match: 'any' overlap (VISO) or e.g. 0.5 (MOTChallenge).",
 )
+
+
+def jobs_option(what: str) -> Callable[[F], F]:
+    """``--jobs``/``-j``: how many jobs run at once (``what`` says what a job is)."""
+    return click.option(
+        "--jobs",
+        "-j",
+        type=click.IntRange(1, 256),
+        default=1,
+        show_default=True,
+        help=f"{what} at once (a local process pool when > 1).",
+    )
 
 
 def executor_option(applies: str = "") -> Callable[[F], F]:

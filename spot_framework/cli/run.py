@@ -14,6 +14,8 @@ from spot_framework.cli.options import (
     check_size_limit,
     datasets_option,
     default_out,
+    executor_option,
+    jobs_option,
     max_size_option,
     methods_option,
     mot_threshold_option,
@@ -54,20 +56,8 @@ from spot_framework.errors import ExitCode
     help="JPEG quality of the recorded frames.",
 )
 @click.option("--preview", is_flag=True, help="Write an annotated MP4 per cell.")
-@click.option(
-    "--jobs",
-    "-j",
-    type=click.IntRange(1, 256),
-    default=1,
-    show_default=True,
-    help="Cells run at once (a local process pool when > 1).",
-)
-@click.option(
-    "--executor",
-    default=None,
-    help="local (in-process), process, or dask://HOST:PORT "
-    "(default: local, or process with --jobs > 1).",
-)
+@jobs_option("Cells run")
+@executor_option()
 @click.option(
     "--threads",
     type=click.IntRange(1, 256),

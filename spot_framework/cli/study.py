@@ -14,6 +14,8 @@ from spot_framework.cli.options import (
     check_size_limit,
     datasets_option,
     default_out,
+    executor_option,
+    jobs_option,
     max_size_option,
     methods_option,
     pool_option,
@@ -60,12 +62,8 @@ from spot_framework.jobs import Execution
 @click.option("--seed", default=0, show_default=True, type=int)
 @protocol_option
 @max_size_option("default: each sequence's own (VISO 35, baboons 55)")
-@click.option("--jobs", "-j", type=click.IntRange(1, 256), default=1, show_default=True)
-@click.option(
-    "--executor",
-    default=None,
-    help="local, process or dask://HOST:PORT (default: local, or process with --jobs > 1).",
-)
+@jobs_option("Tunes' batches and full runs scored")
+@executor_option()
 @pool_option
 @click.option("--json", "as_json", is_flag=True, help="Print study.json.")
 def study(

@@ -21,6 +21,8 @@ from spot_framework.cli.options import (
     DEFAULT_DATASETS,
     check_size_limit,
     default_out,
+    executor_option,
+    jobs_option,
     max_size_option,
     pool_option,
     pool_value,
@@ -93,20 +95,8 @@ from spot_framework.jobs import Execution
     help="With --method: an earlier run's samples.csv; its sequences' Pareto "
     "configurations are scored here against each sequence's own front.",
 )
-@click.option(
-    "--jobs",
-    "-j",
-    type=click.IntRange(1, 256),
-    default=1,
-    show_default=True,
-    help="With --method: batches of configurations scored at once (a process pool).",
-)
-@click.option(
-    "--executor",
-    default=None,
-    help="With --method: local, process or dask://HOST:PORT (default: local, or "
-    "process with --jobs > 1).",
-)
+@jobs_option("With --method: batches of configurations scored")
+@executor_option("With --method: ")
 @click.option(
     "--surrogate",
     default=None,
