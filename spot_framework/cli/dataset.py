@@ -15,6 +15,11 @@ def dataset() -> None:
     """Make synthetic sequences in VISO's layout; print dataset statistics."""
 
 
+MADE_MARKER = ".spot-dataset"
+"""The file ``dataset make`` leaves in its ``--out``: ``--force`` replaces only a folder
+holding it."""
+
+
 @dataset.command("make")
 @click.argument("preset")
 @click.option(
@@ -50,7 +55,14 @@ def dataset_make(preset: str, out: Path, quality: int, force: bool) -> None:
         # writing over an earlier scene leaves its extra frames and mixes the two
         if not force:
             raise click.UsageError(f"--out {out} is not empty: choose another, or add --force")
+        if not (out / MADE_MARKER).is_file():
+            raise click.UsageError(
+                f"--out {out} is not empty and was not made by 'spot-bench dataset make' "
+                f"(no {MADE_MARKER} in it): --force replaces only such a folder"
+            )
         shutil.rmtree(out)
+    out.mkdir(parents=True, exist_ok=True)
+    (out / MADE_MARKER).write_text(f"made by spot-bench dataset make {preset}\n")
     for sequence in sequences:
         target = out if len(sequences) == 1 else out / sequence.name
         export_viso(sequence, target, quality=quality)

@@ -17,6 +17,7 @@ from typing import Protocol, runtime_checkable
 
 import numpy as np
 
+from spot_framework.errors import UsageError
 from spot_framework.specs import parse_dataset
 from spot_framework.types import FloatArray, Frame, IntArray, Tracks
 
@@ -135,6 +136,25 @@ class DatasetSpec:
         """Split ``KIND[:ARGUMENT][:key=value,...]`` into its parts (the grammar:
         :mod:`spot_framework.specs`)."""
         return cls(*parse_dataset(text))
+
+
+def has_ground_truth(sequence: Sequence) -> bool:
+    """Whether a sequence can be scored: it has boxes, or pixel labels (which give
+    boxes too), without reading either when it can be told otherwise."""
+    return getattr(sequence, "pixel_truth", None) is not None or (sequence.ground_truth is not None)
+
+
+def refuse_unlabelled(specs: list[str] | tuple[str, ...], command: str) -> None:
+    """A usage error naming the first sequence of ``specs`` without ground truth:
+    ``command`` (a tune, a study) scores every sample and would report zeros."""
+    for spec in specs:
+        for sequence in open_dataset(spec).sequences():
+            if not has_ground_truth(sequence):
+                raise UsageError(
+                    f"{spec}: sequence {sequence.name!r} has no ground truth; {command} "
+                    "scores every sample against it. Give a dataset with ground truth "
+                    "(spot-bench run scores what it can and marks the rest unscored)"
+                )
 
 
 def open_dataset(text: str) -> Dataset:

@@ -24,7 +24,7 @@ import warnings
 from collections.abc import Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Literal, TypeVar
+from typing import Any, Literal, TypeVar
 
 import cv2
 import numpy as np
@@ -197,10 +197,20 @@ class VideoSequence:
             capture.release()
 
 
+def natural_key(path: Path) -> tuple[Any, ...]:
+    """A file name's sort key with its numbers compared as numbers: ``2.jpg`` before
+    ``10.jpg``, as zero-padded names sort anyway."""
+    parts = re.split(r"(\d+)", path.name)
+    return tuple((0, int(p), "") if p.isdigit() else (1, 0, p) for p in parts)
+
+
 def images_in(folder: Path) -> list[Path]:
+    """The images of a folder in frame order (numbers in their names compared as
+    numbers, so ``1.jpg ... 30.jpg`` are read 1, 2, ... and not 1, 10, 11, ...)."""
     if not folder.is_dir():
         raise DataError(f"{folder}: no such folder")
-    paths = sorted(p for p in folder.iterdir() if p.suffix.lower() in IMAGE_SUFFIXES)
+    images = [p for p in folder.iterdir() if p.suffix.lower() in IMAGE_SUFFIXES]
+    paths = sorted(images, key=natural_key)
     if not paths:
         raise DataError(f"{folder}: no images ({', '.join(sorted(IMAGE_SUFFIXES))}) in this folder")
     return paths

@@ -34,7 +34,7 @@ from typing import Any
 import numpy as np
 
 from spot_framework import SCORING_VERSION, strict_json
-from spot_framework.datasets.base import open_dataset
+from spot_framework.datasets.base import has_ground_truth, open_dataset
 from spot_framework.errors import UsageError
 from spot_framework.files import atomic_write, locked
 from spot_framework.jobs import Execution, Job, JobExecutor
@@ -167,6 +167,13 @@ def run_study(
         (spec, key, value, list(open_dataset(spec).sequences()))
         for spec, key, value in sweep_specs(datasets, sweeps)
     ]
+    for spec, _, _, sequences in plan:
+        unlabelled = [s.name for s in sequences if not has_ground_truth(s)]
+        if unlabelled:
+            raise UsageError(
+                f"{spec}: sequence {unlabelled[0]!r} has no ground truth; a study scores "
+                "every sample against it. Give a dataset with ground truth"
+            )
     with locked(out, "study"):  # every option checked: a second study on out is refused
         budgets = {m.name: min(budget, space_size(m) if m.spec.space else 0) for m in methods}
         # per sequence: the samples, the candidates scored on it, its three full runs

@@ -26,7 +26,7 @@ from typing import Any
 import numpy as np
 
 from spot_framework import strict_json
-from spot_framework.datasets.base import open_dataset
+from spot_framework.datasets.base import open_dataset, refuse_unlabelled
 from spot_framework.errors import UsageError
 from spot_framework.files import atomic_write, locked
 from spot_framework.jobs import Execution
@@ -102,6 +102,7 @@ def tune_method(
     size = len(configs)
     chosen = parse_budget(budget, size)
     warn_partial_grid(strategy, chosen, size)
+    refuse_unlabelled(datasets, "a tune")
     with locked(out, "tune"):  # every option checked: a second tune on out is refused
         columns = sample_columns(keys)
         log = SampleLog(out / "samples.csv", columns)

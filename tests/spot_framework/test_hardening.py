@@ -1,0 +1,76 @@
+"""Faults that used to lose data or give a silently wrong score (the second hardening
+round's items, each numbered as filed)."""
+
+from __future__ import annotations
+
+import cv2
+import numpy as np
+import pytest
+
+from spot_framework.cli import main
+from spot_framework.datasets import open_dataset
+from spot_framework.errors import UsageError
+from spot_framework.files import locked
+from spot_framework.methods import load_method
+from spot_framework.tuning.settings import ExplorerSettings, StudySettings
+from spot_framework.tuning.study import run_study
+from spot_framework.tuning.tune import tune_method
+
+SQUARES = "synthetic-squares:frames=8,size=48,squares=1,contrast=30"
+
+
+def test_1_dataset_make_force_replaces_only_a_folder_it_made(tmp_path, capsys):
+    thesis = tmp_path / "p" / "thesis"
+    thesis.mkdir(parents=True)
+    (thesis / "ch1.tex").write_text("x")
+    with pytest.raises(SystemExit) as refused:
+        main(["dataset", "make", "viso:frames=3,size=64", "--out", str(tmp_path / "p"), "--force"])
+    assert refused.value.code == 2
+    assert "was not made by 'spot-bench dataset make'" in capsys.readouterr().err
+    assert (thesis / "ch1.tex").read_text() == "x"  # untouched
+    scene = tmp_path / "scene"
+    main(["dataset", "make", "viso:frames=3,size=64", "--out", str(scene)])
+    main(["dataset", "make", "viso:frames=2,size=64", "--out", str(scene), "--force"])
+    assert len(list((scene / "img").iterdir())) == 2  # a folder it made: replaced
+
+
+def test_4_frames_numbered_without_padding_are_read_in_frame_order(tmp_path):
+    for number in range(1, 13):
+        image = np.full((16, 16, 3), number * 10, np.uint8)  # the frame's number, as grey
+        cv2.imwrite(str(tmp_path / f"{number}.png"), image)
+    (sequence,) = open_dataset(f"images:{tmp_path}").sequences()
+    greys = [int(frame.image[0, 0, 0]) for frame in sequence.frames()]
+    assert greys == [10 * n for n in range(1, 13)]  # not 1, 10, 11, 12, 2, ...
+
+
+def test_5_tune_and_study_refuse_data_without_ground_truth_before_any_work(tmp_path):
+    for number in range(1, 6):
+        cv2.imwrite(str(tmp_path / f"{number:03d}.png"), np.zeros((16, 16, 3), np.uint8))
+    unlabelled = f"images:{tmp_path}"
+    with pytest.raises(UsageError, match="has no ground truth; a tune scores every sample"):
+        tune_method(load_method("fd"), [unlabelled], out=tmp_path / "tune")
+    with pytest.raises(UsageError, match="has no ground truth; a study scores every sample"):
+        run_study([load_method("fd")], [unlabelled], out=tmp_path / "study")
+    assert not (tmp_path / "tune").exists() and not (tmp_path / "study").exists()
+
+
+@pytest.mark.parametrize("command", ["tune", "study"])
+def test_12_a_second_tune_or_study_on_one_folder_is_refused(tmp_path, command):
+    out = tmp_path / "out"
+    with locked(out, "tune"):  # as a first tune holds it while it runs
+        with pytest.raises(UsageError, match="is in use by another spot-bench command"):
+            if command == "tune":
+                tune_method(
+                    load_method("fd"),
+                    [SQUARES],
+                    out=out,
+                    explorer=ExplorerSettings(strategy="random", budget="2"),
+                )
+            else:
+                run_study(
+                    [load_method("fd")],
+                    [SQUARES],
+                    out=out,
+                    design=StudySettings(budget=2, strategy="random"),
+                )
+    assert not (out / "samples.csv").exists() and not (out / "study.json").exists()
