@@ -65,6 +65,8 @@ class Execution:
             raise UsageError(
                 f"unknown executor {self.executor!r}: use local, process or dask://HOST:PORT"
             )
+        if self.dask and not self.executor.removeprefix("dask://").strip():
+            raise UsageError(f"--executor {self.executor!r}: write dask://HOST:PORT")
         if self.jobs < 1:
             raise UsageError(f"--jobs must be at least 1, not {self.jobs}")
 

@@ -76,13 +76,23 @@ def timing_label(timing: dict[str, Any] | None) -> str:
 
 
 def read_cells(out: Path) -> list[dict[str, Any]]:
-    """Every cell row written under ``out/cells`` (a damaged file is skipped)."""
+    """Every cell row written under ``out/cells``. A damaged file, or one that is not
+    a cell's row (``null``, a list, an object without its key, method, dataset and
+    sequence), is skipped with a warning: its cell is simply run again."""
+    import warnings
+
     rows = []
     for path in sorted((out / "cells").glob("*.json")):
         try:
-            rows.append(json.loads(path.read_text(encoding="utf-8")))
-        except (OSError, json.JSONDecodeError):
-            continue  # a damaged file is simply recomputed
+            row = json.loads(path.read_text(encoding="utf-8"))
+        except (OSError, json.JSONDecodeError, UnicodeDecodeError):
+            row = None
+        if not isinstance(row, dict) or not all(
+            isinstance(row.get(k), str) for k in ("key", "method", "dataset", "sequence")
+        ):
+            warnings.warn(f"{path}: not a cell's result: ignored", stacklevel=2)
+            continue
+        rows.append(row)
     return rows
 
 

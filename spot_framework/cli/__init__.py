@@ -64,7 +64,12 @@ def main(argv: Sequence[str] | None = None) -> None:
 def _main(argv: Sequence[str] | None) -> None:
     try:
         cli.main(args=list(argv) if argv is not None else None, standalone_mode=False)
-    except click.exceptions.Abort:
+    except click.exceptions.Abort as error:
+        # click turns a KeyboardInterrupt (Ctrl-C, or SIGTERM as Terminated) into Abort
+        cause = error.__cause__ or error.__context__
+        if isinstance(cause, KeyboardInterrupt):
+            click.echo("terminated" if isinstance(cause, Terminated) else "interrupted", err=True)
+            sys.exit(interrupt_code(cause))
         click.echo("aborted", err=True)
         sys.exit(ExitCode.INTERRUPTED)
     except click.ClickException as error:

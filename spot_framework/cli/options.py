@@ -66,8 +66,18 @@ def max_size_option(default_help: str) -> Callable[[F], F]:
         "--max-size",
         type=click.FloatRange(min=0, min_open=True),
         default=None,
+        callback=_finite,
         help=f"Largest detection width/height counted (problem2, final); {default_help}.",
     )
+
+
+def _finite(context: click.Context, parameter: click.Parameter, value: float | None) -> Any:
+    """A number option's value, refused when it is not finite (nan, inf)."""
+    import math
+
+    if value is not None and not math.isfinite(value):
+        raise click.BadParameter(f"{value} is not a finite number", context, parameter)
+    return value
 
 
 methods_option = click.option(

@@ -59,7 +59,7 @@ from spot_framework.jobs import Execution
     help="Output folder (default: a new folder under ./spot-results/); rerunning with it "
     "recomputes nothing finished.",
 )
-@click.option("--seed", default=0, show_default=True, type=int)
+@click.option("--seed", default=0, show_default=True, type=click.IntRange(0, 2**32 - 1))
 @protocol_option
 @max_size_option("default: each sequence's own (VISO 35, baboons 55)")
 @jobs_option("Tunes' batches and full runs scored")

@@ -57,7 +57,7 @@ from spot_framework.jobs import Execution
     default=None,
     help="Output folder; rerunning with it never recomputes a sample.",
 )
-@click.option("--seed", default=0, show_default=True, type=int)
+@click.option("--seed", default=0, show_default=True, type=click.IntRange(0, 2**32 - 1))
 @protocol_option
 @max_size_option("default: each sequence's own (VISO 35, baboons 55)")
 @click.option(

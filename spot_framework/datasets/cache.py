@@ -36,8 +36,8 @@ def default_limit() -> int:
         raise UsageError(
             f"SPOT_FRAMEWORK_FRAME_CACHE_MB={text!r}: give a number of megabytes (0: off)"
         ) from None
-    if megabytes < 0:
-        raise UsageError(f"SPOT_FRAMEWORK_FRAME_CACHE_MB={text!r}: must be >= 0")
+    if not megabytes >= 0 or megabytes == float("inf"):  # nan fails every comparison
+        raise UsageError(f"SPOT_FRAMEWORK_FRAME_CACHE_MB={text!r}: must be a number >= 0")
     return int(megabytes * (1 << 20))
 
 

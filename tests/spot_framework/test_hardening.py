@@ -74,3 +74,54 @@ def test_12_a_second_tune_or_study_on_one_folder_is_refused(tmp_path, command):
                     design=StudySettings(budget=2, strategy="random"),
                 )
     assert not (out / "samples.csv").exists() and not (out / "study.json").exists()
+
+
+@pytest.mark.parametrize("command", ["run", "tune"])
+def test_9_sigterm_before_the_cells_run_exits_143(tmp_path, monkeypatch, capsys, command):
+    from spot_framework import methods
+    from spot_framework.cli.signals import Terminated
+
+    def terminated(*args, **kwargs):  # SIGTERM while the methods load (planning)
+        raise Terminated()
+
+    monkeypatch.setattr(methods, "load_method", terminated)
+    arguments = {"run": ["--methods", "fd"], "tune": ["--method", "fd"]}[command]
+    with pytest.raises(SystemExit) as stopped:
+        main([command, *arguments, "--datasets", SQUARES, "--out", str(tmp_path / "o")])
+    assert stopped.value.code == 143  # was 130, "aborted"
+    assert "terminated" in capsys.readouterr().err
+
+
+def test_14_a_stray_file_in_cells_is_ignored_with_a_warning(tmp_path, capsys):
+    out = tmp_path / "run"
+    main(["run", "--methods", "fd", "--datasets", SQUARES, "--out", str(out)])
+    for name, text in (("a", "null"), ("b", "[1, 2]"), ("c", '{"status": "ok"}')):
+        (out / "cells" / f"{name}.json").write_text(text)
+    capsys.readouterr()
+    main(["run", "--methods", "fd", "--datasets", SQUARES, "--out", str(out)])  # exited 1
+    assert capsys.readouterr().err.count("not a cell's result: ignored") == 3
+    main(["report", str(out)])  # raised TypeError
+
+
+@pytest.mark.parametrize(
+    ("arguments", "message"),
+    [
+        (["run", "-m", "fd", "--max-size", "nan"], "nan is not a finite number"),
+        (["run", "-m", "fd", "--max-size", "inf"], "inf is not a finite number"),
+        (["tune", "--method", "fd", "--seed", "-1"], "--seed"),
+        (["run", "-m", "fd", "--executor", "dask://"], "write dask://HOST:PORT"),
+    ],
+)
+def test_18_bad_numbers_and_addresses_are_usage_errors(tmp_path, capsys, arguments, message):
+    with pytest.raises(SystemExit) as stopped:
+        main([*arguments, "--datasets", SQUARES, "--out", str(tmp_path / "o")])
+    assert stopped.value.code == 2
+    assert message in capsys.readouterr().err
+
+
+def test_18_a_frame_cache_budget_of_nan_is_a_usage_error(monkeypatch):
+    from spot_framework.datasets.cache import default_limit
+
+    monkeypatch.setenv("SPOT_FRAMEWORK_FRAME_CACHE_MB", "nan")
+    with pytest.raises(UsageError, match="must be a number >= 0"):
+        default_limit()
