@@ -258,6 +258,21 @@ def print_summary(aggregates: list[dict[str, Any]], protocol: str) -> None:
     print_fitted(build, list(metrics), keep=3)  # F1, P and R always
 
 
+def stale_results(run: Path) -> str | None:
+    """Why ``run``'s results.json must be rebuilt from its cells, or ``None``: it is
+    missing, or a cell was written after it (a later run on the folder was killed
+    before it wrote its own)."""
+    cells = sorted((run / "cells").glob("*.json")) if (run / "cells").is_dir() else []
+    if not cells:
+        return None
+    results = run / "results.json"
+    if not results.is_file():
+        return "no results.json"
+    written = results.stat().st_mtime_ns
+    newer = sum(1 for cell in cells if cell.stat().st_mtime_ns > written)
+    return f"{newer} cells are newer than results.json" if newer else None
+
+
 @click.command()
 @click.argument("runs", nargs=-1, required=True, type=click.Path(path_type=Path))
 @click.option(
@@ -284,10 +299,14 @@ def report(runs: tuple[Path, ...], out: Path | None) -> None:
             click.echo(f"wrote {folder / 'report.md'}")
         return
     for run in runs:  # a run killed before it wrote results.json: rebuilt from its cells
-        if not (run / "results.json").is_file() and (run / "cells").is_dir():
+        why = stale_results(run)
+        if why is not None:
             rows = read_cells(run)
-            write_results(run, rows, meta={"rebuilt_from": "cells/"})
-            click.echo(f"{run}: no results.json; rebuilt it from {len(rows)} cells", err=True)
+            meta = {"rebuilt_from": "cells/"}
+            if (run / "results.json").is_file():
+                meta = {**load_run(run).get("meta", {}), **meta}
+            write_results(run, rows, meta=meta)
+            click.echo(f"{run}: {why}; rebuilt it from {len(rows)} cells", err=True)
     documents = [load_run(r) for r in runs]
     cells = merge_runs(documents)
     target = out or runs[0]

@@ -125,3 +125,24 @@ def test_18_a_frame_cache_budget_of_nan_is_a_usage_error(monkeypatch):
     monkeypatch.setenv("SPOT_FRAMEWORK_FRAME_CACHE_MB", "nan")
     with pytest.raises(UsageError, match="must be a number >= 0"):
         default_limit()
+
+
+def test_10_report_rebuilds_when_cells_are_newer_than_results_json(tmp_path, capsys):
+    import os
+    import shutil
+
+    first, second = tmp_path / "first", tmp_path / "second"
+    main(["run", "--methods", "fd", "--datasets", SQUARES, "--out", str(first)])
+    main(["run", "--methods", "mog2", "--datasets", SQUARES, "--out", str(second)])
+    # a second run on the first folder finished its mog2 cell, then was killed
+    (cell,) = (second / "cells").glob("*.json")
+    shutil.copy(cell, first / "cells" / cell.name)
+    later = (first / "results.json").stat().st_mtime_ns + 10**9
+    os.utime(first / "cells" / cell.name, ns=(later, later))
+    capsys.readouterr()
+    main(["report", str(first)])
+    assert "1 cells are newer than results.json; rebuilt it from 2 cells" in (
+        capsys.readouterr().err
+    )
+    report = (first / "report.md").read_text()
+    assert "| mog2 |" in report and "| fd |" in report  # the report showed fd alone
