@@ -70,9 +70,16 @@ def _fmt(value: Any, digits: int = 3) -> str:
     return str(value)
 
 
+def _cell(text: str) -> str:
+    """A table cell's text: a '|' escaped and line breaks as spaces, so that a label
+    (a method file's name, say) can neither split a row nor start a heading."""
+    return " ".join(str(text).replace("|", "\\|").split())
+
+
 def _markdown_table(headers: list[str], rows: list[list[str]]) -> str:
-    lines = ["| " + " | ".join(headers) + " |", "|" + " --- |" * len(headers)]
-    lines += ["| " + " | ".join(row) + " |" for row in rows]
+    lines = ["| " + " | ".join(_cell(h) for h in headers) + " |"]
+    lines += ["|" + " --- |" * len(headers)]
+    lines += ["| " + " | ".join(_cell(c) for c in row) + " |" for row in rows]
     return "\n".join(lines)
 
 

@@ -105,6 +105,8 @@ def evaluate(
     """Score result files against ground truth, per sequence and combined."""
     gts = _gt_files(gt)
     preds = _pred_files(pred, list(gts))
+    if not preds:
+        raise UsageError(f"{pred}: no prediction files (SEQ.txt, or SEQ/tracks.txt) in it")
     unknown = sorted(set(preds) - set(gts))
     if unknown and not set(preds) & set(gts):
         raise UsageError(

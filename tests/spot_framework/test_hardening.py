@@ -146,3 +146,36 @@ def test_10_report_rebuilds_when_cells_are_newer_than_results_json(tmp_path, cap
     )
     report = (first / "report.md").read_text()
     assert "| mog2 |" in report and "| fd |" in report  # the report showed fd alone
+
+
+def test_18_a_byte_order_mark_in_gt_txt_is_read(tmp_path):
+    from spot_framework.datasets.mot import read_mot_file
+
+    path = tmp_path / "gt.txt"
+    path.write_bytes(b"\xef\xbb\xbf1,1,10,10,5,5,1,-1,-1,-1\n2,1,11,10,5,5,1,-1,-1,-1\n")
+    truth = read_mot_file(path)
+    assert truth.frames.tolist() == [0, 1] and truth.xyxy[0].tolist() == [10, 10, 15, 15]
+
+
+def test_18_labels_cannot_break_the_reports_tables(tmp_path):
+    from spot_framework.report import write_report
+    from spot_framework.results import aggregate
+
+    row = {
+        "method": "a|b\n## x", "dataset": "d", "sequence": "s", "frames": 3, "f1": 0.5,
+        "precision": 0.5, "recall": 0.5, "tp": 1, "fp": 1, "fn": 1, "status": "ok",
+        "seconds": 1.0, "fps": 3.0,
+    }  # fmt: skip
+    text = write_report(tmp_path, [row], aggregate([row])).read_text()
+    assert "\n## x" not in text and "a\\|b ## x" in text
+
+
+def test_18_evaluate_with_no_prediction_file_at_all_is_a_usage_error(tmp_path, capsys):
+    gt = tmp_path / "seq" / "gt"
+    gt.mkdir(parents=True)
+    (gt / "gt.txt").write_text("1,1,10,10,5,5,1,-1,-1,-1\n")
+    (tmp_path / "empty").mkdir()
+    with pytest.raises(SystemExit) as stopped:
+        main(["evaluate", "--gt", str(tmp_path / "seq"), "--pred", str(tmp_path / "empty")])
+    assert stopped.value.code == 2  # exited 0, every box "missed"
+    assert "no prediction files" in capsys.readouterr().err
