@@ -28,8 +28,25 @@ _NEXT_OVERRIDE = re.compile(rf",(?=\s*{OVERRIDE_KEY}\s*=)")
 
 
 def split_specs(text: str) -> list[str]:
-    """``"spot,fd:background.threshold=20,background.k=3,mog2"`` -> three specs."""
-    return [part.strip() for part in _NEXT_SPEC.split(text) if part.strip()]
+    """``"spot,fd:background.threshold=20,background.k=3,mog2"`` -> three specs.
+
+    A comma inside brackets or quotes (a list value:
+    ``fd:denoiser.operations=["open","close"]``) never splits."""
+    parts, start, depth, quote = [], 0, 0, ""
+    for index, char in enumerate(text):
+        if quote:
+            quote = "" if char == quote else quote
+        elif char in "\"'":
+            quote = char
+        elif char in "[{(":
+            depth += 1
+        elif char in "]})":
+            depth = max(depth - 1, 0)
+        elif char == "," and depth == 0 and _NEXT_SPEC.match(text, index):
+            parts.append(text[start:index])
+            start = index + 1
+    parts.append(text[start:])
+    return [part.strip() for part in parts if part.strip()]
 
 
 def split_overrides(text: str) -> list[str]:

@@ -23,6 +23,14 @@ def test_a_list_keeps_each_specs_own_options():
     ]
 
 
+def test_a_list_value_is_never_split_at_its_commas():
+    text = 'fd:denoiser.operations=["open","close"],background.threshold=20,mog2'
+    assert split_specs(text) == [
+        'fd:denoiser.operations=["open","close"],background.threshold=20',
+        "mog2",
+    ]
+
+
 def test_overrides_split_before_each_key_and_keep_commas_in_values():
     assert split_overrides("background.s=48,denoiser.eps=2.5") == [
         "background.s=48",
