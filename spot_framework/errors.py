@@ -72,6 +72,11 @@ class PluginError(SpotError):
     """A plugin could not be loaded or registered something invalid."""
 
 
+class StageContractError(PluginError):
+    """A stage returned what its kind's contract does not allow (an image or mask of
+    another size than the frame's): its cell fails, naming the stage."""
+
+
 class DuplicateNameError(PluginError):
     """Two plugins registered the same name."""
 

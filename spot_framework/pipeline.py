@@ -15,6 +15,7 @@ from typing import TYPE_CHECKING, Any, Protocol
 
 import numpy as np
 
+from spot_framework.errors import StageContractError
 from spot_framework.stages import STAGE_KINDS, StageKind
 from spot_framework.types import Detections, Foreground, Frame, ImageArray, Motion, Tracks
 
@@ -82,11 +83,36 @@ class Pipeline:
     def __init__(self, method: Method) -> None:
         self.method = method
         self.stages: dict[StageKind, Any] = {s.kind: s.build() for s in method.stages}
+        self.names: dict[StageKind, str] = {s.kind: s.entry.name for s in method.stages}
+        self._checked = False
 
     def reset(self) -> None:
         """Forget all state: the next frame starts a new sequence."""
         for stage in self.stages.values():
             stage.reset()
+        self._checked = False
+
+    def _check(self, frame: Frame, image: Any, foreground: Foreground, mask: Any) -> None:
+        """The stages' outputs of a sequence's first frame against their contracts:
+        images and masks of the frame's size (else every box would be scored in the
+        wrong coordinates), masks of two dimensions."""
+        height, width = frame.image.shape[:2]
+
+        def wrong(kind: StageKind, what: str, shape: tuple[int, ...]) -> StageContractError:
+            got = "x".join(str(n) for n in shape[1::-1]) if len(shape) >= 2 else str(shape)
+            return StageContractError(
+                f"{kind} stage {self.names[kind]!r} returned {what} of {got} for a "
+                f"{width}x{height} frame: a stage's images and masks keep the frame's size"
+            )
+
+        shape = tuple(np.shape(image))
+        if len(shape) not in (2, 3) or shape[:2] != (height, width):
+            raise wrong("preprocessor", "an image", shape)
+        if foreground.mask.shape != (height, width):
+            raise wrong("background", "a mask", foreground.mask.shape)
+        shape = tuple(np.shape(mask))
+        if shape != (height, width):
+            raise wrong("denoiser", "a mask", shape)
 
     def process(self, frame: Frame, observers: Sequence[Observer] = ()) -> FrameResult:
         """Run every stage on one frame."""
@@ -103,6 +129,9 @@ class Pipeline:
         seconds["background"] = (now := clock()) - start
         mask = stages["denoiser"].denoise(foreground.mask)
         seconds["denoiser"] = (start := clock()) - now
+        if not self._checked:
+            self._check(frame, image, foreground, mask)
+            self._checked = True
         detections = stages["regions"].extract(mask)
         seconds["regions"] = (now := clock()) - start
         tracks = stages["associator"].associate(detections, motion)

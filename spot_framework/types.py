@@ -250,7 +250,12 @@ class Tracks:
 
     def __post_init__(self) -> None:
         xyxy = _as_boxes(self.xyxy, "Tracks")
-        ids = np.asarray(self.ids, dtype=np.int64).reshape(-1)
+        given = np.asarray(self.ids).reshape(-1)
+        if given.dtype.kind not in "iub" and given.size:
+            if given.dtype.kind != "f" or not np.all(given == np.round(given)):
+                # cast to int64, 1.5 and 1.7 would become one track without a word
+                raise ValueError(f"Tracks: ids must be whole numbers, got {given[:3]}")
+        ids = given.astype(np.int64, copy=False)
         if ids.shape[0] != xyxy.shape[0]:
             raise ValueError(f"Tracks: {xyxy.shape[0]} boxes but {ids.shape[0]} ids")
         if np.unique(ids).shape[0] != ids.shape[0]:

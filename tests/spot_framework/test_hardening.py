@@ -179,3 +179,80 @@ def test_18_evaluate_with_no_prediction_file_at_all_is_a_usage_error(tmp_path, c
         main(["evaluate", "--gt", str(tmp_path / "seq"), "--pred", str(tmp_path / "empty")])
     assert stopped.value.code == 2  # exited 0, every box "missed"
     assert "no prediction files" in capsys.readouterr().err
+
+
+CONTRACT_PLUGIN = """
+from typing import ClassVar
+import cv2
+import numpy as np
+from spot_framework import hookimpl
+from spot_framework.stages import EmptyConfig
+
+
+class Twice:
+    name: ClassVar[str] = "contract.twice"
+    kind: ClassVar[str] = "preprocessor"
+    Config = EmptyConfig
+
+    def __init__(self, config=None):
+        pass
+
+    def reset(self):
+        pass
+
+    def preprocess(self, image):
+        grey = image if image.ndim == 2 else cv2.cvtColor(image, cv2.COLOR_BGR2GRAY)
+        return cv2.resize(grey, None, fx=2, fy=2)
+
+
+class Half:
+    name: ClassVar[str] = "contract.half"
+    kind: ClassVar[str] = "denoiser"
+    Config = EmptyConfig
+
+    def __init__(self, config=None):
+        pass
+
+    def reset(self):
+        pass
+
+    def denoise(self, mask):
+        return mask[::2, ::2]
+
+
+@hookimpl
+def spot_register_stages(registry):
+    registry.add(Twice)
+    registry.add(Half)
+"""
+
+
+@pytest.mark.parametrize(
+    ("override", "message"),
+    [
+        ("preprocessor.use=contract.twice", "preprocessor stage 'contract.twice' returned an "
+         "image of 96x96 for a 48x48 frame"),
+        ("denoiser.use=contract.half", "denoiser stage 'contract.half' returned a mask of "
+         "24x24 for a 48x48 frame"),
+    ],
+)  # fmt: skip
+def test_7_a_stage_output_of_another_size_fails_its_cell_naming_the_stage(override, message):
+    import types as pytypes
+
+    from spot_framework.bench import run_cell
+    from spot_framework.registry import build_catalogue, use_catalogue
+
+    plugin = pytypes.ModuleType("contract_plugin")
+    exec(CONTRACT_PLUGIN, plugin.__dict__)  # noqa: S102 - the test's own plugin source
+    with use_catalogue(build_catalogue([("contract", plugin)])):
+        (sequence,) = open_dataset(SQUARES).sequences()
+        result = run_cell(load_method(f"fd:{override}"), sequence, dataset="squares")
+    assert result.status == "failed" and message in result.error  # was scored as ok
+
+
+def test_7_track_ids_that_are_not_whole_numbers_are_refused():
+    from spot_framework.types import Tracks
+
+    with pytest.raises(ValueError, match="ids must be whole numbers"):
+        Tracks(np.zeros((2, 4)), np.array([1.5, 1.7]))
+    assert Tracks(np.zeros((2, 4)), np.array([1.0, 2.0])).ids.tolist() == [1, 2]
