@@ -11,6 +11,7 @@ import csv
 import json
 import math
 import threading
+from collections.abc import Mapping, Sequence
 from importlib import resources
 from pathlib import Path
 from typing import Any
@@ -247,14 +248,27 @@ def _published() -> str:
 
 def write_report(
     out: Path,
-    cells: list[dict[str, Any]],
-    aggregates: list[dict[str, Any]],
+    cells: Sequence[Mapping[str, Any]],
+    aggregates: Sequence[Mapping[str, Any]],
     *,
     title: str = "spot-bench results",
     sources: list[str] | None = None,
 ) -> Path:
-    """Write ``out/report.md`` and its plots; returns the report's path."""
+    """Write ``out/report.md`` and its plots from rows of results (typed rows or
+    their JSON objects); returns the report's path."""
     out.mkdir(parents=True, exist_ok=True)
+    return _write_report(
+        out, [dict(c) for c in cells], [dict(a) for a in aggregates], title, sources
+    )
+
+
+def _write_report(
+    out: Path,
+    cells: list[dict[str, Any]],
+    aggregates: list[dict[str, Any]],
+    title: str,
+    sources: list[str] | None,
+) -> Path:
     labels = {scoring_label(c) for c in cells}
     mixed = _mixed_datasets(cells)
     cells = _apart_by_scoring(cells, mixed)

@@ -12,15 +12,155 @@ import json
 import math
 import os
 import platform
-from collections.abc import Iterable
+from collections.abc import Iterable, Iterator, Mapping
 from pathlib import Path
-from typing import Any
+from typing import Any, TypeVar
 
 from spot_framework import strict_json
 from spot_framework.files import atomic_open, atomic_write
 
+RowT = TypeVar("RowT", bound="ResultRow")
 
-def row_fields(rows: Iterable[dict[str, Any]] = ()) -> list[str]:
+
+class ResultRow(Mapping[str, Any]):
+    """One row of results: typed fields as attributes, the scores by the metric
+    table's names, and the JSON object it is written as, in its own key order.
+
+    A row reads as a mapping too (``row["f1"]``, ``row.get("hota")``), as the
+    report and the tables do, because its scores are the metric table's and a
+    plugin's metric is one more key. Rows are not changed once made.
+    """
+
+    REQUIRED: tuple[str, ...] = ("method", "dataset")
+
+    def __init__(self, fields: Mapping[str, Any]) -> None:
+        self._fields = dict(fields)
+
+    @classmethod
+    def from_json(cls: type[RowT], document: Any) -> RowT:
+        """A row from its JSON object; ``ValueError`` for anything that is not one."""
+        if not isinstance(document, dict):
+            raise ValueError(f"a result row is a JSON object, not {type(document).__name__}")
+        missing = [k for k in cls.REQUIRED if not isinstance(document.get(k), str)]
+        if missing:
+            raise ValueError(f"a result row needs {', '.join(missing)}")
+        return cls(document)
+
+    def to_json(self) -> dict[str, Any]:
+        """The JSON object, in the key order it was made with."""
+        return dict(self._fields)
+
+    def __getitem__(self, name: str) -> Any:
+        return self._fields[name]
+
+    def __iter__(self) -> Iterator[str]:
+        return iter(self._fields)
+
+    def __len__(self) -> int:
+        return len(self._fields)
+
+    def __eq__(self, other: object) -> bool:
+        if isinstance(other, ResultRow):
+            return self._fields == other._fields
+        return isinstance(other, Mapping) and self._fields == dict(other)
+
+    __hash__ = None  # type: ignore[assignment]
+
+    def __repr__(self) -> str:
+        return f"{type(self).__name__}({self.method!r}, {self.dataset!r}, {self.status!r})"
+
+    def score(self, name: str) -> Any:
+        """A metric's value by its name in the metric table (``None`` when absent)."""
+        return self._fields.get(name)
+
+    @property
+    def method(self) -> str:
+        return str(self._fields["method"])
+
+    @property
+    def dataset(self) -> str:
+        return str(self._fields["dataset"])
+
+    @property
+    def status(self) -> str:
+        return str(self._fields.get("status", "ok"))
+
+    @property
+    def frames(self) -> int:
+        return int(self._fields.get("frames") or 0)
+
+    @property
+    def protocol(self) -> str:
+        return str(self._fields.get("protocol", "final"))
+
+    @property
+    def max_size(self) -> float | None:
+        size = self._fields.get("max_size")
+        return None if size is None else float(size)
+
+    @property
+    def scoring(self) -> str:
+        """How the row was scored, as one label (:func:`scoring_label`)."""
+        return scoring_label(self._fields)
+
+    @property
+    def scored(self) -> bool:
+        """It finished, and its sequence has ground truth."""
+        return is_scored(self._fields)
+
+
+class CellRow(ResultRow):
+    """One cell's result: a method on one sequence (results.json's ``cells``)."""
+
+    REQUIRED = ("key", "method", "dataset", "sequence")
+
+    @property
+    def key(self) -> str:
+        return str(self._fields["key"])
+
+    @property
+    def sequence(self) -> str:
+        return str(self._fields["sequence"])
+
+    @property
+    def error(self) -> str | None:
+        error = self._fields.get("error")
+        return None if error is None else str(error)
+
+    @property
+    def tracks(self) -> str | None:
+        """The cell's tracks file, relative to the run's folder."""
+        tracks = self._fields.get("tracks")
+        return None if tracks is None else str(tracks)
+
+    @property
+    def timing(self) -> dict[str, Any] | None:
+        """What the cell's fps depend on (executor, jobs, threads, CPU)."""
+        timing = self._fields.get("timing")
+        return dict(timing) if isinstance(timing, dict) else None
+
+    def labelled(self, label: str) -> CellRow:
+        """The row under the label it was asked for (an alias shares the row)."""
+        return self if self.method == label else CellRow({**self._fields, "method": label})
+
+
+class AggregateRow(ResultRow):
+    """A dataset line: the figures of one method's scored cells on one dataset."""
+
+    @property
+    def cells(self) -> int:
+        return int(self._fields.get("cells") or 0)
+
+    @property
+    def scored_cells(self) -> int:
+        return int(self._fields.get("scored") or 0)
+
+    @property
+    def left_out(self) -> dict[str, int]:
+        return dict(self._fields.get("left_out") or {})
+
+
+def row_fields(rows: Iterable[Mapping[str, Any]] = ()) -> list[str]:
     """The columns of results.csv around its level, scoring and error: what a row is,
     its metrics (the metric table's ``csv`` ones that ``rows`` have, in their order),
     its status."""
@@ -75,7 +215,7 @@ def timing_label(timing: dict[str, Any] | None) -> str:
     )
 
 
-def read_cells(out: Path) -> list[dict[str, Any]]:
+def read_cells(out: Path) -> list[CellRow]:
     """Every cell row written under ``out/cells``. A damaged file, or one that is not
     a cell's row (``null``, a list, an object without its key, method, dataset and
     sequence), is skipped with a warning: its cell is simply run again."""
@@ -84,29 +224,18 @@ def read_cells(out: Path) -> list[dict[str, Any]]:
     rows = []
     for path in sorted((out / "cells").glob("*.json")):
         try:
-            row = json.loads(path.read_text(encoding="utf-8"))
-        except (OSError, json.JSONDecodeError, UnicodeDecodeError):
-            row = None
-        if not isinstance(row, dict) or not all(
-            isinstance(row.get(k), str) for k in ("key", "method", "dataset", "sequence")
-        ):
+            rows.append(CellRow.from_json(json.loads(path.read_text(encoding="utf-8"))))
+        except (OSError, ValueError, UnicodeDecodeError):  # JSONDecodeError included
             warnings.warn(f"{path}: not a cell's result: ignored", stacklevel=2)
-            continue
-        rows.append(row)
     return rows
 
 
-def load_finished(out: Path) -> dict[str, dict[str, Any]]:
+def load_finished(out: Path) -> dict[str, CellRow]:
     """Cells already finished under ``out`` (failed cells are not finished)."""
-    return {row["key"]: row for row in read_cells(out) if row.get("status") == "ok"}
+    return {row.key: row for row in read_cells(out) if row.status == "ok"}
 
 
-def labelled(row: dict[str, Any], label: str) -> dict[str, Any]:
-    """A cell's row under the label it was asked for (an alias shares the row)."""
-    return row if row["method"] == label else {**row, "method": label}
-
-
-def scoring_label(row: dict[str, Any]) -> str:
+def scoring_label(row: Mapping[str, Any]) -> str:
     """How a cell (or aggregate) was scored: its protocol, with the size limit of the
     protocols that have one (``final, max size 35``)."""
     protocol = str(row.get("protocol", "final"))
@@ -116,12 +245,12 @@ def scoring_label(row: dict[str, Any]) -> str:
     return protocol
 
 
-def is_scored(row: dict[str, Any]) -> bool:
+def is_scored(row: Mapping[str, Any]) -> bool:
     """A cell with a score: it finished, and its sequence has ground truth."""
     return row.get("status") == "ok" and row.get("f1") is not None
 
 
-def left_out(rows: Iterable[dict[str, Any]]) -> dict[str, int]:
+def left_out(rows: Iterable[Mapping[str, Any]]) -> dict[str, int]:
     """How many cells have no score, by reason (``failed``, ``no ground truth``)."""
     reasons: dict[str, int] = {}
     for row in rows:
@@ -131,7 +260,7 @@ def left_out(rows: Iterable[dict[str, Any]]) -> dict[str, int]:
     return reasons
 
 
-def aggregate(rows: Iterable[dict[str, Any]]) -> list[dict[str, Any]]:
+def aggregate(rows: Iterable[Mapping[str, Any]]) -> list[AggregateRow]:
     """Per (method, dataset, scoring label): the dataset figures of the scored cells.
 
     Detection counts are pooled, CLEAR, identity and HOTA combined as TrackEval's
@@ -142,13 +271,13 @@ def aggregate(rows: Iterable[dict[str, Any]]) -> list[dict[str, Any]]:
     from spot_framework.scoring.sequence import combine, score_keys
 
     # cells scored another way (a merged report's runs) are never pooled together
-    groups: dict[tuple[str, str, str], list[dict[str, Any]]] = {}
+    groups: dict[tuple[str, str, str], list[Mapping[str, Any]]] = {}
     for row in rows:
         groups.setdefault((row["method"], row["dataset"], scoring_label(row)), []).append(row)
     result = []
     for (method, dataset, _), members in groups.items():
         ok = [m for m in members if m["status"] == "ok"]
-        scored = [m for m in ok if is_scored(m)]
+        scored = [dict(m) for m in ok if is_scored(m)]
         busy = sum(m["frames"] / m["fps"] for m in ok if m.get("fps"))
         frames = sum(m["frames"] for m in ok)
         combined = combine(scored) if scored else dict.fromkeys(score_keys())
@@ -156,7 +285,7 @@ def aggregate(rows: Iterable[dict[str, Any]]) -> list[dict[str, Any]]:
         timings = {timing_label(m.get("timing")) for m in ok}
         # fps measured under different conditions do not pool into one figure
         timing = timings.pop() if len(timings) == 1 else ("mixed" if timings else None)
-        result.append(
+        line = AggregateRow(
             {
                 "method": method,
                 "dataset": dataset,
@@ -175,13 +304,18 @@ def aggregate(rows: Iterable[dict[str, Any]]) -> list[dict[str, Any]]:
                 "max_size": members[0].get("max_size"),
             }
         )
+        result.append(line)
     return result
 
 
-def write_results(out: Path, rows: list[dict[str, Any]], *, meta: dict[str, Any]) -> None:
+def write_results(out: Path, rows: list[CellRow], *, meta: dict[str, Any]) -> None:
     """``results.json`` (cells, aggregates, run settings) and ``results.csv``."""
     aggregates = aggregate(rows)
-    document = {"meta": meta, "cells": rows, "aggregates": aggregates}
+    document = {
+        "meta": meta,
+        "cells": [row.to_json() for row in rows],
+        "aggregates": [line.to_json() for line in aggregates],
+    }
     atomic_write(out / "results.json", strict_json.dumps(document, indent=2))
     with atomic_open(out / "results.csv", "w", newline="") as handle:
         # how each row was scored, so that the file says it without results.json

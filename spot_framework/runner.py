@@ -30,9 +30,9 @@ from spot_framework.files import atomic_write, locked, slug
 from spot_framework.jobs import Execution, Job, JobExecutor, report_progress
 from spot_framework.methods import Method, parse_method, resolve
 from spot_framework.results import (
+    CellRow,
     aggregate,
     cpu_model,
-    labelled,
     load_finished,
     package_version,
     scoring_version,
@@ -279,7 +279,7 @@ class RunEvents:
     """Told how many cells the run has, before any runs."""
     on_cell_start: Callable[[CellSpec], None] | None = None
     on_frame: Callable[[str, int, int], None] | None = None
-    on_cell_done: Callable[[CellSpec, dict[str, Any], bool], None] | None = None
+    on_cell_done: Callable[[CellSpec, CellRow, bool], None] | None = None
 
 
 def run_cells(
@@ -288,7 +288,7 @@ def run_cells(
     execution: Execution = Execution(),
     force: bool = False,
     events: RunEvents | None = None,
-) -> list[dict[str, Any]]:
+) -> list[CellRow]:
     """Run the cells not yet finished; returns every cell's row, in plan order.
 
     A cell whose worker died (alone, or on every Dask retry) is a failed cell.
@@ -299,7 +299,7 @@ def run_cells(
     default_limit()  # a bad SPOT_FRAMEWORK_FRAME_CACHE_MB is a usage error, not failed cells
     out = Path(cells[0].out) if cells else Path(".")
     finished = {} if force else load_finished(out)
-    rows: dict[str, dict[str, Any]] = {}
+    rows: dict[str, CellRow] = {}
     for cell in cells:
         # a finished cell without the recording or preview asked now is run again
         if cell.key in finished and cell.outputs_complete:
@@ -334,13 +334,13 @@ def run_cells(
         with JobExecutor(execution, on_frame=events.on_frame) as pool:
             for done in pool.run(work, on_start=started):
                 cell = todo[done.job.key]
-                row = done.value if done.died is None else _failed_row(cell, done.died)
+                row = CellRow(done.value if done.died is None else _failed_row(cell, done.died))
                 rows[cell.key] = row
                 if events.on_cell_done:
                     events.on_cell_done(cell, row, False)
     finally:
         forget_sequences()  # frames are kept for one run only: files may change after it
-    return [labelled(rows[c.key], c.label) for c in cells if c.key in rows]
+    return [rows[c.key].labelled(c.label) for c in cells if c.key in rows]
 
 
 def _guarded(cell: CellSpec) -> dict[str, Any]:
@@ -374,13 +374,13 @@ class RunOutcome:
 
     out: Path
     cells: list[CellSpec]
-    rows: list[dict[str, Any]]
+    rows: list[CellRow]
     meta: dict[str, Any]
     interrupted: KeyboardInterrupt | None = None
     stopped: Exception | None = None
 
     @property
-    def failed(self) -> list[dict[str, Any]]:
+    def failed(self) -> list[CellRow]:
         """The rows of the cells that failed (a stage raised, or its worker died)."""
         return [row for row in self.rows if row["status"] != "ok"]
 

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import sys
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -210,7 +211,7 @@ class ProgressDisplay:
                 note=f"{done / elapsed:.1f} fps" if elapsed > 0 else "",
             )
 
-    def finish(self, cell: Any, row: dict[str, Any], skipped: bool) -> None:
+    def finish(self, cell: Any, row: Mapping[str, Any], skipped: bool) -> None:
         if cell.key in self.tasks:
             self.progress.remove_task(self.tasks.pop(cell.key))
         note = "skipped (finished before)" if skipped else f"{row['method']} done"
@@ -218,7 +219,7 @@ class ProgressDisplay:
             self.progress.update(self.overall, advance=1, note=note)
 
 
-def print_summary(aggregates: list[dict[str, Any]], protocol: str) -> None:
+def print_summary(aggregates: Sequence[Mapping[str, Any]], protocol: str) -> None:
     from rich.table import Table
 
     from spot_framework.registry import metric_table
@@ -234,7 +235,7 @@ def print_summary(aggregates: list[dict[str, Any]], protocol: str) -> None:
         for key, metric in metrics.items()
     }
 
-    def text(a: dict[str, Any], key: str) -> str:
+    def text(a: Mapping[str, Any], key: str) -> str:
         value = a.get(key)
         shown = metrics[key].text(value)
         return f"[bold green]{shown}*[/]" if shown != "-" and value == best[key] else shown
