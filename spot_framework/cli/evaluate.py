@@ -61,32 +61,34 @@ def evaluate(
     if as_json:
         click.echo(strict_json.dumps(report, indent=2))
         return
-    from rich.table import Table
+    from spot_framework.registry import metric_table
 
     rows = list(report["sequences"].items()) + [("combined", report["combined"])]
+    keys = [m.name for m in metric_table().present("evaluate", [r for _, r in rows])]
+    title = f"protocol {protocol}, max size {max_size}, MOT threshold {mot_threshold}"
+    _print_rows(title, "sequence", rows, keys, keep=6)
+
+
+def _print_rows(
+    title: str, first: str, rows: list[tuple[str, Any]], keys: list[str], *, keep: int
+) -> None:
+    """A table of named rows of scores, the last keys left out on a narrow terminal."""
+    from rich.table import Table
 
     def build(shown: list[str]) -> Any:
-        table = Table(
-            title=f"protocol {protocol}, max size {max_size}, MOT threshold {mot_threshold}",
-            title_justify="left",
-        )
-        table.add_column("sequence", overflow="fold", min_width=12)
+        table = Table(title=title, title_justify="left")
+        table.add_column(first, overflow="fold", min_width=12)
         for key in shown:
             table.add_column(key, justify="right")
         for name, row in rows:
             table.add_row(name, *(fmt(row.get(k)) for k in shown))
         return table
 
-    from spot_framework.registry import metric_table
-
-    keys = [m.name for m in metric_table().present("evaluate", [r for _, r in rows])]
-    print_fitted(build, keys, keep=6)
+    print_fitted(build, keys, keep=keep)
 
 
 def _evaluate_masks(spec: str, pred: Path, as_json: bool) -> None:
     """CDnet's pixel-level figures of a results folder of masks."""
-    from rich.table import Table
-
     from spot_framework.scoring.masks import evaluate_masks
 
     report = evaluate_masks(spec, pred)
@@ -97,13 +99,5 @@ def _evaluate_masks(spec: str, pred: Path, as_json: bool) -> None:
     rows += [(f"{name} (mean)", figures) for name, figures in report["categories"].items()]
     rows.append(("overall (mean of categories)", report["overall"]))
 
-    def build(shown: list[str]) -> Any:
-        table = Table(title="CDnet pixel-level measures", title_justify="left")
-        table.add_column("video", overflow="fold", min_width=12)
-        for key in shown:
-            table.add_column(key, justify="right")
-        for name, row in rows:
-            table.add_row(name, *(fmt(row.get(k)) for k in shown))
-        return table
-
-    print_fitted(build, ["f_measure", "precision", "re", "pwc", "sp", "fpr", "fnr"], keep=4)
+    keys = ["f_measure", "precision", "re", "pwc", "sp", "fpr", "fnr"]
+    _print_rows("CDnet pixel-level measures", "video", rows, keys, keep=4)

@@ -155,6 +155,7 @@ class CdnetSequence:
     fps: float = 30.0
     max_target_size: float | None = None
     _truth: GroundTruth | None = field(default=None, repr=False)
+    _size: tuple[int, int] | None = field(default=None, repr=False)
 
     @property
     def num_frames(self) -> int:
@@ -162,7 +163,9 @@ class CdnetSequence:
 
     @property
     def size(self) -> tuple[int, int]:
-        return ImageSequence(self.name, self.paths).size
+        if self._size is None:  # the first frame's, read once
+            self._size = ImageSequence(self.name, self.paths).size
+        return self._size
 
     @property
     def scored_frames(self) -> range:

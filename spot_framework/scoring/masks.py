@@ -59,7 +59,10 @@ def video_counts(sequence: Any, folder: Path) -> PixelCounts:
         image = cv2.imread(str(path), cv2.IMREAD_GRAYSCALE)
         if image is None:
             raise DataError(f"{path}: missing or unreadable mask (frame {index + 1})")
-        counts += count_pixels(np.asarray(image) == 255, truth.labels(index), truth.roi)
+        try:
+            counts += count_pixels(np.asarray(image) == 255, truth.labels(index), truth.roi)
+        except ValueError as error:  # another size than the video's
+            raise DataError(f"{path}: {error}") from None
     return counts
 
 

@@ -195,10 +195,10 @@ class Twice:
     Config = EmptyConfig
 
     def __init__(self, config=None):
-        pass
+        self.config = config
 
-    def reset(self):
-        pass
+    def reset(self):  # nothing to forget: the stage keeps no state
+        return None
 
     def preprocess(self, image):
         grey = image if image.ndim == 2 else cv2.cvtColor(image, cv2.COLOR_BGR2GRAY)
@@ -211,10 +211,10 @@ class Half:
     Config = EmptyConfig
 
     def __init__(self, config=None):
-        pass
+        self.config = config
 
-    def reset(self):
-        pass
+    def reset(self):  # nothing to forget: the stage keeps no state
+        return None
 
     def denoise(self, mask):
         return mask[::2, ::2]

@@ -154,3 +154,14 @@ def test_a_method_keeps_colour_with_the_identity_preprocessor(cdnet_root, method
     result = run_cell(colour, sequence, dataset="toy")
     pixels = result.counts["pixels"]  # scored: every motion pixel found or missed
     assert result.status == "ok" and pixels["tp"] + pixels["fn"] > 0
+
+
+def test_a_mask_of_another_size_names_its_file(cdnet_root, tmp_path):
+    from spot_framework.scoring.masks import evaluate_masks
+
+    folder = tmp_path / "results" / "baseline" / "toy"
+    folder.mkdir(parents=True)
+    for number in range(FIRST, LAST + 1):
+        cv2.imwrite(str(folder / f"bin{number:06d}.png"), np.zeros((SIZE // 2, SIZE), np.uint8))
+    with pytest.raises(DataError, match=f"bin{FIRST:06d}.png: mask is 40x20, the ground truth"):
+        evaluate_masks(f"cdnet:{cdnet_root}:videos=toy", tmp_path / "results")
