@@ -22,13 +22,18 @@ from spot_framework.types import Foreground, ImageArray, Motion
 class Stabiliser:
     """Tracks the homography from the current frame into a fixed reference frame."""
 
-    def __init__(self, *, min_overlap: float, on_reanchor: Callable[[], None]) -> None:
+    def __init__(
+        self, *, min_overlap: float, on_reanchor: Callable[[], None], still_below: float = 0.0
+    ) -> None:
         self.min_overlap = min_overlap
         self.on_reanchor = on_reanchor
+        self.still_below = still_below
         self.to_reference: np.ndarray | None = None
+        self.moving = False  # the camera has moved by still_below since the reference
 
     def reset(self) -> None:
         self.to_reference = None
+        self.moving = False
 
     def apply(
         self, image: ImageArray, motion: Motion, model: Callable[[ImageArray], np.ndarray]
@@ -49,7 +54,12 @@ class Stabiliser:
         ):
             self.on_reanchor()
             self.to_reference = np.eye(3)
-        if np.allclose(self.to_reference, np.eye(3)):
+            self.moving = False
+        if not self.moving:
+            self.moving = corner_shift(self.to_reference, width, height) >= max(
+                self.still_below, 1e-9
+            )
+        if not self.moving:
             return Foreground(model(image), np.ones((height, width), bool))
         stabilised = cv2.warpPerspective(
             image,
@@ -71,6 +81,13 @@ class Stabiliser:
         valid: np.ndarray = inside.view(bool)
         np.bitwise_and(mask, inside, out=mask)  # no decision outside the outline
         return Foreground(mask.view(bool), valid)
+
+
+def corner_shift(homography: np.ndarray, width: int, height: int) -> float:
+    """The largest displacement, px, of a ``width`` x ``height`` frame's corners under
+    ``homography`` (along either axis)."""
+    corners = np.array([[0, 0], [width, 0], [width, height], [0, height]], np.float64)
+    return float(np.abs(transform_points(homography, corners) - corners).max())
 
 
 def outline_mask(homography: np.ndarray, width: int, height: int) -> np.ndarray:

@@ -9,7 +9,7 @@ import cv2
 import numpy as np
 from pydantic import Field
 
-from spot_baselines.compensation import outline_mask
+from spot_baselines.compensation import corner_shift, outline_mask
 from spot_framework.stages import StageConfig
 from spot_framework.types import Foreground, ImageArray, Motion
 
@@ -22,6 +22,13 @@ class FrameDifferenceConfig(StageConfig):
     compensate: bool = Field(
         False, description="warp the earlier frame into the current one (needs registration)"
     )
+    still_below: float = Field(
+        0.5,
+        ge=0,
+        le=100,
+        description="compensation: motion moving no corner this many px is taken as none "
+        "(the earlier frame is neither warped nor interpolated)",
+    )
 
 
 class FrameDifference:
@@ -30,7 +37,8 @@ class FrameDifference:
     For a colour input the largest channel difference counts. The first ``k`` frames
     have nothing to compare with and are reported as not yet decided. With
     ``compensate``, the earlier frame is first warped into the current one by the
-    registration stage's homography, and the border it leaves without data is masked.
+    registration stage's homography, and the border it leaves without data is masked;
+    motion that moves no corner of the frame by ``still_below`` px is taken as none.
     """
 
     name: ClassVar[str] = "baseline.frame_difference"
@@ -52,8 +60,10 @@ class FrameDifference:
         self._history.append(image)
         height, width = image.shape[:2]
         valid = np.ones((height, width), bool)
-        if self.config.compensate and len(motion):
-            homography = motion.to_current(self.config.k)
+        homography = motion.to_current(self.config.k) if len(motion) else np.eye(3)
+        if self.config.compensate and corner_shift(homography, width, height) >= max(
+            self.config.still_below, 1e-9
+        ):
             earlier = cv2.warpPerspective(
                 earlier, homography, (width, height), flags=cv2.INTER_LINEAR, borderValue=0
             )

@@ -31,6 +31,13 @@ class CompensatedConfig(StageConfig):
     min_overlap: float = Field(
         0.5, gt=0, le=1, description="re-anchor the reference when the overlap falls below this"
     )
+    still_below: float = Field(
+        0.5,
+        ge=0,
+        le=100,
+        description="compensation: the camera is taken as still (frames not warped) until "
+        "the frame has moved this many px from the reference",
+    )
     warm_up: int = Field(
         10, ge=0, le=10_000, description="frames learned before any foreground is reported"
     )
@@ -83,7 +90,9 @@ class StatefulModel(abc.ABC):
         self._create()
         self._frames = 0
         self._stabiliser = Stabiliser(
-            min_overlap=self.config.min_overlap, on_reanchor=self._reanchor
+            min_overlap=self.config.min_overlap,
+            on_reanchor=self._reanchor,
+            still_below=self.config.still_below,
         )
 
     def _reanchor(self) -> None:

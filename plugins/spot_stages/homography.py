@@ -5,14 +5,17 @@ well-spread ones, ORB descriptors, brute-force Hamming matching, the best fracti
 of the matches by distance, and ``findHomography`` with RANSAC. Each frame's
 features are computed once and kept for every pair the frame is in.
 
-Modes:
+Modes (the bookkeeping is :class:`spot_framework.generic.registration.MotionHistory`'s):
 
-- ``chain`` (default): register each frame against the previous one only, and chain
-  the products for older frames (``H_{t-k->t} = H_{t-1->t} H_{t-k->t-1}``); one
-  registration per frame. With ``reanchor > 0`` the oldest frame is also registered
-  directly every ``reanchor`` frames, and that estimate replaces the chained one.
+- ``chain`` (default, the thesis's): register each frame against the previous one
+  only, and chain the products for older frames (``H_{t-k->t} = H_{t-1->t}
+  H_{t-k->t-1}``); one registration per frame. With ``reanchor > 0`` the oldest frame
+  is also registered directly every ``reanchor`` frames, and that estimate replaces
+  the chained one.
 - ``direct``: register every history frame against the current one (``history``
   registrations per frame), falling back to the chained estimate when one fails.
+- ``keyframe`` (a departure): register each frame against a keyframe, one
+  registration per frame like ``chain``, without the chain's drift.
 
 A failed estimate (too few matches or inliers, a degenerate or wildly scaled matrix)
 falls back to the chained estimate, then to identity, and is flagged in
@@ -22,7 +25,6 @@ falls back to the chained estimate, then to identity, and is flagged in
 from __future__ import annotations
 
 import math
-from collections import deque
 from dataclasses import dataclass
 from typing import ClassVar, Literal
 
@@ -30,6 +32,7 @@ import cv2
 import numpy as np
 from pydantic import Field
 
+from spot_framework.generic.registration import MotionHistory, plausible
 from spot_framework.stages import StageConfig
 from spot_framework.types import FloatArray, ImageArray, Motion
 
@@ -120,8 +123,14 @@ class HomographyConfig(StageConfig):
     history: int = Field(
         7, ge=1, le=63, description="earlier frames given a homography (>= the window's h - 1)"
     )
-    mode: Literal["chain", "direct"] = Field(
-        "chain", description="'chain': one registration per frame; 'direct': one per history frame"
+    mode: Literal["chain", "direct", "keyframe"] = Field(
+        "chain",
+        description="'chain': one registration per frame, against the previous one; "
+        "'direct': one per history frame; 'keyframe': one per frame, against a keyframe "
+        "(no drift while it stands)",
+    )
+    keyframe_overlap: float = Field(
+        0.8, gt=0, lt=1, description="keyframe mode: a new keyframe below this overlap"
     )
     reanchor: int = Field(
         0,
@@ -246,10 +255,13 @@ class Homography:
         self.reset()
 
     def reset(self) -> None:
-        self._features: deque[_Features] = deque(maxlen=self.config.history)
-        self._chain: list[FloatArray] = []  # homographies of the earlier frames into the last
-        self._chain_ok: list[bool] = []
-        self._frames_seen = 0
+        self._motion: MotionHistory[_Features] = MotionHistory(
+            self.estimate,
+            history=self.config.history,
+            mode=self.config.mode,
+            reanchor=self.config.reanchor,
+            keyframe_overlap=self.config.keyframe_overlap,
+        )
 
     def features(self, image: ImageArray) -> _Features:
         """FAST keypoints sorted by response, SSC, then ORB descriptors."""
@@ -268,8 +280,12 @@ class Homography:
             return _Features(np.zeros((0, 2), np.float32), None)
         return _Features(np.array([k.pt for k in described], dtype=np.float32), descriptors)
 
-    def estimate(self, earlier: _Features, current: _Features) -> FloatArray | None:
-        """The homography mapping ``earlier`` into ``current``, or None when unreliable."""
+    def estimate(
+        self, earlier: _Features, current: _Features, guess: FloatArray | None = None
+    ) -> FloatArray | None:
+        """The homography mapping ``earlier`` into ``current``, or None when unreliable.
+
+        ``guess`` is not used: descriptors are matched over the whole frame."""
         c = self.config
         if earlier.descriptors is None or current.descriptors is None:
             return None
@@ -285,43 +301,8 @@ class Homography:
         if found is None or inliers is None or int(inliers.sum()) < c.min_inliers:
             return None
         homography = np.asarray(found, dtype=np.float64)
-        return homography if self._plausible(homography) else None
-
-    def _plausible(self, homography: FloatArray) -> bool:
-        if not np.all(np.isfinite(homography)) or abs(homography[2, 2]) < 1e-12:
-            return False
-        h = homography / homography[2, 2]
-        area = float(np.linalg.det(h[:2, :2]))
-        limit = self.config.max_scale_change
-        return (1 - limit) <= area <= (1 + limit) and float(np.abs(h[2, :2]).max()) < 1e-3
+        return homography if plausible(homography, c.max_scale_change) else None
 
     def register(self, image: ImageArray) -> Motion:
-        c = self.config
-        current = self.features(image)
-        self._frames_seen += 1
-        count = len(self._features)
-        if count == 0:
-            self._features.append(current)
-            return Motion.empty()
-        # frame-to-frame estimate: the link every chain is built from
-        step = self.estimate(self._features[-1], current)
-        step_ok = step is not None
-        step_h = step if step is not None else np.eye(3)
-        chained = [step_h] + [step_h @ h for h in self._chain[: count - 1]]
-        chained_ok = [step_ok] + [step_ok and ok for ok in self._chain_ok[: count - 1]]
-        homographies, success = chained, chained_ok
-        if c.mode == "direct":
-            homographies, success = [step_h], [step_ok]
-            for lag in range(2, count + 1):
-                direct = self.estimate(self._features[-lag], current)
-                homographies.append(direct if direct is not None else chained[lag - 1])
-                success.append(direct is not None)
-        elif c.reanchor and self._frames_seen % c.reanchor == 0 and count > 1:
-            direct = self.estimate(self._features[0], current)
-            if direct is not None:
-                homographies[count - 1] = direct
-                success[count - 1] = True
-        homographies = [h / h[2, 2] for h in homographies]
-        self._chain, self._chain_ok = homographies, success
-        self._features.append(current)
-        return Motion(np.array(homographies), np.array(success, dtype=bool))
+        height, width = image.shape[:2]
+        return self._motion.update(self.features(image), (width, height))

@@ -60,6 +60,9 @@ class SceneOptions(BaseModel):
     sway: float = Field(
         1.0, ge=0, le=10, description="vegetation sway, a multiple of the preset's 3 px (baboon)"
     )
+    still: bool = Field(
+        False, description="a still camera: no drift, jitter, rotation or scale change"
+    )
     illumination: float = Field(
         0.0,
         ge=0,
@@ -194,7 +197,14 @@ class SceneSequence:
             matrix = cv2.getRotationMatrix2D((centre, centre), float(angle[i]), float(scale[i]))
             matrix[:, 2] -= self.preset.margin + np.array([dx[i], dy[i]])
             maps[i] = matrix
+        if o.still:  # the path is drawn all the same: the rest of the scene keeps its seed
+            maps[:] = [[1.0, 0.0, -self.preset.margin], [0.0, 1.0, -self.preset.margin]]
         return maps
+
+    def camera(self, index: int) -> np.ndarray:
+        """The renderer's exact camera at frame ``index``: the 3x3 map from the scene's
+        world into the frame's pixels (``H_{s->t} = camera(t) @ inv(camera(s))``)."""
+        return np.vstack([self._camera[index], [0.0, 0.0, 1.0]])
 
     # -- synthetic-viso ------------------------------------------------------------
 

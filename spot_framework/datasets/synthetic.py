@@ -110,6 +110,13 @@ class SquaresSequence:
                 boxes.append((x, y, x + o.side, y + o.side))
         return GroundTruth(np.array(frames), np.array(ids), np.array(boxes), o.frames)
 
+    def camera(self, index: int) -> np.ndarray:
+        """The renderer's exact camera at frame ``index``: the 3x3 map from the
+        background's pixels into the frame's (the squares are placed in the frame)."""
+        dx, dy = self._offsets[index]
+        m = self._margin
+        return np.array([[1.0, 0.0, -m + dx], [0.0, 1.0, -m + dy], [0.0, 0.0, 1.0]])
+
     def render(self, index: int) -> np.ndarray:
         """Frame ``index`` as a uint8 grey image."""
         o = self.options

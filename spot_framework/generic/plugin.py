@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from spot_framework.generic.components import Components
+from spot_framework.generic.flow import Flow
 from spot_framework.generic.gray import Gray
 from spot_framework.generic.identity import IDENTITY_STAGES
 from spot_framework.generic.iou_tracker import IouTracker
@@ -13,5 +14,5 @@ from spot_framework.registry import StageRegistry
 
 @hookimpl
 def spot_register_stages(registry: StageRegistry) -> None:
-    for stage in (*IDENTITY_STAGES, Gray, Morphology, Components, IouTracker):
+    for stage in (*IDENTITY_STAGES, Gray, Morphology, Components, IouTracker, Flow):
         registry.add(stage)

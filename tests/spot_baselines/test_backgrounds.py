@@ -114,3 +114,50 @@ def test_vibe_absorbs_a_stopped_object_at_a_rate_set_by_subsampling(big_texture)
     assert slow[-10:].mean() < slow[:10].mean()
     # ... and faster with a smaller subsampling factor
     assert fast[40:60].mean() < slow[40:60].mean()
+
+
+def shift(dx: float) -> Motion:
+    return Motion(np.array([[[1, 0, dx], [0, 1, 0], [0, 0, 1]]]), np.array([True]))
+
+
+@pytest.mark.parametrize("name", list(MODELS))
+def test_a_still_camera_gives_the_plain_models_masks_exactly(big_texture, name):
+    # the registration's noise on a still camera: steps of a few hundredths of a pixel
+    frames = scene(big_texture, 24)
+    noise = np.random.default_rng(1).normal(0, 0.03, len(frames))
+    plain = create_stage("background", name, **MODELS[name])
+    compensated = create_stage("background", name, compensate=True, **MODELS[name])
+    for frame, dx in zip(frames, noise, strict=True):
+        a = plain.apply(frame, Motion())
+        b = compensated.apply(frame, shift(float(dx)))
+        assert np.array_equal(a.mask, b.mask)
+        assert np.array_equal(a.valid, b.valid)
+
+
+def test_once_the_camera_has_moved_every_frame_is_warped(big_texture):
+    frames = scene(big_texture, 8, blob=False)
+    stage = create_stage("background", "opencv.mog2", compensate=True, warm_up=0)
+    steps = [0.0, 0.3, 0.3, -0.6, 0.0, 0.0, 0.0, 0.0]  # 0.6 px from the reference at frame 2
+    moving = []
+    for frame, dx in zip(frames, steps, strict=True):
+        stage.apply(frame, shift(dx))
+        moving.append(stage._stabiliser.moving)
+    assert moving == [False, False, True, True, True, True, True, True]
+    still = create_stage("background", "opencv.mog2", compensate=True, still_below=1.0)
+    for frame, dx in zip(frames, steps, strict=True):
+        still.apply(frame, shift(dx))
+    assert not still._stabiliser.moving  # 0.6 px never reached 1 px
+
+
+def test_frame_difference_does_not_interpolate_a_still_frame(big_texture):
+    frames = scene(big_texture, 6)
+    plain = create_stage("background", "baseline.frame_difference")
+    compensated = create_stage("background", "baseline.frame_difference", compensate=True)
+    for frame in frames:
+        a = plain.apply(frame, Motion())
+        b = compensated.apply(frame, shift(0.2))
+    assert np.array_equal(a.mask, b.mask)
+    moved = create_stage("background", "baseline.frame_difference", compensate=True)
+    for frame in frames:
+        c = moved.apply(frame, shift(0.7))
+    assert not np.array_equal(a.mask, c.mask)

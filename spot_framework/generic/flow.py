@@ -1,0 +1,192 @@
+"""``generic.flow``: registration by sparse optical flow (a departure from the thesis).
+
+Shi-Tomasi corners of an earlier frame, followed into the current one by pyramidal
+Lucas-Kanade, both on the frame reduced by ``scale``; the homography fitted to the
+tracks by RANSAC at about a pixel of the full frame. Where the thesis's registration
+(``spot.homography``: FAST, SSC, ORB, Hamming matching, RANSAC at 5 px) describes
+every frame and matches descriptors, this follows one set of corners by the image
+itself: cheaper, and sub-pixel by construction. ``benchmarks/bench_registration.py``
+measures both (time per frame and corner error against known motion).
+
+The modes are :class:`~spot_framework.generic.registration.MotionHistory`'s; the
+default, ``keyframe``, follows the keyframe's corners into each frame, so corners are
+found only when a frame becomes the keyframe (or a pair falls back to the previous
+frame), and a still camera's motion stays within one estimate's error of the identity.
+
+References
+----------
+Shi, J., Tomasi, C. (1994). Good features to track. CVPR.
+Bouguet, J.-Y. (2000). Pyramidal implementation of the Lucas Kanade feature tracker.
+Intel Corporation, Microprocessor Research Labs.
+"""
+
+from __future__ import annotations
+
+from typing import ClassVar, Literal
+
+import cv2
+import numpy as np
+from pydantic import Field
+
+from spot_framework.generic.registration import MotionHistory, plausible
+from spot_framework.stages import StageConfig
+from spot_framework.types import FloatArray, ImageArray, Motion
+
+
+class FlowConfig(StageConfig):
+    history: int = Field(
+        7, ge=1, le=63, description="earlier frames given a homography (>= the window's h - 1)"
+    )
+    mode: Literal["chain", "direct", "keyframe"] = Field(
+        "keyframe",
+        description="'keyframe': each frame against a keyframe (no drift while it stands); "
+        "'chain': against the previous frame; 'direct': against every history frame",
+    )
+    keyframe_overlap: float = Field(
+        0.8, gt=0, lt=1, description="keyframe mode: a new keyframe below this overlap"
+    )
+    reanchor: int = Field(
+        0, ge=0, le=1000, description="chain mode: register the oldest frame directly every N"
+    )
+    scale: float = Field(
+        0.5, gt=0, le=1, description="corners and flow on the frame resized by this factor"
+    )
+    corners: int = Field(300, ge=8, le=10_000, description="Shi-Tomasi corners followed")
+    quality: float = Field(
+        0.01, gt=0, lt=1, description="corner quality, a fraction of the strongest's"
+    )
+    spread: float = Field(
+        0.8,
+        ge=0,
+        le=4,
+        description="least distance between corners, a fraction of the spacing of "
+        "'corners' corners spread evenly over the frame (sqrt(area / corners))",
+    )
+    window: int = Field(21, ge=5, le=101, description="Lucas-Kanade window side, px")
+    levels: int = Field(3, ge=0, le=8, description="pyramid levels above the reduced frame")
+    ransac_threshold: float = Field(
+        1.0, gt=0, le=100, description="RANSAC reprojection threshold, px of the full frame"
+    )
+    min_inliers: int = Field(8, ge=4, le=10_000, description="fewest RANSAC inliers accepted")
+    max_scale_change: float = Field(
+        0.2, gt=0, lt=1, description="reject a homography scaling area by more than this fraction"
+    )
+
+
+class _Frame:
+    """A frame reduced for the flow, and its corners when first asked for."""
+
+    __slots__ = ("_corners", "_stage", "image")
+
+    def __init__(self, image: ImageArray, stage: Flow) -> None:
+        self.image = image
+        self._stage = stage
+        self._corners: np.ndarray | None = None
+
+    @property
+    def corners(self) -> np.ndarray:
+        if self._corners is None:
+            self._corners = self._stage.find_corners(self.image)
+        return self._corners
+
+
+class Flow:
+    """Registration by corners followed with pyramidal Lucas-Kanade, RANSAC homographies."""
+
+    name: ClassVar[str] = "generic.flow"
+    kind: ClassVar[str] = "registration"
+    Config: ClassVar[type[FlowConfig]] = FlowConfig
+
+    @classmethod
+    def motion_lags_served(cls, config: FlowConfig) -> int:
+        """Homographies are kept for the ``history`` earlier frames, no further."""
+        return int(config.history)
+
+    def __init__(self, config: FlowConfig | None = None) -> None:
+        self.config = config or FlowConfig()
+        c = self.config
+        self._criteria = (cv2.TERM_CRITERIA_EPS | cv2.TERM_CRITERIA_COUNT, 30, 0.01)
+        # full-frame pixel centres from the reduced frame's: x = (x_r + 0.5) / s - 0.5
+        self._to_full = (1.0 / c.scale, 0.5 / c.scale - 0.5)
+        self.reset()
+
+    def reset(self) -> None:
+        c = self.config
+        self._motion: MotionHistory[_Frame] = MotionHistory(
+            self.estimate,
+            history=c.history,
+            mode=c.mode,
+            reanchor=c.reanchor,
+            keyframe_overlap=c.keyframe_overlap,
+        )
+
+    @property
+    def keyframes(self) -> int:
+        """Keyframes chosen since the last reset (keyframe mode)."""
+        return self._motion.keyframes
+
+    def reduce(self, image: ImageArray) -> ImageArray:
+        """The frame the flow runs on: grey, resized by ``scale`` (area averaging)."""
+        if image.ndim == 3:
+            image = cv2.cvtColor(image, cv2.COLOR_BGR2GRAY)
+        if image.dtype != np.uint8:
+            image = cv2.normalize(image, None, 0, 255, cv2.NORM_MINMAX, cv2.CV_8U)
+        if self.config.scale == 1:
+            return image
+        height, width = image.shape[:2]
+        size = (max(1, round(width * self.config.scale)), max(1, round(height * self.config.scale)))
+        return cv2.resize(image, size, interpolation=cv2.INTER_AREA)
+
+    def find_corners(self, image: ImageArray) -> np.ndarray:
+        """Shi-Tomasi corners of a reduced frame, (K, 1, 2) float32 (K may be 0)."""
+        c = self.config
+        height, width = image.shape[:2]
+        distance = c.spread * float(np.sqrt(width * height / c.corners))
+        found = cv2.goodFeaturesToTrack(image, c.corners, c.quality, distance)
+        if found is None:
+            return np.zeros((0, 1, 2), np.float32)
+        return np.asarray(found, np.float32).reshape(-1, 1, 2)
+
+    def estimate(
+        self, earlier: _Frame, current: _Frame, guess: FloatArray | None = None
+    ) -> FloatArray | None:
+        """The homography mapping ``earlier``'s frame into ``current``'s, or None.
+
+        The flow starts where ``guess`` (a homography of full-frame pixels) puts each
+        corner, so only what changed since is searched for."""
+        c = self.config
+        source = earlier.corners
+        if len(source) < c.min_inliers:
+            return None
+        factor, offset = self._to_full
+        flags = 0
+        start = None
+        if guess is not None and not np.allclose(guess, np.eye(3)):
+            full = source.reshape(-1, 2).astype(np.float64) * factor + offset
+            moved = cv2.perspectiveTransform(full[None], guess)[0]
+            start = ((moved - offset) / factor).astype(np.float32).reshape(-1, 1, 2)
+            flags = cv2.OPTFLOW_USE_INITIAL_FLOW
+        target, status, _ = cv2.calcOpticalFlowPyrLK(
+            earlier.image,
+            current.image,
+            source,
+            start,
+            winSize=(c.window, c.window),
+            maxLevel=c.levels,
+            criteria=self._criteria,
+            flags=flags,
+        )
+        followed = status.reshape(-1).astype(bool)
+        if int(followed.sum()) < c.min_inliers:
+            return None
+        before = source.reshape(-1, 2)[followed] * factor + offset
+        after = target.reshape(-1, 2)[followed] * factor + offset
+        found, inliers = cv2.findHomography(before, after, cv2.RANSAC, c.ransac_threshold)
+        if found is None or inliers is None or int(inliers.sum()) < c.min_inliers:
+            return None
+        homography = np.asarray(found, dtype=np.float64)
+        return homography if plausible(homography, c.max_scale_change) else None
+
+    def register(self, image: ImageArray) -> Motion:
+        height, width = image.shape[:2]
+        return self._motion.update(_Frame(self.reduce(image), self), (width, height))

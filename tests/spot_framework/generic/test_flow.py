@@ -1,0 +1,147 @@
+"""``generic.flow`` recovers known warps; keyframe mode does not drift on a still camera;
+the bookkeeping's modes compose and fall back as documented."""
+
+from __future__ import annotations
+
+import cv2
+import numpy as np
+import pytest
+
+from spot_framework.datasets.scenes import VISO, SceneOptions, SceneSequence
+from spot_framework.datasets.synthetic import SquaresOptions, SquaresSequence, textured_background
+from spot_framework.generic.flow import Flow, FlowConfig
+from spot_framework.generic.registration import MotionHistory, overlap
+
+
+def corner_error(estimated: np.ndarray, true: np.ndarray, width: int, height: int) -> float:
+    corners = np.array([[0, 0, 1], [width, 0, 1], [width, height, 1], [0, height, 1]], float)
+    a, b = corners @ estimated.T, corners @ true.T
+    return float(np.linalg.norm(a[:, :2] / a[:, 2:] - b[:, :2] / b[:, 2:], axis=1).mean())
+
+
+@pytest.fixture(scope="module")
+def texture() -> np.ndarray:
+    rng = np.random.default_rng(3)
+    return np.clip(textured_background(256, 256, rng=rng, scale=3.0), 0, 255).astype(np.uint8)
+
+
+def rotation(degrees: float, size: int) -> np.ndarray:
+    return np.vstack([cv2.getRotationMatrix2D((size / 2, size / 2), degrees, 1.0), [0, 0, 1]])
+
+
+WARPS = {
+    "translation": np.array([[1, 0, 3.5], [0, 1, -2.25], [0, 0, 1]]),
+    "rotation": rotation(1.5, 256),
+    "homography": np.array([[1.01, 0.012, -2.0], [-0.008, 0.995, 1.5], [2e-5, -1e-5, 1]]),
+}
+
+
+@pytest.mark.parametrize("kind", list(WARPS))
+@pytest.mark.parametrize("mode", ["chain", "direct", "keyframe"])
+def test_known_warp_is_recovered_to_a_tenth_of_a_pixel(texture, kind, mode):
+    true = WARPS[kind]
+    warped = cv2.warpPerspective(texture, true, (256, 256), borderMode=cv2.BORDER_REFLECT)
+    stage = Flow(FlowConfig(mode=mode))
+    assert len(stage.register(texture)) == 0  # first frame: nothing to register against
+    motion = stage.register(warped)
+    assert motion.success.tolist() == [True]
+    assert corner_error(motion.to_current(1), true, 256, 256) < 0.1
+
+
+def test_featureless_frame_falls_back_to_identity_without_raising(texture):
+    stage = Flow()
+    stage.register(texture)
+    motion = stage.register(np.full((256, 256), 128, np.uint8))
+    assert motion.success.tolist() == [False]
+    assert np.allclose(motion.to_current(1), np.eye(3))
+    flat = Flow()
+    flat.register(np.full((256, 256), 128, np.uint8))
+    assert flat.register(texture).success.tolist() == [False]  # no corners to follow
+
+
+def chained_to_first(steps: list[np.ndarray]) -> np.ndarray:
+    """As the compensated baselines accumulate it: H_{t->0} = H_{t-1->0} H_{t-1->t}^-1."""
+    to_first = np.eye(3)
+    for step in steps:
+        to_first = to_first @ np.linalg.inv(step)
+    return to_first
+
+
+@pytest.mark.slow
+def test_keyframe_product_stays_within_a_tenth_of_a_pixel_over_1000_still_frames():
+    # a still camera, textured background, squares moving across it
+    sequence = SquaresSequence(SquaresOptions(frames=1000, size=128, squares=8, seed=5))
+    stage = Flow(FlowConfig(history=3))
+    steps = []
+    for frame in sequence.frames():
+        motion = stage.register(frame.image)
+        if len(motion):
+            steps.append(motion.previous_to_current)
+    to_first = chained_to_first(steps)
+    assert corner_error(to_first, np.eye(3), 128, 128) < 0.1
+    # the chain mode's product of the same estimates is what drifts
+    chain = Flow(FlowConfig(history=3, mode="chain"))
+    chain_steps = []
+    for frame in sequence.frames():
+        motion = chain.register(frame.image)
+        if len(motion):
+            chain_steps.append(motion.previous_to_current)
+    assert corner_error(chained_to_first(chain_steps), np.eye(3), 128, 128) > corner_error(
+        to_first, np.eye(3), 128, 128
+    )
+
+
+def test_keyframe_mode_follows_a_moving_camera_and_renews_its_keyframe():
+    sequence = SceneSequence(VISO, SceneOptions(frames=25, size=160, seed=11, drift=2.0))
+    stage = Flow(FlowConfig(history=3))
+    errors = []
+    for frame in sequence.frames():
+        motion = stage.register(frame.image)
+        if len(motion):
+            i = frame.index
+            true = sequence.camera(i) @ np.linalg.inv(sequence.camera(i - 1))
+            errors.append(corner_error(motion.previous_to_current, true, 160, 160))
+            older = sequence.camera(i) @ np.linalg.inv(sequence.camera(i - len(motion)))
+            assert corner_error(motion.to_current(len(motion)), older, 160, 160) < 0.5
+    assert np.mean(errors) < 0.25  # 160 px frames: few corners
+    # 2 px a frame along a diagonal: 20 % of a 160 px frame is gone within about 15 frames
+    assert stage.keyframes >= 2
+
+
+def test_history_composes_through_the_keyframe_exactly():
+    # estimates are exact translations: every lag is the composition, whatever the mode
+    shifts = [np.array([[1, 0, 0.5 * t], [0, 1, -0.25 * t], [0, 0, 1]]) for t in range(12)]
+
+    def estimate(earlier: int, current: int, guess: np.ndarray) -> np.ndarray:
+        return shifts[current] @ np.linalg.inv(shifts[earlier])
+
+    for mode in ("chain", "direct", "keyframe"):
+        history = MotionHistory(estimate, history=4, mode=mode, keyframe_overlap=0.97)
+        for t in range(12):
+            motion = history.update(t, (100, 100))
+        for lag in range(1, 5):
+            expected = shifts[11] @ np.linalg.inv(shifts[11 - lag])
+            assert np.allclose(motion.to_current(lag), expected), (mode, lag)
+        assert motion.success.all()
+    # 0.56 px a frame of 100 px: the 0.97 overlap is crossed every few frames
+    assert history.keyframes > 2
+
+
+def test_a_lost_keyframe_falls_back_to_the_previous_frame_and_anchors_anew():
+    def estimate(earlier: int, current: int, guess: np.ndarray) -> np.ndarray | None:
+        if earlier == 0 and current >= 3:
+            return None  # the first keyframe is lost from frame 3 on
+        return np.array([[1, 0, float(current - earlier)], [0, 1, 0], [0, 0, 1]])
+
+    history = MotionHistory(estimate, history=2, mode="keyframe")
+    for t in range(6):
+        motion = history.update(t, (100, 100))
+    assert history.keyframes == 2  # frame 0, then frame 3
+    assert np.allclose(motion.previous_to_current[0, 2], 1.0)
+    assert motion.success.all()
+
+
+def test_overlap_of_a_translation():
+    shift = np.array([[1, 0, 10.0], [0, 1, -20.0], [0, 0, 1]])
+    assert overlap(shift, 100, 200) == pytest.approx(0.9 * 0.9)
+    assert overlap(np.eye(3), 100, 200) == 1.0
