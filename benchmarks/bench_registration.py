@@ -5,7 +5,8 @@ Run:  .venv/bin/python benchmarks/bench_registration.py [--size 1024] [--frames 
       [--cdnet ROOT] [--cdnet-frames 300]
 
 Clips: the built-in scenes, whose renderer's camera is known exactly (``camera(t)``),
-moving (``viso``, ``baboon``, ``squares`` with 1 px jitter) and still (``viso-still``,
+moving (``viso``, ``baboon``, ``squares`` with 1 px jitter, and the scene family's
+kinds by name, e.g. ``baboon-illumination``) and still (``viso-still``,
 ``baboon-still``); and with ``--cdnet ROOT`` every CDnet video found there, read from
 its first frame (``baseline`` videos are still cameras: their true motion is the
 identity; for the others only the residual is known).
@@ -68,6 +69,12 @@ def scene_clips(names: list[str], size: int, frames: int, seed: int) -> list[Cli
         if name == "squares":
             options = SquaresOptions(frames=frames, size=size, squares=size // 10, jitter=1.0)
             sequence: Any = SquaresSequence(options)
+        elif name in scenes.FAMILY and "trajectories" not in scenes.FAMILY[name][1]:
+            preset, extra = scenes.FAMILY[name]
+            sequence = scenes.SceneSequence(
+                scenes.PRESETS[preset],
+                scenes.SceneOptions(frames=frames, size=size, seed=seed, **extra),  # type: ignore[arg-type]
+            )
         else:
             preset, _, variant = name.partition("-")
             sequence = scenes.SceneSequence(

@@ -1,12 +1,17 @@
 """``generic.flow``: registration by sparse optical flow (a departure from the thesis).
 
-Shi-Tomasi corners of an earlier frame, followed into the current one by pyramidal
-Lucas-Kanade, both on the frame reduced by ``scale``; the homography fitted to the
-tracks by RANSAC at about a pixel of the full frame. Where the thesis's registration
+Shi-Tomasi corners of an earlier frame, spread over it, followed into the current one
+by pyramidal Lucas-Kanade from where the last estimate puts them, both on the frame
+reduced by ``scale`` (frames whose reduced side would fall under ``min_side`` are
+followed at full size); the homography fitted to the tracks by RANSAC at about a pixel
+of the full frame. Where the thesis's registration
 (``spot.homography``: FAST, SSC, ORB, Hamming matching, RANSAC at 5 px) describes
 every frame and matches descriptors, this follows one set of corners by the image
-itself: cheaper, and sub-pixel by construction. ``benchmarks/bench_registration.py``
-measures both (time per frame and corner error against known motion).
+itself: cheaper, and sub-pixel by construction. The flow assumes constant brightness,
+so the current frame is scaled to the earlier one's mean grey level first (a global
+illumination change, as of a passing cloud or the sun, is then no motion).
+``benchmarks/bench_registration.py`` measures both registrations (time per frame and
+corner error against known motion).
 
 The modes are :class:`~spot_framework.generic.registration.MotionHistory`'s; the
 default, ``keyframe``, follows the keyframe's corners into each frame, so corners are
@@ -51,6 +56,13 @@ class FlowConfig(StageConfig):
     scale: float = Field(
         0.5, gt=0, le=1, description="corners and flow on the frame resized by this factor"
     )
+    min_side: int = Field(
+        256,
+        ge=1,
+        le=100_000,
+        description="frames are reduced only where the reduced frame's shorter side keeps "
+        "this many px (small frames are followed at full size)",
+    )
     corners: int = Field(300, ge=8, le=10_000, description="Shi-Tomasi corners followed")
     quality: float = Field(
         0.01, gt=0, lt=1, description="corner quality, a fraction of the strongest's"
@@ -76,10 +88,12 @@ class FlowConfig(StageConfig):
 class _Frame:
     """A frame reduced for the flow, and its corners when first asked for."""
 
-    __slots__ = ("_corners", "_stage", "image")
+    __slots__ = ("_corners", "_stage", "factor", "image", "mean")
 
-    def __init__(self, image: ImageArray, stage: Flow) -> None:
+    def __init__(self, image: ImageArray, stage: Flow, factor: float) -> None:
         self.image = image
+        self.factor = factor  # full-frame px per reduced px
+        self.mean = float(cv2.mean(image)[0])
         self._stage = stage
         self._corners: np.ndarray | None = None
 
@@ -104,10 +118,7 @@ class Flow:
 
     def __init__(self, config: FlowConfig | None = None) -> None:
         self.config = config or FlowConfig()
-        c = self.config
         self._criteria = (cv2.TERM_CRITERIA_EPS | cv2.TERM_CRITERIA_COUNT, 30, 0.01)
-        # full-frame pixel centres from the reduced frame's: x = (x_r + 0.5) / s - 0.5
-        self._to_full = (1.0 / c.scale, 0.5 / c.scale - 0.5)
         self.reset()
 
     def reset(self) -> None:
@@ -125,16 +136,22 @@ class Flow:
         """Keyframes chosen since the last reset (keyframe mode)."""
         return self._motion.keyframes
 
+    def scale_for(self, width: int, height: int) -> float:
+        """The factor a ``width`` x ``height`` frame is reduced by (1: not reduced)."""
+        c = self.config
+        return c.scale if min(width, height) * c.scale >= c.min_side else 1.0
+
     def reduce(self, image: ImageArray) -> ImageArray:
-        """The frame the flow runs on: grey, resized by ``scale`` (area averaging)."""
+        """The frame the flow runs on: grey, resized by ``scale_for`` (area averaging)."""
         if image.ndim == 3:
             image = cv2.cvtColor(image, cv2.COLOR_BGR2GRAY)
         if image.dtype != np.uint8:
             image = cv2.normalize(image, None, 0, 255, cv2.NORM_MINMAX, cv2.CV_8U)
-        if self.config.scale == 1:
-            return image
         height, width = image.shape[:2]
-        size = (max(1, round(width * self.config.scale)), max(1, round(height * self.config.scale)))
+        scale = self.scale_for(width, height)
+        if scale == 1:
+            return image
+        size = (max(1, round(width * scale)), max(1, round(height * scale)))
         return cv2.resize(image, size, interpolation=cv2.INTER_AREA)
 
     def find_corners(self, image: ImageArray) -> np.ndarray:
@@ -158,7 +175,9 @@ class Flow:
         source = earlier.corners
         if len(source) < c.min_inliers:
             return None
-        factor, offset = self._to_full
+        # full-frame pixel centres from the reduced frame's: x = (x_r + 0.5) / s - 0.5
+        factor = current.factor
+        offset = 0.5 * factor - 0.5
         flags = 0
         start = None
         if guess is not None and not np.allclose(guess, np.eye(3)):
@@ -166,9 +185,13 @@ class Flow:
             moved = cv2.perspectiveTransform(full[None], guess)[0]
             start = ((moved - offset) / factor).astype(np.float32).reshape(-1, 1, 2)
             flags = cv2.OPTFLOW_USE_INITIAL_FLOW
+        image = current.image
+        gain = earlier.mean / current.mean if current.mean > 0 else 1.0
+        if abs(gain - 1) > 0.01:  # the flow assumes constant brightness: match the means
+            image = cv2.convertScaleAbs(image, alpha=gain)
         target, status, _ = cv2.calcOpticalFlowPyrLK(
             earlier.image,
-            current.image,
+            image,
             source,
             start,
             winSize=(c.window, c.window),
@@ -189,4 +212,5 @@ class Flow:
 
     def register(self, image: ImageArray) -> Motion:
         height, width = image.shape[:2]
-        return self._motion.update(_Frame(self.reduce(image), self), (width, height))
+        reduced = _Frame(self.reduce(image), self, 1.0 / self.scale_for(width, height))
+        return self._motion.update(reduced, (width, height))

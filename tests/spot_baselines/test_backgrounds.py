@@ -74,9 +74,12 @@ def test_compensated_models_are_quiet_on_a_pan_and_plain_ones_are_not(big_textur
     )
 
 
-def test_reg_methods_use_registration():
-    method = load_method("mog2+reg")
-    assert method.stage("registration").entry.name == "spot.homography"
+@pytest.mark.parametrize("name", ["mog2", "knn", "vibe", "sigma-delta", "fd"])
+def test_reg_methods_use_the_drift_free_registration(name):
+    method = load_method(f"{name}+reg")
+    registration = method.stage("registration")
+    assert registration.entry.name == "generic.flow"
+    assert registration.config.mode == "keyframe"
     assert method.stage("background").config.compensate
 
 
