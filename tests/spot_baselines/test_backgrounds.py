@@ -74,13 +74,16 @@ def test_compensated_models_are_quiet_on_a_pan_and_plain_ones_are_not(big_textur
     )
 
 
-@pytest.mark.parametrize("name", ["mog2", "knn", "vibe", "sigma-delta", "fd"])
+@pytest.mark.parametrize(
+    "name", ["mog2+reg", "knn+reg", "vibe+reg", "sigma-delta+reg", "fd+reg", "spot-plus"]
+)
 def test_reg_methods_use_the_drift_free_registration(name):
-    method = load_method(f"{name}+reg")
+    method = load_method(name)
     registration = method.stage("registration")
     assert registration.entry.name == "generic.flow"
     assert registration.config.mode == "keyframe"
-    assert method.stage("background").config.compensate
+    if name != "spot-plus":
+        assert method.stage("background").config.compensate
 
 
 def test_vibe_same_seed_same_masks(big_texture):

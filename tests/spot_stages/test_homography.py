@@ -40,7 +40,7 @@ WARPS = {
 
 
 @pytest.mark.parametrize("kind", list(WARPS))
-@pytest.mark.parametrize("mode", ["chain", "direct"])
+@pytest.mark.parametrize("mode", ["chain", "direct", "keyframe"])
 def test_known_warp_is_recovered(texture, kind, mode):
     true = WARPS[kind]
     warped = cv2.warpPerspective(texture, true, (256, 256), borderMode=cv2.BORDER_REFLECT)
