@@ -47,8 +47,8 @@ OPTIONS: dict[str, tuple[str, dict[str, Any]]] = {
     "thesis (homography chain, n 1000)": ("spot.homography", {}),
     "homography keyframe, n 1000": ("spot.homography", {"mode": "keyframe"}),
     "+reg's (homography chain, n 500)": ("spot.homography", {"history": 3, "n": 500}),
-    "flow keyframe (GFTT 300 spread, LK, half)": ("generic.flow", {}),
-    "flow chain (GFTT 300 spread, LK, half)": ("generic.flow", {"mode": "chain"}),
+    "flow keyframe (generic.flow defaults)": ("generic.flow", {}),
+    "flow chain": ("generic.flow", {"mode": "chain"}),
 }
 
 

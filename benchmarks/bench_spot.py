@@ -1,7 +1,7 @@
 """Spot's per-frame time by stage, as a ratio to OpenCV MOG2 on the same frames.
 
 Run:  .venv/bin/python benchmarks/bench_spot.py [--sizes 512,1024] [--frames 40]
-      [--method spot-plus]
+      [--method spot-plus] [--threads 1]
 
 Both methods see the same pre-rendered frames in the same process, alternating
 frame by frame, so that machine noise affects both alike. Reported: median ms per
@@ -56,7 +56,14 @@ def main() -> None:
     parser.add_argument("--modes", default="chain,direct")
     parser.add_argument("--set", default="", help="spot overrides, e.g. background.h=8")
     parser.add_argument("--method", default="spot", help="a Spot method: spot, spot-plus")
+    parser.add_argument(
+        "--threads", type=int, default=0, help="OpenCV threads (0: OpenCV's default, all cores)"
+    )
     args = parser.parse_args()
+    if args.threads:
+        import cv2
+
+        cv2.setNumThreads(args.threads)
     stages = ["preprocessor", "registration", "background", "denoiser", "regions", "associator"]
     print(
         "| size | registration mode | "
