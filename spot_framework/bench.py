@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import time
 import traceback
+import warnings
 from collections.abc import Sequence
 from dataclasses import asdict, dataclass, field
 from typing import Any
@@ -70,6 +71,7 @@ class CellResult:
     status: str = "ok"
     protocol: str = "final"
     max_size: float | None = None
+    mot_threshold: float | None = None  # the IoU of a MOT match (1e-7: any overlap)
     error: str | None = None
     stage_seconds: dict[str, float] = field(default_factory=dict)
     metrics: dict[str, Any] = field(default_factory=dict)
@@ -193,7 +195,12 @@ def run_cell(
     protocol, mot_threshold = scoring.protocol, scoring.mot_threshold
     limit = scoring.max_size if scoring.max_size is not None else sequence.max_target_size
     result = CellResult(
-        label or method.name, dataset, sequence.name, protocol=protocol, max_size=limit
+        label or method.name,
+        dataset,
+        sequence.name,
+        protocol=protocol,
+        max_size=limit,
+        mot_threshold=mot_threshold,
     )
     truth = sequence.ground_truth
     scorer = SequenceScorer(protocol=protocol, max_size=limit, mot_threshold=mot_threshold)
@@ -211,11 +218,13 @@ def run_cell(
                 bind(scored)
     watchers.extend(observers)
     stage_seconds: dict[str, float] = {}
+    decided = 0  # frames the background model decided (not in its warm-up)
     start = time.perf_counter()
     try:
         pipeline = Pipeline(method)
         for frame_result in pipeline.run(sequence.frames(), observers=watchers):
             result.frames += 1
+            decided += frame_result.foreground.ready
             for kind, seconds in frame_result.seconds.items():
                 stage_seconds[kind] = stage_seconds.get(kind, 0.0) + seconds
     except Exception as error:  # a plugin's failure is this cell's, not the run's
@@ -224,6 +233,13 @@ def run_cell(
         result.status = "failed"
         result.error = f"{type(error).__name__}: {error}{where}"
     result.seconds = time.perf_counter() - start
+    if result.status == "ok" and result.frames and not decided:
+        warnings.warn(
+            f"{result.method} on {sequence.name}: no decision in any of its {result.frames} "
+            "frames (the sequence is shorter than the method's warm-up?): every box is "
+            "counted as missed",
+            stacklevel=2,
+        )
     # fps of the method itself: reading or rendering the frames is not its cost
     busy = sum(stage_seconds.values())
     result.fps = result.frames / busy if busy > 0 else 0.0

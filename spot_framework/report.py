@@ -34,13 +34,34 @@ def load_run(out: Path) -> dict[str, Any]:
     return document
 
 
-def merge_runs(documents: list[dict[str, Any]]) -> list[dict[str, Any]]:
-    """Cells of several runs; a later run's cell replaces an earlier identical one."""
+def merge_runs(
+    documents: list[dict[str, Any]], sources: list[str] | None = None
+) -> list[dict[str, Any]]:
+    """Cells of several runs; a later run's cell replaces an earlier identical one (the
+    same method, dataset, sequence and scoring), with a warning naming both runs.
+
+    A cell written before cells recorded their MOT threshold takes its run's (the
+    ``meta`` of its results.json), so that runs at two thresholds stay apart.
+    """
+    import warnings
+
+    names = sources or [f"run {i + 1}" for i in range(len(documents))]
     cells: dict[tuple[Any, ...], dict[str, Any]] = {}
-    for document in documents:
+    origin: dict[tuple[Any, ...], str] = {}
+    for name, document in zip(names, documents, strict=True):
+        meta = document.get("meta", {})
         for row in document.get("cells", []):
+            if row.get("mot_threshold") is None and meta.get("mot_threshold") is not None:
+                row = row | {"mot_threshold": meta["mot_threshold"]}
             key = (row["method"], row["dataset"], row["sequence"], scoring_label(row))
+            if key in cells:
+                warnings.warn(
+                    f"{row['method']} on {row['sequence']} ({row['dataset']}, "
+                    f"{scoring_label(row)}) is in {origin[key]} and {name}: {name}'s is kept",
+                    stacklevel=2,
+                )
             cells[key] = row
+            origin[key] = name
     return list(cells.values())
 
 
@@ -277,10 +298,10 @@ def _write_report(
     if sources:
         lines += ["Merged from: " + ", ".join(f"`{s}`" for s in sources), ""]
     lines += [
-        f"Detection protocol: {'; '.join(sorted(labels))} (see docs/evaluation.md). "
-        "MOTA, IDF1 and HOTA as TrackEval defines them, IoU matching as configured; "
-        "a dataset line sums their counts over its sequences before dividing, as "
-        "TrackEval's COMBINED row.",
+        f"Scoring: {'; '.join(sorted(labels))} (the detection protocol, its size limit, "
+        "and the IoU a MOT match needs; see docs/evaluation.md). MOTA, IDF1 and HOTA as "
+        "TrackEval defines them; a dataset line sums their counts over its sequences "
+        "before dividing, as TrackEval's COMBINED row.",
         "",
     ]
     if mixed:

@@ -237,12 +237,24 @@ def load_finished(out: Path) -> dict[str, CellRow]:
 
 def scoring_label(row: Mapping[str, Any]) -> str:
     """How a cell (or aggregate) was scored: its protocol, with the size limit of the
-    protocols that have one (``final, max size 35``)."""
+    protocols that have one, and the MOT threshold (``final, max size 35, MOT any
+    overlap``; ``MOT IoU 0.5``). A row from before cells recorded their MOT threshold
+    has none in its label."""
     protocol = str(row.get("protocol", "final"))
     size = row.get("max_size")
+    label = protocol
     if protocol in ("problem2", "final") and size is not None:
-        return f"{protocol}, max size {float(size):g}"
-    return protocol
+        label = f"{protocol}, max size {float(size):g}"
+    return label + mot_label(row.get("mot_threshold"))
+
+
+def mot_label(threshold: float | None) -> str:
+    """``, MOT any overlap`` or ``, MOT IoU 0.5`` (empty when not recorded)."""
+    if threshold is None:
+        return ""
+    if float(threshold) <= 1e-6:  # 'any': TrackEval's epsilon
+        return ", MOT any overlap"
+    return f", MOT IoU {float(threshold):g}"
 
 
 def is_scored(row: Mapping[str, Any]) -> bool:
@@ -302,6 +314,7 @@ def aggregate(rows: Iterable[Mapping[str, Any]]) -> list[AggregateRow]:
                 "status": "ok" if len(ok) == len(members) else f"{len(members) - len(ok)} failed",
                 "protocol": members[0].get("protocol", "final"),
                 "max_size": members[0].get("max_size"),
+                "mot_threshold": members[0].get("mot_threshold"),
             }
         )
         result.append(line)
@@ -320,7 +333,14 @@ def write_results(out: Path, rows: list[CellRow], *, meta: dict[str, Any]) -> No
     with atomic_open(out / "results.csv", "w", newline="") as handle:
         # how each row was scored, so that the file says it without results.json
         # "level" tells a sequence's row from a dataset's line (whose sequence is empty)
-        columns = ["level", *row_fields([*rows, *aggregates]), "protocol", "max_size", "error"]
+        columns = [
+            "level",
+            *row_fields([*rows, *aggregates]),
+            "protocol",
+            "max_size",
+            "mot_threshold",
+            "error",
+        ]
         writer = csv.DictWriter(handle, fieldnames=columns, extrasaction="ignore")
         writer.writeheader()
         for row in [*rows, *aggregates]:

@@ -228,12 +228,17 @@ def print_summary(aggregates: Sequence[Mapping[str, Any]], protocol: str) -> Non
     metrics = {m.name: m for m in metric_table().present("summary", aggregates)}
     # fps measured under different conditions (a resumed run's cells) are not ranked
     comparable = len({a.get("timing") for a in aggregates if a.get("fps") is not None}) <= 1
-    best = {
-        key: metric.best(a.get(key) for a in aggregates if isinstance(a.get(key), float))
-        if key != "fps" or comparable
-        else None
-        for key, metric in metrics.items()
-    }
+
+    def best_of(key: str) -> Any:
+        values = [a.get(key) for a in aggregates if isinstance(a.get(key), float)]
+        if (key == "fps" and not comparable) or (len(values) > 1 and len(set(values)) == 1):
+            return None  # nothing to tell apart: every method ties (say, a too-short sequence)
+        return metrics[key].best(values)
+
+    best = {key: best_of(key) for key in metrics}
+    from spot_framework.results import scoring_label
+
+    labels = sorted({scoring_label(a) for a in aggregates}) or [protocol]
 
     def text(a: Mapping[str, Any], key: str) -> str:
         value = a.get(key)
@@ -244,7 +249,7 @@ def print_summary(aggregates: Sequence[Mapping[str, Any]], protocol: str) -> Non
 
     def build(shown: list[str]) -> Any:
         table = Table(
-            title=f"method x dataset (protocol {protocol}; * best in column)",
+            title=f"method x dataset (scoring {'; '.join(labels)}; * best in column)",
             title_justify="left",
         )
         table.add_column("method", overflow="fold", min_width=12)
@@ -309,7 +314,7 @@ def report(runs: tuple[Path, ...], out: Path | None) -> None:
             write_results(run, rows, meta=meta)
             click.echo(f"{run}: {why}; rebuilt it from {len(rows)} cells", err=True)
     documents = [load_run(r) for r in runs]
-    cells = merge_runs(documents)
+    cells = merge_runs(documents, [str(r) for r in runs])
     target = out or runs[0]
     path = write_report(
         target,

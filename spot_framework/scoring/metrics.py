@@ -187,6 +187,8 @@ BUILTIN = (
            show=_places(csv=7, summary=5, aggregates=5, cells=8, evaluate=8)),
     Metric("motp", "MOTP", "The mean 1 - IoU of the MOT matches (lower is better).",
            better="min", combine="counts", show=_places(csv=8)),
+    Metric("motp_iou", "MOTP (IoU)", "TrackEval's MOTP: the mean IoU of the MOT matches "
+           "(higher is better; 1 - motp).", combine="counts", show=_places(csv=8)),
     Metric("idf1", "IDF1", "The F1 of identities.", combine="counts",
            show=_places(csv=9, summary=6, aggregates=6, cells=9, evaluate=9)),
     Metric("idsw", "IDSW", "Identity switches.", better="min", combine="counts",

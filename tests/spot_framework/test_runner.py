@@ -605,7 +605,7 @@ def test_outputs_of_a_run(tmp_path, capsys):
     header = lines[0]
     assert header.startswith("level,method,dataset,sequence,frames,precision,recall,f1")
     assert [line.split(",")[0] for line in lines[1:]] == ["sequence", "dataset"]
-    assert header.endswith(",status,protocol,max_size,error")
+    assert header.endswith(",status,protocol,max_size,mot_threshold,error")
     assert (out / "config" / "fd.toml").is_file()
     assert load_method(out / "config" / "fd.toml").digest() == load_method("fd").digest()
     report = (out / "report.md").read_text()
@@ -708,7 +708,9 @@ def test_a_merged_report_keeps_runs_scored_differently_apart(tmp_path, capsys):
     main(["report", str(final), str(loose), "--out", str(merged)])
     text = (merged / "report.md").read_text()
     # before: fd's cells of both protocols pooled into one aggregate, ranked together
-    assert f"{SQUARES} [final]" in text and f"{SQUARES} [problem1]" in text
+    any_overlap = ", MOT any overlap"
+    assert f"{SQUARES} [final{any_overlap}]" in text
+    assert f"{SQUARES} [problem1{any_overlap}]" in text
     assert "scored in more than one way" in text
     one_way = (final / "report.md").read_text()  # one run: its datasets keep their names
     assert "[final]" not in one_way and "more than one way" not in one_way

@@ -50,8 +50,8 @@ def with_f2():
 def test_the_builtin_columns_are_those_of_the_outputs():
     table = MetricTable(BUILTIN)
     assert table.names("csv") == [
-        "precision", "recall", "f1", "tp", "fp", "fn", "mota", "motp", "idf1", "idsw",
-        "hota", "seconds", "fps", "pixel_f", "pixel_precision", "pixel_recall",
+        "precision", "recall", "f1", "tp", "fp", "fn", "mota", "motp", "motp_iou", "idf1",
+        "idsw", "hota", "seconds", "fps", "pixel_f", "pixel_precision", "pixel_recall",
         "pixel_specificity", "pixel_fpr", "pixel_fnr", "pixel_pwc",
     ]  # fmt: skip
     # the pixel measures are shown only where some row has them
