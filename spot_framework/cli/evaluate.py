@@ -23,8 +23,10 @@ from spot_framework.cli.options import (
     "gt",
     required=True,
     type=click.Path(path_type=Path),
-    help="Ground truth: a gt.txt, a sequence folder, or a folder of sequences; or a "
-    "pixel-labelled dataset spec (cdnet:ROOT[:options]) to score masks.",
+    help="Ground truth: a gt.txt, a sequence folder, or a folder of sequences (every "
+    "box counted, as run counts mot:PATH); or a dataset spec (viso:ROOT, "
+    "synthetic-viso:frames=60) to score each sequence as run does; or cdnet:ROOT to "
+    "score masks.",
 )
 @click.option(
     "--pred",
@@ -35,7 +37,7 @@ from spot_framework.cli.options import (
     "truth, a results folder of masks (CATEGORY/VIDEO/bin000001.png ...).",
 )
 @protocol_option
-@max_size_option("default: no limit")
+@max_size_option("default: as run, each sequence's own (a dataset spec's; none for a plain path)")
 @mot_threshold_option
 @click.option("--json", "as_json", is_flag=True, help="Print JSON.")
 def evaluate(
@@ -49,15 +51,18 @@ def evaluate(
     check_size_limit(protocol)
     from spot_framework.scoring.detection import parse_protocol
     from spot_framework.scoring.evaluate import evaluate as run_evaluation
+    from spot_framework.scoring.evaluate import evaluate_dataset
     from spot_framework.scoring.sequence import parse_mot_threshold
 
-    report = run_evaluation(
-        gt,
-        pred,
-        protocol=parse_protocol(protocol),
-        max_size=max_size,
-        mot_threshold=parse_mot_threshold(mot_threshold),
-    )
+    settings: dict[str, Any] = {
+        "protocol": parse_protocol(protocol),
+        "max_size": max_size,
+        "mot_threshold": parse_mot_threshold(mot_threshold),
+    }
+    if ":" in str(gt) and not gt.exists():  # a dataset spec, scored as run scores it
+        report = evaluate_dataset(str(gt), pred, **settings)
+    else:
+        report = run_evaluation(gt, pred, **settings)
     if as_json:
         click.echo(strict_json.dumps(report, indent=2))
         return
@@ -65,7 +70,9 @@ def evaluate(
 
     rows = list(report["sequences"].items()) + [("combined", report["combined"])]
     keys = [m.name for m in metric_table().present("evaluate", [r for _, r in rows])]
-    title = f"protocol {protocol}, max size {max_size}, MOT threshold {mot_threshold}"
+    size = "each sequence's own" if max_size is None and ":" in str(gt) else max_size
+    size = "none" if size is None else size
+    title = f"protocol {protocol}, max size {size}, MOT threshold {mot_threshold}"
     _print_rows(title, "sequence", rows, keys, keep=6)
 
 

@@ -1,4 +1,10 @@
-"""``spot-bench evaluate``: score any MOTChallenge result file against its ground truth."""
+"""``spot-bench evaluate``: score any MOTChallenge result file against its ground truth.
+
+The ground truth is a gt.txt, a sequence folder or a folder of sequences (every box
+counted, as ``run`` counts a ``mot:`` dataset's), or a dataset spec (``viso:ROOT``,
+``synthetic-viso:frames=60``): then each sequence is scored exactly as ``run`` scores
+it, with its own size limit and frames, so the two give the same counts.
+"""
 
 from __future__ import annotations
 
@@ -124,6 +130,63 @@ def evaluate(
             gt_path, pred_path, protocol=protocol, max_size=max_size, mot_threshold=mot_threshold
         )
     combined = combine(list(sequences.values()))
+    return {
+        "protocol": protocol,
+        "max_size": max_size,
+        "mot_threshold": mot_threshold,
+        "sequences": {n: _public(r) for n, r in sequences.items()},
+        "combined": _public(combined),
+    }
+
+
+def evaluate_dataset(
+    spec: str,
+    pred: Path,
+    *,
+    protocol: str = "final",
+    max_size: float | None = None,
+    mot_threshold: float = 1e-7,
+) -> dict[str, Any]:
+    """Score result files (``SEQ.txt`` per sequence) against a dataset's ground truth,
+    each sequence as ``run`` scores it: ``max_size`` ``None`` is each sequence's own
+    limit, and only its scored frames count."""
+    from spot_framework.datasets.base import open_dataset
+
+    dataset = open_dataset(spec)
+    truths = {}
+    for sequence in dataset.sequences():
+        truth = sequence.ground_truth
+        if truth is None:
+            raise UsageError(f"{spec}: sequence {sequence.name!r} has no ground truth")
+        limit = max_size if max_size is not None else sequence.max_target_size
+        truths[sequence.name] = (truth, limit, getattr(sequence, "scored_frames", None))
+    preds = _pred_files(pred, list(truths))
+    if not set(preds) & set(truths):
+        raise UsageError(
+            f"no prediction file matches a sequence of {spec}: predictions "
+            f"{', '.join(list(preds)[:5]) or 'none'}; sequences {', '.join(list(truths)[:5])}"
+        )
+    for name in sorted(set(preds) - set(truths)):
+        warnings.warn(f"{preds[name]}: no sequence {name!r} in {spec}: not scored", stacklevel=2)
+    sequences = {}
+    for name, (truth, limit, scored_frames) in truths.items():
+        if name not in preds:
+            warnings.warn(f"{name}: no prediction file: every box counts as missed", stacklevel=2)
+            predictions = GroundTruth.empty(truth.num_frames)
+        else:
+            predictions = read_mot_file(
+                preds[name], num_frames=truth.num_frames, ignore_zero_confidence=False
+            )
+        scorer = SequenceScorer(protocol=protocol, max_size=limit, mot_threshold=mot_threshold)
+        frames = range(truth.num_frames) if scored_frames is None else scored_frames
+        for index in frames:
+            gt = truth.for_frame(index)
+            found = predictions.for_frame(index)
+            scorer.update(gt.ids, gt.xyxy, found.ids, found.xyxy)
+        sequences[name] = scorer.result() | {"max_size": limit}
+    combined = combine(
+        [{k: v for k, v in r.items() if k != "max_size"} for r in sequences.values()]
+    )
     return {
         "protocol": protocol,
         "max_size": max_size,

@@ -86,3 +86,19 @@ def test_a_sequence_shorter_than_the_warm_up_warns_and_stars_nobody(tmp_path, ca
     table = printed[printed.index("method x dataset") :]
     assert "0.000*" not in table  # a tie of zeros is nobody's best
     assert "scoring final, MOT any overlap" in table
+
+
+def test_evaluate_on_a_dataset_spec_counts_what_run_counted(tmp_path, capsys):
+    # the synthetic-viso scene has a 35 px size limit of its own: run applies it, and
+    # so does evaluate given the same dataset (a plain path counts every box)
+    data = "synthetic-viso:frames=12,size=128"
+    main(["run", "--methods", "fd", "--datasets", data, "--out", str(tmp_path)])
+    document = json.loads((tmp_path / "results.json").read_text())
+    (cell,) = document["cells"]
+    (folder,) = (tmp_path / "tracks" / "fd").iterdir()
+    capsys.readouterr()
+    main(["evaluate", "--gt", data, "--pred", str(folder), "--json"])
+    scored = json.loads(capsys.readouterr().out)["sequences"][cell["sequence"]]
+    assert (scored["tp"], scored["fp"], scored["fn"]) == (cell["tp"], cell["fp"], cell["fn"])
+    assert scored["mota"] == pytest.approx(cell["mota"])
+    assert scored["hota"] == pytest.approx(cell["hota"])
