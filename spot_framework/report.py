@@ -19,7 +19,13 @@ from typing import Any
 from spot_framework.errors import UsageError
 from spot_framework.files import atomic_write
 from spot_framework.registry import metric_table
-from spot_framework.results import is_scored, left_out, scoring_label, timing_label
+from spot_framework.results import (
+    is_scored,
+    left_out,
+    rankings_disagree,
+    scoring_label,
+    timing_label,
+)
 
 
 def load_run(out: Path) -> dict[str, Any]:
@@ -309,6 +315,14 @@ def _write_report(
             f"{', '.join(sorted(mixed))}: scored in more than one way by the merged runs. "
             "Each such column names its scoring, and methods are ranked only against "
             "methods scored the same way.",
+            "",
+        ]
+    disagreements = rankings_disagree(aggregates)
+    if disagreements:
+        lines += [
+            "**F1 and HOTA disagree** on the best method (F1 counts detections under the "
+            "protocol above; HOTA also weighs how well boxes overlap the objects and how "
+            "long identities hold): " + "; ".join(disagreements) + ".",
             "",
         ]
     ranks = rank(aggregates)

@@ -257,6 +257,32 @@ def mot_label(threshold: float | None) -> str:
     return f", MOT IoU {float(threshold):g}"
 
 
+def rankings_disagree(
+    aggregates: Iterable[Mapping[str, Any]], first: str = "f1", second: str = "hota"
+) -> list[str]:
+    """Where two measures name a different best method on a dataset (per scoring):
+    one sentence each, e.g. the thesis's F1 under ``final`` against HOTA, which also
+    weighs how well the boxes sit and how long identities hold."""
+    groups: dict[tuple[str, str], list[Mapping[str, Any]]] = {}
+    for row in aggregates:
+        if isinstance(row.get(first), float) and isinstance(row.get(second), float):
+            groups.setdefault((row["dataset"], scoring_label(row)), []).append(row)
+    notes = []
+    for (dataset, _), rows in groups.items():
+        if len(rows) < 2:
+            continue
+        by_first = max(rows, key=lambda r: r[first])
+        by_second = max(rows, key=lambda r: r[second])
+        if by_first["method"] != by_second["method"]:
+            notes.append(
+                f"{dataset}: {first.upper()} ranks {by_first['method']} first "
+                f"({by_first[first]:.3f}; {second.upper()} {by_first[second]:.3f}), "
+                f"{second.upper()} ranks {by_second['method']} first "
+                f"({by_second[second]:.3f}; {first.upper()} {by_second[first]:.3f})"
+            )
+    return notes
+
+
 def is_scored(row: Mapping[str, Any]) -> bool:
     """A cell with a score: it finished, and its sequence has ground truth."""
     return row.get("status") == "ok" and row.get("f1") is not None

@@ -262,6 +262,10 @@ def print_summary(aggregates: Sequence[Mapping[str, Any]], protocol: str) -> Non
         return table
 
     print_fitted(build, list(metrics), keep=3)  # F1, P and R always
+    from spot_framework.results import rankings_disagree
+
+    for note in rankings_disagree(aggregates):
+        click.echo(f"note: {note}", err=True)
 
 
 def stale_results(run: Path) -> str | None:

@@ -102,3 +102,19 @@ def test_evaluate_on_a_dataset_spec_counts_what_run_counted(tmp_path, capsys):
     assert (scored["tp"], scored["fp"], scored["fn"]) == (cell["tp"], cell["fp"], cell["fn"])
     assert scored["mota"] == pytest.approx(cell["mota"])
     assert scored["hota"] == pytest.approx(cell["hota"])
+
+
+def test_where_f1_and_hota_name_different_winners_it_is_said():
+    from spot_framework.results import rankings_disagree
+
+    lines = [
+        {"method": "a", "dataset": "d", "protocol": "final", "f1": 0.9, "hota": 0.3},
+        {"method": "b", "dataset": "d", "protocol": "final", "f1": 0.8, "hota": 0.4},
+        {"method": "a", "dataset": "e", "protocol": "final", "f1": 0.9, "hota": 0.5},
+        {"method": "b", "dataset": "e", "protocol": "final", "f1": 0.8, "hota": 0.4},
+    ]
+    (note,) = rankings_disagree(lines)
+    assert note.startswith("d: F1 ranks a first") and "HOTA ranks b first" in note
+    # a dataset scored two ways is two comparisons, never one
+    other = [dict(row, protocol="iou:0.5") for row in lines[:1]]
+    assert len(rankings_disagree([*lines, *other])) == 1
