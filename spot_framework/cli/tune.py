@@ -217,6 +217,7 @@ def tune(
         return
     _print_tune_summary(summary)
     _print_fronts(summary, out)
+    _print_best(summary)
     click.echo(f"wrote samples.csv, pareto*.csv and summary.json to {out}", err=True)
 
 
@@ -300,6 +301,32 @@ def _print_fronts(summary: dict[str, Any], out: Path) -> None:
 
         # the objectives always; on a narrow terminal the last knobs are left out
         print_fitted(build, [*objectives, *knobs], keep=len(objectives))
+
+
+def _print_best(summary: dict[str, Any]) -> None:
+    """Per sequence: the defaults' F1 beside the best found, the best as an override to
+    paste into ``--methods``, and a warning for each of its knobs at its range's edge."""
+    method = summary.get("method")
+    for name, entry in summary.get("sequences", {}).items():
+        best = entry.get("best_f1_configuration")
+        if not best:
+            continue
+        override = ",".join(f"{key}={value}" for key, value in best.items())
+        line = f"{name}: best F1 {entry['best_f1']:.3f} with --methods '{method}:{override}'"
+        defaults = entry.get("defaults")
+        if defaults is not None:
+            where = "" if defaults.get("in_space", True) else ", outside the space"
+            line += (
+                f"; the defaults: F1 {defaults['f1']:.3f} (P {defaults['precision']:.3f}, "
+                f"R {defaults['recall']:.3f}{where})"
+            )
+        click.echo(line)
+        for knob in entry.get("at_edge", []):
+            click.echo(
+                f"warning: {name}: the best F1's {knob} = {best[knob]} is at the edge of its "
+                "range in the [space]: the optimum may lie beyond it",
+                err=True,
+            )
 
 
 def _front_table(

@@ -41,13 +41,19 @@ def plot_front(
     front: np.ndarray,
     labels: Sequence[str],
     directions: Sequence[str],
+    defaults: np.ndarray | None = None,
 ) -> None:
+    """The samples and their front; ``defaults``, the method's defaults' objectives
+    (one row), marked beside them."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    labels, directions, (values, front) = _recall_on_x(labels, directions, values, front)
+    marked = np.zeros((0, values.shape[1])) if defaults is None else defaults.reshape(1, -1)
+    labels, directions, (values, front, marked) = _recall_on_x(
+        labels, directions, values, front, marked
+    )
     figure, axis = plt.subplots(figsize=(5.6 if values.shape[1] == 3 else 5, 4.5))
     if values.shape[1] == 3:
         # the first two objectives, the third as colour; the front (of all three)
@@ -65,6 +71,8 @@ def plot_front(
     else:
         axis.scatter(values[:, 0], values[:, 1], s=10, c="0.6", label="samples")
         _draw_front(axis, front, directions, "Pareto front")
+    if len(marked):
+        axis.scatter(marked[:, 0], marked[:, 1], s=90, marker="*", c="tab:orange", label="defaults")
     axis.set_xlabel(labels[0])
     axis.set_ylabel(labels[1])
     axis.legend()

@@ -98,6 +98,7 @@ def tune_method(
     references = read_reference(reference, objectives) if reference is not None else {}
     transferred = read_transfer(transfer, keys, objectives) if transfer is not None else {}
     configs = space_grid(method)
+    defaults = default_configuration(method, keys)
     features = knob_features(configs, keys)
     size = len(configs)
     chosen = parse_budget(budget, size)
@@ -147,7 +148,7 @@ def tune_method(
             scoring=counted,
             execution=execution,
             progress=progress,
-            total=chosen,
+            total=chosen + 1,  # the defaults first
             alone="seconds" in objectives,
         )
         try:
@@ -166,6 +167,8 @@ def tune_method(
                         # batches; in process they are scored (and logged) one by one
                         evaluator.measure(spec, seq, [configs[i] for i in picked])
 
+                    # sample 0: the method's defaults, whether or not the space holds them
+                    evaluator.measure(spec, sequence, [defaults])
                     recorded = explored.get(name, {})
                     if strategy == "grid":
                         indices = list(range(size))[:chosen]
@@ -198,6 +201,8 @@ def tune_method(
                         "ap": average_precision(pr[pareto_mask(pr, ["max", "max"])]),
                         "best_f1": max(float(r["f1"]) for r in rows),
                         "best_f1_configuration": _best_f1_configuration(rows, keys),
+                        "defaults": _defaults_entry(log, name, defaults, objectives, method),
+                        "at_edge": _at_edge(_best_f1_configuration(rows, keys), method),
                     }
                     if len(objectives) == 2:
                         entry["hypervolume"] = hypervolume_2d(
@@ -222,7 +227,14 @@ def tune_method(
                     )
                     if len(objectives) in (2, 3):
                         plot_front(
-                            out / f"pareto-{name}.png", values, front, objectives, directions
+                            out / f"pareto-{name}.png",
+                            values,
+                            front,
+                            objectives,
+                            directions,
+                            defaults=objective_values(
+                                [log.rows[config_key(name, defaults)]], objectives
+                            ),
                         )
                     if transferred:
                         entry["transfer"] = _transfer_to(
@@ -294,6 +306,54 @@ def _best_f1_configuration(
     best = max(rows, key=lambda row: float(row["f1"]))
     config = json.loads(best["key"])[1]
     return {key: config[key] for key in keys}
+
+
+def default_configuration(method: Method, keys: Sequence[str]) -> dict[str, Any]:
+    """The method's own value of each knob of its space (its defaults), as the space's
+    grid writes it where the grid holds it (15, not 15.0: one sample, one key)."""
+    values = {}
+    for key in keys:
+        kind, _, field = key.partition(".")
+        value = getattr(method.stage(kind).config, field)  # type: ignore[arg-type]
+        values[key] = next((v for v in method.spec.space[key].grid() if v == value), value)
+    return values
+
+
+def _defaults_entry(
+    log: SampleLog,
+    name: str,
+    defaults: Mapping[str, Any],
+    objectives: Sequence[str],
+    method: Method,
+) -> dict[str, Any]:
+    """The defaults' scores on a sequence, and whether the space holds them."""
+    row = log.rows[config_key(name, defaults)]
+    scores = {o: float(row[o]) for o in dict.fromkeys([*objectives, "precision", "recall", "f1"])}
+    space = method.spec.space
+    held = all(value in space[key].grid() for key, value in defaults.items())
+    return {"configuration": dict(defaults), **scores, "in_space": held}
+
+
+def _at_edge(configuration: Mapping[str, Any], method: Method) -> list[str]:
+    """The knobs whose value in ``configuration`` is the first or last of its range in
+    the space, where one more step would still be a valid setting (an optimum there
+    may lie beyond the space; one at the option's own bound cannot)."""
+    edges = []
+    for key, param in method.spec.space.items():
+        grid = param.grid()
+        value = configuration.get(key)
+        numeric = all(isinstance(v, int | float) and not isinstance(v, bool) for v in grid)
+        if len(grid) < 2 or not numeric or value not in (grid[0], grid[-1]):
+            continue
+        beyond = 2 * grid[0] - grid[1] if value == grid[0] else 2 * grid[-1] - grid[-2]
+        kind, _, field = key.partition(".")
+        config = method.stage(kind).config  # type: ignore[arg-type]
+        try:
+            type(config).model_validate(config.model_dump() | {field: beyond})
+        except ValueError:  # pydantic's ValidationError: the option's own bound
+            continue
+        edges.append(key)
+    return edges
 
 
 def _write_rows(path: Path, columns: Sequence[str], rows: Sequence[Mapping[str, Any]]) -> None:

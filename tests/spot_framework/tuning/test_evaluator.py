@@ -71,11 +71,14 @@ KILLING = KILLING.replace("FAILURE", "os.kill(os.getpid(), signal.SIGKILL)")
 
 
 def _failing_method(folder: Path, name: str, stage: str) -> Path:
-    """A method file: ``stage`` as background, over thresholds 10 and 30, kernels 1 and 3."""
+    """A method file: ``stage`` as background, over thresholds 10 and 30, kernels 1 and 3
+    (its defaults, threshold 10 and kernel 3, among them: a tune's sample 0 is one of
+    the grid's)."""
     toml = folder / f"{name}.toml"
     toml.write_text(
         f'name = "{name}"\n[preprocessor]\nuse = "generic.gray"\n'
-        f'[background]\nuse = "{stage}"\n[denoiser]\nuse = "generic.morphology"\n'
+        f'[background]\nuse = "{stage}"\nthreshold = 10\n'
+        '[denoiser]\nuse = "generic.morphology"\nkernel = 3\n'
         '[regions]\nuse = "generic.components"\n[associator]\nuse = "generic.iou"\n'
         '[space]\n"background.threshold" = [10, 30]\n"denoiser.kernel" = [1, 3]\n'
     )
@@ -309,7 +312,7 @@ def test_a_batch_submitted_to_a_pool_already_broken_runs_on_a_fresh_one(
     assert _samples(tmp_path / "pool" / "samples.csv") == _samples(
         tmp_path / "local" / "samples.csv"
     )
-    assert len(_samples(tmp_path / "pool" / "samples.csv")) == 8
+    assert len(_samples(tmp_path / "pool" / "samples.csv")) == 9  # and the defaults
 
 
 def test_tune_reads_each_sequence_once_and_scores_as_without_the_cache(tmp_path, monkeypatch):
@@ -375,11 +378,12 @@ def test_the_seconds_objective_times_each_configuration_alone_and_warm(tmp_path,
         explorer=ExplorerSettings(strategy="grid", budget="6"),
         targets=TuneTargets(objectives=tuple(["precision", "recall", "seconds"])),
     )
-    # the first configuration once untimed (the process's one-off costs), then each alone
-    assert [size for size, _ in calls] == [1] * 7
+    # the first configuration once untimed (the process's one-off costs), then each
+    # alone: the defaults (sample 0, outside the grid's first 6) and the 6
+    assert [size for size, _ in calls] == [1] * 8
     assert all(passes == 1 for _, passes in calls)  # frames already read, once
     seconds = pd.read_csv(tmp_path / "timed" / "samples.csv")["seconds"]
-    assert seconds.nunique() == 6 and (seconds > 0).all()
+    assert seconds.nunique() == 7 and (seconds > 0).all()
     # three objectives: the first two plotted, the third as colour
     assert len(list((tmp_path / "timed").glob("pareto-*.png"))) == 1
     calls.clear()
@@ -389,8 +393,8 @@ def test_the_seconds_objective_times_each_configuration_alone_and_warm(tmp_path,
         out=tmp_path / "shared",
         explorer=ExplorerSettings(strategy="grid", budget="6"),
     )
-    assert [size for size, _ in calls] == [6]
-    assert pd.read_csv(tmp_path / "shared" / "samples.csv")["seconds"].nunique() == 1
+    assert [size for size, _ in calls] == [1, 6]  # the defaults, then the grid's batch
+    assert pd.read_csv(tmp_path / "shared" / "samples.csv")["seconds"].nunique() == 2
     for frames in (12, 10):  # another sequence of the same name is warmed up too
         calls.clear()
         tune_module.tune_method(
@@ -400,4 +404,4 @@ def test_the_seconds_objective_times_each_configuration_alone_and_warm(tmp_path,
             explorer=ExplorerSettings(strategy="grid", budget="2"),
             targets=TuneTargets(objectives=tuple(["precision", "recall", "seconds"])),
         )
-        assert [size for size, _ in calls] == [1] * 3
+        assert [size for size, _ in calls] == [1] * 4

@@ -45,7 +45,7 @@ def test_tune_restarted_computes_no_sample_twice(tmp_path, monkeypatch):
         out=tmp_path,
         explorer=ExplorerSettings(strategy="random", budget="6", seed=1),
     )
-    assert sum(calls) == 6
+    assert sum(calls) == 7  # the defaults (sample 0) and the 6 drawn
     calls.clear()
     again = tune_module.tune_method(
         method,
@@ -56,7 +56,7 @@ def test_tune_restarted_computes_no_sample_twice(tmp_path, monkeypatch):
     assert sum(calls) == 0
     assert again["sequences"] == first["sequences"]
     rows = pd.read_csv(tmp_path / "samples.csv")
-    assert len(rows) == 6 and rows["key"].is_unique
+    assert len(rows) == 7 and rows["key"].is_unique
 
 
 @pytest.mark.parametrize(
@@ -94,7 +94,8 @@ def test_two_sequences_of_one_name_from_two_datasets_are_refused(tmp_path):
             out=tmp_path,
             explorer=ExplorerSettings(strategy="random", budget="2"),
         )
-    assert len(pd.read_csv(tmp_path / "samples.csv")) == 2  # the first one's are kept
+    # the first one's are kept: its defaults and its two samples
+    assert len(pd.read_csv(tmp_path / "samples.csv")) == 3
 
 
 def test_samples_of_another_version_are_not_reused(tune_flat, tmp_path):
@@ -112,16 +113,22 @@ def test_a_rerun_that_scores_the_same_reuses_the_samples(tune_flat, tmp_path, mo
     arguments = {"datasets": [SQUARES], "budget": "4", "out": tmp_path}
     tune_flat(load_method("fd"), strategy="grid", **arguments)
     calls = []
-    monkeypatch.setattr(
-        evaluator_module, "evaluate_shared", lambda *a, **k: calls.append(a) or [], raising=True
-    )
+    real = evaluator_module.evaluate_shared
+
+    def counting(method, configurations, sequence, **kw):
+        configurations = list(configurations)
+        calls.extend(configurations)
+        return real(method, configurations, sequence, **kw)
+
+    monkeypatch.setattr(evaluator_module, "evaluate_shared", counting, raising=True)
     summary = tune_flat(
         load_method("fd:background.k=3"),
         strategy="grid",
         objectives=["f1", "fp"],
         **arguments,
     )
-    assert calls == [] and summary["sequences"]
+    # only the new defaults (k 3) are scored: every sample of the grid is reused
+    assert [c["background.k"] for c in calls] == [3] and summary["sequences"]
     manifest = json.loads((tmp_path / "tune.json").read_text())
     assert manifest["sequences"] == {"squares-0": SQUARES} and manifest["protocol"] == "final"
     assert "k" not in manifest["stages"]["background"]["config"]  # a knob of the space
@@ -205,7 +212,8 @@ def test_a_killed_tune_run_resumes_without_computing_a_sample_twice(tmp_path):
     assert 2 <= len(before) < 12, "the run was not interrupted mid-way"
     subprocess.run(command, check=True, capture_output=True)
     after = pd.read_csv(samples)
-    assert len(after) == 12 and after["key"].is_unique  # appended once per computed sample
+    # appended once per computed sample: the defaults and the 12 drawn
+    assert len(after) == 13 and after["key"].is_unique
     kept = after.set_index("key").loc[before["key"], ["tp", "fp", "fn"]]
     assert kept.to_numpy().tolist() == before[["tp", "fp", "fn"]].to_numpy().tolist()
 
@@ -228,7 +236,7 @@ def test_a_truncated_last_sample_is_dropped_and_recomputed(tmp_path):
         explorer=ExplorerSettings(strategy="random", budget="5", seed=2),
     )
     rows = pd.read_csv(samples)
-    assert len(rows) == 5 and rows["key"].is_unique
+    assert len(rows) == 6 and rows["key"].is_unique  # the defaults and the 5
     assert pd.read_csv(samples).equals(rows)
 
 

@@ -98,7 +98,7 @@ def test_every_method_gets_the_same_budget_and_a_resumed_study_recomputes_nothin
         folders = list((tmp_path / "tunes" / method).iterdir())
         assert len(folders) == 1
         lines = (folders[0] / "samples.csv").read_text().splitlines()
-        assert len(lines) - 1 == 5 * 3  # 5 samples on each of 3 sequences
+        assert len(lines) - 1 == (1 + 5) * 3  # the defaults and 5 samples, 3 sequences
     calls = []
     original = evaluator_module._timed_scores
     monkeypatch.setattr(

@@ -161,3 +161,38 @@ def test_tune_minimising_false_positives(tmp_path):
         strictly = (everything["recall"] > row["recall"]) | (everything["fp"] < row["fp"])
         assert not (better & strictly).any()
     assert summary["objectives"] == {"recall": "max", "fp": "min"}
+
+
+def test_the_defaults_are_sample_0_scored_as_run_scores_them(tmp_path, capsys):
+    from spot_framework.cli import main
+
+    # fd's defaults (threshold 10, k 1, kernel 5) lie past the grid's first two samples
+    main(["tune", "--method", "fd", "--datasets", SQUARES, "--budget", "2", "--out", str(tmp_path)])
+    printed = capsys.readouterr()
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    entry = summary["sequences"]["squares-0"]
+    defaults = entry["defaults"]
+    assert defaults["configuration"] == {
+        "background.threshold": 10, "background.k": 1, "denoiser.kernel": 5,
+    }  # fmt: skip
+    assert defaults["in_space"]
+    # the same counts as a run of fd at its defaults
+    sequence = next(open_dataset(SQUARES).sequences())
+    cell = run_cell(load_method("fd"), sequence, dataset=SQUARES, scoring=Scoring())
+    assert defaults["f1"] == pytest.approx(cell.f1)
+    samples = pd.read_csv(tmp_path / "samples.csv")
+    assert len(samples) == 3  # the defaults, then the two of the budget
+    # the best is printed as an override to paste
+    best = entry["best_f1_configuration"]
+    override = ",".join(f"{k}={v}" for k, v in best.items())
+    assert f"--methods 'fd:{override}'" in printed.out
+    assert "the defaults: F1" in printed.out
+
+
+def test_a_best_configuration_at_the_edge_of_its_range_is_warned_of():
+    method = load_method("fd")
+    # threshold 5 is the grid's first value, but 0 is still a valid threshold
+    assert tune_module._at_edge({"background.threshold": 5}, method) == ["background.threshold"]
+    # k 1 is the grid's first value and the option's own least: no optimum beyond it
+    assert tune_module._at_edge({"background.k": 1}, method) == []
+    assert tune_module._at_edge({"background.threshold": 30}, method) == []
