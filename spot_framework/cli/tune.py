@@ -312,15 +312,16 @@ def _print_best(summary: dict[str, Any]) -> None:
         if not best:
             continue
         override = ",".join(f"{key}={value}" for key, value in best.items())
-        line = f"{name}: best F1 {entry['best_f1']:.3f} with --methods '{method}:{override}'"
+        line = f"{name}: best F1 {entry['best_f1']:.3f}"
         defaults = entry.get("defaults")
         if defaults is not None:
             where = "" if defaults.get("in_space", True) else ", outside the space"
             line += (
-                f"; the defaults: F1 {defaults['f1']:.3f} (P {defaults['precision']:.3f}, "
+                f"; the defaults' {defaults['f1']:.3f} (P {defaults['precision']:.3f}, "
                 f"R {defaults['recall']:.3f}{where})"
             )
-        click.echo(line)
+        # the override on a line of its own: one piece to paste, whatever its length
+        click.echo(f"{line}; as --methods:\n  '{method}:{override}'")
         for knob in entry.get("at_edge", []):
             click.echo(
                 f"warning: {name}: the best F1's {knob} = {best[knob]} is at the edge of its "

@@ -395,7 +395,8 @@ def test_a_front_at_80_columns_keeps_its_objectives_whole(monkeypatch, capsys, t
     args = ["tune", "--method", "spot", "--datasets", "synthetic-squares:frames=6,size=64",
             "--strategy", "random", "--budget", "3", "--out", str(tmp_path)]  # fmt: skip
     code, out, _ = run_cli(capsys, *args)
-    front = out[out.index("Pareto front of") :]
+    # the tables; the best configuration's override after them is one piece to paste
+    front = out[out.index("Pareto front of") : out.index("best F1")]
     assert code == 0 and max(len(line) for line in front.splitlines()) <= 80
     header = front.splitlines()[2]
     for column in ("kp", "eps", "ko", "precision", "recall"):  # short knob names, all there
@@ -424,4 +425,4 @@ def test_a_tune_in_a_log_reports_its_progress(capsys, tmp_path):
         "-d", "synthetic-viso:frames=6,size=96", "--out", str(tmp_path / "t"),
     )  # fmt: skip
     assert code == 0, err
-    assert "samples: 4/4 (100 %)" in err
+    assert "samples: 5/5 (100 %)" in err  # the defaults, then the budget's 4

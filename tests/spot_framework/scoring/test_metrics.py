@@ -99,7 +99,7 @@ def test_a_metric_added_in_one_place_is_a_tune_objective(with_f2, tmp_path, caps
     assert summary["objectives"] == {"f2": "max", "precision": "max"}
     with open(out / "samples.csv", newline="") as handle:
         samples = list(csv.DictReader(handle))
-    assert len(samples) == 4
+    assert len(samples) == 5  # the defaults and the 4 drawn
     for sample in samples:
         counts = DetectionCounts(int(sample["tp"]), int(sample["fp"]), int(sample["fn"]))
         assert float(sample["f2"]) == pytest.approx(f2(counts))

@@ -185,8 +185,8 @@ def test_the_defaults_are_sample_0_scored_as_run_scores_them(tmp_path, capsys):
     # the best is printed as an override to paste
     best = entry["best_f1_configuration"]
     override = ",".join(f"{k}={v}" for k, v in best.items())
-    assert f"--methods 'fd:{override}'" in printed.out
-    assert "the defaults: F1" in printed.out
+    assert f"as --methods:\n  'fd:{override}'" in printed.out
+    assert "the defaults' " in printed.out
 
 
 def test_a_best_configuration_at_the_edge_of_its_range_is_warned_of():
