@@ -301,6 +301,8 @@ def overhead_on(method_name: str, samples: int) -> None:
     from spot_framework.tuning.explorers import knob_features
 
     method = load_method(method_name)
+    if "thesis" in method.spec.spaces:  # spot: Table 3.1, the space these figures are of
+        method = method.with_space("thesis")
     features = knob_features(space_grid(method), list(method.spec.space))
     rng = np.random.default_rng(0)
     scaled = (features - features.min(0)) / np.maximum(np.ptp(features, 0), 1e-12)

@@ -56,7 +56,7 @@ def _score_tree(spec: str, tree: list[dict]) -> list:
 
     cv2.setNumThreads(1)  # the processes share the cores, as a tune's do
     (sequence,) = open_dataset(spec).sequences()
-    return evaluate_shared(load_method("spot"), tree, sequence)
+    return evaluate_shared(load_method("spot").with_space("thesis"), tree, sequence)
 
 
 def main() -> None:
@@ -80,7 +80,7 @@ def main() -> None:
     )
     parser.add_argument("--profile", help="write a cProfile of the grid (with steps) here")
     args = parser.parse_args()
-    method = load_method("spot")
+    method = load_method("spot").with_space("thesis")  # Table 3.1
     everything = space_grid(method)
     upstream = ("preprocessor.kp", "background.h", "background.s")
     keys = list(dict.fromkeys(tuple(c[k] for k in upstream) for c in everything))

@@ -38,7 +38,7 @@ from typing import Any
 
 from pydantic import BaseModel, ConfigDict, Field, PrivateAttr, ValidationError, model_validator
 
-from spot_framework.errors import ConfigError, UnknownNameError
+from spot_framework.errors import ConfigError, UnknownNameError, UsageError
 from spot_framework.registry import Catalogue, MethodEntry, StageEntry, get_catalogue
 from spot_framework.specs import OVERRIDE_KEY, split_overrides
 from spot_framework.stages import STAGE_KINDS, StageConfig, StageKind
@@ -46,7 +46,7 @@ from spot_framework.stages import STAGE_KINDS, StageConfig, StageKind
 IDENTITY_STAGE = "generic.identity"
 """The stage used for every kind a method leaves unset."""
 
-_TOP_LEVEL = {"name", "description", "space", *STAGE_KINDS}
+_TOP_LEVEL = {"name", "description", "space", "spaces", *STAGE_KINDS}
 
 
 def _locate(text: str, table: str | None, key: str | None) -> int | None:
@@ -147,6 +147,10 @@ class MethodSpec(BaseModel):
     space: dict[str, ParamRange] = Field(
         default_factory=dict, description="tunable parameters, '<kind>.<field>' -> range"
     )
+    spaces: dict[str, dict[str, ParamRange]] = Field(
+        default_factory=dict,
+        description="other design spaces by name (e.g. the thesis's grid): tune --space NAME",
+    )
     # Where the spec was read from, so that later errors can point at a file and line.
     _source: _Source | None = PrivateAttr(default=None)
 
@@ -202,13 +206,24 @@ class MethodSpec(BaseModel):
             lines += ["", f"[{kind}]", f"use = {_toml_value(stage.use)}"]
             # TOML has no null: a None value is left out (such fields default to None)
             lines += [f"{k} = {_toml_value(v)}" for k, v in stage.config.items() if v is not None]
-        if self.space:
-            lines += ["", "[space]"]
-            for key, param in self.space.items():
+        tables = [("space", self.space)] if self.space else []
+        tables += [(f"spaces.{name}", space) for name, space in self.spaces.items()]
+        for table, space in tables:
+            lines += ["", f"[{table}]"]
+            for key, param in space.items():
                 body = param.model_dump(exclude_none=True)
                 inner = ", ".join(f"{k} = {_toml_value(v)}" for k, v in body.items())
                 lines.append(f'"{key}" = {{ {inner} }}')
         return "\n".join(lines) + "\n"
+
+    def with_space(self, name: str) -> MethodSpec:
+        """The method with its named space ``name`` as its ``[space]``."""
+        if name not in self.spaces:
+            known = ", ".join(sorted(self.spaces)) or "none"
+            raise UsageError(f"method {self.name!r} has no space {name!r} (its spaces: {known})")
+        copy = self.model_copy(update={"space": dict(self.spaces[name])})
+        copy._source = self._source
+        return copy
 
 
 def _toml_value(value: Any) -> str:
@@ -230,7 +245,8 @@ def parse_method(document: Mapping[str, Any], *, source: _Source | None = None) 
     if unknown:
         raise ConfigError(
             f"{source.where(None, unknown[0])}unknown top-level key {unknown[0]!r}; "
-            f"expected name, description, space, or a stage kind ({', '.join(STAGE_KINDS)})"
+            f"expected name, description, space, spaces, or a stage kind "
+            f"({', '.join(STAGE_KINDS)})"
         )
     if "name" not in document:
         raise ConfigError(f"{source.where()}a method needs a 'name'")
@@ -245,11 +261,34 @@ def parse_method(document: Mapping[str, Any], *, source: _Source | None = None) 
             raise ConfigError(f'{source.where(kind, None)}[{kind}] needs use = "<stage name>"')
         config = {k: v for k, v in table.items() if k != "use"}
         stages[kind] = StageSpec(use=table["use"], config=config)
+    space = _parse_space(document.get("space", {}), source, "space")
+    raw_spaces = document.get("spaces", {})
+    if not isinstance(raw_spaces, Mapping):
+        raise ConfigError(f"{source.where(None, 'spaces')}[spaces] must be a table of spaces")
+    spaces = {
+        str(name): _parse_space(table, source, f"spaces.{name}")
+        for name, table in raw_spaces.items()
+    }
+    try:
+        spec = MethodSpec(
+            name=document["name"],
+            description=document.get("description", ""),
+            stages=stages,
+            space=space,
+            spaces=spaces,
+        )
+    except ValidationError as error:
+        raise ConfigError(f"{source.where()}{_first_error(error)}") from None
+    spec._source = source
+    return spec
+
+
+def _parse_space(raw: Any, source: _Source, table: str) -> dict[str, ParamRange]:
+    """A ``[space]`` (or ``[spaces.NAME]``) table: '<kind>.<field>' -> its range."""
+    if not isinstance(raw, Mapping):
+        raise ConfigError(f"{source.where(None, table)}[{table}] must be a table")
     space: dict[str, ParamRange] = {}
-    raw_space = document.get("space", {})
-    if not isinstance(raw_space, Mapping):
-        raise ConfigError(f"{source.where(None, 'space')}[space] must be a table")
-    for key, value in raw_space.items():
+    for key, value in raw.items():
         try:
             param = (
                 ParamRange(values=list(value))
@@ -258,20 +297,10 @@ def parse_method(document: Mapping[str, Any], *, source: _Source | None = None) 
             )
         except ValidationError as error:
             raise ConfigError(
-                f"{source.where('space', key)}[space] {key!r}: {_first_error(error)}"
+                f"{source.where(table, key)}[{table}] {key!r}: {_first_error(error)}"
             ) from None
         space[key] = param
-    try:
-        spec = MethodSpec(
-            name=document["name"],
-            description=document.get("description", ""),
-            stages=stages,
-            space=space,
-        )
-    except ValidationError as error:
-        raise ConfigError(f"{source.where()}{_first_error(error)}") from None
-    spec._source = source
-    return spec
+    return space
 
 
 def read_method_file(path: str | Path) -> MethodSpec:
@@ -362,6 +391,10 @@ class Method:
         """The method with ``{"<kind>.<field>": value}`` applied, validated again."""
         return resolve(self.spec.with_overrides(overrides))
 
+    def with_space(self, name: str) -> Method:
+        """The method exploring its named space ``name`` (``[spaces.NAME]``)."""
+        return resolve(self.spec.with_space(name))
+
     def pipeline(self) -> Any:
         """A fresh :class:`~spot_framework.pipeline.Pipeline` running this method."""
         from spot_framework.pipeline import Pipeline
@@ -387,6 +420,9 @@ def resolve(spec: MethodSpec, *, catalogue: Catalogue | None = None) -> Method:
     method = Method(spec, tuple(resolved))
     for key, param in spec.space.items():
         _check_space_entry(method, key, param, source)
+    for name, space in spec.spaces.items():
+        for key, param in space.items():
+            _check_space_entry(method, key, param, source, table=f"spaces.{name}")
     _check_motion_coverage(method, source)
     return method
 
@@ -479,19 +515,21 @@ def _validate_config(
     return validated
 
 
-def _check_space_entry(method: Method, key: str, param: ParamRange, source: _Source) -> None:
+def _check_space_entry(
+    method: Method, key: str, param: ParamRange, source: _Source, table: str = "space"
+) -> None:
     kind_name, _, field_name = key.partition(".")
-    where = source.where("space", key)
+    where = source.where(table, key)
     kind = _as_kind(kind_name)
     if kind is None or not field_name:
         raise ConfigError(
-            f"{where}method {method.name!r}, [space] {key!r}: keys are '<kind>.<field>'"
+            f"{where}method {method.name!r}, [{table}] {key!r}: keys are '<kind>.<field>'"
         )
     stage = method.stage(kind)
     fields = stage.entry.cls.Config.model_fields
     if field_name not in fields:
         raise ConfigError(
-            f"{where}method {method.name!r}, [space] {key!r}: {stage.entry.name!r} has no field "
+            f"{where}method {method.name!r}, [{table}] {key!r}: {stage.entry.name!r} has no field "
             f"{field_name!r}; its fields are: {', '.join(fields)}"
         )
     base = stage.config.model_dump()
@@ -502,7 +540,7 @@ def _check_space_entry(method: Method, key: str, param: ParamRange, source: _Sou
                 stage.entry.cls.Config.model_validate({**base, field_name: value})
         except ValidationError as error:
             raise ConfigError(
-                f"{where}method {method.name!r}, [space] {key!r}: value {value!r} is outside the "
+                f"{where}method {method.name!r}, [{table}] {key!r}: value {value!r} is outside the "
                 f"field's valid values: {error.errors()[0]['msg']}"
             ) from None
 

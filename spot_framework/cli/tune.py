@@ -36,6 +36,12 @@ from spot_framework.jobs import Execution
 @click.command()
 @click.option("--method", "method_name", default=None, help="Method whose [space] to explore.")
 @click.option(
+    "--space",
+    "space",
+    default=None,
+    help="Explore the method's named space instead ([spaces.NAME], e.g. spot's 'thesis').",
+)
+@click.option(
     "--datasets",
     "-d",
     default=DEFAULT_DATASETS,
@@ -121,6 +127,7 @@ from spot_framework.jobs import Execution
 @click.option("--json", "as_json", is_flag=True, help="Print the summary as JSON.")
 def tune(
     method_name: str | None,
+    space: str | None,
     datasets: str,
     strategy: str,
     budget: str | None,
@@ -147,7 +154,10 @@ def tune(
     if (method_name is None) == (table is None):
         raise click.UsageError("give either --method or --table")
     if table is not None:
-        method_only = ("datasets", "objectives", "protocol", "max_size", "reference", "transfer")
+        method_only = (
+            "space", "datasets", "objectives", "protocol", "max_size", "reference",
+            "transfer",
+        )  # fmt: skip
         refuse_given((*method_only, "jobs", "executor", "batch", "pool"), "with --method only")
     else:
         refuse_given(("knobs", "minimise", "maximise"), "with --table only")
@@ -189,9 +199,12 @@ def tune(
         from spot_framework.methods import load_method
 
         assert method_name is not None
+        method = load_method(method_name)
+        if space is not None:
+            method = method.with_space(space)
         with ProgressLine("samples") as bar:
             summary = tune_method(
-                load_method(method_name),
+                method,
                 split_specs(datasets),
                 out=out,
                 progress=bar.update,

@@ -52,10 +52,10 @@ def test_list_gives_each_methods_tune_space(capsys):
 
     code, out, _ = run_cli(capsys, "list", "--json")
     methods = {m["name"]: m for m in json.loads(out)["methods"]}
-    assert methods["spot"]["configurations"] == 14400  # the thesis's Table 3.1 space
+    assert methods["spot"]["configurations"] == 19200  # Table 3.1 with the defaults' s = 32
     assert methods["fd"]["configurations"] == len(space_grid(load_method("fd")))
     code, out, _ = run_cli(capsys, "list")
-    assert "6 parameters, 14,400 configurations" in out
+    assert "6 parameters, 19,200 configurations" in out
 
 
 def test_usage_errors_exit_2_without_traceback(capsys):

@@ -241,3 +241,38 @@ def test_every_registered_method_registers_every_lag_its_window_reads():
             variant = method.with_overrides(config)
             lags = needed(variant.stage("background").config)
             assert served(variant.stage("registration").config) >= lags, (name, config)
+
+
+def test_every_shipped_methods_space_holds_its_defaults():
+    from spot_framework.registry import get_catalogue
+    from spot_framework.tuning.tune import default_configuration
+
+    for name in get_catalogue().methods:
+        method = load_method(name)
+        defaults = default_configuration(method, list(method.spec.space))
+        outside = {k: v for k, v in defaults.items() if v not in method.spec.space[k].grid()}
+        assert outside == {}, name
+
+
+def test_a_named_space_is_explored_instead_of_the_default_one(tmp_path):
+    from spot_framework.errors import UsageError
+    from spot_framework.methods import read_method_file, space_size
+
+    spot = load_method("spot")
+    thesis = spot.with_space("thesis")  # Table 3.1: s 5, 7, 9
+    assert space_size(thesis) == 14400 and space_size(spot) == 19200
+    assert thesis.spec.space["background.s"].grid() == [5, 7, 9]
+    with pytest.raises(UsageError, match="has no space 'wide' \\(its spaces: thesis\\)"):
+        spot.with_space("wide")
+    # written out and read back, the named spaces come along
+    path = tmp_path / "spot.toml"
+    path.write_text(spot.resolved_spec().to_toml())
+    assert read_method_file(path).spaces.keys() == {"thesis"}
+    # a named space is checked as [space] is, and the error names its table
+    bad = tmp_path / "bad.toml"
+    bad.write_text(
+        'name = "bad"\n[background]\nuse = "baseline.frame_difference"\n'
+        '[spaces.loose]\n"background.threshold" = [10, 900]\n'
+    )
+    with pytest.raises(ConfigError, match=r"\[spaces.loose\] 'background.threshold': value 900"):
+        load_method(str(bad))

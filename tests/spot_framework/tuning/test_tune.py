@@ -196,3 +196,16 @@ def test_a_best_configuration_at_the_edge_of_its_range_is_warned_of():
     # k 1 is the grid's first value and the option's own least: no optimum beyond it
     assert tune_module._at_edge({"background.k": 1}, method) == []
     assert tune_module._at_edge({"background.threshold": 30}, method) == []
+
+
+def test_tune_space_names_a_space_of_the_method(tmp_path, capsys):
+    from spot_framework.cli import main
+
+    with pytest.raises(SystemExit) as exited:
+        main(["tune", "--method", "fd", "--space", "thesis", "--out", str(tmp_path / "a")])
+    assert exited.value.code == 2
+    assert "method 'fd' has no space 'thesis' (its spaces: none)" in capsys.readouterr().err
+    with pytest.raises(SystemExit) as exited:
+        main(["tune", "--table", str(TABLE), "--space", "thesis", "--minimise", "time"])
+    assert exited.value.code == 2
+    assert "--space applies with --method only" in capsys.readouterr().err
