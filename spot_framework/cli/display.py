@@ -71,39 +71,56 @@ class ProgressLine:
         self.task: Any = None
         self.start = 0.0
         self.printed = 0.0
-        self.last: tuple[int, int | None] | None = None
+        self.last: tuple[int, int | None, str | None] | None = None
 
     def __enter__(self) -> ProgressLine:
         import time
 
         self.start = self.printed = time.monotonic()
         if self.console.is_terminal:
-            from rich.progress import BarColumn, MofNCompleteColumn, Progress, TimeElapsedColumn
+            from rich.progress import (
+                BarColumn,
+                MofNCompleteColumn,
+                Progress,
+                TextColumn,
+                TimeElapsedColumn,
+                TimeRemainingColumn,
+            )
 
-            columns = (BarColumn(), MofNCompleteColumn(), TimeElapsedColumn())
+            columns = (
+                BarColumn(),
+                MofNCompleteColumn(),
+                TimeElapsedColumn(),
+                TimeRemainingColumn(),
+                TextColumn("{task.fields[note]}"),
+            )
             self.bar = Progress(self.label, *columns, console=self.console, transient=True)
             self.bar.__enter__()
-            self.task = self.bar.add_task(self.label, total=None)
+            self.task = self.bar.add_task(self.label, total=None, note="")
         return self
 
-    def update(self, done: int, total: int | None) -> None:
-        """``done`` of ``total`` (None, or fewer than done: the count alone)."""
+    def update(self, done: int, total: int | None, note: str | None = None) -> None:
+        """``done`` of ``total`` (None, or fewer than done: the count alone); ``note``,
+        a few words more (say, the best score so far)."""
         import time
 
         known = total if total is not None and total >= done else None
-        self.last = (done, known)
+        self.last = (done, known, note)
         if self.bar is not None:
-            self.bar.update(self.task, completed=done, total=known)
+            self.bar.update(self.task, completed=done, total=known, note=note or "")
             return
         now = time.monotonic()
         if now - self.printed >= self.every:
             self.printed = now
-            self._line(done, known, now)
+            self._line(done, known, now, note)
 
-    def _line(self, done: int, total: int | None, now: float) -> None:
-        minutes, seconds = divmod(int(now - self.start), 60)
+    def _line(self, done: int, total: int | None, now: float, note: str | None = None) -> None:
+        elapsed = now - self.start
         share = f"/{total} ({100 * done / total:.0f} %)" if total else ""
-        click.echo(f"{self.label}: {done}{share}, {minutes}m{seconds:02d}s", err=True)
+        line = f"{self.label}: {done}{share}, {_clock(elapsed)}"
+        if total and 0 < done < total:
+            line += f", about {_clock(elapsed / done * (total - done))} left"
+        click.echo(line + (f"; {note}" if note else ""), err=True)
 
     def __exit__(self, *exc: object) -> None:
         import time
@@ -111,7 +128,13 @@ class ProgressLine:
         if self.bar is not None:
             self.bar.__exit__(*exc)
         elif self.last is not None:
-            self._line(*self.last, time.monotonic())
+            done, total, note = self.last
+            self._line(done, total, time.monotonic(), note)
+
+
+def _clock(seconds: float) -> str:
+    minutes, rest = divmod(int(seconds), 60)
+    return f"{minutes}m{rest:02d}s"
 
 
 def fmt(value: Any) -> str:

@@ -2,7 +2,8 @@
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+import contextlib
+from collections.abc import Iterator, Mapping
 from pathlib import Path
 from typing import Any
 
@@ -202,7 +203,7 @@ def tune(
         method = load_method(method_name)
         if space is not None:
             method = method.with_space(space)
-        with ProgressLine("samples") as bar:
+        with ProgressLine("samples") as bar, _resume_hint(out):
             summary = tune_method(
                 method,
                 split_specs(datasets),
@@ -232,6 +233,20 @@ def tune(
     _print_fronts(summary, out)
     _print_best(summary)
     click.echo(f"wrote samples.csv, pareto*.csv and summary.json to {out}", err=True)
+
+
+@contextlib.contextmanager
+def _resume_hint(out: Path) -> Iterator[None]:
+    """On an interrupt (Ctrl-C, SIGTERM): where the samples are, and how to go on."""
+    try:
+        yield
+    except KeyboardInterrupt:
+        click.echo(
+            f"the samples scored so far are in {out}; rerun the same command with --out "
+            f"{out} to go on from them (none is computed twice)",
+            err=True,
+        )
+        raise
 
 
 def _print_tune_summary(summary: dict[str, Any]) -> None:

@@ -3,6 +3,7 @@ work by default, each sample timed alone for the ``seconds`` objective."""
 
 from __future__ import annotations
 
+import math
 import time
 from collections.abc import Callable, Mapping, Sequence
 from typing import Any
@@ -107,7 +108,7 @@ class Evaluator:
         *,
         scoring: tuple[str, float | None],
         execution: Execution,
-        progress: Callable[[int, int], None] | None,
+        progress: Callable[[int, int, str | None], None] | None,
         total: int,
         alone: bool = False,
     ) -> None:
@@ -119,6 +120,7 @@ class Evaluator:
         self.scoring = scoring
         self.progress = progress
         self.total = total
+        self.best_f1: float | None = None  # of every sample scored here (progress shows it)
         self.execution = execution
         self.jobs = JobExecutor(execution)
         self.reuse = not execution.dask  # pool workers end with the tune
@@ -216,5 +218,8 @@ class Evaluator:
                     **self.derived.from_counts(scores),  # plugins' objectives
                 }
             )
+            if not math.isnan(scores.f1):
+                self.best_f1 = max(scores.f1, self.best_f1 or 0.0)
             if self.progress is not None:
-                self.progress(len(self.log.rows), self.total)
+                note = None if self.best_f1 is None else f"best F1 so far {self.best_f1:.3f}"
+                self.progress(len(self.log.rows), self.total, note)

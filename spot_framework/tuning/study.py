@@ -177,8 +177,8 @@ def run_study(
     with locked(out, "study"):  # every option checked: a second study on out is refused
         budgets = {m.name: min(budget, space_size(m) if m.spec.space else 0) for m in methods}
         # per sequence: the samples, the candidates scored on it, its three full runs
-        total = sum(
-            len(seqs) * (budgets[m.name] + len(seqs) + 4) for m in methods for *_, seqs in plan
+        total = sum(  # a tune's sample 0 (the defaults) and its budget, per sequence
+            len(seqs) * (budgets[m.name] + 1 + len(seqs) + 4) for m in methods for *_, seqs in plan
         )
         done = [0]
 
@@ -202,7 +202,10 @@ def run_study(
                     counted = [0]
 
                     def tune_progress(
-                        count: int, _total: int, counted: list[int] = counted
+                        count: int,
+                        _total: int,
+                        _note: str | None = None,
+                        counted: list[int] = counted,
                     ) -> None:
                         tick(count - counted[0])
                         counted[0] = count

@@ -71,7 +71,7 @@ def tune_method(
     targets: TuneTargets = TuneTargets(),
     scoring: Scoring = Scoring(),
     execution: Execution = Execution(),
-    progress: Callable[[int, int], None] | None = None,
+    progress: Callable[[int, int, str | None], None] | None = None,
 ) -> dict[str, Any]:
     """Explore ``method``'s ``[space]`` on every sequence of ``datasets`` into ``out``.
 
@@ -79,7 +79,8 @@ def tune_method(
     patience and candidate pool); ``targets``: the objectives, a reference front, an
     earlier tune to transfer; ``scoring``: the protocol and size limit (a tune has no
     MOT threshold: it counts detections only); ``execution``: where the samples are
-    scored. ``progress(done, total)`` is told of each sample.
+    scored. ``progress(done, total, note)`` is told of each sample (``note``: the best
+    F1 so far).
 
     With ``targets.transfer`` (an earlier run's ``samples.csv``), each of its
     sequences' Pareto configurations is also scored on every sequence here, and placed
@@ -191,6 +192,9 @@ def tune_method(
                         explored[name] = {"fingerprint": fingerprint, "indices": list(indices)}
                         _write_explored(out, explored)
                     rows = [log.rows[config_key(name, configs[i])] for i in indices]
+                    first = log.rows[config_key(name, defaults)]
+                    if first not in rows:  # sample 0: the defaults are one of the samples
+                        rows = [first, *rows]
                     values = objective_values(rows, objectives)
                     mask = pareto_mask(values, directions)
                     front = values[mask]

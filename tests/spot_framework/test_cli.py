@@ -426,3 +426,26 @@ def test_a_tune_in_a_log_reports_its_progress(capsys, tmp_path):
     )  # fmt: skip
     assert code == 0, err
     assert "samples: 5/5 (100 %)" in err  # the defaults, then the budget's 4
+
+
+def test_progress_says_what_is_left_and_the_note(capsys):
+    from spot_framework.cli.display import ProgressLine
+
+    with ProgressLine("samples", every=0.0) as bar:
+        bar.update(5, 20, "best F1 so far 0.812")
+    line = capsys.readouterr().err.strip().splitlines()[0]
+    assert line.startswith("samples: 5/20 (25 %), 0m0")
+    assert ", about 0m" in line and "left; best F1 so far 0.812" in line
+
+
+def test_an_interrupted_tune_says_where_its_samples_are(monkeypatch, capsys, tmp_path):
+    from spot_framework.tuning import tune as tune_module
+
+    def interrupted(*args, **kwargs):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(tune_module, "tune_method", interrupted)
+    out = tmp_path / "t"
+    code, _, err = run_cli(capsys, "tune", "--method", "fd", "--out", str(out))
+    assert code == 130
+    assert f"rerun the same command with --out {out} to go on" in err

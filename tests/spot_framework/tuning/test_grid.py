@@ -33,7 +33,7 @@ def test_grid_scores_equal_one_by_one_runs():
 
 
 def test_the_tree_shares_upstream_stages():
-    method = load_method("spot")
+    method = load_method("spot").with_space("thesis")
     configs = space_grid(method)
     # Table 3.1: kp 5 x h 6 x s 3 upstream groups, eps x m x ko downstream
     assert len(configs) == 5 * 6 * 3 * 5 * 8 * 4
