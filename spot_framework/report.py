@@ -179,7 +179,9 @@ def _plots(out: Path, cells: list[dict[str, Any]]) -> list[str]:
         fps.append(frames / busy if busy else 0.0)
     axis.bar(methods, fps)
     axis.set_ylabel("frames per second")
-    axis.set_title("speed (pipeline time only)")
+    conditions = sorted({timing_label(c.get("timing")) for c in ran})
+    under = conditions[0] if len(conditions) == 1 else "mixed conditions: not comparable"
+    axis.set_title(f"speed, the stages' time only ({under})", fontsize=9)
     figure.tight_layout()
     figure.savefig(out / "fps.png", dpi=110)
     plt.close(figure)
@@ -230,21 +232,64 @@ def _score_plots(out: Path, ok: list[dict[str, Any]], plt: Any) -> list[str]:
     plt.close(figure)
     names.append("f1.png")
 
-    figure, axis = plt.subplots(figsize=(5, 5))
-    for method in methods:
-        points = [(c["recall"], c["precision"]) for c in ok if c["method"] == method]
-        axis.scatter(*zip(*points, strict=True), label=method)
-    axis.set_xlabel("recall")
-    axis.set_ylabel("precision")
-    axis.set_xlim(0, 1)
-    axis.set_ylim(0, 1)
-    axis.set_title("precision against recall (one point per sequence)")
-    axis.legend(fontsize=8)
-    figure.tight_layout()
-    figure.savefig(out / "precision_recall.png", dpi=110)
-    plt.close(figure)
+    _precision_recall(out / "precision_recall.png", ok, plt)
     names.append("precision_recall.png")
     return names
+
+
+def _precision_recall(path: Path, ok: list[dict[str, Any]], plt: Any) -> None:
+    """Precision against recall: a point per method and dataset (the counts pooled, as
+    the dataset lines), a colour per method, a marker per dataset (and scoring), each
+    point named; grey iso-F1 curves behind them."""
+    from spot_framework.scoring.detection import DetectionCounts
+
+    figure, axis = plt.subplots(figsize=(6.2, 5.4))
+    recall = [r / 200 for r in range(1, 201)]
+    for level in (0.2, 0.4, 0.6, 0.8, 0.9):
+        shown = [(r, level * r / (2 * r - level)) for r in recall if 2 * r > level]
+        xs, ys = zip(*[(r, p) for r, p in shown if p <= 1], strict=True)
+        axis.plot(xs, ys, color="0.85", linewidth=0.8, zorder=0)
+        axis.annotate(f"F1 {level}", (xs[-1], ys[-1]), fontsize=7, color="0.55")
+    methods = sorted({c["method"] for c in ok})
+    datasets = sorted({c["dataset"] for c in ok})
+    colours = plt.rcParams["axes.prop_cycle"].by_key()["color"]
+    markers = "osD^vP*Xhp"
+    for i, method in enumerate(methods):
+        for j, dataset in enumerate(datasets):
+            mine = [c for c in ok if c["method"] == method and c["dataset"] == dataset]
+            if not mine:
+                continue
+            counts = DetectionCounts(
+                sum(c["tp"] for c in mine), sum(c["fp"] for c in mine), sum(c["fn"] for c in mine)
+            )
+            axis.scatter(
+                counts.recall,
+                counts.precision,
+                color=colours[i % len(colours)],
+                marker=markers[j % len(markers)],
+                s=46,
+                label=method if j == 0 else None,
+                zorder=3,
+            )
+            axis.annotate(
+                method,
+                (counts.recall, counts.precision),
+                xytext=(4, 3),
+                textcoords="offset points",
+                fontsize=7,
+            )
+    if len(datasets) > 1:  # the markers' key: which dataset each shape is
+        for j, dataset in enumerate(datasets):
+            axis.scatter([], [], color="0.3", marker=markers[j % len(markers)], label=dataset)
+    axis.set_xlabel("recall")
+    axis.set_ylabel("precision")
+    axis.set_xlim(0, 1.02)
+    axis.set_ylim(0, 1.02)
+    axis.set_title("precision against recall (a point per method and dataset)")
+    axis.legend(fontsize=7, loc="best", framealpha=0.8)
+    figure.tight_layout()
+    figure.savefig(path, dpi=110)
+    plt.close(figure)
 
 
 def _published() -> str:
