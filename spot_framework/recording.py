@@ -1,4 +1,4 @@
-"""Recording observers: an MCAP file for Foxglove, and an annotated MP4 preview.
+"""Recording observer: an MCAP file for Foxglove (the preview video is ``preview``'s).
 
 MCAP choice: protobuf messages with Foxglove's own schemas
 (``foxglove-schemas-protobuf``, registered through ``mcap-protobuf-support``'s
@@ -205,54 +205,6 @@ class McapRecorder:
         self._writer.finish()  # type: ignore[no-untyped-call]
         self._file.close()
         if complete:
-            self.temporary.replace(self.path)
-        else:
-            self.temporary.unlink(missing_ok=True)
-
-
-class PreviewWriter:
-    """An annotated MP4: ground truth in green, tracks in blue with their ids."""
-
-    def __init__(self, path: Path, *, truth: GroundTruth | None, fps: float) -> None:
-        self.path = Path(path)
-        self.temporary = temporary_path(self.path, keep_suffix=True)  # OpenCV reads it
-        self.path.parent.mkdir(parents=True, exist_ok=True)
-        self.truth = truth
-        self.fps = fps
-        self._writer: Any = None
-
-    def on_frame(self, frame: Frame, preprocessed: ImageArray, result: FrameResult) -> None:
-        image = (
-            frame.image if frame.image.ndim == 3 else cv2.cvtColor(frame.image, cv2.COLOR_GRAY2BGR)
-        )
-        image = image.copy()
-        if self._writer is None:
-            height, width = image.shape[:2]
-            fourcc = cv2.VideoWriter.fourcc(*"mp4v")
-            self._writer = cv2.VideoWriter(str(self.temporary), fourcc, self.fps, (width, height))
-        if self.truth is not None:
-            for x0, y0, x1, y1 in self.truth.for_frame(frame.index).xyxy.astype(int):
-                cv2.rectangle(image, (x0 - 1, y0 - 1), (x1, y1), (60, 220, 60), 1)
-        for (x0, y0, x1, y1), ident in zip(
-            result.tracks.xyxy.astype(int), result.tracks.ids, strict=True
-        ):
-            cv2.rectangle(image, (x0 - 2, y0 - 2), (x1 + 1, y1 + 1), (255, 150, 40), 1)
-            cv2.putText(
-                image,
-                str(int(ident)),
-                (x0, max(y0 - 4, 8)),
-                cv2.FONT_HERSHEY_SIMPLEX,
-                0.35,
-                (255, 150, 40),
-                1,
-                cv2.LINE_AA,
-            )
-        self._writer.write(image)
-
-    def close(self, *, complete: bool = True) -> None:
-        if self._writer is not None:
-            self._writer.release()
-        if complete and self.temporary.exists():
             self.temporary.replace(self.path)
         else:
             self.temporary.unlink(missing_ok=True)

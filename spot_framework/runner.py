@@ -218,7 +218,8 @@ def execute_cell(cell: CellSpec) -> dict[str, Any]:
 
 
 def _execute(cell: CellSpec) -> dict[str, Any]:
-    from spot_framework.recording import McapRecorder, PreviewWriter
+    from spot_framework.preview import PreviewWriter
+    from spot_framework.recording import McapRecorder
 
     method = resolve(parse_method(tomllib.loads(cell.method_toml)))
     sequence = sequence_for(cell.dataset, cell.sequence, reuse=cell.reuse_frames)
@@ -247,6 +248,8 @@ def _execute(cell: CellSpec) -> dict[str, Any]:
             cell.preview_path,
             truth=sequence.ground_truth,
             fps=sequence.fps,
+            label=cell.label,
+            sequence=cell.sequence,
         )
         observers.append(preview)
 

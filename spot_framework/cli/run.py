@@ -56,7 +56,11 @@ from spot_framework.errors import ExitCode
     show_default=True,
     help="JPEG quality of the recorded frames.",
 )
-@click.option("--preview", is_flag=True, help="Write an annotated MP4 per cell.")
+@click.option(
+    "--preview",
+    is_flag=True,
+    help="Write an annotated MP4 per cell (H.264 with the 'preview' extra, else VP9).",
+)
 @jobs_option("Cells run")
 @executor_option()
 @click.option(

@@ -222,9 +222,10 @@ def test_study_cli_prints_held_out_first_and_refuses_bad_input(tmp_path, capsys,
 
 def test_a_space_too_large_to_list_is_refused_before_any_memory_goes(tmp_path, monkeypatch):
     from spot_framework import methods as methods_module
+    from spot_framework import spaces as spaces_module
 
     # fd's space has 12 x 3 x 3 = 108 configurations: over a limit of 100 it is refused
-    monkeypatch.setattr(methods_module, "SPACE_LIMIT", 100)
+    monkeypatch.setattr(spaces_module, "SPACE_LIMIT", 100)
     fd = load_method("fd")
     assert methods_module.space_size(fd) == 108
     with pytest.raises(UsageError, match="108 configurations, more than the 100 a tune"):
@@ -233,7 +234,7 @@ def test_a_space_too_large_to_list_is_refused_before_any_memory_goes(tmp_path, m
         _study(tmp_path, methods=["fd"], budget=2)
     monkeypatch.undo()
     for name in ("spot", "spot-wide", "spot-plus"):  # the shipped spaces can be listed
-        assert methods_module.space_size(load_method(name)) <= methods_module.SPACE_LIMIT
+        assert methods_module.space_size(load_method(name)) <= spaces_module.SPACE_LIMIT
 
 
 @pytest.mark.slow
