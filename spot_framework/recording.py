@@ -8,13 +8,18 @@ JSON schema), which Foxglove's plot panel reads field by field.
 
 Topics: ``/image`` (JPEG by default, quality 90, about a seventh of PNG's size;
 PNG, lossless, on request, for targets too faint for JPEG), ``/foreground`` (the
-final mask, always PNG: lossless and small), ``/detections``, ``/tracks`` and
-``/ground_truth`` (boxes as closed line loops, track ids as text, a colour per
-topic), ``/metrics`` (per-frame tp/fp/fn and stage timings). ``log_time`` is the
-frame's time. A metadata record, ``spot-framework``, says what made the file: method
-(label and full config as TOML), dataset spec, sequence and project version. Files
-are written under a temporary name and renamed once complete, so a killed run never
-leaves a truncated file.
+final mask, always PNG: lossless and small), ``/detections`` and ``/ground_truth``
+(boxes as closed line loops, a colour per topic), ``/tracks`` (a colour per track
+id, the preview's, with the id as text), ``/errors`` (on scored frames: the tracks
+the scoring counts as false positives, in red, and the ground-truth boxes it counts
+as missed, in magenta, each labelled), ``/metrics`` (per-frame tp/fp/fn and stage
+timings). ``log_time`` is the frame's time from a fixed start, 2000-01-01T00:00:00Z
+(:data:`START_NS`), at the sequence's frame rate: the same file for the same run,
+and a date Foxglove shows as one. ``foxglove_layout()`` is the path of a Foxglove
+layout for these topics, shipped with the package. A metadata record,
+``spot-framework``, says what made the file: method (label and full config as TOML),
+dataset spec, sequence and project version. Files are written under a temporary name
+and renamed once complete, so a killed run never leaves a truncated file.
 """
 
 from __future__ import annotations
@@ -30,13 +35,33 @@ from spot_framework import strict_json
 from spot_framework.datasets.base import GroundTruth
 from spot_framework.files import temporary_path
 from spot_framework.pipeline import FrameResult
+from spot_framework.preview import track_colour
 from spot_framework.types import Frame, ImageArray
 
 COLOURS = {  # RGBA in [0, 1]
     "/ground_truth": (0.1, 0.9, 0.2, 1.0),
     "/detections": (1.0, 0.75, 0.1, 1.0),
     "/tracks": (0.2, 0.6, 1.0, 1.0),
+    "false positive": (1.0, 0.15, 0.15, 1.0),
+    "missed": (1.0, 0.2, 1.0, 1.0),
 }
+START_NS = 946_684_800 * 1_000_000_000
+"""The log time of a sequence's first frame: 2000-01-01T00:00:00Z."""
+
+
+def _rgba(bgr: tuple[int, int, int]) -> tuple[float, float, float, float]:
+    b, g, r = bgr
+    return r / 255, g / 255, b / 255, 1.0
+
+
+def foxglove_layout() -> Path:
+    """The Foxglove layout shipped for recorded cells (image with every annotation
+    topic, the foreground, per-frame counts)."""
+    from importlib import resources
+
+    return Path(str(resources.files("spot_framework") / "data" / "foxglove" / "layout.json"))
+
+
 METRICS_SCHEMA = {
     "type": "object",
     "properties": {
@@ -135,17 +160,29 @@ class McapRecorder:
         self._stamp(message, time_ns)
         self._write(topic, message, time_ns)
 
-    def _boxes(self, topic: str, xyxy: np.ndarray, ids: np.ndarray | None, time_ns: int) -> None:
+    def _boxes(
+        self,
+        topic: str,
+        xyxy: np.ndarray,
+        ids: np.ndarray | None,
+        time_ns: int,
+        *,
+        colours: list[tuple[float, float, float, float]] | None = None,
+        labels: list[str] | None = None,
+    ) -> None:
+        """Boxes as closed line loops, in the topic's colour or one each; a text per box
+        (its id, or its label)."""
         from foxglove_schemas_protobuf.Color_pb2 import Color
         from foxglove_schemas_protobuf.ImageAnnotations_pb2 import ImageAnnotations
         from foxglove_schemas_protobuf.Point2_pb2 import Point2
         from foxglove_schemas_protobuf.PointsAnnotation_pb2 import PointsAnnotation
         from foxglove_schemas_protobuf.TextAnnotation_pb2 import TextAnnotation
 
-        r, g, b, a = COLOURS[topic]
-        colour = Color(r=r, g=g, b=b, a=a)
+        boxes = np.asarray(xyxy, np.float64).reshape(-1, 4)
         message = ImageAnnotations()
-        for index, (x0, y0, x1, y1) in enumerate(np.asarray(xyxy, np.float64).reshape(-1, 4)):
+        for index, (x0, y0, x1, y1) in enumerate(boxes):
+            r, g, b, a = colours[index] if colours is not None else COLOURS[topic]
+            colour = Color(r=r, g=g, b=b, a=a)
             loop = PointsAnnotation(
                 type=PointsAnnotation.LINE_LOOP,
                 outline_color=colour,
@@ -159,10 +196,13 @@ class McapRecorder:
             )
             self._stamp(loop, time_ns)
             message.points.append(loop)
-            if ids is not None:
+            words = labels[index] if labels is not None else None
+            if words is None and ids is not None:
+                words = str(int(ids[index]))
+            if words is not None:
                 text = TextAnnotation(
                     position=Point2(x=x0, y=max(y0 - 2, 0)),
-                    text=str(int(ids[index])),
+                    text=words,
                     font_size=10.0,
                     text_color=colour,
                     background_color=Color(a=0.0),
@@ -174,15 +214,44 @@ class McapRecorder:
         )
         self._write(topic, message, time_ns)
 
+    def _errors(self, frame: Frame, result: FrameResult, time_ns: int) -> None:
+        """``/errors``: what the scoring counts against the method on this frame."""
+        scorer = getattr(self.scoring, "scorer", None)
+        scored = getattr(self.scoring, "scored", None)
+        if self.truth is None or scorer is None:
+            return
+        if scored is not None and frame.index not in scored:
+            return
+        from spot_framework.scoring.detection import frame_errors
+
+        gt = self.truth.for_frame(frame.index)
+        false, missed = frame_errors(
+            gt.xyxy, result.tracks.xyxy, protocol=scorer.protocol, max_size=scorer.max_size
+        )
+        boxes = np.vstack(
+            [result.tracks.xyxy.reshape(-1, 4)[false], gt.xyxy.reshape(-1, 4)[missed]]
+        )
+        kinds = ["false positive"] * int(false.sum()) + ["missed"] * int(missed.sum())
+        self._boxes(
+            "/errors", boxes, None, time_ns, colours=[COLOURS[k] for k in kinds], labels=kinds
+        )
+
     def on_frame(self, frame: Frame, preprocessed: ImageArray, result: FrameResult) -> None:
-        time_ns = int(round(frame.timestamp * 1e9))
+        time_ns = START_NS + int(round(frame.timestamp * 1e9))
         self._image("/image", frame.image, time_ns, lossless=False)
         self._image("/foreground", result.mask.astype(np.uint8) * 255, time_ns, lossless=True)
         self._boxes("/detections", result.detections.xyxy, None, time_ns)
-        self._boxes("/tracks", result.tracks.xyxy, result.tracks.ids, time_ns)
+        self._boxes(
+            "/tracks",
+            result.tracks.xyxy,
+            result.tracks.ids,
+            time_ns,
+            colours=[_rgba(track_colour(int(i))) for i in result.tracks.ids],
+        )
         if self.truth is not None:
             gt = self.truth.for_frame(frame.index)
             self._boxes("/ground_truth", gt.xyxy, gt.ids, time_ns)
+        self._errors(frame, result, time_ns)
         counts = getattr(self.scoring, "last", None)
         metrics = {
             "frame": frame.index + 1,

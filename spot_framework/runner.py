@@ -443,6 +443,11 @@ def run(
     cells = plan_cells(methods, datasets, out=out, scoring=scoring, outputs=outputs)
     with locked(out, "run"):
         write_configs(out, methods)
+        if outputs.record:  # the Foxglove layout beside the recordings it shows
+            from spot_framework.recording import foxglove_layout
+
+            layout = foxglove_layout().read_text(encoding="utf-8")
+            atomic_write(out / "record" / "foxglove-layout.json", layout)
         meta = run_meta(methods, datasets, scoring, execution)
         if not execution.inline:
             preload_plotting()  # this process only waits while the cells run

@@ -115,18 +115,23 @@ def _greedy_one_to_one(iou: FloatArray) -> int:
     Rows and columns are in canonical box order, and a tie goes to the lower row,
     then the lower column: the order of the pairs is total, so is the result.
     """
+    return len(_greedy_pairs(iou))
+
+
+def _greedy_pairs(iou: FloatArray) -> list[tuple[int, int]]:
+    """The (row, column) pairs :func:`_greedy_one_to_one` counts."""
     rows, cols = np.nonzero(iou > 0)
     if rows.size == 0:
-        return 0
+        return []
     order = np.lexsort((cols, rows, -iou[rows, cols]))
     row_used = np.zeros(iou.shape[0], bool)
     col_used = np.zeros(iou.shape[1], bool)
-    matched = 0
+    pairs = []
     for row, col in zip(rows[order].tolist(), cols[order].tolist(), strict=True):
         if not row_used[row] and not col_used[col]:
             row_used[row] = col_used[col] = True
-            matched += 1
-    return matched
+            pairs.append((row, col))
+    return pairs
 
 
 def count_frame(
@@ -176,3 +181,62 @@ def count_frame(
     fp = int(oversized.sum()) + int((~overlap.any(axis=0)).sum())
     fn = int((~overlap.any(axis=1)).sum())
     return DetectionCounts(tp, fp, fn)
+
+
+def frame_errors(
+    truth: FloatArray,
+    detections: FloatArray,
+    *,
+    protocol: ProtocolName = "final",
+    max_size: float | None = None,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Which detections are false positives, and which ground-truth boxes are missed,
+    under a protocol (bool arrays in the order the boxes are given): the boxes
+    :func:`count_frame` counts as ``fp`` and ``fn``, for a recording to mark.
+
+    Under ``iou:T`` and ``distance:D`` several maximum matchings may exist; this
+    names one of them (the counts are the same for all).
+    """
+    truth = np.asarray(truth, dtype=np.float64).reshape(-1, 4)
+    detections = np.asarray(detections, dtype=np.float64).reshape(-1, 4)
+    found = np.zeros(len(truth), bool)
+    kept = np.zeros(len(detections), bool)  # matched, or overlapping under problem1/2
+    if ":" in protocol:
+        kind, _, value = protocol.partition(":")
+        threshold = float(value)
+        if kind == "iou":
+            iou = iou_matrix(truth, detections)
+            allowed, cost = iou >= threshold, 1.0 - iou
+        else:
+            centre_t = (truth[:, :2] + truth[:, 2:]) / 2
+            centre_d = (detections[:, :2] + detections[:, 2:]) / 2
+            cost = np.linalg.norm(centre_t[:, None] - centre_d[None], axis=2)
+            allowed = cost <= threshold
+        if allowed.any():
+            from scipy.optimize import linear_sum_assignment
+
+            padded = np.where(allowed, cost, (cost[allowed].max() + 1.0) * 1e6)
+            rows, cols = linear_sum_assignment(padded)
+            good = allowed[rows, cols]
+            found[rows[good]] = True
+            kept[cols[good]] = True
+        return ~kept, ~found
+    oversized = np.zeros(len(detections), bool)
+    if protocol != "problem1" and max_size is not None and len(detections):
+        wh = detections[:, 2:] - detections[:, :2]
+        oversized = np.any(wh > max_size, axis=1)
+    valid = np.flatnonzero(~oversized)
+    if protocol == "final":
+        # the same canonical orders as count_frame, mapped back to the given order
+        truth_order = np.lexsort(truth.T[::-1])
+        boxes = detections[valid]
+        valid_order = valid[np.lexsort(boxes.T[::-1])]
+        iou = iou_matrix(truth[truth_order], detections[valid_order])
+        for row, col in _greedy_pairs(iou):
+            found[truth_order[row]] = True
+            kept[valid_order[col]] = True
+        return ~kept, ~found
+    overlap = iou_matrix(truth, detections[valid]) > 0
+    found[:] = overlap.any(axis=1)
+    kept[valid] = overlap.any(axis=0)
+    return ~kept, ~found

@@ -618,6 +618,7 @@ def test_outputs_of_a_run(tmp_path, capsys):
     assert about["method"] == "fd" and about["dataset"] == SQUARES
     assert about["sequence"] == cell["sequence"] and about["version"]
     assert load_method_from_toml(about["config"]).digest() == load_method("fd").digest()
+    assert json.loads((out / "record" / "foxglove-layout.json").read_text())["layout"]
     # PNG on request, for frames that must stay lossless
     lossless = tmp_path / "png"
     main(["run", "--methods", "fd", "--datasets", SQUARES, "--out", str(lossless),
@@ -646,16 +647,31 @@ def check_recording(path: Path, tracks: Path, image_format: str = "jpeg") -> dic
         def decoder_for(self, message_encoding, schema):
             return (lambda data: json.loads(data)) if message_encoding == "json" else None
 
+    from spot_framework.recording import START_NS
+
     per_frame: dict[int, int] = {}
+    errors: dict[int, dict[str, int]] = {}
+    metrics: dict[int, dict[str, int]] = {}
+    colours: dict[str, set[tuple[float, ...]]] = {}
     names = {}
     with open(path, "rb") as handle:
         reader = make_reader(handle, decoder_factories=[DecoderFactory(), JsonFactory()])
         for schema, channel, message, decoded in reader.iter_decoded_messages():
             names[channel.topic] = schema.name
+            # a fixed start (2000-01-01), then the sequence's 10 fps
+            frame = round((message.log_time - START_NS) / 1e8)
+            assert message.log_time >= START_NS
             if channel.topic == "/tracks":
-                frame = round(message.log_time / 1e8)  # 10 fps
                 per_frame[frame] = len(decoded.points)
                 assert len(decoded.texts) == len(decoded.points)
+                for point, text in zip(decoded.points, decoded.texts, strict=True):
+                    c = point.outline_color
+                    colours.setdefault(text.text, set()).add((c.r, c.g, c.b))
+            if channel.topic == "/errors":
+                labels = [text.text for text in decoded.texts]
+                errors[frame] = {k: labels.count(k) for k in ("false positive", "missed")}
+            if channel.topic == "/metrics" and "tp" in decoded:
+                metrics[frame] = {"false positive": decoded["fp"], "missed": decoded["fn"]}
             if channel.topic == "/image":
                 magic = {"png": b"\x89PNG", "jpeg": b"\xff\xd8\xff"}[image_format]
                 assert decoded.format == image_format and decoded.data[:3] == magic[:3]
@@ -672,6 +688,11 @@ def check_recording(path: Path, tracks: Path, image_format: str = "jpeg") -> dic
         frame = int(line.split(",")[0]) - 1
         counted[frame] = counted.get(frame, 0) + 1
     assert {f: n for f, n in per_frame.items() if n} == counted
+    # /errors marks exactly the boxes the scoring counted against the method, frame by frame
+    assert errors and errors == metrics
+    assert all(len(seen) == 1 for seen in colours.values())  # one colour per track id...
+    if len(colours) > 1:  # ...and not one colour for all
+        assert len(set.union(*colours.values())) > 1
     assert metadata.name == "spot-framework"
     return dict(metadata.metadata)
 
@@ -1044,3 +1065,20 @@ def test_every_registered_method_resumes_after_sigkill_as_if_never_stopped(tmp_p
     uninterrupted = json.loads((whole / "results.json").read_text())["cells"]
     assert len(resumed) == total
     assert stable(resumed) == stable(uninterrupted)
+
+
+def test_the_shipped_foxglove_layout_shows_the_recorded_topics():
+    from spot_framework.recording import foxglove_layout
+
+    layout = json.loads(foxglove_layout().read_text())
+    recorded = {"/image", "/foreground", "/detections", "/tracks", "/ground_truth", "/errors"}
+    images = [c["imageMode"] for k, c in layout["configById"].items() if k.startswith("Image!")]
+    assert {image["imageTopic"] for image in images} == {"/image", "/foreground"}
+    assert set().union(*(image["annotations"] for image in images)) <= recorded
+    plots = [c for k, c in layout["configById"].items() if k.startswith("Plot!")]
+    assert {p["value"] for p in plots[0]["paths"]} == {"/metrics.tp", "/metrics.fp", "/metrics.fn"}
+
+    def panels(node):
+        return [node] if isinstance(node, str) else panels(node["first"]) + panels(node["second"])
+
+    assert sorted(panels(layout["layout"])) == sorted(layout["configById"])

@@ -177,3 +177,26 @@ def test_iou_is_symmetric_and_in_unit_interval(a, b):
     assert np.all((forward >= 0) & (forward <= 1))
     if len(a):
         assert np.allclose(np.diag(iou_matrix(a, a)), 1.0)
+
+
+@pytest.mark.parametrize("protocol", ["final", "problem1", "problem2", "iou:0.3", "distance:4"])
+def test_the_boxes_marked_as_errors_are_the_ones_counted(protocol):
+    from spot_framework.scoring.detection import frame_errors
+
+    rng = np.random.default_rng(11)
+    for _ in range(200):
+        truth = _random_boxes(rng, int(rng.integers(0, 6)))
+        detections = _random_boxes(rng, int(rng.integers(0, 7)))
+        counts = count_frame(truth, detections, protocol=protocol, max_size=12)
+        false, missed = frame_errors(truth, detections, protocol=protocol, max_size=12)
+        assert (int(false.sum()), int(missed.sum())) == (counts.fp, counts.fn)
+        # in the order the boxes were given: shuffling them shuffles the marks
+        order = rng.permutation(len(detections))
+        again, _ = frame_errors(truth, detections[order], protocol=protocol, max_size=12)
+        assert int(again.sum()) == counts.fp
+
+
+def _random_boxes(rng, count):
+    corner = rng.uniform(0, 40, (count, 2))
+    size = rng.uniform(2, 16, (count, 2))
+    return np.round(np.hstack([corner, corner + size]))
