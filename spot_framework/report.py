@@ -66,7 +66,7 @@ def merge_runs(
                     f"{scoring_label(row)}) is in {origin[key]} and {name}: {name}'s is kept",
                     stacklevel=2,
                 )
-            cells[key] = row
+            cells[key] = row | {"_run": name} if sources else row
             origin[key] = name
     return list(cells.values())
 
@@ -395,6 +395,7 @@ def _write_report(
             "",
         ]
     datasets = sorted({a["dataset"] for a in aggregates})
+    notes = [line for line in lines[1:] if line]  # the paragraphs above the tables
     lines += ["## Methods by dataset", ""]
     headers = ["method", *[f"{d} F1 (rank)" for d in datasets], "overall rank"]
     rows = []
@@ -458,4 +459,16 @@ def _write_report(
         lines += [_published(), ""]
     path = out / "report.md"
     atomic_write(path, "\n".join(lines))
+    from spot_framework.report_html import write_html
+
+    write_html(
+        out,
+        title=title,
+        notes=[n.replace("**", "").replace("`", "") for n in notes],
+        aggregates=aggregates,
+        aggregate_keys=[m.name for m in table.present("aggregates", aggregates)],
+        cells=cells,
+        cell_keys=["frames", *(m.name for m in table.present("cells", cells))],
+        plots=plots,
+    )
     return path

@@ -90,6 +90,11 @@ class CellSpec:
     def preview_path(self) -> Path:
         return self._output("preview", "mp4")
 
+    @property
+    def strip_path(self) -> Path:
+        """The cell's strip of marked frames (``report.html`` shows it)."""
+        return self._output("strips", "jpg")
+
     def _output(self, kind: str, suffix: str) -> Path:
         folder = Path(self.out) / kind / slug(self.label) / slug(self.dataset)
         return folder / f"{slug(self.sequence)}.{suffix}"
@@ -220,6 +225,7 @@ def execute_cell(cell: CellSpec) -> dict[str, Any]:
 def _execute(cell: CellSpec) -> dict[str, Any]:
     from spot_framework.preview import PreviewWriter
     from spot_framework.recording import McapRecorder
+    from spot_framework.strips import StripWriter
 
     method = resolve(parse_method(tomllib.loads(cell.method_toml)))
     sequence = sequence_for(cell.dataset, cell.sequence, reuse=cell.reuse_frames)
@@ -252,6 +258,15 @@ def _execute(cell: CellSpec) -> dict[str, Any]:
             sequence=cell.sequence,
         )
         observers.append(preview)
+    strip = None
+    if sequence.ground_truth is not None:
+        strip = StripWriter(
+            cell.strip_path,
+            truth=sequence.ground_truth,
+            count=sequence.num_frames,
+            scored=getattr(sequence, "scored_frames", None),
+        )
+        observers.append(strip)
 
     result = run_cell(
         method,
@@ -265,6 +280,8 @@ def _execute(cell: CellSpec) -> dict[str, Any]:
         recorder.close(complete=result.status == "ok")
     if preview is not None:
         preview.close(complete=result.status == "ok")
+    if strip is not None:
+        strip.close(complete=result.status == "ok")
     frames, ids, boxes = collector.arrays()
     write_mot_file(cell.tracks_path, frames, ids, boxes)
     row = result.as_row()

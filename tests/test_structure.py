@@ -22,8 +22,8 @@ LAYERS: list[tuple[str, list[str]]] = [
     ("core", ["stages", "hookspecs", "registry", "methods", "spaces", "pipeline", "generic",
               "jobs"]),
     ("data and measures", ["datasets", "scoring"]),
-    ("cells", ["bench", "recording", "preview"]),
-    ("results", ["results", "report"]),
+    ("cells", ["bench", "recording", "preview", "strips"]),
+    ("results", ["results", "report", "report_html"]),
     ("orchestration", ["runner", "tuning"]),
     ("interface", ["cli"]),
 ]  # fmt: skip

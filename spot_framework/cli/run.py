@@ -132,7 +132,7 @@ def run(
         click.echo((out / "results.json").read_text(encoding="utf-8"))
     else:
         print_summary(aggregate(rows), scoring.protocol)
-        click.echo(f"results, tracks and report.md in {out}", err=True)
+        click.echo(f"results, tracks, report.md and report.html in {out}", err=True)
     if outcome.interrupted is not None:
         click.echo(
             f"interrupted: {len(rows)} of {planned} cells finished; rerun with "
@@ -297,8 +297,8 @@ def stale_results(run: Path) -> str | None:
     help="Where to write the merged report (default: the first run's folder).",
 )
 def report(runs: tuple[Path, ...], out: Path | None) -> None:
-    """Rebuild report.md from finished runs, merging several into one comparison (or a
-    study folder's report from its study.json)."""
+    """Rebuild report.md and report.html from finished runs, merging several into one
+    comparison (or a study folder's report from its study.json)."""
     from spot_framework.report import load_run, merge_runs, write_report
     from spot_framework.results import aggregate, read_cells, write_results
 
