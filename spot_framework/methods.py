@@ -27,6 +27,7 @@ from __future__ import annotations
 import functools
 import hashlib
 import json
+import math
 import re
 import tomllib
 import warnings
@@ -397,6 +398,11 @@ def resolve(spec: MethodSpec, *, catalogue: Catalogue | None = None) -> Method:
     return method
 
 
+COVERAGE_COMBINATIONS = 10_000
+"""Past this many combinations of a space's background and registration knobs, the
+motion-coverage check takes each knob alone (the others at their defaults)."""
+
+
 def _check_motion_coverage(method: Method, source: _Source) -> None:
     """Refuse a method whose background reads registered motion further back than its
     registration estimates, at its defaults or anywhere in its ``[space]`` (frames
@@ -413,10 +419,17 @@ def _check_motion_coverage(method: Method, source: _Source) -> None:
         for key, param in method.spec.space.items()
         if key.partition(".")[0] in ("background", "registration")
     }
-    # the defaults first, then every configuration of the knobs on these two stages
-    combos: list[dict[str, Any]] = [{}] + [
-        dict(zip(knobs, combo, strict=True)) for combo in itertools.product(*knobs.values())
-    ]
+    combos: Iterable[dict[str, Any]]
+    if math.prod(len(grid) for grid in knobs.values()) <= COVERAGE_COMBINATIONS:
+        # the defaults first, then every configuration of the knobs on these two stages
+        combos = itertools.chain(
+            [{}],
+            (dict(zip(knobs, combo, strict=True)) for combo in itertools.product(*knobs.values())),
+        )
+    else:  # too many to walk: each knob over its range, the others at their defaults
+        combos = itertools.chain(
+            [{}], ({key: value} for key, grid in knobs.items() for value in grid)
+        )
     for chosen in combos:
         configs = {
             stage.kind: stage.config.model_copy(

@@ -15,6 +15,10 @@ if TYPE_CHECKING:
     from spot_framework.methods import Method
 
 
+KNOB_LIMIT = 100_000
+"""The most values one knob of a space may take (checked before they are listed)."""
+
+
 class ParamRange(BaseModel):
     """The values one tunable parameter may take: a list, or ``min..max`` by ``step``."""
 
@@ -35,8 +39,17 @@ class ParamRange(BaseModel):
                 raise ValueError("'values' must not be empty")
         elif any(v is None for v in ranged):
             raise ValueError("give 'values', or all of 'min', 'max' and 'step'")
+        elif not all(math.isfinite(v) for v in ranged):  # type: ignore[arg-type]
+            raise ValueError("min, max and step must be finite numbers")
         elif self.max < self.min:  # type: ignore[operator]
             raise ValueError(f"max ({self.max}) is below min ({self.min})")
+        else:
+            count = (self.max - self.min) / self.step  # type: ignore[operator]
+            if count + 1 > KNOB_LIMIT:
+                raise ValueError(
+                    f"{count + 1:,.0f} values from {self.min} to {self.max} by {self.step}: more "
+                    f"than the {KNOB_LIMIT:,} a knob may have; coarsen its step"
+                )
         return self
 
     def grid(self) -> list[Any]:

@@ -9,7 +9,7 @@ import pytest
 
 from spot_framework.cli import main
 from spot_framework.datasets import open_dataset
-from spot_framework.errors import UsageError
+from spot_framework.errors import ConfigError, UsageError
 from spot_framework.files import locked
 from spot_framework.methods import load_method
 from spot_framework.tuning.settings import ExplorerSettings, StudySettings
@@ -256,3 +256,37 @@ def test_7_track_ids_that_are_not_whole_numbers_are_refused():
     with pytest.raises(ValueError, match="ids must be whole numbers"):
         Tracks(np.zeros((2, 4)), np.array([1.5, 1.7]))
     assert Tracks(np.zeros((2, 4)), np.array([1.0, 2.0])).ids.tolist() == [1, 2]
+
+
+def _method_file(tmp_path, space: str) -> str:
+    path = tmp_path / "m.toml"
+    path.write_text(
+        'name = "m"\n[preprocessor]\nuse = "generic.gray"\n[registration]\n'
+        'use = "generic.flow"\n[background]\nuse = "baseline.frame_difference"\n'
+        f"[space]\n{space}\n"
+    )
+    return str(path)
+
+
+def test_item_17_a_huge_space_loads_without_walking_its_combinations(tmp_path):
+    from spot_framework.methods import space_size
+
+    # 255 x 100 x 2 x 10,001 = 510 million combinations of background and registration
+    # knobs: the coverage check used to list them all (gigabytes, minutes)
+    space = (
+        '"background.threshold" = { min = 0, max = 254, step = 1 }\n'
+        '"background.k" = { min = 1, max = 100, step = 1 }\n'
+        '"background.compensate" = [true, false]\n'
+        '"background.still_below" = { min = 0, max = 100, step = 0.01 }\n'
+    )
+    method = load_method(_method_file(tmp_path, space))
+    assert space_size(method) == 255 * 100 * 2 * 10_001
+
+
+def test_item_17_a_step_too_fine_or_a_bound_not_finite_is_a_config_error(tmp_path):
+    fine = '"background.threshold" = { min = 0, max = 1, step = 1e-9 }'
+    with pytest.raises(ConfigError, match="more than the 100,000 a knob may have"):
+        load_method(_method_file(tmp_path, fine))
+    endless = '"background.threshold" = { min = 0, max = inf, step = 1 }'
+    with pytest.raises(ConfigError, match="min, max and step must be finite"):
+        load_method(_method_file(tmp_path, endless))
