@@ -18,7 +18,6 @@ skipped with a warning; never a silent gap), ``max_size=PX`` (scoring default).
 
 from __future__ import annotations
 
-import configparser
 import re
 import warnings
 from collections.abc import Iterator
@@ -31,7 +30,7 @@ import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
 
 from spot_framework.datasets.base import GroundTruth
-from spot_framework.datasets.mot import read_mot_file
+from spot_framework.datasets.mot import SeqInfo, read_mot_file, read_seqinfo
 from spot_framework.errors import DataError, UsageError
 from spot_framework.types import Frame
 
@@ -216,50 +215,56 @@ def images_in(folder: Path) -> list[Path]:
     return paths
 
 
-def _seqinfo(directory: Path) -> dict[str, str]:
-    ini = directory / "seqinfo.ini"
-    if not ini.is_file():
-        return {}
-    parser = configparser.ConfigParser()
-    try:
-        parser.read(ini, encoding="utf-8")
-    except configparser.Error as error:
-        raise DataError(f"{ini}: not a valid seqinfo.ini: {error}") from None
-    return dict(parser["Sequence"]) if parser.has_section("Sequence") else {}
+def _seqinfo(directory: Path) -> SeqInfo | None:
+    """The folder's checked ``seqinfo.ini``, or None when it has none."""
+    info = read_seqinfo(directory)
+    return info if info.path is not None else None
 
 
 def mot_sequence(
     directory: Path, *, options: LoaderOptions, default_max_size: float | None, name: str
 ) -> ImageSequence:
     """A MOTChallenge-layout sequence: ``seqinfo.ini``, ``img1/`` (or imDir), ``gt/gt.txt``."""
-    info = _seqinfo(directory)
-    candidates = [info["imdir"]] if "imdir" in info else ["img1", "img"]
-    if "imdir" in info and not (directory / info["imdir"]).resolve().is_relative_to(
-        directory.resolve()
-    ):
-        raise DataError(
-            f"{directory / 'seqinfo.ini'}: imDir {info['imdir']!r} leads out of the sequence's "
-            "own folder; it must name a folder inside it (e.g. img1)"
-        )
-    folder = next((directory / c for c in candidates if (directory / c).is_dir()), None)
+    info = read_seqinfo(directory)
+    candidates = [info.imdir] if info.imdir else ["img1", "img"]
+    if info.imdir:
+        try:
+            inside = (directory / info.imdir).resolve().is_relative_to(directory.resolve())
+        except (RuntimeError, OSError) as error:  # a symlink loop, say
+            raise DataError(f"{directory / info.imdir}: cannot be read: {error}") from None
+        if not inside:
+            raise DataError(
+                f"{info.path}: imDir {info.imdir!r} leads out of the sequence's own folder; "
+                "it must name a folder inside it (e.g. img1)"
+            )
+    try:
+        folder = next((directory / c for c in candidates if (directory / c).is_dir()), None)
+    except OSError as error:
+        raise DataError(f"{directory}: cannot be read: {error}") from None
     if folder is None:
         raise DataError(f"{directory}: no image folder ({' or '.join(candidates)})")
     paths = images_in(folder)
-    fps = float(info.get("framerate", 10))
+    if info.length is not None and info.length != len(paths):
+        raise DataError(
+            f"{info.path}: seqLength = {info.length}, but {folder} has {len(paths)} images"
+        )
     sequence = ImageSequence(
         name,
         paths,
-        fps=fps,
+        fps=info.frame_rate or 10.0,
         on_error=options.on_error,
         max_target_size=options.max_size or default_max_size,
     )
+    if info.width is not None or info.height is not None:
+        height, width = sequence.size
+        if (info.height or height, info.width or width) != (height, width):
+            raise DataError(
+                f"{info.path}: imWidth x imHeight = {info.width} x {info.height}, but the "
+                f"images are {width} x {height} ({paths[0]})"
+            )
     gt = directory / "gt" / "gt.txt"
     if gt.is_file():
-        if "imheight" in info and "imwidth" in info:
-            size = (int(info["imheight"]), int(info["imwidth"]))
-        else:
-            size = sequence.size
-        sequence.ground_truth = read_mot_file(gt, num_frames=len(paths), frame_size=size)
+        sequence.ground_truth = read_mot_file(gt, num_frames=len(paths), frame_size=sequence.size)
     return sequence
 
 

@@ -15,7 +15,9 @@ from __future__ import annotations
 
 import math
 import warnings
+from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -24,6 +26,69 @@ from spot_framework.errors import DataError
 from spot_framework.files import atomic_write
 
 _LARGEST = 2**53  # the largest frame or id number a float64 still holds exactly
+
+
+@dataclass(frozen=True)
+class SeqInfo:
+    """A MOTChallenge sequence's ``seqinfo.ini``, checked: each value given is a
+    positive number (a frame rate, a size, a length) or a folder name."""
+
+    frame_rate: float | None = None
+    width: int | None = None
+    height: int | None = None
+    length: int | None = None
+    imdir: str | None = None
+    path: Path | None = None
+
+
+SEQINFO_KEYS = {
+    "framerate": "frameRate",
+    "imwidth": "imWidth",
+    "imheight": "imHeight",
+    "seqlength": "seqLength",
+}
+"""The checked keys as MOTChallenge spells them (configparser lowers them)."""
+
+
+def read_seqinfo(directory: Path) -> SeqInfo:
+    """``directory/seqinfo.ini``'s ``[Sequence]`` (an empty one when there is no file);
+    a value that is not what MOTChallenge says it is is an error naming file and key."""
+    import configparser
+
+    ini = directory / "seqinfo.ini"
+    if not ini.is_file():
+        return SeqInfo()
+    parser = configparser.ConfigParser(interpolation=None)  # a '%' is a character
+    try:
+        parser.read(ini, encoding="utf-8-sig")
+    except (configparser.Error, UnicodeDecodeError) as error:
+        raise DataError(f"{ini}: not a valid seqinfo.ini: {error}") from None
+    if not parser.has_section("Sequence"):
+        raise DataError(f"{ini}: no [Sequence] section")
+    values = parser["Sequence"]
+
+    def number(key: str, whole: bool) -> Any:
+        if key not in values:
+            return None
+        text = values[key].strip()
+        try:
+            value = int(text) if whole else float(text)
+        except ValueError:
+            value = None
+        if value is None or not math.isfinite(value) or value <= 0:
+            kind = "a whole number above 0" if whole else "a number above 0"
+            raise DataError(f"{ini}: {SEQINFO_KEYS[key]} = {text!r}: must be {kind}")
+        return value
+
+    imdir = values.get("imdir")
+    return SeqInfo(
+        frame_rate=number("framerate", whole=False),
+        width=number("imwidth", whole=True),
+        height=number("imheight", whole=True),
+        length=number("seqlength", whole=True),
+        imdir=imdir.strip() if imdir is not None else None,
+        path=ini,
+    )
 
 
 class MotFormatWarning(UserWarning):

@@ -52,21 +52,13 @@ def _pred_files(path: Path, names: list[str]) -> dict[str, Path]:
 
 
 def _sequence_length(gt_path: Path) -> int | None:
-    """``seqLength`` of the sequence's ``seqinfo.ini``, when it has one."""
-    ini = gt_path.parent.parent / "seqinfo.ini"
-    if gt_path.parent.name != "gt" or not ini.is_file():
+    """``seqLength`` of the sequence's ``seqinfo.ini``, when it has one (checked: a
+    whole number above 0, or an error naming the file)."""
+    if gt_path.parent.name != "gt":
         return None
-    import configparser
+    from spot_framework.datasets.mot import read_seqinfo
 
-    parser = configparser.ConfigParser()
-    parser.read(ini)
-    if not parser.has_option("Sequence", "seqLength"):
-        return None
-    text = parser["Sequence"]["seqLength"]
-    try:
-        return int(text)
-    except ValueError:
-        raise UsageError(f"{ini}: seqLength {text!r} is not a whole number") from None
+    return read_seqinfo(gt_path.parent.parent).length
 
 
 def evaluate_sequence(

@@ -290,3 +290,68 @@ def test_item_17_a_step_too_fine_or_a_bound_not_finite_is_a_config_error(tmp_pat
     endless = '"background.threshold" = { min = 0, max = inf, step = 1 }'
     with pytest.raises(ConfigError, match="min, max and step must be finite"):
         load_method(_method_file(tmp_path, endless))
+
+
+def _mot_sequence(root, ini: str, frames: int = 3, size=(32, 40)):
+    sequence = root / "SEQ-01"
+    (sequence / "img1").mkdir(parents=True)
+    for i in range(frames):
+        cv2.imwrite(str(sequence / "img1" / f"{i + 1:06d}.jpg"), np.zeros((*size, 3), np.uint8))
+    (sequence / "gt").mkdir()
+    (sequence / "gt" / "gt.txt").write_text("1,1,1,1,3,3,1,1,1\n")
+    (sequence / "seqinfo.ini").write_text(ini)
+    return sequence
+
+
+@pytest.mark.parametrize(
+    ("values", "message"),
+    [
+        ("frameRate=0", "frameRate = '0': must be a number above 0"),
+        ("frameRate=abc", "frameRate = 'abc': must be a number above 0"),
+        ("frameRate=nan", "frameRate = 'nan': must be a number above 0"),
+        ("frameRate=-5", "frameRate = '-5': must be a number above 0"),
+        ("imWidth=abc", "imWidth = 'abc': must be a whole number above 0"),
+        ("seqLength=0", "seqLength = '0': must be a whole number above 0"),
+        ("imWidth=100\nimHeight=32", "imWidth x imHeight = 100 x 32, but the images are 40 x 32"),
+        ("seqLength=5", "seqLength = 5, but"),
+    ],
+)
+def test_item_15_a_seqinfo_value_that_is_wrong_is_named(tmp_path, values, message):
+    from spot_framework.errors import DataError
+
+    sequence = _mot_sequence(tmp_path, f"[Sequence]\nname=SEQ-01\n{values}\n")
+    with pytest.raises(DataError, match=message.replace("(", r"\(").replace(")", r"\)")):
+        list(open_dataset(f"mot:{sequence}").sequences())
+
+
+def test_item_15_a_percent_sign_or_a_missing_section(tmp_path):
+    from spot_framework.errors import DataError
+
+    sequence = _mot_sequence(tmp_path, "[Sequence]\nname=100% SEQ\nframeRate=10\n")
+    (only,) = open_dataset(f"mot:{sequence}").sequences()  # '%' is only a character
+    assert only.fps == 10
+    (sequence / "seqinfo.ini").write_text("name=SEQ-01\n")
+    with pytest.raises(DataError, match="not a valid seqinfo.ini"):
+        list(open_dataset(f"mot:{sequence}").sequences())
+    (sequence / "seqinfo.ini").write_text("[Other]\nname=SEQ-01\n")
+    with pytest.raises(DataError, match=r"no \[Sequence\] section"):
+        list(open_dataset(f"mot:{sequence}").sequences())
+
+
+def test_item_15_an_image_folder_linked_to_itself(tmp_path):
+    from spot_framework.errors import DataError
+
+    sequence = _mot_sequence(tmp_path, "[Sequence]\nname=SEQ-01\nimDir=img\n")
+    (sequence / "img").symlink_to(sequence / "img")
+    with pytest.raises(DataError, match="cannot be read"):
+        list(open_dataset(f"mot:{sequence}").sequences())
+
+
+def test_item_15_evaluate_refuses_a_sequence_length_of_zero(tmp_path, capsys):
+    sequence = _mot_sequence(tmp_path, "[Sequence]\nname=SEQ-01\nseqLength=0\n")
+    (tmp_path / "pred").mkdir()
+    (tmp_path / "pred" / "SEQ-01.txt").write_text("1,1,1,1,3,3,1,-1,-1,-1\n")
+    with pytest.raises(SystemExit) as exited:
+        main(["evaluate", "--gt", str(sequence), "--pred", str(tmp_path / "pred")])
+    assert exited.value.code != 0
+    assert "seqLength = '0': must be a whole number above 0" in capsys.readouterr().err

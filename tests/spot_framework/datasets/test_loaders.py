@@ -50,6 +50,12 @@ def test_viso_single_sequence_honours_imdir(tmp_path):
     sequence = tmp_path / "008"
     shutil.copytree(DATA / "test-008", sequence)
     make_frames(sequence / "img1", 4, size=(64, 64))
+    # the real seqinfo.ini, its length and size made those of these frames
+    ini = sequence / "seqinfo.ini"
+    text = ini.read_text().replace("seqLength=326", "seqLength=4")
+    ini.write_text(
+        text.replace("imWidth=1024", "imWidth=64").replace("imHeight=1024", "imHeight=64")
+    )
     (only,) = open_dataset(f"viso:{sequence}").sequences()
     assert only.num_frames == 4
     assert only.size == (64, 64)
