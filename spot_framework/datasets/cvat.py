@@ -63,22 +63,38 @@ def read_cvat_tracks(path: Path, *, drop_occluded: bool = False) -> GroundTruth:
             "task as 'CVAT for video 1.1'"
         )
     size = root.find("meta/task/size")
-    count = int(size.text) if size is not None and size.text else None
+    count = None
+    if size is not None and size.text:
+        count = _whole(size.text, f"{path}: <meta><task><size>")
+        if count < 1:
+            raise DataError(f"{path}: <meta><task><size> is {count}: the task has no frame")
     frames, ids, boxes = [], [], []
+    seen_ids: set[int] = set()
     for track in tracks:
-        ident = int(track.get("id", "0"))
+        ident = _whole(track.get("id", ""), f"{path}: a <track>'s id")
+        if ident in seen_ids:
+            raise DataError(f"{path}: track id {ident} is used by two <track> elements")
+        seen_ids.add(ident)
         for box in track.findall("box"):
             if box.get("outside") == "1":
                 continue
             if drop_occluded and box.get("occluded") == "1":
                 continue
+            where = f"{path}: track {ident}"
+            frame = _whole(box.get("frame", ""), f"{where}: a <box>'s frame")
+            where = f"{where}, frame {frame}"
             try:
-                frame = int(box.get("frame", ""))
                 coords = [float(box.get(k, "")) for k in ("xtl", "ytl", "xbr", "ybr")]
             except ValueError:
-                raise DataError(
-                    f"{path}: track {ident}: a <box> lacks a numeric frame/xtl/ytl/xbr/ybr"
-                ) from None
+                raise DataError(f"{where}: a <box> lacks a numeric xtl/ytl/xbr/ybr") from None
+            if frame < 0:
+                raise DataError(f"{where}: frames are numbered from 0")
+            if count is not None and frame >= count:
+                raise DataError(f"{where}: past the task's last frame ({count - 1})")
+            if not all(np.isfinite(coords)):
+                raise DataError(f"{where}: box {coords} is not finite")
+            if coords[2] < coords[0] or coords[3] < coords[1]:
+                raise DataError(f"{where}: box {coords} has xbr < xtl or ybr < ytl")
             frames.append(frame)
             ids.append(ident)
             boxes.append(coords)
@@ -89,6 +105,14 @@ def read_cvat_tracks(path: Path, *, drop_occluded: bool = False) -> GroundTruth:
         np.array(boxes, np.float64).reshape(-1, 4),
         max(count or 0, last),
     )
+
+
+def _whole(text: str, what: str) -> int:
+    """A whole number from the XML, or an error saying which attribute it was."""
+    try:
+        return int(text.strip())
+    except ValueError:
+        raise DataError(f"{what} is {text!r}, not a whole number") from None
 
 
 def moving_boxes(
@@ -165,5 +189,11 @@ def open_cvat(argument: str | None, options: dict[str, str]) -> FolderDataset:
             ground_truth=renumbered,
             max_target_size=max_size,
             on_error=parsed.on_error,
+        )
+    if renumbered.num_frames and len(renumbered) and renumbered.frames.max() >= sequence.num_frames:
+        late = int(renumbered.frames.max()) + first
+        raise DataError(
+            f"{xml}: a box on frame {late - 1} (0-based), past the last of the "
+            f"{sequence.num_frames + first - 1} frames of {getattr(sequence, 'path', folder)}"
         )
     return FolderDataset(f"cvat:{path}", [sequence])

@@ -355,3 +355,43 @@ def test_item_15_evaluate_refuses_a_sequence_length_of_zero(tmp_path, capsys):
         main(["evaluate", "--gt", str(sequence), "--pred", str(tmp_path / "pred")])
     assert exited.value.code != 0
     assert "seqLength = '0': must be a whole number above 0" in capsys.readouterr().err
+
+
+CVAT_BOX = '<box frame="{frame}" outside="0" occluded="0" xtl="{x0}" ytl="1" xbr="{x1}" ybr="9"/>'
+
+
+def _cvat(tmp_path, tracks: str, size: str | None = "6"):
+    meta = f"<meta><task><size>{size}</size></task></meta>" if size is not None else ""
+    (tmp_path / "b.xml").write_text(f"<annotations>{meta}{tracks}</annotations>")
+    folder = tmp_path / "frames"
+    folder.mkdir(exist_ok=True)
+    for i in range(6):
+        cv2.imwrite(str(folder / f"{i + 1:06d}.jpg"), np.zeros((16, 16, 3), np.uint8))
+    return f"cvat:{tmp_path}"
+
+
+def _track(ident="0", **box):
+    values = {"frame": 0, "x0": 1, "x1": 9} | box
+    return f'<track id="{ident}" label="b">{CVAT_BOX.format(**values)}</track>'
+
+
+@pytest.mark.parametrize(
+    ("tracks", "size", "message"),
+    [
+        (_track(x1="nan"), "6", r"track 0, frame 0: box \[1.0, 1.0, nan, 9.0\] is not finite"),
+        (_track(x1="inf"), "6", "is not finite"),
+        (_track(x0="9", x1="1"), "6", "has xbr < xtl"),
+        (_track() + _track(), "6", "track id 0 is used by two <track> elements"),
+        (_track(ident="x"), "6", "a <track>'s id is 'x', not a whole number"),
+        (_track(), "six", r"<meta><task><size> is 'six', not a whole number"),
+        (_track(frame="-5"), "6", "track 0, frame -5: frames are numbered from 0"),
+        (_track(frame="100000000"), "6", r"past the task's last frame \(5\)"),
+        (_track(frame="100000000"), None, "a box on frame 100000000"),
+    ],
+)
+def test_item_16_a_cvat_box_that_cannot_be_scored_is_named(tmp_path, tracks, size, message):
+    from spot_framework.errors import DataError
+
+    spec = _cvat(tmp_path, tracks, size)
+    with pytest.raises(DataError, match=message):
+        list(open_dataset(spec).sequences())
