@@ -19,6 +19,7 @@ import numpy as np
 from spot_framework.datasets.base import GroundTruth
 from spot_framework.datasets.base import Sequence as VideoSequence
 from spot_framework.datasets.cdnet import PixelTruth
+from spot_framework.errors import STAGE_FAILURES
 from spot_framework.methods import Method
 from spot_framework.pipeline import FrameResult, Observer, Pipeline
 from spot_framework.registry import metric_table
@@ -227,11 +228,12 @@ def run_cell(
             decided += frame_result.foreground.ready
             for kind, seconds in frame_result.seconds.items():
                 stage_seconds[kind] = stage_seconds.get(kind, 0.0) + seconds
-    except Exception as error:  # a plugin's failure is this cell's, not the run's
+    except STAGE_FAILURES as error:  # a plugin's failure is this cell's, not the run's
         frames = traceback.extract_tb(error.__traceback__)
         where = f" at {frames[-1].filename}:{frames[-1].lineno}" if frames else ""
         result.status = "failed"
-        result.error = f"{type(error).__name__}: {error}{where}"
+        what = f"a stage called sys.exit({error})" if isinstance(error, SystemExit) else error
+        result.error = f"{type(error).__name__}: {what}{where}"
     result.seconds = time.perf_counter() - start
     if result.status == "ok" and result.frames and not decided:
         warnings.warn(

@@ -90,3 +90,9 @@ class DuplicateNameError(PluginError):
 
 class DataError(UsageError):
     """Input data (a file, a frame, a ground-truth line) is malformed."""
+
+
+STAGE_FAILURES: tuple[type[BaseException], ...] = (Exception, SystemExit)
+"""What a stage may raise that fails its own cell (or, in a tune, its configurations),
+not the whole command: any exception, and ``SystemExit`` (a stage that calls
+``sys.exit()``). ``KeyboardInterrupt`` is not among them: it is the user's."""

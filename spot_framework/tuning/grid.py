@@ -37,6 +37,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from spot_framework.datasets.base import Sequence as VideoSequence
+from spot_framework.errors import STAGE_FAILURES
 from spot_framework.methods import Method
 from spot_framework.scoring.detection import DetectionCounts, count_frame
 from spot_framework.stages import FRAME_METHODS, STAGE_KINDS, stage_steps
@@ -202,7 +203,7 @@ class _Pass:
         self._visit(self.root, image, image, Motion.empty(), None, gt)
         self._associate(gt)
 
-    def _fail(self, parent: _Node, key: str, child: _Node, error: Exception) -> None:
+    def _fail(self, parent: _Node, key: str, child: _Node, error: BaseException) -> None:
         for leaf in _leaves(child):
             self.failed[leaf] = f"{child.kind} {type(error).__name__}: {error}"
         del parent.children[key]  # a failed subtree is not visited again
@@ -220,7 +221,7 @@ class _Pass:
     ) -> None:
         """Run every child of ``node`` on this frame. ``partial`` is the output of the
         step before, inside a stage with steps."""
-        dead: list[tuple[str, _Node, Exception]] = []
+        dead: list[tuple[str, _Node, BaseException]] = []
         for key, child in node.children.items():
             kind = child.kind
             if id(child) in self.twins:  # an associator: later, once per group of twins
@@ -235,7 +236,7 @@ class _Pass:
                 else:
                     given = _arguments(kind, image, value, motion) if child.first else partial
                     output = child.stage.step(child.step, given)
-            except Exception as error:  # a plugin's failure is its configurations'
+            except STAGE_FAILURES as error:  # a plugin's failure is its configurations'
                 dead.append((key, child, error))
                 continue
             if not child.last:
@@ -276,7 +277,7 @@ class _Pass:
                 detections, motion = inputs[id(nodes[0])]
                 try:
                     tracks = stage.associate(detections, motion)
-                except Exception as error:  # the same input and state: the same failure
+                except STAGE_FAILURES as error:  # the same input and state: the same failure
                     for node in nodes:
                         parent, key = self._parents[id(node)]
                         self._fail(parent, key, node, error)

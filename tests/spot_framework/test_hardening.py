@@ -395,3 +395,66 @@ def test_item_16_a_cvat_box_that_cannot_be_scored_is_named(tmp_path, tracks, siz
     spec = _cvat(tmp_path, tracks, size)
     with pytest.raises(DataError, match=message):
         list(open_dataset(spec).sequences())
+
+
+EXITING_PLUGIN = """
+from typing import ClassVar
+import sys
+
+from spot_framework.hookspecs import hookimpl
+from spot_framework.stages import StageConfig
+from spot_framework.types import Foreground
+
+
+class Exits:
+    name: ClassVar[str] = "exits.background"
+    kind: ClassVar[str] = "background"
+    Config: ClassVar[type[StageConfig]] = StageConfig
+
+    def __init__(self, config=None):
+        self.config = config or StageConfig()
+
+    def reset(self):
+        pass
+
+    def apply(self, image, motion):
+        sys.exit(7)
+
+
+@hookimpl
+def spot_register_stages(registry):
+    registry.add(Exits)
+"""
+
+
+def test_item_13_a_stage_calling_sys_exit_fails_its_cell_not_the_run(tmp_path):
+    import types as pytypes
+
+    from spot_framework.bench import run_cell
+    from spot_framework.registry import build_catalogue, use_catalogue
+    from spot_framework.tuning.tune import tune_method
+
+    plugin = pytypes.ModuleType("exits_plugin")
+    exec(EXITING_PLUGIN, plugin.__dict__)  # noqa: S102 - the test's own plugin source
+    with use_catalogue(build_catalogue([("exits", plugin)])):
+        (sequence,) = open_dataset(SQUARES).sequences()
+        method = load_method("fd:background.use=exits.background")
+        result = run_cell(method, sequence, dataset="squares")
+        assert result.status == "failed"
+        assert "SystemExit: a stage called sys.exit(7)" in result.error
+        # a tune scores such configurations as the failed runs they are, and goes on
+        toml = tmp_path / "exits.toml"
+        toml.write_text(
+            'name = "exits"\n[preprocessor]\nuse = "generic.gray"\n[background]\n'
+            'use = "exits.background"\n[denoiser]\nuse = "generic.morphology"\n'
+            '[regions]\nuse = "generic.components"\n[associator]\nuse = "generic.iou"\n'
+            '[space]\n"denoiser.kernel" = [1, 3]\n'
+        )
+        with pytest.warns(UserWarning, match="SystemExit"):
+            summary = tune_method(
+                load_method(str(toml)),
+                [SQUARES],
+                out=tmp_path / "tune",
+                explorer=ExplorerSettings(strategy="grid"),
+            )
+        assert summary["sequences"]["squares-0"]["samples"] >= 2
