@@ -27,7 +27,9 @@ from __future__ import annotations
 
 import concurrent.futures as futures
 import contextlib
+import os
 import queue
+import threading
 from collections.abc import Callable, Iterable, Iterator
 from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass, field
@@ -203,11 +205,30 @@ class DaskProgress:
         return [tuple(item) for item in self._connect().get(batch=True)]
 
 
-def _start_worker(channel: Any) -> None:
-    """A process worker's start: its progress channel, and the command line's warnings."""
+def _start_worker(channel: Any, parent: int | None = None) -> None:
+    """A process worker's start: its progress channel, the command line's warnings, and
+    a watch on ``parent`` (the command's process): a worker whose command died (a
+    SIGKILL, the out-of-memory killer) ends itself within a second, rather than living
+    on reparented to init."""
     global _CHANNEL
     _CHANNEL = channel
     show_each_warning_once()
+    if parent is not None:
+        threading.Thread(target=_watch_parent, args=(parent,), daemon=True).start()
+
+
+def _watch_parent(parent: int, every: float = 0.5) -> None:
+    import os
+    import time
+
+    while True:
+        time.sleep(every)
+        try:
+            os.kill(parent, 0)  # only asks whether it is there
+        except ProcessLookupError:
+            os._exit(1)  # nothing to clean up: the command that wanted the work is gone
+        except PermissionError:  # there, under another user: not ours to judge
+            pass
 
 
 def _call(fn: Callable[..., Any], args: tuple[Any, ...], threads: int | None, channel: Any) -> Any:
@@ -254,7 +275,7 @@ def make_pool(
             max_workers=jobs,
             mp_context=worker_context(),
             initializer=_start_worker,
-            initargs=(channel,),
+            initargs=(channel, os.getpid()),
         )
         return pool, lambda: pool.shutdown(wait=True, cancel_futures=True)
     if name.startswith("dask://"):

@@ -52,13 +52,15 @@ def main(argv: Sequence[str] | None = None) -> None:
     shown = warnings.showwarning
     show_each_warning_once()
     in_main = threading.current_thread() is threading.main_thread()
-    previous = signal.signal(signal.SIGTERM, terminate) if in_main else None
+    # SIGTERM (timeout, a scheduler) and SIGHUP (the terminal closed) as Ctrl-C is
+    handled = [signal.SIGTERM, *([signal.SIGHUP] if hasattr(signal, "SIGHUP") else [])]
+    previous = {s: signal.signal(s, terminate) for s in handled} if in_main else {}
     try:
         _main(argv)
     finally:  # a caller in the same process gets its own way of showing warnings back
         warnings.showwarning = shown
-        if in_main:
-            signal.signal(signal.SIGTERM, previous)
+        for number, handler in previous.items():
+            signal.signal(number, handler)
 
 
 def _main(argv: Sequence[str] | None) -> None:

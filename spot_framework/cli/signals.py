@@ -1,4 +1,5 @@
-"""SIGTERM handled as Ctrl-C is: what ``timeout`` and schedulers send."""
+"""SIGTERM and SIGHUP handled as Ctrl-C is: what ``timeout`` and schedulers send, and
+what a closed terminal sends."""
 
 from __future__ import annotations
 
@@ -8,11 +9,11 @@ from spot_framework.errors import ExitCode
 
 
 class Terminated(KeyboardInterrupt):
-    """SIGTERM: handled as Ctrl-C is, exit 143."""
+    """SIGTERM or SIGHUP: handled as Ctrl-C is, exit 143."""
 
 
 def terminate(signum: int, frame: Any) -> None:
-    """The SIGTERM handler of the command line."""
+    """The SIGTERM and SIGHUP handler of the command line."""
     raise Terminated()
 
 

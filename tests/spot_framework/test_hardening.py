@@ -458,3 +458,64 @@ def test_item_13_a_stage_calling_sys_exit_fails_its_cell_not_the_run(tmp_path):
                 explorer=ExplorerSettings(strategy="grid"),
             )
         assert summary["sequences"]["squares-0"]["samples"] >= 2
+
+
+def _group(pgid: int) -> list[int]:
+    """The live processes of a process group (from /proc)."""
+    from pathlib import Path
+
+    found = []
+    for entry in Path("/proc").iterdir():
+        if not entry.name.isdigit():
+            continue
+        try:
+            fields = (entry / "stat").read_text().rsplit(")", 1)[1].split()
+        except (FileNotFoundError, ProcessLookupError):
+            continue
+        if int(fields[2]) == pgid and fields[0] != "Z":
+            found.append(int(entry.name))
+    return found
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize(
+    "command",
+    [
+        ["run", "--methods", "fd,mog2,knn"],
+        ["tune", "--method", "mog2"],
+        ["study", "--methods", "fd,mog2", "--budget", "6"],
+    ],
+)
+def test_item_8_a_killed_command_leaves_no_process_behind(tmp_path, command):
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+    from pathlib import Path
+
+    binary = Path(sys.executable).with_name("spot-bench")
+    data = "synthetic-viso:frames=200,size=512,sequences=4"
+    process = subprocess.Popen(
+        [str(binary), *command, "--datasets", data, "-j", "2", "--out", str(tmp_path / "o")],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+        start_new_session=True,  # its own process group: all it starts can be found
+    )
+    try:
+        for _ in range(600):  # until the pool's workers are up
+            if len(_group(process.pid)) >= 4:
+                break
+            time.sleep(0.1)
+        assert len(_group(process.pid)) >= 4, "the pool never started"
+        os.kill(process.pid, signal.SIGKILL)
+        process.wait()
+        for _ in range(100):  # workers check on their command twice a second
+            if not _group(process.pid):
+                break
+            time.sleep(0.1)
+        left = _group(process.pid)
+        assert left == [], f"left behind: {left}"
+    finally:
+        for pid in _group(process.pid):
+            os.kill(pid, signal.SIGKILL)

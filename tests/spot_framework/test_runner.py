@@ -344,7 +344,8 @@ def test_killed_run_resumes_and_equals_an_uninterrupted_run(tmp_path):
 
 
 @pytest.mark.slow
-def test_sigterm_is_an_interrupt_that_keeps_the_finished_cells(tmp_path):
+@pytest.mark.parametrize("sent", [signal.SIGTERM, signal.SIGHUP])
+def test_sigterm_is_an_interrupt_that_keeps_the_finished_cells(tmp_path, sent):
     out = tmp_path / "run"
     methods = "fd,fd:background.threshold=20,fd:background.threshold=30,fd:denoiser.kernel=3"
     data = "synthetic-squares:frames=150,size=160,squares=3"
@@ -353,7 +354,8 @@ def test_sigterm_is_an_interrupt_that_keeps_the_finished_cells(tmp_path):
     deadline = time.time() + 120
     while time.time() < deadline and len(list((out / "cells").glob("*.json"))) < 1:
         time.sleep(0.05)
-    process.send_signal(signal.SIGTERM)  # what timeout and schedulers send
+    # what timeout and schedulers send; and what a closed terminal sends
+    process.send_signal(sent)
     _, err = process.communicate(timeout=120)
     assert process.returncode == 143, err
     cells = json.loads((out / "results.json").read_text())["cells"]
