@@ -92,6 +92,7 @@ def test_9_sigterm_before_the_cells_run_exits_143(tmp_path, monkeypatch, capsys,
     assert "terminated" in capsys.readouterr().err
 
 
+@pytest.mark.slow
 def test_14_a_stray_file_in_cells_is_ignored_with_a_warning(tmp_path, capsys):
     out = tmp_path / "run"
     main(["run", "--methods", "fd", "--datasets", SQUARES, "--out", str(out)])
@@ -127,6 +128,7 @@ def test_18_a_frame_cache_budget_of_nan_is_a_usage_error(monkeypatch):
         default_limit()
 
 
+@pytest.mark.slow
 def test_10_report_rebuilds_when_cells_are_newer_than_results_json(tmp_path, capsys):
     import os
     import shutil

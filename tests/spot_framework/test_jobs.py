@@ -45,6 +45,7 @@ def test_a_jobs_error_reaches_the_caller():
         list(executor.run(expression_jobs("1 / 0")))
 
 
+@pytest.mark.slow
 def test_progress_reaches_the_caller_from_a_pool():
     seen: list[tuple[str, int, int]] = []
     report = "__import__('spot_framework.jobs').jobs.report_progress('a', 3, 4)"

@@ -699,6 +699,7 @@ def check_recording(path: Path, tracks: Path, image_format: str = "jpeg") -> dic
     return dict(metadata.metadata)
 
 
+@pytest.mark.slow
 def test_report_merges_runs_without_recomputing(tmp_path, capsys):
     a, b, merged = tmp_path / "a", tmp_path / "b", tmp_path / "merged"
     main(["run", "--methods", "fd", "--datasets", SQUARES, "--out", str(a)])
@@ -723,6 +724,7 @@ def test_report_merges_runs_without_recomputing(tmp_path, capsys):
     assert {p: p.stat().st_mtime_ns for p in (a / "cells").glob("*.json")} == before
 
 
+@pytest.mark.slow
 def test_a_merged_report_keeps_runs_scored_differently_apart(tmp_path, capsys):
     final, loose, merged = tmp_path / "final", tmp_path / "loose", tmp_path / "merged"
     main(["run", "--methods", "fd,mog2", "--datasets", SQUARES, "--out", str(final)])

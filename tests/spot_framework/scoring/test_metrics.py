@@ -67,6 +67,7 @@ def test_the_builtin_columns_are_those_of_the_outputs():
     assert table["fp"].best([3, 1, 2]) == 1 and table["f1"].best([0.2, 0.9]) == 0.9
 
 
+@pytest.mark.slow
 def test_a_metric_added_in_one_place_is_in_every_output(with_f2, tmp_path, capsys):
     out = tmp_path / "run"
     main(["run", "--methods", "fd,mog2", "--datasets", SQUARES, "--out", str(out)])

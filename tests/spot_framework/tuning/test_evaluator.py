@@ -339,6 +339,7 @@ def test_tune_reads_each_sequence_once_and_scores_as_without_the_cache(tmp_path,
     assert [[c.tp, c.fp, c.fn] for c in plain] == rows[["tp", "fp", "fn"]].values.tolist()
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("strategy", ["grid", "random", "sherlock"])
 def test_tune_on_a_pool_equals_in_process(tune_flat, tmp_path, strategy):
     method = load_method("fd")

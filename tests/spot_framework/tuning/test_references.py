@@ -79,6 +79,7 @@ def test_reference_errors_name_the_file_line_and_column(tmp_path, text, message)
         )
 
 
+@pytest.mark.slow
 def test_transfer_places_another_sequences_front_against_the_own_front(tmp_path):
     method = load_method("fd")
     tune_module.tune_method(

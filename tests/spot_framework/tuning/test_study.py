@@ -113,6 +113,7 @@ def test_every_method_gets_the_same_budget_and_a_resumed_study_recomputes_nothin
     assert again["rows"] == study["rows"]
 
 
+@pytest.mark.slow
 def test_tracking_scores_come_from_full_runs_of_the_chosen_configurations(tmp_path):
     study = _study(tmp_path, methods=["fd"], budget=4)
     folder = next((tmp_path / "tunes" / "fd").iterdir())
