@@ -32,6 +32,23 @@ def temporary_path(path: Path, *, keep_suffix: bool = False) -> Path:
     return path.with_name(f".{path.name}.{os.getpid()}.tmp")
 
 
+_TEMPORARY = re.compile(r"^\..+\.\d+\.tmp(\.[^.]+)?$")
+
+
+def sweep_temporaries(folder: Path) -> int:
+    """Remove the temporary files (:func:`temporary_path`'s names) under ``folder``;
+    how many. Call it only holding ``folder``'s lock (:func:`locked`): then no other
+    process writes there, and any temporary is one a killed process left."""
+    removed = 0
+    if not folder.is_dir():
+        return 0
+    for path in folder.rglob(".*"):
+        if path.is_file() and _TEMPORARY.match(path.name):
+            path.unlink(missing_ok=True)
+            removed += 1
+    return removed
+
+
 @contextlib.contextmanager
 def atomic_open(path: Path, mode: str = "w", **options: Any) -> Iterator[IO[Any]]:
     """A handle on ``path``'s temporary file; renamed over ``path`` if the block ends

@@ -26,7 +26,7 @@ from spot_framework.bench import CellResult, TrackCollector, run_cell
 from spot_framework.datasets.base import open_dataset
 from spot_framework.datasets.cache import default_limit, forget_sequences, sequence_for
 from spot_framework.datasets.mot import write_mot_file
-from spot_framework.files import atomic_write, locked, slug
+from spot_framework.files import atomic_write, locked, slug, sweep_temporaries
 from spot_framework.jobs import Execution, Job, JobExecutor, report_progress
 from spot_framework.methods import Method, parse_method, resolve
 from spot_framework.results import (
@@ -268,14 +268,20 @@ def _execute(cell: CellSpec) -> dict[str, Any]:
         )
         observers.append(strip)
 
-    result = run_cell(
-        method,
-        sequence,
-        dataset=cell.dataset,
-        scoring=cell.scoring,
-        label=cell.label,
-        observers=[collector, *observers, _Progress(cell.key, sequence.num_frames)],
-    )
+    try:
+        result = run_cell(
+            method,
+            sequence,
+            dataset=cell.dataset,
+            scoring=cell.scoring,
+            label=cell.label,
+            observers=[collector, *observers, _Progress(cell.key, sequence.num_frames)],
+        )
+    except BaseException:  # interrupted (Ctrl-C, SIGTERM): no half-written file is left
+        for writer in (recorder, preview, strip):
+            if writer is not None:
+                writer.close(complete=False)
+        raise
     if recorder is not None:
         recorder.close(complete=result.status == "ok")
     if preview is not None:
@@ -459,6 +465,7 @@ def run(
 
     cells = plan_cells(methods, datasets, out=out, scoring=scoring, outputs=outputs)
     with locked(out, "run"):
+        sweep_temporaries(out)  # what a killed run left half-written
         write_configs(out, methods)
         if outputs.record:  # the Foxglove layout beside the recordings it shows
             from spot_framework.recording import foxglove_layout

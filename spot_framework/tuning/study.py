@@ -36,7 +36,7 @@ import numpy as np
 from spot_framework import SCORING_VERSION, strict_json
 from spot_framework.datasets.base import has_ground_truth, open_dataset
 from spot_framework.errors import UsageError
-from spot_framework.files import atomic_write, locked
+from spot_framework.files import atomic_write, locked, sweep_temporaries
 from spot_framework.jobs import Execution, Job, JobExecutor
 from spot_framework.methods import Method, space_size
 from spot_framework.scoring.settings import Scoring
@@ -175,6 +175,7 @@ def run_study(
                 "every sample against it. Give a dataset with ground truth"
             )
     with locked(out, "study"):  # every option checked: a second study on out is refused
+        sweep_temporaries(out)  # what a killed command left half-written
         budgets = {m.name: min(budget, space_size(m) if m.spec.space else 0) for m in methods}
         # per sequence: the samples, the candidates scored on it, its three full runs
         total = sum(  # a tune's sample 0 (the defaults) and its budget, per sequence

@@ -28,7 +28,7 @@ import numpy as np
 from spot_framework import strict_json
 from spot_framework.datasets.base import open_dataset, refuse_unlabelled
 from spot_framework.errors import UsageError
-from spot_framework.files import atomic_write, locked
+from spot_framework.files import atomic_write, locked, sweep_temporaries
 from spot_framework.jobs import Execution
 from spot_framework.methods import Method, space_grid
 from spot_framework.scoring.ap import average_precision
@@ -106,6 +106,7 @@ def tune_method(
     warn_partial_grid(strategy, chosen, size)
     refuse_unlabelled(datasets, "a tune")
     with locked(out, "tune"):  # every option checked: a second tune on out is refused
+        sweep_temporaries(out)  # what a killed command left half-written
         columns = sample_columns(keys)
         log = SampleLog(out / "samples.csv", columns)
         counted = (protocol, max_size)  # what a tune's counts depend on

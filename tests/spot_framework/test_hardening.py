@@ -521,3 +521,28 @@ def test_item_8_a_killed_command_leaves_no_process_behind(tmp_path, command):
     finally:
         for pid in _group(process.pid):
             os.kill(pid, signal.SIGKILL)
+
+
+def test_item_11_no_half_written_recording_is_left(tmp_path, monkeypatch):
+    from spot_framework import runner
+    from spot_framework.recording import McapRecorder
+
+    out = tmp_path / "run"
+    # what a killed run left: a temporary recording of a process long gone
+    stale = out / "record" / "fd" / "x" / ".squares-0.mcap.999999.tmp"
+    stale.parent.mkdir(parents=True)
+    stale.write_bytes(b"half")
+    frames = []
+
+    def interrupting(self, frame, preprocessed, result):  # Ctrl-C in the middle of a cell
+        frames.append(frame.index)
+        if len(frames) == 3:
+            raise KeyboardInterrupt
+
+    monkeypatch.setattr(McapRecorder, "on_frame", interrupting)
+    outcome = runner.run(
+        [("fd", load_method("fd"))], [SQUARES], out=out, outputs=runner.Outputs(record=True)
+    )
+    assert outcome.interrupted is not None
+    left = [p.name for p in out.rglob(".*") if ".tmp" in p.name]
+    assert left == []  # neither the stale one nor the interrupted cell's
