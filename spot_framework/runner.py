@@ -23,7 +23,7 @@ from typing import Any
 
 from spot_framework import strict_json
 from spot_framework.bench import CellResult, TrackCollector, run_cell
-from spot_framework.datasets.base import open_dataset
+from spot_framework.datasets.base import data_fingerprint, open_dataset
 from spot_framework.datasets.cache import default_limit, forget_sequences, sequence_for
 from spot_framework.datasets.mot import write_mot_file
 from spot_framework.files import atomic_write, locked, slug, sweep_temporaries
@@ -143,18 +143,20 @@ def _video_decodes(path: Path) -> bool:
         capture.release()
 
 
-def cell_key(method: Method, dataset: str, sequence: str, scoring: Scoring) -> str:
-    """A cell's name: a hash of what its result depends on."""
-    text = json.dumps(
-        [
-            method.digest(),
-            dataset,
-            sequence,
-            *scoring.key(),
-            package_version(),
-            scoring_version(),
-        ]
-    )
+def cell_key(method: Method, dataset: str, sequence: str, scoring: Scoring, data: str = "") -> str:
+    """A cell's name: a hash of what its result depends on (``data``: the sequence's
+    :func:`~spot_framework.datasets.base.data_fingerprint`)."""
+    parts: list[Any] = [
+        method.digest(),
+        dataset,
+        sequence,
+        *scoring.key(),
+        package_version(),
+        scoring_version(),
+    ]
+    if data:  # a rendered scene has none: its key is what it was before fingerprints
+        parts.append(data)
+    text = json.dumps(parts)
     return hashlib.sha256(text.encode()).hexdigest()[:20]
 
 
@@ -191,6 +193,7 @@ def plan_cells(
     cells = []
     for spec in datasets:
         for sequence in open_dataset(spec).sequences():
+            data = data_fingerprint(sequence)
             for label, method in unique.items():
                 cells.append(
                     CellSpec(
@@ -198,7 +201,7 @@ def plan_cells(
                         method.resolved_spec().to_toml(),
                         spec,
                         sequence.name,
-                        cell_key(method, spec, sequence.name, scoring),
+                        cell_key(method, spec, sequence.name, scoring, data),
                         scoring,
                         str(out),
                         outputs,

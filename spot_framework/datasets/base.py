@@ -13,7 +13,7 @@ from __future__ import annotations
 
 from collections.abc import Iterator
 from dataclasses import dataclass
-from typing import Protocol, runtime_checkable
+from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
 
@@ -136,6 +136,28 @@ class DatasetSpec:
         """Split ``KIND[:ARGUMENT][:key=value,...]`` into its parts (the grammar:
         :mod:`spot_framework.specs`)."""
         return cls(*parse_dataset(text))
+
+
+def data_fingerprint(sequence: Any) -> str:
+    """What a sequence's data is, beyond its spec: each source file's absolute path,
+    size and modification time, hashed (empty for a rendered scene, which its spec
+    determines). A cell's key includes it: an edited gt.txt, other frames, or a
+    relative path run from another folder is another cell, never an old score."""
+    files = getattr(sequence, "source_files", None)
+    paths = files() if files is not None else []
+    if not paths:
+        return ""
+    import hashlib
+
+    digest = hashlib.sha256()
+    for path in paths:
+        try:
+            stat = path.stat()
+        except OSError:  # gone since it was listed: that, too, is another input
+            digest.update(f"{path.resolve()}\0missing\n".encode())
+            continue
+        digest.update(f"{path.resolve()}\0{stat.st_size}\0{stat.st_mtime_ns}\n".encode())
+    return digest.hexdigest()[:16]
 
 
 def has_ground_truth(sequence: Sequence) -> bool:

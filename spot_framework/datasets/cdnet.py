@@ -189,6 +189,12 @@ class CdnetSequence:
     def frames(self) -> Iterator[Frame]:
         return ImageSequence(self.name, self.paths, fps=self.fps).frames()
 
+    def source_files(self) -> list[Path]:
+        """Every file the frames and the labels come from (the data's fingerprint)."""
+        labels = sorted(self.pixel_truth.folder.glob("gt*.png"))
+        extra = [self.folder / name for name in ("ROI.bmp", "temporalROI.txt")]
+        return [*self.paths, *labels, *(path for path in extra if path.is_file())]
+
 
 def _numbered(folder: Path, prefix: str, suffix: str) -> list[Path]:
     paths = sorted(folder.glob(f"{prefix}[0-9]*{suffix}"))

@@ -196,4 +196,5 @@ def open_cvat(argument: str | None, options: dict[str, str]) -> FolderDataset:
             f"{xml}: a box on frame {late - 1} (0-based), past the last of the "
             f"{sequence.num_frames + first - 1} frames of {getattr(sequence, 'path', folder)}"
         )
+    sequence.truth_files.append(xml)
     return FolderDataset(f"cvat:{path}", [sequence])

@@ -98,7 +98,13 @@ class ImageSequence:
     ground_truth: GroundTruth | None = None
     max_target_size: float | None = None
     on_error: str = "stop"
+    truth_files: list[Path] = field(default_factory=list)
+    """The files the ground truth was read from (part of the data's fingerprint)."""
     _size: tuple[int, int] | None = field(default=None, repr=False)
+
+    def source_files(self) -> list[Path]:
+        """Every file the sequence's frames and ground truth come from."""
+        return [*self.paths, *self.truth_files]
 
     @property
     def num_frames(self) -> int:
@@ -152,6 +158,12 @@ class VideoSequence:
     on_error: str = "stop"
     first: int = 0
     count: int | None = None
+    truth_files: list[Path] = field(default_factory=list)
+    """The files the ground truth was read from (part of the data's fingerprint)."""
+
+    def source_files(self) -> list[Path]:
+        """Every file the sequence's frames and ground truth come from."""
+        return [self.path, *self.truth_files]
 
     def __post_init__(self) -> None:
         capture = cv2.VideoCapture(str(self.path))
@@ -263,8 +275,11 @@ def mot_sequence(
                 f"images are {width} x {height} ({paths[0]})"
             )
     gt = directory / "gt" / "gt.txt"
+    if info.path is not None:
+        sequence.truth_files.append(info.path)
     if gt.is_file():
         sequence.ground_truth = read_mot_file(gt, num_frames=len(paths), frame_size=sequence.size)
+        sequence.truth_files.append(gt)
     return sequence
 
 

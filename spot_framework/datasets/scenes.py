@@ -201,6 +201,10 @@ class SceneSequence:
             maps[:] = [[1.0, 0.0, -self.preset.margin], [0.0, 1.0, -self.preset.margin]]
         return maps
 
+    def source_files(self) -> list[Path]:
+        """The real trajectories a scene renders, if any (the data's fingerprint)."""
+        return [self.options.trajectories] if self.options.trajectories is not None else []
+
     def camera(self, index: int) -> np.ndarray:
         """The renderer's exact camera at frame ``index``: the 3x3 map from the scene's
         world into the frame's pixels (``H_{s->t} = camera(t) @ inv(camera(s))``)."""

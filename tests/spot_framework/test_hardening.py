@@ -546,3 +546,34 @@ def test_item_11_no_half_written_recording_is_left(tmp_path, monkeypatch):
     assert outcome.interrupted is not None
     left = [p.name for p in out.rglob(".*") if ".tmp" in p.name]
     assert left == []  # neither the stale one nor the interrupted cell's
+
+
+def test_item_3_a_cells_key_covers_its_data(tmp_path, monkeypatch):
+    from spot_framework import runner
+    from spot_framework.scoring.settings import Scoring
+
+    sequence = _mot_sequence(tmp_path, "[Sequence]\nname=SEQ-01\n")
+    spec = f"mot:{sequence}"
+    fd = [("fd", load_method("fd"))]
+
+    def key(dataset: str = spec) -> str:
+        (cell,) = runner.plan_cells(fd, [dataset], out=tmp_path / "o", scoring=Scoring())
+        return cell.key
+
+    first = key()
+    assert key() == first  # the same data: the same cell
+    gt = sequence / "gt" / "gt.txt"
+    gt.write_text("1,1,2,2,3,3,1,1,1\n")  # edited ground truth: another cell
+    edited = key()
+    assert edited != first
+    # the same relative spec run from another folder names other files
+    other = tmp_path / "elsewhere"
+    _mot_sequence(other, "[Sequence]\nname=SEQ-01\n")
+    monkeypatch.chdir(tmp_path)
+    here = key("mot:SEQ-01")
+    monkeypatch.chdir(other)
+    assert key("mot:SEQ-01") != here
+    # a rendered scene's key depends on its spec alone, as before
+    scene = "synthetic-squares:frames=4"
+    (cell,) = runner.plan_cells(fd, [scene], out=tmp_path / "o", scoring=Scoring())
+    assert cell.key == runner.cell_key(load_method("fd"), scene, "squares-0", Scoring())
