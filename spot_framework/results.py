@@ -215,19 +215,41 @@ def timing_label(timing: dict[str, Any] | None) -> str:
     )
 
 
-def read_cells(out: Path) -> list[CellRow]:
+def read_cells(out: Path, *, newest_only: bool = False) -> list[CellRow]:
     """Every cell row written under ``out/cells``. A damaged file, or one that is not
     a cell's row (``null``, a list, an object without its key, method, dataset and
-    sequence), is skipped with a warning: its cell is simply run again."""
+    sequence), is skipped with a warning: its cell is simply run again.
+
+    ``newest_only``: of rows for the same method label, dataset, sequence and scoring
+    (an earlier configuration or data behind the same label, left by a run that was
+    killed before it wrote results.json), only the newest file's, with a warning, so
+    that a rebuilt report never pools two configurations under one label.
+    """
     import warnings
 
-    rows = []
+    found: list[tuple[int, CellRow]] = []
     for path in sorted((out / "cells").glob("*.json")):
         try:
-            rows.append(CellRow.from_json(json.loads(path.read_text(encoding="utf-8"))))
+            row = CellRow.from_json(json.loads(path.read_text(encoding="utf-8")))
+            found.append((path.stat().st_mtime_ns, row))
         except (OSError, ValueError, UnicodeDecodeError):  # JSONDecodeError included
             warnings.warn(f"{path}: not a cell's result: ignored", stacklevel=2)
-    return rows
+    if not newest_only:
+        return [row for _, row in found]
+    newest: dict[tuple[str, ...], tuple[int, CellRow]] = {}
+    for written, row in found:
+        cell = (row.method, row.dataset, str(row.get("sequence")), scoring_label(row))
+        if cell in newest:
+            older = min(newest[cell], (written, row), key=lambda item: item[0])[1]
+            warnings.warn(
+                f"{out}: two results for {row.method} on {row.get('sequence')} "
+                f"({row.dataset}); the older one (cell {older.key}, another configuration "
+                "or data behind the same label) is left out",
+                stacklevel=2,
+            )
+        if cell not in newest or written >= newest[cell][0]:
+            newest[cell] = (written, row)
+    return [row for _, row in newest.values()]
 
 
 def load_finished(out: Path) -> dict[str, CellRow]:

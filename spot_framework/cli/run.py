@@ -315,7 +315,7 @@ def report(runs: tuple[Path, ...], out: Path | None) -> None:
     for run in runs:  # a run killed before it wrote results.json: rebuilt from its cells
         why = stale_results(run)
         if why is not None:
-            rows = read_cells(run)
+            rows = read_cells(run, newest_only=True)
             meta = {"rebuilt_from": "cells/"}
             if (run / "results.json").is_file():
                 meta = {**load_run(run).get("meta", {}), **meta}

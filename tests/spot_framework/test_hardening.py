@@ -577,3 +577,26 @@ def test_item_3_a_cells_key_covers_its_data(tmp_path, monkeypatch):
     scene = "synthetic-squares:frames=4"
     (cell,) = runner.plan_cells(fd, [scene], out=tmp_path / "o", scoring=Scoring())
     assert cell.key == runner.cell_key(load_method("fd"), scene, "squares-0", Scoring())
+
+
+def test_item_3_a_rebuilt_report_never_pools_two_configurations_under_one_label(tmp_path, capsys):
+    import json
+    import os
+
+    out = tmp_path / "run"
+    main(["run", "--methods", "fd", "--datasets", SQUARES, "--out", str(out)])
+    (cell,) = list((out / "cells").glob("*.json"))
+    # a later run of another configuration under the label 'fd', killed before it
+    # wrote results.json: its cell is the newer one
+    row = json.loads(cell.read_text())
+    row.update(key="0" * 20, tp=0, fp=99)
+    newer = out / "cells" / f"{'0' * 20}.json"
+    newer.write_text(json.dumps(row))
+    os.utime(newer, ns=(cell.stat().st_mtime_ns + 10**9,) * 2)
+    (out / "results.json").unlink()
+    capsys.readouterr()
+    main(["report", str(out)])
+    err = capsys.readouterr().err
+    cells = json.loads((out / "results.json").read_text())["cells"]
+    assert [(c["method"], c["fp"]) for c in cells] == [("fd", 99)]  # the newest, alone
+    assert "the older one" in err and "is left out" in err
