@@ -119,6 +119,13 @@ class CellSpec:
         return f"{self.dataset}\0{self.sequence}"
 
 
+def _tracks_agree(row: Any, cell: CellSpec) -> bool:
+    """A finished cell's tracks file holds tracks if its scores counted any (an
+    emptied file is not taken for the cell's output)."""
+    counted = (row.get("tp") or 0) + (row.get("fp") or 0)
+    return not counted or cell.tracks_path.stat().st_size > 0
+
+
 def _mcap_complete(path: Path) -> bool:
     if not path.is_file():
         return False
@@ -331,7 +338,8 @@ def run_cells(
     rows: dict[str, CellRow] = {}
     for cell in cells:
         # a finished cell without the recording or preview asked now is run again
-        if cell.key in finished and cell.outputs_complete:
+        whole = cell.key in finished and cell.outputs_complete
+        if whole and _tracks_agree(finished[cell.key], cell):
             rows[cell.key] = finished[cell.key]
             if events.on_cell_done:
                 events.on_cell_done(cell, finished[cell.key], True)

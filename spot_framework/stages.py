@@ -29,7 +29,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any, ClassVar, Literal, Protocol, get_args, runtime_checkable
 
-from pydantic import BaseModel, ConfigDict
+from pydantic import BaseModel, ConfigDict, ValidationInfo, field_validator
 
 from spot_framework.types import BoolArray, Detections, Foreground, ImageArray, Motion, Tracks
 
@@ -40,9 +40,31 @@ STAGE_KINDS: tuple[StageKind, ...] = get_args(StageKind)
 
 
 class StageConfig(BaseModel):
-    """Base of every stage's ``Config``: unknown fields are errors, values are frozen."""
+    """Base of every stage's ``Config``: unknown fields are errors, values are frozen,
+    and a number field refuses ``true``/``false`` (pydantic would read them as 1 and 0:
+    ``fd:background.threshold=true`` is a mistake to name, not a threshold of 1)."""
 
     model_config = ConfigDict(extra="forbid", frozen=True, validate_default=True)
+
+    @field_validator("*", mode="before")
+    @classmethod
+    def _no_bool_for_numbers(cls, value: Any, info: ValidationInfo) -> Any:
+        if isinstance(value, bool) and info.field_name is not None:
+            field = cls.model_fields[info.field_name]
+            if field.annotation in (int, float) or _numbers_only(field.annotation):
+                raise ValueError(f"{value!r} is not a number")
+        return value
+
+
+def _numbers_only(annotation: Any) -> bool:
+    """An ``int | None``-like annotation: numbers (and None), no bool."""
+    import types
+    import typing
+
+    if typing.get_origin(annotation) not in (typing.Union, types.UnionType):
+        return False
+    members = set(typing.get_args(annotation)) - {type(None)}
+    return bool(members) and members <= {int, float}
 
 
 class EmptyConfig(StageConfig):

@@ -176,6 +176,11 @@ class VideoSequence:
             int(capture.get(cv2.CAP_PROP_FRAME_WIDTH)),
         )
         capture.release()
+        if self._frames <= 0 or min(self._size) <= 0:
+            raise DataError(
+                f"{self.path}: OpenCV opens it but reads {self._frames} frames of "
+                f"{self._size[1]}x{self._size[0]}: not a video it can decode"
+            )
 
     @property
     def num_frames(self) -> int:

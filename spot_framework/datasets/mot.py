@@ -151,7 +151,7 @@ def read_mot_file(
                 f"(frame, id, x, y, w, h): {line!r}"
             )
         try:
-            values = tuple(float(f) for f in fields[:7])
+            values = tuple(_number(f) for f in fields[:7])
         except ValueError:
             bad = next(f for f in fields[:7] if not _is_number(f))
             raise DataError(f"{path}:{number}: non-numeric field {bad!r} in {line!r}") from None
@@ -246,9 +246,17 @@ def read_mot_file(
     return GroundTruth(frames, ids, xyxy, length)
 
 
+def _number(text: str) -> float:
+    """A field as a number, as MOTChallenge writes them: Python's own spellings that a
+    file never means (``1_0`` for 10) are refused."""
+    if "_" in text:
+        raise ValueError(text)
+    return float(text)
+
+
 def _is_number(text: str) -> bool:
     try:
-        float(text)
+        _number(text)
     except ValueError:
         return False
     return True

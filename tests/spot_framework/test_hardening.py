@@ -600,3 +600,43 @@ def test_item_3_a_rebuilt_report_never_pools_two_configurations_under_one_label(
     cells = json.loads((out / "results.json").read_text())["cells"]
     assert [(c["method"], c["fp"]) for c in cells] == [("fd", 99)]  # the newest, alone
     assert "the older one" in err and "is left out" in err
+
+
+def test_item_6_an_emptied_tracks_file_runs_its_cell_again(tmp_path, capsys):
+    import json
+
+    out = tmp_path / "run"
+    main(["run", "--methods", "fd", "--datasets", SQUARES, "--out", str(out)])
+    (cell,) = json.loads((out / "results.json").read_text())["cells"]
+    assert cell["tp"] + cell["fp"] > 0
+    tracks = out / cell["tracks"]
+    tracks.write_text("")  # emptied: it was kept, as only its presence was checked
+    main(["run", "--methods", "fd", "--datasets", SQUARES, "--out", str(out)])
+    assert tracks.read_text().strip()
+
+
+def test_item_6_true_is_not_a_number_and_1_0_is_not_10(tmp_path):
+    from spot_framework.datasets.mot import read_mot_file
+    from spot_framework.errors import DataError
+
+    with pytest.raises(ConfigError, match="True is not a number"):
+        load_method("fd:background.threshold=true")
+    assert load_method("fd:background.compensate=true")  # a flag still takes one
+    gt = tmp_path / "gt.txt"
+    gt.write_text("1_0,1,1,1,3,3,1,1,1\n")
+    with pytest.raises(DataError, match="gt.txt:1: non-numeric field '1_0'"):
+        read_mot_file(gt)
+
+
+def test_item_6_a_file_opencv_opens_but_cannot_decode_is_not_a_video(tmp_path):
+    from spot_framework.datasets.loaders import VideoSequence
+    from spot_framework.errors import DataError
+
+    garbage = tmp_path / "clip.mp4"
+    garbage.write_bytes(b"\x00\x00\x00\x18ftypmp42" + bytes(200))
+    try:
+        VideoSequence("clip", garbage)
+    except DataError as error:  # OpenCV opens it, or not: either way a DataError
+        assert "clip.mp4" in str(error)
+    else:
+        pytest.fail("a file with no decodable frame was taken for a video")
