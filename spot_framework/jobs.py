@@ -61,6 +61,8 @@ class Execution:
     executor: str = "local"
     jobs: int = 1
     threads: int | None = None
+    timeout: float | None = None
+    """Seconds a run's cell may take before it is stopped and failed (None: no limit)."""
 
     def __post_init__(self) -> None:
         if self.executor not in ("local", "process") and not self.executor.startswith("dask://"):
@@ -71,12 +73,22 @@ class Execution:
             raise UsageError(f"--executor {self.executor!r}: write dask://HOST:PORT")
         if self.jobs < 1:
             raise UsageError(f"--jobs must be at least 1, not {self.jobs}")
+        if self.timeout is not None and not (0 < self.timeout < float("inf")):
+            raise UsageError(
+                f"--cell-timeout must be a number of seconds above 0, not {self.timeout}"
+            )
 
     @classmethod
-    def from_cli(cls, executor: str | None, jobs: int, threads: int | None = None) -> Execution:
+    def from_cli(
+        cls,
+        executor: str | None,
+        jobs: int,
+        threads: int | None = None,
+        timeout: float | None = None,
+    ) -> Execution:
         """The command line's ``--executor`` (default: local, or process with
-        ``--jobs`` > 1), ``--jobs`` and ``--threads``."""
-        return cls(executor or ("process" if jobs > 1 else "local"), jobs, threads)
+        ``--jobs`` > 1), ``--jobs``, ``--threads`` and ``--cell-timeout``."""
+        return cls(executor or ("process" if jobs > 1 else "local"), jobs, threads, timeout)
 
     @property
     def inline(self) -> bool:

@@ -11,12 +11,13 @@ cells, an interrupted run loses only the cells in flight.
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import hashlib
 import json
 import os
 import tomllib
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -68,6 +69,8 @@ class CellSpec:
     executor: str = "local"
     jobs: int = 1
     """How the run ran its cells: kept with each cell's fps, which depends on it."""
+    timeout: float | None = None
+    """Seconds the cell may take; past them it is stopped and failed."""
     reuse_frames: bool = False
     """Keep the sequence and its frames in this process for the next cells on it (set
     by :func:`run_cells` for in-process runs and pool workers, which end with the run)."""
@@ -117,6 +120,35 @@ class CellSpec:
     @property
     def sequence_key(self) -> str:
         return f"{self.dataset}\0{self.sequence}"
+
+
+class CellTimeout(Exception):
+    """A cell ran past ``--cell-timeout``: raised inside it, it fails the cell."""
+
+
+@contextlib.contextmanager
+def cell_timeout(seconds: float | None) -> Iterator[None]:
+    """Stop what runs inside after ``seconds`` by raising :class:`CellTimeout` in it
+    (a SIGALRM timer: in this process's main thread only, which is where a run's cells
+    and a pool worker's jobs run; elsewhere, or without ``seconds``, no limit). A stage
+    stuck inside a C call that never returns to Python is not reached."""
+    import signal
+    import threading
+
+    if seconds is None or threading.current_thread() is not threading.main_thread():
+        yield
+        return
+
+    def expired(signum: int, frame: Any) -> None:
+        raise CellTimeout(f"the cell ran past its {seconds:g} s (--cell-timeout)")
+
+    previous = signal.signal(signal.SIGALRM, expired)
+    signal.setitimer(signal.ITIMER_REAL, seconds)
+    try:
+        yield
+    finally:
+        signal.setitimer(signal.ITIMER_REAL, 0)
+        signal.signal(signal.SIGALRM, previous)
 
 
 def _tracks_agree(row: Any, cell: CellSpec) -> bool:
@@ -279,14 +311,15 @@ def _execute(cell: CellSpec) -> dict[str, Any]:
         observers.append(strip)
 
     try:
-        result = run_cell(
-            method,
-            sequence,
-            dataset=cell.dataset,
-            scoring=cell.scoring,
-            label=cell.label,
-            observers=[collector, *observers, _Progress(cell.key, sequence.num_frames)],
-        )
+        with cell_timeout(cell.timeout):
+            result = run_cell(
+                method,
+                sequence,
+                dataset=cell.dataset,
+                scoring=cell.scoring,
+                label=cell.label,
+                observers=[collector, *observers, _Progress(cell.key, sequence.num_frames)],
+            )
     except BaseException:  # interrupted (Ctrl-C, SIGTERM): no half-written file is left
         for writer in (recorder, preview, strip):
             if writer is not None:
@@ -358,6 +391,7 @@ def run_cells(
             reuse_frames=on_sequence[c.sequence_key] > 1,
             executor=execution.executor,
             jobs=execution.jobs,
+            timeout=execution.timeout,
         )
         for key, c in todo.items()
     }

@@ -69,6 +69,12 @@ from spot_framework.errors import ExitCode
     default=None,
     help="OpenCV threads per cell (default: all cores with one job, 1 per parallel job).",
 )
+@click.option(
+    "--cell-timeout",
+    type=click.FloatRange(min=0, min_open=True),
+    default=None,
+    help="Seconds a cell may take; past them it is stopped and failed (default: no limit).",
+)
 @click.option("--force", is_flag=True, help="Rerun cells that are already finished.")
 @click.option(
     "--json", "as_json", is_flag=True, help="Print results.json (meta, cells, aggregates)."
@@ -87,6 +93,7 @@ def run(
     jobs: int,
     executor: str | None,
     threads: int | None,
+    cell_timeout: float | None,
     force: bool,
     as_json: bool,
 ) -> None:
@@ -95,7 +102,7 @@ def run(
 
     check_size_limit(protocol)
     check_jobs(executor, jobs)
-    execution = Execution.from_cli(executor, jobs, threads)
+    execution = Execution.from_cli(executor, jobs, threads, cell_timeout)
     from spot_framework._pool import start_workers_early
 
     start_workers_early(execution.executor, jobs)  # its imports overlap with ours

@@ -640,3 +640,34 @@ def test_item_6_a_file_opencv_opens_but_cannot_decode_is_not_a_video(tmp_path):
         assert "clip.mp4" in str(error)
     else:
         pytest.fail("a file with no decodable frame was taken for a video")
+
+
+HANGING_PLUGIN = EXITING_PLUGIN.replace("exits.background", "hangs.background").replace(
+    "sys.exit(7)", "import time\n        while True:\n            time.sleep(0.01)"
+)
+
+
+@pytest.mark.slow
+def test_item_13_a_stage_that_never_returns_fails_its_cell_at_the_timeout(tmp_path):
+    import types as pytypes
+
+    from spot_framework import runner
+    from spot_framework.jobs import Execution
+    from spot_framework.registry import build_catalogue, use_catalogue
+
+    plugin = pytypes.ModuleType("hangs_plugin")
+    exec(HANGING_PLUGIN, plugin.__dict__)  # noqa: S102 - the test's own plugin source
+    with use_catalogue(build_catalogue([("hangs", plugin)])):
+        methods = [
+            ("hangs", load_method("fd:background.use=hangs.background")),
+            ("fd", load_method("fd")),
+        ]
+        # without a timeout this run never ends; 3 s leave the other cell (its first
+        # imports included) all the time it needs
+        outcome = runner.run(
+            methods, [SQUARES], out=tmp_path / "run", execution=Execution(timeout=3)
+        )
+    status = {row.method: (row.status, row.get("error") or "") for row in outcome.rows}
+    assert status["hangs"][0] == "failed"
+    assert "CellTimeout: the cell ran past its 3 s (--cell-timeout)" in status["hangs"][1]
+    assert status["fd"][0] == "ok"  # the next cell runs as usual
