@@ -72,7 +72,23 @@ def plot_front(
         axis.scatter(values[:, 0], values[:, 1], s=10, c="0.6", label="samples")
         _draw_front(axis, front, directions, "Pareto front")
     if len(marked):
-        axis.scatter(marked[:, 0], marked[:, 1], s=90, marker="*", c="tab:orange", label="defaults")
+        axis.scatter(
+            marked[:, 0], marked[:, 1], s=90, marker="*", c="tab:orange", label="defaults", zorder=5
+        )
+    if list(labels[:2]) == ["recall", "precision"] and len(values):
+        # precision and recall: the sample of the best F1, named
+        recall, precision = values[:, 0], values[:, 1]
+        total = recall + precision
+        f1 = np.divide(2 * recall * precision, total, out=np.zeros_like(total), where=total > 0)
+        best = int(np.argmax(f1))
+        axis.scatter([recall[best]], [precision[best]], s=70, facecolors="none", edgecolors="k")
+        axis.annotate(
+            f"best F1 {f1[best]:.3f}",
+            (recall[best], precision[best]),
+            xytext=(6, -12),
+            textcoords="offset points",
+            fontsize=8,
+        )
     axis.set_xlabel(labels[0])
     axis.set_ylabel(labels[1])
     axis.legend()
