@@ -259,14 +259,15 @@ def load_finished(out: Path) -> dict[str, CellRow]:
 
 def scoring_label(row: Mapping[str, Any]) -> str:
     """How a cell (or aggregate) was scored: its protocol, with the size limit of the
-    protocols that have one, and the MOT threshold (``final, max size 35, MOT any
+    protocols that have one (``no size limit`` where the sequence has none, as CDnet's
+    and a plain video's), and the MOT threshold (``final, max size 35, MOT any
     overlap``; ``MOT IoU 0.5``). A row from before cells recorded their MOT threshold
     has none in its label."""
     protocol = str(row.get("protocol", "final"))
     size = row.get("max_size")
     label = protocol
-    if protocol in ("problem2", "final") and size is not None:
-        label = f"{protocol}, max size {float(size):g}"
+    if protocol in ("problem2", "final"):  # the protocols with a size limit say theirs
+        label += f", max size {float(size):g}" if size is not None else ", no size limit"
     return label + mot_label(row.get("mot_threshold"))
 
 

@@ -44,7 +44,7 @@ def test_a_dataset_line_is_typed_too(tmp_path):
     assert all(isinstance(line, AggregateRow) for line in lines)
     fd = next(line for line in lines if line.method == "fd")
     assert (fd.cells, fd.scored_cells, fd.left_out, fd.status) == (1, 1, {}, "ok")
-    assert fd["level"] == "dataset" and fd.scoring == "final, MOT any overlap"
+    assert fd["level"] == "dataset" and fd.scoring == "final, no size limit, MOT any overlap"
 
 
 @pytest.mark.parametrize(

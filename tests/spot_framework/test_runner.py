@@ -734,7 +734,7 @@ def test_a_merged_report_keeps_runs_scored_differently_apart(tmp_path, capsys):
     text = (merged / "report.md").read_text()
     # before: fd's cells of both protocols pooled into one aggregate, ranked together
     any_overlap = ", MOT any overlap"
-    assert f"{SQUARES} [final{any_overlap}]" in text
+    assert f"{SQUARES} [final, no size limit{any_overlap}]" in text
     assert f"{SQUARES} [problem1{any_overlap}]" in text
     assert "scored in more than one way" in text
     one_way = (final / "report.md").read_text()  # one run: its datasets keep their names

@@ -43,8 +43,8 @@ def test_a_merge_of_two_mot_thresholds_keeps_them_apart(two_thresholds, tmp_path
     loose, strict = two_thresholds
     main(["report", str(loose), str(strict), "--out", str(tmp_path)])
     text = (tmp_path / "report.md").read_text()
-    assert f"{SQUARES} [final, MOT any overlap]" in text
-    assert f"{SQUARES} [final, MOT IoU 0.5]" in text
+    assert f"{SQUARES} [final, no size limit, MOT any overlap]" in text
+    assert f"{SQUARES} [final, no size limit, MOT IoU 0.5]" in text
     assert "scored in more than one way" in text
     cells = report.merge_runs([report.load_run(loose), report.load_run(strict)])
     assert len(cells) == 2  # before: the later run's cell replaced the earlier one
@@ -85,7 +85,7 @@ def test_a_sequence_shorter_than_the_warm_up_warns_and_stars_nobody(tmp_path, ca
     printed = captured.out
     table = printed[printed.index("method x dataset") :]
     assert "0.000*" not in table  # a tie of zeros is nobody's best
-    assert "scoring final, MOT any overlap" in table
+    assert "scoring final, no size limit, MOT any overlap" in table
 
 
 def test_evaluate_on_a_dataset_spec_counts_what_run_counted(tmp_path, capsys):
