@@ -480,15 +480,7 @@ def _group(pgid: int) -> list[int]:
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize(
-    "command",
-    [
-        ["run", "--methods", "fd,mog2,knn"],
-        ["tune", "--method", "mog2"],
-        ["study", "--methods", "fd,mog2", "--budget", "6"],
-    ],
-)
-def test_item_8_a_killed_command_leaves_no_process_behind(tmp_path, command):
+def test_item_8_a_killed_command_leaves_no_process_behind(tmp_path):
     import os
     import signal
     import subprocess
@@ -498,29 +490,41 @@ def test_item_8_a_killed_command_leaves_no_process_behind(tmp_path, command):
 
     binary = Path(sys.executable).with_name("spot-bench")
     data = "synthetic-viso:frames=200,size=512,sequences=4"
-    process = subprocess.Popen(
-        [str(binary), *command, "--datasets", data, "-j", "2", "--out", str(tmp_path / "o")],
-        stdout=subprocess.DEVNULL,
-        stderr=subprocess.DEVNULL,
-        start_new_session=True,  # its own process group: all it starts can be found
-    )
+    commands = {
+        "run": ["run", "--methods", "fd,mog2,knn"],
+        "tune": ["tune", "--method", "mog2"],
+        "study": ["study", "--methods", "fd,mog2", "--budget", "6"],
+    }
+    # the three at once, each in its own process group: all it starts can be found
+    processes = {
+        name: subprocess.Popen(
+            [str(binary), *args, "--datasets", data, "-j", "2", "--out", str(tmp_path / name)],
+            stdout=subprocess.DEVNULL,
+            stderr=subprocess.DEVNULL,
+            start_new_session=True,
+        )
+        for name, args in commands.items()
+    }
     try:
-        for _ in range(600):  # until the pool's workers are up
-            if len(_group(process.pid)) >= 4:
+        for _ in range(1200):  # until every pool's workers are up
+            if all(len(_group(p.pid)) >= 4 for p in processes.values()):
                 break
             time.sleep(0.1)
-        assert len(_group(process.pid)) >= 4, "the pool never started"
-        os.kill(process.pid, signal.SIGKILL)
-        process.wait()
+        for name, process in processes.items():
+            assert len(_group(process.pid)) >= 4, f"{name}: the pool never started"
+        for process in processes.values():
+            os.kill(process.pid, signal.SIGKILL)
+            process.wait()
         for _ in range(100):  # workers check on their command twice a second
-            if not _group(process.pid):
+            if not any(_group(p.pid) for p in processes.values()):
                 break
             time.sleep(0.1)
-        left = _group(process.pid)
-        assert left == [], f"left behind: {left}"
+        left = {name: _group(p.pid) for name, p in processes.items() if _group(p.pid)}
+        assert left == {}, f"left behind: {left}"
     finally:
-        for pid in _group(process.pid):
-            os.kill(pid, signal.SIGKILL)
+        for process in processes.values():
+            for pid in _group(process.pid):
+                os.kill(pid, signal.SIGKILL)
 
 
 def test_item_11_no_half_written_recording_is_left(tmp_path, monkeypatch):
@@ -662,12 +666,12 @@ def test_item_13_a_stage_that_never_returns_fails_its_cell_at_the_timeout(tmp_pa
             ("hangs", load_method("fd:background.use=hangs.background")),
             ("fd", load_method("fd")),
         ]
-        # without a timeout this run never ends; 3 s leave the other cell (its first
-        # imports included) all the time it needs
+        # without a timeout this run never ends; 1.5 s leave the other cell (its first
+        # imports included: the hanging cell scored nothing) all the time it needs
         outcome = runner.run(
-            methods, [SQUARES], out=tmp_path / "run", execution=Execution(timeout=3)
+            methods, [SQUARES], out=tmp_path / "run", execution=Execution(timeout=1.5)
         )
     status = {row.method: (row.status, row.get("error") or "") for row in outcome.rows}
     assert status["hangs"][0] == "failed"
-    assert "CellTimeout: the cell ran past its 3 s (--cell-timeout)" in status["hangs"][1]
+    assert "CellTimeout: the cell ran past its 1.5 s (--cell-timeout)" in status["hangs"][1]
     assert status["fd"][0] == "ok"  # the next cell runs as usual

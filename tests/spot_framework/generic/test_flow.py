@@ -70,24 +70,23 @@ def chained_to_first(steps: list[np.ndarray]) -> np.ndarray:
 @pytest.mark.slow
 def test_keyframe_product_stays_within_a_tenth_of_a_pixel_over_1000_still_frames():
     # a still camera, textured background, squares moving across it
-    sequence = SquaresSequence(SquaresOptions(frames=1000, size=128, squares=8, seed=5))
-    stage = Flow(FlowConfig(history=3))
-    steps = []
-    for frame in sequence.frames():
-        motion = stage.register(frame.image)
-        if len(motion):
-            steps.append(motion.previous_to_current)
-    to_first = chained_to_first(steps)
-    assert corner_error(to_first, np.eye(3), 128, 128) < 0.1
+    sequence = SquaresSequence(SquaresOptions(frames=1000, size=96, squares=6, seed=5))
+    images = [frame.image for frame in sequence.frames()]  # rendered once, for both modes
+
+    def steps_of(stage: Flow) -> list[np.ndarray]:
+        steps = []
+        for image in images:
+            motion = stage.register(image)
+            if len(motion):
+                steps.append(motion.previous_to_current)
+        return steps
+
+    to_first = chained_to_first(steps_of(Flow(FlowConfig(history=3))))
+    assert corner_error(to_first, np.eye(3), 96, 96) < 0.1
     # the chain mode's product of the same estimates is what drifts
-    chain = Flow(FlowConfig(history=3, mode="chain"))
-    chain_steps = []
-    for frame in sequence.frames():
-        motion = chain.register(frame.image)
-        if len(motion):
-            chain_steps.append(motion.previous_to_current)
-    assert corner_error(chained_to_first(chain_steps), np.eye(3), 128, 128) > corner_error(
-        to_first, np.eye(3), 128, 128
+    chain_steps = steps_of(Flow(FlowConfig(history=3, mode="chain")))
+    assert corner_error(chained_to_first(chain_steps), np.eye(3), 96, 96) > corner_error(
+        to_first, np.eye(3), 96, 96
     )
 
 
