@@ -249,7 +249,9 @@ def _precision_recall(path: Path, ok: list[dict[str, Any]], plt: Any) -> None:
         shown = [(r, level * r / (2 * r - level)) for r in recall if 2 * r > level]
         xs, ys = zip(*[(r, p) for r, p in shown if p <= 1], strict=True)
         axis.plot(xs, ys, color="0.85", linewidth=0.8, zorder=0)
-        axis.annotate(f"F1 {level}", (xs[-1], ys[-1]), fontsize=7, color="0.55")
+        axis.annotate(
+            f"F1 {level}", (xs[-1], ys[-1]), fontsize=7, color="0.55", ha="right", va="bottom"
+        )
     methods = sorted({c["method"] for c in ok})
     datasets = sorted({c["dataset"] for c in ok})
     colours = plt.rcParams["axes.prop_cycle"].by_key()["color"]
@@ -286,8 +288,9 @@ def _precision_recall(path: Path, ok: list[dict[str, Any]], plt: Any) -> None:
     axis.set_xlim(0, 1.02)
     axis.set_ylim(0, 1.02)
     axis.set_title("precision against recall (a point per method and dataset)")
-    axis.legend(fontsize=7, loc="best", framealpha=0.8)
-    figure.tight_layout()
+    # a fixed place and margins: "best" and tight_layout doubled the cost of every report
+    axis.legend(fontsize=7, loc="lower left", framealpha=0.8)
+    figure.subplots_adjust(left=0.11, right=0.97, bottom=0.1, top=0.93)
     figure.savefig(path, dpi=110)
     plt.close(figure)
 
