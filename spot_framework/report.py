@@ -182,7 +182,7 @@ def _plots(out: Path, cells: list[dict[str, Any]]) -> list[str]:
     conditions = sorted({timing_label(c.get("timing")) for c in ran})
     under = conditions[0] if len(conditions) == 1 else "mixed conditions: not comparable"
     axis.set_title(f"speed, the stages' time only ({under})", fontsize=9)
-    figure.tight_layout()
+    figure.subplots_adjust(left=0.13, right=0.97, bottom=0.12, top=0.9)  # tight_layout's cost
     figure.savefig(out / "fps.png", dpi=110)
     plt.close(figure)
     names.append("fps.png")
@@ -227,7 +227,7 @@ def _score_plots(out: Path, ok: list[dict[str, Any]], plt: Any) -> list[str]:
     axis.set_ylim(0, 1)
     axis.set_title("F1 per method and sequence")
     axis.legend(fontsize=8)
-    figure.tight_layout()
+    figure.subplots_adjust(left=0.09, right=0.98, bottom=0.28, top=0.92)  # the labels slant
     figure.savefig(out / "f1.png", dpi=110)
     plt.close(figure)
     names.append("f1.png")
