@@ -289,7 +289,7 @@ def make_pool(
             initializer=_start_worker,
             initargs=(channel, os.getpid()),
         )
-        return pool, lambda: pool.shutdown(wait=True, cancel_futures=True)
+        return pool, lambda: _release_process_pool(pool)
     if name.startswith("dask://"):
         try:
             from distributed import Client
@@ -306,6 +306,26 @@ def make_pool(
 
         return executor, release
     raise UsageError(f"unknown executor {name!r}: use process or dask://HOST:PORT")
+
+
+POOL_SHUTDOWN_WAIT = 30.0
+"""Seconds a process pool's shutdown may take before its workers are killed."""
+
+
+def _release_process_pool(pool: futures.ProcessPoolExecutor) -> None:
+    """Shut a process pool down and wait for its workers; if they have not gone after
+    :data:`POOL_SHUTDOWN_WAIT` seconds (once seen: a worker left waiting on its call
+    queue after another was killed), kill them rather than hang the command."""
+    closer = threading.Thread(
+        target=pool.shutdown, kwargs={"wait": True, "cancel_futures": True}, daemon=True
+    )
+    closer.start()
+    closer.join(timeout=POOL_SHUTDOWN_WAIT)
+    if closer.is_alive():
+        processes = getattr(pool, "_processes", None) or {}
+        for process in list(processes.values()):
+            process.kill()
+        closer.join(timeout=5.0)
 
 
 def killed_dask_worker(error: BaseException) -> bool:

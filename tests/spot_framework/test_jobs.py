@@ -106,3 +106,19 @@ def test_opencv_threads_are_restored_after_a_study(tmp_path):
         assert cv2.getNumThreads() == 2  # a local study used to leave it at 1
     finally:
         cv2.setNumThreads(before)
+
+
+def test_a_pool_whose_shutdown_hangs_has_its_workers_killed(monkeypatch):
+    import concurrent.futures
+
+    pool = concurrent.futures.ProcessPoolExecutor(max_workers=1)
+    assert pool.submit(int, "7").result() == 7
+    (worker,) = list(pool._processes.values())
+    real = pool.shutdown
+    monkeypatch.setattr(
+        pool, "shutdown", lambda wait=True, cancel_futures=False: worker.join()
+    )  # a shutdown that waits for a worker that never leaves
+    monkeypatch.setattr(jobs, "POOL_SHUTDOWN_WAIT", 0.5)
+    jobs._release_process_pool(pool)
+    assert not worker.is_alive()
+    real(wait=True)
