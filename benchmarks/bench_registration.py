@@ -88,7 +88,7 @@ def scene_clips(names: list[str], size: int, frames: int, seed: int) -> list[Cli
 
 
 def cdnet_clips(root: str, frames: int) -> list[Clip]:
-    from spot_framework.datasets.cdnet import CdnetOptions, open_cdnet
+    from spot_framework.datasets.cdnet import open_cdnet
 
     dataset = open_cdnet(root, {"frames": str(frames)} if frames else {})
     clips = []
@@ -110,7 +110,6 @@ def cdnet_clips(root: str, frames: int) -> list[Clip]:
                 static,
             )
         )
-    del CdnetOptions
     return clips
 
 

@@ -230,17 +230,22 @@ def _start_worker(channel: Any, parent: int | None = None) -> None:
 
 
 def _watch_parent(parent: int, every: float = 0.5) -> None:
-    import os
     import time
 
-    while True:
+    while _alive(parent):
         time.sleep(every)
-        try:
-            os.kill(parent, 0)  # only asks whether it is there
-        except ProcessLookupError:
-            os._exit(1)  # nothing to clean up: the command that wanted the work is gone
-        except PermissionError:  # there, under another user: not ours to judge
-            pass
+    os._exit(1)  # nothing to clean up: the command that wanted the work is gone
+
+
+def _alive(pid: int) -> bool:
+    """Whether process ``pid`` exists (one of another user's counts as existing)."""
+    try:
+        os.kill(pid, 0)  # only asks whether it is there
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    return True
 
 
 def _call(fn: Callable[..., Any], args: tuple[Any, ...], threads: int | None, channel: Any) -> Any:

@@ -255,13 +255,7 @@ class Homography:
         self.reset()
 
     def reset(self) -> None:
-        self._motion: MotionHistory[_Features] = MotionHistory(
-            self.estimate,
-            history=self.config.history,
-            mode=self.config.mode,
-            reanchor=self.config.reanchor,
-            keyframe_overlap=self.config.keyframe_overlap,
-        )
+        self._motion: MotionHistory[_Features] = MotionHistory.of(self.estimate, self.config)
 
     def features(self, image: ImageArray) -> _Features:
         """FAST keypoints sorted by response, SSC, then ORB descriptors."""

@@ -122,14 +122,7 @@ class Flow:
         self.reset()
 
     def reset(self) -> None:
-        c = self.config
-        self._motion: MotionHistory[_Frame] = MotionHistory(
-            self.estimate,
-            history=c.history,
-            mode=c.mode,
-            reanchor=c.reanchor,
-            keyframe_overlap=c.keyframe_overlap,
-        )
+        self._motion: MotionHistory[_Frame] = MotionHistory.of(self.estimate, self.config)
 
     @property
     def keyframes(self) -> int:

@@ -28,7 +28,7 @@ from __future__ import annotations
 
 from collections import deque
 from collections.abc import Callable
-from typing import Generic, Literal, TypeVar
+from typing import Any, Generic, Literal, TypeVar
 
 import numpy as np
 
@@ -85,6 +85,20 @@ class MotionHistory(Generic[Record]):
         self.reanchor = reanchor
         self.keyframe_overlap = keyframe_overlap
         self.reset()
+
+    @classmethod
+    def of(
+        cls, estimate: Callable[[Record, Record, FloatArray], FloatArray | None], config: Any
+    ) -> MotionHistory[Record]:
+        """The bookkeeping a registration stage's config asks for (its ``history``,
+        ``mode``, ``reanchor`` and ``keyframe_overlap`` fields)."""
+        return cls(
+            estimate,
+            history=config.history,
+            mode=config.mode,
+            reanchor=config.reanchor,
+            keyframe_overlap=config.keyframe_overlap,
+        )
 
     def reset(self) -> None:
         self._records: deque[Record] = deque(maxlen=self.history)

@@ -103,6 +103,22 @@ def _hungarian(allowed: np.ndarray, cost: np.ndarray) -> int:
     return int(allowed[rows, cols].sum())
 
 
+def _pairs_allowed(
+    truth: FloatArray, detections: FloatArray, protocol: ProtocolName
+) -> tuple[np.ndarray, np.ndarray]:
+    """Under ``iou:T`` or ``distance:D``: which (truth, detection) pairs may match, and
+    the cost the Hungarian matching minimises (1 - IoU, or the centres' distance)."""
+    kind, _, value = protocol.partition(":")
+    threshold = float(value)
+    if kind == "iou":
+        iou = iou_matrix(truth, detections)
+        return iou >= threshold, 1.0 - iou
+    centre_t = (truth[:, :2] + truth[:, 2:]) / 2
+    centre_d = (detections[:, :2] + detections[:, 2:]) / 2
+    cost = np.linalg.norm(centre_t[:, None] - centre_d[None], axis=2)
+    return cost <= threshold, cost
+
+
 def _canonical(boxes: FloatArray) -> FloatArray:
     boxes = np.asarray(boxes, dtype=np.float64).reshape(-1, 4)
     order = np.lexsort(boxes.T[::-1])
@@ -156,16 +172,7 @@ def count_frame(
     truth = np.asarray(truth, dtype=np.float64).reshape(-1, 4)
     detections = _canonical(detections)
     if ":" in protocol:
-        kind, _, value = protocol.partition(":")
-        threshold = float(value)
-        if kind == "iou":
-            iou = iou_matrix(truth, detections)
-            allowed, cost = iou >= threshold, 1.0 - iou
-        else:
-            centre_t = (truth[:, :2] + truth[:, 2:]) / 2
-            centre_d = (detections[:, :2] + detections[:, 2:]) / 2
-            cost = np.linalg.norm(centre_t[:, None] - centre_d[None], axis=2)
-            allowed = cost <= threshold
+        allowed, cost = _pairs_allowed(truth, detections, protocol)
         tp = _hungarian(allowed, cost) if len(truth) and len(detections) else 0
         return DetectionCounts(tp, len(detections) - tp, len(truth) - tp)
     oversized = np.zeros(len(detections), bool)
@@ -202,16 +209,7 @@ def frame_errors(
     found = np.zeros(len(truth), bool)
     kept = np.zeros(len(detections), bool)  # matched, or overlapping under problem1/2
     if ":" in protocol:
-        kind, _, value = protocol.partition(":")
-        threshold = float(value)
-        if kind == "iou":
-            iou = iou_matrix(truth, detections)
-            allowed, cost = iou >= threshold, 1.0 - iou
-        else:
-            centre_t = (truth[:, :2] + truth[:, 2:]) / 2
-            centre_d = (detections[:, :2] + detections[:, 2:]) / 2
-            cost = np.linalg.norm(centre_t[:, None] - centre_d[None], axis=2)
-            allowed = cost <= threshold
+        allowed, cost = _pairs_allowed(truth, detections, protocol)
         if allowed.any():
             from scipy.optimize import linear_sum_assignment
 
