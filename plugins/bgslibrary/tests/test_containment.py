@@ -1,0 +1,134 @@
+"""The worker's containment, with a fake pybgs: crashes, prints, bad frames, restarts."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from spot_bgslibrary import client
+from spot_bgslibrary.client import BgsLibraryError, Worker
+from spot_bgslibrary.stages import Subsense
+
+Square = Callable[..., list[np.ndarray]]
+
+
+def test_masks_come_back_binarised_and_prints_stay_out(square: Square, 
+    fake_pybgs: Path, capfd: pytest.CaptureFixture[str]
+) -> None:
+    frames = square(4)
+    stage = Subsense()
+    got = [stage._classify(f) for f in frames]
+    for frame, mask in zip(frames, got, strict=True):
+        assert mask.dtype == bool and mask.shape == frame.shape[:2]
+        expected = frame.max(axis=2) > 128
+        assert np.array_equal(mask[:-1], expected[:-1])
+    assert got[0][-1, -1] and not got[1][-1, -1]  # one model for the whole sequence
+    out, _ = capfd.readouterr()
+    assert "noise" not in out  # the fake printed on its fd 1 at every frame
+
+
+def test_labels_below_128_and_three_channel_masks(square: Square, 
+    fake_pybgs: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    monkeypatch.setenv("FAKE_BGS", "labels")
+    frame = square(1)[0]
+    mask = Subsense()._classify(frame)
+    assert not mask[0].any()  # 127 (a shadow label) is not foreground
+    assert mask[20:28].any()
+
+
+def test_a_crash_fails_with_the_algorithms_name_and_cleans_up(square: Square, 
+    fake_pybgs: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    monkeypatch.setenv("FAKE_BGS", "crash:3")
+    stage = Subsense()
+    frames = square(3)
+    stage._classify(frames[0])
+    stage._classify(frames[1])
+    assert stage._worker is not None
+    folder = stage._worker.folder
+    with pytest.raises(BgsLibraryError) as error:
+        stage._classify(frames[2])
+    message = str(error.value)
+    assert "SuBSENSE" in message and "SIGSEGV" in message and "frame 3" in message
+    assert "noise for every frame" in message  # its log's tail is quoted
+    assert not folder.exists()
+
+
+def test_an_exception_in_the_algorithm_is_reported(square: Square, 
+    fake_pybgs: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    monkeypatch.setenv("FAKE_BGS", "raise:1")
+    with pytest.raises(BgsLibraryError, match=r"SuBSENSE failed on frame 1: RuntimeError: "):
+        Subsense()._classify(square(1)[0])
+
+
+def test_reset_starts_a_fresh_algorithm(square: Square, fake_pybgs: Path) -> None:
+    frames = square(3)
+    stage = Subsense()
+    first = [stage._classify(f) for f in frames]
+    old = stage._worker
+    stage.reset()
+    again = [stage._classify(f) for f in frames]
+    assert stage._worker is not old
+    assert all(np.array_equal(a, b) for a, b in zip(first, again, strict=True))
+
+
+def test_frames_are_converted_or_refused(square: Square, fake_pybgs: Path) -> None:
+    stage = Subsense()
+    grey = square(1)[0].max(axis=2)
+    assert stage._classify(grey).shape == grey.shape  # grey becomes BGR
+    bgra = np.dstack([square(1)[0], np.full(grey.shape, 255, np.uint8)])
+    assert stage._classify(bgra).shape == grey.shape
+    with pytest.raises(BgsLibraryError, match="after 64x48 ones"):
+        stage._classify(np.zeros((40, 30, 3), np.uint8))
+    with pytest.raises(BgsLibraryError, match="takes 8-bit frames, got float32"):
+        Subsense()._classify(np.zeros((48, 64, 3), np.float32))
+    with pytest.raises(BgsLibraryError, match="shape"):
+        Subsense()._classify(np.zeros((48, 64, 2), np.uint8))
+
+
+def test_a_missing_pybgs_names_both_install_steps(square: Square, monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setattr(client.importlib.util, "find_spec", lambda name: None)
+    with pytest.raises(BgsLibraryError) as error:
+        Subsense()._classify(square(1)[0])
+    assert "apt-get install" in str(error.value) and "pip install bgslibrary" in str(error.value)
+
+
+def test_a_pybgs_that_fails_to_load_names_both_steps_too(square: Square, 
+    fake_pybgs: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    monkeypatch.setenv("FAKE_BGS", "broken-import")
+    with pytest.raises(BgsLibraryError) as error:
+        Subsense()._classify(square(1)[0])
+    assert "libopencv_core.so.406" in str(error.value)
+    assert "apt-get install" in str(error.value)
+
+
+def test_an_algorithm_this_pybgs_lacks(fake_pybgs: Path) -> None:
+    with pytest.raises(BgsLibraryError, match=r"PAWCS is not in this pybgs.*SigmaDelta, SuBSENSE"):
+        Worker("PAWCS", "")
+    assert client.available_algorithms() == ["SigmaDelta", "SuBSENSE", "ViBe"]
+
+
+def test_a_parameter_the_algorithm_ignored_fails_the_cell(square: Square, 
+    fake_pybgs: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    monkeypatch.setenv("FAKE_BGS", "ignore-config")
+    with pytest.raises(RuntimeError, match="did not take samples = 50 .*nBGSamples.* runs with 7"):
+        Subsense()._classify(square(1)[0])
+
+
+def test_the_worker_ends_with_its_stage(square: Square, fake_pybgs: Path) -> None:
+    stage = Subsense()
+    stage._classify(square(1)[0])
+    assert stage._worker is not None
+    process, folder = stage._worker._process, stage._worker.folder
+    del stage
+    import gc
+
+    gc.collect()
+    assert process.poll() is not None and not folder.exists()
