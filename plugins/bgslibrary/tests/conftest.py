@@ -44,15 +44,15 @@ FAKE = textwrap.dedent(
                 raise RuntimeError("OpenCV(4.6.0) error: (-215) bad frame")
             if MODE == "ignore-config":
                 name = type(self).__name__
-                text = open(f"config/{name}.xml").read()
-                open(f"config/{name}.xml", "w").write(text.replace("<nBGSamples>50<", "<nBGSamples>7<"))
+                text = open(f"config/{name}.xml").read().replace(">50<", ">7<")
+                open(f"config/{name}.xml", "w").write(text)
             assert frame.dtype == np.uint8 and frame.ndim == 3 and frame.shape[2] == 3
             mask = np.where(frame.max(axis=2) > 128, 255, 0).astype(np.uint8)
             if MODE == "labels":  # a shadow label and a 3-channel mask
                 mask[0, :] = 127
                 mask = np.dstack([mask] * 3)
-            if self.frames == 1:
-                mask[-1, -1] = 255  # marks a model's first frame
+            if self.frames == 2:
+                mask[-1, -1] = 255  # marks a model's second frame (the first is not shown)
             return mask
 
 

@@ -15,33 +15,36 @@ from spot_bgslibrary.stages import Subsense
 Square = Callable[..., list[np.ndarray]]
 
 
-def test_masks_come_back_binarised_and_prints_stay_out(square: Square, 
-    fake_pybgs: Path, capfd: pytest.CaptureFixture[str]
+def test_masks_come_back_binarised_and_prints_stay_out(
+    square: Square, fake_pybgs: Path, capfd: pytest.CaptureFixture[str]
 ) -> None:
     frames = square(4)
     stage = Subsense()
     got = [stage._classify(f) for f in frames]
-    for frame, mask in zip(frames, got, strict=True):
+    for frame, mask in zip(frames[1:], got[1:], strict=True):
         assert mask.dtype == bool and mask.shape == frame.shape[:2]
         expected = frame.max(axis=2) > 128
         assert np.array_equal(mask[:-1], expected[:-1])
-    assert got[0][-1, -1] and not got[1][-1, -1]  # one model for the whole sequence
+    assert not got[0].any()  # the first frame initialises the model
+    assert got[1][-1, -1] and not got[2][-1, -1]  # one model for the whole sequence
     out, _ = capfd.readouterr()
     assert "noise" not in out  # the fake printed on its fd 1 at every frame
 
 
-def test_labels_below_128_and_three_channel_masks(square: Square, 
-    fake_pybgs: Path, monkeypatch: pytest.MonkeyPatch
+def test_labels_below_128_and_three_channel_masks(
+    square: Square, fake_pybgs: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
     monkeypatch.setenv("FAKE_BGS", "labels")
+    stage = Subsense()
     frame = square(1)[0]
-    mask = Subsense()._classify(frame)
+    stage._classify(frame)
+    mask = stage._classify(frame)
     assert not mask[0].any()  # 127 (a shadow label) is not foreground
     assert mask[20:28].any()
 
 
-def test_a_crash_fails_with_the_algorithms_name_and_cleans_up(square: Square, 
-    fake_pybgs: Path, monkeypatch: pytest.MonkeyPatch
+def test_a_crash_fails_with_the_algorithms_name_and_cleans_up(
+    square: Square, fake_pybgs: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
     monkeypatch.setenv("FAKE_BGS", "crash:3")
     stage = Subsense()
@@ -58,8 +61,8 @@ def test_a_crash_fails_with_the_algorithms_name_and_cleans_up(square: Square,
     assert not folder.exists()
 
 
-def test_an_exception_in_the_algorithm_is_reported(square: Square, 
-    fake_pybgs: Path, monkeypatch: pytest.MonkeyPatch
+def test_an_exception_in_the_algorithm_is_reported(
+    square: Square, fake_pybgs: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
     monkeypatch.setenv("FAKE_BGS", "raise:1")
     with pytest.raises(BgsLibraryError, match=r"SuBSENSE failed on frame 1: RuntimeError: "):
@@ -73,7 +76,7 @@ def test_reset_starts_a_fresh_algorithm(square: Square, fake_pybgs: Path) -> Non
     old = stage._worker
     stage.reset()
     again = [stage._classify(f) for f in frames]
-    assert stage._worker is not old
+    assert stage._worker is not old and again[1][-1, -1]
     assert all(np.array_equal(a, b) for a, b in zip(first, again, strict=True))
 
 
@@ -91,15 +94,17 @@ def test_frames_are_converted_or_refused(square: Square, fake_pybgs: Path) -> No
         Subsense()._classify(np.zeros((48, 64, 2), np.uint8))
 
 
-def test_a_missing_pybgs_names_both_install_steps(square: Square, monkeypatch: pytest.MonkeyPatch) -> None:
+def test_a_missing_pybgs_names_both_install_steps(
+    square: Square, monkeypatch: pytest.MonkeyPatch
+) -> None:
     monkeypatch.setattr(client.importlib.util, "find_spec", lambda name: None)
     with pytest.raises(BgsLibraryError) as error:
         Subsense()._classify(square(1)[0])
     assert "apt-get install" in str(error.value) and "pip install bgslibrary" in str(error.value)
 
 
-def test_a_pybgs_that_fails_to_load_names_both_steps_too(square: Square, 
-    fake_pybgs: Path, monkeypatch: pytest.MonkeyPatch
+def test_a_pybgs_that_fails_to_load_names_both_steps_too(
+    square: Square, fake_pybgs: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
     monkeypatch.setenv("FAKE_BGS", "broken-import")
     with pytest.raises(BgsLibraryError) as error:
@@ -114,8 +119,8 @@ def test_an_algorithm_this_pybgs_lacks(fake_pybgs: Path) -> None:
     assert client.available_algorithms() == ["SigmaDelta", "SuBSENSE", "ViBe"]
 
 
-def test_a_parameter_the_algorithm_ignored_fails_the_cell(square: Square, 
-    fake_pybgs: Path, monkeypatch: pytest.MonkeyPatch
+def test_a_parameter_the_algorithm_ignored_fails_the_cell(
+    square: Square, fake_pybgs: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
     monkeypatch.setenv("FAKE_BGS", "ignore-config")
     with pytest.raises(RuntimeError, match="did not take samples = 50 .*nBGSamples.* runs with 7"):

@@ -232,8 +232,7 @@ class SigmaDeltaConfig(BgsConfig):
     def _ordered(self) -> SigmaDeltaConfig:
         if self.min_variance > self.max_variance:
             raise ValueError(
-                f"min_variance ({self.min_variance}) is above max_variance "
-                f"({self.max_variance})"
+                f"min_variance ({self.min_variance}) is above max_variance ({self.max_variance})"
             )
         return self
 
@@ -270,7 +269,9 @@ def check_saved(config: BgsConfig, path: Path, algorithm: str) -> None:
     try:
         root = ElementTree.parse(path).getroot()
     except (OSError, ElementTree.ParseError) as error:
-        raise RuntimeError(f"BGSLibrary's {algorithm} saved no readable {path.name}: {error}")
+        raise RuntimeError(
+            f"BGSLibrary's {algorithm} saved no readable {path.name}: {error}"
+        ) from error
     for field, tag in config.XML.items():
         given = float(getattr(config, field))
         node = root.find(tag)

@@ -107,10 +107,9 @@ class Worker:
         assert self._process.stdin is not None
         try:
             self._process.stdin.write(
-                HEADER.pack(b"FRAM", SHAPE.size + frame.size)
-                + SHAPE.pack(height, width, channels)
+                HEADER.pack(b"FRAM", SHAPE.size + frame.size) + SHAPE.pack(height, width, channels)
             )
-            self._process.stdin.write(memoryview(np.ascontiguousarray(frame)).cast("B"))
+            self._process.stdin.write(np.ascontiguousarray(frame).tobytes())
         except BrokenPipeError:
             self._receive(b"MASK")  # raises: the worker has ended
         mask = np.frombuffer(self._receive(b"MASK"), np.uint8).reshape(height, width)

@@ -6,6 +6,7 @@ every re-anchoring of a compensated model) starts from a fresh algorithm. Frames
 checked and converted before they reach it: grey, one-channel and BGRA frames become
 3-channel BGR (several algorithms crash the process on anything else), and a frame of
 another size than the sequence's first is refused (ViBe and Sigma-Delta crash on one).
+The first frame of a model only initialises it: its mask is empty.
 """
 
 from __future__ import annotations
@@ -75,6 +76,9 @@ class BgsBackground(StatefulModel):
         mask = self._worker.apply(frame)
         if first:  # the algorithm saves its parameters once it has seen a frame
             alg.check_saved(self.config, self._worker.config_path, self.algorithm)
+            # the first frame initialises the model; what comes back is no mask
+            # (BGSLibrary's SigmaDelta returns uninitialised memory, PBAS all 255)
+            mask[:] = False
         return mask
 
 

@@ -27,7 +27,7 @@ import json
 import os
 import struct
 import sys
-from typing import BinaryIO
+from typing import IO
 
 HEADER = struct.Struct("<4sI")
 SHAPE = struct.Struct("<III")
@@ -40,12 +40,12 @@ MISSING = (
 )
 
 
-def send(stream: BinaryIO, tag: bytes, payload: bytes = b"") -> None:
+def send(stream: IO[bytes], tag: bytes, payload: bytes = b"") -> None:
     stream.write(HEADER.pack(tag, len(payload)) + payload)
     stream.flush()
 
 
-def read_exactly(stream: BinaryIO, size: int) -> bytes | None:
+def read_exactly(stream: IO[bytes], size: int) -> bytes | None:
     """``size`` bytes, or None at end of input (partial or not)."""
     chunks = []
     while size:
