@@ -42,10 +42,6 @@ FAKE = textwrap.dedent(
                 os.kill(os.getpid(), signal.SIGSEGV)
             if MODE == f"raise:{self.frames}":
                 raise RuntimeError("OpenCV(4.6.0) error: (-215) bad frame")
-            if MODE == "ignore-config":
-                name = type(self).__name__
-                text = open(f"config/{name}.xml").read().replace(">50<", ">7<")
-                open(f"config/{name}.xml", "w").write(text)
             assert frame.dtype == np.uint8 and frame.ndim == 3 and frame.shape[2] == 3
             mask = np.where(frame.max(axis=2) > 128, 255, 0).astype(np.uint8)
             if MODE == "labels":  # a shadow label and a 3-channel mask

@@ -119,14 +119,6 @@ def test_an_algorithm_this_pybgs_lacks(fake_pybgs: Path) -> None:
     assert client.available_algorithms() == ["SigmaDelta", "SuBSENSE", "ViBe"]
 
 
-def test_a_parameter_the_algorithm_ignored_fails_the_cell(
-    square: Square, fake_pybgs: Path, monkeypatch: pytest.MonkeyPatch
-) -> None:
-    monkeypatch.setenv("FAKE_BGS", "ignore-config")
-    with pytest.raises(RuntimeError, match="did not take samples = 50 .*nBGSamples.* runs with 7"):
-        Subsense()._classify(square(1)[0])
-
-
 def test_the_worker_ends_with_its_stage(square: Square, fake_pybgs: Path) -> None:
     stage = Subsense()
     stage._classify(square(1)[0])

@@ -17,7 +17,17 @@ import pytest
 
 from spot_bgslibrary import algorithms as alg
 from spot_bgslibrary.client import BgsLibraryError, Worker, available_algorithms
-from spot_bgslibrary.stages import STAGES, SigmaDelta, Subsense, Vibe
+from spot_bgslibrary.stages import (
+    STAGES,
+    Asbl,
+    BgsBackground,
+    Lobster,
+    Pawcs,
+    Pbas,
+    SigmaDelta,
+    Subsense,
+    Vibe,
+)
 
 pytestmark = pytest.mark.pybgs
 Square = Callable[..., list[np.ndarray]]
@@ -75,13 +85,113 @@ def test_masks_do_not_depend_on_what_ran_before(square: Square) -> None:
     assert np.array_equal(runs[0], runs[2]) and np.array_equal(runs[1], runs[3])
 
 
-def test_the_parameters_reach_the_algorithm(square: Square) -> None:
-    frames = square(20)
-    counts = {}
-    for radius in (10, 120):
-        stage = Vibe(alg.VibeConfig(radius=radius))
-        counts[radius] = sum(int(stage._classify(f).sum()) for f in frames)
-    assert counts[120] < counts[10]
+CHANGES: list[tuple[type[BgsBackground], dict[str, object], dict[str, object]]] = [
+    # (stage, the base config's fields, a change of one field)
+    *[
+        (Subsense, {}, {field: value})
+        for field, value in {
+            "lbsp_threshold": 0.9,
+            "desc_dist_offset": 20,
+            "min_color_dist": 90,
+            "samples": 5,
+            "min_matches": 1,
+            "moving_avg_samples": 2,
+        }.items()
+    ],
+    *[
+        (Pawcs, {}, {field: value})
+        for field, value in {
+            "lbsp_threshold": 0.9,
+            "desc_dist_offset": 20,
+            "min_color_dist": 80,
+            "max_words": 2,
+            "moving_avg_samples": 2,
+        }.items()
+    ],
+    *[
+        (Lobster, {}, {field: value})
+        for field, value in {
+            "lbsp_threshold": 0.9,
+            "lbsp_offset": 40,
+            "desc_dist": 20,
+            "color_dist": 90,
+            "samples": 3,
+            "min_matches": 1,
+        }.items()
+    ],
+    *[
+        (Pbas, {}, {field: value})
+        for field, value in {
+            "input_blur": False,
+            "output_blur": False,
+            "alpha": 0.0,
+            "beta": 10.0,
+            "samples": 3,
+            "min_matches": 1,
+            "r_incdec": 0.9,
+            "r_lower": 60,
+            "r_scale": 1,
+            "t_dec": 5.0,
+            "t_inc": 100,
+            "t_init": 2,
+            "t_lower": 18,
+            "t_upper": 18,
+        }.items()
+    ],
+    *[
+        (Vibe, {}, {field: value})
+        for field, value in {"radius": 60, "min_matches": 5, "subsampling": 1}.items()
+    ],
+    (Asbl, {}, {"learning_frames": 10}),
+    (Asbl, {"learning_frames": 10}, {"alpha_learn": 0.9}),
+    (Asbl, {}, {"alpha_detection": 0.9}),
+    (Asbl, {}, {"threshold": 60}),
+    *[
+        (SigmaDelta, {}, {field: value})
+        for field, value in {
+            "amplification": 4,
+            "min_variance": 60,
+            "max_variance": 20,
+        }.items()
+    ],
+]
+
+
+def noisy_clip(square: Square) -> list[np.ndarray]:
+    """The moving square with sensor noise and a slow brightening: every parameter of
+    a model has something to change on it."""
+    rng = np.random.default_rng(11)
+    out = []
+    for t, frame in enumerate(square(30)):
+        noise = rng.normal(0, 6, frame.shape) + t * 1.5
+        out.append(np.clip(frame + noise, 0, 255).astype(np.uint8))
+    return out
+
+
+@pytest.mark.parametrize(
+    ("stage_class", "base", "change"),
+    CHANGES,
+    ids=[f"{s.algorithm}-{next(iter(c))}" for s, _, c in CHANGES],
+)
+def test_every_parameter_reaches_the_algorithm(
+    stage_class: type[BgsBackground],
+    base: dict[str, object],
+    change: dict[str, object],
+    square: Square,
+) -> None:
+    frames = noisy_clip(square)
+
+    def run(fields: dict[str, object]) -> np.ndarray:
+        stage = stage_class(stage_class.Config(**fields))
+        return np.stack([stage._classify(f) for f in frames])
+
+    key = (stage_class, tuple(sorted(base.items())))
+    if key not in BASE_MASKS:  # each base run once
+        BASE_MASKS[key] = run(base)
+    assert not np.array_equal(BASE_MASKS[key], run({**base, **change}))
+
+
+BASE_MASKS: dict[tuple[type[BgsBackground], tuple[tuple[str, object], ...]], np.ndarray] = {}
 
 
 def test_a_real_crash_fails_its_own_call_only(square: Square) -> None:

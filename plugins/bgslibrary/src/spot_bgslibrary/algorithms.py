@@ -1,12 +1,15 @@
 """The curated BGSLibrary algorithms: each one's parameters as a typed, range-checked config.
 
 BGSLibrary reads an algorithm's parameters only from ``./config/<Algorithm>.xml``
-(OpenCV ``FileStorage`` XML) in the current directory, and writes its defaults there
-when the file is missing. Each config below names, for every field, the XML tag it is
-written to (:attr:`BgsConfig.XML`); :func:`xml_text` writes the file the worker's
-private folder holds, and :func:`check_saved` checks, after the first frame, that the
-algorithm saved back the values it was given (a tag it ignored would otherwise change
-nothing, silently).
+(OpenCV ``FileStorage`` XML) in the current directory, when it is constructed; it
+writes its defaults there first when the file is missing, and reads a missing tag as 0.
+Each config below names, for every field, the XML tag it is written to
+(:attr:`BgsConfig.XML`); :func:`xml_text` writes the whole file the worker's private
+folder holds. Only parameters the algorithm uses are fields: BGSLibrary 3.3.1's
+TwoPoints reads ``matchingThreshold`` and ``updateFactor`` but never passes them on
+(the setters are commented out in ``TwoPoints.cpp``), so they are written at their
+defaults (:attr:`BgsConfig.FIXED`) and offered as nothing. A test changes each field
+and checks the masks change.
 
 The defaults are BGSLibrary 3.3.1's own, which are the papers' published settings for
 the algorithms by St-Charles et al. and Hofmann et al.
@@ -35,9 +38,6 @@ Sobral, A. (2013). BGSLibrary: an OpenCV C++ background subtraction library. WVC
 
 from __future__ import annotations
 
-import math
-import xml.etree.ElementTree as ElementTree
-from pathlib import Path
 from typing import ClassVar
 
 from pydantic import Field, model_validator
@@ -51,6 +51,8 @@ class BgsConfig(CompensatedConfig):
 
     XML: ClassVar[dict[str, str]] = {}
     """Field name -> the tag BGSLibrary reads it from."""
+    FIXED: ClassVar[dict[str, str]] = {}
+    """Tags written at a fixed value (read by the algorithm, never used)."""
 
 
 class SubsenseConfig(BgsConfig):
@@ -208,12 +210,9 @@ class AsblConfig(BgsConfig):
 
 
 class TwoPointsConfig(BgsConfig):
-    XML: ClassVar[dict[str, str]] = {
-        "radius": "matchingThreshold",
-        "subsampling": "updateFactor",
-    }
-    radius: int = Field(20, ge=1, le=255, description="matching radius, grey levels")
-    subsampling: int = Field(16, ge=1, le=1024, description="time subsampling factor")
+    """No parameter of its own: BGSLibrary 3.3.1's TwoPoints ignores both it reads."""
+
+    FIXED: ClassVar[dict[str, str]] = {"matchingThreshold": "20", "updateFactor": "16"}
 
 
 class SigmaDeltaConfig(BgsConfig):
@@ -255,30 +254,6 @@ def xml_text(config: BgsConfig) -> str:
     lines = ['<?xml version="1.0"?>', "<opencv_storage>"]
     for field, tag in config.XML.items():
         lines.append(f"<{tag}>{_value_text(getattr(config, field))}</{tag}>")
+    lines += [f"<{tag}>{text}</{tag}>" for tag, text in config.FIXED.items()]
     lines += ["<showOutput>0</showOutput>", "</opencv_storage>", ""]
     return "\n".join(lines)
-
-
-def check_saved(config: BgsConfig, path: Path, algorithm: str) -> None:
-    """Raise if the algorithm saved back (to ``path``) other values than it was given.
-
-    BGSLibrary writes its parameters back after its first frame; a tag it did not read
-    would come back at its default. Floats are compared at single precision (several
-    algorithms keep them as ``float``).
-    """
-    try:
-        root = ElementTree.parse(path).getroot()
-    except (OSError, ElementTree.ParseError) as error:
-        raise RuntimeError(
-            f"BGSLibrary's {algorithm} saved no readable {path.name}: {error}"
-        ) from error
-    for field, tag in config.XML.items():
-        given = float(getattr(config, field))
-        node = root.find(tag)
-        saved = float(node.text) if node is not None and node.text else math.nan
-        if not math.isclose(given, saved, rel_tol=1e-6, abs_tol=1e-7):
-            raise RuntimeError(
-                f"BGSLibrary's {algorithm} did not take {field} = {given:g} (XML tag "
-                f"{tag}): it runs with {saved:g}; this BGSLibrary build reads its "
-                "parameters under other names"
-            )

@@ -74,11 +74,8 @@ class BgsBackground(StatefulModel):
         if self._worker is None:
             self._worker = Worker(self.algorithm, alg.xml_text(self.config))
         mask = self._worker.apply(frame)
-        if first:  # the algorithm saves its parameters once it has seen a frame
-            alg.check_saved(self.config, self._worker.config_path, self.algorithm)
-            # the first frame initialises the model; what comes back is no mask
-            # (BGSLibrary's SigmaDelta returns uninitialised memory, PBAS all 255)
-            mask[:] = False
+        if first:  # the first frame initialises the model; what comes back is no mask
+            mask[:] = False  # (BGSLibrary's SigmaDelta returns uninitialised memory, PBAS 255)
         return mask
 
 
