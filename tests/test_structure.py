@@ -13,6 +13,7 @@ PACKAGES = {
     "spot_framework": ROOT / "spot_framework",
     "spot_stages": ROOT / "plugins" / "spot_stages",
     "spot_baselines": ROOT / "baselines" / "spot_baselines",
+    "spot_bgslibrary": ROOT / "plugins" / "bgslibrary" / "src" / "spot_bgslibrary",
 }
 
 LAYERS: list[tuple[str, list[str]]] = [
@@ -129,7 +130,7 @@ def test_plugins_use_the_framework_and_not_each_other():
                 )
             ):
                 wrong.append(f"{path.relative_to(ROOT)}:{line}: {name} imports {target}")
-            if package == "spot_framework" and other in ("spot_stages", "spot_baselines"):
+            if package == "spot_framework" and other in PACKAGES and other != package:
                 wrong.append(f"{path.relative_to(ROOT)}:{line}: the core imports {target}")
     assert wrong == [], "\n".join(wrong)
 

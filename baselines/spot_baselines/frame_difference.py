@@ -9,7 +9,7 @@ import cv2
 import numpy as np
 from pydantic import Field
 
-from spot_baselines.compensation import corner_shift, outline_mask
+from spot_framework.generic.compensation import corner_shift, outline_mask
 from spot_framework.stages import StageConfig
 from spot_framework.types import Foreground, ImageArray, Motion
 

@@ -10,37 +10,14 @@ Recognition Letters 27(7).
 
 from __future__ import annotations
 
-import abc
 from typing import Any, ClassVar
 
 import cv2
 import numpy as np
 from pydantic import Field
 
-from spot_baselines.compensation import Stabiliser
-from spot_framework.stages import StageConfig
-from spot_framework.types import Foreground, ImageArray, Motion
-
-
-class CompensatedConfig(StageConfig):
-    """Fields shared by every stateful model: camera-motion compensation."""
-
-    compensate: bool = Field(
-        False, description="run the model in a stabilised reference frame (needs registration)"
-    )
-    min_overlap: float = Field(
-        0.5, gt=0, le=1, description="re-anchor the reference when the overlap falls below this"
-    )
-    still_below: float = Field(
-        0.5,
-        ge=0,
-        le=100,
-        description="compensation: the camera is taken as still (frames not warped) until "
-        "the frame has moved this many px from the reference",
-    )
-    warm_up: int = Field(
-        10, ge=0, le=10_000, description="frames learned before any foreground is reported"
-    )
+from spot_framework.generic.compensation import CompensatedConfig, StatefulModel
+from spot_framework.types import ImageArray
 
 
 class Mog2Config(CompensatedConfig):
@@ -66,48 +43,6 @@ class KnnConfig(CompensatedConfig):
     seed: int = Field(
         0, ge=0, le=2**31 - 1, description="seed of the model's random sample replacement"
     )
-
-
-class StatefulModel(abc.ABC):
-    """Warm-up and optional motion compensation around a per-pixel model.
-
-    Subclasses implement ``_create()`` (a fresh model) and ``_classify(image)``
-    (update the model, return the bool foreground mask).
-    """
-
-    kind: ClassVar[str] = "background"
-    config: Any
-
-    @abc.abstractmethod
-    def _create(self) -> None:
-        """Build a fresh model (state forgotten)."""
-
-    @abc.abstractmethod
-    def _classify(self, image: ImageArray) -> np.ndarray:
-        """Update the model with ``image``; return its bool foreground mask."""
-
-    def reset(self) -> None:
-        self._create()
-        self._frames = 0
-        self._stabiliser = Stabiliser(
-            min_overlap=self.config.min_overlap,
-            on_reanchor=self._reanchor,
-            still_below=self.config.still_below,
-        )
-
-    def _reanchor(self) -> None:
-        self._create()
-        self._frames = 0
-
-    def apply(self, image: ImageArray, motion: Motion) -> Foreground:
-        if self.config.compensate:
-            foreground = self._stabiliser.apply(image, motion, self._classify)
-        else:
-            foreground = Foreground.from_mask(self._classify(image))
-        self._frames += 1
-        if self._frames <= self.config.warm_up:
-            return Foreground.empty(*image.shape[:2])
-        return foreground
 
 
 class _OpenCvSubtractor(StatefulModel):

@@ -8,7 +8,7 @@ import cv2
 import numpy as np
 from pydantic import Field, model_validator
 
-from spot_baselines.opencv_models import CompensatedConfig, StatefulModel
+from spot_framework.generic.compensation import CompensatedConfig, StatefulModel
 from spot_framework.types import ImageArray
 
 

@@ -13,7 +13,7 @@ import cv2
 import numpy as np
 from pydantic import Field
 
-from spot_baselines.opencv_models import CompensatedConfig, StatefulModel
+from spot_framework.generic.compensation import CompensatedConfig, StatefulModel
 from spot_framework.types import ImageArray
 
 # the 8-neighbourhood, as (dy, dx)

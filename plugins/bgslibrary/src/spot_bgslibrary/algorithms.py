@@ -42,7 +42,7 @@ from typing import ClassVar
 
 from pydantic import Field, model_validator
 
-from spot_baselines.opencv_models import CompensatedConfig
+from spot_framework.generic.compensation import CompensatedConfig
 
 
 class BgsConfig(CompensatedConfig):

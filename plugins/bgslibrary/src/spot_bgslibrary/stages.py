@@ -16,9 +16,9 @@ from typing import ClassVar
 import cv2
 import numpy as np
 
-from spot_baselines.opencv_models import StatefulModel
 from spot_bgslibrary import algorithms as alg
 from spot_bgslibrary.client import BgsLibraryError, Worker
+from spot_framework.generic.compensation import StatefulModel
 from spot_framework.types import ImageArray
 
 

@@ -6,17 +6,47 @@ homographies, the model classifies it there, and the mask is warped back. Pixels
 the reference does not cover have no decision. When the overlap between the current
 frame and the reference falls below ``min_overlap``, the model is re-anchored: it is
 reset and the current frame becomes the new reference.
+
+:class:`StatefulModel` is that wrapper for any per-pixel model (warm-up, compensation,
+re-anchoring), and :class:`CompensatedConfig` its config fields: a plugin's background
+stage subclasses them (the baselines' MOG2, KNN, ViBe and sigma-delta do, and so do
+BGSLibrary's algorithms in their plugin).
 """
 
 from __future__ import annotations
 
+import abc
 from collections.abc import Callable
+from typing import Any, ClassVar
 
 import cv2
 import numpy as np
+from pydantic import Field
 
 from spot_framework.geometry import transform_points
+from spot_framework.stages import StageConfig
 from spot_framework.types import Foreground, ImageArray, Motion
+
+
+class CompensatedConfig(StageConfig):
+    """Fields shared by every stateful model: camera-motion compensation."""
+
+    compensate: bool = Field(
+        False, description="run the model in a stabilised reference frame (needs registration)"
+    )
+    min_overlap: float = Field(
+        0.5, gt=0, le=1, description="re-anchor the reference when the overlap falls below this"
+    )
+    still_below: float = Field(
+        0.5,
+        ge=0,
+        le=100,
+        description="compensation: the camera is taken as still (frames not warped) until "
+        "the frame has moved this many px from the reference",
+    )
+    warm_up: int = Field(
+        10, ge=0, le=10_000, description="frames learned before any foreground is reported"
+    )
 
 
 class Stabiliser:
@@ -81,6 +111,48 @@ class Stabiliser:
         valid: np.ndarray = inside.view(bool)
         np.bitwise_and(mask, inside, out=mask)  # no decision outside the outline
         return Foreground(mask.view(bool), valid)
+
+
+class StatefulModel(abc.ABC):
+    """Warm-up and optional motion compensation around a per-pixel model.
+
+    Subclasses implement ``_create()`` (a fresh model) and ``_classify(image)``
+    (update the model, return the bool foreground mask).
+    """
+
+    kind: ClassVar[str] = "background"
+    config: Any
+
+    @abc.abstractmethod
+    def _create(self) -> None:
+        """Build a fresh model (state forgotten)."""
+
+    @abc.abstractmethod
+    def _classify(self, image: ImageArray) -> np.ndarray:
+        """Update the model with ``image``; return its bool foreground mask."""
+
+    def reset(self) -> None:
+        self._create()
+        self._frames = 0
+        self._stabiliser = Stabiliser(
+            min_overlap=self.config.min_overlap,
+            on_reanchor=self._reanchor,
+            still_below=self.config.still_below,
+        )
+
+    def _reanchor(self) -> None:
+        self._create()
+        self._frames = 0
+
+    def apply(self, image: ImageArray, motion: Motion) -> Foreground:
+        if self.config.compensate:
+            foreground = self._stabiliser.apply(image, motion, self._classify)
+        else:
+            foreground = Foreground.from_mask(self._classify(image))
+        self._frames += 1
+        if self._frames <= self.config.warm_up:
+            return Foreground.empty(*image.shape[:2])
+        return foreground
 
 
 def corner_shift(homography: np.ndarray, width: int, height: int) -> float:
