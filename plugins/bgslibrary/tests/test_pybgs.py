@@ -224,3 +224,29 @@ def test_through_the_command_line_json_stays_clean(tmp_path: Path) -> None:
     assert {c["method"] for c in cells} == {"subsense", "bgs-vibe"}
     assert all(c["status"] == "ok" for c in cells)
     assert not (tmp_path / "config").exists()  # BGSLibrary wrote nothing where it ran
+
+
+def test_a_study_tunes_them_like_any_other_method(tmp_path: Path) -> None:
+    done = subprocess.run(
+        [
+            Path(sys.executable).with_name("spot-bench"),
+            "study",
+            "--methods",
+            "subsense,two-points",
+            "--datasets",
+            "synthetic-viso:frames=16,size=96,sequences=3",
+            "--budget",
+            "2",
+            "--out",
+            tmp_path / "study",
+        ],
+        capture_output=True,
+        text=True,
+        cwd=tmp_path,
+    )
+    assert done.returncode == 0, done.stderr
+    rows = json.loads((tmp_path / "study" / "study.json").read_text())["rows"]
+    assert {row["method"] for row in rows} == {"subsense", "two-points"}
+    assert all(row["samples"] == 2 for row in rows)
+    tuned = {key for row in rows for key in row["best_configuration"]}
+    assert "background.lbsp_threshold" in tuned  # subsense's [space]
