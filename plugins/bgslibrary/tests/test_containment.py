@@ -129,3 +129,34 @@ def test_the_worker_ends_with_its_stage(square: Square, fake_pybgs: Path) -> Non
 
     gc.collect()
     assert process.poll() is not None and not folder.exists()
+
+
+def test_a_crash_fails_its_own_cell_and_the_run_goes_on(
+    fake_pybgs: Path, monkeypatch: pytest.MonkeyPatch, tmp_path: Path
+) -> None:
+    import json
+    import subprocess
+    import sys
+
+    monkeypatch.setenv("FAKE_BGS", "crash:5")
+    done = subprocess.run(
+        [
+            Path(sys.executable).with_name("spot-bench"),
+            "run",
+            "--methods",
+            "subsense,fd",
+            "--datasets",
+            "synthetic-viso:frames=12,size=96",
+            "--out",
+            tmp_path / "out",
+            "--json",
+        ],
+        capture_output=True,
+        text=True,
+        cwd=tmp_path,
+    )
+    assert done.returncode == 1, done.stderr  # a failed cell
+    cells = {c["method"]: c for c in json.loads(done.stdout)["cells"]}
+    assert cells["fd"]["status"] == "ok"
+    assert cells["subsense"]["status"] == "failed"
+    assert "SuBSENSE was killed by SIGSEGV on frame 5" in cells["subsense"]["error"]
