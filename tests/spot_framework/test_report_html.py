@@ -3,6 +3,11 @@ of marked frames per cell embedded, and links to each cell's video and recording
 
 from __future__ import annotations
 
+import html
+import json
+import re
+import shutil
+import subprocess
 from html.parser import HTMLParser
 from pathlib import Path
 
@@ -89,3 +94,64 @@ def test_its_links_reach_each_cells_video(run, tmp_path, capsys):
     merged = parse(tmp_path / "report.html")
     videos = [link for link in merged.links if link.endswith(".mp4")]
     assert videos and all((tmp_path / link).resolve().is_file() for link in videos)
+
+
+BROWSER = shutil.which("chromium") or shutil.which("chromium-browser")
+
+PROBE = """
+<script>
+// after the page's own script: sort the cell table by its precision column twice,
+// then say what the browser made of the page
+var table = document.querySelectorAll("table.sortable")[1];
+var header = table.tHead.rows[0].cells[3];
+function column() {
+  return Array.prototype.map.call(table.tBodies[0].rows, function (row) {
+    return parseFloat(row.cells[3].getAttribute("data-value"));
+  });
+}
+header.click();
+var down = column();
+header.click();
+var up = column();
+window.addEventListener("load", function () {
+  var images = Array.prototype.map.call(document.images, function (image) {
+    return image.naturalWidth > 0;
+  });
+  var probe = document.createElement("pre");
+  probe.id = "probe";
+  probe.textContent = JSON.stringify({
+    down: down, up: up, order: header.getAttribute("data-order"), images: images
+  });
+  document.body.appendChild(probe);
+});
+</script>
+"""
+
+
+@pytest.mark.slow
+@pytest.mark.skipif(BROWSER is None, reason="no headless Chromium (apt-get install chromium)")
+def test_report_html_renders_and_sorts_in_a_headless_browser(run, tmp_path):
+    page = tmp_path / "report.html"
+    text = (run / "report.html").read_text(encoding="utf-8")
+    page.write_text(text.replace("</body>", PROBE + "</body>"), encoding="utf-8")
+    done = subprocess.run(
+        [
+            BROWSER,
+            "--headless",
+            "--no-sandbox",
+            "--disable-gpu",
+            "--virtual-time-budget=5000",
+            "--dump-dom",
+            page.as_uri(),
+        ],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    found = re.search(r'<pre id="probe">(.*?)</pre>', done.stdout)
+    assert found, done.stderr[-2000:]
+    probe = json.loads(html.unescape(found.group(1)))
+    assert probe["down"] == sorted(probe["down"], reverse=True)
+    assert probe["up"] == sorted(probe["up"])
+    assert probe["order"] == "up"
+    assert len(probe["images"]) == 3 + 2 and all(probe["images"])  # plots and strips drawn
