@@ -106,10 +106,11 @@ class CellSpec:
     def outputs_complete(self) -> bool:
         """Whether a finished cell's outputs are all there and whole: its tracks file,
         and the recording (readable to its summary) and preview (a decodable frame)
-        asked of it. A cell whose outputs are not is run again."""
+        asked of it, the recording's frames in the format and quality asked now. A cell
+        whose outputs are not is run again."""
         if not self.tracks_path.is_file():
             return False
-        if self.outputs.record and not _mcap_complete(self.record_path):
+        if self.outputs.record and not _mcap_complete(self.record_path, self.outputs):
             return False
         return not self.outputs.preview or _video_decodes(self.preview_path)
 
@@ -158,16 +159,30 @@ def _tracks_agree(row: Any, cell: CellSpec) -> bool:
     return not counted or cell.tracks_path.stat().st_size > 0
 
 
-def _mcap_complete(path: Path) -> bool:
+def _mcap_complete(path: Path, outputs: Outputs) -> bool:
+    """Whether a recording is readable to its summary and its frames are in the format
+    (and, for JPEG, the quality) ``outputs`` asks; one written before the format was
+    recorded in its metadata was JPEG at quality 90."""
     if not path.is_file():
         return False
     try:
         from mcap.reader import make_reader
 
         with open(path, "rb") as stream:
-            return make_reader(stream).get_summary() is not None
+            reader = make_reader(stream)
+            if reader.get_summary() is None:
+                return False
+            written = {"image_format": "jpeg", "image_quality": "90"}
+            for record in reader.iter_metadata():
+                if record.name == "spot-framework":
+                    written.update(record.metadata)
     except Exception:  # any damage: the recording is written again
         return False
+    if written["image_format"] != outputs.record_format:
+        return False
+    return outputs.record_format != "jpeg" or written["image_quality"] == str(
+        outputs.record_quality
+    )
 
 
 def _video_decodes(path: Path) -> bool:
@@ -288,6 +303,8 @@ def _execute(cell: CellSpec) -> dict[str, Any]:
                 "sequence": cell.sequence,
                 "version": package_version(),
                 "scoring_version": str(scoring_version()),
+                "image_format": cell.outputs.record_format,
+                "image_quality": str(cell.outputs.record_quality),
             },
         )
         observers.append(recorder)
