@@ -65,7 +65,7 @@ def direct(stage_class: type[bgs.BgsBackground], frames: list[np.ndarray]) -> fl
             model.apply(frames[0])
             start = time.perf_counter()
             for frame in frames[1:]:
-                np.asarray(model.apply(frame)) >= 128
+                _ = np.asarray(model.apply(frame)) >= 128  # as the stage binarises
             seconds = time.perf_counter() - start
             del model
         finally:

@@ -19,7 +19,7 @@ import numpy as np
 from spot_framework.datasets.base import GroundTruth
 from spot_framework.datasets.base import Sequence as VideoSequence
 from spot_framework.datasets.cdnet import PixelTruth
-from spot_framework.errors import STAGE_FAILURES
+from spot_framework.errors import is_stage_failure
 from spot_framework.methods import Method
 from spot_framework.pipeline import FrameResult, Observer, Pipeline
 from spot_framework.registry import metric_table
@@ -228,11 +228,17 @@ def run_cell(
             decided += frame_result.foreground.ready
             for kind, seconds in frame_result.seconds.items():
                 stage_seconds[kind] = stage_seconds.get(kind, 0.0) + seconds
-    except STAGE_FAILURES as error:  # a plugin's failure is this cell's, not the run's
+    except BaseException as error:  # a plugin's failure is this cell's, not the run's
+        if not is_stage_failure(error):
+            raise
         frames = traceback.extract_tb(error.__traceback__)
         where = f" at {frames[-1].filename}:{frames[-1].lineno}" if frames else ""
         result.status = "failed"
-        what = f"a stage called sys.exit({error})" if isinstance(error, SystemExit) else error
+        what: object = error
+        if isinstance(error, SystemExit):
+            what = f"a stage called sys.exit({error})"
+        elif isinstance(error, KeyboardInterrupt):
+            what = "a stage raised it (no Ctrl-C was pressed)"
         result.error = f"{type(error).__name__}: {what}{where}"
     result.seconds = time.perf_counter() - start
     if result.status == "ok" and result.frames and not decided:

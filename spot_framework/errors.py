@@ -95,4 +95,28 @@ class DataError(UsageError):
 STAGE_FAILURES: tuple[type[BaseException], ...] = (Exception, SystemExit)
 """What a stage may raise that fails its own cell (or, in a tune, its configurations),
 not the whole command: any exception, and ``SystemExit`` (a stage that calls
-``sys.exit()``). ``KeyboardInterrupt`` is not among them: it is the user's."""
+``sys.exit()``). A ``KeyboardInterrupt`` is the user's, unless the command line's
+SIGINT handler is installed and did not raise it (see :func:`is_stage_failure`)."""
+
+
+class UserInterrupt(KeyboardInterrupt):
+    """Ctrl-C (or SIGTERM, SIGHUP) as the command line's signal handlers raise it."""
+
+
+def interrupt(signum: int, frame: object) -> None:
+    """The command line's SIGINT handler: Ctrl-C raises :class:`UserInterrupt`."""
+    raise UserInterrupt()
+
+
+def is_stage_failure(error: BaseException) -> bool:
+    """Whether ``error``, raised while a stage ran, fails only its own cell (or
+    configurations): one of :data:`STAGE_FAILURES`, or a ``KeyboardInterrupt`` no
+    user sent (the command line's handler is installed, and it was not the one that
+    raised it: a stage raised it). Anything else is the command's to handle."""
+    if isinstance(error, STAGE_FAILURES):
+        return True
+    if isinstance(error, KeyboardInterrupt) and not isinstance(error, UserInterrupt):
+        import signal
+
+        return signal.getsignal(signal.SIGINT) is interrupt
+    return False

@@ -15,7 +15,7 @@ import click
 from spot_framework._warnings import show_each_warning_once
 from spot_framework.cli import catalogue, dataset, evaluate, run, study, tune
 from spot_framework.cli.signals import Terminated, interrupt_code, terminate
-from spot_framework.errors import ExitCode, SpotError
+from spot_framework.errors import ExitCode, SpotError, interrupt
 
 __all__ = ["Terminated", "cli", "main"]
 
@@ -55,6 +55,8 @@ def main(argv: Sequence[str] | None = None) -> None:
     # SIGTERM (timeout, a scheduler) and SIGHUP (the terminal closed) as Ctrl-C is
     handled = [signal.SIGTERM, *([signal.SIGHUP] if hasattr(signal, "SIGHUP") else [])]
     previous = {s: signal.signal(s, terminate) for s in handled} if in_main else {}
+    if in_main:  # Ctrl-C as UserInterrupt: a KeyboardInterrupt a stage raises is not one
+        previous[signal.SIGINT] = signal.signal(signal.SIGINT, interrupt)
     try:
         _main(argv)
     finally:  # a caller in the same process gets its own way of showing warnings back

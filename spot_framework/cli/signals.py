@@ -5,10 +5,10 @@ from __future__ import annotations
 
 from typing import Any
 
-from spot_framework.errors import ExitCode
+from spot_framework.errors import ExitCode, UserInterrupt
 
 
-class Terminated(KeyboardInterrupt):
+class Terminated(UserInterrupt):
     """SIGTERM or SIGHUP: handled as Ctrl-C is, exit 143."""
 
 

@@ -37,7 +37,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from spot_framework.datasets.base import Sequence as VideoSequence
-from spot_framework.errors import STAGE_FAILURES
+from spot_framework.errors import is_stage_failure
 from spot_framework.methods import Method
 from spot_framework.scoring.detection import DetectionCounts, count_frame
 from spot_framework.stages import FRAME_METHODS, STAGE_KINDS, stage_steps
@@ -236,7 +236,9 @@ class _Pass:
                 else:
                     given = _arguments(kind, image, value, motion) if child.first else partial
                     output = child.stage.step(child.step, given)
-            except STAGE_FAILURES as error:  # a plugin's failure is its configurations'
+            except BaseException as error:  # a plugin's failure is its configurations'
+                if not is_stage_failure(error):
+                    raise
                 dead.append((key, child, error))
                 continue
             if not child.last:
@@ -277,7 +279,9 @@ class _Pass:
                 detections, motion = inputs[id(nodes[0])]
                 try:
                     tracks = stage.associate(detections, motion)
-                except STAGE_FAILURES as error:  # the same input and state: the same failure
+                except BaseException as error:  # the same input and state: the same failure
+                    if not is_stage_failure(error):
+                        raise
                     for node in nodes:
                         parent, key = self._parents[id(node)]
                         self._fail(parent, key, node, error)

@@ -675,3 +675,44 @@ def test_item_13_a_stage_that_never_returns_fails_its_cell_at_the_timeout(tmp_pa
     assert status["hangs"][0] == "failed"
     assert "CellTimeout: the cell ran past its 1.5 s (--cell-timeout)" in status["hangs"][1]
     assert status["fd"][0] == "ok"  # the next cell runs as usual
+
+
+INTERRUPTING_PLUGIN = EXITING_PLUGIN.replace("exits.background", "interrupts.background").replace(
+    "sys.exit(7)", "raise KeyboardInterrupt"
+)
+
+
+@pytest.mark.slow
+def test_item_13_a_stage_raising_keyboard_interrupt_fails_its_cell_not_the_run(tmp_path, capsys):
+    import json
+    import signal
+    import types as pytypes
+
+    from spot_framework.bench import run_cell
+    from spot_framework.cli import main
+    from spot_framework.errors import interrupt
+    from spot_framework.registry import build_catalogue, use_catalogue
+
+    plugin = pytypes.ModuleType("interrupts_plugin")
+    exec(INTERRUPTING_PLUGIN, plugin.__dict__)  # noqa: S102 - the test's own plugin source
+    with use_catalogue(build_catalogue([("interrupts", plugin)])):
+        (sequence,) = open_dataset(SQUARES).sequences()
+        method = load_method("fd:background.use=interrupts.background")
+        # from Python, without the command line's Ctrl-C handler: it is the caller's
+        with pytest.raises(KeyboardInterrupt):
+            run_cell(method, sequence, dataset="squares")
+        previous = signal.signal(signal.SIGINT, interrupt)
+        try:
+            result = run_cell(method, sequence, dataset="squares")
+        finally:
+            signal.signal(signal.SIGINT, previous)
+        assert result.status == "failed"
+        assert "KeyboardInterrupt: a stage raised it" in result.error
+        # the command line: that cell fails, the others run, results.json is written
+        with pytest.raises(SystemExit) as exited:
+            main(["run", "--methods", "fd,fd:background.use=interrupts.background",
+                  "--datasets", SQUARES, "--out", str(tmp_path / "run"), "--json"])  # fmt: skip
+        assert exited.value.code == 1
+        cells = json.loads(capsys.readouterr().out)["cells"]
+        assert [c["status"] for c in cells] == ["ok", "failed"]
+        assert signal.getsignal(signal.SIGINT) is previous  # put back
