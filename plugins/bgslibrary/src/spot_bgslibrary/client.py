@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import importlib.util
 import json
+import mmap
 import shutil
 import signal
 import subprocess
@@ -15,7 +16,7 @@ from typing import IO, Any
 
 import numpy as np
 
-from spot_bgslibrary.worker import HEADER, MISSING, SHAPE, read_exactly
+from spot_bgslibrary.worker import BUFFER, HEADER, MISSING, SHAPE, read_exactly
 from spot_framework.errors import PluginError
 
 LOG_TAIL = 600
@@ -98,23 +99,45 @@ class Worker:
             start_new_session=True,  # Ctrl-C is the host's to handle, not the worker's
         )
         self._close = weakref.finalize(self, _shutdown, self._process, self._log, self.folder)
+        self._mapped: mmap.mmap | None = None
+        self._frame: np.ndarray | None = None
+        self._mask: np.ndarray | None = None
         self.frames = 0
         self.algorithms: list[str] = json.loads(self._receive(b"REDY"))["algorithms"]
 
     def apply(self, frame: np.ndarray) -> np.ndarray:
         """The bool foreground mask of one (height, width, 3) uint8 frame."""
         height, width, channels = frame.shape
+        if self._frame is None or self._frame.shape != frame.shape:
+            self._map(height, width, channels)
+        assert self._frame is not None and self._mask is not None
         assert self._process.stdin is not None
+        np.copyto(self._frame, frame)
         try:
             self._process.stdin.write(
-                HEADER.pack(b"FRAM", SHAPE.size + frame.size) + SHAPE.pack(height, width, channels)
+                HEADER.pack(b"FRAM", SHAPE.size) + SHAPE.pack(height, width, channels)
             )
-            self._process.stdin.write(np.ascontiguousarray(frame).tobytes())
         except BrokenPipeError:
             self._receive(b"MASK")  # raises: the worker has ended
-        mask = np.frombuffer(self._receive(b"MASK"), np.uint8).reshape(height, width)
+        self._receive(b"MASK")
         self.frames += 1
-        return mask.astype(bool)
+        return self._mask.view(bool).copy()
+
+    def _map(self, height: int, width: int, channels: int) -> None:
+        """(Re)make ``frames.bin`` for frames of this shape, mapped here too."""
+        self._release()
+        size = height * width * (channels + 1)
+        with open(self.folder / BUFFER, "w+b") as file:
+            file.truncate(size)
+            self._mapped = mmap.mmap(file.fileno(), size)
+        self._frame = np.ndarray((height, width, channels), np.uint8, self._mapped)
+        self._mask = np.ndarray((height, width), np.uint8, self._mapped, offset=self._frame.size)
+
+    def _release(self) -> None:
+        self._frame = self._mask = None  # the views go before the map closes
+        if self._mapped is not None:
+            self._mapped.close()
+            self._mapped = None
 
     def _receive(self, expected: bytes) -> bytes:
         assert self._process.stdout is not None
@@ -159,6 +182,7 @@ class Worker:
 
     def close(self) -> None:
         """End the worker and remove its folder (safe to call twice)."""
+        self._release()
         self._close()
 
     def __enter__(self) -> Worker:

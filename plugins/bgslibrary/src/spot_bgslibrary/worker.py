@@ -11,11 +11,15 @@ directory a private folder holding ``config/ALGORITHM.xml``. The host
 - the algorithms' random state (``rand()``, OpenCV's global RNG) starts afresh, so a
   cell's masks are the same run after run, whatever ran before it.
 
-The protocol (little-endian), every message a 4-byte tag and a 4-byte length:
+Frames and masks do not cross the pipe: they are in ``frames.bin`` in the folder,
+memory-mapped by both sides (the frame's ``height x width x channels`` bytes, then the
+mask's ``height x width``). The pipe carries the protocol (little-endian), every
+message a 4-byte tag and a 4-byte length:
 
 - worker -> host at start: ``REDY`` + JSON ``{"algorithms": [...]}``, or ``FAIL`` + text;
-- host -> worker: ``FRAM`` + ``height, width, channels`` (3 x uint32) + the uint8 pixels;
-- worker -> host: ``MASK`` + ``height x width`` bytes (1 foreground, 0 not), or
+- host -> worker: ``FRAM`` + ``height, width, channels`` (3 x uint32): a frame is in
+  ``frames.bin``;
+- worker -> host: ``MASK`` (its mask is in ``frames.bin``, 1 foreground, 0 not), or
   ``FAIL`` + text (then the worker exits).
 
 End of input (the host closed the pipe or died) ends the worker.
@@ -24,13 +28,16 @@ End of input (the host closed the pipe or died) ends the worker.
 from __future__ import annotations
 
 import json
+import mmap
 import os
 import struct
 import sys
-from typing import IO
+from typing import IO, Any
 
 HEADER = struct.Struct("<4sI")
 SHAPE = struct.Struct("<III")
+BUFFER = "frames.bin"
+"""The file, in the worker's folder, that holds a frame and then its mask."""
 
 MISSING = (
     "BGSLibrary's Python module pybgs is not installed ({error}). Install it in two "
@@ -98,29 +105,40 @@ def main(argv: list[str]) -> int:
     model = getattr(pybgs, name)()
     send(channel_out, b"REDY", json.dumps({"algorithms": available}).encode())
 
+    mapped: mmap.mmap | None = None
+    frame: Any = None
+    mask: Any = None
+    shape = (0, 0, 0)
     while True:
         header = read_exactly(channel_in, HEADER.size + SHAPE.size)
         if header is None:
             return 0
         tag, _ = HEADER.unpack_from(header)
-        height, width, channels = SHAPE.unpack_from(header, HEADER.size)
-        pixels = read_exactly(channel_in, height * width * channels)
-        if tag != b"FRAM" or pixels is None:
-            return 0 if pixels is None else 5
-        frame = np.frombuffer(pixels, np.uint8).reshape(height, width, channels)
+        if tag != b"FRAM":
+            return 5
+        if SHAPE.unpack_from(header, HEADER.size) != shape:  # the first frame, or a new size
+            height, width, channels = shape = SHAPE.unpack_from(header, HEADER.size)
+            frame = mask = None  # the views go before the map closes
+            if mapped is not None:
+                mapped.close()
+            with open(BUFFER, "r+b") as file:
+                mapped = mmap.mmap(file.fileno(), height * width * (channels + 1))
+            frame = np.ndarray((height, width, channels), np.uint8, mapped)
+            mask = np.ndarray((height, width), np.uint8, mapped, offset=frame.size)
         try:
             output = np.asarray(model.apply(frame))
         except Exception as error:  # pybgs turns C++ exceptions into Python ones
             send(channel_out, b"FAIL", f"{type(error).__name__}: {error}".encode())
             return 6
         if output.ndim == 3:  # some algorithms return the mask in three channels
-            output = output.max(axis=2)
+            output = np.maximum(np.maximum(output[..., 0], output[..., 1]), output[..., 2])
         if output.shape != (height, width):
             got = "x".join(str(n) for n in output.shape[::-1])
             send(channel_out, b"FAIL", f"a mask of {got} for a {width}x{height} frame".encode())
             return 7
         # 255 is foreground; labels below 128 (127 marks shadow in some) are not
-        send(channel_out, b"MASK", (output >= 128).astype(np.uint8).tobytes())
+        np.greater_equal(output, 128, out=mask.view(bool))
+        send(channel_out, b"MASK")
 
 
 if __name__ == "__main__":
