@@ -306,7 +306,9 @@ def make_pool(
         executor: futures.Executor = client.get_executor()
 
         def release() -> None:
-            executor.shutdown(wait=True)
+            # the jobs still queued or running are cancelled, not waited for: the pool
+            # is released when its jobs are done, or when the command is interrupted
+            executor.shutdown(wait=False)
             client.close()
 
         return executor, release
