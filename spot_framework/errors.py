@@ -99,6 +99,18 @@ not the whole command: any exception, and ``SystemExit`` (a stage that calls
 SIGINT handler is installed and did not raise it (see :func:`is_stage_failure`)."""
 
 
+class DiskFullError(SpotError):
+    """The disk (or quota) holding a command's output is full: the command stops, and
+    says what it kept and how to resume."""
+
+
+def disk_full(error: BaseException) -> bool:
+    """Whether ``error`` is the system's "no space left" (or "quota exceeded")."""
+    import errno
+
+    return isinstance(error, OSError) and error.errno in (errno.ENOSPC, errno.EDQUOT)
+
+
 class UserInterrupt(KeyboardInterrupt):
     """Ctrl-C (or SIGTERM, SIGHUP) as the command line's signal handlers raise it."""
 
@@ -113,6 +125,8 @@ def is_stage_failure(error: BaseException) -> bool:
     configurations): one of :data:`STAGE_FAILURES`, or a ``KeyboardInterrupt`` no
     user sent (the command line's handler is installed, and it was not the one that
     raised it: a stage raised it). Anything else is the command's to handle."""
+    if disk_full(error):  # the disk's, not the stage's: every later cell would fail too
+        return False
     if isinstance(error, STAGE_FAILURES):
         return True
     if isinstance(error, KeyboardInterrupt) and not isinstance(error, UserInterrupt):

@@ -27,6 +27,7 @@ from spot_framework.bench import CellResult, TrackCollector, run_cell
 from spot_framework.datasets.base import data_fingerprint, open_dataset
 from spot_framework.datasets.cache import default_limit, forget_sequences, sequence_for
 from spot_framework.datasets.mot import write_mot_file
+from spot_framework.errors import DiskFullError, disk_full
 from spot_framework.files import atomic_write, locked, slug, sweep_temporaries
 from spot_framework.jobs import Execution, Job, JobExecutor, report_progress
 from spot_framework.methods import Method, parse_method, resolve
@@ -436,6 +437,8 @@ def _guarded(cell: CellSpec) -> dict[str, Any]:
     try:
         return execute_cell(cell)
     except Exception as error:
+        if disk_full(error):  # the disk's, not the cell's: every later cell would fail too
+            raise
         return _failed_row(cell, f"{type(error).__name__}: {error}")
 
 
@@ -544,9 +547,33 @@ def run(
             outcome.interrupted = error
         except Exception as error:  # a bug: reported once the finished cells are written
             outcome.stopped = error
+            if isinstance(error, OSError) and disk_full(error):
+                outcome.stopped = _disk_full_error(error, out)
         if outcome.interrupted is not None or outcome.stopped is not None:
             keys = {cell.key for cell in cells}
             outcome.rows = [row for row in load_finished(out).values() if row["key"] in keys]
-        write_results(out, outcome.rows, meta=meta)
-        write_report(out, outcome.rows, aggregate(outcome.rows))
+        try:
+            write_results(out, outcome.rows, meta=meta)
+            write_report(out, outcome.rows, aggregate(outcome.rows))
+        except OSError as error:
+            if not disk_full(error):
+                raise
+            outcome.stopped = _disk_full_error(error, out, summaries=False)
     return outcome
+
+
+def _disk_full_error(error: OSError, out: Path, *, summaries: bool = True) -> DiskFullError:
+    """What to say when the disk fills: what was being written, what is kept, what to do."""
+    where = f" writing {error.filename}" if error.filename else ""
+    finished = len(list((out / "cells").glob("*.json"))) if (out / "cells").is_dir() else 0
+    kept = (
+        "results.json and report.md hold them"
+        if summaries
+        else f"results.json and report.md could not be written either: run spot-bench "
+        f"report {out} once there is space"
+    )
+    return DiskFullError(
+        f"the disk is full ({error.strerror}{where}): the {finished} finished cells are "
+        f"in {out / 'cells'} ({kept}); free some space and rerun with --out {out} to "
+        "resume"
+    )

@@ -716,3 +716,42 @@ def test_item_13_a_stage_raising_keyboard_interrupt_fails_its_cell_not_the_run(t
         cells = json.loads(capsys.readouterr().out)["cells"]
         assert [c["status"] for c in cells] == ["ok", "failed"]
         assert signal.getsignal(signal.SIGINT) is previous  # put back
+
+
+@pytest.mark.slow
+def test_item_11_a_full_disk_stops_the_run_with_what_it_kept(tmp_path, monkeypatch, capsys):
+    import errno
+    import json
+
+    from spot_framework import runner
+    from spot_framework.cli import main
+
+    real = runner.write_mot_file
+    written = []
+
+    def filling(path, *args):  # the disk fills as the second cell writes its tracks
+        if written:
+            raise OSError(errno.ENOSPC, "No space left on device", str(path))
+        written.append(path)
+        real(path, *args)
+
+    monkeypatch.setattr(runner, "write_mot_file", filling)
+    out = tmp_path / "run"
+    with pytest.raises(SystemExit) as exited:
+        main(["run", "--methods", "fd,mog2,knn", "--datasets", SQUARES, "--out", str(out)])
+    assert exited.value.code == 1
+    message = capsys.readouterr().err
+    assert "error: the disk is full (No space left on device writing" in message
+    assert f"the 1 finished cells are in {out / 'cells'}" in message
+    assert "rerun with --out" in message and "Traceback" not in message
+    assert len(json.loads((out / "results.json").read_text())["cells"]) == 1
+    assert [p.name for p in out.rglob("*") if ".tmp" in p.name] == []
+
+    # and when results.json cannot be written either, it says how to get it later
+    def full(*args, **kwargs):
+        raise OSError(errno.ENOSPC, "No space left on device", str(out / "results.json"))
+
+    monkeypatch.setattr(runner, "write_results", full)
+    with pytest.raises(SystemExit):
+        main(["run", "--methods", "fd,mog2,knn", "--datasets", SQUARES, "--out", str(out)])
+    assert f"could not be written either: run spot-bench report {out}" in capsys.readouterr().err
