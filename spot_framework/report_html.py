@@ -189,3 +189,40 @@ def _image(path: Path, alt: str, *, embed: bool, base: Path | None = None) -> st
         return f'<img alt="{html.escape(alt)}" src="data:image/{kind};base64,{data}">'
     href = html.escape(_relative(path, base or path.parent))
     return f'<p><a href="{href}">{html.escape(alt)}: the strip</a></p>'
+
+
+def sortable_table(headers: Sequence[str], rows: Sequence[Sequence[Any]]) -> str:
+    """A sortable table of plain values: floats shown at three decimals and sorted by
+    value, ``None`` as ``-``, anything else as its text."""
+    lines = ['<table class="sortable"><thead><tr>']
+    lines += [f"<th>{html.escape(h)}</th>" for h in headers]
+    lines.append("</tr></thead><tbody>")
+    for row in rows:
+        cells = []
+        for value in row:
+            text, order = _value({"v": value}, "v")
+            cells.append(f'<td data-value="{html.escape(order)}">{html.escape(text)}</td>')
+        lines.append("<tr>" + "".join(cells) + "</tr>")
+    lines.append("</tbody></table>")
+    return "".join(lines)
+
+
+def write_page(path: Path, *, title: str, body: Sequence[str]) -> Path:
+    """A self-contained page at ``path``: ``body`` (HTML fragments) with the reports'
+    style and table sorter."""
+    parts = [
+        "<!DOCTYPE html>",
+        '<html lang="en"><head><meta charset="utf-8">',
+        f"<title>{html.escape(title)}</title><style>{_STYLE}</style></head><body>",
+        f"<h1>{html.escape(title)}</h1>",
+        *body,
+        f"<script>{_SORTER}</script>",
+        "</body></html>",
+    ]
+    atomic_write(path, "\n".join(parts) + "\n")
+    return path
+
+
+def embedded_image(path: Path, alt: str) -> str:
+    """``path`` (PNG or JPEG) as an ``<img>`` holding its data."""
+    return _image(path, alt, embed=True)

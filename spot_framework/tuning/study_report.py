@@ -5,6 +5,7 @@ them without recomputing anything)."""
 from __future__ import annotations
 
 import csv
+import html
 import json
 from collections.abc import Mapping
 from pathlib import Path
@@ -19,8 +20,8 @@ from spot_framework.tuning.study import ROW_COLUMNS
 
 
 def write_study(out: Path, study: Mapping[str, Any]) -> None:
-    """``study.json``, ``study.csv``, ``report.md``, ``study.png``, ``fronts.png`` and
-    one ``sweep-KEY.png`` per swept option."""
+    """``study.json``, ``study.csv``, ``report.md``, ``report.html``, ``study.png``,
+    ``fronts.png`` and one ``sweep-KEY.png`` per swept option."""
     out.mkdir(parents=True, exist_ok=True)
     atomic_write(out / "study.json", strict_json.dumps(study, indent=2))
     with atomic_open(out / "study.csv", "w", newline="") as handle:
@@ -38,6 +39,113 @@ def write_study(out: Path, study: Mapping[str, Any]) -> None:
         _plot_sweep(out / sweep_figure(key), study, key)
     fronts = _plot_fronts(out / "fronts.png", study, out)
     atomic_write(out / "report.md", study_report(study, fronts=fronts))
+    study_html(out, study, fronts=fronts)
+
+
+def study_html(out: Path, study: Mapping[str, Any], *, fronts: bool = False) -> Path:
+    """``report.html``: report.md's tables, sortable, and its figures embedded (one file
+    that stands alone)."""
+    from spot_framework.report_html import embedded_image, sortable_table, write_page
+
+    meta = study["meta"]
+    figures = [out / "study.png", *((out / "fronts.png",) if fronts else ())]
+    body = [
+        f'<p class="note">Methods: {html.escape(", ".join(meta["methods"]))}. Datasets: '
+        f"{html.escape(', '.join(meta['datasets']))}. Budget: {meta['budget']} samples per "
+        f"sequence ({html.escape(str(meta['strategy']))}), seed {meta['seed']}, protocol "
+        f"{html.escape(str(meta['protocol']))}. Held-out F1 is the headline: each sequence "
+        "scored with the configuration chosen on the dataset's other sequences; tuned F1 "
+        "chose on the sequence's own ground truth (an upper bound).</p>",
+        "<h2>By dataset</h2>",
+        sortable_table(
+            [
+                "method",
+                "dataset",
+                "sequences",
+                "F1 at defaults",
+                "held-out F1",
+                "tuned F1",
+                "mAP",
+                "HOTA at defaults",
+                "held-out HOTA",
+                "tuned HOTA",
+            ],  # fmt: skip
+            [
+                [
+                    d["method"],
+                    d["dataset"],
+                    d["sequences"],
+                    d["default_f1"],
+                    d["heldout_f1"],
+                    d["best_f1"],
+                    d["map"],
+                    d.get("default_hota"),
+                    d.get("heldout_hota"),
+                    d.get("best_hota"),
+                ]  # fmt: skip
+                for d in study["datasets"]
+            ],
+        ),
+        *(embedded_image(path, path.stem) for path in figures if path.is_file()),
+        "<h2>By sequence</h2>",
+        sortable_table(
+            [
+                "method",
+                "dataset",
+                "sequence",
+                "F1 at defaults",
+                "held-out F1",
+                "chosen on",
+                "tuned F1",
+                "AP",
+                "HOTA at defaults",
+                "held-out HOTA",
+                "tuned HOTA",
+                "tuned configuration",
+            ],  # fmt: skip
+            [
+                [
+                    r["method"],
+                    r["dataset"],
+                    r["sequence"],
+                    r["default_f1"],
+                    r["heldout_f1"],
+                    r["heldout_from"] or "-",
+                    r["best_f1"],
+                    r["ap"],
+                    r.get("default_hota"),
+                    r.get("heldout_hota"),
+                    r.get("best_hota"),
+                    ", ".join(f"{k}={v}" for k, v in r["best_configuration"].items()) or "-",
+                ]  # fmt: skip
+                for r in study["rows"]
+            ],
+        ),
+    ]
+    if meta["sweeps"]:
+        body += [
+            "<h2>Sweeps</h2>",
+            sortable_table(
+                ["method", "option", "value", "F1 at defaults", "held-out F1", "tuned F1"],
+                [
+                    [
+                        d["method"],
+                        d["sweep_key"],
+                        d["sweep_value"],
+                        d["default_f1"],
+                        d["heldout_f1"],
+                        d["best_f1"],
+                    ]  # fmt: skip
+                    for d in study["datasets"]
+                ],
+            ),
+            *(
+                embedded_image(out / sweep_figure(key), f"against {key}")
+                for key in sweep_keys(study)
+                if (out / sweep_figure(key)).is_file()
+            ),
+        ]
+    return write_page(out / "report.html", title="spot-bench study", body=body)
 
 
 def sweep_keys(study: Mapping[str, Any]) -> list[str]:
@@ -120,6 +228,11 @@ def _text(value: Any, digits: int = 3) -> str:
     return "-" if value is None else f"{value:.{digits}f}"
 
 
+def _configuration(row: Mapping[str, Any]) -> str:
+    config = row["best_configuration"]
+    return "-" if not config else ", ".join(f"{k}={v}" for k, v in config.items())
+
+
 def study_report(study: Mapping[str, Any], *, fronts: bool = False) -> str:
     """The study's report: dataset lines first (held-out the headline), then every
     sequence, then the sweeps, then the published VISO figures when VISO was studied.
@@ -174,8 +287,7 @@ def study_report(study: Mapping[str, Any], *, fronts: bool = False) -> str:
         "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |",
     ]
     for r in study["rows"]:
-        config = r["best_configuration"]
-        shown = "-" if not config else ", ".join(f"{k}={v}" for k, v in config.items())
+        shown = _configuration(r)
         lines.append(
             f"| {r['method']} | `{r['dataset']}` | {r['sequence']} | {_text(r['default_f1'])}"
             f" | {_text(r['heldout_f1'])} | {r['heldout_from'] or '-'} | {_text(r['best_f1'])}"

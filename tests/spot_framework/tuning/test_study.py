@@ -161,10 +161,19 @@ def test_the_report_shows_the_numbers_of_study_json_and_is_rebuilt_from_it(tmp_p
     assert (tmp_path / "study.png").stat().st_size > 0
     # every method's front on each sequence, from the tunes' fronts, in one figure
     assert (tmp_path / "fronts.png").stat().st_size > 0 and "(fronts.png)" in report
+    # report.html: the same numbers, sortable, its two figures embedded
+    page = (tmp_path / "report.html").read_text()
+    assert page.count('<table class="sortable">') == 2 and "table.sortable th" in page
+    assert page.count('src="data:image/png;base64,') == 2 and "http" not in page
+    for line in study["datasets"]:
+        assert f'<td data-value="{line["heldout_f1"]!r}">{line["heldout_f1"]:.3f}</td>' in page
+    html_page = page
     (tmp_path / "report.md").unlink()
+    (tmp_path / "report.html").unlink()
     result = CliRunner().invoke(cli, ["report", str(tmp_path)])
     assert result.exit_code == 0, result.output
     assert (tmp_path / "report.md").read_text() == report
+    assert (tmp_path / "report.html").read_text() == html_page
     assert json.loads((tmp_path / "study.json").read_text())["rows"] == study["rows"]
 
 
