@@ -9,6 +9,8 @@ imported: the host never imports pybgs).
 from __future__ import annotations
 
 import importlib.util
+import subprocess
+import sys
 import textwrap
 from collections.abc import Callable
 from pathlib import Path
@@ -88,6 +90,17 @@ def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:
 
 def pytest_configure(config: pytest.Config) -> None:
     config.addinivalue_line("markers", "pybgs: needs the real BGSLibrary (pybgs)")
+
+
+@pytest.fixture
+def spot_bench(tmp_path: Path) -> Callable[..., subprocess.CompletedProcess[str]]:
+    """Run the installed ``spot-bench`` with these arguments from ``tmp_path``."""
+
+    def run(*args: object) -> subprocess.CompletedProcess[str]:
+        command = [str(Path(sys.executable).with_name("spot-bench")), *map(str, args)]
+        return subprocess.run(command, capture_output=True, text=True, cwd=tmp_path)
+
+    return run
 
 
 @pytest.fixture

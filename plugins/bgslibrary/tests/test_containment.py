@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import subprocess
 from collections.abc import Callable
 from pathlib import Path
 
@@ -13,6 +14,7 @@ from spot_bgslibrary.client import BgsLibraryError, Worker
 from spot_bgslibrary.stages import Subsense
 
 Square = Callable[..., list[np.ndarray]]
+SpotBench = Callable[..., subprocess.CompletedProcess[str]]
 
 
 def test_masks_come_back_binarised_and_prints_stay_out(
@@ -132,29 +134,13 @@ def test_the_worker_ends_with_its_stage(square: Square, fake_pybgs: Path) -> Non
 
 
 def test_a_crash_fails_its_own_cell_and_the_run_goes_on(
-    fake_pybgs: Path, monkeypatch: pytest.MonkeyPatch, tmp_path: Path
+    fake_pybgs: Path, monkeypatch: pytest.MonkeyPatch, spot_bench: SpotBench
 ) -> None:
     import json
-    import subprocess
-    import sys
 
     monkeypatch.setenv("FAKE_BGS", "crash:5")
-    done = subprocess.run(
-        [
-            Path(sys.executable).with_name("spot-bench"),
-            "run",
-            "--methods",
-            "subsense,fd",
-            "--datasets",
-            "synthetic-viso:frames=12,size=96",
-            "--out",
-            tmp_path / "out",
-            "--json",
-        ],
-        capture_output=True,
-        text=True,
-        cwd=tmp_path,
-    )
+    viso = "synthetic-viso:frames=12,size=96"
+    done = spot_bench("run", "--methods", "subsense,fd", "--datasets", viso, "--json")
     assert done.returncode == 1, done.stderr  # a failed cell
     cells = {c["method"]: c for c in json.loads(done.stdout)["cells"]}
     assert cells["fd"]["status"] == "ok"

@@ -31,6 +31,7 @@ from spot_bgslibrary.stages import (
 
 pytestmark = pytest.mark.pybgs
 Square = Callable[..., list[np.ndarray]]
+SpotBench = Callable[..., subprocess.CompletedProcess[str]]
 
 DIRECT = textwrap.dedent(
     """
@@ -202,23 +203,9 @@ def test_a_real_crash_fails_its_own_call_only(square: Square) -> None:
                 worker.apply(np.ascontiguousarray(frame))
 
 
-def test_through_the_command_line_json_stays_clean(tmp_path: Path) -> None:
-    done = subprocess.run(
-        [
-            Path(sys.executable).with_name("spot-bench"),
-            "run",
-            "--methods",
-            "subsense,bgs-vibe",
-            "--datasets",
-            "synthetic-viso:frames=12,size=96",
-            "--out",
-            tmp_path / "out",
-            "--json",
-        ],
-        capture_output=True,
-        text=True,
-        cwd=tmp_path,
-    )
+def test_through_the_command_line_json_stays_clean(tmp_path: Path, spot_bench: SpotBench) -> None:
+    viso = "synthetic-viso:frames=12,size=96"
+    done = spot_bench("run", "--methods", "subsense,bgs-vibe", "--datasets", viso, "--json")
     assert done.returncode == 0, done.stderr
     cells = json.loads(done.stdout)["cells"]
     assert {c["method"] for c in cells} == {"subsense", "bgs-vibe"}
@@ -226,23 +213,11 @@ def test_through_the_command_line_json_stays_clean(tmp_path: Path) -> None:
     assert not (tmp_path / "config").exists()  # BGSLibrary wrote nothing where it ran
 
 
-def test_a_study_tunes_them_like_any_other_method(tmp_path: Path) -> None:
-    done = subprocess.run(
-        [
-            Path(sys.executable).with_name("spot-bench"),
-            "study",
-            "--methods",
-            "subsense,two-points",
-            "--datasets",
-            "synthetic-viso:frames=16,size=96,sequences=3",
-            "--budget",
-            "2",
-            "--out",
-            tmp_path / "study",
-        ],
-        capture_output=True,
-        text=True,
-        cwd=tmp_path,
+def test_a_study_tunes_them_like_any_other_method(tmp_path: Path, spot_bench: SpotBench) -> None:
+    viso = "synthetic-viso:frames=16,size=96,sequences=3"
+    methods = "subsense,two-points"
+    done = spot_bench(
+        "study", "--methods", methods, "--datasets", viso, "--budget", 2, "--out", "study"
     )
     assert done.returncode == 0, done.stderr
     rows = json.loads((tmp_path / "study" / "study.json").read_text())["rows"]
