@@ -116,7 +116,7 @@ def study_html(out: Path, study: Mapping[str, Any], *, fronts: bool = False) -> 
                     r.get("default_hota"),
                     r.get("heldout_hota"),
                     r.get("best_hota"),
-                    ", ".join(f"{k}={v}" for k, v in r["best_configuration"].items()) or "-",
+                    _configuration(r),
                 ]  # fmt: skip
                 for r in study["rows"]
             ],
