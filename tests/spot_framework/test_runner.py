@@ -629,16 +629,23 @@ def test_outputs_of_a_run(tmp_path, capsys):
     (jpeg,) = (out / "record").rglob("*.mcap")
     check_recording(png, out / cell["tracks"], image_format="png")
     assert jpeg.stat().st_size < png.stat().st_size
-    # a resume keeps a recording in the format asked, and records again in another
-    again = ["run", "--methods", "fd", "--datasets", SQUARES, "--out", str(lossless), "--record"]
-    written = png.stat().st_mtime_ns
+
+
+@pytest.mark.slow
+def test_a_resume_records_again_in_another_format_or_quality(tmp_path):
+    out = tmp_path / "run"
+    again = ["run", "--methods", "fd", "--datasets", SQUARES, "--out", str(out), "--record"]
     main([*again, "--record-format", "png"])
-    assert png.stat().st_mtime_ns == written
-    main(again)
-    check_recording(png, out / cell["tracks"], image_format="jpeg")
-    written = png.stat().st_mtime_ns
+    (recording,) = (out / "record").rglob("*.mcap")
+    (tracks,) = (out / "tracks").rglob("*.txt")
+    written = recording.stat().st_mtime_ns
+    main([*again, "--record-format", "png"])  # the same format: kept
+    assert recording.stat().st_mtime_ns == written
+    main(again)  # JPEG now: recorded again
+    check_recording(recording, tracks, image_format="jpeg")
+    written = recording.stat().st_mtime_ns
     main([*again, "--record-quality", "50"])
-    assert png.stat().st_mtime_ns != written
+    assert recording.stat().st_mtime_ns != written
 
 
 def load_method_from_toml(text: str):
