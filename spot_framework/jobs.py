@@ -262,6 +262,30 @@ def _call(fn: Callable[..., Any], args: tuple[Any, ...], threads: int | None, ch
         _CHANNEL = previous
 
 
+@contextlib.contextmanager
+def time_limit(seconds: float | None, error: Callable[[], BaseException]) -> Iterator[None]:
+    """Stop what runs inside after ``seconds`` by raising ``error()`` in it (a SIGALRM
+    timer: in this process's main thread only, which is where a run's cells and a pool
+    worker's jobs run; elsewhere, or without ``seconds``, no limit). A stage stuck
+    inside a C call that never returns to Python is not reached."""
+    import signal
+
+    if seconds is None or threading.current_thread() is not threading.main_thread():
+        yield
+        return
+
+    def expired(signum: int, frame: Any) -> None:
+        raise error()
+
+    previous = signal.signal(signal.SIGALRM, expired)
+    signal.setitimer(signal.ITIMER_REAL, seconds)
+    try:
+        yield
+    finally:
+        signal.setitimer(signal.ITIMER_REAL, 0)
+        signal.signal(signal.SIGALRM, previous)
+
+
 # -- executors ----------------------------------------------------------------------
 
 

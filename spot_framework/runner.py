@@ -29,7 +29,7 @@ from spot_framework.datasets.cache import default_limit, forget_sequences, seque
 from spot_framework.datasets.mot import write_mot_file
 from spot_framework.errors import DiskFullError, disk_full
 from spot_framework.files import atomic_write, locked, slug, sweep_temporaries
-from spot_framework.jobs import Execution, Job, JobExecutor, report_progress
+from spot_framework.jobs import Execution, Job, JobExecutor, report_progress, time_limit
 from spot_framework.methods import Method, parse_method, resolve
 from spot_framework.results import (
     CellRow,
@@ -131,26 +131,12 @@ class CellTimeout(Exception):
 @contextlib.contextmanager
 def cell_timeout(seconds: float | None) -> Iterator[None]:
     """Stop what runs inside after ``seconds`` by raising :class:`CellTimeout` in it
-    (a SIGALRM timer: in this process's main thread only, which is where a run's cells
-    and a pool worker's jobs run; elsewhere, or without ``seconds``, no limit). A stage
-    stuck inside a C call that never returns to Python is not reached."""
-    import signal
-    import threading
-
-    if seconds is None or threading.current_thread() is not threading.main_thread():
+    (see :func:`spot_framework.jobs.time_limit`: the main thread only; a stage stuck
+    inside a C call that never returns to Python is not reached)."""
+    with time_limit(
+        seconds, lambda: CellTimeout(f"the cell ran past its {seconds:g} s (--cell-timeout)")
+    ):
         yield
-        return
-
-    def expired(signum: int, frame: Any) -> None:
-        raise CellTimeout(f"the cell ran past its {seconds:g} s (--cell-timeout)")
-
-    previous = signal.signal(signal.SIGALRM, expired)
-    signal.setitimer(signal.ITIMER_REAL, seconds)
-    try:
-        yield
-    finally:
-        signal.setitimer(signal.ITIMER_REAL, 0)
-        signal.signal(signal.SIGALRM, previous)
 
 
 def _tracks_agree(row: Any, cell: CellSpec) -> bool:

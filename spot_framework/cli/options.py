@@ -117,6 +117,16 @@ def jobs_option(what: str) -> Callable[[F], F]:
     )
 
 
+def timeout_option(what: str) -> Callable[[F], F]:
+    """``--cell-timeout``: seconds a job may take before it is stopped."""
+    return click.option(
+        "--cell-timeout",
+        type=click.FloatRange(min=0, min_open=True),
+        default=None,
+        help=f"Seconds {what} may take; past them it is stopped (default: no limit).",
+    )
+
+
 def executor_option(applies: str = "") -> Callable[[F], F]:
     """``--executor``: where jobs run."""
     return click.option(

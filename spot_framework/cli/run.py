@@ -22,6 +22,7 @@ from spot_framework.cli.options import (
     mot_threshold_option,
     protocol_option,
     split_specs,
+    timeout_option,
 )
 from spot_framework.cli.signals import interrupt_code
 from spot_framework.errors import ExitCode
@@ -69,12 +70,7 @@ from spot_framework.errors import ExitCode
     default=None,
     help="OpenCV threads per cell (default: all cores with one job, 1 per parallel job).",
 )
-@click.option(
-    "--cell-timeout",
-    type=click.FloatRange(min=0, min_open=True),
-    default=None,
-    help="Seconds a cell may take; past them it is stopped and failed (default: no limit).",
-)
+@timeout_option("a cell (it is then failed)")
 @click.option("--force", is_flag=True, help="Rerun cells that are already finished.")
 @click.option(
     "--json", "as_json", is_flag=True, help="Print results.json (meta, cells, aggregates)."

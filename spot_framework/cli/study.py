@@ -22,6 +22,7 @@ from spot_framework.cli.options import (
     pool_value,
     protocol_option,
     split_specs,
+    timeout_option,
 )
 from spot_framework.jobs import Execution
 
@@ -65,6 +66,7 @@ from spot_framework.jobs import Execution
 @jobs_option("Tunes' batches and full runs scored")
 @executor_option()
 @pool_option
+@timeout_option("a tune's batch of configurations, or a full run's cell")
 @click.option("--json", "as_json", is_flag=True, help="Print study.json.")
 def study(
     methods: str,
@@ -79,6 +81,7 @@ def study(
     jobs: int,
     executor: str | None,
     pool: int | None,
+    cell_timeout: float | None,
     as_json: bool,
 ) -> None:
     """Every method at its defaults and tuned with one budget, with held-out scores."""
@@ -102,7 +105,7 @@ def study(
             out=out,
             design=StudySettings(budget, strategy, tuple(sweeps), seed, pool_value(pool)),
             scoring=Scoring(parse_protocol(protocol), max_size),
-            execution=Execution.from_cli(executor, jobs),
+            execution=Execution.from_cli(executor, jobs, None, cell_timeout),
             progress=bar.update,
         )
     if as_json:

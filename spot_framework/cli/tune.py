@@ -30,6 +30,7 @@ from spot_framework.cli.options import (
     protocol_option,
     refuse_given,
     split_specs,
+    timeout_option,
 )
 from spot_framework.jobs import Execution
 
@@ -125,6 +126,10 @@ from spot_framework.jobs import Execution
     "--jobs). The samples depend on it, not on the executor.",
 )
 @pool_option
+@timeout_option(
+    "a batch of configurations scored together (then each alone; one past them alone "
+    "is scored as a run that produced nothing)"
+)
 @click.option("--json", "as_json", is_flag=True, help="Print the summary as JSON.")
 def tune(
     method_name: str | None,
@@ -149,6 +154,7 @@ def tune(
     patience: int | None,
     batch: int | None,
     pool: int | None,
+    cell_timeout: float | None,
     as_json: bool,
 ) -> None:
     """Explore a method's design space for the Pareto front of precision and recall."""
@@ -224,7 +230,7 @@ def tune(
                     transfer=transfer,
                 ),
                 scoring=Scoring(protocol=parse_protocol(protocol), max_size=max_size),
-                execution=Execution.from_cli(executor, jobs),
+                execution=Execution.from_cli(executor, jobs, None, cell_timeout),
             )
     if as_json:
         click.echo(strict_json.dumps(summary, indent=2))

@@ -9,7 +9,7 @@ from collections.abc import Callable, Mapping, Sequence
 from typing import Any
 
 from spot_framework.datasets.cache import FrameCache, sequence_for
-from spot_framework.jobs import Execution, Job, JobExecutor
+from spot_framework.jobs import Execution, Job, JobExecutor, time_limit
 from spot_framework.methods import Method
 from spot_framework.registry import metric_table
 from spot_framework.scoring.detection import DetectionCounts
@@ -17,6 +17,23 @@ from spot_framework.tuning.grid import evaluate_shared
 from spot_framework.tuning.log import SampleLog, config_key
 
 _WARMED: set[tuple[str, str]] = set()  # (dataset, sequence) this process has timed on
+
+Scores = tuple[list[tuple[int, int, int]], float, dict[int, str]]
+"""A batch's counts per configuration, its cost per configuration, and its failures."""
+
+
+class BatchTimeout(BaseException):
+    """A batch ran past ``--cell-timeout``. Not an ``Exception``: the shared-work tree
+    takes those for a stage's failure of some configurations, and lets this through."""
+
+
+def _limited(seconds: float | None, score: Callable[[], Scores]) -> Scores | None:
+    """``score()``, or ``None`` if it ran past ``seconds``."""
+    try:
+        with time_limit(seconds, BatchTimeout):
+            return score()
+    except BatchTimeout:
+        return None
 
 
 def _timed_scores(
@@ -66,8 +83,10 @@ def _evaluate_job(
     scoring: tuple[str, float | None],
     reuse: bool = False,
     alone: bool = False,
-) -> tuple[list[tuple[int, int, int]], float, dict[int, str]]:
-    """One batch of configurations on one sequence, in a pool or cluster worker.
+    timeout: float | None = None,
+) -> Scores | None:
+    """One batch of configurations on one sequence, in a pool or cluster worker;
+    ``None`` if it ran past ``timeout`` seconds.
 
     ``reuse``: keep the sequence and its frames in this worker for the next jobs
     (pool workers, which end with the tune). ``alone``: see :func:`_timed_scores`.
@@ -80,8 +99,12 @@ def _evaluate_job(
     # a pool worker scores many jobs on the same sequences: open each once and replay
     # its frames (a pool lives for one tune; Dask workers outlive it, and do not)
     sequence = sequence_for(dataset, sequence_name, reuse=reuse)
-    counts, cost, failures = _timed_scores(method, configs, dataset, sequence, scoring, alone)
-    return [(c.tp, c.fp, c.fn) for c in counts], cost, failures
+
+    def score() -> Scores:
+        counts, cost, failures = _timed_scores(method, configs, dataset, sequence, scoring, alone)
+        return [(c.tp, c.fp, c.fn) for c in counts], cost, failures
+
+    return _limited(timeout, score)
 
 
 def _warn_failed(sequence: str, batch: list[dict[str, Any]], failures: dict[int, str]) -> None:
@@ -94,6 +117,10 @@ def _warn_failed(sequence: str, batch: list[dict[str, Any]], failures: dict[int,
             "failed run: its frames from the failure on count their boxes as missed",
             stacklevel=2,
         )
+
+
+KILLED = "killed its worker process (a crash inside a stage, or the out-of-memory killer)"
+TIMED_OUT = "ran past {seconds} s alone (--cell-timeout)"
 
 
 class Evaluator:
@@ -157,7 +184,13 @@ class Evaluator:
                 batch = done.job.args[-1] if inline else done.job.args[1]
                 if done.died is not None:
                     if len(batch) == 1:
-                        self._log_died(sequence, batch[0])
+                        self._log_nothing(sequence, batch[0], KILLED)
+                    else:
+                        batches += [[config] for config in batch]
+                    continue
+                if done.value is None:  # past --cell-timeout: each alone, then logged
+                    if len(batch) == 1:
+                        self._log_nothing(sequence, batch[0], TIMED_OUT)
                     else:
                         batches += [[config] for config in batch]
                     continue
@@ -170,26 +203,31 @@ class Evaluator:
     ) -> Job:
         if cached is not None:
             return Job(str(index), self._score_here, (dataset, cached, batch), group=name)
-        arguments = (self.toml, batch, dataset, name, self.scoring, self.reuse, self.alone)
+        arguments = (
+            self.toml, batch, dataset, name, self.scoring, self.reuse, self.alone,
+            self.execution.timeout,
+        )  # fmt: skip
         return Job(str(index), _evaluate_job, arguments, group=name)
 
-    def _score_here(
-        self, dataset: str, cached: Any, batch: list[dict[str, Any]]
-    ) -> tuple[list[tuple[int, int, int]], float, dict[int, str]]:
-        scores, cost, failures = _timed_scores(
-            self.method, batch, dataset, cached, self.scoring, self.alone
-        )
-        return [(c.tp, c.fp, c.fn) for c in scores], cost, failures
+    def _score_here(self, dataset: str, cached: Any, batch: list[dict[str, Any]]) -> Scores | None:
+        def score() -> Scores:
+            scores, cost, failures = _timed_scores(
+                self.method, batch, dataset, cached, self.scoring, self.alone
+            )
+            return [(c.tp, c.fp, c.fn) for c in scores], cost, failures
 
-    def _log_died(self, sequence: Any, config: dict[str, Any]) -> None:
+        return _limited(self.execution.timeout, score)
+
+    def _log_nothing(self, sequence: Any, config: dict[str, Any], why: str) -> None:
+        """A configuration that produced nothing (``why``): every box missed."""
         import warnings
 
         truth = sequence.ground_truth
         boxes = sum(len(truth.for_frame(i)) for i in range(truth.num_frames)) if truth else 0
+        seconds = f"{self.execution.timeout:g}" if self.execution.timeout else "-"
         warnings.warn(
-            f"{sequence.name}: configuration {config} killed its worker process (a crash "
-            "inside a stage, or the out-of-memory killer); it is scored as a run that "
-            "produced nothing: every box missed",
+            f"{sequence.name}: configuration {config} {why.format(seconds=seconds)}; it is "
+            "scored as a run that produced nothing: every box missed",
             stacklevel=2,
         )
         self._log(sequence.name, [config], [(0, 0, boxes)], float("nan"))

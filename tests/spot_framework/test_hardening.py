@@ -755,3 +755,77 @@ def test_item_11_a_full_disk_stops_the_run_with_what_it_kept(tmp_path, monkeypat
     with pytest.raises(SystemExit):
         main(["run", "--methods", "fd,mog2,knn", "--datasets", SQUARES, "--out", str(out)])
     assert f"could not be written either: run spot-bench report {out}" in capsys.readouterr().err
+
+
+SOMETIMES_HANGING_PLUGIN = """
+from typing import ClassVar
+import time
+
+from pydantic import Field
+
+from spot_framework.hookspecs import hookimpl
+from spot_framework.stages import StageConfig
+from spot_framework.types import Foreground
+
+
+class HangsConfig(StageConfig):
+    hang: int = Field(0, ge=0, le=1, description="1: never return")
+
+
+class SometimesHangs:
+    name: ClassVar[str] = "sometimes.background"
+    kind: ClassVar[str] = "background"
+    Config: ClassVar[type[StageConfig]] = HangsConfig
+
+    def __init__(self, config=None):
+        self.config = config or HangsConfig()
+
+    def reset(self):
+        pass
+
+    def apply(self, image, motion):
+        while self.config.hang:
+            time.sleep(0.01)
+        return Foreground.from_mask(image > 128)
+
+
+@hookimpl
+def spot_register_stages(registry):
+    registry.add(SometimesHangs)
+"""
+
+
+@pytest.mark.slow
+def test_item_13_a_tune_scores_a_configuration_that_never_returns_as_nothing(tmp_path):
+    import types as pytypes
+
+    from spot_framework.jobs import Execution
+    from spot_framework.registry import build_catalogue, use_catalogue
+    from spot_framework.tuning.tune import tune_method
+
+    plugin = pytypes.ModuleType("sometimes_plugin")
+    exec(SOMETIMES_HANGING_PLUGIN, plugin.__dict__)  # noqa: S102 - the test's own plugin source
+    toml = tmp_path / "sometimes.toml"
+    toml.write_text(
+        'name = "sometimes"\n[preprocessor]\nuse = "generic.gray"\n[background]\n'
+        'use = "sometimes.background"\n[denoiser]\nuse = "generic.morphology"\n'
+        '[regions]\nuse = "generic.components"\n[associator]\nuse = "generic.iou"\n'
+        '[space]\n"background.hang" = [0, 1]\n'
+    )
+    with use_catalogue(build_catalogue([("sometimes", plugin)])):
+        # without a limit this tune never ends: the configuration that hangs runs past
+        # it (a batch past it is tried again configuration by configuration) and is
+        # scored as nothing; the defaults (sample 0) are scored as usual
+        with pytest.warns(UserWarning, match=r"'background.hang': 1\} ran past 1 s alone"):
+            summary = tune_method(
+                load_method(str(toml)),
+                [SQUARES],
+                out=tmp_path / "tune",
+                explorer=ExplorerSettings(strategy="grid"),
+                execution=Execution(timeout=1.0),
+            )
+    rows = (tmp_path / "tune" / "samples.csv").read_text().splitlines()
+    assert len(rows) == 1 + 2
+    hung = next(row for row in rows[1:] if ",1," in row)
+    assert ",0,0," in hung  # no true or false positive: every box missed
+    assert summary["sequences"]["squares-0"]["samples"] == 2
