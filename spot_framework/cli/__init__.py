@@ -15,7 +15,7 @@ import click
 from spot_framework._warnings import show_each_warning_once
 from spot_framework.cli import catalogue, dataset, evaluate, run, study, tune
 from spot_framework.cli.signals import Terminated, interrupt_code, terminate
-from spot_framework.errors import ExitCode, SpotError, interrupt
+from spot_framework.errors import ExitCode, SpotError, disk_full, interrupt
 
 __all__ = ["Terminated", "cli", "main"]
 
@@ -86,6 +86,15 @@ def _main(argv: Sequence[str] | None) -> None:
         click.echo("interrupted", err=True)
         sys.exit(interrupt_code(error))
     except Exception as error:  # a bug, or bad input no check caught: one line, exit 1
+        if isinstance(error, OSError) and disk_full(error):  # tune, study: they resume
+            where = f" writing {error.filename}" if error.filename else ""
+            click.echo(
+                f"error: the disk is full ({error.strerror}{where}): what "
+                "was written before stays; free some space and give the same command again "
+                "to resume",
+                err=True,
+            )
+            sys.exit(ExitCode.FAILED)
         import os
 
         if os.environ.get("SPOT_FRAMEWORK_TRACEBACK"):

@@ -829,3 +829,29 @@ def test_item_13_a_tune_scores_a_configuration_that_never_returns_as_nothing(tmp
     hung = next(row for row in rows[1:] if ",1," in row)
     assert ",0,0," in hung  # no true or false positive: every box missed
     assert summary["sequences"]["squares-0"]["samples"] == 2
+
+
+def test_item_11_a_full_disk_ends_a_tune_with_one_message_and_keeps_its_samples(
+    tmp_path, monkeypatch, capsys
+):
+    import errno
+
+    from spot_framework.cli import main
+    from spot_framework.tuning.log import SampleLog
+
+    real = SampleLog.add
+
+    def filling(self, row):  # the disk fills as the third sample is appended
+        if len(self.rows) == 2:
+            raise OSError(errno.ENOSPC, "No space left on device", str(self.path))
+        real(self, row)
+
+    monkeypatch.setattr(SampleLog, "add", filling)
+    out = tmp_path / "tune"
+    with pytest.raises(SystemExit) as exited:
+        main(["tune", "--method", "fd", "--datasets", SQUARES, "--budget", "5", "--out", str(out)])
+    assert exited.value.code == 1
+    message = capsys.readouterr().err
+    assert f"error: the disk is full (No space left on device writing {out}" in message
+    assert "give the same command again to resume" in message and "Traceback" not in message
+    assert len((out / "samples.csv").read_text().splitlines()) == 1 + 2  # kept
