@@ -136,7 +136,10 @@ def test_ssc_equals_the_plain_algorithm(seed):
     points = np.stack([rng.uniform(0, width, 3000), rng.uniform(0, height, 3000)], axis=1).astype(
         np.float32
     )
-    for n, tolerance in ((int(rng.integers(5, 500)), 0.1), (int(rng.integers(5, 500)), 0.3)):
+    # tolerance 0 seldom hits n exactly: the search then ends on its last pass, often
+    # one with too many points (which ssc stops early and redoes whole)
+    cases = [(int(rng.integers(5, 500)), t) for t in (0.1, 0.3, 0.0, 0.0)]
+    for n, tolerance in cases:
         expected = _ssc_plain(points, n, width, height, tolerance)
         assert ssc(points, n, width, height, tolerance=tolerance).tolist() == expected
 
