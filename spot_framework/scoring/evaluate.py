@@ -122,13 +122,7 @@ def evaluate(
             gt_path, pred_path, protocol=protocol, max_size=max_size, mot_threshold=mot_threshold
         )
     combined = combine(list(sequences.values()))
-    return {
-        "protocol": protocol,
-        "max_size": max_size,
-        "mot_threshold": mot_threshold,
-        "sequences": {n: _public(r) for n, r in sequences.items()},
-        "combined": _public(combined),
-    }
+    return _document(sequences, combined, protocol, max_size, mot_threshold)
 
 
 def evaluate_dataset(
@@ -179,6 +173,17 @@ def evaluate_dataset(
     combined = combine(
         [{k: v for k, v in r.items() if k != "max_size"} for r in sequences.values()]
     )
+    return _document(sequences, combined, protocol, max_size, mot_threshold)
+
+
+def _document(
+    sequences: dict[str, dict[str, Any]],
+    combined: dict[str, Any],
+    protocol: str,
+    max_size: float | None,
+    mot_threshold: float,
+) -> dict[str, Any]:
+    """``evaluate``'s result: the scoring it used, each sequence's scores, combined."""
     return {
         "protocol": protocol,
         "max_size": max_size,

@@ -417,7 +417,7 @@ class Exits:
         self.config = config or StageConfig()
 
     def reset(self):
-        pass
+        "A stateless stage has nothing to forget."
 
     def apply(self, image, motion):
         sys.exit(7)
@@ -781,7 +781,7 @@ class SometimesHangs:
         self.config = config or HangsConfig()
 
     def reset(self):
-        pass
+        "A stateless stage has nothing to forget."
 
     def apply(self, image, motion):
         while self.config.hang:

@@ -55,17 +55,23 @@ def available_algorithms() -> list[str]:
     return names
 
 
+def _wait(process: subprocess.Popen[bytes]) -> int:
+    """The worker's exit status, once it has ended; one still running after 5 s (its
+    input closed, or its output at its end) is killed."""
+    try:
+        return process.wait(timeout=5)
+    except subprocess.TimeoutExpired:
+        process.kill()
+        return process.wait()
+
+
 def _shutdown(process: subprocess.Popen[bytes], log: IO[bytes], folder: Path) -> None:
     """End a worker (closing its input ends it; a stuck one is killed) and remove its
     folder. Called once, from :meth:`Worker.close` or when the worker is collected."""
     for stream in (process.stdin, process.stdout):
         if stream is not None:
             stream.close()
-    try:
-        process.wait(timeout=5)
-    except subprocess.TimeoutExpired:
-        process.kill()
-        process.wait()
+    _wait(process)
     log.close()
     shutil.rmtree(folder, ignore_errors=True)
 
@@ -157,12 +163,7 @@ class Worker:
 
     def _ended(self) -> str:
         """What to say of a worker that stopped answering."""
-        process = self._process
-        try:
-            code = process.wait(timeout=5)
-        except subprocess.TimeoutExpired:
-            process.kill()
-            code = process.wait()
+        code = _wait(self._process)
         if code < 0:
             try:
                 how = f"was killed by {signal.Signals(-code).name}"

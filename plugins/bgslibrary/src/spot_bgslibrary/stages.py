@@ -70,11 +70,11 @@ class BgsBackground(StatefulModel):
                 f"{self._size[1]}x{self._size[0]} ones; BGSLibrary's algorithms take one "
                 "size per sequence"
             )
-        first = self._worker is None
-        if self._worker is None:
-            self._worker = Worker(self.algorithm, alg.xml_text(self.config))
-        mask = self._worker.apply(frame)
-        if first:  # the first frame initialises the model; what comes back is no mask
+        worker = self._worker
+        if worker is None:
+            worker = self._worker = Worker(self.algorithm, alg.xml_text(self.config))
+        mask = worker.apply(frame)
+        if worker.frames == 1:  # the first frame initialises the model; no mask comes back
             mask[:] = False  # (BGSLibrary's SigmaDelta returns uninitialised memory, PBAS 255)
         return mask
 
