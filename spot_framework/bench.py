@@ -107,11 +107,22 @@ class ScoringObserver:
         self.seen = -1  # the last frame index the pipeline produced
 
     def on_frame(self, frame: Frame, preprocessed: ImageArray, result: FrameResult) -> None:
+        self.miss_until(frame.index)  # frames skipped since the last (``on_error=skip``)
         self.seen = frame.index
         if self.scored is not None and frame.index not in self.scored:
             return
         gt = self.truth.for_frame(frame.index)
         self.last = self.scorer.update(gt.ids, gt.xyxy, result.tracks.ids, result.tracks.xyxy)
+
+    def miss_until(self, stop: int) -> None:
+        """Count the ground truth of the frames after the last one produced and before
+        ``stop`` as missed: frames skipped, or never reached."""
+        empty = np.zeros(0, np.int64), np.zeros((0, 4))
+        for index in range(self.seen + 1, min(stop, self.truth.num_frames)):
+            if self.scored is None or index in self.scored:
+                gt = self.truth.for_frame(index)
+                self.scorer.update(gt.ids, gt.xyxy, *empty)
+        self.seen = max(self.seen, stop - 1)
 
 
 class PixelObserver:
@@ -123,18 +134,23 @@ class PixelObserver:
         self.seen = -1
 
     def on_frame(self, frame: Frame, preprocessed: ImageArray, result: FrameResult) -> None:
+        self._miss_until(frame.index)  # frames skipped since the last (``on_error=skip``)
         self.seen = frame.index
         if self.truth.scored(frame.index):
             labels = self.truth.labels(frame.index)
             self.counts += count_pixels(result.mask, labels, self.truth.roi)
 
-    def finish(self, last: int) -> PixelCounts:
-        """The counts, with the scored frames up to ``last`` that the method never
-        produced counted as detecting nothing."""
-        for index in range(self.seen + 1, last + 1):
+    def _miss_until(self, stop: int) -> None:
+        for index in range(self.seen + 1, stop):
             if self.truth.scored(index):
                 labels = self.truth.labels(index)
                 self.counts += count_pixels(np.zeros(labels.shape, bool), labels, self.truth.roi)
+        self.seen = max(self.seen, stop - 1)
+
+    def finish(self, last: int) -> PixelCounts:
+        """The counts, with the scored frames up to ``last`` that the method never
+        produced (skipped or never reached) counted as detecting nothing."""
+        self._miss_until(last + 1)
         return self.counts
 
 
@@ -253,12 +269,7 @@ def run_cell(
     result.fps = result.frames / busy if busy > 0 else 0.0
     result.stage_seconds = stage_seconds
     if scored is not None and truth is not None and (result.status == "ok" or score_failed):
-        # frames the method never produced are misses
-        empty = np.zeros(0, np.int64), np.zeros((0, 4))
-        for index in range(scored.seen + 1, truth.num_frames):
-            if frames_scored is None or index in frames_scored:
-                gt = truth.for_frame(index)
-                scorer.update(gt.ids, gt.xyxy, *empty)
+        scored.miss_until(truth.num_frames)  # frames the method never produced are misses
         scores = scorer.result()
         for key in (*SCORE_KEYS, "counts"):
             setattr(result, key, scores[key])

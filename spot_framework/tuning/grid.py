@@ -125,23 +125,35 @@ def evaluate_shared(
     methods = [method.with_overrides(dict(c)) for c in configurations]
     root = build_tree(methods)
     truth = sequence.ground_truth
+    scored: range | None = getattr(sequence, "scored_frames", None)  # as bench.run_cell
     limit = max_size if max_size is not None else sequence.max_target_size
     run = _Pass(root, len(methods), protocol, limit)
+    seen = -1  # the last frame index produced
+
+    def miss(stop: int) -> None:
+        """Every configuration misses the boxes of the frames from ``seen + 1`` to
+        ``stop - 1``: skipped (``on_error=skip``), or never read."""
+        if truth is None:
+            return
+        for index in range(seen + 1, min(stop, truth.num_frames)):
+            if scored is None or index in scored:
+                missed = DetectionCounts(fn=len(truth.for_frame(index)))
+                run.counts = [c + missed for c in run.counts]
+
     for frame in sequence.frames():
-        gt = truth.for_frame(frame.index).xyxy if truth is not None else None
+        miss(frame.index)
+        seen = frame.index
+        counted = truth is not None and (scored is None or frame.index in scored)
+        gt = truth.for_frame(frame.index).xyxy if truth is not None and counted else None
         run.frame(frame.image, gt)
         if gt is not None:
             for leaf in run.failed:  # frames a failed configuration did not produce: misses
                 run.counts[leaf] = run.counts[leaf] + DetectionCounts(fn=len(gt))
     if failures is not None:
         failures.update(run.failed)
-    counts = run.counts
     if truth is not None:
-        frames_seen = sequence.num_frames
-        for index in range(frames_seen, truth.num_frames):
-            missed = DetectionCounts(fn=len(truth.for_frame(index)))
-            counts = [c + missed for c in counts]
-    return counts
+        miss(truth.num_frames)
+    return run.counts
 
 
 def _walk(node: _Node) -> Iterable[_Node]:

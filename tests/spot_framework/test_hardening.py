@@ -54,6 +54,34 @@ def test_5_tune_and_study_refuse_data_without_ground_truth_before_any_work(tmp_p
     assert not (tmp_path / "tune").exists() and not (tmp_path / "study").exists()
 
 
+@pytest.mark.slow
+def test_2_a_skipped_frame_counts_its_boxes_as_missed_in_run_evaluate_and_tune(tmp_path):
+    from spot_framework.bench import TrackCollector, run_cell
+    from spot_framework.datasets.mot import write_mot_file
+    from spot_framework.scoring.evaluate import evaluate
+    from spot_framework.tuning.grid import evaluate_shared
+
+    scene = tmp_path / "scene"
+    main(["dataset", "make", "viso:frames=12,size=64", "--out", str(scene)])
+    for number in (5, 12):  # one frame in the middle and the last one cannot be read
+        (scene / "img" / f"{number:06d}.jpg").write_bytes(b"not an image")
+    (sequence,) = open_dataset(f"mot:{scene}:on_error=skip").sequences()
+    truth = sequence.ground_truth
+    boxes = sum(len(truth.for_frame(index)) for index in range(truth.num_frames))
+    method = load_method("fd")
+    tracks = TrackCollector()
+    with pytest.warns(UserWarning, match="skipped"):
+        cell = run_cell(method, sequence, dataset="d", observers=[tracks])
+    assert cell.frames == 10
+    assert cell.tp + cell.fn == boxes  # each box once: the skipped ones missed, none twice
+    write_mot_file(tmp_path / "pred" / f"{sequence.name}.txt", *tracks.arrays())
+    scores = evaluate(scene, tmp_path / "pred")["sequences"][sequence.name]
+    with pytest.warns(UserWarning, match="skipped"):
+        (tuned,) = evaluate_shared(method, [{}], sequence)
+    assert (cell.tp, cell.fp, cell.fn) == (scores["tp"], scores["fp"], scores["fn"])
+    assert (tuned.tp, tuned.fp, tuned.fn) == (cell.tp, cell.fp, cell.fn)
+
+
 @pytest.mark.parametrize("command", ["tune", "study"])
 def test_12_a_second_tune_or_study_on_one_folder_is_refused(tmp_path, command):
     out = tmp_path / "out"
