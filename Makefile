@@ -26,12 +26,17 @@ install: $(VENV)/.installed
 demo: $(VENV)/.installed-demo
 	$(BIN)/spot-bench run --methods spot,mog2,fd
 
+# the tests run in two processes (pytest-xdist), one per core of the 2-core machine the
+# suite is sized for; JOBS=1 runs them in this process alone
+JOBS ?= 2
+PYTEST_JOBS = $(if $(filter 1,$(JOBS)),-p no:xdist,-n $(JOBS))
+
 test: install
-	$(BIN)/python -m pytest
+	$(BIN)/python -m pytest $(PYTEST_JOBS)
 
 # the edit-test loop: every test but those marked slow (under a minute on 2 idle cores)
 test-fast: install
-	$(BIN)/python -m pytest -m "not slow" -q
+	$(BIN)/python -m pytest $(PYTEST_JOBS) -m "not slow" -q
 
 lint: install
 	$(BIN)/ruff check .

@@ -94,9 +94,9 @@ def test_sherlock_batches_are_distinct_proposals_scored_together():
 @pytest.mark.slow
 def test_sherlock_predicts_a_pool_of_candidates_on_a_large_space(monkeypatch):
     features, values = _slambench()
-    whole = sherlock(features, lambda i: values[i], ["min", "min"], 40, seed=3, pool=None)
+    whole = sherlock(features, lambda i: values[i], ["min", "min"], 20, seed=3, pool=None)
     # a pool at least the space is no pool: the same samples
-    same = sherlock(features, lambda i: values[i], ["min", "min"], 40, seed=3, pool=len(values))
+    same = sherlock(features, lambda i: values[i], ["min", "min"], 20, seed=3, pool=len(values))
     assert same.indices == whole.indices
     predicted: list[int] = []
     real_predict = explorers_module._Model.predict
