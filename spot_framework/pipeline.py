@@ -71,6 +71,42 @@ def _as_frame(item: Frame | ImageArray, index: int, fps: float) -> Frame:
     return Frame(index=index, image=np.asarray(item), timestamp=index / fps)
 
 
+_CONTRACT: dict[str, tuple[str, Any]] = {
+    "preprocessor": ("an image", np.uint8),
+    "background": ("a mask", np.bool_),
+    "denoiser": ("a mask", np.bool_),
+}
+
+
+def check_output(kind: str, name: str, output: Any, size: tuple[int, int]) -> None:
+    """A stage's output on a sequence's first frame against its kind's contract
+    (docs/writing-plugins.md); a :class:`StageContractError` naming the stage if not.
+
+    Images and masks keep the frame's ``size`` (H, W), else every box would be scored
+    in the wrong coordinates; masks have two dimensions; an image is uint8 (a float
+    image, on another scale, would meet thresholds meant for 0-255) and a mask bool.
+    Other kinds' outputs are checked by their types (:class:`Detections`, :class:`Tracks`).
+    """
+    if kind not in _CONTRACT:
+        return
+    what, dtype = _CONTRACT[kind]
+    value = np.asarray(output.mask if isinstance(output, Foreground) else output)
+    height, width = size
+    shape = value.shape
+    dims = (2,) if what == "a mask" else (2, 3)
+    if len(shape) not in dims or shape[:2] != (height, width):
+        got = "x".join(str(n) for n in shape[1::-1]) if len(shape) >= 2 else str(shape)
+        raise StageContractError(
+            f"{kind} stage {name!r} returned {what} of {got} for a {width}x{height} frame: "
+            "a stage's images and masks keep the frame's size"
+        )
+    if value.dtype != dtype:
+        raise StageContractError(
+            f"{kind} stage {name!r} returned {what} of dtype {value.dtype}: a {kind}'s "
+            f"output is {np.dtype(dtype).name} (docs/writing-plugins.md)"
+        )
+
+
 class Pipeline:
     """The stages of one method, instantiated, with their state across frames.
 
@@ -92,28 +128,6 @@ class Pipeline:
             stage.reset()
         self._checked = False
 
-    def _check(self, frame: Frame, image: Any, foreground: Foreground, mask: Any) -> None:
-        """The stages' outputs of a sequence's first frame against their contracts:
-        images and masks of the frame's size (else every box would be scored in the
-        wrong coordinates), masks of two dimensions."""
-        height, width = frame.image.shape[:2]
-
-        def wrong(kind: StageKind, what: str, shape: tuple[int, ...]) -> StageContractError:
-            got = "x".join(str(n) for n in shape[1::-1]) if len(shape) >= 2 else str(shape)
-            return StageContractError(
-                f"{kind} stage {self.names[kind]!r} returned {what} of {got} for a "
-                f"{width}x{height} frame: a stage's images and masks keep the frame's size"
-            )
-
-        shape = tuple(np.shape(image))
-        if len(shape) not in (2, 3) or shape[:2] != (height, width):
-            raise wrong("preprocessor", "an image", shape)
-        if foreground.mask.shape != (height, width):
-            raise wrong("background", "a mask", foreground.mask.shape)
-        shape = tuple(np.shape(mask))
-        if shape != (height, width):
-            raise wrong("denoiser", "a mask", shape)
-
     def process(self, frame: Frame, observers: Sequence[Observer] = ()) -> FrameResult:
         """Run every stage on one frame."""
         seconds: dict[str, float] = {}
@@ -130,7 +144,12 @@ class Pipeline:
         mask = stages["denoiser"].denoise(foreground.mask)
         seconds["denoiser"] = (start := clock()) - now
         if not self._checked:
-            self._check(frame, image, foreground, mask)
+            size = frame.image.shape[:2]
+            outputs: dict[StageKind, Any] = {
+                "preprocessor": image, "background": foreground, "denoiser": mask
+            }  # fmt: skip
+            for kind, output in outputs.items():
+                check_output(kind, self.names[kind], output, size)
             self._checked = True
         detections = stages["regions"].extract(mask)
         seconds["regions"] = (now := clock()) - start

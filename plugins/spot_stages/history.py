@@ -239,7 +239,8 @@ def _learn_spread(
 
 def _reconstruct(region: np.ndarray, seeds: np.ndarray) -> np.ndarray:
     """The connected components (8-connected) of ``region`` that contain a seed."""
-    count, labels = cv2.connectedComponents(region.view(np.uint8), connectivity=8)
+    count, found = cv2.connectedComponents(region.view(np.uint8), connectivity=8)
+    labels = np.asarray(found, dtype=np.int32)
     keep = np.zeros(count, dtype=bool)
     keep[labels[seeds]] = True
     keep[0] = False

@@ -36,9 +36,12 @@ from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
+import numpy as np
+
 from spot_framework.datasets.base import Sequence as VideoSequence
 from spot_framework.errors import is_stage_failure
 from spot_framework.methods import Method
+from spot_framework.pipeline import check_output
 from spot_framework.scoring.detection import DetectionCounts, count_frame
 from spot_framework.stages import FRAME_METHODS, STAGE_KINDS, stage_steps
 from spot_framework.types import Detections, Motion
@@ -198,6 +201,8 @@ class _Pass:
         self.protocol = protocol
         self.limit = limit
         self.failed: dict[int, str] = {}
+        self._size: tuple[int, int] | None = None  # the frame's, on the first frame only
+        self._frames = 0
         for node in _walk(root):
             node.stage.reset()
         self.twins: dict[int, _Twin] = {}  # id(associator node) -> its group
@@ -212,6 +217,9 @@ class _Pass:
 
     def frame(self, image: Any, gt: Any) -> None:
         self._pending = []
+        # the stages' outputs are checked against their contracts on the first frame
+        self._size = np.shape(image)[:2] if self._frames == 0 else None
+        self._frames += 1
         self._visit(self.root, image, image, Motion.empty(), None, gt)
         self._associate(gt)
 
@@ -248,6 +256,8 @@ class _Pass:
                 else:
                     given = _arguments(kind, image, value, motion) if child.first else partial
                     output = child.stage.step(child.step, given)
+                if self._size is not None and child.last:
+                    check_output(kind, type(child.stage).name, output, self._size)
             except BaseException as error:  # a plugin's failure is its configurations'
                 if not is_stage_failure(error):
                     raise

@@ -250,11 +250,51 @@ class Half:
         return mask[::2, ::2]
 
 
+class Scaled:
+    name: ClassVar[str] = "contract.scaled"
+    kind: ClassVar[str] = "preprocessor"
+    Config = EmptyConfig
+
+    def __init__(self, config=None):
+        self.config = config
+
+    def reset(self):  # nothing to forget: the stage keeps no state
+        return None
+
+    def preprocess(self, image):
+        return image.astype(np.float32) / 255  # the frame on another scale
+
+
+class Bytes:
+    name: ClassVar[str] = "contract.bytes"
+    kind: ClassVar[str] = "denoiser"
+    Config = EmptyConfig
+
+    def __init__(self, config=None):
+        self.config = config
+
+    def reset(self):  # nothing to forget: the stage keeps no state
+        return None
+
+    def denoise(self, mask):
+        return mask.astype(np.uint8) * 255
+
+
 @hookimpl
 def spot_register_stages(registry):
-    registry.add(Twice)
-    registry.add(Half)
+    for stage in (Twice, Half, Scaled, Bytes):
+        registry.add(stage)
 """
+
+
+def _contract_catalogue():
+    import types as pytypes
+
+    from spot_framework.registry import build_catalogue
+
+    plugin = pytypes.ModuleType("contract_plugin")
+    exec(CONTRACT_PLUGIN, plugin.__dict__)  # noqa: S102 - the test's own plugin source
+    return build_catalogue([("contract", plugin)])
 
 
 @pytest.mark.parametrize(
@@ -264,20 +304,25 @@ def spot_register_stages(registry):
          "image of 96x96 for a 48x48 frame"),
         ("denoiser.use=contract.half", "denoiser stage 'contract.half' returned a mask of "
          "24x24 for a 48x48 frame"),
+        ("preprocessor.use=contract.scaled", "preprocessor stage 'contract.scaled' returned "
+         "an image of dtype float32: a preprocessor's output is uint8"),
+        ("denoiser.use=contract.bytes", "denoiser stage 'contract.bytes' returned a mask of "
+         "dtype uint8: a denoiser's output is bool"),
     ],
 )  # fmt: skip
-def test_7_a_stage_output_of_another_size_fails_its_cell_naming_the_stage(override, message):
-    import types as pytypes
-
+def test_7_a_stage_output_against_its_contract_fails_its_cell_naming_the_stage(override, message):
     from spot_framework.bench import run_cell
-    from spot_framework.registry import build_catalogue, use_catalogue
+    from spot_framework.registry import use_catalogue
+    from spot_framework.tuning.grid import evaluate_shared
 
-    plugin = pytypes.ModuleType("contract_plugin")
-    exec(CONTRACT_PLUGIN, plugin.__dict__)  # noqa: S102 - the test's own plugin source
-    with use_catalogue(build_catalogue([("contract", plugin)])):
+    with use_catalogue(_contract_catalogue()):
         (sequence,) = open_dataset(SQUARES).sequences()
-        result = run_cell(load_method(f"fd:{override}"), sequence, dataset="squares")
+        method = load_method(f"fd:{override}")
+        result = run_cell(method, sequence, dataset="squares")
+        failures: dict[int, str] = {}
+        evaluate_shared(method, [{}], sequence, failures=failures)  # as a tune scores it
     assert result.status == "failed" and message in result.error  # was scored as ok
+    assert message in failures[0]
 
 
 def test_7_track_ids_that_are_not_whole_numbers_are_refused():
