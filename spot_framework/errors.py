@@ -2,9 +2,11 @@
 
 from __future__ import annotations
 
+import contextlib
 import difflib
 import enum
-from collections.abc import Iterable
+from collections.abc import Iterable, Iterator
+from typing import Any
 
 
 class ExitCode(enum.IntEnum):
@@ -118,6 +120,46 @@ class UserInterrupt(KeyboardInterrupt):
 def interrupt(signum: int, frame: object) -> None:
     """The command line's SIGINT handler: Ctrl-C raises :class:`UserInterrupt`."""
     raise UserInterrupt()
+
+
+@contextlib.contextmanager
+def interrupts_held() -> Iterator[list[KeyboardInterrupt]]:
+    """Ctrl-C, SIGTERM and SIGHUP held back while the block runs (what must be written
+    whole, such as a run's results and report): the list the block gets holds the
+    interrupt the first of them would have raised, for the caller to act on after.
+
+    Only signals whose handler is Python's are held (the command line's, or Python's
+    own Ctrl-C); one left to the system, and any signal outside the main thread, keeps
+    its way.
+    """
+    import signal
+    import threading
+
+    held: list[KeyboardInterrupt] = []
+    if threading.current_thread() is not threading.main_thread():
+        yield held
+        return
+    names = ("SIGINT", "SIGTERM", "SIGHUP")
+    numbers = [getattr(signal, name) for name in names if hasattr(signal, name)]
+    previous = {n: signal.getsignal(n) for n in numbers}
+
+    def hold(signum: int, frame: Any) -> None:
+        handler = previous[signum]
+        try:
+            handler(signum, frame)  # type: ignore[misc,operator]
+        except KeyboardInterrupt as error:
+            if not held:
+                held.append(error)
+
+    for number, handler in previous.items():
+        if callable(handler):
+            signal.signal(number, hold)
+    try:
+        yield held
+    finally:
+        for number, handler in previous.items():
+            if callable(handler):
+                signal.signal(number, handler)
 
 
 def is_stage_failure(error: BaseException) -> bool:

@@ -27,7 +27,7 @@ from spot_framework.bench import CellResult, TrackCollector, run_cell
 from spot_framework.datasets.base import data_fingerprint, open_dataset
 from spot_framework.datasets.cache import default_limit, forget_sequences, sequence_for
 from spot_framework.datasets.mot import write_mot_file
-from spot_framework.errors import DiskFullError, disk_full
+from spot_framework.errors import DiskFullError, disk_full, interrupts_held
 from spot_framework.files import atomic_write, locked, slug, sweep_temporaries
 from spot_framework.jobs import Execution, Job, JobExecutor, report_progress, time_limit
 from spot_framework.methods import Method, parse_method, resolve
@@ -538,13 +538,17 @@ def run(
         if outcome.interrupted is not None or outcome.stopped is not None:
             keys = {cell.key for cell in cells}
             outcome.rows = [row for row in load_finished(out).values() if row["key"] in keys]
-        try:
-            write_results(out, outcome.rows, meta=meta)
-            write_report(out, outcome.rows, aggregate(outcome.rows))
-        except OSError as error:
-            if not disk_full(error):
-                raise
-            outcome.stopped = _disk_full_error(error, out, summaries=False)
+        # an interrupt while these are written waits for them (the run then ends as it asked)
+        with interrupts_held() as held:
+            try:
+                write_results(out, outcome.rows, meta=meta)
+                write_report(out, outcome.rows, aggregate(outcome.rows))
+            except OSError as error:
+                if not disk_full(error):
+                    raise
+                outcome.stopped = _disk_full_error(error, out, summaries=False)
+        if held and outcome.interrupted is None:
+            outcome.interrupted = held[0]
     return outcome
 
 

@@ -104,7 +104,7 @@ def test_12_a_second_tune_or_study_on_one_folder_is_refused(tmp_path, command):
     assert not (out / "samples.csv").exists() and not (out / "study.json").exists()
 
 
-@pytest.mark.parametrize("command", ["run", "tune"])
+@pytest.mark.parametrize("command", ["run", "tune", "study"])
 def test_9_sigterm_before_the_cells_run_exits_143(tmp_path, monkeypatch, capsys, command):
     from spot_framework import methods
     from spot_framework.cli.signals import Terminated
@@ -113,11 +113,39 @@ def test_9_sigterm_before_the_cells_run_exits_143(tmp_path, monkeypatch, capsys,
         raise Terminated()
 
     monkeypatch.setattr(methods, "load_method", terminated)
-    arguments = {"run": ["--methods", "fd"], "tune": ["--method", "fd"]}[command]
+    arguments = {
+        "run": ["--methods", "fd"],
+        "tune": ["--method", "fd"],
+        "study": ["--methods", "fd"],
+    }[command]
     with pytest.raises(SystemExit) as stopped:
         main([command, *arguments, "--datasets", SQUARES, "--out", str(tmp_path / "o")])
     assert stopped.value.code == 143  # was 130, "aborted"
     assert "terminated" in capsys.readouterr().err
+
+
+@pytest.mark.slow
+def test_9_sigterm_while_the_results_are_written_finishes_them_then_exits_143(
+    tmp_path, monkeypatch, capsys
+):
+    import os
+    import signal
+
+    from spot_framework import runner
+
+    written = runner.write_results
+
+    def terminated_while_writing(*args, **kwargs):
+        os.kill(os.getpid(), signal.SIGTERM)  # as `timeout` sends it, mid-write
+        return written(*args, **kwargs)
+
+    monkeypatch.setattr(runner, "write_results", terminated_while_writing)
+    out = tmp_path / "o"
+    with pytest.raises(SystemExit) as stopped:
+        main(["run", "--methods", "fd", "--datasets", SQUARES, "--out", str(out)])
+    assert stopped.value.code == 143
+    assert (out / "results.json").exists() and (out / "report.md").exists()  # report lost
+    assert signal.getsignal(signal.SIGTERM) is signal.SIG_DFL  # the caller's, given back
 
 
 @pytest.mark.slow
