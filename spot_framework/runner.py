@@ -15,7 +15,9 @@ import contextlib
 import dataclasses
 import hashlib
 import json
+import math
 import os
+import time
 import tomllib
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass
@@ -527,6 +529,8 @@ def run(
         if not execution.inline:
             preload_plotting()  # this process only waits while the cells run
         outcome = RunOutcome(out, cells, [], meta)
+        interim = _InterimResults(out, cells, meta)
+        events = dataclasses.replace(events or RunEvents(), on_cell_done=interim.then(events))
         try:
             outcome.rows = run_cells(cells, execution=execution, force=force, events=events)
         except KeyboardInterrupt as error:  # Ctrl-C, or SIGTERM
@@ -550,6 +554,45 @@ def run(
         if held and outcome.interrupted is None:
             outcome.interrupted = held[0]
     return outcome
+
+
+class _InterimResults:
+    """``results.json`` kept current while the cells run, so that a run ended by what
+    nothing can catch (a segfault in an in-process stage, SIGKILL) leaves the cells it
+    finished in it too. Its meta says it is incomplete (``"incomplete"``); the run's
+    last write replaces it. It is rewritten after each cell; once a write takes over
+    ``quick`` seconds (a run of very many cells), only when the time since the last
+    is ten times what that one took."""
+
+    quick = 0.05
+
+    def __init__(self, out: Path, cells: list[CellSpec], meta: dict[str, Any]) -> None:
+        self.out, self.cells, self.meta = out, cells, meta
+        self.rows: dict[str, CellRow] = {}
+        self.written = -math.inf  # when it was last written
+        self.cost = 0.0  # how long that took
+
+    def then(self, events: RunEvents | None) -> Callable[[CellSpec, CellRow, bool], None]:
+        """The run's ``on_cell_done``: this, then the caller's own."""
+        told = events.on_cell_done if events is not None else None
+
+        def done(cell: CellSpec, row: CellRow, reused: bool) -> None:
+            self.rows[cell.key] = row
+            since = time.monotonic() - self.written
+            if not reused and (self.cost < self.quick or since >= 10 * self.cost):
+                self.write()
+            if told is not None:
+                told(cell, row, reused)
+
+        return done
+
+    def write(self) -> None:
+        start = time.monotonic()
+        rows = [self.rows[c.key].labelled(c.label) for c in self.cells if c.key in self.rows]
+        incomplete = f"{len(rows)} of {len(self.cells)} cells; the run had not ended"
+        write_results(self.out, rows, meta={**self.meta, "incomplete": incomplete})
+        self.written = time.monotonic()
+        self.cost = self.written - start
 
 
 def _disk_full_error(error: OSError, out: Path, *, summaries: bool = True) -> DiskFullError:

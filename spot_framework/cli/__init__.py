@@ -45,6 +45,7 @@ for command in (
 
 def main(argv: Sequence[str] | None = None) -> None:
     """Entry point of ``spot-bench``: user errors as one line, exit code 2."""
+    import faulthandler
     import signal
     import threading
     import warnings
@@ -57,9 +58,15 @@ def main(argv: Sequence[str] | None = None) -> None:
     previous = {s: signal.signal(s, terminate) for s in handled} if in_main else {}
     if in_main:  # Ctrl-C as UserInterrupt: a KeyboardInterrupt a stage raises is not one
         previous[signal.SIGINT] = signal.signal(signal.SIGINT, interrupt)
+    # a crash nothing can catch (a segfault in a C extension) says where it happened
+    faults = not faulthandler.is_enabled()
+    if faults:
+        faulthandler.enable()
     try:
         _main(argv)
     finally:  # a caller in the same process gets its own way of showing warnings back
+        if faults:
+            faulthandler.disable()
         warnings.showwarning = shown
         for number, handler in previous.items():
             signal.signal(number, handler)

@@ -321,7 +321,9 @@ def report(runs: tuple[Path, ...], out: Path | None) -> None:
             rows = read_cells(run, newest_only=True)
             meta = {"rebuilt_from": "cells/"}
             if (run / "results.json").is_file():
-                meta = {**load_run(run).get("meta", {}), **meta}
+                kept = load_run(run).get("meta", {})
+                kept.pop("incomplete", None)  # an interim file's: the cells now say it
+                meta = {**kept, **meta}
             write_results(run, rows, meta=meta)
             click.echo(f"{run}: {why}; rebuilt it from {len(rows)} cells", err=True)
     documents = [load_run(r) for r in runs]

@@ -628,6 +628,38 @@ def test_item_8_a_killed_command_leaves_no_process_behind(tmp_path):
                 os.kill(pid, signal.SIGKILL)
 
 
+CRASHING_PLUGIN = EXITING_PLUGIN.replace("exits.background", "crashes.background").replace(
+    "sys.exit(7)", "import ctypes\n        ctypes.string_at(0)  # a segfault, as a C extension's"
+)
+
+
+@pytest.mark.slow
+def test_item_13_a_segfault_in_process_leaves_results_json_with_the_finished_cells(
+    tmp_path, plugin_environment
+):
+    import json
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    environment = plugin_environment(tmp_path / "site", "crashes", CRASHING_PLUGIN)
+    binary = str(Path(sys.executable).with_name("spot-bench"))
+    out = tmp_path / "run"
+    methods = "fd,mog2,fd:background.use=crashes.background"  # the crash comes last
+    crashed = subprocess.run(
+        [binary, "run", "--methods", methods, "--datasets", SQUARES, "--out", str(out)],
+        env=environment,
+        capture_output=True,
+        text=True,
+    )
+    assert crashed.returncode == -11  # nothing in the process can catch it
+    document = json.loads((out / "results.json").read_text())  # there was none
+    assert [cell["method"] for cell in document["cells"]] == ["fd", "mog2"]
+    assert document["meta"]["incomplete"] == "2 of 3 cells; the run had not ended"
+    assert "Fatal Python error: Segmentation fault" in crashed.stderr  # where it was
+    assert "crashes_plugin.py" in crashed.stderr
+
+
 def test_item_11_no_half_written_recording_is_left(tmp_path, monkeypatch):
     from spot_framework import runner
     from spot_framework.recording import McapRecorder

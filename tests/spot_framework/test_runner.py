@@ -328,8 +328,11 @@ def test_killed_run_resumes_and_equals_an_uninterrupted_run(tmp_path):
     process.wait()
     finished = len(list((killed / "cells").glob("*.json")))
     assert 1 <= finished < 4, "the run was not interrupted mid-way"
-    # killed before it wrote results.json: report rebuilds it (and report.md) from cells/
-    assert not (killed / "results.json").exists()
+    # killed: results.json, if it was written yet, holds the cells finished by then,
+    # marked incomplete; report rebuilds it from cells/ and writes report.md
+    if (killed / "results.json").exists():
+        interim = json.loads((killed / "results.json").read_text())
+        assert "incomplete" in interim["meta"] and len(interim["cells"]) <= finished
     subprocess.run(cli("report", str(killed)), check=True, capture_output=True)
     rebuilt = json.loads((killed / "results.json").read_text())["cells"]
     assert len(rebuilt) == finished and (killed / "report.md").is_file()
