@@ -52,6 +52,8 @@ def neighbour_counts(mask: BoolArray, eps: float) -> np.ndarray:
             if width != half:
                 continue
             dy = row - radius  # counts[y] += line[y + dy]; rows beyond the frame add nothing
+            if abs(dy) >= height:  # a frame shorter than the disc: no row that far
+                continue
             if dy >= 0:
                 np.add(counts[: height - dy], line[dy:], out=counts[: height - dy])
             else:

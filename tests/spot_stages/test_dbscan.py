@@ -44,6 +44,15 @@ def test_neighbour_counts_are_the_brute_force_counts(eps):
     np.testing.assert_array_equal(neighbour_counts(mask, eps), expected)
 
 
+@pytest.mark.parametrize(("height", "width"), [(1, 30), (4, 30), (30, 3), (2, 2)])
+def test_a_frame_smaller_than_the_disc_equals_sklearn(height, width):
+    rng = np.random.default_rng(height * 100 + width)
+    mask = rng.random((height, width)) < 0.6
+    for eps, min_samples in ((5, 3), (9.5, 4)):  # a disc wider than the frame
+        grid = dbscan_survivors_grid(mask, eps, min_samples)  # was a broadcast error
+        np.testing.assert_array_equal(grid, dbscan_survivors_sklearn(mask, eps, min_samples))
+
+
 def test_blobs_survive_scattered_noise_does_not():
     mask = np.zeros((60, 60), bool)
     mask[10:16, 10:17] = True
