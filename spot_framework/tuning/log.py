@@ -34,11 +34,19 @@ class SampleLog:
                     f"{path}: not the samples of a method's tune (no 'key' column). "
                     "Use another --out"
                 )
+            numbers = [c for c in objective_directions() if c in (reader.fieldnames or [])]
             for row in reader:
                 # a run killed while appending leaves a short last line: drop it
                 if None in row or any(row.get(c) in (None, "") for c in ("key", "seconds")):
                     damaged = True
                     continue
+                for column in numbers:  # a hand-edited score would fail the summary later
+                    if row[column] not in ("", None) and not _is_number(row[column]):
+                        raise DataError(
+                            f"{path}, line {reader.line_num}, column {column!r}: "
+                            f"{row[column]!r} is not a number. Correct it, or delete the "
+                            "line to have that sample scored again"
+                        )
                 self.rows[row["key"]] = row
             if damaged or (text and not text.endswith("\n")):
                 self._rewrite()
@@ -60,6 +68,14 @@ class SampleLog:
             handle.flush()
         if self.on_add is not None:
             self.on_add()
+
+
+def _is_number(text: str) -> bool:
+    try:
+        float(text)
+    except ValueError:
+        return False
+    return True
 
 
 def objective_directions() -> dict[str, str]:

@@ -206,6 +206,22 @@ def test_10_report_rebuilds_when_cells_are_newer_than_results_json(tmp_path, cap
     assert "| mog2 |" in report and "| fd |" in report  # the report showed fd alone
 
 
+def test_18_a_score_edited_into_samples_csv_that_is_not_a_number_is_named(tmp_path):
+    import csv
+
+    from spot_framework.errors import DataError
+
+    out = tmp_path / "tune"
+    settings = ExplorerSettings(strategy="random", budget="3")
+    tune_method(load_method("fd"), [SQUARES], out=out, explorer=settings)
+    rows = list(csv.reader((out / "samples.csv").open(newline="")))
+    rows[2][rows[0].index("f1")] = "abc"
+    with (out / "samples.csv").open("w", newline="") as handle:
+        csv.writer(handle).writerows(rows)
+    with pytest.raises(DataError, match=r"samples.csv, line 3, column 'f1': 'abc' is not a"):
+        tune_method(load_method("fd"), [SQUARES], out=out, explorer=settings)  # ValueError
+
+
 def test_18_a_byte_order_mark_in_gt_txt_is_read(tmp_path):
     from spot_framework.datasets.mot import read_mot_file
 
