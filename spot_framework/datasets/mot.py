@@ -153,7 +153,7 @@ def read_mot_file(
         try:
             values = tuple(_number(f) for f in fields[:7])
         except ValueError:
-            bad = next(f for f in fields[:7] if not _is_number(f))
+            bad = next(f for f in fields[:7] if not is_number(f))
             raise DataError(f"{path}:{number}: non-numeric field {bad!r} in {line!r}") from None
         w, h = values[4], values[5]
         if (
@@ -254,7 +254,9 @@ def _number(text: str) -> float:
     return float(text)
 
 
-def _is_number(text: str) -> bool:
+def is_number(text: str) -> bool:
+    """Whether ``text`` is a number as MOTChallenge files and the project's CSVs write
+    them (not ``1_0``)."""
     try:
         _number(text)
     except ValueError:

@@ -15,7 +15,7 @@ from typing import Any
 import numpy as np
 
 from spot_framework.datasets.base import GroundTruth
-from spot_framework.datasets.mot import read_mot_file
+from spot_framework.datasets.mot import is_number, read_mot_file
 from spot_framework.errors import UsageError
 from spot_framework.scoring.sequence import SequenceScorer, combine
 
@@ -30,10 +30,28 @@ def _gt_files(path: Path) -> dict[str, Path]:
     if (path / "gt" / "gt.txt").is_file():
         return {path.name: path / "gt" / "gt.txt"}
     found = {p.parent.parent.name: p for p in sorted(path.glob("*/gt/gt.txt"))}
-    found.update({p.stem: p for p in sorted(path.glob("*.txt"))})
+    for text in sorted(path.glob("*.txt")):
+        if _looks_like_mot(text):
+            found[text.stem] = text
+        else:  # a README.txt or notes beside the sequences' files
+            warnings.warn(
+                f"{text}: not MOTChallenge rows (frame,id,x,y,w,h,...): not a sequence, left out",
+                stacklevel=2,
+            )
     if not found:
         raise UsageError(f"{path}: no ground truth (SEQ/gt/gt.txt or SEQ.txt files)")
     return found
+
+
+def _looks_like_mot(path: Path) -> bool:
+    """Whether ``path``'s first line that is not blank holds six or more numbers
+    separated by commas (or it has no such line: a sequence with no boxes)."""
+    with open(path, encoding="utf-8-sig", errors="replace") as handle:
+        for line in handle:
+            if line.strip():
+                fields = line.strip().split(",")
+                return len(fields) >= 6 and all(is_number(f) for f in fields[:6])
+    return True
 
 
 def _pred_files(path: Path, names: list[str]) -> dict[str, Path]:

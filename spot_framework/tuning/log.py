@@ -11,6 +11,7 @@ from pathlib import Path
 from typing import Any
 
 from spot_framework import strict_json
+from spot_framework.datasets.mot import is_number
 from spot_framework.errors import DataError, UsageError
 from spot_framework.files import atomic_open, atomic_write
 from spot_framework.methods import Method
@@ -41,7 +42,7 @@ class SampleLog:
                     damaged = True
                     continue
                 for column in numbers:  # a hand-edited score would fail the summary later
-                    if row[column] not in ("", None) and not _is_number(row[column]):
+                    if row[column] not in ("", None) and not is_number(row[column]):
                         raise DataError(
                             f"{path}, line {reader.line_num}, column {column!r}: "
                             f"{row[column]!r} is not a number. Correct it, or delete the "
@@ -68,14 +69,6 @@ class SampleLog:
             handle.flush()
         if self.on_add is not None:
             self.on_add()
-
-
-def _is_number(text: str) -> bool:
-    try:
-        float(text)
-    except ValueError:
-        return False
-    return True
 
 
 def objective_directions() -> dict[str, str]:

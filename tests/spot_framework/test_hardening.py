@@ -222,6 +222,20 @@ def test_18_a_score_edited_into_samples_csv_that_is_not_a_number_is_named(tmp_pa
         tune_method(load_method("fd"), [SQUARES], out=out, explorer=settings)  # ValueError
 
 
+def test_18_a_readme_beside_the_ground_truth_files_is_not_a_sequence(tmp_path):
+    from spot_framework.scoring.evaluate import evaluate
+
+    (tmp_path / "gt").mkdir()
+    (tmp_path / "gt" / "seq-a.txt").write_text("1,1,10,10,5,5,1,-1,-1,-1\n")
+    (tmp_path / "gt" / "README.txt").write_text("Ground truth of seq-a, drawn by hand.\n")
+    (tmp_path / "pred").mkdir()
+    (tmp_path / "pred" / "seq-a.txt").write_text("1,7,10,10,5,5,1,-1,-1,-1\n")
+    with pytest.warns(UserWarning, match="README.txt: not MOTChallenge rows"):
+        scores = evaluate(tmp_path / "gt", tmp_path / "pred")
+    assert list(scores["sequences"]) == ["seq-a"]  # README was a sequence of its own
+    assert scores["sequences"]["seq-a"]["tp"] == 1
+
+
 def test_18_a_byte_order_mark_in_gt_txt_is_read(tmp_path):
     from spot_framework.datasets.mot import read_mot_file
 
