@@ -77,9 +77,14 @@ class CellResult:
     stage_seconds: dict[str, float] = field(default_factory=dict)
     metrics: dict[str, Any] = field(default_factory=dict)
     """Plugins' metrics (the metric table's derived ones), by name."""
+    scaled: dict[str, Any] | None = None
+    """The object size the sequence declared and the ``[scale]`` values it gave the
+    method (``None``: none scaled)."""
 
     def as_row(self) -> dict[str, Any]:
         row = asdict(self)
+        if row["scaled"] is None:  # a cell whose method was not scaled says nothing of it
+            del row["scaled"]
         extra = row.pop("metrics")
         if not extra:
             return row
@@ -210,6 +215,10 @@ def run_cell(
     later boxes missed), as tuning scores a configuration that raises.
     """
     protocol, mot_threshold = scoring.protocol, scoring.mot_threshold
+    # the method's [scale] values follow the objects' size the dataset declares
+    object_size: float | None = getattr(sequence, "object_size", None)
+    scaled = method.scaled_values(object_size)
+    method = method.with_overrides(scaled) if scaled else method
     limit = scoring.max_size if scoring.max_size is not None else sequence.max_target_size
     result = CellResult(
         label or method.name,
@@ -219,6 +228,8 @@ def run_cell(
         max_size=limit,
         mot_threshold=mot_threshold,
     )
+    if scaled:
+        result.scaled = {"object_size": object_size, "values": scaled}
     truth = sequence.ground_truth
     scorer = SequenceScorer(protocol=protocol, max_size=limit, mot_threshold=mot_threshold)
     frames_scored: range | None = getattr(sequence, "scored_frames", None)

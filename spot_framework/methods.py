@@ -16,6 +16,10 @@ A method file::
     "background.threshold" = { min = 5, max = 60, step = 5 }
     "denoiser.kernel" = [3, 5, 7]
 
+    [scale]                 # optional: values that follow the objects' size
+    reference = 6           # the object size, px, the values above are for
+    lengths = ["denoiser.kernel"]  # scaled by object_size / reference on each sequence
+
 Unset kinds use the identity stage (``generic.identity``). A method is validated in
 two phases: the file's shape (:func:`read_method_file`), then each stage's ``Config``
 and the ``[space]`` against those configs (:func:`resolve`). Errors name the file,
@@ -40,6 +44,7 @@ from pydantic import BaseModel, ConfigDict, Field, PrivateAttr, ValidationError
 
 from spot_framework.errors import ConfigError, UnknownNameError, UsageError
 from spot_framework.registry import Catalogue, MethodEntry, StageEntry, get_catalogue
+from spot_framework.scale import ScaleSpec, check_scale_entry, scaled_values
 
 # the design-space API, re-exported where it was first defined
 from spot_framework.spaces import SPACE_LIMIT as SPACE_LIMIT
@@ -53,7 +58,7 @@ from spot_framework.stages import STAGE_KINDS, StageConfig, StageKind
 IDENTITY_STAGE = "generic.identity"
 """The stage used for every kind a method leaves unset."""
 
-_TOP_LEVEL = {"name", "description", "space", "spaces", *STAGE_KINDS}
+_TOP_LEVEL = {"name", "description", "space", "spaces", "scale", *STAGE_KINDS}
 
 
 def _locate(text: str, table: str | None, key: str | None) -> int | None:
@@ -122,6 +127,9 @@ class MethodSpec(BaseModel):
         default_factory=dict,
         description="other design spaces by name (e.g. the thesis's grid): tune --space NAME",
     )
+    scale: ScaleSpec | None = Field(
+        default=None, description="the values that follow the objects' size (``[scale]``)"
+    )
     # Where the spec was read from, so that later errors can point at a file and line.
     _source: _Source | None = PrivateAttr(default=None)
 
@@ -158,6 +166,7 @@ class MethodSpec(BaseModel):
                     k: StageSpec(use=use, config=config) for k, (use, config) in stages.items()
                 },
                 "space": space,
+                "scale": self.scale.without(overrides) if self.scale is not None else None,
             }
         )
         # errors in an overridden value point at the override, not at the file's line
@@ -177,6 +186,10 @@ class MethodSpec(BaseModel):
             lines += ["", f"[{kind}]", f"use = {_toml_value(stage.use)}"]
             # TOML has no null: a None value is left out (such fields default to None)
             lines += [f"{k} = {_toml_value(v)}" for k, v in stage.config.items() if v is not None]
+        if self.scale is not None:
+            lines += ["", "[scale]", f"reference = {_toml_value(self.scale.reference)}"]
+            lines += [f"lengths = {_toml_value(self.scale.lengths)}"] if self.scale.lengths else []
+            lines += [f"areas = {_toml_value(self.scale.areas)}"] if self.scale.areas else []
         tables = [("space", self.space)] if self.space else []
         tables += [(f"spaces.{name}", space) for name, space in self.spaces.items()]
         for table, space in tables:
@@ -240,6 +253,16 @@ def parse_method(document: Mapping[str, Any], *, source: _Source | None = None) 
         str(name): _parse_space(table, source, f"spaces.{name}")
         for name, table in raw_spaces.items()
     }
+    scale = None
+    if "scale" in document:
+        try:
+            scale = ScaleSpec.model_validate(document["scale"])
+        except ValidationError as error:
+            item = error.errors()[0]
+            key = str(item["loc"][0]) if item["loc"] else None
+            raise ConfigError(
+                f"{source.where('scale', key)}[scale]{f' {key}' if key else ''}: {item['msg']}"
+            ) from None
     try:
         spec = MethodSpec(
             name=document["name"],
@@ -247,6 +270,7 @@ def parse_method(document: Mapping[str, Any], *, source: _Source | None = None) 
             stages=stages,
             space=space,
             spaces=spaces,
+            scale=scale,
         )
     except ValidationError as error:
         raise ConfigError(f"{source.where()}{_first_error(error)}") from None
@@ -366,6 +390,18 @@ class Method:
         """The method exploring its named space ``name`` (``[spaces.NAME]``)."""
         return resolve(self.spec.with_space(name))
 
+    def scaled_values(self, object_size: float | None) -> dict[str, Any]:
+        """The ``[scale]`` values for objects of ``object_size`` px (``{}`` without a
+        size or a ``[scale]``): see :func:`spot_framework.scale.scaled_values`."""
+        return scaled_values(self, object_size)
+
+    def at_scale(self, object_size: float | None) -> Method:
+        """The method for objects of ``object_size`` px (itself without a size or a
+        ``[scale]``): :meth:`scaled_values` applied as overrides, so that scaling
+        twice is scaling once."""
+        values = self.scaled_values(object_size)
+        return self.with_overrides(values) if values else self
+
     def pipeline(self) -> Any:
         """A fresh :class:`~spot_framework.pipeline.Pipeline` running this method."""
         from spot_framework.pipeline import Pipeline
@@ -394,6 +430,9 @@ def resolve(spec: MethodSpec, *, catalogue: Catalogue | None = None) -> Method:
     for name, space in spec.spaces.items():
         for key, param in space.items():
             _check_space_entry(method, key, param, source, table=f"spaces.{name}")
+    if spec.scale is not None:
+        for key in [*spec.scale.lengths, *spec.scale.areas]:
+            check_scale_entry(method, key, source.where("scale", None))
     _check_motion_coverage(method, source)
     return method
 

@@ -76,9 +76,38 @@ class GroundTruth:
         return cls(np.zeros(0, np.int64), np.zeros(0, np.int64), np.zeros((0, 4)), num_frames)
 
 
+OBJECT_SIZE_HELP = (
+    "the objects' typical size, px (the side of a square of their area): the methods' "
+    "[scale] values follow it; 0: none (their values as written)"
+)
+"""The help of every dataset kind's ``object_size`` option."""
+
+VISO_OBJECT_SIZE = 5.3
+"""VISO's typical car, px: the median side of a square of a box's area over the 53,532
+boxes of the project's three real VISO ground-truth files (car-001, test-002, test-008;
+quartiles 4.5 and 6.5), computed once, offline (never from a run's ground truth)."""
+
+BABOON_OBJECT_SIZE = 24.0
+"""The baboon footage's typical animal, px (about 25 x 23, as the baboon layout's
+synthetic imitation draws them)."""
+
+
+def declared_object_size(given: float | None, default: float | None) -> float | None:
+    """The object size a dataset declares: ``given`` as its ``object_size`` option
+    (0: none), else its kind's ``default``."""
+    if given is None:
+        return default
+    return float(given) or None
+
+
 @runtime_checkable
 class Sequence(Protocol):
-    """One video: frames read lazily, and ground truth when it has one."""
+    """One video: frames read lazily, and ground truth when it has one.
+
+    A sequence may also declare ``object_size`` (px, or ``None``): its objects' typical
+    size, a dataset-level prior the methods' ``[scale]`` values follow. It is never
+    read from the ground truth.
+    """
 
     @property
     def name(self) -> str:

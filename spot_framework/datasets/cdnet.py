@@ -23,7 +23,7 @@ import cv2
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
 
-from spot_framework.datasets.base import GroundTruth
+from spot_framework.datasets.base import OBJECT_SIZE_HELP, GroundTruth, declared_object_size
 from spot_framework.datasets.loaders import ImageSequence
 from spot_framework.errors import DataError, UsageError
 from spot_framework.scoring.pixels import MOTION
@@ -64,6 +64,9 @@ class CdnetOptions(BaseModel):
         None, ge=1, description="read only the first N frames (for a quick look)"
     )
     fps: float = Field(30.0, gt=0, description="frame rate (CDnet gives none)")
+    object_size: float | None = Field(
+        None, ge=0, le=10_000, description=OBJECT_SIZE_HELP + " (default: none)"
+    )
 
 
 @dataclass
@@ -154,6 +157,7 @@ class CdnetSequence:
     min_area: int = 25
     fps: float = 30.0
     max_target_size: float | None = None
+    object_size: float | None = None
     _truth: GroundTruth | None = field(default=None, repr=False)
     _size: tuple[int, int] | None = field(default=None, repr=False)
 
@@ -223,7 +227,14 @@ def _read_video(folder: Path, category: str, options: CdnetOptions) -> CdnetSequ
         raise DataError(f"{folder}: no groundtruth/ folder")
     truth = PixelTruth(folder / "groundtruth", roi, first - 1, last - 1)
     return CdnetSequence(
-        folder.name, category, folder, inputs, truth, options.min_area, options.fps
+        folder.name,
+        category,
+        folder,
+        inputs,
+        truth,
+        options.min_area,
+        options.fps,
+        object_size=declared_object_size(options.object_size, None),
     )
 
 

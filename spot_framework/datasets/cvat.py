@@ -16,7 +16,7 @@ from pathlib import Path
 import numpy as np
 from pydantic import Field
 
-from spot_framework.datasets.base import GroundTruth
+from spot_framework.datasets.base import BABOON_OBJECT_SIZE, GroundTruth, declared_object_size
 from spot_framework.datasets.loaders import (
     IMAGE_SUFFIXES,
     FolderDataset,
@@ -160,6 +160,7 @@ def open_cvat(argument: str | None, options: dict[str, str]) -> FolderDataset:
     )
     videos = sorted(p for p in folder.iterdir() if p.suffix.lower() in VIDEO_SUFFIXES)
     max_size = parsed.max_size or 55.0
+    object_size = declared_object_size(parsed.object_size, BABOON_OBJECT_SIZE)
     sequence: ImageSequence | VideoSequence
     if videos:
         sequence = VideoSequence(
@@ -167,6 +168,7 @@ def open_cvat(argument: str | None, options: dict[str, str]) -> FolderDataset:
             videos[0],
             ground_truth=renumbered,
             max_target_size=max_size,
+            object_size=object_size,
             on_error=parsed.on_error,
             first=first - 1,
             count=count,
@@ -188,6 +190,7 @@ def open_cvat(argument: str | None, options: dict[str, str]) -> FolderDataset:
             paths,
             ground_truth=renumbered,
             max_target_size=max_size,
+            object_size=object_size,
             on_error=parsed.on_error,
         )
     if renumbered.num_frames and len(renumbered) and renumbered.frames.max() >= sequence.num_frames:

@@ -29,7 +29,12 @@ import cv2
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
 
-from spot_framework.datasets.base import GroundTruth
+from spot_framework.datasets.base import (
+    OBJECT_SIZE_HELP,
+    VISO_OBJECT_SIZE,
+    GroundTruth,
+    declared_object_size,
+)
 from spot_framework.datasets.mot import SeqInfo, read_mot_file, read_seqinfo
 from spot_framework.errors import DataError, UsageError
 from spot_framework.types import Frame
@@ -54,6 +59,7 @@ class LoaderOptions(BaseModel):
         "stop", description="an unreadable frame stops the run, or is skipped with a warning"
     )
     max_size: float | None = Field(None, gt=0, description="scoring max target size, px")
+    object_size: float | None = Field(None, ge=0, le=10_000, description=OBJECT_SIZE_HELP)
 
 
 class VisoOptions(LoaderOptions):
@@ -97,6 +103,7 @@ class ImageSequence:
     fps: float = 10.0
     ground_truth: GroundTruth | None = None
     max_target_size: float | None = None
+    object_size: float | None = None
     on_error: str = "stop"
     truth_files: list[Path] = field(default_factory=list)
     """The files the ground truth was read from (part of the data's fingerprint)."""
@@ -155,6 +162,7 @@ class VideoSequence:
     path: Path
     ground_truth: GroundTruth | None = None
     max_target_size: float | None = None
+    object_size: float | None = None
     on_error: str = "stop"
     first: int = 0
     count: int | None = None
@@ -239,7 +247,12 @@ def _seqinfo(directory: Path) -> SeqInfo | None:
 
 
 def mot_sequence(
-    directory: Path, *, options: LoaderOptions, default_max_size: float | None, name: str
+    directory: Path,
+    *,
+    options: LoaderOptions,
+    default_max_size: float | None,
+    name: str,
+    default_object_size: float | None = None,
 ) -> ImageSequence:
     """A MOTChallenge-layout sequence: ``seqinfo.ini``, ``img1/`` (or imDir), ``gt/gt.txt``."""
     info = read_seqinfo(directory)
@@ -271,6 +284,7 @@ def mot_sequence(
         fps=info.frame_rate or 10.0,
         on_error=options.on_error,
         max_target_size=options.max_size or default_max_size,
+        object_size=declared_object_size(options.object_size, default_object_size),
     )
     if info.width is not None or info.height is not None:
         height, width = sequence.size
@@ -328,7 +342,15 @@ def open_viso(argument: str | None, options: dict[str, str]) -> FolderDataset:
     if not root.exists():
         raise DataError(f"{root}: no such VISO folder")
     if (root / "gt").is_dir() or _seqinfo(root) or (root / "img").is_dir():
-        found = [mot_sequence(root, options=parsed, default_max_size=35.0, name=root.name)]
+        found = [
+            mot_sequence(
+                root,
+                options=parsed,
+                default_max_size=35.0,
+                name=root.name,
+                default_object_size=VISO_OBJECT_SIZE,
+            )
+        ]
         return FolderDataset(f"viso:{root}", list(found))
     base = root / "mot" / parsed.cls if (root / "mot").is_dir() else root
     if not base.is_dir():
@@ -345,7 +367,13 @@ def open_viso(argument: str | None, options: dict[str, str]) -> FolderDataset:
         )
     chosen = _select_videos(parsed.videos, available)
     found = [
-        mot_sequence(base / v, options=parsed, default_max_size=35.0, name=f"{parsed.cls}-{v}")
+        mot_sequence(
+            base / v,
+            options=parsed,
+            default_max_size=35.0,
+            name=f"{parsed.cls}-{v}",
+            default_object_size=VISO_OBJECT_SIZE,
+        )
         for v in chosen
     ]
     return FolderDataset(f"viso:{root}", list(found))
@@ -378,7 +406,11 @@ def open_images(argument: str | None, options: dict[str, str]) -> FolderDataset:
         "images", argument, options, LoaderOptions, "images:/data/frames"
     )
     sequence = ImageSequence(
-        folder.name, images_in(folder), on_error=parsed.on_error, max_target_size=parsed.max_size
+        folder.name,
+        images_in(folder),
+        on_error=parsed.on_error,
+        max_target_size=parsed.max_size,
+        object_size=declared_object_size(parsed.object_size, None),
     )
     return FolderDataset(f"images:{folder}", [sequence])
 
@@ -396,6 +428,10 @@ def open_video(argument: str | None, options: dict[str, str]) -> FolderDataset:
             f"{', '.join(sorted(VIDEO_SUFFIXES))}"
         )
     sequence = VideoSequence(
-        path.stem, path, on_error=parsed.on_error, max_target_size=parsed.max_size
+        path.stem,
+        path,
+        on_error=parsed.on_error,
+        max_target_size=parsed.max_size,
+        object_size=declared_object_size(parsed.object_size, None),
     )
     return FolderDataset(f"video:{path}", [sequence])

@@ -32,7 +32,12 @@ import cv2
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
 
-from spot_framework.datasets.base import GroundTruth
+from spot_framework.datasets.base import (
+    BABOON_OBJECT_SIZE,
+    OBJECT_SIZE_HELP,
+    GroundTruth,
+    declared_object_size,
+)
 from spot_framework.types import Frame
 
 
@@ -75,6 +80,9 @@ class SceneOptions(BaseModel):
         None, description="a MOTChallenge gt.txt whose boxes drive the targets"
     )
     sequences: int = Field(1, ge=1, le=100, description="sequences (seeds seed, seed+1, ...)")
+    object_size: float | None = Field(
+        None, ge=0, le=10_000, description=OBJECT_SIZE_HELP + " (default: the preset's)"
+    )
     window_x: int = Field(
         0, ge=0, le=100_000, description="with trajectories: the left of the part shown, px"
     )
@@ -87,6 +95,7 @@ class SceneOptions(BaseModel):
 class _Preset:
     name: str
     max_target_size: float
+    object_size: float  # px: the side of a square of the typical target's area
     density: float  # moving targets per 1024 x 1024 px
     jitter: float
     drift: tuple[float, float]  # px per frame
@@ -95,8 +104,8 @@ class _Preset:
     margin: int
 
 
-VISO = _Preset("viso", 35.0, 100.0, 0.3, (0.15, 0.08), 0.002, 0.0, 24)
-BABOON = _Preset("baboon", 55.0, 40.0, 1.5, (0.0, 0.0), 0.15, 0.004, 64)
+VISO = _Preset("viso", 35.0, 6.2, 100.0, 0.3, (0.15, 0.08), 0.002, 0.0, 24)
+BABOON = _Preset("baboon", 55.0, BABOON_OBJECT_SIZE, 40.0, 1.5, (0.0, 0.0), 0.15, 0.004, 64)
 
 
 def _smooth_noise(rng: np.random.Generator, shape: tuple[int, int], sigma: float) -> np.ndarray:
@@ -161,6 +170,12 @@ class SceneSequence:
     @property
     def max_target_size(self) -> float:
         return self.preset.max_target_size
+
+    @property
+    def object_size(self) -> float | None:
+        """The preset's typical target (viso: cars of about 7 x 5.5 px as drawn; baboon:
+        animals of about 25 x 23), or the ``object_size`` option (0: none)."""
+        return declared_object_size(self.options.object_size, self.preset.object_size)
 
     def _target_count(self) -> int:
         if self.options.targets is not None:
@@ -633,6 +648,9 @@ class FamilyOptions(BaseModel):
         "report", description="seeds to choose defaults on (select) or to report on"
     )
     seeds: int = Field(3, ge=1, le=50, description="sequences per kind")
+    object_size: float | None = Field(
+        None, ge=0, le=10_000, description=OBJECT_SIZE_HELP + " (default: each kind's preset's)"
+    )
 
 
 @dataclass
@@ -671,5 +689,7 @@ class FamilyDataset:
                 folder = resources.files("spot_framework") / "data" / "trajectories"
                 settings["trajectories"] = Path(str(folder / str(settings["trajectories"])))
             for seed in range(first, first + o.seeds):
-                options = SceneOptions(frames=o.frames, size=o.size, seed=seed, **settings)
+                options = SceneOptions(
+                    frames=o.frames, size=o.size, seed=seed, object_size=o.object_size, **settings
+                )
                 yield SceneSequence(PRESETS[preset], options, name=f"{kind}-{seed}")

@@ -16,7 +16,7 @@ import cv2
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
-from spot_framework.datasets.base import GroundTruth
+from spot_framework.datasets.base import OBJECT_SIZE_HELP, GroundTruth, declared_object_size
 from spot_framework.errors import UsageError
 from spot_framework.types import Frame
 
@@ -48,6 +48,9 @@ class SquaresOptions(BaseModel):
     jitter: float = Field(0.0, ge=0, le=20, description="camera jitter sigma, px")
     seed: int = Field(0, ge=0, description="random seed")
     fps: float = Field(10.0, gt=0, description="frames per second")
+    object_size: float | None = Field(
+        None, ge=0, le=10_000, description=OBJECT_SIZE_HELP + " (default: side)"
+    )
 
 
 @dataclass
@@ -61,6 +64,11 @@ class SquaresSequence:
     _starts: np.ndarray = field(init=False, repr=False)
     _velocities: np.ndarray = field(init=False, repr=False)
     _offsets: np.ndarray = field(init=False, repr=False)
+
+    @property
+    def object_size(self) -> float | None:
+        """The squares' side, or the ``object_size`` option (0: none)."""
+        return declared_object_size(self.options.object_size, float(self.options.side))
 
     def __post_init__(self) -> None:
         o = self.options

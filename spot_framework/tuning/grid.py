@@ -125,6 +125,9 @@ def evaluate_shared(
     ``failures``, if given, receives the index and error of every configuration whose
     stages raised (its counts are those of a run that failed there).
     """
+    # the [scale] values follow the sequence's object size, as in a run; explored
+    # values are absolute (an override leaves [scale])
+    method = method.at_scale(getattr(sequence, "object_size", None))
     methods = [method.with_overrides(dict(c)) for c in configurations]
     root = build_tree(methods)
     truth = sequence.ground_truth

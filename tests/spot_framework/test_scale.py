@@ -1,0 +1,133 @@
+"""The scale prior: a method's ``[scale]`` values follow the object size a dataset
+declares; explicit values stay absolute; nothing is read from the ground truth."""
+
+from __future__ import annotations
+
+import pytest
+
+from spot_framework.bench import run_cell
+from spot_framework.datasets import open_dataset
+from spot_framework.datasets.base import VISO_OBJECT_SIZE
+from spot_framework.errors import ConfigError
+from spot_framework.methods import load_method, read_method_file
+from spot_framework.tuning.grid import evaluate_shared
+
+METHOD = """name = "scaled"
+[preprocessor]
+use = "generic.gray"
+[background]
+use = "baseline.frame_difference"
+threshold = 20
+[denoiser]
+use = "spot.dbscan"
+eps = 1.5
+m = 5
+ko = 5
+[regions]
+use = "generic.components"
+min_area = 3
+[associator]
+use = "generic.iou"
+[scale]
+reference = 6
+lengths = ["denoiser.eps", "denoiser.ko"]
+areas = ["denoiser.m", "regions.min_area"]
+"""
+
+
+@pytest.fixture
+def scaled(tmp_path):
+    path = tmp_path / "scaled.toml"
+    path.write_text(METHOD)
+    return str(path)
+
+
+def test_lengths_follow_the_size_and_areas_its_square(scaled):
+    method = load_method(scaled)
+    assert method.scaled_values(None) == {}  # no size declared: the values as written
+    assert method.scaled_values(6.0) == {
+        "denoiser.eps": 1.5, "denoiser.ko": 5, "denoiser.m": 5, "regions.min_area": 3
+    }  # fmt: skip
+    # four times the reference: eps x 4, ko x 4 to the nearest odd side (half up), areas x 16
+    assert method.scaled_values(24.0) == {
+        "denoiser.eps": 6.0, "denoiser.ko": 21, "denoiser.m": 80, "regions.min_area": 48
+    }  # fmt: skip
+    tiny = method.scaled_values(0.6)  # kept within the fields' bounds
+    assert tiny["denoiser.m"] == 1 and tiny["regions.min_area"] == 1 and tiny["denoiser.ko"] == 1
+    assert tiny["denoiser.eps"] == pytest.approx(0.15)
+    assert method.scaled_values(1000.0)["denoiser.ko"] == 51  # the field's largest, odd
+
+
+def test_scaling_twice_is_scaling_once_and_an_override_is_absolute(scaled):
+    method = load_method(scaled)
+    once = method.at_scale(24.0)
+    assert once.stage("denoiser").config.eps == 6.0
+    assert once.at_scale(24.0).stage("denoiser").config.eps == 6.0  # not 24
+    given = load_method(scaled, {"denoiser.eps": 2.0})  # what the user asked for
+    assert given.at_scale(24.0).stage("denoiser").config.eps == 2.0
+    assert given.at_scale(24.0).stage("denoiser").config.m == 80  # the rest still scale
+    swapped = load_method(scaled, {"denoiser.use": "generic.morphology"})
+    assert swapped.scaled_values(24.0) == {"regions.min_area": 48}  # its fields are others
+
+
+def test_the_scale_table_round_trips_and_is_part_of_the_digest(scaled, tmp_path):
+    method = load_method(scaled)
+    again = tmp_path / "again.toml"
+    again.write_text(method.resolved_spec().to_toml())
+    assert read_method_file(again).scale == method.spec.scale
+    other = tmp_path / "other.toml"
+    other.write_text(METHOD.replace("reference = 6", "reference = 12"))
+    assert load_method(str(other)).digest() != method.digest()
+
+
+@pytest.mark.parametrize(
+    ("table", "message"),
+    [
+        ('reference = 0\nlengths = ["denoiser.eps"]', "[scale] reference: Input should be greater"),
+        ('reference = 6\nlengths = ["denoiser.epsilon"]', "'spot.dbscan' has no field 'epsilon'"),
+        ('reference = 6\nlengths = ["denoiser.backend"]', "only numbers scale"),
+        ('reference = 6\nlengths = ["eps"]', "entries are '<kind>.<field>'"),
+    ],
+)
+def test_a_wrong_scale_table_is_named(tmp_path, table, message):
+    path = tmp_path / "bad.toml"
+    path.write_text(METHOD[: METHOD.index("[scale]")] + "[scale]\n" + table + "\n")
+    with pytest.raises(ConfigError, match=r"bad\.toml:\d+: .*" + message.replace("[", r"\[")):
+        load_method(str(path))
+
+
+def test_each_dataset_kind_declares_its_objects_size(tmp_path):
+    def size(spec):
+        return next(iter(open_dataset(spec).sequences())).object_size
+
+    assert size("synthetic-viso:frames=2,size=64") == 6.2
+    assert size("synthetic-baboon:frames=2,size=64") == 24.0
+    assert size("synthetic-squares:frames=2,size=64,side=9") == 9.0
+    assert size("synthetic-viso:frames=2,size=64,object_size=8") == 8.0
+    assert size("synthetic-viso:frames=2,size=64,object_size=0") is None  # none: as written
+    family = open_dataset("synthetic-family:frames=2,size=64,seeds=1,kinds=viso-faint+baboon-sway")
+    assert [s.object_size for s in family.sequences()] == [6.2, 24.0]
+    from spot_framework.cli import main
+
+    main(["dataset", "make", "viso:frames=3,size=64", "--out", str(tmp_path / "v")])
+    assert size(f"viso:{tmp_path / 'v'}") == VISO_OBJECT_SIZE  # the real VISO boxes' median
+    assert size(f"mot:{tmp_path / 'v'}") is None  # a plain MOTChallenge folder: unless given
+    assert size(f"mot:{tmp_path / 'v'}:object_size=30") == 30.0
+
+
+@pytest.mark.slow
+def test_a_run_and_a_tune_score_the_scaled_method(scaled):
+    (sequence,) = open_dataset("synthetic-squares:frames=12,size=64,squares=2,side=12").sequences()
+    method = load_method(scaled)
+    cell = run_cell(method, sequence, dataset="squares")
+    values = {"denoiser.eps": 3.0, "denoiser.ko": 11, "denoiser.m": 20, "regions.min_area": 12}
+    assert cell.scaled == {"object_size": 12.0, "values": values}
+    by_hand = run_cell(method.with_overrides(cell.scaled["values"]), sequence, dataset="squares")
+    assert by_hand.scaled is None  # every value given: nothing left to scale
+    assert (cell.tp, cell.fp, cell.fn) == (by_hand.tp, by_hand.fp, by_hand.fn)
+    unscaled = run_cell(method, sequence.__class__(sequence.options.model_copy(
+        update={"object_size": 0})), dataset="squares")  # fmt: skip
+    assert unscaled.scaled is None
+    assert (unscaled.tp, unscaled.fp, unscaled.fn) != (cell.tp, cell.fp, cell.fn)
+    (tuned,) = evaluate_shared(method, [{}], sequence)  # a tune's sample 0, the defaults
+    assert (tuned.tp, tuned.fp, tuned.fn) == (cell.tp, cell.fp, cell.fn)
