@@ -68,7 +68,7 @@ def test_the_space_grid_is_made_on_demand_in_itertools_order():
     # categorical knob by its sorted distinct values), in any order of the keys
     for order in (keys, ["c.z", "a.x"]):
         np.testing.assert_array_equal(knob_features(grid, order), knob_features(listed, order))
-    assert len(space_grid(load_method("spot-plus"))) == 840_000  # not 840,000 dicts
+    assert len(space_grid(load_method("spot-plus"))) == 1_512_000  # not 1,512,000 dicts
 
 
 def test_malformed_toml_names_file_and_line(tmp_path):
