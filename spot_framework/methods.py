@@ -44,7 +44,7 @@ from pydantic import BaseModel, ConfigDict, Field, PrivateAttr, ValidationError
 
 from spot_framework.errors import ConfigError, UnknownNameError, UsageError
 from spot_framework.registry import Catalogue, MethodEntry, StageEntry, get_catalogue
-from spot_framework.scale import ScaleSpec, check_scale_entry, scaled_values
+from spot_framework.scale import ScaleSpec, check_scale_entry, check_scale_values, scaled_values
 
 # the design-space API, re-exported where it was first defined
 from spot_framework.spaces import SPACE_LIMIT as SPACE_LIMIT
@@ -190,6 +190,9 @@ class MethodSpec(BaseModel):
             lines += ["", "[scale]", f"reference = {_toml_value(self.scale.reference)}"]
             lines += [f"lengths = {_toml_value(self.scale.lengths)}"] if self.scale.lengths else []
             lines += [f"areas = {_toml_value(self.scale.areas)}"] if self.scale.areas else []
+            if self.scale.values:
+                pairs = ", ".join(f"{json.dumps(k)} = {v!r}" for k, v in self.scale.values.items())
+                lines.append(f"values = {{ {pairs} }}")
         tables = [("space", self.space)] if self.space else []
         tables += [(f"spaces.{name}", space) for name, space in self.spaces.items()]
         for table, space in tables:
@@ -433,6 +436,7 @@ def resolve(spec: MethodSpec, *, catalogue: Catalogue | None = None) -> Method:
     if spec.scale is not None:
         for key in [*spec.scale.lengths, *spec.scale.areas]:
             check_scale_entry(method, key, source.where("scale", None))
+        check_scale_values(method, spec.scale, source.where("scale", "values"))
     _check_motion_coverage(method, source)
     return method
 

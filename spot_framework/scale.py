@@ -45,6 +45,11 @@ class ScaleSpec(BaseModel):
     areas: list[str] = Field(
         default_factory=list, description="'<kind>.<field>' areas, px^2: x (size / reference)^2"
     )
+    values: dict[str, int | float] = Field(
+        default_factory=dict,
+        description="the values for objects of `reference` px, where they are not the "
+        "stage's own (which then hold where no size is declared)",
+    )
 
     def without(self, keys: Iterable[str]) -> ScaleSpec:
         """The prior less ``keys`` (values now set explicitly) and the fields of any
@@ -55,13 +60,17 @@ class ScaleSpec(BaseModel):
         def kept(names: list[str]) -> list[str]:
             return [n for n in names if n not in keys and n.partition(".")[0] not in swapped]
 
-        return self.model_copy(update={"lengths": kept(self.lengths), "areas": kept(self.areas)})
+        values = {k: v for k, v in self.values.items() if k in kept([k])}
+        return self.model_copy(
+            update={"lengths": kept(self.lengths), "areas": kept(self.areas), "values": values}
+        )
 
 
 def scaled_values(method: Any, object_size: float | None) -> dict[str, Any]:
     """``method``'s ``[scale]`` values for objects of ``object_size`` px, as overrides
     (``{}`` without a size or a ``[scale]``): lengths x ``object_size / reference``,
-    areas x its square. A whole-number field is rounded half up (an odd length, such
+    areas x its square, from the ``[scale]``'s own ``values`` where it has them (else
+    the stage's). A whole-number field is rounded half up (an odd length, such
     as a kernel side, to the nearest odd number) and each is kept within its field's
     bounds."""
     scale: ScaleSpec | None = method.spec.scale
@@ -73,7 +82,10 @@ def scaled_values(method: Any, object_size: float | None) -> dict[str, Any]:
         for key in keys:
             kind, _, name = key.partition(".")
             config = method.stage(kind).config
-            value = getattr(config, name)
+            own = getattr(config, name)
+            value = scale.values.get(key, own)
+            if isinstance(own, int) and value is not None:  # a whole number stays one
+                value = int(value)
             if value is not None:
                 field = type(config).model_fields[name]
                 odd = power == 1 and isinstance(value, int) and value % 2 == 1
@@ -111,6 +123,23 @@ def _scaled(value: float, factor: float, field: Any, *, odd: bool = False) -> fl
     if strict_high:
         high = math.nextafter(high, -math.inf)
     return float(min(max(scaled, low), high))
+
+
+def check_scale_values(method: Any, scale: ScaleSpec, where: str = "") -> None:
+    """Each of the ``[scale]``'s ``values`` names one of its lengths or areas and is a
+    valid value of its field (for objects of ``reference`` px)."""
+    for key, value in scale.values.items():
+        named = f"{where}method {method.name!r}, [scale] values {key!r}"
+        if key not in (*scale.lengths, *scale.areas):
+            raise ConfigError(f"{named}: not one of the [scale]'s lengths or areas")
+        kind, _, name = key.partition(".")
+        config = method.stage(kind).config
+        if isinstance(getattr(config, name), int) and float(value) != int(value):
+            raise ConfigError(f"{named}: {name} is a whole number, not {value!r}")
+        try:
+            type(config).model_validate({**config.model_dump(), name: value})
+        except ValueError as error:  # pydantic's ValidationError
+            raise ConfigError(f"{named}: {value!r} is not a valid {name}: {error}") from None
 
 
 def check_scale_entry(method: Any, key: str, where: str = "") -> None:

@@ -70,6 +70,24 @@ def test_scaling_twice_is_scaling_once_and_an_override_is_absolute(scaled):
     assert swapped.scaled_values(24.0) == {"regions.min_area": 48}  # its fields are others
 
 
+def test_the_scale_tables_own_values_are_for_its_reference_and_the_stages_for_no_size(
+    tmp_path,
+):
+    path = tmp_path / "own.toml"
+    path.write_text(METHOD.replace("[scale]\n", '[scale]\nvalues = { "denoiser.eps" = 3.0 }\n'))
+    method = load_method(str(path))
+    assert method.stage("denoiser").config.eps == 1.5  # no size declared: the stage's own
+    assert method.scaled_values(6.0)["denoiser.eps"] == 3.0  # the [scale]'s, at reference
+    assert method.scaled_values(12.0)["denoiser.eps"] == 6.0
+    assert method.scaled_values(12.0)["denoiser.m"] == 20  # no value of its own: the stage's
+    again = tmp_path / "again.toml"
+    again.write_text(method.resolved_spec().to_toml())
+    assert read_method_file(again).scale == method.spec.scale
+    given = load_method(str(path), {"denoiser.eps": 2.0})
+    assert "denoiser.eps" not in given.scaled_values(12.0)  # given: absolute
+    assert given.stage("denoiser").config.eps == 2.0
+
+
 def test_the_scale_table_round_trips_and_is_part_of_the_digest(scaled, tmp_path):
     method = load_method(scaled)
     again = tmp_path / "again.toml"
@@ -87,6 +105,15 @@ def test_the_scale_table_round_trips_and_is_part_of_the_digest(scaled, tmp_path)
         ('reference = 6\nlengths = ["denoiser.epsilon"]', "'spot.dbscan' has no field 'epsilon'"),
         ('reference = 6\nlengths = ["denoiser.backend"]', "only numbers scale"),
         ('reference = 6\nlengths = ["eps"]', "entries are '<kind>.<field>'"),
+        ('reference = 6\nvalues = { "denoiser.eps" = 2 }', "not one of the [scale]'s lengths"),
+        (
+            'reference = 6\nlengths = ["denoiser.m"]\nvalues = { "denoiser.m" = 2.5 }',
+            "m is a whole number, not 2.5",
+        ),
+        (
+            'reference = 6\nlengths = ["denoiser.eps"]\nvalues = { "denoiser.eps" = -1 }',
+            "-1 is not a valid eps",
+        ),
     ],
 )
 def test_a_wrong_scale_table_is_named(tmp_path, table, message):
