@@ -88,6 +88,8 @@ def _catalogue_document(verbose: bool) -> dict[str, Any]:
                 "configurations": math.prod(len(r.grid()) for r in spec.space.values())
                 if spec.space
                 else 0,
+                # the values that follow a dataset's object_size, and the size they are for
+                "scale": spec.scale.model_dump() if spec.scale is not None else None,
                 "source": str(registered.source) if registered.source else None,
             }
         )
@@ -143,7 +145,7 @@ def list_command(verbose: bool, as_json: bool) -> None:
                 console.print(fields)
     table = Table(title="methods", title_justify="left", show_edge=False)
     columns = ("name", "plugin", "description", "tune space")
-    for column in (*columns, "identity stages") if verbose else columns:
+    for column in (*columns, "scaled to object_size", "identity stages") if verbose else columns:
         table.add_column(column)
     for item in document["methods"]:
         space = (
@@ -154,6 +156,12 @@ def list_command(verbose: bool, as_json: bool) -> None:
         )
         row = [item["name"], item["plugin"], item["description"], space]
         if verbose:  # a left-out kind passes its input through: worth seeing
+            scale = item["scale"]
+            row.append(
+                f"{', '.join([*scale['lengths'], *scale['areas']])} (for {scale['reference']:g} px)"
+                if scale
+                else "-"
+            )
             row.append(", ".join(item["identity"]) or "-")
         table.add_row(*row)
     console.print(table)

@@ -158,3 +158,15 @@ def test_a_run_and_a_tune_score_the_scaled_method(scaled):
     assert (unscaled.tp, unscaled.fp, unscaled.fn) != (cell.tp, cell.fp, cell.fn)
     (tuned,) = evaluate_shared(method, [{}], sequence)  # a tune's sample 0, the defaults
     assert (tuned.tp, tuned.fp, tuned.fn) == (cell.tp, cell.fp, cell.fn)
+
+
+def test_list_says_which_values_follow_the_objects_size(capsys):
+    import json
+
+    from spot_framework.cli import main
+
+    main(["list", "--json"])
+    methods = {m["name"]: m for m in json.loads(capsys.readouterr().out)["methods"]}
+    assert methods["spot-plus"]["scale"]["lengths"] == ["denoiser.eps", "denoiser.ko", "denoiser.m"]
+    assert methods["mog2"]["scale"]["areas"] == ["regions.min_area"]
+    assert methods["spot"]["scale"] is None  # the thesis's reading: absolute values
