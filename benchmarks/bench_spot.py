@@ -25,8 +25,11 @@ def measure(
         SquaresOptions(frames=frames, size=size, squares=size // 10, contrast=20, jitter=1.0)
     )
     images = [f for f in sequence.frames()]
-    spot = load_method(method, {"registration.mode": mode, **overrides}).pipeline()
-    mog2 = load_method("mog2").pipeline()
+    # as a run on these frames: each method's [scale] values at the squares' size
+    size_prior = sequence.object_size
+    spot = load_method(method, {"registration.mode": mode, **overrides}).at_scale(size_prior)
+    spot = spot.pipeline()
+    mog2 = load_method("mog2").at_scale(size_prior).pipeline()
     spot.reset()
     mog2.reset()
     spot_stage: dict[str, list[float]] = {}
