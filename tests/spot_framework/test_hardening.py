@@ -277,9 +277,7 @@ from spot_framework import hookimpl
 from spot_framework.stages import EmptyConfig
 
 
-class Twice:
-    name: ClassVar[str] = "contract.twice"
-    kind: ClassVar[str] = "preprocessor"
+class Stateless:
     Config = EmptyConfig
 
     def __init__(self, config=None):
@@ -287,52 +285,36 @@ class Twice:
 
     def reset(self):  # nothing to forget: the stage keeps no state
         return None
+
+
+class Twice(Stateless):
+    name: ClassVar[str] = "contract.twice"
+    kind: ClassVar[str] = "preprocessor"
 
     def preprocess(self, image):
         grey = image if image.ndim == 2 else cv2.cvtColor(image, cv2.COLOR_BGR2GRAY)
         return cv2.resize(grey, None, fx=2, fy=2)
 
 
-class Half:
+class Half(Stateless):
     name: ClassVar[str] = "contract.half"
     kind: ClassVar[str] = "denoiser"
-    Config = EmptyConfig
-
-    def __init__(self, config=None):
-        self.config = config
-
-    def reset(self):  # nothing to forget: the stage keeps no state
-        return None
 
     def denoise(self, mask):
         return mask[::2, ::2]
 
 
-class Scaled:
+class Scaled(Stateless):
     name: ClassVar[str] = "contract.scaled"
     kind: ClassVar[str] = "preprocessor"
-    Config = EmptyConfig
-
-    def __init__(self, config=None):
-        self.config = config
-
-    def reset(self):  # nothing to forget: the stage keeps no state
-        return None
 
     def preprocess(self, image):
         return image.astype(np.float32) / 255  # the frame on another scale
 
 
-class Bytes:
+class Bytes(Stateless):
     name: ClassVar[str] = "contract.bytes"
     kind: ClassVar[str] = "denoiser"
-    Config = EmptyConfig
-
-    def __init__(self, config=None):
-        self.config = config
-
-    def reset(self):  # nothing to forget: the stage keeps no state
-        return None
 
     def denoise(self, mask):
         return mask.astype(np.uint8) * 255
