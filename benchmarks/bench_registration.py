@@ -49,6 +49,7 @@ OPTIONS: dict[str, tuple[str, dict[str, Any]]] = {
     "+reg's (homography chain, n 500)": ("spot.homography", {"history": 3, "n": 500}),
     "flow keyframe (generic.flow defaults)": ("generic.flow", {}),
     "flow chain": ("generic.flow", {"mode": "chain"}),
+    "flow keyframe, affine": ("generic.flow", {"model": "affine"}),
 }
 
 

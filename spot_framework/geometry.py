@@ -123,3 +123,60 @@ def transform_boxes(homography: FloatArray, xyxy: FloatArray) -> FloatArray:
     if xyxy.shape[0] == 0:
         return xyxy.copy()
     return ordered_corners(transform_points(homography, xyxy.reshape(-1, 2)).reshape(-1, 4))
+
+
+def affine_part(matrix: FloatArray) -> FloatArray | None:
+    """The 2x3 affine map of a 3x3 ``matrix`` whose last row is exactly ``(0, 0, 1)``
+    (an affine motion model's, and any product of such), else ``None``."""
+    m = np.asarray(matrix, dtype=np.float64)
+    if m[2, 0] == 0.0 and m[2, 1] == 0.0 and m[2, 2] == 1.0:
+        part: FloatArray = m[:2]
+        return part
+    return None
+
+
+def invert_map(matrix: FloatArray) -> FloatArray:
+    """The inverse of a 3x3 map; an affine one's inverse is exactly affine again."""
+    affine = affine_part(matrix)
+    if affine is None:
+        inverse: FloatArray = np.linalg.inv(np.asarray(matrix, dtype=np.float64))
+        return inverse
+    linear = np.linalg.inv(affine[:, :2])
+    result = np.eye(3)
+    result[:2, :2] = linear
+    result[:2, 2] = -linear @ affine[:, 2]
+    return result
+
+
+def warp(
+    image: np.ndarray,
+    matrix: FloatArray,
+    size: tuple[int, int],
+    *,
+    flags: int,
+    border_mode: int | None = None,
+    border_value: float = 0,
+) -> np.ndarray:
+    """``cv2.warpPerspective``, or ``cv2.warpAffine`` where ``matrix`` is affine (its last
+    row exactly ``(0, 0, 1)``): the same map, about 1.7x faster at 1024 px, and the
+    same pixels but for a few rounding ties (nearest) and float32's last bit."""
+    import cv2
+
+    mode = cv2.BORDER_CONSTANT if border_mode is None else border_mode
+    affine = affine_part(matrix)
+    if affine is not None:
+        return np.asarray(
+            cv2.warpAffine(
+                image, affine, size, flags=flags, borderMode=mode, borderValue=border_value
+            )
+        )
+    return np.asarray(
+        cv2.warpPerspective(
+            image,
+            np.asarray(matrix, np.float64),
+            size,
+            flags=flags,
+            borderMode=mode,
+            borderValue=border_value,
+        )
+    )

@@ -45,7 +45,7 @@ import cv2
 import numpy as np
 from pydantic import Field
 
-from spot_framework.geometry import is_identity, transform_points
+from spot_framework.geometry import affine_part, invert_map, is_identity, transform_points, warp
 from spot_framework.stages import StageConfig
 from spot_framework.types import Foreground, ImageArray, Motion
 
@@ -146,18 +146,20 @@ def _covered(homography: np.ndarray, height: int, width: int) -> np.ndarray:
     of a corner and doubles until that holds; only the strips outside it are warped.
     """
     ones = _ones(height, width)
-    # the inverse as warpPerspective computes it (cv::invert, LU)
-    inverse: np.ndarray = np.asarray(cv2.invert(np.asarray(homography, np.float64))[1], np.float64)
+    # the inverse as warpPerspective computes it (cv::invert, LU); an affine map's, exact
+    inverse: np.ndarray = (
+        invert_map(homography)
+        if affine_part(homography) is not None
+        else np.asarray(cv2.invert(np.asarray(homography, np.float64))[1], np.float64)
+    )
 
     def warped(x0: int, y0: int, x1: int, y1: int) -> np.ndarray:
         shift = np.array([[1.0, 0.0, x0], [0.0, 1.0, y0], [0.0, 0.0, 1.0]])
-        return cv2.warpPerspective(
+        return warp(
             ones,
             inverse @ shift,
             (x1 - x0, y1 - y0),
             flags=cv2.INTER_NEAREST | cv2.WARP_INVERSE_MAP,
-            borderMode=cv2.BORDER_CONSTANT,
-            borderValue=0,
         )
 
     frame = np.array([[0, 0], [width - 1, 0], [width - 1, height - 1], [0, height - 1]], float)
@@ -294,14 +296,7 @@ class History:
     ) -> np.ndarray:
         """``frame`` in the current frame's coordinates; outside it, ``border``."""
         height, width = frame.shape[:2]
-        return cv2.warpPerspective(
-            frame,
-            homography,
-            (width, height),
-            flags=flags,
-            borderMode=cv2.BORDER_CONSTANT,
-            borderValue=border,
-        )
+        return warp(frame, homography, (width, height), flags=flags, border_value=border)
 
     def _remembered(
         self,

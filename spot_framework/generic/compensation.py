@@ -23,7 +23,7 @@ import cv2
 import numpy as np
 from pydantic import Field
 
-from spot_framework.geometry import transform_points
+from spot_framework.geometry import invert_map, transform_points, warp
 from spot_framework.stages import StageConfig
 from spot_framework.types import Foreground, ImageArray, Motion
 
@@ -91,20 +91,19 @@ class Stabiliser:
             )
         if not self.moving:
             return Foreground(model(image), np.ones((height, width), bool))
-        stabilised = cv2.warpPerspective(
+        stabilised = warp(
             image,
             self.to_reference,
             (width, height),
             flags=cv2.INTER_LINEAR,
-            borderMode=cv2.BORDER_REPLICATE,
+            border_mode=cv2.BORDER_REPLICATE,
         )
-        back = np.linalg.inv(self.to_reference)
-        mask = cv2.warpPerspective(
+        back = invert_map(self.to_reference)
+        mask = warp(
             np.ascontiguousarray(model(stabilised)).view(np.uint8),  # bool as 0/1, no copy
             back,
             (width, height),
             flags=cv2.INTER_NEAREST,
-            borderValue=0,
         )
         # pixels outside the reference's outline have no model: no decision there
         inside = outline_mask(back, width, height)

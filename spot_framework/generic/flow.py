@@ -80,6 +80,11 @@ class FlowConfig(StageConfig):
         1.0, gt=0, le=100, description="RANSAC reprojection threshold, px of the full frame"
     )
     min_inliers: int = Field(8, ge=4, le=10_000, description="fewest RANSAC inliers accepted")
+    model: Literal["homography", "affine"] = Field(
+        "homography",
+        description="the motion fitted to the followed corners: a homography (8 degrees of "
+        "freedom), or an affine map (6), whose warps downstream are cheaper",
+    )
     max_scale_change: float = Field(
         0.2, gt=0, lt=1, description="reject a homography scaling area by more than this fraction"
     )
@@ -197,7 +202,14 @@ class Flow:
             return None
         before = source.reshape(-1, 2)[followed] * factor + offset
         after = target.reshape(-1, 2)[followed] * factor + offset
-        found, inliers = cv2.findHomography(before, after, cv2.RANSAC, c.ransac_threshold)
+        if c.model == "affine":  # 6 degrees of freedom; its warps take the affine path
+            found, inliers = cv2.estimateAffine2D(
+                before, after, method=cv2.RANSAC, ransacReprojThreshold=c.ransac_threshold
+            )
+            if found is not None:
+                found = np.vstack([found, [0.0, 0.0, 1.0]])
+        else:
+            found, inliers = cv2.findHomography(before, after, cv2.RANSAC, c.ransac_threshold)
         if found is None or inliers is None or int(inliers.sum()) < c.min_inliers:
             return None
         homography = np.asarray(found, dtype=np.float64)
