@@ -48,6 +48,22 @@ def test_known_warp_is_recovered_to_a_tenth_of_a_pixel(texture, kind, mode):
     assert corner_error(motion.to_current(1), true, 256, 256) < 0.1
 
 
+@pytest.mark.parametrize("kind", ["translation", "rotation"])
+def test_the_affine_model_recovers_an_affine_warp_and_stays_exactly_affine(texture, kind):
+    from spot_framework.geometry import affine_part
+
+    true = WARPS[kind]
+    warped = cv2.warpPerspective(texture, true, (256, 256), borderMode=cv2.BORDER_REFLECT)
+    stage = Flow(FlowConfig(model="affine", mode="chain"))
+    stage.register(texture)
+    motion = stage.register(warped)
+    again = stage.register(cv2.warpPerspective(warped, true, (256, 256)))
+    assert corner_error(motion.to_current(1), true, 256, 256) < 0.1
+    # the last row exactly (0, 0, 1), and so is every product the window takes
+    assert affine_part(motion.to_current(1)) is not None
+    assert affine_part(again.to_current(2)) is not None
+
+
 def test_featureless_frame_falls_back_to_identity_without_raising(texture):
     stage = Flow()
     stage.register(texture)
