@@ -402,10 +402,16 @@ class JobExecutor:
         self.close()
 
     def close(self) -> None:
-        """The last progress updates, then the pool or client released."""
-        if self._pool is not None:
-            self._drain()
+        """The pool or client released, and the last progress updates given on. A
+        process pool's are drained after its workers have ended: a worker's queue is
+        written by a thread of its own, which may still hold the last updates when
+        its job's result has arrived, and which flushes them before the worker exits."""
+        opened = self._pool is not None
+        if opened and self._dask_progress is not None:
+            self._drain()  # a Dask queue lives on the scheduler: read it while it is there
         self._release()
+        if opened and self._dask_progress is None:
+            self._drain()
         self._pool = None
         self._release = lambda: None
 
