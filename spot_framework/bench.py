@@ -10,7 +10,7 @@ from __future__ import annotations
 import time
 import traceback
 import warnings
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
 from dataclasses import asdict, dataclass, field
 from typing import Any
 
@@ -98,6 +98,13 @@ class CellResult:
         }
 
 
+def unproduced(seen: int, stop: int, scored: range | None) -> Iterator[int]:
+    """The scored frames (all, if ``scored`` is ``None``) after ``seen``, the last one
+    produced, and before ``stop``: frames skipped (``on_error=skip``) or never reached,
+    whose boxes are missed."""
+    return (index for index in range(seen + 1, stop) if scored is None or index in scored)
+
+
 class ScoringObserver:
     """Scores each frame against the ground truth as the pipeline produces it (only
     the frames of ``scored``, when the sequence scores some frames only)."""
@@ -123,10 +130,9 @@ class ScoringObserver:
         """Count the ground truth of the frames after the last one produced and before
         ``stop`` as missed: frames skipped, or never reached."""
         empty = np.zeros(0, np.int64), np.zeros((0, 4))
-        for index in range(self.seen + 1, min(stop, self.truth.num_frames)):
-            if self.scored is None or index in self.scored:
-                gt = self.truth.for_frame(index)
-                self.scorer.update(gt.ids, gt.xyxy, *empty)
+        for index in unproduced(self.seen, min(stop, self.truth.num_frames), self.scored):
+            gt = self.truth.for_frame(index)
+            self.scorer.update(gt.ids, gt.xyxy, *empty)
         self.seen = max(self.seen, stop - 1)
 
 

@@ -20,7 +20,7 @@ import math
 from collections.abc import Iterable
 from typing import Any
 
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
 from spot_framework.errors import ConfigError
 from spot_framework.stages import STAGE_KINDS
@@ -138,8 +138,9 @@ def check_scale_values(method: Any, scale: ScaleSpec, where: str = "") -> None:
             raise ConfigError(f"{named}: {name} is a whole number, not {value!r}")
         try:
             type(config).model_validate({**config.model_dump(), name: value})
-        except ValueError as error:  # pydantic's ValidationError
-            raise ConfigError(f"{named}: {value!r} is not a valid {name}: {error}") from None
+        except ValidationError as error:
+            reason = error.errors()[0]["msg"]
+            raise ConfigError(f"{named}: {value!r} is not a valid {name}: {reason}") from None
 
 
 def check_scale_entry(method: Any, key: str, where: str = "") -> None:

@@ -16,6 +16,7 @@ from dataclasses import dataclass
 from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
+from pydantic import Field
 
 from spot_framework.errors import UsageError
 from spot_framework.specs import parse_dataset
@@ -90,6 +91,13 @@ quartiles 4.5 and 6.5), computed once, offline (never from a run's ground truth)
 BABOON_OBJECT_SIZE = 24.0
 """The baboon footage's typical animal, px (about 25 x 23, as the baboon layout's
 synthetic imitation draws them)."""
+
+
+def object_size_field(default: str = "") -> Any:
+    """The ``object_size`` option of a dataset kind's options model; ``default`` says
+    what holds when it is not given (e.g. "the preset's")."""
+    help_text = OBJECT_SIZE_HELP + (f" (default: {default})" if default else "")
+    return Field(None, ge=0, le=10_000, description=help_text)
 
 
 def declared_object_size(given: float | None, default: float | None) -> float | None:

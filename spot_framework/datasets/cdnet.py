@@ -23,7 +23,7 @@ import cv2
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
 
-from spot_framework.datasets.base import OBJECT_SIZE_HELP, GroundTruth, declared_object_size
+from spot_framework.datasets.base import GroundTruth, declared_object_size, object_size_field
 from spot_framework.datasets.loaders import ImageSequence
 from spot_framework.errors import DataError, UsageError
 from spot_framework.scoring.pixels import MOTION
@@ -64,9 +64,7 @@ class CdnetOptions(BaseModel):
         None, ge=1, description="read only the first N frames (for a quick look)"
     )
     fps: float = Field(30.0, gt=0, description="frame rate (CDnet gives none)")
-    object_size: float | None = Field(
-        None, ge=0, le=10_000, description=OBJECT_SIZE_HELP + " (default: none)"
-    )
+    object_size: float | None = object_size_field("none")
 
 
 @dataclass

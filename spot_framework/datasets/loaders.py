@@ -30,10 +30,10 @@ import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
 
 from spot_framework.datasets.base import (
-    OBJECT_SIZE_HELP,
     VISO_OBJECT_SIZE,
     GroundTruth,
     declared_object_size,
+    object_size_field,
 )
 from spot_framework.datasets.mot import SeqInfo, read_mot_file, read_seqinfo
 from spot_framework.errors import DataError, UsageError
@@ -59,7 +59,7 @@ class LoaderOptions(BaseModel):
         "stop", description="an unreadable frame stops the run, or is skipped with a warning"
     )
     max_size: float | None = Field(None, gt=0, description="scoring max target size, px")
-    object_size: float | None = Field(None, ge=0, le=10_000, description=OBJECT_SIZE_HELP)
+    object_size: float | None = object_size_field()
 
 
 class VisoOptions(LoaderOptions):

@@ -34,9 +34,9 @@ from pydantic import BaseModel, ConfigDict, Field
 
 from spot_framework.datasets.base import (
     BABOON_OBJECT_SIZE,
-    OBJECT_SIZE_HELP,
     GroundTruth,
     declared_object_size,
+    object_size_field,
 )
 from spot_framework.types import Frame
 
@@ -80,9 +80,7 @@ class SceneOptions(BaseModel):
         None, description="a MOTChallenge gt.txt whose boxes drive the targets"
     )
     sequences: int = Field(1, ge=1, le=100, description="sequences (seeds seed, seed+1, ...)")
-    object_size: float | None = Field(
-        None, ge=0, le=10_000, description=OBJECT_SIZE_HELP + " (default: the preset's)"
-    )
+    object_size: float | None = object_size_field("the preset's")
     window_x: int = Field(
         0, ge=0, le=100_000, description="with trajectories: the left of the part shown, px"
     )
@@ -648,9 +646,7 @@ class FamilyOptions(BaseModel):
         "report", description="seeds to choose defaults on (select) or to report on"
     )
     seeds: int = Field(3, ge=1, le=50, description="sequences per kind")
-    object_size: float | None = Field(
-        None, ge=0, le=10_000, description=OBJECT_SIZE_HELP + " (default: each kind's preset's)"
-    )
+    object_size: float | None = object_size_field("each kind's preset's")
 
 
 @dataclass

@@ -16,7 +16,7 @@ import cv2
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
-from spot_framework.datasets.base import OBJECT_SIZE_HELP, GroundTruth, declared_object_size
+from spot_framework.datasets.base import GroundTruth, declared_object_size, object_size_field
 from spot_framework.errors import UsageError
 from spot_framework.types import Frame
 
@@ -48,9 +48,7 @@ class SquaresOptions(BaseModel):
     jitter: float = Field(0.0, ge=0, le=20, description="camera jitter sigma, px")
     seed: int = Field(0, ge=0, description="random seed")
     fps: float = Field(10.0, gt=0, description="frames per second")
-    object_size: float | None = Field(
-        None, ge=0, le=10_000, description=OBJECT_SIZE_HELP + " (default: side)"
-    )
+    object_size: float | None = object_size_field("side")
 
 
 @dataclass

@@ -38,6 +38,7 @@ from typing import Any
 
 import numpy as np
 
+from spot_framework.bench import unproduced
 from spot_framework.datasets.base import Sequence as VideoSequence
 from spot_framework.errors import is_stage_failure
 from spot_framework.methods import Method
@@ -141,10 +142,9 @@ def evaluate_shared(
         ``stop - 1``: skipped (``on_error=skip``), or never read."""
         if truth is None:
             return
-        for index in range(seen + 1, min(stop, truth.num_frames)):
-            if scored is None or index in scored:
-                missed = DetectionCounts(fn=len(truth.for_frame(index)))
-                run.counts = [c + missed for c in run.counts]
+        for index in unproduced(seen, min(stop, truth.num_frames), scored):
+            missed = DetectionCounts(fn=len(truth.for_frame(index)))
+            run.counts = [c + missed for c in run.counts]
 
     for frame in sequence.frames():
         miss(frame.index)
