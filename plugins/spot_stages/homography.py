@@ -26,6 +26,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from operator import attrgetter
 from typing import ClassVar, Literal
 
 import cv2
@@ -52,6 +53,11 @@ def ssc(
     and covering the ``w x w`` square around it keeps between ``n (1 - tolerance)``
     and ``n (1 + tolerance)`` points.
 
+    A side whose count is certain to fall outside that band without the greedy pass
+    is not run (the result is the same): at most one point can be kept in each block
+    of ``reach + 1`` cells a side, and at least one per ``2 reach + 1`` cells a side of
+    the occupied cells (each kept point covers that many); see :func:`_ssc_bounds`.
+
     References
     ----------
     Bailo, O., Rameau, F., Joo, K., Park, J., Bogdan, O., Kweon, I. S. (2018).
@@ -73,50 +79,92 @@ def ssc(
 
     xs = points[:, 0].astype(np.int64)
     ys = points[:, 1].astype(np.int64)
-    best = np.arange(min(count, n))
+    best: list[int] | int = list(range(min(count, n)))  # a side not yet run, or its points
     previous = -1
     while low <= high:
         side = (low + high) // 2
         if side == previous:
             break
         previous = side
-        cell = max(side / 2.0, 1.0)
-        cols = int(math.floor(width / cell)) + 1
-        rows = int(math.floor(height / cell)) + 1
-        covered = bytearray(rows * cols)
-        reach = int(math.floor(side / cell))
-        cx = (xs / cell).astype(np.int64)
-        cy = (ys / cell).astype(np.int64)
-        # per point: its cell, and the first cell and width of the rows it covers
-        # (clipped to the grid), all computed at once; the greedy pass is then only
-        # lookups and slice fills
-        c0 = np.maximum(cx - reach, 0)
-        span = np.minimum(cx + reach, cols - 1) - c0 + 1
-        r0 = np.maximum(cy - reach, 0)
-        r1 = np.minimum(cy + reach, rows - 1)
-        own = (cy * cols + cx).tolist()
-        first = (r0 * cols + c0).tolist()
-        last = (r1 * cols + c0).tolist()
-        spans = span.tolist()
-        fills = [b"\x01" * k for k in range(2 * reach + 2)]
-        kept: list[int] = []
-        keep = kept.append
-        for index in range(count):
-            if covered[own[index]]:
-                continue
-            keep(index)
-            wide = spans[index]
-            fill = fills[wide]
-            for start in range(first[index], last[index] + 1, cols):
-                covered[start : start + wide] = fill
-        if lo_n <= len(kept) <= hi_n:
-            return np.array(kept, dtype=np.int64)
-        if len(kept) < n:
+        fewest, most = _ssc_bounds(xs, ys, side, width, height, hi_n)
+        if most < lo_n or fewest > hi_n:  # outside the band whatever the greedy pass keeps
+            size = most if most < lo_n else fewest
+            kept_or_side: list[int] | int = side
+        else:
+            kept = _ssc_cover(xs, ys, side, width, height)
+            if lo_n <= len(kept) <= hi_n:
+                return np.array(kept, dtype=np.int64)
+            size, kept_or_side = len(kept), kept
+        if size < n:
             high = side - 1
         else:
             low = side + 1
-        best = np.array(kept, dtype=np.int64)
-    return best
+        best = kept_or_side
+    if isinstance(best, int):  # the search ended on a side it did not need to run
+        best = _ssc_cover(xs, ys, best, width, height)
+    return np.array(best, dtype=np.int64)
+
+
+def _ssc_grid(side: int, width: int, height: int) -> tuple[float, int, int, int]:
+    """SSC's grid for a square side: cell size, columns, rows, and the reach in cells."""
+    cell = max(side / 2.0, 1.0)
+    cols = int(math.floor(width / cell)) + 1
+    rows = int(math.floor(height / cell)) + 1
+    return cell, cols, rows, int(math.floor(side / cell))
+
+
+def _ssc_bounds(
+    xs: np.ndarray, ys: np.ndarray, side: int, width: int, height: int, above: float
+) -> tuple[int, int]:
+    """Bounds on how many points SSC's greedy pass keeps at ``side``, without running it.
+
+    The lower bound is counted only where it could exceed ``above`` (0 otherwise).
+
+    At most: two kept points are more than ``reach`` cells apart in x or y (the later
+    one's cell is not covered), so each block of ``reach + 1`` cells a side holds at
+    most one. At least: every point's cell is covered by a kept point, and each covers
+    at most ``(2 reach + 1)^2`` cells, so the occupied cells need that many kept points.
+    """
+    cell, cols, rows, reach = _ssc_grid(side, width, height)
+    block = reach + 1
+    most = min(len(xs), -(-cols // block) * -(-rows // block))
+    square = (2 * reach + 1) ** 2
+    if -(-len(xs) // square) <= above:  # even one point per cell could not pass `above`
+        return 0, most
+    cells = (ys / cell).astype(np.int64) * cols + (xs / cell).astype(np.int64)
+    occupied = int(np.count_nonzero(np.bincount(cells, minlength=rows * cols)))
+    return -(-occupied // square), most
+
+
+def _ssc_cover(xs: np.ndarray, ys: np.ndarray, side: int, width: int, height: int) -> list[int]:
+    """SSC's greedy pass at one square side: the indices it keeps, in order."""
+    cell, cols, rows, reach = _ssc_grid(side, width, height)
+    covered = bytearray(rows * cols)
+    cx = (xs / cell).astype(np.int64)
+    cy = (ys / cell).astype(np.int64)
+    # per point: its cell, and the first cell and width of the rows it covers (clipped
+    # to the grid), all computed at once; the greedy pass is then only lookups and
+    # slice fills
+    c0 = np.maximum(cx - reach, 0)
+    span = np.minimum(cx + reach, cols - 1) - c0 + 1
+    r0 = np.maximum(cy - reach, 0)
+    r1 = np.minimum(cy + reach, rows - 1)
+    own = (cy * cols + cx).tolist()
+    first = (r0 * cols + c0).tolist()
+    last = (r1 * cols + c0).tolist()
+    spans = span.tolist()
+    fills = [b"\x01" * k for k in range(2 * reach + 2)]
+    kept: list[int] = []
+    keep = kept.append
+    for index in range(len(own)):
+        if covered[own[index]]:
+            continue
+        keep(index)
+        wide = spans[index]
+        fill = fills[wide]
+        for start in range(first[index], last[index] + 1, cols):
+            covered[start : start + wide] = fill
+    return kept
 
 
 class HomographyConfig(StageConfig):
@@ -218,6 +266,9 @@ def cross_check_match(
     return queries, trains, distances[trains, queries]
 
 
+_response = attrgetter("response")
+
+
 @dataclass(frozen=True)
 class _Features:
     points: np.ndarray  # (K, 2) float32
@@ -264,7 +315,7 @@ class Homography:
             return _Features(np.zeros((0, 2), np.float32), None)
         # SSC wants the strongest first; the weakest beyond ssc_candidates * n rarely
         # survive it, and leaving them out makes SSC several times faster
-        responses = np.fromiter((k.response for k in keypoints), np.float32, len(keypoints))
+        responses = np.fromiter(map(_response, keypoints), np.float32, len(keypoints))
         order = np.argsort(-responses, kind="stable")[: self.config.ssc_candidates * self.config.n]
         points = np.asarray(cv2.KeyPoint.convert(keypoints), dtype=np.float32)[order]
         height, width = image.shape[:2]
@@ -272,7 +323,8 @@ class Homography:
         described, descriptors = self._orb.compute(image, [keypoints[i] for i in order[keep]])
         if descriptors is None or not described:
             return _Features(np.zeros((0, 2), np.float32), None)
-        return _Features(np.array([k.pt for k in described], dtype=np.float32), descriptors)
+        points = np.asarray(cv2.KeyPoint.convert(described), dtype=np.float32).reshape(-1, 2)
+        return _Features(points, descriptors)
 
     def estimate(
         self, earlier: _Features, current: _Features, guess: FloatArray | None = None

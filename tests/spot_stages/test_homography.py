@@ -11,6 +11,8 @@ import pytest
 from spot_stages.homography import (
     Homography,
     HomographyConfig,
+    _ssc_bounds,
+    _ssc_cover,
     cross_check_match,
     hamming_distances,
     ssc,
@@ -142,6 +144,39 @@ def test_ssc_equals_the_plain_algorithm(seed):
     for n, tolerance in cases:
         expected = _ssc_plain(points, n, width, height, tolerance)
         assert ssc(points, n, width, height, tolerance=tolerance).tolist() == expected
+
+
+def _uniform_points(seed, count, width, height):
+    rng = np.random.default_rng(seed)
+    return np.stack([rng.uniform(0, width, count), rng.uniform(0, height, count)], axis=1).astype(
+        np.float32
+    )
+
+
+@pytest.mark.parametrize(("width", "height", "count"), [(300, 200, 3000), (1024, 1024, 5000)])
+def test_ssc_bounds_hold_for_every_side(width, height, count):
+    points = _uniform_points(1, count, width, height)
+    xs, ys = points[:, 0].astype(np.int64), points[:, 1].astype(np.int64)
+    for side in (1, 2, 3, 5, 8, 13, 16, 21, 31, 47):
+        fewest, most = _ssc_bounds(xs, ys, side, width, height, 0)
+        kept = len(_ssc_cover(xs, ys, side, width, height))
+        assert fewest <= kept <= most, side
+
+
+@pytest.mark.parametrize(
+    ("seed", "width", "height", "count", "n", "tolerance"),
+    [
+        (94, 51, 102, 2925, 316, 0.0),  # the search ends on a side the bounds skipped
+        (142, 44, 45, 1678, 47, 0.05),  # the same, with a tolerance
+        (3, 1024, 1024, 5000, 1000, 0.1),  # the stage's own sizes: the first side skipped
+    ],
+)
+def test_ssc_skipping_sides_keeps_the_plain_algorithms_answer(
+    seed, width, height, count, n, tolerance
+):
+    points = _uniform_points(seed, count, width, height)
+    expected = _ssc_plain(points, n, width, height, tolerance)
+    assert ssc(points, n, width, height, tolerance=tolerance).tolist() == expected
 
 
 def _opencv_cross_check(query, train):
