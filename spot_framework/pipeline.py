@@ -107,6 +107,11 @@ def check_output(kind: str, name: str, output: Any, size: tuple[int, int]) -> No
         )
 
 
+OVERLAP_FROM = 0.001
+"""Seconds of preprocessing and registration a frame, from which :meth:`Pipeline.run`
+overlaps them with the later stages by default."""
+
+
 class Pipeline:
     """The stages of one method, instantiated, with their state across frames.
 
@@ -130,15 +135,26 @@ class Pipeline:
 
     def process(self, frame: Frame, observers: Sequence[Observer] = ()) -> FrameResult:
         """Run every stage on one frame."""
-        seconds: dict[str, float] = {}
+        return self._back(self._front(frame), observers)
+
+    def _front(self, frame: Frame) -> _Front:
+        """The preprocessor and the registration on one frame."""
         clock = time.perf_counter
         stages = self.stages
-
         start = clock()
         image = stages["preprocessor"].preprocess(frame.image)
-        seconds["preprocessor"] = (now := clock()) - start
+        seconds = {"preprocessor": (now := clock()) - start}
         motion = stages["registration"].register(image)
-        seconds["registration"] = (start := clock()) - now
+        seconds["registration"] = clock() - now
+        return _Front(frame, image, motion, seconds)
+
+    def _back(self, front: _Front, observers: Sequence[Observer]) -> FrameResult:
+        """The background model, the denoiser, the regions and the associator on the
+        frame :meth:`_front` prepared, then the observers."""
+        frame, image, motion, seconds = front.frame, front.image, front.motion, front.seconds
+        clock = time.perf_counter
+        stages = self.stages
+        start = clock()
         foreground = stages["background"].apply(image, motion)
         seconds["background"] = (now := clock()) - start
         mask = stages["denoiser"].denoise(foreground.mask)
@@ -168,6 +184,7 @@ class Pipeline:
         observers: Sequence[Observer] = (),
         fps: float = 10.0,
         reset: bool = True,
+        overlap: bool | None = None,
     ) -> Iterator[FrameResult]:
         """Yield one result per frame; frames are pulled one at a time.
 
@@ -181,11 +198,80 @@ class Pipeline:
             Frame rate used to time-stamp bare arrays.
         reset
             Reset every stage first (a new sequence).
+        overlap
+            Read, preprocess and register frame ``t + 1`` on a second thread while the
+            later stages process frame ``t``. Each stage sees the same frames in the
+            same order either way, so the results are the same; an error is raised
+            where the serial run would raise it, after the frames before it are
+            yielded. ``None`` (the default) decides on the second frame: overlap when
+            the cell's thread budget (:func:`spot_framework.threads.budget`) is at
+            least two and that frame's preprocessing and registration took at least
+            :data:`OVERLAP_FROM` seconds (handing a frame to the thread costs about a
+            tenth of a millisecond: on small frames, or with no registration, it
+            would cost more than it saves).
         """
         if reset:
             self.reset()
-        for index, item in enumerate(frames):
+        source = enumerate(frames)
+        if overlap is None:
+            for index, item in source:
+                front = self._front(_as_frame(item, index, fps))
+                yield self._back(front, observers)
+                if index >= 1:
+                    from spot_framework.threads import budget
+
+                    cost = front.seconds["preprocessor"] + front.seconds["registration"]
+                    overlap = cost >= OVERLAP_FROM and budget() > 1
+                    break
+        if overlap:
+            yield from self._overlapped(source, observers, fps)
+            return
+        for index, item in source:
             yield self.process(_as_frame(item, index, fps), observers)
+
+    def _overlapped(
+        self,
+        source: Iterator[tuple[int, Frame | ImageArray]],
+        observers: Sequence[Observer],
+        fps: float,
+    ) -> Iterator[FrameResult]:
+        from spot_framework.threads import Worker
+
+
+        def front() -> _Front | None:  # the next frame, read and registered, or None at the end
+            item = next(source, None)
+            return None if item is None else self._front(_as_frame(item[1], item[0], fps))
+
+        worker = Worker("spot-pipeline-front")
+        finished = False
+        try:
+            pending = worker.submit(front)
+            while (prepared := pending.result()) is not None:
+                pending = worker.submit(front)
+                yield self._back(prepared, observers)
+            finished = True
+        finally:
+            # on an early stop the frame in flight ends before the stages are used again
+            # (a consumer may reset and rerun); on an error or an interrupt it is left to
+            # its daemon thread (it may be the call that never returns)
+            worker.close(wait=finished or _closed_by_consumer())
+
+
+def _closed_by_consumer() -> bool:
+    """Whether the generator is being closed by its consumer (``GeneratorExit``)."""
+    import sys
+
+    return isinstance(sys.exc_info()[1], GeneratorExit)
+
+
+@dataclass(frozen=True)
+class _Front:
+    """A frame after the preprocessor and the registration."""
+
+    frame: Frame
+    image: ImageArray
+    motion: Motion
+    seconds: dict[str, float]
 
 
 def run_method(

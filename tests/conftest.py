@@ -19,6 +19,15 @@ from spot_framework.jobs import InlineExecutor
 from spot_framework.registry import Catalogue, build_catalogue, use_catalogue
 from spot_framework.types import Detections, Motion
 
+# pytest-xdist runs the suite in one process per core: each takes one OpenCV thread (as
+# the runner gives each of its parallel jobs), so that the workers do not crowd the
+# cores with twice their number of threads; the command-line tests' subprocesses
+# inherit it. Tests of several threads set them themselves.
+if os.environ.get("PYTEST_XDIST_WORKER"):
+    import cv2
+
+    os.environ.setdefault("OPENCV_FOR_THREADS_NUM", "1")
+    cv2.setNumThreads(int(os.environ["OPENCV_FOR_THREADS_NUM"]))
 
 @pytest.fixture
 def squares() -> SquaresSequence:

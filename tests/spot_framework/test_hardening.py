@@ -822,6 +822,72 @@ def test_item_13_a_stage_that_never_returns_fails_its_cell_at_the_timeout(tmp_pa
     assert status["fd"][0] == "ok"  # the next cell runs as usual
 
 
+HANGING_REGISTRATION_PLUGIN = """
+from typing import ClassVar
+import threading
+import time
+
+from spot_framework.hookspecs import hookimpl
+from spot_framework.stages import StageConfig
+from spot_framework.types import Motion
+
+RELEASE = threading.Event()  # the test lets the stuck call end once it has its answer
+
+
+class Hangs:
+    name: ClassVar[str] = "hangs.registration"
+    kind: ClassVar[str] = "registration"
+    Config: ClassVar[type[StageConfig]] = StageConfig
+
+    def __init__(self, config=None):
+        self.config = config or StageConfig()
+        self.calls = 0
+
+    def reset(self):
+        self.calls = 0
+
+    def register(self, image):
+        self.calls += 1
+        while self.calls > 3 and not RELEASE.is_set():
+            time.sleep(0.01)
+        return Motion()
+
+
+@hookimpl
+def spot_register_stages(registry):
+    registry.add(Hangs)
+"""
+
+
+@pytest.mark.slow
+def test_item_13_a_registration_that_never_returns_fails_its_cell_with_the_overlap(tmp_path):
+    """The registration of the next frame runs on a second thread (Pipeline.run's
+    overlap): the time limit still reaches the cell waiting for it."""
+    import types as pytypes
+
+    from spot_framework import runner
+    from spot_framework.jobs import Execution, opencv_threads
+    from spot_framework.registry import build_catalogue, use_catalogue
+
+    plugin = pytypes.ModuleType("hangs_registration_plugin")
+    exec(HANGING_REGISTRATION_PLUGIN, plugin.__dict__)  # noqa: S102 - the test's own source
+    try:
+        with use_catalogue(build_catalogue([("hangs", plugin)])), opencv_threads(2):
+            methods = [
+                ("hangs", load_method("fd:registration.use=hangs.registration")),
+                ("fd", load_method("fd")),
+            ]
+            outcome = runner.run(
+                methods, [SQUARES], out=tmp_path / "run", execution=Execution(timeout=1.5)
+            )
+    finally:
+        plugin.RELEASE.set()
+    status = {row.method: (row.status, row.get("error") or "") for row in outcome.rows}
+    assert status["hangs"][0] == "failed"
+    assert "CellTimeout: the cell ran past its 1.5 s (--cell-timeout)" in status["hangs"][1]
+    assert status["fd"][0] == "ok"
+
+
 INTERRUPTING_PLUGIN = EXITING_PLUGIN.replace("exits.background", "interrupts.background").replace(
     "sys.exit(7)", "raise KeyboardInterrupt"
 )

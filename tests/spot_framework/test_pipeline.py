@@ -33,7 +33,7 @@ def test_pipeline_is_lazy_and_timed(squares):
             pulled.append(frame.index)
             yield frame
 
-    results = run_method("fd", frames())
+    results = load_method("fd").pipeline().run(frames(), overlap=False)
     first = next(results)
     assert pulled == [0]
     assert set(first.seconds) == {
@@ -71,3 +71,123 @@ def test_tracks_keep_ids_on_a_steady_square(squares):
             ids.append(set(result.tracks.ids.tolist()))
     # two squares, a handful of ids at most (fragmentation, not an id per frame)
     assert len(set().union(*ids)) <= 6
+
+
+def _same_results(a, b):
+    assert a.index == b.index
+    assert np.array_equal(a.motion.homographies, b.motion.homographies)
+    assert np.array_equal(a.foreground.mask, b.foreground.mask)
+    assert np.array_equal(a.mask, b.mask)
+    assert np.array_equal(a.detections.xyxy, b.detections.xyxy)
+    assert np.array_equal(a.tracks.xyxy, b.tracks.xyxy)
+    assert np.array_equal(a.tracks.ids, b.tracks.ids)
+
+
+def test_overlap_gives_the_serial_runs_results_and_looks_one_frame_ahead(squares):
+    pulled = []
+
+    def frames():
+        for frame in squares.frames():
+            pulled.append(frame.index)
+            yield frame
+
+    method = load_method("spot-plus")  # stateful stages in front (registration) and after
+    serial = list(method.pipeline().run(squares.frames(), overlap=False))
+    overlapped = method.pipeline().run(frames(), overlap=True)
+    first = next(overlapped)
+    assert pulled[0] == 0 and len(pulled) <= 2  # frame 1 may be in flight, no more
+    rest = list(overlapped)
+    assert len(rest) + 1 == len(serial) == squares.num_frames
+    assert sum(len(r.tracks) for r in serial) > 0  # something to compare
+    for a, b in zip(serial, [first, *rest], strict=True):
+        _same_results(a, b)
+
+
+class _Failing:
+    """Frames whose registration, or whose reading, fails at ``at``."""
+
+    def __init__(self, squares, at):
+        self.squares, self.at = squares, at
+
+    def frames(self):
+        for frame in self.squares.frames():
+            if frame.index == self.at:
+                raise OSError(f"frame {self.at} is unreadable")
+            yield frame
+
+
+def test_overlap_raises_a_reading_error_after_the_frames_before_it(squares):
+    for overlap in (False, True):
+        results = load_method("fd").pipeline().run(_Failing(squares, 4).frames(), overlap=overlap)
+        got = []
+        try:
+            for result in results:
+                got.append(result.index)
+        except OSError as error:
+            assert "frame 4 is unreadable" in str(error)
+        assert got == [0, 1, 2, 3], overlap
+
+
+def test_overlap_raises_a_registration_error_with_its_own_traceback(squares):
+    import traceback
+
+    pipeline = load_method("fd").pipeline()
+
+    def fails(image):
+        if fails.calls == 3:
+            raise ValueError("registration broke")
+        fails.calls += 1
+        return original(image)
+
+    original = pipeline.stages["registration"].register
+    fails.calls = 0
+    pipeline.stages["registration"].register = fails
+    got = []
+    try:
+        for result in pipeline.run(squares.frames(), overlap=True, reset=False):
+            got.append(result.index)
+    except ValueError as error:
+        innermost = traceback.extract_tb(error.__traceback__)[-1]
+        assert innermost.name == "fails"  # where it was raised, as run_cell reports it
+    else:
+        raise AssertionError("the registration's error was not raised")
+    assert got == [0, 1, 2]
+
+
+def test_overlap_stopped_early_leaves_no_thread_running(squares):
+    import threading
+
+    pipeline = load_method("spot").pipeline()
+    results = pipeline.run(squares.frames(), overlap=True)
+    next(results)
+    next(results)
+    results.close()  # the consumer stops: the frame in flight ends first
+    names = [t.name for t in threading.enumerate()]
+    assert "spot-pipeline-front" not in names
+    again = list(pipeline.run(squares.frames(), overlap=True))  # reset, reused: the same
+    serial = list(load_method("spot").pipeline().run(squares.frames(), overlap=False))
+    for a, b in zip(serial, again, strict=True):
+        _same_results(a, b)
+
+
+def test_overlap_by_default_only_where_the_front_costs_enough(squares, monkeypatch):
+    import os
+    import threading
+
+    from spot_framework import pipeline as pipeline_module
+    from spot_framework.jobs import opencv_threads
+
+    def fronts_seen(results):
+        seen = set()
+        for _ in results:
+            seen |= {t.name for t in threading.enumerate()}
+        return "spot-pipeline-front" in seen
+
+    with opencv_threads(2):
+        # fd on 96 px frames: no registration, a preprocessing of microseconds
+        assert not fronts_seen(load_method("fd").pipeline().run(squares.frames()))
+        monkeypatch.setattr(pipeline_module, "OVERLAP_FROM", 0.0)
+        overlapped = fronts_seen(load_method("fd").pipeline().run(squares.frames()))
+        assert overlapped == ((os.cpu_count() or 1) > 1)
+    with opencv_threads(1):  # a budget of one thread: never
+        assert not fronts_seen(load_method("fd").pipeline().run(squares.frames()))
