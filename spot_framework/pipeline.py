@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import time
 from collections.abc import Iterable, Iterator, Sequence
+from concurrent import futures
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any, Protocol
 
@@ -237,7 +238,6 @@ class Pipeline:
     ) -> Iterator[FrameResult]:
         from spot_framework.threads import Worker
 
-
         def front() -> _Front | None:  # the next frame, read and registered, or None at the end
             item = next(source, None)
             return None if item is None else self._front(_as_frame(item[1], item[0], fps))
@@ -246,15 +246,32 @@ class Pipeline:
         finished = False
         try:
             pending = worker.submit(front)
-            while (prepared := pending.result()) is not None:
+            futures.wait([pending])  # an interrupt or a cell's time limit is raised here
+            prepared, failure = _outcome(pending)
+            while prepared is not None:
                 pending = worker.submit(front)
-                yield self._back(prepared, observers)
+                result = self._back(prepared, observers)
+                # frame t + 1 is ready before frame t is yielded: nothing of this
+                # pipeline runs while the consumer has control (a benchmark timing
+                # another method between frames times that method alone)
+                futures.wait([pending])
+                prepared, next_failure = _outcome(pending)
+                yield result
+                failure = next_failure
+            if failure is not None:  # raised where the serial run would raise it
+                raise failure
             finished = True
         finally:
             # on an early stop the frame in flight ends before the stages are used again
             # (a consumer may reset and rerun); on an error or an interrupt it is left to
             # its daemon thread (it may be the call that never returns)
             worker.close(wait=finished or _closed_by_consumer())
+
+
+def _outcome(done: futures.Future[_Front | None]) -> tuple[_Front | None, BaseException | None]:
+    """A finished front's frame, or the exception it raised."""
+    failure = done.exception()
+    return (None, failure) if failure is not None else (done.result(), None)
 
 
 def _closed_by_consumer() -> bool:
