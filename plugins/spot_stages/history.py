@@ -135,15 +135,21 @@ def _ones(height: int, width: int, cache: dict[tuple[int, int], np.ndarray] = {}
     return ones
 
 
-def _covered(homography: np.ndarray, height: int, width: int) -> np.ndarray:
-    """Where a frame warped by ``homography`` has data: ``warpPerspective`` of a frame of
-    ones with nearest interpolation, as bool, but warped on the border strips only.
+Region = tuple[slice, slice]
+
+
+def _coverage(homography: np.ndarray, height: int, width: int) -> list[tuple[Region, np.ndarray]]:
+    """Where a frame warped by ``homography`` has data, as the parts of the frame that
+    are not covered whole: ``warpPerspective`` of a frame of ones with nearest
+    interpolation (uint8, 1 where covered), on the border strips only.
 
     The interior rectangle ``r`` pixels in from every edge is covered whole when its
     four corners map (by the inverse, as OpenCV maps) at least half a pixel inside the
     frame: a homography whose denominator keeps its sign on a convex region maps it to
     the convex hull of its corners' images. ``r`` starts at the largest displacement
     of a corner and doubles until that holds; only the strips outside it are warped.
+    Everything outside the returned regions is covered; on a large motion the one
+    region is the whole frame.
     """
     ones = _ones(height, width)
     # the inverse as warpPerspective computes it (cv::invert, LU); an affine map's, exact
@@ -153,14 +159,15 @@ def _covered(homography: np.ndarray, height: int, width: int) -> np.ndarray:
         else np.asarray(cv2.invert(np.asarray(homography, np.float64))[1], np.float64)
     )
 
-    def warped(x0: int, y0: int, x1: int, y1: int) -> np.ndarray:
+    def warped(x0: int, y0: int, x1: int, y1: int) -> tuple[Region, np.ndarray]:
         shift = np.array([[1.0, 0.0, x0], [0.0, 1.0, y0], [0.0, 0.0, 1.0]])
-        return warp(
+        values = warp(
             ones,
             inverse @ shift,
             (x1 - x0, y1 - y0),
             flags=cv2.INTER_NEAREST | cv2.WARP_INVERSE_MAP,
         )
+        return (slice(y0, y1), slice(x0, x1)), values
 
     frame = np.array([[0, 0], [width - 1, 0], [width - 1, height - 1], [0, height - 1]], float)
     reach = float(np.abs(transform_points(inverse, frame) - frame).max())
@@ -181,16 +188,29 @@ def _covered(homography: np.ndarray, height: int, width: int) -> np.ndarray:
             break
         r *= 2
     else:  # large motion: warp the whole frame
-        whole: np.ndarray = warped(0, 0, width, height).view(bool)
-        return whole
-    mask = np.zeros((height, width), np.uint8)
-    mask[r : height - r, r : width - r] = 1
-    mask[:r] = warped(0, 0, width, r)
-    mask[height - r :] = warped(0, height - r, width, height)
-    mask[r : height - r, :r] = warped(0, r, r, height - r)
-    mask[r : height - r, width - r :] = warped(width - r, r, width, height - r)
+        return [warped(0, 0, width, height)]
+    return [
+        warped(0, 0, width, r),
+        warped(0, height - r, width, height),
+        warped(0, r, r, height - r),
+        warped(width - r, r, width, height - r),
+    ]
+
+
+def _covered(homography: np.ndarray, height: int, width: int) -> np.ndarray:
+    """Where a frame warped by ``homography`` has data (bool): :func:`_coverage` whole."""
+    mask = np.ones((height, width), np.uint8)
+    for region, values in _coverage(homography, height, width):
+        mask[region] = values
     covered: np.ndarray = mask.view(bool)
     return covered
+
+
+def _and_covered(valid: np.ndarray, homography: np.ndarray) -> None:
+    """``valid &= _covered(homography, ...)``, in place, on the uncovered parts alone."""
+    height, width = valid.shape
+    for region, values in _coverage(homography, height, width):
+        valid[region] &= values.view(bool)
 
 
 def _band_rows(height: int, width: int) -> int:
@@ -354,7 +374,8 @@ class History:
                 continue
             window.append(self._warp(frame, homography, self._flags))
             # M_i <- warp_perspective(ones, T_i); nearest, so a partial pixel is invalid
-            valid &= _covered(homography, height, width)
+            # (ANDed on the border strips where M_i can be 0: the same masks' AND)
+            _and_covered(valid, homography)
         window.append(image)
         return window, valid
 

@@ -196,6 +196,26 @@ def test_coverage_from_the_border_strips_is_the_warp_of_ones():
     assert ties <= 5  # a handful of ties in 151 warps, not a systematic difference
 
 
+def test_validity_anded_on_the_strips_is_the_and_of_the_whole_masks():
+    rng = np.random.default_rng(8)
+    height, width = 90, 120
+    for _ in range(20):  # a window's worth of motions at a time, one large now and then
+        motions = []
+        for _ in range(7):
+            homography = np.eye(3)
+            homography[:2, 2] = rng.normal(0, 2.5 if rng.random() < 0.9 else 30.0, 2)
+            homography[:2, :2] += rng.normal(0, 2e-3, (2, 2))
+            homography[2, :2] = rng.normal(0, 2e-5, 2)
+            motions.append(homography)
+        expected = np.ones((height, width), bool)
+        valid = np.ones((height, width), bool)
+        for homography in motions:
+            expected &= history._covered(homography, height, width)
+            history._and_covered(valid, homography)
+        assert np.array_equal(valid, expected)
+        assert not valid.all()  # the strips did take pixels away
+
+
 def test_masked_copy_is_numpys():
     rng = np.random.default_rng(6)
     for dtype in (np.uint8, np.float32):
