@@ -22,6 +22,7 @@ from __future__ import annotations
 import argparse
 import statistics
 import time
+from typing import Any
 
 from spot_framework import load_method
 from spot_framework.datasets import open_dataset
@@ -36,6 +37,7 @@ SCENES = {
 
 def scene(name: str, size: int, frames: int) -> tuple[list[Frame], float | None]:
     """The frames of a scene, and its declared object size."""
+    sequence: Any
     if name == "squares":
         sequence = SquaresSequence(
             SquaresOptions(frames=frames, size=size, squares=size // 10, contrast=20, jitter=1.0)
@@ -61,8 +63,9 @@ def measure(
     mog2 = load_method("mog2").at_scale(size_prior).pipeline()
     # as a run drives them: Pipeline.run, which overlaps registering the next frame
     # with the later stages when the thread budget allows (``overlap``)
-    spot_frames = spot.run(images, overlap=overlap)
-    mog2_frames = mog2.run(images, overlap=overlap)
+    choice = {} if overlap is None else {"overlap": overlap}  # (None: as a run decides)
+    spot_frames = spot.run(images, **choice)
+    mog2_frames = mog2.run(images, **choice)
     spot_stage: dict[str, list[float]] = {}
     spot_total, mog2_total, mog2_background = [], [], []
     warm = 10

@@ -116,7 +116,8 @@ def main() -> int:
     parser.add_argument("--tolerance", type=float, default=0.0, help="px, for --compare")
     args = parser.parse_args()
     if args.compare:
-        return compare(*args.compare, args.size, args.tolerance)
+        before, after = args.compare
+        return compare(before, after, args.size, args.tolerance)
     if args.threads:
         cv2.setNumThreads(args.threads)
     save(args.save, args.method, args.size, args.frames)
