@@ -29,6 +29,7 @@ if os.environ.get("PYTEST_XDIST_WORKER"):
     os.environ.setdefault("OPENCV_FOR_THREADS_NUM", "1")
     cv2.setNumThreads(int(os.environ["OPENCV_FOR_THREADS_NUM"]))
 
+
 @pytest.fixture
 def squares() -> SquaresSequence:
     """A 96x96, 30-frame scene: two low-contrast 6 px squares over a texture."""
