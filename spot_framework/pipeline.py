@@ -18,6 +18,7 @@ import numpy as np
 
 from spot_framework.errors import StageContractError
 from spot_framework.stages import STAGE_KINDS, StageKind
+from spot_framework.threads import Worker, budget
 from spot_framework.types import Detections, Foreground, Frame, ImageArray, Motion, Tracks
 
 if TYPE_CHECKING:
@@ -219,8 +220,6 @@ class Pipeline:
                 front = self._front(_as_frame(item, index, fps))
                 yield self._back(front, observers)
                 if index >= 1:
-                    from spot_framework.threads import budget
-
                     cost = front.seconds["preprocessor"] + front.seconds["registration"]
                     overlap = cost >= OVERLAP_FROM and budget() > 1
                     break
@@ -236,8 +235,6 @@ class Pipeline:
         observers: Sequence[Observer],
         fps: float,
     ) -> Iterator[FrameResult]:
-        from spot_framework.threads import Worker
-
         def front() -> _Front | None:  # the next frame, read and registered, or None at the end
             item = next(source, None)
             return None if item is None else self._front(_as_frame(item[1], item[0], fps))
@@ -261,24 +258,20 @@ class Pipeline:
             if failure is not None:  # raised where the serial run would raise it
                 raise failure
             finished = True
+        except GeneratorExit:  # the consumer stopped early
+            finished = True
+            raise
         finally:
-            # on an early stop the frame in flight ends before the stages are used again
-            # (a consumer may reset and rerun); on an error or an interrupt it is left to
-            # its daemon thread (it may be the call that never returns)
-            worker.close(wait=finished or _closed_by_consumer())
+            # once finished or stopped, the frame in flight ends before the stages are
+            # used again (a consumer may reset and rerun); on an error or an interrupt it
+            # is left to its daemon thread (it may be the call that never returns)
+            worker.close(wait=finished)
 
 
 def _outcome(done: futures.Future[_Front | None]) -> tuple[_Front | None, BaseException | None]:
     """A finished front's frame, or the exception it raised."""
     failure = done.exception()
     return (None, failure) if failure is not None else (done.result(), None)
-
-
-def _closed_by_consumer() -> bool:
-    """Whether the generator is being closed by its consumer (``GeneratorExit``)."""
-    import sys
-
-    return isinstance(sys.exc_info()[1], GeneratorExit)
 
 
 @dataclass(frozen=True)

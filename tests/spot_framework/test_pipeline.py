@@ -25,15 +25,16 @@ def test_fd_detects_a_low_contrast_moving_square_in_most_frames(squares):
     assert hits >= 0.8 * frames_with_truth
 
 
+def _pulled_from(squares, pulled):
+    """The sequence's frames, noting each index as the pipeline pulls it."""
+    for frame in squares.frames():
+        pulled.append(frame.index)
+        yield frame
+
+
 def test_pipeline_is_lazy_and_timed(squares):
     pulled = []
-
-    def frames():
-        for frame in squares.frames():
-            pulled.append(frame.index)
-            yield frame
-
-    results = load_method("fd").pipeline().run(frames(), overlap=False)
+    results = load_method("fd").pipeline().run(_pulled_from(squares, pulled), overlap=False)
     first = next(results)
     assert pulled == [0]
     assert set(first.seconds) == {
@@ -85,15 +86,9 @@ def _same_results(a, b):
 
 def test_overlap_gives_the_serial_runs_results_and_looks_one_frame_ahead(squares):
     pulled = []
-
-    def frames():
-        for frame in squares.frames():
-            pulled.append(frame.index)
-            yield frame
-
     method = load_method("spot-plus")  # stateful stages in front (registration) and after
     serial = list(method.pipeline().run(squares.frames(), overlap=False))
-    overlapped = method.pipeline().run(frames(), overlap=True)
+    overlapped = method.pipeline().run(_pulled_from(squares, pulled), overlap=True)
     first = next(overlapped)
     assert pulled[0] == 0 and len(pulled) <= 2  # frame 1 may be in flight, no more
     rest = list(overlapped)
