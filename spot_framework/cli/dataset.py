@@ -88,6 +88,7 @@ def dataset_stats(spec: str, as_json: bool, no_luminance: bool) -> None:
     from rich.table import Table
 
     table = Table(title=f"dataset {spec}", title_justify="left")
+    scored = any(row["scored"] for row in rows)  # which frames count, where not all
     for header in (
         "sequence",
         "frames",
@@ -97,6 +98,7 @@ def dataset_stats(spec: str, as_json: bool, no_luminance: bool) -> None:
         "per frame",
         "mean w x h",
         "luminance",
+        *(("scored",) if scored else ()),
     ):
         table.add_column(header, overflow="fold")
     for row in rows:
@@ -110,5 +112,6 @@ def dataset_stats(spec: str, as_json: bool, no_luminance: bool) -> None:
             f"{row['boxes_per_frame']:.1f}",
             f"{row['mean_width']:.1f} x {row['mean_height']:.1f}",
             "-" if lum is None else f"{lum:.3f}",
+            *((str(row["scored"] or "every frame"),) if scored else ()),
         )
     terminal().print(table)

@@ -67,7 +67,13 @@ def spot_register_datasets(registry: DatasetRegistry) -> None:
         "cdnet",
         cdnet.open_cdnet,
         description="CDnet 2014 layout (category/video/input, groundtruth, ROI): pixel "
-        "and object scores over the temporal ROI",
+        "and object scores over the temporal ROI; SBI2015's folders too",
+    )
+    registry.add(
+        "masks",
+        cdnet.open_masks,
+        description="a folder of frames and one of masks per video, paired by number "
+        "(foreground=, unknown=, frame_names=, mask_names=)",
     )
     registry.add("video", loaders.open_video, description="a video file OpenCV reads (no GT)")
     registry.add("images", loaders.open_images, description="a folder of images (no GT)")

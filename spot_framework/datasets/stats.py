@@ -29,6 +29,9 @@ class SequenceStats:
     mean_width: float
     mean_height: float
     mean_luminance: float | None
+    scored: str | None = None
+    """Which frames are scored and why, for a sequence scored on part of its frames
+    (a CDnet video's temporal ROI)."""
 
     def as_dict(self) -> dict[str, object]:
         return asdict(self)
@@ -39,9 +42,10 @@ def sequence_stats(sequence: Sequence, *, with_luminance: bool = True) -> Sequen
     truth = sequence.ground_truth
     height, width = sequence.size
     frames = sequence.num_frames
+    scored = getattr(sequence, "scored_why", None) or None
     if truth is None or len(truth) == 0:
         return SequenceStats(
-            sequence.name, frames, height, width, sequence.fps, 0, 0, 0.0, 0.0, 0.0, None
+            sequence.name, frames, height, width, sequence.fps, 0, 0, 0.0, 0.0, 0.0, None, scored
         )
     wh = truth.xyxy[:, 2:] - truth.xyxy[:, :2]
     lum = None
@@ -64,6 +68,7 @@ def sequence_stats(sequence: Sequence, *, with_luminance: bool = True) -> Sequen
         float(wh[:, 0].mean()),
         float(wh[:, 1].mean()),
         lum,
+        scored,
     )
 
 

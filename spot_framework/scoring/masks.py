@@ -37,28 +37,30 @@ EXTENSIONS = (".png", ".jpg", ".jpeg", ".bmp", ".ppm")
 
 
 def _extension(folder: Path, first: int) -> str:
-    """The format of a video's masks: that of its first scored frame's, as CDnet's
-    evaluation decides it."""
+    """The format of a video's masks: that of its first scored frame's (``first``, its
+    number in the files' names), as CDnet's evaluation decides it."""
     for extension in EXTENSIONS:
-        if (folder / f"bin{first + 1:06d}{extension}").is_file():
+        if (folder / f"bin{first:06d}{extension}").is_file():
             return extension
     raise DataError(
-        f"{folder}: no bin{first + 1:06d} mask (png, jpg, jpeg, bmp or ppm), the first "
+        f"{folder}: no bin{first:06d} mask (png, jpg, jpeg, bmp or ppm), the first "
         "frame of the temporal ROI"
     )
 
 
 def video_counts(sequence: Any, folder: Path) -> PixelCounts:
-    """One video's counts over its temporal ROI, from ``folder/bin%06d.EXT``
-    (foreground where the image is exactly 255, as CDnet's comparator reads it)."""
+    """One video's counts over its temporal ROI, from ``folder/bin%06d.EXT`` numbered
+    as the video's frames are (from 1 in CDnet, from 0 in SBI2015; foreground where the
+    image is exactly 255, as CDnet's comparator reads it)."""
     truth = sequence.pixel_truth
     counts = PixelCounts()
-    extension = _extension(folder, sequence.scored_frames.start)
+    extension = _extension(folder, truth.number(sequence.scored_frames.start))
     for index in sequence.scored_frames:
-        path = folder / f"bin{index + 1:06d}{extension}"
+        number = truth.number(index)
+        path = folder / f"bin{number:06d}{extension}"
         image = cv2.imread(str(path), cv2.IMREAD_GRAYSCALE)
         if image is None:
-            raise DataError(f"{path}: missing or unreadable mask (frame {index + 1})")
+            raise DataError(f"{path}: missing or unreadable mask (frame {number})")
         try:
             counts += count_pixels(np.asarray(image) == 255, truth.labels(index), truth.roi)
         except ValueError as error:  # another size than the video's

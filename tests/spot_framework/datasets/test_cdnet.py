@@ -55,7 +55,7 @@ def test_the_whole_dataset_a_category_or_a_video_can_be_read(cdnet_root):
     assert read(f"cdnet:{cdnet_root}:videos=shaky") == [("cameraJitter", "shaky")]
     assert read(f"cdnet:{cdnet_root / 'baseline'}") == [("baseline", "toy")]
     assert read(f"cdnet:{cdnet_root / 'baseline' / 'toy'}") == [("baseline", "toy")]
-    with pytest.raises(UsageError, match="matches the options"):
+    with pytest.raises(UsageError, match=r"videos=highway names none of those found \(shaky, toy"):
         open_dataset(f"cdnet:{cdnet_root}:videos=highway")
 
 
