@@ -27,7 +27,7 @@ from typing import TYPE_CHECKING, Any
 import pluggy
 
 from spot_framework import hookspecs
-from spot_framework.errors import DuplicateNameError, PluginError, UnknownNameError
+from spot_framework.errors import DuplicateNameError, PluginError, UnknownNameError, UsageError
 from spot_framework.stages import FRAME_METHODS, STAGE_KINDS, StageConfig, StageKind
 
 if TYPE_CHECKING:
@@ -41,6 +41,16 @@ _METHOD_PATTERN = re.compile(r"^[a-z][a-z0-9_+\-]*$")
 _DATASET_PATTERN = re.compile(r"^[a-z][a-z0-9_\-]*$")
 
 DatasetFactory = Callable[[str | None, dict[str, str]], "Dataset"]
+
+
+BGSLIBRARY_METHODS = frozenset(
+    {
+        "asbl", "bgs-sigma-delta", "bgs-vibe", "lobster", "lobster+reg", "pawcs",
+        "pawcs+reg", "pbas", "pbas+reg", "subsense", "subsense+reg", "two-points",
+    }
+)  # fmt: skip
+"""The methods of the optional BGSLibrary plugin (``plugins/bgslibrary``), named when
+one is asked for without it (a test holds this to the plugin's own method files)."""
 
 
 @dataclass(frozen=True)
@@ -270,10 +280,18 @@ class Catalogue:
             raise UnknownNameError(f"{kind} stage", name, known, self.broken) from None
 
     def method(self, name: str) -> MethodEntry:
-        """The method of this name, or an error listing close matches."""
+        """The method of this name, or an error listing close matches (or saying which
+        optional plugin brings it)."""
         try:
             return self.methods[name]
         except KeyError:
+            if name in BGSLIBRARY_METHODS and not self.broken:
+                raise UsageError(
+                    f"method {name!r} comes from the optional BGSLibrary plugin, which is not "
+                    "installed: install the system OpenCV, then the plugin "
+                    "(`pip install ./plugins/bgslibrary` from the project's checkout; "
+                    "plugins/bgslibrary/README.md)"
+                ) from None
             raise UnknownNameError("method", name, self.methods, self.broken) from None
 
     def dataset(self, kind: str) -> DatasetEntry:

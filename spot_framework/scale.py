@@ -38,7 +38,9 @@ class ScaleSpec(BaseModel):
 
     model_config = ConfigDict(extra="forbid", frozen=True)
 
-    reference: float = Field(gt=0, description="the object size, px, the values are for")
+    reference: float = Field(
+        gt=0, allow_inf_nan=False, description="the object size, px, the values are for"
+    )
     lengths: list[str] = Field(
         default_factory=list, description="'<kind>.<field>' lengths, px: x size / reference"
     )

@@ -97,7 +97,7 @@ def object_size_field(default: str = "") -> Any:
     """The ``object_size`` option of a dataset kind's options model; ``default`` says
     what holds when it is not given (e.g. "the preset's")."""
     help_text = OBJECT_SIZE_HELP + (f" (default: {default})" if default else "")
-    return Field(None, ge=0, le=10_000, description=help_text)
+    return Field(None, ge=0, le=10_000, allow_inf_nan=False, description=help_text)
 
 
 def declared_object_size(given: float | None, default: float | None) -> float | None:

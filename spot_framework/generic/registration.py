@@ -19,6 +19,12 @@ and corners) and knows how to estimate the homography from one record into anoth
   estimate's error of the identity however long the video. The current frame becomes
   the keyframe when the overlap with the old one falls below ``keyframe_overlap``, or
   when the estimate against it fails and the one against the previous frame does not.
+  The last ``keyframes`` keyframes are kept, each with its place seen from the last
+  frame, and each frame is estimated against the *oldest* of them it still overlaps
+  by ``keyframe_overlap``: a shaking camera that comes back returns to its first
+  keyframe, and the error a keyframe change brought in (one estimate's, made on the
+  frame that was farthest out) leaves with it, where a single keyframe would keep it
+  for the rest of the video (CDnet's cameraJitter/traffic: ``benchmarks/check_jitter.py``).
 
 A failed estimate falls back to the chained product, then to the identity, and is
 flagged in ``Motion.success``; nothing raises.
@@ -78,12 +84,14 @@ class MotionHistory(Generic[Record]):
         mode: Mode = "chain",
         reanchor: int = 0,
         keyframe_overlap: float = 0.8,
+        keyframes: int = 1,
     ) -> None:
         self._estimate = estimate
         self.history = history
         self.mode = mode
         self.reanchor = reanchor
         self.keyframe_overlap = keyframe_overlap
+        self.keyframe_pool = max(1, keyframes)
         self.reset()
 
     @classmethod
@@ -91,13 +99,14 @@ class MotionHistory(Generic[Record]):
         cls, estimate: Callable[[Record, Record, FloatArray], FloatArray | None], config: Any
     ) -> MotionHistory[Record]:
         """The bookkeeping a registration stage's config asks for (its ``history``,
-        ``mode``, ``reanchor`` and ``keyframe_overlap`` fields)."""
+        ``mode``, ``reanchor``, ``keyframe_overlap`` and ``keyframes`` fields)."""
         return cls(
             estimate,
             history=config.history,
             mode=config.mode,
             reanchor=config.reanchor,
             keyframe_overlap=config.keyframe_overlap,
+            keyframes=getattr(config, "keyframes", 1),
         )
 
     def reset(self) -> None:
@@ -107,7 +116,10 @@ class MotionHistory(Generic[Record]):
         self._frames_seen = 0
         self._keyframe: Record | None = None
         self._from_keyframe: FloatArray = np.eye(3)  # the keyframe into the last frame
+        # the keyframes kept, oldest first, each with its map into the last frame
+        self._pool: list[tuple[Record, FloatArray]] = []
         self.keyframes = 0  # keyframes chosen since the reset (for tests and reports)
+        self.returns = 0  # returns to an older keyframe kept in the pool
 
     def update(self, current: Record, size: tuple[int, int]) -> Motion:
         """Register ``current`` (of a ``(width, height)`` frame); its Motion."""
@@ -156,24 +168,57 @@ class MotionHistory(Generic[Record]):
         self, current: Record, count: int, size: tuple[int, int]
     ) -> tuple[list[FloatArray], list[bool]]:
         assert self._keyframe is not None
-        from_keyframe = self._estimate(self._keyframe, current, self._from_keyframe)
+        from_keyframe = self._return_to_older(current, size)
+        if from_keyframe is None:
+            from_keyframe = self._estimate(self._keyframe, current, self._from_keyframe)
         if from_keyframe is None:
             # lost the keyframe: the previous frame, and the current one anchors from now on
             guess = self._chain[0] if self._chain else np.eye(3)
             step = self._estimate(self._records[-1], current, guess)
             homographies, success = self._chained(step, count)
+            self._follow(step)
             self._set_keyframe(current, np.eye(3))
             return homographies, success
         # the last frame's place seen from the keyframe: H_{last->t} = H_{K->t} H_{K->last}^-1
         step = from_keyframe @ np.linalg.inv(self._from_keyframe)
         homographies, success = self._chained(step, count)
+        self._follow(step)
         if overlap(from_keyframe, *size) < self.keyframe_overlap:
             self._set_keyframe(current, np.eye(3))
         else:
             self._from_keyframe = from_keyframe
+            self._pool[-1] = (self._keyframe, from_keyframe)
         return homographies, success
+
+    def _return_to_older(self, current: Record, size: tuple[int, int]) -> FloatArray | None:
+        """The estimate against the oldest kept keyframe older than the current one that
+        the last frame still overlaps by ``keyframe_overlap``, which becomes the
+        keyframe again (and the keyframes after it are dropped); None when there is
+        none, or its estimate fails."""
+        for position, (record, to_last) in enumerate(self._pool[:-1]):
+            if overlap(to_last, *size) < self.keyframe_overlap:
+                continue
+            found = self._estimate(record, current, to_last)
+            if found is None:
+                return None
+            del self._pool[position + 1 :]
+            self._keyframe, self._from_keyframe = record, to_last
+            self.returns += 1
+            return found
+        return None
+
+    def _follow(self, step: FloatArray | None) -> None:
+        """Move every kept keyframe's map on to the current frame by ``step``
+        (H_{K->t} = H_{last->t} H_{K->last}); a keyframe whose place is lost (no step)
+        is forgotten."""
+        if step is None:
+            self._pool = []
+            return
+        self._pool = [(record, step @ to_last) for record, to_last in self._pool]
 
     def _set_keyframe(self, record: Record, from_keyframe: FloatArray) -> None:
         self._keyframe = record
         self._from_keyframe = from_keyframe
+        self._pool.append((record, from_keyframe))
+        del self._pool[: -self.keyframe_pool]
         self.keyframes += 1

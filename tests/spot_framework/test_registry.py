@@ -208,3 +208,20 @@ print(sorted(loaded))
     loaded = set(eval(fresh_python(code).strip().splitlines()[-1]))  # noqa: S307
     later = set(LAYERS[LAYERS.index(module) + 1 :])
     assert loaded & later == set(), f"{module} imports {sorted(loaded & later)}"
+
+
+def test_a_method_of_the_optional_bgslibrary_plugin_says_where_it_comes_from():
+    from pathlib import Path
+
+    from spot_framework.errors import UsageError
+    from spot_framework.methods import load_method
+    from spot_framework.registry import BGSLIBRARY_METHODS, get_catalogue
+
+    folder = Path(__file__).parents[2] / "plugins/bgslibrary/src/spot_bgslibrary/methods"
+    assert BGSLIBRARY_METHODS == {path.stem for path in folder.glob("*.toml")}
+    if "subsense" in get_catalogue().methods:
+        pytest.skip("the BGSLibrary plugin is installed here")
+    with pytest.raises(UsageError, match="'subsense' comes from the optional BGSLibrary plugin"):
+        load_method("subsense")
+    with pytest.raises(UsageError, match="unknown method 'subsensex'"):
+        load_method("subsensex")

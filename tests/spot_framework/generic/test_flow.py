@@ -156,6 +156,53 @@ def test_a_lost_keyframe_falls_back_to_the_previous_frame_and_anchors_anew():
     assert motion.success.all()
 
 
+def _shaking(errors_far_out: float) -> tuple[list[float], object]:
+    """A camera that shakes out to 30 px and back, three times, on a 100 px frame, and
+    an estimate that is exact except on frames more than 20 px out, where it is off
+    by ``errors_far_out`` px (blur, where a shake is widest)."""
+    positions = [0.0, 10, 20, 30, 20, 10, 0, 5, 0, 10, 25, 30, 25, 10, 0, 0, -10, -30, -10, 0, 0]
+
+    def estimate(earlier: int, current: int, guess: np.ndarray) -> np.ndarray:
+        error = errors_far_out if abs(positions[current]) > 20 else 0.0
+        dx = positions[current] - positions[earlier] + error
+        return np.array([[1, 0, dx], [0, 1, 0], [0, 0, 1]], float)
+
+    return positions, estimate
+
+
+@pytest.mark.parametrize("kept", [1, 8])
+def test_a_shaking_camera_returns_to_its_first_keyframe_and_its_error_leaves(kept):
+    positions, estimate = _shaking(errors_far_out=2.0)
+    history = MotionHistory(estimate, history=2, mode="keyframe", keyframes=kept)
+    place = np.eye(3)  # the first frame into the current one, as a compensator chains it
+    drift = []
+    for t in range(len(positions)):
+        motion = history.update(t, (100, 100))
+        if len(motion):
+            place = motion.previous_to_current @ place
+            drift.append(abs(place[0, 2] - positions[t]))
+    # the keyframe changes on the first frame 30 px out (overlap 0.7 < 0.8), on an
+    # estimate 2 px off
+    assert history.keyframes >= 2
+    centred = [drift[t - 1] for t, p in enumerate(positions) if t and p == 0]
+    if kept == 1:  # each excursion's error stays for the rest of the video: 2 + 2 + 2 px
+        assert history.returns == 0
+        assert drift[-1] == pytest.approx(6.0)
+    else:  # back within reach of the first keyframe: registered against it, exact again
+        assert history.returns == 3
+        assert max(centred) == pytest.approx(0.0, abs=1e-9)
+
+
+def test_one_keyframe_kept_is_the_single_keyframe_rule():
+    positions, estimate = _shaking(errors_far_out=1.5)
+    single = MotionHistory(estimate, history=3, mode="keyframe")
+    kept = MotionHistory(estimate, history=3, mode="keyframe", keyframes=1)
+    for t in range(len(positions)):
+        a, b = single.update(t, (100, 100)), kept.update(t, (100, 100))
+        assert np.array_equal(a.homographies, b.homographies)
+    assert single.returns == kept.returns == 0
+
+
 def test_overlap_of_a_translation():
     shift = np.array([[1, 0, 10.0], [0, 1, -20.0], [0, 0, 1]])
     assert overlap(shift, 100, 200) == pytest.approx(0.9 * 0.9)

@@ -1,0 +1,219 @@
+"""The leaderboard of every method on the real development set, from finished runs.
+
+Run every method at its defaults on the development set (docs/datasets.md, "The real
+development set"), in one run or several (runs resume, and the slow methods may be
+filled in later), then write the leaderboard::
+
+    spot-bench run --methods spot,spot-plus,... --datasets cdnet:/data/devset \\
+        --jobs 2 --out runs/real
+    python benchmarks/real_footage.py --devset /data/devset runs/real [runs/bgs ...] \\
+        --out benchmarks/results/real-footage.md
+
+It rewrites the part of ``--out`` between its two ``leaderboard`` markers (the rest
+of the page is kept): the overall table (pixel F and object F1 as the mean of the
+categories' means, CDnet's convention; each category's; frames per second at one
+thread), then pixel F and object F1 per video, and the published GMM and MBS rows
+(changedetection.net's counts, turned into figures by the project's own code).
+A method missing a video is shown with ``-`` there, and its means are left out
+(``n/a``) rather than taken over fewer videos.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import subprocess
+import sys
+from collections import defaultdict
+from importlib import resources
+from pathlib import Path
+from statistics import mean
+from typing import Any
+
+from spot_framework.scoring.pixels import PixelCounts
+
+BEGIN, END = "<!-- leaderboard:begin -->", "<!-- leaderboard:end -->"
+CATEGORY_ORDER = ("baseline", "cameraJitter", "dynamicBackground", "sbi2015")
+SHORT = {"baseline": "base", "cameraJitter": "jitter", "dynamicBackground": "dynBg"}
+
+
+def read_cells(runs: list[Path]) -> dict[tuple[str, str], dict[str, Any]]:
+    """Every finished cell of the runs, by (method, sequence); a later run's cell
+    replaces an earlier one's."""
+    cells: dict[tuple[str, str], dict[str, Any]] = {}
+    for run in runs:
+        folder = run / "cells"
+        if not folder.is_dir():
+            raise SystemExit(f"{run}: no cells/ folder (not a spot-bench run)")
+        for path in sorted(folder.glob("*.json")):
+            cell = json.loads(path.read_text(encoding="utf-8"))
+            if cell.get("status") == "ok":
+                cells[(cell["method"], cell["sequence"])] = cell
+    return cells
+
+
+def read_manifest(devset: Path) -> list[dict[str, Any]]:
+    path = devset / "MANIFEST.json"
+    if not path.is_file():
+        raise SystemExit(f"{path}: no manifest (build the set with make_dev_set.py)")
+    rows: list[dict[str, Any]] = json.loads(path.read_text(encoding="utf-8"))
+    return rows
+
+
+def published() -> dict[str, dict[str, PixelCounts]]:
+    """changedetection.net's published counts, by method and video."""
+    text = (
+        resources.files("spot_framework")
+        .joinpath("data/reference/cdnet2014_published_counts.csv")
+        .read_text(encoding="utf-8")
+    )
+    lines = [line for line in text.splitlines() if line and not line.startswith("#")]
+    table: dict[str, dict[str, PixelCounts]] = defaultdict(dict)
+    for row in csv.DictReader(lines):
+        table[row["method"]][row["video"]] = PixelCounts(
+            int(row["tp"]), int(row["fp"]), int(row["fn"]), int(row["tn"]),
+            int(row["shadow_errors"]),
+        )  # fmt: skip
+    return table
+
+
+def _f(value: float | None) -> str:
+    return "-" if value is None else f"{value:.3f}"
+
+
+def _category_means(
+    values: dict[str, float | None], videos: list[dict[str, Any]]
+) -> dict[str, float | None]:
+    by_category: dict[str, list[float | None]] = defaultdict(list)
+    for video in videos:
+        by_category[video["category"]].append(values.get(video["video"]))
+    return {
+        category: None if any(v is None for v in got) else mean(v for v in got if v is not None)
+        for category, got in by_category.items()
+    }
+
+
+def _overall(means: dict[str, float | None]) -> float | None:
+    got = list(means.values())
+    return None if any(v is None for v in got) else mean(v for v in got if v is not None)
+
+
+def leaderboard(
+    cells: dict[tuple[str, str], dict[str, Any]], videos: list[dict[str, Any]], commit: str
+) -> str:
+    methods = sorted({method for method, _ in cells})
+    categories = [c for c in CATEGORY_ORDER if any(v["category"] == c for v in videos)]
+    rows = []
+    for method in methods:
+        pixel = {v["video"]: cells.get((method, v["video"]), {}).get("pixel_f") for v in videos}
+        f1 = {v["video"]: cells.get((method, v["video"]), {}).get("f1") for v in videos}
+        done = [cells[(method, v["video"])] for v in videos if (method, v["video"]) in cells]
+        frames = sum(int(c["frames"]) for c in done)
+        seconds = sum(float(c["seconds"]) for c in done)
+        pixel_means, f1_means = _category_means(pixel, videos), _category_means(f1, videos)
+        rows.append(
+            {
+                "method": method,
+                "pixel": pixel,
+                "f1": f1,
+                "pixel_means": pixel_means,
+                "f1_means": f1_means,
+                "pixel_overall": _overall(pixel_means),
+                "f1_overall": _overall(f1_means),
+                "fps": frames / seconds if seconds else None,
+                "videos": len(done),
+            }
+        )
+    rows.sort(key=lambda r: (r["f1_overall"] is None, -(r["f1_overall"] or 0.0)))
+    lines = [
+        BEGIN,
+        "",
+        f"Measured at {commit}, every method at its defaults (`final` protocol, CDnet's",
+        "pixel measures of the final mask), on the 17 videos of the development set:",
+        f"{len(methods)} methods. Overall is the mean of the categories' means (CDnet's",
+        "convention); fps is the frames of the videos run over their seconds (the sum of",
+        "the stages' time, one OpenCV thread a cell: `--jobs 2`). Regenerate with",
+        "`python benchmarks/real_footage.py --devset DEVSET RUN [RUN ...] --out THIS_FILE`.",
+        "",
+        "### Overall, by object F1",
+        "",
+        "| method | object F1 | pixel F | "
+        + " | ".join(f"F1 {SHORT.get(c, c)} | F {SHORT.get(c, c)}" for c in categories)
+        + " | fps | videos |",
+        "| --- " * (4 + 2 * len(categories) + 1) + "|",
+    ]
+    for row in rows:
+        cells_text = " | ".join(
+            f"{_f(row['f1_means'][c])} | {_f(row['pixel_means'][c])}" for c in categories
+        )
+        fps = "-" if row["fps"] is None else f"{row['fps']:.0f}"
+        lines.append(
+            f"| {row['method']} | {_f(row['f1_overall'])} | {_f(row['pixel_overall'])} | "
+            f"{cells_text} | {fps} | {row['videos']} |"
+        )
+    for key, title in (("f1", "Object F1 per video"), ("pixel", "Pixel F per video")):
+        lines += [
+            "",
+            f"### {title}",
+            "",
+            "| method | " + " | ".join(v["video"] for v in videos) + " |",
+            "| --- " * (len(videos) + 1) + "|",
+        ]
+        for row in rows:
+            values = " | ".join(_f(row[key][v["video"]]) for v in videos)
+            lines.append(f"| {row['method']} | {values} |")
+    reference = published()
+    shown = [v["video"] for v in videos if any(v["video"] in t for t in reference.values())]
+    if shown:
+        lines += [
+            "",
+            "### Published CDnet 2014 rows (pixel F)",
+            "",
+            "changedetection.net's counts for the whole temporal ROI, as figures by the",
+            "project's own code (`spot_framework/data/reference/`). fall's published",
+            "counts cover its ROI 1000-4000; the development set's copy holds frames",
+            "1-1,600, so its figures here are over 1000-1600.",
+            "",
+            "| method | " + " | ".join(shown) + " |",
+            "| --- " * (len(shown) + 1) + "|",
+        ]
+        for method, table in sorted(reference.items()):
+            values = " | ".join(
+                _f(table[v].figures()["f_measure"]) if v in table else "-" for v in shown
+            )
+            lines.append(f"| {method} (published) | {values} |")
+    lines += ["", END]
+    return "\n".join(lines) + "\n"
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("runs", type=Path, nargs="+", help="finished spot-bench run folders")
+    parser.add_argument("--devset", type=Path, required=True, help="the development set")
+    parser.add_argument("--out", type=Path, help="the page to rewrite (default: print)")
+    parser.add_argument("--commit", help="the commit measured (default: git's HEAD)")
+    args = parser.parse_args(argv)
+    commit = (
+        args.commit
+        or subprocess.run(
+            ["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True, check=False
+        ).stdout.strip()
+    )
+    text = leaderboard(read_cells(args.runs), read_manifest(args.devset), commit or "?")
+    if args.out is None:
+        sys.stdout.write(text)
+        return 0
+    page = args.out.read_text(encoding="utf-8") if args.out.is_file() else ""
+    if BEGIN in page and END in page:
+        head, rest = page.split(BEGIN, 1)
+        page = head + text.rstrip("\n") + rest.split(END, 1)[1]
+    else:
+        page = text + "\n" + page
+    args.out.write_text(page, encoding="utf-8")
+    print(f"{args.out}: leaderboard of {len({m for m, _ in read_cells(args.runs)})} methods")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
