@@ -75,14 +75,24 @@ def atomic_write(path: Path, content: str | bytes) -> None:
 def locked(out: Path, command: str = "run") -> Iterator[None]:
     """Hold ``out/.lock`` while a command writes to ``out``: a second command on the
     same folder is refused at once (naming the process that holds it) instead of
-    corrupting the first's files. ``out`` is made if it does not exist."""
-    out.mkdir(parents=True, exist_ok=True)
+    corrupting the first's files. ``out`` is made if it does not exist; one that
+    cannot be made or written is a usage error naming it."""
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        handle = open(out / ".lock", "a+", encoding="utf-8")  # noqa: SIM115 (closed below)
+    except (NotADirectoryError, FileExistsError):
+        raise UsageError(f"--out {out}: a file is in the way (not a folder)") from None
+    except PermissionError:
+        raise UsageError(f"--out {out}: no permission to write there") from None
+    except OSError as error:
+        raise UsageError(f"--out {out}: cannot be written ({error.strerror})") from None
     try:
         import fcntl
     except ImportError:  # not POSIX: no lock
-        yield
+        with handle:
+            yield
         return
-    with open(out / ".lock", "a+", encoding="utf-8") as handle:
+    with handle:
         try:
             fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
         except BlockingIOError:

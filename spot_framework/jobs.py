@@ -27,6 +27,7 @@ from __future__ import annotations
 
 import concurrent.futures as futures
 import contextlib
+import importlib.util
 import os
 import queue
 import threading
@@ -71,6 +72,11 @@ class Execution:
             )
         if self.dask and not self.executor.removeprefix("dask://").strip():
             raise UsageError(f"--executor {self.executor!r}: write dask://HOST:PORT")
+        if self.dask and importlib.util.find_spec("distributed") is None:
+            # refused with the other options, before the command makes its folder
+            raise UsageError(
+                "--executor dask:// needs the optional extra: pip install 'spot-framework[dask]'"
+            )
         if self.jobs < 1:
             raise UsageError(f"--jobs must be at least 1, not {self.jobs}")
         if self.timeout is not None and not (0 < self.timeout < float("inf")):

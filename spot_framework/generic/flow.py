@@ -51,11 +51,11 @@ class FlowConfig(StageConfig):
         0.8, gt=0, lt=1, description="keyframe mode: a new keyframe below this overlap"
     )
     keyframes: int = Field(
-        1,
+        8,
         ge=1,
         le=64,
         description="keyframe mode: keyframes kept; each frame is registered against the "
-        "oldest it overlaps (a shaking camera returns to its first)",
+        "oldest it overlaps (a shaking camera returns to its first; 1: one keyframe)",
     )
     reanchor: int = Field(
         0, ge=0, le=1000, description="chain mode: register the oldest frame directly every N"
