@@ -15,7 +15,8 @@ categories' means, CDnet's convention; each category's; frames per second at one
 thread), then pixel F and object F1 per video, and the published GMM and MBS rows
 (changedetection.net's counts, turned into figures by the project's own code).
 A method missing a video is shown with ``-`` there, and its means are left out
-(``n/a``) rather than taken over fewer videos.
+rather than taken over fewer videos; a pixel F undefined because the method marked
+no pixel (a video shorter than its warm-up) counts as 0.
 """
 
 from __future__ import annotations
@@ -39,15 +40,16 @@ SHORT = {"baseline": "base", "cameraJitter": "jitter", "dynamicBackground": "dyn
 
 
 def read_cells(runs: list[Path]) -> dict[tuple[str, str], dict[str, Any]]:
-    """Every finished cell of the runs, by (method, sequence); a later run's cell
-    replaces an earlier one's."""
+    """Every finished cell of the runs' ``results.json`` (a run's own cells, not the
+    older ones its ``cells/`` may still hold), by (method, sequence); a later run's
+    cell replaces an earlier one's. A run that was interrupted is read too: its
+    results.json holds the cells that finished."""
     cells: dict[tuple[str, str], dict[str, Any]] = {}
     for run in runs:
-        folder = run / "cells"
-        if not folder.is_dir():
-            raise SystemExit(f"{run}: no cells/ folder (not a spot-bench run)")
-        for path in sorted(folder.glob("*.json")):
-            cell = json.loads(path.read_text(encoding="utf-8"))
+        path = run / "results.json"
+        if not path.is_file():
+            raise SystemExit(f"{run}: no results.json (not a spot-bench run, or not begun)")
+        for cell in json.loads(path.read_text(encoding="utf-8"))["cells"]:
             if cell.get("status") == "ok":
                 cells[(cell["method"], cell["sequence"])] = cell
     return cells
@@ -78,6 +80,19 @@ def published() -> dict[str, dict[str, PixelCounts]]:
     return table
 
 
+def _pixel_f(cell: dict[str, Any] | None) -> float | None:
+    """A finished cell's pixel F-measure; 0 where it is undefined because the method
+    marked no pixel at all (precision 0/0: a video shorter than its warm-up, such as
+    SBI2015's 6-frame Toscana), as a method that finds nothing scores."""
+    if cell is None:
+        return None
+    value = cell.get("pixel_f")
+    pixels = cell.get("counts", {}).get("pixels", {})
+    if value is None and pixels.get("tp", 0) + pixels.get("fp", 0) == 0:
+        return 0.0
+    return None if value is None else float(value)
+
+
 def _f(value: float | None) -> str:
     return "-" if value is None else f"{value:.3f}"
 
@@ -106,7 +121,7 @@ def leaderboard(
     categories = [c for c in CATEGORY_ORDER if any(v["category"] == c for v in videos)]
     rows = []
     for method in methods:
-        pixel = {v["video"]: cells.get((method, v["video"]), {}).get("pixel_f") for v in videos}
+        pixel = {v["video"]: _pixel_f(cells.get((method, v["video"]))) for v in videos}
         f1 = {v["video"]: cells.get((method, v["video"]), {}).get("f1") for v in videos}
         done = [cells[(method, v["video"])] for v in videos if (method, v["video"]) in cells]
         frames = sum(int(c["frames"]) for c in done)
@@ -133,7 +148,9 @@ def leaderboard(
         "pixel measures of the final mask), on the 17 videos of the development set:",
         f"{len(methods)} methods. Overall is the mean of the categories' means (CDnet's",
         "convention); fps is the frames of the videos run over their seconds (the sum of",
-        "the stages' time, one OpenCV thread a cell: `--jobs 2`). Regenerate with",
+        "the stages' time, one OpenCV thread a cell: `--jobs 2`). A pixel F undefined",
+        "because a method marked no pixel (Toscana's 6 frames, within a 10-frame warm-up)",
+        "counts as 0. Regenerate with",
         "`python benchmarks/real_footage.py --devset DEVSET RUN [RUN ...] --out THIS_FILE`.",
         "",
         "### Overall, by object F1",

@@ -40,6 +40,75 @@ def load_run(out: Path) -> dict[str, Any]:
     return document
 
 
+def _check_versions(documents: list[dict[str, Any]], names: list[str]) -> None:
+    """Runs scored by different scoring code cannot be merged (a usage error naming
+    them); runs of different versions of the project can, with a warning."""
+    import warnings
+
+    def seen(key: str) -> dict[str, str]:
+        return {
+            name: str(document.get("meta", {}).get(key))
+            for name, document in zip(names, documents, strict=True)
+            if document.get("meta", {}).get(key) is not None
+        }
+
+    scoring = seen("scoring_version")
+    if len(set(scoring.values())) > 1:
+        listed = ", ".join(f"{name}: {value}" for name, value in scoring.items())
+        raise UsageError(
+            f"these runs were scored by different scoring versions ({listed}); their "
+            "scores cannot be compared: run the older again"
+        )
+    versions = seen("version")
+    if len(set(versions.values())) > 1:
+        listed = ", ".join(f"{name}: {value}" for name, value in versions.items())
+        warnings.warn(
+            f"these runs come from different versions of spot-framework ({listed}); "
+            "their scoring is the same, but their methods may not be",
+            stacklevel=3,
+        )
+
+
+COUNTED = ("tp", "fp", "fn")
+"""A cell's detection counts, from which its precision, recall and F1 follow."""
+
+
+def consistent_cell(row: dict[str, Any], run: str) -> dict[str, Any]:
+    """``row`` as its counts give it: counts that are not whole numbers are a usage
+    error naming the cell's file and field; a precision, recall or F1 that its counts
+    contradict (a hand-edited file) is recomputed from them, with a warning."""
+    import warnings
+
+    from spot_framework.scoring.detection import DetectionCounts
+
+    where = f"{run}/cells/{row.get('key', '?')}.json"
+    present = [k for k in COUNTED if k in row and row[k] is not None]
+    if not present:
+        return row
+    for field in present:
+        value = row[field]
+        if isinstance(value, bool) or not isinstance(value, int) or value < 0:
+            raise UsageError(f"{where}: field {field!r} is {value!r}, not a count")
+    if len(present) < len(COUNTED):
+        return row
+    counts = DetectionCounts(int(row["tp"]), int(row["fp"]), int(row["fn"]))
+    derived = {"precision": counts.precision, "recall": counts.recall, "f1": counts.f1}
+    wrong = [
+        k
+        for k, value in derived.items()
+        if row.get(k) is not None
+        and not (isinstance(row[k], int | float) and abs(float(row[k]) - value) <= 1e-9)
+    ]
+    if not wrong:
+        return row
+    warnings.warn(
+        f"{where}: {', '.join(f'{k} {row[k]!r}' for k in wrong)} contradicts its counts "
+        f"(tp {counts.tp}, fp {counts.fp}, fn {counts.fn}); recomputed from them",
+        stacklevel=3,
+    )
+    return row | {k: derived[k] for k in wrong}
+
+
 def merge_runs(
     documents: list[dict[str, Any]], sources: list[str] | None = None
 ) -> list[dict[str, Any]]:
@@ -52,11 +121,13 @@ def merge_runs(
     import warnings
 
     names = sources or [f"run {i + 1}" for i in range(len(documents))]
+    _check_versions(documents, names)
     cells: dict[tuple[Any, ...], dict[str, Any]] = {}
     origin: dict[tuple[Any, ...], str] = {}
     for name, document in zip(names, documents, strict=True):
         meta = document.get("meta", {})
         for row in document.get("cells", []):
+            row = consistent_cell(row, name)
             if row.get("mot_threshold") is None and meta.get("mot_threshold") is not None:
                 row = row | {"mot_threshold": meta["mot_threshold"]}
             key = (row["method"], row["dataset"], row["sequence"], scoring_label(row))

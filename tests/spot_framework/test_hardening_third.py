@@ -27,7 +27,9 @@ def test_item_7_a_scale_reference_of_inf_is_refused(tmp_path, capsys):
     with pytest.raises(SystemExit) as refused:
         main(["run", "--methods", str(method), "--datasets", SQUARES, "--out", str(tmp_path / "o")])
     assert refused.value.code == 2
-    assert "m.toml:15: [scale] reference: Input should be a finite number" in capsys.readouterr().err
+    assert (
+        "m.toml:15: [scale] reference: Input should be a finite number" in capsys.readouterr().err
+    )
     assert not (tmp_path / "o").exists()
 
 
@@ -77,3 +79,67 @@ def test_item_12_a_dask_executor_without_the_extra_leaves_no_folder(
     assert refused.value.code == 2
     assert "needs the optional extra" in capsys.readouterr().err
     assert not out.exists()
+
+
+def _run(tmp_path: Path, name: str = "o") -> Path:
+    out = tmp_path / name
+    main(["run", "--methods", "fd", "--datasets", SQUARES, "--out", str(out)])
+    return out
+
+
+def _edit_cell(out: Path, **fields: object) -> Path:
+    import json
+
+    (path,) = (out / "cells").glob("*.json")
+    cell = json.loads(path.read_text())
+    path.write_text(json.dumps(cell | fields))
+    document = json.loads((out / "results.json").read_text())
+    for row in document["cells"]:
+        row.update(fields)
+    (out / "results.json").write_text(json.dumps(document))
+    return path
+
+
+def test_item_6_a_cell_whose_f1_contradicts_its_counts_is_recomputed_with_a_warning(
+    tmp_path, capsys
+):
+    import json
+
+    out = _run(tmp_path)
+    capsys.readouterr()
+    cell = json.loads(next((out / "cells").glob("*.json")).read_text())
+    path = _edit_cell(out, f1=0.99)
+    main(["report", str(out)])
+    err = capsys.readouterr().err
+    assert f"cells/{path.stem}.json: f1 0.99 contradicts its counts" in err
+    report = (out / "report.md").read_text()
+    assert "0.990" not in report and f"{cell['f1']:.3f}" in report
+
+
+def test_item_10_a_count_that_is_not_a_number_names_the_cell_and_field(tmp_path, capsys):
+    out = _run(tmp_path)
+    path = _edit_cell(out, tp="12")
+    with pytest.raises(SystemExit) as refused:
+        main(["report", str(out)])
+    assert refused.value.code == 2
+    assert f"cells/{path.stem}.json: field 'tp' is '12', not a count" in capsys.readouterr().err
+
+
+def test_item_5_runs_of_another_scoring_version_are_not_merged(tmp_path, capsys):
+    import json
+
+    a, b = _run(tmp_path, "a"), _run(tmp_path, "b")
+    document = json.loads((b / "results.json").read_text())
+    document["meta"]["scoring_version"] = 1
+    (b / "results.json").write_text(json.dumps(document))
+    with pytest.raises(SystemExit) as refused:
+        main(["report", str(a), str(b), "--out", str(tmp_path / "ab")])
+    assert refused.value.code == 2
+    assert "scored by different scoring versions" in capsys.readouterr().err
+    document["meta"]["scoring_version"] = json.loads((a / "results.json").read_text())["meta"][
+        "scoring_version"
+    ]
+    document["meta"]["version"] = "0.0.1"
+    (b / "results.json").write_text(json.dumps(document))
+    main(["report", str(a), str(b), "--out", str(tmp_path / "ab")])
+    assert "different versions of spot-framework" in capsys.readouterr().err
