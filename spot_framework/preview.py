@@ -98,12 +98,16 @@ class PreviewWriter:
         _text(image, "tracks: a colour per id", (4, 40), track_colour(1))
 
     def close(self, *, complete: bool = True) -> None:
-        if self._encoder is not None:
-            self._encoder.close()
-        if complete and self.temporary.exists():
-            self.temporary.replace(self.path)
-        else:
-            self.temporary.unlink(missing_ok=True)
+        renamed = False
+        try:
+            if self._encoder is not None:
+                self._encoder.close()
+            if complete and self.temporary.exists():
+                self.temporary.replace(self.path)
+                renamed = True
+        finally:  # a temporary not renamed is removed, also when encoding fails
+            if not renamed:
+                self.temporary.unlink(missing_ok=True)
 
 
 def _text(

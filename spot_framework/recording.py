@@ -24,6 +24,7 @@ and renamed once complete, so a killed run never leaves a truncated file.
 
 from __future__ import annotations
 
+import contextlib
 import json
 from pathlib import Path
 from typing import Any
@@ -270,10 +271,18 @@ class McapRecorder:
         )
 
     def close(self, *, complete: bool = True) -> None:
-        """Finish the file; rename it to its final name only when ``complete``."""
-        self._writer.finish()  # type: ignore[no-untyped-call]
-        self._file.close()
-        if complete:
-            self.temporary.replace(self.path)
-        else:
-            self.temporary.unlink(missing_ok=True)
+        """Finish the file; rename it to its final name only when ``complete``. The
+        temporary file is removed whenever it is not renamed, also when finishing it
+        fails (a full disk)."""
+        renamed = False
+        try:
+            self._writer.finish()  # type: ignore[no-untyped-call]
+            self._file.close()
+            if complete:
+                self.temporary.replace(self.path)
+                renamed = True
+        finally:
+            if not renamed:
+                with contextlib.suppress(OSError):
+                    self._file.close()
+                self.temporary.unlink(missing_ok=True)

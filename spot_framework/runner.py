@@ -268,6 +268,22 @@ def execute_cell(cell: CellSpec) -> dict[str, Any]:
     return _execute(cell)
 
 
+def _close_all(writers: tuple[Any, ...], *, complete: bool) -> None:
+    """Close every writer of a cell (each removes its temporary file unless it is
+    complete), all of them even when one fails (a full disk); the first error is
+    raised once all are closed."""
+    failure: BaseException | None = None
+    for writer in writers:
+        if writer is None:
+            continue
+        try:
+            writer.close(complete=complete and failure is None)
+        except BaseException as error:  # noqa: BLE001 - raised below, once all are closed
+            failure = failure or error
+    if failure is not None:
+        raise failure
+
+
 def _execute(cell: CellSpec) -> dict[str, Any]:
     from spot_framework.preview import PreviewWriter
     from spot_framework.recording import McapRecorder
@@ -327,16 +343,9 @@ def _execute(cell: CellSpec) -> dict[str, Any]:
                 observers=[collector, *observers, _Progress(cell.key, sequence.num_frames)],
             )
     except BaseException:  # interrupted (Ctrl-C, SIGTERM): no half-written file is left
-        for writer in (recorder, preview, strip):
-            if writer is not None:
-                writer.close(complete=False)
+        _close_all((recorder, preview, strip), complete=False)
         raise
-    if recorder is not None:
-        recorder.close(complete=result.status == "ok")
-    if preview is not None:
-        preview.close(complete=result.status == "ok")
-    if strip is not None:
-        strip.close(complete=result.status == "ok")
+    _close_all((recorder, preview, strip), complete=result.status == "ok")
     frames, ids, boxes = collector.arrays()
     write_mot_file(cell.tracks_path, frames, ids, boxes)
     row = result.as_row()

@@ -143,3 +143,23 @@ def test_item_5_runs_of_another_scoring_version_are_not_merged(tmp_path, capsys)
     (b / "results.json").write_text(json.dumps(document))
     main(["report", str(a), str(b), "--out", str(tmp_path / "ab")])
     assert "different versions of spot-framework" in capsys.readouterr().err
+
+
+@pytest.mark.slow
+def test_item_13_a_full_disk_while_recording_leaves_no_temporary_file(
+    tmp_path, monkeypatch, capsys
+):
+    import errno
+
+    from mcap.writer import Writer
+
+    def full(self: Writer) -> None:
+        raise OSError(errno.ENOSPC, "No space left on device")
+
+    monkeypatch.setattr(Writer, "finish", full)
+    out = tmp_path / "o"
+    with pytest.raises(SystemExit) as stopped:
+        main(["run", "--methods", "fd", "--datasets", SQUARES, "--out", str(out), "--record"])
+    assert stopped.value.code == 1
+    assert "the disk is full" in capsys.readouterr().err
+    assert [p.name for p in out.rglob("*") if ".tmp" in p.name] == []
