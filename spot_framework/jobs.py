@@ -244,14 +244,22 @@ def _watch_parent(parent: int, every: float = 0.5) -> None:
 
 
 def _alive(pid: int) -> bool:
-    """Whether process ``pid`` exists (one of another user's counts as existing)."""
+    """Whether process ``pid`` exists and has not ended (one of another user's counts
+    as existing). A command killed while whoever started it still reads its output
+    pipes (``| tee``, ``subprocess.run(capture_output=True)``) stays a zombie until
+    those pipes close, and the workers hold them open: a zombie has ended."""
     try:
         os.kill(pid, 0)  # only asks whether it is there
     except ProcessLookupError:
         return False
     except PermissionError:
         return True
-    return True
+    try:
+        with open(f"/proc/{pid}/stat", encoding="ascii", errors="replace") as handle:
+            state = handle.read().rsplit(")", 1)[1].split()[0]
+    except (OSError, IndexError):  # no /proc (not Linux), or gone since
+        return True
+    return state not in ("Z", "X")
 
 
 def _call(fn: Callable[..., Any], args: tuple[Any, ...], threads: int | None, channel: Any) -> Any:

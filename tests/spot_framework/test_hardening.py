@@ -593,7 +593,8 @@ def _group(pgid: int) -> list[int]:
 
 
 @pytest.mark.slow
-def test_item_8_a_killed_command_leaves_no_process_behind(tmp_path):
+@pytest.mark.parametrize("output", ["files", "pipes"])
+def test_item_8_a_killed_command_leaves_no_process_behind(tmp_path, output):
     import os
     import signal
     import subprocess
@@ -612,8 +613,10 @@ def test_item_8_a_killed_command_leaves_no_process_behind(tmp_path):
     processes = {
         name: subprocess.Popen(
             [str(binary), *args, "--datasets", data, "-j", "2", "--out", str(tmp_path / name)],
-            stdout=subprocess.DEVNULL,
-            stderr=subprocess.DEVNULL,
+            # to pipes, as under `| tee` or a CI harness, which reaps the command only
+            # once its pipes close (the workers hold them): a zombie until then
+            stdout=subprocess.PIPE if output == "pipes" else subprocess.DEVNULL,
+            stderr=subprocess.PIPE if output == "pipes" else subprocess.DEVNULL,
             start_new_session=True,
         )
         for name, args in commands.items()
@@ -627,13 +630,16 @@ def test_item_8_a_killed_command_leaves_no_process_behind(tmp_path):
             assert len(_group(process.pid)) >= 4, f"{name}: the pool never started"
         for process in processes.values():
             os.kill(process.pid, signal.SIGKILL)
-            process.wait()
+            if output == "files":
+                process.wait()
         for _ in range(100):  # workers check on their command twice a second
             if not any(_group(p.pid) for p in processes.values()):
                 break
             time.sleep(0.1)
         left = {name: _group(p.pid) for name, p in processes.items() if _group(p.pid)}
         assert left == {}, f"left behind: {left}"
+        for process in processes.values():  # the pipes close once no process holds them
+            process.communicate(timeout=10)
     finally:
         for process in processes.values():
             for pid in _group(process.pid):
