@@ -106,10 +106,25 @@ def dbscan_survivors_sklearn(mask: BoolArray, eps: float, min_samples: int) -> B
     return survivors
 
 
+def fill_regions(pixels: np.ndarray) -> np.ndarray:
+    """Every 8-connected region of a 0/1 uint8 mask filled to its outer outline (its
+    holes closed), as 0/1: the regions' boxes are unchanged."""
+    contours, _ = cv2.findContours(pixels, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
+    filled = np.zeros_like(pixels)
+    cv2.drawContours(filled, contours, -1, 1, thickness=cv2.FILLED)
+    return filled
+
+
 class DbscanConfig(StageConfig):
     eps: float = Field(2.5, gt=0, le=50, description="DBSCAN radius, px (thesis epsilon)")
     m: int = Field(9, ge=1, le=10_000, description="DBSCAN min_samples, the point itself included")
     ko: int = Field(5, ge=1, le=51, description="closing kernel side, px (thesis k_o)")
+    fill: bool = Field(
+        False,
+        description="departure: fill each region the closing leaves (its holes, inside its "
+        "outline), so that the mask the pixel measures judge covers the objects, not "
+        "only their moving edges (the boxes are the same)",
+    )
     backend: Literal["grid", "sklearn"] = Field(
         "grid", description="'grid': exact convolution form; 'sklearn': the reference"
     )
@@ -141,11 +156,11 @@ class Dbscan:
     kind: ClassVar[str] = "denoiser"
     Config: ClassVar[type[DbscanConfig]] = DbscanConfig
     # the shared-work grid counts neighbours once per eps, finds the survivors once per
-    # (eps, m), and closes once per (eps, m, ko)
+    # (eps, m), and closes (and fills) once per (eps, m, ko, fill)
     steps: ClassVar[tuple[Step, ...]] = (
         Step("neighbours", ("eps", "backend")),
         Step("survivors", ("m",)),
-        Step("closing", ("ko",)),
+        Step("closing", ("ko", "fill")),
     )
 
     def __init__(self, config: DbscanConfig | None = None) -> None:
@@ -174,9 +189,12 @@ class Dbscan:
                 return dbscan_survivors_sklearn(mask, c.eps, c.m)
             return survivors_from_counts(mask, counts, c.eps, c.m)
         if name == "closing":
-            if c.ko == 1 or not value.any():  # a closing keeps an empty mask empty
+            if not value.any():  # a closing keeps an empty mask empty
                 return value
             pixels = np.asarray(value, dtype=bool).view(np.uint8)
-            kept = cv2.morphologyEx(pixels, cv2.MORPH_CLOSE, self._kernel)
-            return np.asarray(kept).view(bool)  # 0 and 1
+            if c.ko > 1:
+                pixels = np.asarray(cv2.morphologyEx(pixels, cv2.MORPH_CLOSE, self._kernel))
+            if c.fill:
+                pixels = fill_regions(pixels)
+            return pixels.view(bool)  # 0 and 1
         raise ValueError(f"spot.dbscan has no step {name!r}")

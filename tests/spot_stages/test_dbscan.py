@@ -112,3 +112,22 @@ def test_a_step_declaration_is_checked_against_the_config():
 
     with pytest.raises(TypeError, match="two steps"):
         stage_steps(Twice)
+
+
+def test_fill_covers_each_region_to_its_outline_and_keeps_the_boxes():
+    from spot_stages.contours import Contours
+    from spot_stages.dbscan import Dbscan, DbscanConfig, fill_regions
+
+    mask = np.zeros((40, 50), bool)
+    mask[5:20, 5:20] = True
+    mask[9:16, 9:16] = False  # a ring: its hole is inside the object
+    mask[25:35, 30:45] = True
+    mask[28:32, 44] = False  # a notch open to the outside stays open
+    filled = fill_regions(mask.view(np.uint8)).view(bool)
+    assert (filled >= mask).all()  # every pixel kept
+    assert filled[9:16, 9:16].all() and not filled[28:32, 44].any()
+    assert filled.sum() == 15 * 15 + 10 * 15 - 4
+    boxes = Contours().extract(mask).xyxy
+    denoiser = Dbscan(DbscanConfig(eps=1.5, m=1, ko=1, fill=True))
+    assert np.array_equal(Contours().extract(denoiser.denoise(mask)).xyxy, boxes)
+    assert np.array_equal(denoiser.denoise(mask), filled)
