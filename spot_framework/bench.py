@@ -235,7 +235,8 @@ def run_cell(
         mot_threshold=mot_threshold,
     )
     if scaled:
-        result.scaled = {"object_size": object_size, "values": scaled}
+        source = getattr(sequence, "object_size_source", None) or "declared"
+        result.scaled = {"object_size": object_size, "source": source, "values": scaled}
     truth = sequence.ground_truth
     scorer = SequenceScorer(protocol=protocol, max_size=limit, mot_threshold=mot_threshold)
     frames_scored: range | None = getattr(sequence, "scored_frames", None)

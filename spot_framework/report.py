@@ -392,6 +392,26 @@ def _published() -> str:
     )
 
 
+def _object_sizes(cells: list[dict[str, Any]]) -> list[str]:
+    """The object sizes the methods' ``[scale]`` values followed, per sequence, and
+    where each came from (given, a kind's default, ...): empty when none was."""
+    sizes: dict[tuple[str, str], tuple[Any, Any]] = {}
+    for cell in cells:
+        scaled = cell.get("scaled")
+        if isinstance(scaled, dict) and scaled.get("object_size") is not None:
+            key = (str(cell["dataset"]), str(cell["sequence"]))
+            sizes[key] = (scaled["object_size"], scaled.get("source", "declared"))
+    if not sizes:
+        return []
+    rows = [[d, q, f"{float(v):g}", str(src)] for (d, q), (v, src) in sorted(sizes.items())]
+    return [
+        "## Object sizes the methods' [scale] values followed",
+        "",
+        _markdown_table(["dataset", "sequence", "object size, px", "from"], rows),
+        "",
+    ]
+
+
 def write_report(
     out: Path,
     cells: Sequence[Mapping[str, Any]],
@@ -521,6 +541,7 @@ def _write_report(
         ),
         "",
     ]
+    lines += _object_sizes(cells)
     failed = [c for c in cells if c["status"] != "ok"]
     if failed:
         lines += ["## Failed cells", ""]

@@ -100,6 +100,34 @@ def object_size_field(default: str = "") -> Any:
     return Field(None, ge=0, le=10_000, allow_inf_nan=False, description=help_text)
 
 
+class ObjectSizeWarning(UserWarning):
+    """A dataset kind's default object size was applied (say it once: footage of
+    other objects in that kind's layout gets it too)."""
+
+
+def object_size_source(given: float | None, default: float | None, default_name: str) -> str | None:
+    """Where a sequence's object size comes from: ``"given"`` (its ``object_size``
+    option), ``default_name`` (its kind's default, e.g. ``"viso's default (VISO's
+    cars)"``), or ``None`` (none declared)."""
+    if given is not None:
+        return "given" if given else None
+    return default_name if default is not None else None
+
+
+def announce_default_size(kind: str, size: float, what: str) -> None:
+    """Say once that ``kind``'s default object size was applied: right for that
+    dataset's own videos, wrong for other footage put in its layout."""
+    import warnings
+
+    warnings.warn(
+        f"{kind}: the objects are taken as {size:g} px ({what}, the kind's default); "
+        f"for footage of other objects give {kind}:...:object_size=PX, or object_size=0 "
+        "for none",
+        ObjectSizeWarning,
+        stacklevel=3,
+    )
+
+
 def declared_object_size(given: float | None, default: float | None) -> float | None:
     """The object size a dataset declares: ``given`` as its ``object_size`` option
     (0: none), else its kind's ``default``."""

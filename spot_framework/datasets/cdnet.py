@@ -242,6 +242,7 @@ class CdnetSequence:
     max_target_size: float | None = None
     object_size: float | None = None
     scored_why: str = ""
+    object_size_source: str | None = None
     _truth: GroundTruth | None = field(default=None, repr=False)
     _size: tuple[int, int] | None = field(default=None, repr=False)
 
@@ -485,6 +486,7 @@ def read_video(
         fps,
         object_size=object_size,
         scored_why=why,
+        object_size_source="given" if object_size else None,
         _size=size,
     )
 

@@ -16,7 +16,13 @@ from pathlib import Path
 import numpy as np
 from pydantic import Field
 
-from spot_framework.datasets.base import BABOON_OBJECT_SIZE, GroundTruth, declared_object_size
+from spot_framework.datasets.base import (
+    BABOON_OBJECT_SIZE,
+    GroundTruth,
+    announce_default_size,
+    declared_object_size,
+    object_size_source,
+)
 from spot_framework.datasets.loaders import (
     IMAGE_SUFFIXES,
     FolderDataset,
@@ -161,6 +167,11 @@ def open_cvat(argument: str | None, options: dict[str, str]) -> FolderDataset:
     videos = sorted(p for p in folder.iterdir() if p.suffix.lower() in VIDEO_SUFFIXES)
     max_size = parsed.max_size or 55.0
     object_size = declared_object_size(parsed.object_size, BABOON_OBJECT_SIZE)
+    source = object_size_source(
+        parsed.object_size, BABOON_OBJECT_SIZE, "cvat's default (the baboon footage's animals)"
+    )
+    if parsed.object_size is None:
+        announce_default_size("cvat", BABOON_OBJECT_SIZE, "the baboon footage's animals")
     sequence: ImageSequence | VideoSequence
     if videos:
         sequence = VideoSequence(
@@ -169,6 +180,7 @@ def open_cvat(argument: str | None, options: dict[str, str]) -> FolderDataset:
             ground_truth=renumbered,
             max_target_size=max_size,
             object_size=object_size,
+            object_size_source=source,
             on_error=parsed.on_error,
             first=first - 1,
             count=count,
@@ -191,6 +203,7 @@ def open_cvat(argument: str | None, options: dict[str, str]) -> FolderDataset:
             ground_truth=renumbered,
             max_target_size=max_size,
             object_size=object_size,
+            object_size_source=source,
             on_error=parsed.on_error,
         )
     if renumbered.num_frames and len(renumbered) and renumbered.frames.max() >= sequence.num_frames:

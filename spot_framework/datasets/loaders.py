@@ -32,8 +32,10 @@ from pydantic import BaseModel, ConfigDict, Field
 from spot_framework.datasets.base import (
     VISO_OBJECT_SIZE,
     GroundTruth,
+    announce_default_size,
     declared_object_size,
     object_size_field,
+    object_size_source,
 )
 from spot_framework.datasets.mot import SeqInfo, read_mot_file, read_seqinfo
 from spot_framework.errors import DataError, UsageError
@@ -104,6 +106,8 @@ class ImageSequence:
     ground_truth: GroundTruth | None = None
     max_target_size: float | None = None
     object_size: float | None = None
+    object_size_source: str | None = None
+    """Where ``object_size`` comes from (``given``, the kind's default), if declared."""
     on_error: str = "stop"
     truth_files: list[Path] = field(default_factory=list)
     """The files the ground truth was read from (part of the data's fingerprint)."""
@@ -163,6 +167,7 @@ class VideoSequence:
     ground_truth: GroundTruth | None = None
     max_target_size: float | None = None
     object_size: float | None = None
+    object_size_source: str | None = None
     on_error: str = "stop"
     first: int = 0
     count: int | None = None
@@ -285,7 +290,12 @@ def mot_sequence(
         on_error=options.on_error,
         max_target_size=options.max_size or default_max_size,
         object_size=declared_object_size(options.object_size, default_object_size),
+        object_size_source=object_size_source(
+            options.object_size, default_object_size, "viso's default (VISO's cars)"
+        ),
     )
+    if options.object_size is None and default_object_size is not None:
+        announce_default_size("viso", default_object_size, "VISO's cars")
     if info.width is not None or info.height is not None:
         height, width = sequence.size
         if (info.height or height, info.width or width) != (height, width):
@@ -411,6 +421,7 @@ def open_images(argument: str | None, options: dict[str, str]) -> FolderDataset:
         on_error=parsed.on_error,
         max_target_size=parsed.max_size,
         object_size=declared_object_size(parsed.object_size, None),
+        object_size_source=object_size_source(parsed.object_size, None, ""),
     )
     return FolderDataset(f"images:{folder}", [sequence])
 
@@ -433,5 +444,6 @@ def open_video(argument: str | None, options: dict[str, str]) -> FolderDataset:
         on_error=parsed.on_error,
         max_target_size=parsed.max_size,
         object_size=declared_object_size(parsed.object_size, None),
+        object_size_source=object_size_source(parsed.object_size, None, ""),
     )
     return FolderDataset(f"video:{path}", [sequence])

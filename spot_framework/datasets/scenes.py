@@ -170,6 +170,12 @@ class SceneSequence:
         return self.preset.max_target_size
 
     @property
+    def object_size_source(self) -> str | None:
+        """Where :attr:`object_size` comes from: ``given``, or the preset's drawn size."""
+        given = self.options.object_size
+        return ("given" if given else None) if given is not None else "the preset's drawn size"
+
+    @property
     def object_size(self) -> float | None:
         """The preset's typical target (viso: cars of about 7 x 5.5 px as drawn; baboon:
         animals of about 25 x 23), or the ``object_size`` option (0: none)."""

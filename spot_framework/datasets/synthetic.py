@@ -64,6 +64,12 @@ class SquaresSequence:
     _offsets: np.ndarray = field(init=False, repr=False)
 
     @property
+    def object_size_source(self) -> str | None:
+        """Where :attr:`object_size` comes from: ``given``, or the squares' side."""
+        given = self.options.object_size
+        return ("given" if given else None) if given is not None else "the squares' side"
+
+    @property
     def object_size(self) -> float | None:
         """The squares' side, or the ``object_size`` option (0: none)."""
         return declared_object_size(self.options.object_size, float(self.options.side))

@@ -148,7 +148,7 @@ def test_a_run_and_a_tune_score_the_scaled_method(scaled):
     method = load_method(scaled)
     cell = run_cell(method, sequence, dataset="squares")
     values = {"denoiser.eps": 3.0, "denoiser.ko": 11, "denoiser.m": 20, "regions.min_area": 12}
-    assert cell.scaled == {"object_size": 12.0, "values": values}
+    assert cell.scaled == {"object_size": 12.0, "source": "the squares' side", "values": values}
     by_hand = run_cell(method.with_overrides(cell.scaled["values"]), sequence, dataset="squares")
     assert by_hand.scaled is None  # every value given: nothing left to scale
     assert (cell.tp, cell.fp, cell.fn) == (by_hand.tp, by_hand.fp, by_hand.fn)
@@ -170,3 +170,33 @@ def test_list_says_which_values_follow_the_objects_size(capsys):
     assert methods["spot-plus"]["scale"]["lengths"] == ["denoiser.eps", "denoiser.ko", "denoiser.m"]
     assert methods["mog2"]["scale"]["areas"] == ["regions.min_area"]
     assert methods["spot"]["scale"] is None  # the thesis's reading: absolute values
+
+
+def test_where_the_object_size_comes_from_is_said_in_the_row_and_a_kinds_default_announced(
+    tmp_path,
+):
+    import warnings
+
+    from spot_framework.bench import run_cell
+    from spot_framework.cli import main
+    from spot_framework.datasets import open_dataset
+    from spot_framework.datasets.base import ObjectSizeWarning
+    from spot_framework.methods import load_method
+
+    main(["dataset", "make", "viso:frames=4,size=64", "--out", str(tmp_path / "v")])
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        (sequence,) = open_dataset(f"viso:{tmp_path / 'v'}").sequences()
+    said = [w for w in caught if issubclass(w.category, ObjectSizeWarning)]
+    assert len(said) == 1 and "taken as 5.3 px (VISO's cars" in str(said[0].message)
+    assert sequence.object_size_source == "viso's default (VISO's cars)"
+    row = run_cell(load_method("mog2"), sequence, dataset="v").as_row()
+    assert row["scaled"]["object_size"] == 5.3
+    assert row["scaled"]["source"] == "viso's default (VISO's cars)"
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        (given,) = open_dataset(f"viso:{tmp_path / 'v'}:object_size=12").sequences()
+    assert not [w for w in caught if issubclass(w.category, ObjectSizeWarning)]
+    assert given.object_size_source == "given"
+    (none,) = open_dataset(f"viso:{tmp_path / 'v'}:object_size=0").sequences()
+    assert none.object_size is None and none.object_size_source is None
