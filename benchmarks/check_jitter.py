@@ -31,13 +31,23 @@ from spot_framework.geometry import warp
 from spot_framework.methods import load_method
 
 
-def displacement(reference: np.ndarray, points: np.ndarray, image: np.ndarray) -> float:
+def displacement(
+    reference: np.ndarray, points: np.ndarray, image: np.ndarray, static: np.ndarray
+) -> float:
     """The median displacement, px, of the reference's ``points`` followed into ``image``
-    (pyramidal Lucas-Kanade, 4 levels); NaN when fewer than 20 are followed."""
+    (pyramidal Lucas-Kanade, 4 levels), over those that land on a pixel ``static`` in
+    ``image`` (not on an object passing in front); NaN when fewer than 20 remain."""
     moved, status, _ = cv2.calcOpticalFlowPyrLK(
         reference, image, points, None, winSize=(21, 21), maxLevel=4
     )
     ok = status.reshape(-1).astype(bool)
+    landed = np.round(moved.reshape(-1, 2)).astype(int)
+    height, width = static.shape
+    inside = (
+        (landed[:, 0] >= 0) & (landed[:, 0] < width) & (landed[:, 1] >= 0) & (landed[:, 1] < height)
+    )
+    ok &= inside
+    ok[ok] &= static[landed[ok, 1], landed[ok, 0]]
     if ok.sum() < 20:
         return float("nan")
     return float(np.median(np.linalg.norm((moved - points).reshape(-1, 2)[ok], axis=1)))
@@ -110,8 +120,8 @@ def measure(spec: str, method_name: str, frames: int) -> list[dict[str, float]]:
         rows.append(
             {
                 "frame": frame.index,
-                "jitter_px": displacement(raw0, raw_points, image),
-                "residual_px": displacement(seen0, seen_points, seen),
+                "jitter_px": displacement(raw0, raw_points, image, static),
+                "residual_px": displacement(seen0, seen_points, seen, static_seen),
                 "estimate_px": corner_shift(to_reference, width, height),
                 "jitter_grey": difference(raw0, image, static0 & static),
                 "residual_grey": difference(seen0, seen, static_seen0 & static_seen),
