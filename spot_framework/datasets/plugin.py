@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from spot_framework.datasets import cdnet, cvat, loaders, scenes, synthetic
+from spot_framework.datasets import cdnet, cvat, loaders, masks, scenes, synthetic
 from spot_framework.errors import UsageError
 from spot_framework.hookspecs import hookimpl
 from spot_framework.registry import DatasetRegistry
@@ -71,7 +71,7 @@ def spot_register_datasets(registry: DatasetRegistry) -> None:
     )
     registry.add(
         "masks",
-        cdnet.open_masks,
+        masks.open_masks,
         description="a folder of frames and one of masks per video, paired by number "
         "(foreground=, unknown=, frame_names=, mask_names=)",
     )

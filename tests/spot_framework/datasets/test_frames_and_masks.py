@@ -11,7 +11,7 @@ import pytest
 
 from spot_framework.bench import run_cell
 from spot_framework.datasets import open_dataset
-from spot_framework.datasets.cdnet import RoiSizeWarning, TemporalRoiWarning
+from spot_framework.datasets.masks import RoiSizeWarning, TemporalRoiWarning
 from spot_framework.errors import DataError, UsageError
 from spot_framework.methods import load_method
 from spot_framework.scoring.pixels import MOTION, UNKNOWN
