@@ -146,6 +146,13 @@ def summary(rows: list[dict[str, float]]) -> str:
             f"| {name}, px | {p50:.2f} | {p90:.2f} | {p99:.2f} | {values.max():.2f} | "
             f"{(values > 0.5).mean():.0%} | {(values > 1).mean():.0%} | {grey:.1f} |"
         )
+    estimate = np.array([r["estimate_px"] for r in rows])
+    warped = float(np.mean([r["warped"] for r in rows]))
+    lines.append(
+        f"the compensator's estimate of the camera's displacement (its largest corner "
+        f"shift, px): median {np.median(estimate):.2f}, max {estimate.max():.2f}; frames "
+        f"warped: {warped:.0%} (on a still camera the estimate is the error itself)"
+    )
     worst = sorted(rows, key=lambda r: -r["residual_px"])[:5]
     lines.append(
         "worst residuals: "

@@ -180,6 +180,7 @@ def leaderboard(
         for row in rows:
             values = " | ".join(_f(row[key][v["video"]]) for v in videos)
             lines.append(f"| {row['method']} | {values} |")
+    lines += compensation(cells, videos)
     reference = published()
     shown = [v["video"] for v in videos if any(v["video"] in t for t in reference.values())]
     if shown:
@@ -202,6 +203,50 @@ def leaderboard(
             lines.append(f"| {method} (published) | {values} |")
     lines += ["", END]
     return "\n".join(lines) + "\n"
+
+
+MOVING = {"traffic"}
+"""The development set's videos whose camera moves (CDnet's cameraJitter/traffic); every
+other one is a still camera, where motion compensation should change nothing."""
+
+
+def compensation(
+    cells: dict[tuple[str, str], dict[str, Any]], videos: list[dict[str, Any]]
+) -> list[str]:
+    """Each ``X+reg`` against ``X``: object F1 on the moving clip, and on the still
+    videos the largest difference and where."""
+    pairs = sorted(
+        m for m, _ in cells if not m.endswith("+reg") and (f"{m}+reg", videos[0]["video"]) in cells
+    )
+    pairs = sorted(set(pairs))
+    if not pairs:
+        return []
+    lines = [
+        "",
+        "### Motion compensation: each `X+reg` against `X` (object F1)",
+        "",
+        "| method | traffic: X | X+reg | still videos: largest X+reg - X | where | within 0.02 |",
+        "| --- | --- | --- | --- | --- | --- |",
+    ]
+    for method in pairs:
+        moving = [v["video"] for v in videos if v["video"] in MOVING]
+        shaken = cells.get((method, moving[0])) if moving else None
+        shaken_reg = cells.get((f"{method}+reg", moving[0])) if moving else None
+        gaps = [
+            (cells[(f"{method}+reg", v["video"])]["f1"] - cells[(method, v["video"])]["f1"], v)
+            for v in videos
+            if v["video"] not in MOVING
+            and (method, v["video"]) in cells
+            and (f"{method}+reg", v["video"]) in cells
+        ]
+        worst = max(gaps, key=lambda g: abs(g[0])) if gaps else None
+        within = sum(1 for g, _ in gaps if abs(g) <= 0.02)
+        lines.append(
+            f"| {method} | {_f(shaken and shaken['f1'])} | {_f(shaken_reg and shaken_reg['f1'])} | "
+            f"{'-' if worst is None else f'{worst[0]:+.3f}'} | "
+            f"{'-' if worst is None else worst[1]['video']} | {within} of {len(gaps)} |"
+        )
+    return lines
 
 
 def main(argv: list[str] | None = None) -> int:

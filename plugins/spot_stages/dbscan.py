@@ -106,24 +106,27 @@ def dbscan_survivors_sklearn(mask: BoolArray, eps: float, min_samples: int) -> B
     return survivors
 
 
-def fill_regions(pixels: np.ndarray) -> np.ndarray:
+def fill_regions(pixels: np.ndarray, how: str = "holes") -> np.ndarray:
     """Every 8-connected region of a 0/1 uint8 mask filled to its outer outline (its
-    holes closed), as 0/1: the regions' boxes are unchanged."""
+    holes closed; ``how="holes"``) or to its convex hull (``"hull"``), as 0/1. The
+    regions' boxes are unchanged; a hull may join two regions whose hulls overlap."""
     contours, _ = cv2.findContours(pixels, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
+    if how == "hull":
+        contours = [cv2.convexHull(c) for c in contours]
     filled = np.zeros_like(pixels)
     cv2.drawContours(filled, contours, -1, 1, thickness=cv2.FILLED)
-    return filled
+    return np.maximum(filled, pixels) if how == "hull" else filled
 
 
 class DbscanConfig(StageConfig):
     eps: float = Field(2.5, gt=0, le=50, description="DBSCAN radius, px (thesis epsilon)")
     m: int = Field(9, ge=1, le=10_000, description="DBSCAN min_samples, the point itself included")
     ko: int = Field(5, ge=1, le=51, description="closing kernel side, px (thesis k_o)")
-    fill: bool = Field(
-        False,
-        description="departure: fill each region the closing leaves (its holes, inside its "
-        "outline), so that the mask the pixel measures judge covers the objects, not "
-        "only their moving edges (the boxes are the same)",
+    fill: Literal["none", "holes", "hull"] = Field(
+        "none",
+        description="departure: each region the closing leaves, filled to its outline "
+        "('holes') or to its convex hull ('hull'), so that the mask the pixel measures judge "
+        "covers the objects, not only their moving edges (the boxes are the same)",
     )
     backend: Literal["grid", "sklearn"] = Field(
         "grid", description="'grid': exact convolution form; 'sklearn': the reference"
@@ -194,7 +197,7 @@ class Dbscan:
             pixels = np.asarray(value, dtype=bool).view(np.uint8)
             if c.ko > 1:
                 pixels = np.asarray(cv2.morphologyEx(pixels, cv2.MORPH_CLOSE, self._kernel))
-            if c.fill:
-                pixels = fill_regions(pixels)
+            if c.fill != "none":
+                pixels = fill_regions(pixels, c.fill)
             return pixels.view(bool)  # 0 and 1
         raise ValueError(f"spot.dbscan has no step {name!r}")

@@ -128,6 +128,17 @@ def test_fill_covers_each_region_to_its_outline_and_keeps_the_boxes():
     assert filled[9:16, 9:16].all() and not filled[28:32, 44].any()
     assert filled.sum() == 15 * 15 + 10 * 15 - 4
     boxes = Contours().extract(mask).xyxy
-    denoiser = Dbscan(DbscanConfig(eps=1.5, m=1, ko=1, fill=True))
+    denoiser = Dbscan(DbscanConfig(eps=1.5, m=1, ko=1, fill="holes"))
     assert np.array_equal(Contours().extract(denoiser.denoise(mask)).xyxy, boxes)
     assert np.array_equal(denoiser.denoise(mask), filled)
+
+
+def test_a_hull_fill_covers_each_region_to_its_convex_hull():
+    from spot_stages.dbscan import fill_regions
+
+    mask = np.zeros((30, 30), np.uint8)
+    mask[5:20, 5] = 1  # an L: its hull is the triangle between its arms
+    mask[19, 5:20] = 1
+    hull = fill_regions(mask, "hull")
+    assert (hull >= mask).all() and hull[15, 8] == 1 and hull[6, 18] == 0
+    assert fill_regions(mask, "holes").sum() == mask.sum()  # an L has no hole
