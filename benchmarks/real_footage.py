@@ -114,8 +114,23 @@ def _overall(means: dict[str, float | None]) -> float | None:
     return None if any(v is None for v in got) else mean(v for v in got if v is not None)
 
 
+def timing(runs: list[Path]) -> dict[str, float]:
+    """Each method's frames per second in the timing runs (frames over the stages'
+    seconds, summed over its cells)."""
+    frames: dict[str, float] = defaultdict(float)
+    seconds: dict[str, float] = defaultdict(float)
+    for cell in read_cells(runs).values():
+        frames[cell["method"]] += float(cell["frames"])
+        seconds[cell["method"]] += float(cell["seconds"])
+    return {m: frames[m] / seconds[m] for m in frames if seconds[m] > 0}
+
+
 def leaderboard(
-    cells: dict[tuple[str, str], dict[str, Any]], videos: list[dict[str, Any]], commit: str
+    cells: dict[tuple[str, str], dict[str, Any]],
+    videos: list[dict[str, Any]],
+    commit: str,
+    speed: dict[str, float] | None = None,
+    speed_label: str = "",
 ) -> str:
     methods = sorted({method for method, _ in cells})
     categories = [c for c in CATEGORY_ORDER if any(v["category"] == c for v in videos)]
@@ -136,7 +151,9 @@ def leaderboard(
                 "f1_means": f1_means,
                 "pixel_overall": _overall(pixel_means),
                 "f1_overall": _overall(f1_means),
-                "fps": frames / seconds if seconds else None,
+                "fps": (speed or {}).get(method)
+                if speed is not None
+                else (frames / seconds if seconds else None),
                 "videos": len(done),
             }
         )
@@ -147,8 +164,13 @@ def leaderboard(
         f"Measured at {commit}, every method at its defaults (`final` protocol, CDnet's",
         "pixel measures of the final mask), on the 17 videos of the development set:",
         f"{len(methods)} methods. Overall is the mean of the categories' means (CDnet's",
-        "convention); fps is the frames of the videos run over their seconds (the sum of",
-        "the stages' time, one OpenCV thread a cell: `--jobs 2`). A pixel F undefined",
+        "convention); fps is "
+        + (
+            speed_label
+            or "the frames of the videos run over their seconds (the sum of the stages' "
+            "time, one OpenCV thread a cell: `--jobs 2`)"
+        )
+        + ". A pixel F undefined",
         "because a method marked no pixel (Toscana's 6 frames, within a 10-frame warm-up)",
         "counts as 0. Regenerate with",
         "`python benchmarks/real_footage.py --devset DEVSET RUN [RUN ...] --out THIS_FILE`.",
@@ -255,6 +277,14 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--devset", type=Path, required=True, help="the development set")
     parser.add_argument("--out", type=Path, help="the page to rewrite (default: print)")
     parser.add_argument("--commit", help="the commit measured (default: git's HEAD)")
+    parser.add_argument(
+        "--timing",
+        type=Path,
+        nargs="+",
+        help="runs made for speed alone (every method side by side, one thread, a quiet "
+        "machine): their fps fill the column instead of the scoring runs'",
+    )
+    parser.add_argument("--timing-label", default="", help="what the timing runs were")
     args = parser.parse_args(argv)
     commit = (
         args.commit
@@ -262,7 +292,10 @@ def main(argv: list[str] | None = None) -> int:
             ["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True, check=False
         ).stdout.strip()
     )
-    text = leaderboard(read_cells(args.runs), read_manifest(args.devset), commit or "?")
+    speed = timing(args.timing) if args.timing else None
+    text = leaderboard(
+        read_cells(args.runs), read_manifest(args.devset), commit or "?", speed, args.timing_label
+    )
     if args.out is None:
         sys.stdout.write(text)
         return 0
