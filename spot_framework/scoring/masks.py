@@ -55,17 +55,34 @@ def video_counts(sequence: Any, folder: Path) -> PixelCounts:
     truth = sequence.pixel_truth
     counts = PixelCounts()
     extension = _extension(folder, truth.number(sequence.scored_frames.start))
+    values = np.zeros(256, np.int64)  # what the masks hold, to say so if never 255
     for index in sequence.scored_frames:
         number = truth.number(index)
         path = folder / f"bin{number:06d}{extension}"
         image = cv2.imread(str(path), cv2.IMREAD_GRAYSCALE)
         if image is None:
             raise DataError(f"{path}: missing or unreadable mask (frame {number})")
+        values += np.bincount(image.ravel(), minlength=256)
         try:
             counts += count_pixels(np.asarray(image) == 255, truth.labels(index), truth.roi)
         except ValueError as error:  # another size than the video's
             raise DataError(f"{path}: {error}") from None
+    held = [int(v) for v in np.flatnonzero(values) if v != 0]
+    if not values[255] and held:
+        import warnings
+
+        warnings.warn(
+            f"{folder}: the masks hold no 255, CDnet's foreground, but "
+            f"{', '.join(str(v) for v in held[:6])}: counted as background, as CDnet's "
+            "comparator counts them (write foreground as 255)",
+            MaskValueWarning,
+            stacklevel=2,
+        )
     return counts
+
+
+class MaskValueWarning(UserWarning):
+    """Predicted masks hold values but never 255, the only foreground CDnet counts."""
 
 
 def evaluate_masks(spec: str, pred: Path) -> dict[str, Any]:

@@ -163,3 +163,70 @@ def test_item_13_a_full_disk_while_recording_leaves_no_temporary_file(
     assert stopped.value.code == 1
     assert "the disk is full" in capsys.readouterr().err
     assert [p.name for p in out.rglob("*") if ".tmp" in p.name] == []
+
+
+def test_item_4_masks_whose_foreground_is_not_255_are_counted_as_cdnet_does_but_said(tmp_path):
+    import cv2
+    import numpy as np
+
+    from spot_framework.scoring.masks import MaskValueWarning, evaluate_masks
+
+    video = tmp_path / "data" / "baseline" / "v"
+    (video / "input").mkdir(parents=True)
+    (video / "groundtruth").mkdir()
+    for n in range(1, 4):
+        mask = np.zeros((16, 16), np.uint8)
+        mask[4:8, 4:8] = 255
+        cv2.imwrite(str(video / "input" / f"in{n:06d}.jpg"), np.zeros((16, 16, 3), np.uint8))
+        cv2.imwrite(str(video / "groundtruth" / f"gt{n:06d}.png"), mask)
+    (video / "temporalROI.txt").write_text("1 3")
+    pred = tmp_path / "pred" / "baseline" / "v"
+    pred.mkdir(parents=True)
+    for n in range(1, 4):
+        mask = np.zeros((16, 16), np.uint8)
+        mask[4:8, 4:8] = 1  # foreground written as 1
+        cv2.imwrite(str(pred / f"bin{n:06d}.png"), mask)
+    with pytest.warns(MaskValueWarning, match="hold no 255, CDnet's foreground, but 1"):
+        report = evaluate_masks(f"cdnet:{tmp_path / 'data'}", tmp_path / "pred")
+    assert report["videos"]["v"]["tp"] == 0 and report["videos"]["v"]["fn"] == 3 * 16
+
+
+@pytest.mark.parametrize("fault", ["empty groundtruth", "a missing mask", "roi past the end"])
+def test_items_2_and_9_cdnet_input_that_cannot_be_scored_is_refused_before_any_work(
+    tmp_path, capsys, fault
+):
+    import cv2
+    import numpy as np
+
+    video = tmp_path / "data" / "baseline" / "v"
+    (video / "input").mkdir(parents=True)
+    (video / "groundtruth").mkdir()
+    for n in range(1, 6):
+        cv2.imwrite(str(video / "input" / f"in{n:06d}.jpg"), np.zeros((16, 16, 3), np.uint8))
+        if fault != "empty groundtruth":
+            cv2.imwrite(str(video / "groundtruth" / f"gt{n:06d}.png"), np.zeros((16, 16), np.uint8))
+    (video / "temporalROI.txt").write_text("50 60" if fault == "roi past the end" else "1 5")
+    if fault == "a missing mask":
+        (video / "groundtruth" / "gt000003.png").unlink()
+    out = tmp_path / "o"
+    with pytest.raises(SystemExit) as refused:
+        main(
+            [
+                "run",
+                "--methods",
+                "fd",
+                "--datasets",
+                f"cdnet:{tmp_path / 'data'}",
+                "--out",
+                str(out),
+            ]
+        )
+    assert refused.value.code == 2
+    said = capsys.readouterr().err
+    expected = {
+        "empty groundtruth": "groundtruth: no masks",
+        "a missing mask": "no mask for frames 3, inside the scored frames",
+        "roi past the end": "holds none of the frames",
+    }[fault]
+    assert expected in said and "Traceback" not in said
+    assert not out.exists()
