@@ -382,6 +382,26 @@ class Layout:
     rule: LabelRule = CDNET_LABELS
 
 
+_PNG = b"\x89PNG\r\n\x1a\n"
+
+
+def _check_png_size(path: Path, size: tuple[int, int]) -> None:
+    """A data error naming a PNG mask whose header gives another size than the frames'
+    ``(height, width)`` (24 bytes read; another format is checked when it is read)."""
+    if path.suffix.lower() != ".png":
+        return
+    try:
+        with open(path, "rb") as handle:
+            header = handle.read(24)
+    except OSError:
+        raise DataError(f"{path}: missing or unreadable ground-truth image") from None
+    if len(header) < 24 or not header.startswith(_PNG):
+        return  # not a PNG after all: read (and judged) in full later
+    width, height = int.from_bytes(header[16:20], "big"), int.from_bytes(header[20:24], "big")
+    if (height, width) != size:
+        raise DataError(f"{path}: the mask is {width}x{height}, the frames {size[1]}x{size[0]}")
+
+
 def read_video(
     folder: Path,
     category: str,
@@ -437,6 +457,8 @@ def read_video(
         size,
         start,
     )
+    for index in range(first, last + 1):  # every PNG mask's size, from its header alone
+        _check_png_size(indices[index], size)
     for index in (first, last):  # the commonest faults, before any work
         truth.labels(index)
     return MaskedSequence(

@@ -183,11 +183,15 @@ def test_a_mask_of_another_size_or_an_empty_folder_is_named_before_any_work(tmp_
         open_dataset(f"cdnet:{video}")
 
 
-def test_a_mask_of_another_size_inside_the_scored_frames_is_named_when_read(tmp_path):
+def test_a_mask_of_another_size_inside_the_scored_frames_is_named_before_any_work(tmp_path):
     video = make_sbi(tmp_path / "v", frames=4)
     cv2.imwrite(str(video / "groundtruth" / "gt000001.png"), np.zeros((H, W // 2), np.uint8))
-    sequence = only(f"cdnet:{video}")  # the first and last masks are right
     with pytest.raises(DataError, match=r"gt000001.png: the mask is 20x32, the frames 40x32"):
+        open_dataset(f"cdnet:{video}")  # a PNG's size is read from its header at open
+    (video / "groundtruth" / "gt000001.png").unlink()
+    cv2.imwrite(str(video / "groundtruth" / "gt000001.bmp"), np.zeros((H, W // 2), np.uint8))
+    sequence = only(f"cdnet:{video}")  # another format: judged when it is read
+    with pytest.raises(DataError, match=r"gt000001.bmp: the mask is 20x32, the frames 40x32"):
         _ = sequence.ground_truth
 
 
