@@ -23,7 +23,7 @@ from pathlib import Path
 
 from pydantic import BaseModel, ConfigDict, Field
 
-from spot_framework.datasets.base import declared_object_size, object_size_field
+from spot_framework.datasets.base import object_size_field
 from spot_framework.datasets.masks import (
     CDNET_LABELS,
     LabelRule,
@@ -35,9 +35,9 @@ from spot_framework.datasets.masks import (
     boxes_from_labels,
     find_videos,
     link_tracks,
-    read_video,
+    open_checked,
+    read_videos,
 )
-from spot_framework.errors import UsageError
 
 CdnetSequence = MaskedSequence
 """One CDnet (or SBI2015) video: a video of frames and masks in CDnet's layout."""
@@ -129,27 +129,9 @@ class CdnetDataset:
         )
 
     def sequences(self) -> Iterator[MaskedSequence]:
-        for category, folder in self.videos():
-            yield read_video(
-                folder,
-                category,
-                Layout(),
-                min_area=self.options.min_area,
-                fps=self.options.fps,
-                frames=self.options.frames,
-                object_size=declared_object_size(self.options.object_size, None),
-            )
+        return read_videos(self.videos(), Layout(), self.options)
 
 
 def open_cdnet(argument: str | None, options: dict[str, str]) -> CdnetDataset:
-    from spot_framework.datasets.loaders import path_and_options
-
-    root, parsed = path_and_options(
-        "cdnet", argument, options, CdnetOptions, "cdnet:/data/CDnet2014:categories=baseline"
-    )
-    if not root.is_dir():
-        raise UsageError(f"cdnet: {root} is not a folder")
-    dataset = CdnetDataset(root, parsed)
-    for _ in dataset.sequences():  # a fault in the layout is a usage error now, not in a cell
-        pass
-    return dataset
+    example = "cdnet:/data/CDnet2014:categories=baseline"
+    return open_checked("cdnet", argument, options, CdnetOptions, example, CdnetDataset)

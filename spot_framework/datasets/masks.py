@@ -20,6 +20,7 @@ import warnings
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any, Protocol, TypeVar
 
 import cv2
 import numpy as np
@@ -622,28 +623,54 @@ class MasksDataset:
         )
 
     def sequences(self) -> Iterator[MaskedSequence]:
-        layout = self.layout
-        for category, folder in self.videos():
-            yield read_video(
-                folder,
-                category,
-                layout,
-                min_area=self.options.min_area,
-                fps=self.options.fps,
-                frames=self.options.frames,
-                object_size=declared_object_size(self.options.object_size, None),
-            )
+        return read_videos(self.videos(), self.layout, self.options)
+
+
+def read_videos(
+    videos: list[tuple[str, Path]], layout: Layout, options: Any
+) -> Iterator[MaskedSequence]:
+    """Each ``(category, folder)`` read as ``layout`` says, with a kind's options'
+    ``min_area``, ``fps``, ``frames`` and ``object_size``."""
+    for category, folder in videos:
+        yield read_video(
+            folder,
+            category,
+            layout,
+            min_area=options.min_area,
+            fps=options.fps,
+            frames=options.frames,
+            object_size=declared_object_size(options.object_size, None),
+        )
+
+
+class _Videos(Protocol):
+    def sequences(self) -> Iterator[MaskedSequence]: ...
+
+
+DatasetT = TypeVar("DatasetT", bound=_Videos)
+
+
+def open_checked(
+    kind: str,
+    argument: str | None,
+    options: dict[str, str],
+    model: type[BaseModel],
+    example: str,
+    make: Callable[[Path, Any], DatasetT],
+) -> DatasetT:
+    """A kind's dataset at the path it was given, every video read once: a fault in
+    the layout is a usage error now, before any work, not in a cell."""
+    from spot_framework.datasets.loaders import path_and_options
+
+    root, parsed = path_and_options(kind, argument, options, model, example)
+    if not root.is_dir():
+        raise UsageError(f"{kind}: {root} is not a folder")
+    dataset = make(root, parsed)
+    for _ in dataset.sequences():
+        pass
+    return dataset
 
 
 def open_masks(argument: str | None, options: dict[str, str]) -> MasksDataset:
-    from spot_framework.datasets.loaders import path_and_options
-
-    root, parsed = path_and_options(
-        "masks", argument, options, MasksOptions, "masks:/data/lab:foreground=1"
-    )
-    if not root.is_dir():
-        raise UsageError(f"masks: {root} is not a folder")
-    dataset = MasksDataset(root, parsed)
-    for _ in dataset.sequences():  # a fault in the layout is a usage error now, not in a cell
-        pass
-    return dataset
+    example = "masks:/data/lab:foreground=1"
+    return open_checked("masks", argument, options, MasksOptions, example, MasksDataset)
