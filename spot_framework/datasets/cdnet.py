@@ -17,7 +17,6 @@ its own for ``final`` and ``problem2`` (``max_target_size`` is ``None``).
 
 from __future__ import annotations
 
-from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -32,11 +31,11 @@ from spot_framework.datasets.masks import (
     PixelTruth,
     RoiSizeWarning,
     TemporalRoiWarning,
+    VideoFolders,
     boxes_from_labels,
     find_videos,
     link_tracks,
     open_checked,
-    read_videos,
 )
 
 CdnetSequence = MaskedSequence
@@ -103,10 +102,9 @@ def _is_video(folder: Path) -> bool:
 
 
 @dataclass
-class CdnetDataset:
+class CdnetDataset(VideoFolders):
     """The CDnet videos found under a root, filtered by category and video."""
 
-    root: Path
     options: CdnetOptions
 
     @property
@@ -127,9 +125,6 @@ class CdnetDataset:
             lone,
             "CDnet video (a folder with input/ and groundtruth/ or temporalROI.txt)",
         )
-
-    def sequences(self) -> Iterator[MaskedSequence]:
-        return read_videos(self.videos(), Layout(), self.options)
 
 
 def open_cdnet(argument: str | None, options: dict[str, str]) -> CdnetDataset:

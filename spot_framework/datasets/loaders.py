@@ -41,7 +41,7 @@ from spot_framework.datasets.mot import SeqInfo, read_mot_file, read_seqinfo
 from spot_framework.errors import DataError, UsageError
 from spot_framework.types import Frame
 
-IMAGE_SUFFIXES = {".jpg", ".jpeg", ".png", ".bmp", ".tif", ".tiff", ".webp"}
+IMAGE_SUFFIXES = {".jpg", ".jpeg", ".png", ".bmp", ".tif", ".tiff", ".ppm", ".pgm", ".webp"}
 VIDEO_SUFFIXES = {
     ".mp4", ".m4v", ".mov", ".avi", ".mkv", ".webm", ".mpg", ".mpeg", ".ts", ".mts",
     ".m2ts", ".wmv", ".flv", ".3gp", ".ogv", ".mxf", ".y4m", ".h264", ".h265", ".hevc",

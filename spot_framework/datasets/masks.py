@@ -20,14 +20,14 @@ import warnings
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Protocol, TypeVar
+from typing import Any, TypeVar
 
 import cv2
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
 
 from spot_framework.datasets.base import GroundTruth, declared_object_size, object_size_field
-from spot_framework.datasets.loaders import ImageSequence
+from spot_framework.datasets.loaders import IMAGE_SUFFIXES, ImageSequence
 from spot_framework.errors import DataError, UsageError
 from spot_framework.scoring.pixels import MOTION, OUTSIDE, SHADOW, STATIC, UNKNOWN
 from spot_framework.types import Frame
@@ -249,7 +249,6 @@ class MaskedSequence:
         return [*self.paths, *labels, *(path for path in extra if path.is_file())]
 
 
-IMAGE_SUFFIXES = (".jpg", ".jpeg", ".png", ".bmp", ".tif", ".tiff", ".ppm", ".pgm", ".webp")
 _NUMBER = re.compile(r"(\d+)$")
 
 
@@ -591,10 +590,33 @@ def masks_rule(options: MasksOptions) -> LabelRule:
 
 
 @dataclass
-class MasksDataset:
-    """Videos of frames and masks under a root, read as ``options`` say."""
+class VideoFolders:
+    """Videos of frames and masks under a root: a dataset kind says which folders are
+    videos (:meth:`videos`) and how they are laid out (:attr:`layout`). The videos are
+    read and checked once, on the first call of :meth:`sequences`, and kept."""
 
     root: Path
+    options: Any
+    _read: list[MaskedSequence] | None = field(default=None, repr=False, compare=False)
+
+    def videos(self) -> list[tuple[str, Path]]:
+        """``(category, folder)`` of every video chosen."""
+        raise NotImplementedError
+
+    @property
+    def layout(self) -> Layout:
+        return Layout()
+
+    def sequences(self) -> Iterator[MaskedSequence]:
+        if self._read is None:
+            self._read = list(read_videos(self.videos(), self.layout, self.options))
+        return iter(self._read)
+
+
+@dataclass
+class MasksDataset(VideoFolders):
+    """Videos of frames and masks under a root, read as ``options`` say."""
+
     options: MasksOptions
 
     @property
@@ -622,9 +644,6 @@ class MasksDataset:
             f"video (a folder with {o.frames_folder}/ and {o.masks_folder}/)",
         )
 
-    def sequences(self) -> Iterator[MaskedSequence]:
-        return read_videos(self.videos(), self.layout, self.options)
-
 
 def read_videos(
     videos: list[tuple[str, Path]], layout: Layout, options: Any
@@ -643,11 +662,7 @@ def read_videos(
         )
 
 
-class _Videos(Protocol):
-    def sequences(self) -> Iterator[MaskedSequence]: ...
-
-
-DatasetT = TypeVar("DatasetT", bound=_Videos)
+DatasetT = TypeVar("DatasetT", bound=VideoFolders)
 
 
 def open_checked(
@@ -666,8 +681,7 @@ def open_checked(
     if not root.is_dir():
         raise UsageError(f"{kind}: {root} is not a folder")
     dataset = make(root, parsed)
-    for _ in dataset.sequences():
-        pass
+    dataset.sequences()  # every video read and checked now, and kept for the run
     return dataset
 
 

@@ -234,3 +234,22 @@ def test_predicted_masks_are_numbered_as_the_videos_frames(tmp_path):
     report = evaluate_masks(f"cdnet:{tmp_path / 'data'}", tmp_path / "results")
     row = report["videos"]["Board"]
     assert row["fn"] == 0 and row["fp"] == 0 and row["f_measure"] == 1.0
+
+
+def test_a_video_is_read_and_checked_once_however_often_its_dataset_is_iterated(
+    tmp_path, monkeypatch
+):
+    from spot_framework.datasets import masks
+
+    make_sbi(tmp_path / "sbi2015" / "Board", frames=3)
+    make_sbi(tmp_path / "sbi2015" / "Snellen", frames=3)
+    real, read = masks.read_video, []
+
+    def counting(folder, *args, **kwargs):
+        read.append(folder.name)
+        return real(folder, *args, **kwargs)
+
+    monkeypatch.setattr(masks, "read_video", counting)
+    dataset = open_dataset(f"cdnet:{tmp_path / 'sbi2015'}")  # read and checked here
+    first, again = list(dataset.sequences()), list(dataset.sequences())
+    assert sorted(read) == ["Board", "Snellen"] and first == again
