@@ -79,7 +79,8 @@ class GroundTruth:
 
 OBJECT_SIZE_HELP = (
     "the objects' typical size, px (the side of a square of their area): the methods' "
-    "[scale] values follow it; 0: none (their values as written)"
+    "[scale] values follow it; 0: none (their values as written); auto: estimated from "
+    "the video's first frames"
 )
 """The help of every dataset kind's ``object_size`` option."""
 
@@ -250,4 +251,10 @@ def open_dataset(text: str) -> Dataset:
 
     spec = DatasetSpec.parse(text)
     entry = get_catalogue().dataset(spec.kind)
+    if spec.options.get("object_size", "").strip().lower() == "auto":
+        from spot_framework.datasets.size import EstimatedSizeDataset
+
+        # no declared size (nor a kind's default) under the estimate
+        options = {**spec.options, "object_size": "0"}
+        return EstimatedSizeDataset(entry.factory(spec.argument, options), text)
     return entry.factory(spec.argument, spec.options)
