@@ -45,6 +45,7 @@ from spot_framework.tuning.evaluator import Evaluator
 from spot_framework.tuning.log import SampleLog, config_key, sample_columns
 from spot_framework.tuning.settings import ExplorerSettings, StudySettings
 from spot_framework.tuning.tune import tune_method
+from spot_framework.tuning.uncertainty import SUPPORTED, bootstrap_interval, paired_share
 
 STRATEGIES = ("sherlock", "random", "grid")
 ROW_COLUMNS = [
@@ -250,6 +251,7 @@ def run_study(
             },
             "rows": rows,
             "datasets": dataset_lines(rows),
+            "comparisons": comparisons(rows),
         }
         from spot_framework.tuning.study_report import write_study
 
@@ -419,6 +421,48 @@ def _mean(values: Sequence[Any]) -> float | None:
     return float(np.mean(present)) if present and len(present) == len(values) else None
 
 
+def _interval(values: Sequence[Any]) -> list[float] | None:
+    """The 95 % bootstrap interval over sequences of the mean (None: a value missing,
+    or one sequence)."""
+    if any(v is None for v in values):
+        return None
+    found = bootstrap_interval([float(v) for v in values])
+    return None if found is None else list(found)
+
+
+def comparisons(rows: Sequence[Mapping[str, Any]]) -> list[dict[str, Any]]:
+    """Per dataset, the methods ranked by held-out F1, each against the next one down:
+    the share of paired bootstrap resamples of the sequences in which it is above it,
+    and whether that share supports the ranking (``uncertainty.SUPPORTED``)."""
+    by_dataset: dict[str, dict[str, dict[str, float]]] = {}
+    for row in rows:
+        if row.get("heldout_f1") is None:
+            continue
+        scores = by_dataset.setdefault(row["dataset"], {}).setdefault(row["method"], {})
+        scores[row["sequence"]] = float(row["heldout_f1"])
+    found = []
+    for dataset, methods in by_dataset.items():
+        common = sorted(set.intersection(*(set(s) for s in methods.values())))
+        if len(common) < 2 or len(methods) < 2:
+            continue
+        ranked = sorted(methods, key=lambda m: -float(np.mean([methods[m][s] for s in common])))
+        for upper, lower in zip(ranked, ranked[1:], strict=False):
+            share = paired_share(
+                [methods[upper][s] for s in common], [methods[lower][s] for s in common]
+            )
+            found.append(
+                {
+                    "dataset": dataset,
+                    "method": upper,
+                    "over": lower,
+                    "sequences": len(common),
+                    "share": share,
+                    "supported": share >= SUPPORTED,
+                }
+            )
+    return found
+
+
 def dataset_lines(rows: Sequence[Mapping[str, Any]]) -> list[dict[str, Any]]:
     """Per method and dataset: mean F1 at defaults, mean best F1, mAP, mean held-out F1
     (the thesis's Tables 5.2 and 5.3 by dataset; held-out is the headline)."""
@@ -438,6 +482,7 @@ def dataset_lines(rows: Sequence[Mapping[str, Any]]) -> list[dict[str, Any]]:
                 "best_f1": _mean([r["best_f1"] for r in members]),
                 "map": _mean([r["ap"] for r in members]),
                 "heldout_f1": _mean([r["heldout_f1"] for r in members]),
+                "heldout_f1_interval": _interval([r["heldout_f1"] for r in members]),
                 **{
                     f"{role}_{score}": _mean([r.get(f"{role}_{score}") for r in members])
                     for role in ROLES

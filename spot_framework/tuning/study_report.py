@@ -17,6 +17,7 @@ from spot_framework import strict_json
 from spot_framework.errors import UsageError
 from spot_framework.files import atomic_open, atomic_write
 from spot_framework.tuning.study import ROW_COLUMNS
+from spot_framework.tuning.uncertainty import SUPPORTED
 
 
 def write_study(out: Path, study: Mapping[str, Any]) -> None:
@@ -42,6 +43,33 @@ def write_study(out: Path, study: Mapping[str, Any]) -> None:
     study_html(out, study, fronts=fronts)
 
 
+def _comparison_html(found: list[Mapping[str, Any]]) -> list[str]:
+    from spot_framework.report_html import sortable_table
+
+    if not found:
+        return []
+    return [
+        "<h2>Which rankings the data support</h2>",
+        '<p class="note">Each method against the next one down by held-out F1: the share '
+        "of 10,000 paired bootstrap resamples of the sequences in which it is above "
+        f"(supported at {SUPPORTED:.0%} or more).</p>",
+        sortable_table(
+            ["dataset", "method", "over", "sequences", "share of resamples", "ranking"],
+            [
+                [
+                    c["dataset"],
+                    c["method"],
+                    c["over"],
+                    c["sequences"],
+                    c["share"],
+                    "supported" if c["supported"] else "cannot be told apart",
+                ]
+                for c in found
+            ],
+        ),
+    ]
+
+
 def study_html(out: Path, study: Mapping[str, Any], *, fronts: bool = False) -> Path:
     """``report.html``: report.md's tables, sortable, and its figures embedded (one file
     that stands alone)."""
@@ -64,6 +92,7 @@ def study_html(out: Path, study: Mapping[str, Any], *, fronts: bool = False) -> 
                 "sequences",
                 "F1 at defaults",
                 "held-out F1",
+                "95 % interval",
                 "tuned F1",
                 "mAP",
                 "HOTA at defaults",
@@ -77,6 +106,7 @@ def study_html(out: Path, study: Mapping[str, Any], *, fronts: bool = False) -> 
                     d["sequences"],
                     d["default_f1"],
                     d["heldout_f1"],
+                    _interval(d.get("heldout_f1_interval")),
                     d["best_f1"],
                     d["map"],
                     d.get("default_hota"),
@@ -86,6 +116,7 @@ def study_html(out: Path, study: Mapping[str, Any], *, fronts: bool = False) -> 
                 for d in study["datasets"]
             ],
         ),
+        *_comparison_html(study.get("comparisons") or []),
         *(embedded_image(path, path.stem) for path in figures if path.is_file()),
         "<h2>By sequence</h2>",
         sortable_table(
@@ -233,6 +264,35 @@ def _configuration(row: Mapping[str, Any]) -> str:
     return "-" if not config else ", ".join(f"{k}={v}" for k, v in config.items())
 
 
+def _interval(interval: Any) -> str:
+    return "-" if not interval else f"{interval[0]:.3f}-{interval[1]:.3f}"
+
+
+def _comparison_lines(found: list[Mapping[str, Any]]) -> list[str]:
+    """The ranking by held-out F1 and what the paired bootstrap says of each step."""
+    if not found:
+        return []
+    lines = [
+        "",
+        "## Which rankings the data support",
+        "",
+        "Each method against the next one down by held-out F1 on the same sequences: the "
+        "share of 10,000 paired bootstrap resamples of the sequences in which it is "
+        f"above (ranking supported at {SUPPORTED:.0%} or more; otherwise the two cannot "
+        "be told apart on these sequences).",
+        "",
+        "| dataset | method | over | sequences | share of resamples | ranking |",
+        "| --- | --- | --- | --- | --- | --- |",
+    ]
+    for c in found:
+        verdict = "supported" if c["supported"] else "cannot be told apart"
+        lines.append(
+            f"| `{c['dataset']}` | {c['method']} | {c['over']} | {c['sequences']} "
+            f"| {c['share']:.3f} | {verdict} |"
+        )
+    return lines
+
+
 def study_report(study: Mapping[str, Any], *, fronts: bool = False) -> str:
     """The study's report: dataset lines first (held-out the headline), then every
     sequence, then the sweeps, then the published VISO figures when VISO was studied.
@@ -255,17 +315,19 @@ def study_report(study: Mapping[str, Any], *, fronts: bool = False) -> str:
         "",
         "## By dataset",
         "",
-        "| method | dataset | sequences | F1 at defaults | held-out F1 | tuned F1 | mAP "
-        "| HOTA at defaults | held-out HOTA | tuned HOTA |",
-        "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |",
+        "| method | dataset | sequences | F1 at defaults | held-out F1 | 95 % interval "
+        "| tuned F1 | mAP | HOTA at defaults | held-out HOTA | tuned HOTA |",
+        "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |",
     ]
     for d in study["datasets"]:
         lines.append(
             f"| {d['method']} | `{d['dataset']}` | {d['sequences']} | {_text(d['default_f1'])}"
-            f" | {_text(d['heldout_f1'])} | {_text(d['best_f1'])} | {_text(d['map'])}"
+            f" | {_text(d['heldout_f1'])} | {_interval(d.get('heldout_f1_interval'))}"
+            f" | {_text(d['best_f1'])} | {_text(d['map'])}"
             f" | {_text(d.get('default_hota'))} | {_text(d.get('heldout_hota'))}"
             f" | {_text(d.get('best_hota'))} |"
         )
+    lines += _comparison_lines(study.get("comparisons") or [])
     lines += [
         "",
         "![defaults, held-out and tuned F1 by method and dataset](study.png)",

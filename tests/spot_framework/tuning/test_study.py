@@ -154,8 +154,17 @@ def test_the_report_shows_the_numbers_of_study_json_and_is_rebuilt_from_it(tmp_p
     report = (tmp_path / "report.md").read_text()
     for line in study["datasets"]:
         expected = [f"{line[k]:.3f}" for k in ("default_f1", "heldout_f1", "best_f1", "map")]
+        low, high = line["heldout_f1_interval"]
+        assert low <= line["heldout_f1"] <= high
+        expected.insert(2, f"{low:.3f}-{high:.3f}")
         row = next(r for r in report.splitlines() if r.startswith(f"| {line['method']} | `"))
-        assert row.strip("| ").split(" | ")[3:7] == expected
+        assert row.strip("| ").split(" | ")[3:8] == expected
+    # the two methods, ranked by held-out F1, and what the paired bootstrap says of it
+    (comparison,) = study["comparisons"]
+    heldout = {line["method"]: line["heldout_f1"] for line in study["datasets"]}
+    assert heldout[comparison["method"]] >= heldout[comparison["over"]]
+    verdict = "supported" if comparison["supported"] else "cannot be told apart"
+    assert f"| {comparison['share']:.3f} | {verdict} |" in report
     for row in study["rows"]:
         assert f"| {row['sequence']} | {row['default_f1']:.3f} |" in report
     assert (tmp_path / "study.png").stat().st_size > 0
@@ -163,7 +172,7 @@ def test_the_report_shows_the_numbers_of_study_json_and_is_rebuilt_from_it(tmp_p
     assert (tmp_path / "fronts.png").stat().st_size > 0 and "(fronts.png)" in report
     # report.html: the same numbers, sortable, its two figures embedded
     page = (tmp_path / "report.html").read_text()
-    assert page.count('<table class="sortable">') == 2 and "table.sortable th" in page
+    assert page.count('<table class="sortable">') == 3 and "table.sortable th" in page
     assert page.count('src="data:image/png;base64,') == 2 and "http" not in page
     for line in study["datasets"]:
         assert f'<td data-value="{line["heldout_f1"]!r}">{line["heldout_f1"]:.3f}</td>' in page
