@@ -43,7 +43,8 @@ def bootstrap_means(
 ) -> np.ndarray:
     """The means of ``resamples`` resamples of ``values`` (with replacement)."""
     data = np.asarray(values, dtype=float)
-    return data[_draws(len(data), resamples, seed)].mean(axis=1)
+    means: np.ndarray = data[_draws(len(data), resamples, seed)].mean(axis=1)
+    return means
 
 
 def bootstrap_interval(
