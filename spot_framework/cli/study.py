@@ -53,6 +53,14 @@ from spot_framework.jobs import Execution
     "contrast=0.4,0.7,1.0); repeatable.",
 )
 @click.option(
+    "--group",
+    "groups",
+    multiple=True,
+    help="NAME=DATASET: put one of --datasets in a group (every dataset in one, two "
+    "groups or more); each group is then also scored with the configuration chosen on "
+    "the others (held out across datasets); repeatable.",
+)
+@click.option(
     "--out",
     "out",
     type=click.Path(file_okay=False, path_type=Path),
@@ -74,6 +82,7 @@ def study(
     budget: int,
     strategy: str,
     sweeps: tuple[str, ...],
+    groups: tuple[str, ...],
     out: Path | None,
     seed: int,
     protocol: str,
@@ -94,8 +103,14 @@ def study(
     check_size_limit(protocol)
     check_jobs(executor, jobs)
     loaded = [load_method(name) for name in split_specs(methods)]
+    pairs = tuple(_group_pair(text) for text in groups)
     check_study_options(
-        loaded, split_specs(datasets), budget=budget, strategy=strategy, sweeps=sweeps
+        loaded,
+        split_specs(datasets),
+        budget=budget,
+        strategy=strategy,
+        sweeps=sweeps,
+        groups=pairs,
     )
     out = out or default_out("study-")
     with ProgressLine("study") as bar:
@@ -103,7 +118,9 @@ def study(
             loaded,
             split_specs(datasets),
             out=out,
-            design=StudySettings(budget, strategy, tuple(sweeps), seed, pool_value(pool)),
+            design=StudySettings(
+                budget, strategy, tuple(sweeps), seed, pool_value(pool), groups=pairs
+            ),
             scoring=Scoring(parse_protocol(protocol), max_size),
             execution=Execution.from_cli(executor, jobs, None, cell_timeout),
             progress=bar.update,
@@ -113,6 +130,16 @@ def study(
         return
     _print_study(document)
     click.echo(f"wrote study.json, study.csv and report.md to {out}", err=True)
+
+
+def _group_pair(text: str) -> tuple[str, str]:
+    """``NAME=DATASET`` as ``(name, dataset)``."""
+    from spot_framework.errors import UsageError
+
+    name, equals, spec = text.partition("=")
+    if not equals or not spec:
+        raise UsageError(f"--group {text!r}: write NAME=DATASET, e.g. real=cdnet:/data/devset")
+    return name.strip(), spec.strip()
 
 
 def _print_study(document: dict[str, Any]) -> None:
@@ -138,3 +165,22 @@ def _print_study(document: dict[str, Any]) -> None:
 
     keys = ["method", "dataset", "held-out F1", "defaults F1", "tuned F1", "mAP", "held-out HOTA"]
     print_fitted(build, keys, keep=3)
+    if document.get("groups"):
+
+        def across(shown: list[str]) -> Any:
+            table = Table(title="held out across groups (chosen on the other groups)")
+            for name in shown:
+                table.add_column(name, justify="right" if "F1" in name else "left")
+            for line in document["groups"]:
+                values = {
+                    "method": line["method"],
+                    "reported on": line["group"],
+                    "chosen on": ", ".join(line["chosen_on"]),
+                    "held-out F1": fmt(line["heldout_f1"]),
+                    "F1 where chosen": fmt(line["chosen_on_f1"]),
+                }
+                table.add_row(*(values[name] for name in shown))
+            return keep_numbers_whole(table)
+
+        names = ["method", "reported on", "chosen on", "held-out F1", "F1 where chosen"]
+        print_fitted(across, names, keep=3)

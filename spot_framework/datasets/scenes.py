@@ -243,6 +243,8 @@ class SceneSequence:
         spacing = int(rng.integers(110, 160))
         roads_x = list(range(int(rng.integers(30, spacing)), side - 20, spacing))
         roads_y = list(range(int(rng.integers(30, spacing)), side - 20, spacing))
+        if not roads_x and not roads_y:  # a small frame both grids missed: one road down it
+            roads_x = [side // 2]
         width = 14
         asphalt = 120.0
         for x in roads_x:

@@ -101,10 +101,13 @@ class TuneTargets:
 class StudySettings:
     """A study's design: every method gets ``budget`` samples per sequence, explored
     with ``strategy`` (the whole grid where a space is no larger), on every dataset
-    once per value of each sweep (``KEY=V1,V2,...``)."""
+    once per value of each sweep (``KEY=V1,V2,...``). ``groups``: ``(name, dataset)``
+    pairs; with two groups or more, each method is also chosen on every group but one
+    and scored on that one (held out across datasets)."""
 
     budget: int = 20
     strategy: str = "sherlock"
     sweeps: tuple[str, ...] = ()
     seed: int = 0
     pool: int | None = DEFAULT_POOL
+    groups: tuple[tuple[str, str], ...] = ()

@@ -71,6 +71,8 @@ ROW_COLUMNS = [
     "default_idf1",
     "best_idf1",
     "heldout_idf1",
+    "group",
+    "group_heldout_f1",
 ]
 TRACK_SCORES = ("hota", "mota", "idf1")
 """Scores of a full run kept for the defaults, tuned and held-out configurations."""
@@ -133,6 +135,7 @@ def check_study_options(
     budget: int,
     strategy: str,
     sweeps: Sequence[str] = (),
+    groups: Sequence[tuple[str, str]] = (),
 ) -> None:
     """Refuse a study's bad options (a usage error) before anything is written."""
     if strategy not in STRATEGIES:
@@ -143,6 +146,33 @@ def check_study_options(
     if len(set(names)) != len(names):
         raise UsageError(f"--methods names a method twice: {', '.join(names)}")
     sweep_specs(datasets, sweeps)  # raises on a sweep written wrongly
+    check_groups(datasets, groups, sweeps)
+
+
+def check_groups(
+    datasets: Sequence[str], groups: Sequence[tuple[str, str]], sweeps: Sequence[str] = ()
+) -> None:
+    """Groups name each dataset of the study once, and there are two or more."""
+    if not groups:
+        return
+    if sweeps:
+        raise UsageError("--group and --sweep together: a sweep's values are not groups")
+    named: dict[str, str] = {}
+    for group, spec in groups:
+        if not group:
+            raise UsageError(f"--group ={spec}: give the group a name (NAME=DATASET)")
+        if spec not in datasets:
+            raise UsageError(
+                f"--group {group}={spec}: not one of the study's --datasets ({', '.join(datasets)})"
+            )
+        if spec in named and named[spec] != group:
+            raise UsageError(f"--group: {spec} is in two groups ({named[spec]}, {group})")
+        named[spec] = group
+    missing = [spec for spec in datasets if spec not in named]
+    if missing:
+        raise UsageError(f"--group: every dataset needs a group; {', '.join(missing)} has none")
+    if len(set(named.values())) < 2:
+        raise UsageError("--group: held out across groups needs two groups or more")
 
 
 def run_study(
@@ -162,7 +192,9 @@ def run_study(
     budget, strategy, seed, pool = design.budget, design.strategy, design.seed, design.pool
     sweeps = design.sweeps
     protocol, max_size = scoring.protocol, scoring.max_size
-    check_study_options(methods, datasets, budget=budget, strategy=strategy, sweeps=sweeps)
+    check_study_options(
+        methods, datasets, budget=budget, strategy=strategy, sweeps=sweeps, groups=design.groups
+    )
     names = [m.name for m in methods]
     plan = [
         (spec, key, value, list(open_dataset(spec).sequences()))
@@ -190,9 +222,11 @@ def run_study(
                 progress(done[0], total)
 
         rows: list[dict[str, Any]] = []
+        group_lines: list[dict[str, Any]] = []
         from spot_framework.files import slug
 
         for method in methods:
+            summaries: dict[str, Mapping[str, Any]] = {}
             samples = budgets[method.name]
             # a space no larger than the budget is explored whole
             chosen_strategy = "grid" if samples and space_size(method) <= budget else strategy
@@ -224,6 +258,7 @@ def run_study(
                         execution=execution,
                     )
                     tick(len(sequences) * samples - counted[0])  # resumed samples count as done
+                summaries[spec] = summary
                 rows += _score_candidates(
                     method,
                     spec,
@@ -234,6 +269,17 @@ def run_study(
                     scoring=(protocol, max_size),
                     tick=tick,
                     extra={"sweep_key": sweep_key, "sweep_value": sweep_value, "samples": samples},
+                )
+            if design.groups:
+                group_lines += held_out_across_groups(
+                    method,
+                    {spec: sequences for spec, _, _, sequences in plan},
+                    summaries,
+                    dict((spec, group) for group, spec in design.groups),
+                    rows,
+                    folder=out / "tunes" / slug(method.name),
+                    execution=execution,
+                    scoring=(protocol, max_size),
                 )
         study = {
             "meta": {
@@ -248,11 +294,25 @@ def run_study(
                 "max_size": max_size,
                 "scoring_version": SCORING_VERSION,
                 "budgets": budgets,
+                "groups": [list(pair) for pair in design.groups],
             },
             "rows": rows,
             "datasets": dataset_lines(rows),
             "comparisons": comparisons(rows),
         }
+        if design.groups:
+            study["groups"] = group_lines
+            study["group_comparisons"] = comparisons(
+                [
+                    {
+                        "method": r["method"],
+                        "dataset": r["group"],
+                        "sequence": f"{r['dataset']}/{r['sequence']}",
+                        "heldout_f1": r["group_heldout_f1"],
+                    }
+                    for r in rows
+                ]
+            )
         from spot_framework.tuning.study_report import write_study
 
         write_study(out, study)
@@ -324,6 +384,97 @@ def _score_candidates(
         )
     _add_track_scores(method, spec, rows, defaults, folder, execution, scoring, tick)
     return rows
+
+
+def held_out_across_groups(
+    method: Method,
+    sequences: Mapping[str, Sequence[Any]],
+    summaries: Mapping[str, Mapping[str, Any]],
+    group_of: Mapping[str, str],
+    rows: list[dict[str, Any]],
+    *,
+    folder: Path,
+    execution: Execution,
+    scoring: tuple[str, float | None],
+) -> list[dict[str, Any]]:
+    """Each group scored with the configuration chosen on the *other* groups.
+
+    The candidates are the defaults and every sequence's best-F1 configuration (its
+    tune's); for a group, those found outside it, and the one with the best mean F1
+    over the other groups' sequences is chosen. Nothing of the group's ground truth
+    enters the choice. Every candidate is scored on every sequence (kept with each
+    dataset's ``study-samples.csv``, so a resumed study recomputes nothing). Adds
+    ``group`` and ``group_heldout_f1`` to ``method``'s ``rows``; one line per group.
+    ``folder``: the method's tunes (a folder per dataset).
+    """
+    from spot_framework.files import slug
+
+    defaults = default_configuration(method)
+    candidates: dict[str, list[str]] = {}  # candidate (JSON) -> the groups that found it
+    configs: dict[str, dict[str, Any]] = {}
+    for source, config in [("defaults", defaults)] + [
+        (group_of[spec], found["best_f1_configuration"])
+        for spec, summary in summaries.items()
+        for found in summary["sequences"].values()
+    ]:
+        key = json.dumps(config, sort_keys=True)
+        candidates.setdefault(key, []).append(source)
+        configs.setdefault(key, dict(config))
+    keys = list(method.spec.space)
+    f1: dict[str, dict[tuple[str, str], float]] = {c: {} for c in configs}
+    for spec, members in sequences.items():
+        log = SampleLog(folder / slug(spec) / "study-samples.csv", sample_columns(keys))
+        evaluator = Evaluator(
+            method, log, scoring=scoring, execution=execution, progress=None, total=0
+        )
+        try:
+            for sequence in members:
+                evaluator.measure(spec, sequence, list(configs.values()))
+        finally:
+            evaluator.close()
+        for c, config in configs.items():
+            for sequence in members:
+                f1[c][(spec, sequence.name)] = float(
+                    log.rows[config_key(sequence.name, config)]["f1"]
+                )
+    lines = []
+    for group in dict.fromkeys(group_of.values()):
+        inside = [
+            (s, q.name) for s, members in sequences.items() if group_of[s] == group for q in members
+        ]
+        outside = [
+            (s, q.name) for s, members in sequences.items() if group_of[s] != group for q in members
+        ]
+        best, best_mean = None, -np.inf
+        for c, sources in candidates.items():
+            if all(source == group for source in sources):
+                continue  # found by the group's own tunes only
+            mean = float(np.mean([f1[c][key] for key in outside]))
+            if mean > best_mean:
+                best, best_mean = c, mean
+        assert best is not None  # the defaults are always a candidate
+        scores = [f1[best][key] for key in inside]
+        for row in rows:
+            if row["method"] == method.name and (row["dataset"], row["sequence"]) in inside:
+                row["group"], row["group_heldout_f1"] = (
+                    group,
+                    f1[best][(row["dataset"], row["sequence"])],
+                )
+        chosen_on = sorted({group_of[s] for s in sequences if group_of[s] != group})
+        lines.append(
+            {
+                "method": method.name,
+                "group": group,
+                "chosen_on": chosen_on,
+                "sequences": len(inside),
+                "heldout_f1": float(np.mean(scores)),
+                "heldout_f1_interval": _interval(scores),
+                "chosen_on_f1": best_mean,
+                "configuration": configs[best],
+                "found_by": next(s for s in candidates[best] if s != group),
+            }
+        )
+    return lines
 
 
 def _track_job(

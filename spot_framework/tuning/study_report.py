@@ -43,6 +43,47 @@ def write_study(out: Path, study: Mapping[str, Any]) -> None:
     study_html(out, study, fronts=fronts)
 
 
+def _group_html(study: Mapping[str, Any]) -> list[str]:
+    from spot_framework.report_html import sortable_table
+
+    found = study.get("groups")
+    if not found:
+        return []
+    groups = ", ".join(f"{name}: {spec}" for name, spec in study["meta"]["groups"])
+    return [
+        "<h2>Held out across groups</h2>",
+        f'<p class="note">Groups: {html.escape(groups)}. Each group scored with the '
+        "configuration chosen on the other groups; its own ground truth entered no "
+        "choice.</p>",
+        sortable_table(
+            [
+                "method",
+                "reported on",
+                "chosen on",
+                "sequences",
+                "held-out F1",
+                "95 % interval",
+                "F1 where chosen",
+                "found by",
+            ],
+            [
+                [
+                    g["method"],
+                    g["group"],
+                    ", ".join(g["chosen_on"]),
+                    g["sequences"],
+                    g["heldout_f1"],
+                    _interval(g.get("heldout_f1_interval")),
+                    g["chosen_on_f1"],
+                    g["found_by"],
+                ]
+                for g in found
+            ],
+        ),
+        *_comparison_html(study.get("group_comparisons") or []),
+    ]
+
+
 def _comparison_html(found: list[Mapping[str, Any]]) -> list[str]:
     from spot_framework.report_html import sortable_table
 
@@ -117,6 +158,7 @@ def study_html(out: Path, study: Mapping[str, Any], *, fronts: bool = False) -> 
             ],
         ),
         *_comparison_html(study.get("comparisons") or []),
+        *_group_html(study),
         *(embedded_image(path, path.stem) for path in figures if path.is_file()),
         "<h2>By sequence</h2>",
         sortable_table(
@@ -268,20 +310,55 @@ def _interval(interval: Any) -> str:
     return "-" if not interval else f"{interval[0]:.3f}-{interval[1]:.3f}"
 
 
-def _comparison_lines(found: list[Mapping[str, Any]]) -> list[str]:
+def _group_lines(study: Mapping[str, Any]) -> list[str]:
+    """Held out across groups: each group scored with the configuration chosen on the
+    others, which ground truth the choice saw, and the rankings the data support."""
+    found = study.get("groups")
+    if not found:
+        return []
+    groups = ", ".join(f"{name}: `{spec}`" for name, spec in study["meta"]["groups"])
+    lines = [
+        "",
+        "## Held out across groups",
+        "",
+        f"Groups: {groups}. Each group is scored with the configuration chosen on the "
+        "*other* groups (the best mean F1 over their sequences among the defaults and "
+        "the best configurations their tunes found); the group's own ground truth "
+        "entered no choice. `chosen on` names the ground truth each figure's choice saw.",
+        "",
+        "| method | reported on | chosen on | sequences | held-out F1 | 95 % interval "
+        "| F1 where chosen | found by |",
+        "| --- | --- | --- | --- | --- | --- | --- | --- |",
+    ]
+    for g in found:
+        lines.append(
+            f"| {g['method']} | {g['group']} | {', '.join(g['chosen_on'])} | {g['sequences']}"
+            f" | {_text(g['heldout_f1'])} | {_interval(g.get('heldout_f1_interval'))}"
+            f" | {_text(g['chosen_on_f1'])} | {g['found_by']} |"
+        )
+    return lines + _comparison_lines(
+        study.get("group_comparisons") or [], "Which rankings the data support, by group", "group"
+    )
+
+
+def _comparison_lines(
+    found: list[Mapping[str, Any]],
+    title: str = "Which rankings the data support",
+    within: str = "dataset",
+) -> list[str]:
     """The ranking by held-out F1 and what the paired bootstrap says of each step."""
     if not found:
         return []
     lines = [
         "",
-        "## Which rankings the data support",
+        f"## {title}",
         "",
         "Each method against the next one down by held-out F1 on the same sequences: the "
         "share of 10,000 paired bootstrap resamples of the sequences in which it is "
         f"above (ranking supported at {SUPPORTED:.0%} or more; otherwise the two cannot "
         "be told apart on these sequences).",
         "",
-        "| dataset | method | over | sequences | share of resamples | ranking |",
+        f"| {within} | method | over | sequences | share of resamples | ranking |",
         "| --- | --- | --- | --- | --- | --- |",
     ]
     for c in found:
@@ -328,6 +405,7 @@ def study_report(study: Mapping[str, Any], *, fronts: bool = False) -> str:
             f" | {_text(d.get('best_hota'))} |"
         )
     lines += _comparison_lines(study.get("comparisons") or [])
+    lines += _group_lines(study)
     lines += [
         "",
         "![defaults, held-out and tuned F1 by method and dataset](study.png)",

@@ -267,3 +267,66 @@ def test_a_study_on_dask_gives_the_rows_of_a_study_on_a_pool(tmp_path):
         dask = _study(tmp_path / "dask", methods=["fd"], budget=3, executor=address, jobs=2)
     assert dask["rows"] == pool["rows"]
     assert all(r["heldout_hota"] is not None for r in dask["rows"])
+
+
+@pytest.mark.slow
+def test_held_out_across_groups_never_sees_the_reported_groups_truth(tmp_path):
+    other = "synthetic-viso:frames=12,size=128,sequences=2,seed=7"
+    for sequence in open_dataset(other).sequences():
+        export_viso(sequence, tmp_path / "data" / sequence.name, quality=95)
+    reported = f"mot:{tmp_path / 'data'}"
+    groups = (("synthetic", SMALL), ("real", reported))
+
+    def grouped(out: Path) -> dict:
+        design = StudySettings(2, "random", (), 0, groups=groups)
+        return run_study(
+            [load_method("fd")], [SMALL, reported], out=out, design=design,
+            execution=Execution("local", 1),
+        )  # fmt: skip
+
+    clean = grouped(tmp_path / "clean")
+    # the real group's boxes moved off their cars: its scores change, the configuration
+    # chosen for it (on the synthetic group) must not
+    for gt in (tmp_path / "data").glob("*/gt/gt.txt"):
+        rows = [line.split(",") for line in gt.read_text().splitlines()]
+        for row in rows:
+            row[2] = str(float(row[2]) + 12.0)
+        gt.write_text("\n".join(",".join(row) for row in rows) + "\n")
+    corrupt = grouped(tmp_path / "corrupt")
+
+    def line(study: dict, group: str) -> dict:
+        return next(g for g in study["groups"] if g["group"] == group)
+
+    before, after = line(clean, "real"), line(corrupt, "real")
+    assert before["chosen_on"] == ["synthetic"] and before["sequences"] == 2
+    assert after["configuration"] == before["configuration"]
+    assert after["found_by"] == before["found_by"] != "real"
+    assert after["chosen_on_f1"] == before["chosen_on_f1"]
+    real_rows = [r for r in corrupt["rows"] if r["group"] == "real"]
+    assert [r["default_f1"] for r in real_rows] != [
+        r["default_f1"] for r in clean["rows"] if r["group"] == "real"
+    ]  # its truth did change
+    # each row's figure is the chosen configuration's own score on that sequence
+    assert after["heldout_f1"] == pytest.approx(np.mean([r["group_heldout_f1"] for r in real_rows]))
+    report = (tmp_path / "corrupt" / "report.md").read_text()
+    assert "## Held out across groups" in report and "| fd | real | synthetic | 2 |" in report
+
+
+def test_groups_are_checked_before_any_work():
+    fd = [load_method("fd")]
+    with pytest.raises(UsageError, match="two groups or more"):
+        study_module.check_study_options(
+            fd, ["a", "b"], budget=1, strategy="grid", groups=(("x", "a"), ("x", "b"))
+        )
+    with pytest.raises(UsageError, match="b has none"):
+        study_module.check_study_options(
+            fd, ["a", "b"], budget=1, strategy="grid", groups=(("x", "a"),)
+        )
+    with pytest.raises(UsageError, match="not one of the study's --datasets"):
+        study_module.check_study_options(
+            fd, ["a", "b"], budget=1, strategy="grid", groups=(("x", "a"), ("y", "c"))
+        )
+    with pytest.raises(UsageError, match="in two groups"):
+        study_module.check_study_options(
+            fd, ["a", "b"], budget=1, strategy="grid", groups=(("x", "a"), ("y", "a"), ("y", "b"))
+        )
