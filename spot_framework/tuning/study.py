@@ -73,6 +73,7 @@ ROW_COLUMNS = [
     "heldout_idf1",
     "group",
     "group_heldout_f1",
+    "default_ms_per_frame",
 ]
 TRACK_SCORES = ("hota", "mota", "idf1")
 """Scores of a full run kept for the defaults, tuned and held-out configurations."""
@@ -223,6 +224,7 @@ def run_study(
 
         rows: list[dict[str, Any]] = []
         group_lines: list[dict[str, Any]] = []
+        tune_seconds: dict[tuple[str, str], float] = {}
         from spot_framework.files import slug
 
         for method in methods:
@@ -259,6 +261,7 @@ def run_study(
                     )
                     tick(len(sequences) * samples - counted[0])  # resumed samples count as done
                 summaries[spec] = summary
+                tune_seconds[(method.name, spec)] = _tune_seconds(folder) if samples else 0.0
                 rows += _score_candidates(
                     method,
                     spec,
@@ -297,7 +300,10 @@ def run_study(
                 "groups": [list(pair) for pair in design.groups],
             },
             "rows": rows,
-            "datasets": dataset_lines(rows),
+            "datasets": [
+                {**line, "tune_seconds": tune_seconds.get((line["method"], line["dataset"]))}
+                for line in dataset_lines(rows)
+            ],
             "comparisons": comparisons(rows),
         }
         if design.groups:
@@ -384,6 +390,17 @@ def _score_candidates(
         )
     _add_track_scores(method, spec, rows, defaults, folder, execution, scoring, tick)
     return rows
+
+
+def _tune_seconds(folder: Path) -> float:
+    """The seconds a tune's samples took, summed from its ``samples.csv``."""
+    import csv
+
+    path = folder / "samples.csv"
+    if not path.is_file():
+        return 0.0
+    with open(path, newline="", encoding="utf-8") as handle:
+        return float(sum(float(row.get("seconds") or 0) for row in csv.DictReader(handle)))
 
 
 def held_out_across_groups(
@@ -502,7 +519,7 @@ def _track_job(
         scoring=Scoring(protocol, max_size),
         score_failed=True,  # scored as the tune scored it
     )
-    return {name: getattr(cell, name) for name in ("f1", *TRACK_SCORES)}
+    return {name: getattr(cell, name) for name in ("f1", *TRACK_SCORES, "fps")}
 
 
 def _add_track_scores(
@@ -565,6 +582,9 @@ def _add_track_scores(
             found = None if config is None else kept[config_key(row["sequence"], config)]
             for score in TRACK_SCORES:
                 row[f"{role}_{score}"] = None if found is None else found[score]
+        # the defaults' own time per frame, from their full run (reading frames aside)
+        fps = kept[config_key(row["sequence"], defaults)].get("fps")
+        row["default_ms_per_frame"] = 1000.0 / fps if fps else None
 
 
 def _mean(values: Sequence[Any]) -> float | None:
@@ -634,6 +654,7 @@ def dataset_lines(rows: Sequence[Mapping[str, Any]]) -> list[dict[str, Any]]:
                 "map": _mean([r["ap"] for r in members]),
                 "heldout_f1": _mean([r["heldout_f1"] for r in members]),
                 "heldout_f1_interval": _interval([r["heldout_f1"] for r in members]),
+                "ms_per_frame": _mean([r.get("default_ms_per_frame") for r in members]),
                 **{
                     f"{role}_{score}": _mean([r.get(f"{role}_{score}") for r in members])
                     for role in ROLES

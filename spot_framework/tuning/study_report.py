@@ -36,6 +36,7 @@ def write_study(out: Path, study: Mapping[str, Any]) -> None:
                 }
             )
     _plot_study(out / "study.png", study)
+    _plot_cost(out / "cost.png", study)
     for key in sweep_keys(study):
         _plot_sweep(out / sweep_figure(key), study, key)
     fronts = _plot_fronts(out / "fronts.png", study, out)
@@ -117,7 +118,7 @@ def study_html(out: Path, study: Mapping[str, Any], *, fronts: bool = False) -> 
     from spot_framework.report_html import embedded_image, sortable_table, write_page
 
     meta = study["meta"]
-    figures = [out / "study.png", *((out / "fronts.png",) if fronts else ())]
+    figures = [out / "study.png", out / "cost.png", *((out / "fronts.png",) if fronts else ())]
     body = [
         f'<p class="note">Methods: {html.escape(", ".join(meta["methods"]))}. Datasets: '
         f"{html.escape(', '.join(meta['datasets']))}. Budget: {meta['budget']} samples per "
@@ -406,6 +407,7 @@ def study_report(study: Mapping[str, Any], *, fronts: bool = False) -> str:
         )
     lines += _comparison_lines(study.get("comparisons") or [])
     lines += _group_lines(study)
+    lines += _cost_lines(study)
     lines += [
         "",
         "![defaults, held-out and tuned F1 by method and dataset](study.png)",
@@ -502,6 +504,90 @@ def _plot_study(path: Path, study: Mapping[str, Any]) -> None:
     figure.tight_layout()
     figure.savefig(path, dpi=110, bbox_inches="tight")  # long dataset labels stay whole
     plt.close(figure)
+
+
+def cost_front(lines: list[Mapping[str, Any]]) -> set[tuple[str, str]]:
+    """The ``(method, dataset)`` lines no other line of the same dataset beats on both
+    held-out F1 (higher) and time per frame (lower), one of them strictly."""
+    known = [d for d in lines if d.get("heldout_f1") is not None and d.get("ms_per_frame")]
+    front = set()
+    for d in known:
+        beaten = any(
+            o["dataset"] == d["dataset"]
+            and o["heldout_f1"] >= d["heldout_f1"]
+            and o["ms_per_frame"] <= d["ms_per_frame"]
+            and (o["heldout_f1"] > d["heldout_f1"] or o["ms_per_frame"] < d["ms_per_frame"])
+            for o in known
+        )
+        if not beaten:
+            front.add((d["method"], d["dataset"]))
+    return front
+
+
+def _cost_lines(study: Mapping[str, Any]) -> list[str]:
+    lines = [d for d in study["datasets"] if d.get("ms_per_frame")]
+    if not lines:
+        return []
+    front = cost_front(lines)
+    out = [
+        "",
+        "## Cost beside accuracy",
+        "",
+        "Each method's time per frame at its defaults (its full run's own stages, reading "
+        "the frames aside; at one OpenCV thread when the study runs with `--jobs` 2 or "
+        "more), the seconds its tune's samples took, and whether it is on the front of "
+        "methods that no other is both faster and more accurate (held-out F1) than "
+        "(`cost.png`).",
+        "",
+        "| method | dataset | held-out F1 | ms per frame | tuning, s | on the front |",
+        "| --- | --- | --- | --- | --- | --- |",
+    ]
+    for d in lines:
+        on = "yes" if (d["method"], d["dataset"]) in front else ""
+        out.append(
+            f"| {d['method']} | `{d['dataset']}` | {_text(d['heldout_f1'])} "
+            f"| {d['ms_per_frame']:.2f} | {_text(d.get('tune_seconds'), 1)} | {on} |"
+        )
+    return [*out, "", "![held-out F1 against time per frame](cost.png)"]
+
+
+def _plot_cost(path: Path, study: Mapping[str, Any]) -> bool:
+    """Held-out F1 against time per frame, a panel per dataset, the front joined."""
+    lines = [
+        d for d in study["datasets"] if d.get("ms_per_frame") and d.get("heldout_f1") is not None
+    ]
+    if not lines:
+        return False
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from matplotlib.ticker import NullFormatter, ScalarFormatter
+
+    datasets = list(dict.fromkeys(d["dataset"] for d in lines))
+    front = cost_front(lines)
+    figure, axes = plt.subplots(1, len(datasets), figsize=(4.5 * len(datasets), 3.8), squeeze=False)
+    for axis, dataset in zip(axes[0], datasets, strict=True):
+        mine = [d for d in lines if d["dataset"] == dataset]
+        for d in mine:
+            on = (d["method"], dataset) in front
+            axis.scatter(d["ms_per_frame"], d["heldout_f1"], color="C3" if on else "C0")
+            axis.annotate(d["method"], (d["ms_per_frame"], d["heldout_f1"]), fontsize=7)
+        best = sorted(
+            (d for d in mine if (d["method"], dataset) in front), key=lambda d: d["ms_per_frame"]
+        )
+        axis.plot([d["ms_per_frame"] for d in best], [d["heldout_f1"] for d in best], "C3-", lw=1)
+        axis.set_xscale("log")
+        axis.xaxis.set_major_formatter(ScalarFormatter())
+        axis.xaxis.set_minor_formatter(NullFormatter())
+        axis.set_xlabel("ms per frame (defaults)")
+        axis.set_ylabel("held-out F1")
+        axis.set_ylim(0, 1)
+        axis.set_title(dataset if len(dataset) < 48 else dataset[:45] + "...", fontsize=8)
+    figure.tight_layout()
+    figure.savefig(path, dpi=110, bbox_inches="tight")
+    plt.close(figure)
+    return True
 
 
 _SWEEP_ROLES = (("default", "--", "defaults"), ("heldout", "-", "held-out"), ("best", ":", "tuned"))

@@ -173,7 +173,12 @@ def test_the_report_shows_the_numbers_of_study_json_and_is_rebuilt_from_it(tmp_p
     # report.html: the same numbers, sortable, its two figures embedded
     page = (tmp_path / "report.html").read_text()
     assert page.count('<table class="sortable">') == 3 and "table.sortable th" in page
-    assert page.count('src="data:image/png;base64,') == 2 and "http" not in page
+    assert page.count('src="data:image/png;base64,') == 3 and "http" not in page
+    # cost beside accuracy: each method's time per frame and tuning time, and the front
+    assert (tmp_path / "cost.png").stat().st_size > 0 and "(cost.png)" in report
+    for line in study["datasets"]:
+        assert line["ms_per_frame"] > 0 and line["tune_seconds"] > 0
+        assert f"| {line['ms_per_frame']:.2f} | {line['tune_seconds']:.1f} |" in report
     for line in study["datasets"]:
         assert f'<td data-value="{line["heldout_f1"]!r}">{line["heldout_f1"]:.3f}</td>' in page
     html_page = page
@@ -330,3 +335,15 @@ def test_groups_are_checked_before_any_work():
         study_module.check_study_options(
             fd, ["a", "b"], budget=1, strategy="grid", groups=(("x", "a"), ("y", "a"), ("y", "b"))
         )
+
+
+def test_the_cost_front_keeps_what_nothing_beats_on_both_accuracy_and_time():
+    from spot_framework.tuning.study_report import cost_front
+
+    lines = [
+        {"method": m, "dataset": "d", "heldout_f1": f1, "ms_per_frame": ms}
+        for m, f1, ms in (("fast", 0.4, 1.0), ("good", 0.8, 10.0), ("worse", 0.3, 5.0),
+                          ("tie", 0.8, 10.0), ("slow", 0.7, 20.0))
+    ]  # fmt: skip
+    lines.append({"method": "other", "dataset": "e", "heldout_f1": 0.1, "ms_per_frame": 99.0})
+    assert cost_front(lines) == {("fast", "d"), ("good", "d"), ("tie", "d"), ("other", "e")}
