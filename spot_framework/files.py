@@ -71,6 +71,13 @@ def atomic_write(path: Path, content: str | bytes) -> None:
         handle.write(content)
 
 
+def save_figure(figure: Any, path: Path, **options: Any) -> None:
+    """A Matplotlib figure saved to ``path`` whole (the format from its suffix)."""
+    options.setdefault("format", path.suffix.lstrip(".") or "png")
+    with atomic_open(path, "wb") as handle:
+        figure.savefig(handle, **options)
+
+
 @contextlib.contextmanager
 def locked(out: Path, command: str = "run") -> Iterator[None]:
     """Hold ``out/.lock`` while a command writes to ``out``: a second command on the

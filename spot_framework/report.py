@@ -17,7 +17,7 @@ from pathlib import Path
 from typing import Any
 
 from spot_framework.errors import UsageError
-from spot_framework.files import atomic_write
+from spot_framework.files import atomic_write, save_figure
 from spot_framework.registry import metric_table
 from spot_framework.results import (
     is_scored,
@@ -254,7 +254,7 @@ def _plots(out: Path, cells: list[dict[str, Any]]) -> list[str]:
     under = conditions[0] if len(conditions) == 1 else "mixed conditions: not comparable"
     axis.set_title(f"speed, the stages' time only ({under})", fontsize=9)
     figure.subplots_adjust(left=0.13, right=0.97, bottom=0.12, top=0.9)  # tight_layout's cost
-    figure.savefig(out / "fps.png", dpi=110)
+    save_figure(figure, out / "fps.png", dpi=110)
     plt.close(figure)
     names.append("fps.png")
     return names
@@ -299,7 +299,7 @@ def _score_plots(out: Path, ok: list[dict[str, Any]], plt: Any) -> list[str]:
     axis.set_title("F1 per method and sequence")
     axis.legend(fontsize=8)
     figure.subplots_adjust(left=0.09, right=0.98, bottom=0.28, top=0.92)  # the labels slant
-    figure.savefig(out / "f1.png", dpi=110)
+    save_figure(figure, out / "f1.png", dpi=110)
     plt.close(figure)
     names.append("f1.png")
 
@@ -362,7 +362,7 @@ def _precision_recall(path: Path, ok: list[dict[str, Any]], plt: Any) -> None:
     # a fixed place and margins: "best" and tight_layout doubled the cost of every report
     axis.legend(fontsize=7, loc="lower left", framealpha=0.8)
     figure.subplots_adjust(left=0.11, right=0.97, bottom=0.1, top=0.93)
-    figure.savefig(path, dpi=110)
+    save_figure(figure, path, dpi=110)
     plt.close(figure)
 
 

@@ -151,3 +151,65 @@ def test_the_layer_table_reads_the_longest_prefix(check):
     assert check("spot_framework.scoring.sequence") == 2
     assert check("spot_framework.cli.run") == 6
     assert check("spot_framework") is None
+
+
+WRITE_METHODS = {"write_text", "write_bytes", "savefig", "tofile", "imwrite", "save", "savez"}
+"""Calls that write a file: outside ``files`` only where the table below says why."""
+
+OWN_TEMPORARY = {
+    # (module, function): writes its own files.temporary_path, renamed whole when done
+    ("spot_framework.recording", "__init__"),  # the MCAP writer streams into its temporary
+    ("spot_framework.strips", "close"),  # OpenCV picks the format from the suffix
+    # an append-only log: one row a call, flushed; a torn last line is repaired on reading
+    ("spot_framework.tuning.log", "add"),
+}
+
+
+def _writes(path: Path) -> list[tuple[str, int, str]]:
+    """(function, line, what) for each call in ``path`` that writes a file itself."""
+    tree = ast.parse(path.read_text(encoding="utf-8"))
+    found = []
+    for function in [n for n in ast.walk(tree) if isinstance(n, ast.FunctionDef)]:
+        for node in ast.walk(function):
+            if not isinstance(node, ast.Call):
+                continue
+            callee = node.func
+            if isinstance(callee, ast.Name) and callee.id == "open":
+                mode = node.args[1] if len(node.args) > 1 else None
+                mode = mode or next((k.value for k in node.keywords if k.arg == "mode"), None)
+                text = mode.value if isinstance(mode, ast.Constant) else "r"
+                if any(flag in str(text) for flag in "wax+"):
+                    found.append((function.name, node.lineno, f"open(..., {text!r})"))
+            elif isinstance(callee, ast.Attribute):
+                # to_csv() with no path returns the text (then written atomically)
+                to_a_path = bool(node.args) or any(k.arg == "path_or_buf" for k in node.keywords)
+                if callee.attr in WRITE_METHODS or (callee.attr == "to_csv" and to_a_path):
+                    found.append((function.name, node.lineno, f".{callee.attr}(...)"))
+    return found
+
+
+def test_every_file_is_written_through_the_atomic_helpers():
+    """docs/architecture.md: every result file goes through files.atomic_write /
+    atomic_open / save_figure, written under a temporary name and renamed whole."""
+    strays = []
+    for name, path in modules().items():
+        if not name.startswith("spot_framework") or name == "spot_framework.files":
+            continue
+        for function, line, what in _writes(path):
+            if (name, function) not in OWN_TEMPORARY:
+                strays.append(f"{path.relative_to(ROOT)}:{line} {function}: {what}")
+    assert not strays, "written outside spot_framework.files:\n" + "\n".join(strays)
+
+
+def test_the_write_check_sees_each_kind_of_write(tmp_path):
+    probe = tmp_path / "probe.py"
+    probe.write_text(
+        "def f(p, fig, frame, cv2):\n"
+        "    open(p, 'w')\n    open(p, mode='ab')\n    open(p)\n    p.write_text('x')\n"
+        "    fig.savefig(p)\n    frame.to_csv(p)\n    frame.to_csv(index=False)\n"
+        "    cv2.imwrite(p, frame)\n"
+    )
+    assert [what for _, _, what in _writes(probe)] == [
+        "open(..., 'w')", "open(..., 'ab')", ".write_text(...)", ".savefig(...)",
+        ".to_csv(...)", ".imwrite(...)",
+    ]  # fmt: skip

@@ -43,6 +43,7 @@ def dataset_make(preset: str, out: Path, quality: int, force: bool) -> None:
 
     from spot_framework.datasets.base import open_dataset
     from spot_framework.datasets.stats import export_viso
+    from spot_framework.files import atomic_write
 
     kind, _, options = preset.partition(":")
     if kind in ("viso", "baboon"):
@@ -62,7 +63,7 @@ def dataset_make(preset: str, out: Path, quality: int, force: bool) -> None:
             )
         shutil.rmtree(out)
     out.mkdir(parents=True, exist_ok=True)
-    (out / MADE_MARKER).write_text(f"made by spot-bench dataset make {preset}\n")
+    atomic_write(out / MADE_MARKER, f"made by spot-bench dataset make {preset}\n")
     for sequence in sequences:
         target = out if len(sequences) == 1 else out / sequence.name
         export_viso(sequence, target, quality=quality)

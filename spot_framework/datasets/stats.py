@@ -11,7 +11,7 @@ import cv2
 from spot_framework.datasets.base import Sequence
 from spot_framework.datasets.mot import write_mot_file
 from spot_framework.datasets.scenes import luminance
-from spot_framework.files import atomic_write
+from spot_framework.files import atomic_open, atomic_write
 
 
 @dataclass
@@ -99,7 +99,7 @@ def export_viso(sequence: Sequence, out: Path, *, quality: int = 95) -> Path:
         "imHeight": str(height),
         "imExt": ".jpg",
     }
-    with open(out / "seqinfo.ini", "w", encoding="utf-8") as handle:
+    with atomic_open(out / "seqinfo.ini", "w") as handle:
         info.write(handle, space_around_delimiters=False)
     return out
 

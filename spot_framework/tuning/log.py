@@ -52,8 +52,7 @@ class SampleLog:
             if damaged or (text and not text.endswith("\n")):
                 self._rewrite()
         else:
-            path.parent.mkdir(parents=True, exist_ok=True)
-            with open(path, "w", newline="", encoding="utf-8") as handle:
+            with atomic_open(path, "w", newline="") as handle:
                 csv.DictWriter(handle, fieldnames=self.columns).writeheader()
 
     def _rewrite(self) -> None:

@@ -9,6 +9,8 @@ from typing import Any
 
 import numpy as np
 
+from spot_framework.files import save_figure
+
 
 def _draw_front(axis: Any, front: np.ndarray, directions: Sequence[str], label: str) -> None:
     """The front's points joined as the boundary of what they dominate: a staircase
@@ -93,7 +95,7 @@ def plot_front(
     axis.set_ylabel(labels[1])
     axis.legend()
     figure.tight_layout()
-    figure.savefig(path, dpi=110)
+    save_figure(figure, path, dpi=110)
     plt.close(figure)
 
 
@@ -131,5 +133,5 @@ def plot_transfer(
     axis.set_title(f"on {target}")
     axis.legend(fontsize=7)
     figure.tight_layout()
-    figure.savefig(path, dpi=110)
+    save_figure(figure, path, dpi=110)
     plt.close(figure)

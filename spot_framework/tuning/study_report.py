@@ -15,7 +15,7 @@ import numpy as np
 
 from spot_framework import strict_json
 from spot_framework.errors import UsageError
-from spot_framework.files import atomic_open, atomic_write
+from spot_framework.files import atomic_open, atomic_write, save_figure
 from spot_framework.tuning.study import ROW_COLUMNS
 from spot_framework.tuning.uncertainty import SUPPORTED
 
@@ -293,7 +293,7 @@ def _plot_fronts(path: Path, study: Mapping[str, Any], out: Path) -> bool:
     handles, labels = axes.flat[0].get_legend_handles_labels()
     figure.legend(handles, labels, loc="lower center", ncol=min(len(labels), 6), fontsize=7)
     figure.tight_layout(rect=(0, 0.06, 1, 1))
-    figure.savefig(path, dpi=100)
+    save_figure(figure, path, dpi=100)
     plt.close(figure)
     return True
 
@@ -502,7 +502,7 @@ def _plot_study(path: Path, study: Mapping[str, Any]) -> None:
     axis.set_ylim(0, 1)
     axis.legend(fontsize=7)
     figure.tight_layout()
-    figure.savefig(path, dpi=110, bbox_inches="tight")  # long dataset labels stay whole
+    save_figure(figure, path, dpi=110, bbox_inches="tight")  # long dataset labels stay whole
     plt.close(figure)
 
 
@@ -585,7 +585,7 @@ def _plot_cost(path: Path, study: Mapping[str, Any]) -> bool:
         axis.set_ylim(0, 1)
         axis.set_title(dataset if len(dataset) < 48 else dataset[:45] + "...", fontsize=8)
     figure.tight_layout()
-    figure.savefig(path, dpi=110, bbox_inches="tight")
+    save_figure(figure, path, dpi=110, bbox_inches="tight")
     plt.close(figure)
     return True
 
@@ -643,7 +643,7 @@ def _plot_sweep(path: Path, study: Mapping[str, Any], key: str) -> None:
             axis.set_xticks(range(len(ticks)), ticks)
     axes[1].legend(fontsize=7)
     figure.tight_layout()
-    figure.savefig(path, dpi=110)
+    save_figure(figure, path, dpi=110)
     plt.close(figure)
 
 

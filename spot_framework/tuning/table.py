@@ -12,6 +12,7 @@ import numpy as np
 
 from spot_framework import strict_json
 from spot_framework.errors import UsageError
+from spot_framework.files import atomic_write
 from spot_framework.tuning.explorers import (
     DEFAULT_SURROGATE,
     Exploration,
@@ -78,10 +79,10 @@ def tune_table(
         run = explore(explorer, features, lambda i: values[i].tolist(), directions, chosen)
     overhead = (time.perf_counter() - start) / max(len(run.indices), 1)
     sampled = frame.iloc[run.indices].assign(action=run.actions)
-    sampled.to_csv(out / "samples.csv", index=False)
+    atomic_write(out / "samples.csv", sampled.to_csv(index=False))
     found = values[run.indices]
     front_mask = pareto_mask(found, directions)
-    sampled[front_mask].to_csv(out / "pareto.csv", index=False)
+    atomic_write(out / "pareto.csv", sampled[front_mask].to_csv(index=False))
     reference = values[pareto_mask(values, directions)]
     summary = {
         "table": str(table),
@@ -106,5 +107,5 @@ def tune_table(
         summary["hypervolume"] = hypervolume_2d(found[front_mask], directions, bound)
     if len(objectives) in (2, 3):
         plot_front(out / "pareto.png", found, found[front_mask], objectives, directions)
-    (out / "summary.json").write_text(strict_json.dumps(summary, indent=2), encoding="utf-8")
+    atomic_write(out / "summary.json", strict_json.dumps(summary, indent=2))
     return summary

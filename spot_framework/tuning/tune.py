@@ -28,7 +28,7 @@ import numpy as np
 from spot_framework import strict_json
 from spot_framework.datasets.base import open_dataset, refuse_unlabelled
 from spot_framework.errors import UsageError
-from spot_framework.files import atomic_write, locked, sweep_temporaries
+from spot_framework.files import atomic_open, atomic_write, locked, sweep_temporaries
 from spot_framework.jobs import Execution
 from spot_framework.methods import Method, space_grid
 from spot_framework.scoring.ap import average_precision
@@ -362,7 +362,7 @@ def _at_edge(configuration: Mapping[str, Any], method: Method) -> list[str]:
 
 
 def _write_rows(path: Path, columns: Sequence[str], rows: Sequence[Mapping[str, Any]]) -> None:
-    with open(path, "w", newline="", encoding="utf-8") as handle:
+    with atomic_open(path, "w", newline="") as handle:
         writer = csv.DictWriter(handle, fieldnames=list(columns), extrasaction="ignore")
         writer.writeheader()
         writer.writerows(rows)
