@@ -52,7 +52,7 @@ from spot_framework.spaces import ParamRange as ParamRange
 from spot_framework.spaces import SpaceGrid as SpaceGrid
 from spot_framework.spaces import space_grid as space_grid
 from spot_framework.spaces import space_size as space_size
-from spot_framework.specs import OVERRIDE_KEY, split_overrides
+from spot_framework.specs import OVERRIDE_KEY, split_assignment, split_method, split_overrides
 from spot_framework.stages import STAGE_KINDS, StageConfig, StageKind
 
 IDENTITY_STAGE = "generic.identity"
@@ -575,11 +575,10 @@ def parse_overrides(text: str) -> dict[str, Any]:
     """Parse ``"background.s=48,denoiser.eps=2.5"`` into typed values (TOML syntax)."""
     overrides: dict[str, Any] = {}
     for part in split_overrides(text):
-        key, sep, raw = part.partition("=")
-        key = key.strip()
-        if not sep or not re.fullmatch(OVERRIDE_KEY, key):
+        pair = split_assignment(part)
+        if pair is None or not re.fullmatch(OVERRIDE_KEY, pair[0]):
             raise ConfigError(f"override {part!r} must look like '<kind>.<field>=<value>'")
-        overrides[key] = _parse_value(raw.strip())
+        overrides[pair[0]] = _parse_value(pair[1])
     return overrides
 
 
@@ -615,7 +614,7 @@ def load_method(
     inline: dict[str, Any] = {}
     base = text
     if not text.endswith(".toml") and ":" in text and not _is_path(text, exists=True):
-        base, _, assignments = text.partition(":")
+        base, assignments = split_method(text)
         inline = parse_overrides(assignments)
     if base.endswith(".toml") or _is_path(base):
         spec = read_method_file(base)

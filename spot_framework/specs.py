@@ -10,6 +10,12 @@
   the options follow the last ``:`` and are ``key=value`` pairs joined by ``,``.
 - A **sweep** is ``KEY=V1,V2,...`` (:func:`parse_sweep`): the dataset once per value,
   each value added to the dataset's options (:func:`with_option`).
+- A **name list** (objectives, surrogates, column patterns) is plain comma-separated
+  names (:func:`split_names`); an **assignment** is ``KEY=VALUE``
+  (:func:`split_assignment`: overrides, ``--group``); a **protocol** is
+  ``KIND[:VALUE]`` (:func:`split_protocol`).
+
+Nothing outside this module splits a spec string (``tests/test_structure.py``).
 """
 
 from __future__ import annotations
@@ -47,6 +53,34 @@ def split_specs(text: str) -> list[str]:
             start = index + 1
     parts.append(text[start:])
     return [part.strip() for part in parts if part.strip()]
+
+
+def split_names(text: str) -> list[str]:
+    """``"precision, recall,"`` -> ``["precision", "recall"]`` (blanks dropped)."""
+    return [name.strip() for name in text.split(",") if name.strip()]
+
+
+def split_assignment(text: str) -> tuple[str, str] | None:
+    """``"KEY=VALUE"`` -> ``(KEY, VALUE)``, both stripped; None without an ``=``."""
+    key, sep, value = text.partition("=")
+    return (key.strip(), value.strip()) if sep else None
+
+
+def split_method(text: str) -> tuple[str, str]:
+    """``"NAME[:kind.field=value,...]"`` -> the name and its overrides' text."""
+    name, _, overrides = text.partition(":")
+    return name, overrides
+
+
+def split_protocol(text: str) -> tuple[str, str]:
+    """``"iou:0.5"`` -> ``("iou", "0.5")``; ``"final"`` -> ``("final", "")``."""
+    kind, _, value = text.partition(":")
+    return kind, value
+
+
+def dataset_kind(spec: str) -> str:
+    """A dataset spec's kind (what comes before its first ``:``)."""
+    return spec.partition(":")[0]
 
 
 def split_overrides(text: str) -> list[str]:

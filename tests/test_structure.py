@@ -213,3 +213,40 @@ def test_the_write_check_sees_each_kind_of_write(tmp_path):
         "open(..., 'w')", "open(..., 'ab')", ".write_text(...)", ".savefig(...)",
         ".to_csv(...)", ".imwrite(...)",
     ]  # fmt: skip
+
+
+SPEC_SEPARATORS = {":", ",", "="}
+DATA_FILES = {
+    # modules that split lines of data files by these characters, not spec strings
+    "spot_framework.results",  # /proc/cpuinfo's "model name : ..." lines
+    "spot_framework.datasets.mot",  # gt.txt's comma-separated fields
+    "spot_framework.scoring.evaluate",  # prediction files' comma-separated fields
+}
+
+
+def _spec_splits(path: Path) -> list[tuple[int, str]]:
+    """(line, call) for each ``.split``/``.partition`` (either side) by ':', ',' or '='."""
+    found = []
+    for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+        if (
+            isinstance(node, ast.Call)
+            and isinstance(node.func, ast.Attribute)
+            and node.func.attr in ("split", "rsplit", "partition", "rpartition")
+            and node.args
+            and isinstance(node.args[0], ast.Constant)
+            and node.args[0].value in SPEC_SEPARATORS
+        ):
+            found.append((node.lineno, f".{node.func.attr}({node.args[0].value!r})"))
+    return found
+
+
+def test_only_specs_splits_spec_strings():
+    """docs/architecture.md: spec strings have one grammar, ``specs.py``."""
+    strays = [
+        f"{path.relative_to(ROOT)}:{line} {call}"
+        for name, path in modules().items()
+        if name.startswith("spot_framework") and name != "spot_framework.specs"
+        and name not in DATA_FILES
+        for line, call in _spec_splits(path)
+    ]  # fmt: skip
+    assert not strays, "spec strings split outside specs.py:\n" + "\n".join(strays)

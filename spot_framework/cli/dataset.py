@@ -44,8 +44,9 @@ def dataset_make(preset: str, out: Path, quality: int, force: bool) -> None:
     from spot_framework.datasets.base import open_dataset
     from spot_framework.datasets.stats import export_viso
     from spot_framework.files import atomic_write
+    from spot_framework.specs import split_method
 
-    kind, _, options = preset.partition(":")
+    kind, options = split_method(preset)  # NAME[:options], as a method spec splits
     if kind in ("viso", "baboon"):
         kind = f"synthetic-{kind}"
     if not kind.startswith("synthetic-"):

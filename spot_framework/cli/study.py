@@ -135,11 +135,12 @@ def study(
 def _group_pair(text: str) -> tuple[str, str]:
     """``NAME=DATASET`` as ``(name, dataset)``."""
     from spot_framework.errors import UsageError
+    from spot_framework.specs import split_assignment
 
-    name, equals, spec = text.partition("=")
-    if not equals or not spec:
+    pair = split_assignment(text)
+    if pair is None or not pair[1]:
         raise UsageError(f"--group {text!r}: write NAME=DATASET, e.g. real=cdnet:/data/devset")
-    return name.strip(), spec.strip()
+    return pair
 
 
 def _print_study(document: dict[str, Any]) -> None:

@@ -33,6 +33,7 @@ from spot_framework.cli.options import (
     timeout_option,
 )
 from spot_framework.jobs import Execution
+from spot_framework.specs import split_names
 
 
 @click.command()
@@ -187,8 +188,7 @@ def tune(
 
     out = out or default_out("tune-")
     if table is not None:
-        lower = [c for c in minimise.split(",") if c]
-        upper = [c for c in maximise.split(",") if c]
+        lower, upper = split_names(minimise), split_names(maximise)
         if not lower and not upper:
             raise click.UsageError("--table needs --minimise and/or --maximise columns")
         out.mkdir(parents=True, exist_ok=True)

@@ -37,6 +37,7 @@ import numpy as np
 
 from spot_framework.errors import UsageError
 from spot_framework.geometry import iou_matrix
+from spot_framework.specs import split_protocol
 from spot_framework.types import FloatArray
 
 ProtocolName = str
@@ -108,7 +109,7 @@ def _pairs_allowed(
 ) -> tuple[np.ndarray, np.ndarray]:
     """Under ``iou:T`` or ``distance:D``: which (truth, detection) pairs may match, and
     the cost the Hungarian matching minimises (1 - IoU, or the centres' distance)."""
-    kind, _, value = protocol.partition(":")
+    kind, value = split_protocol(protocol)
     threshold = float(value)
     if kind == "iou":
         iou = iou_matrix(truth, detections)

@@ -92,6 +92,7 @@ from typing import TYPE_CHECKING, Any, Literal, get_args
 import numpy as np
 
 from spot_framework.errors import UsageError
+from spot_framework.specs import split_names
 from spot_framework.tuning.pareto import (
     expected_hypervolume_gains_2d,
     hypervolume_gains,
@@ -672,7 +673,7 @@ def explore(
     if strategy == "sherlock":
         extra: dict[str, Any] = {}
         if surrogate is not None:
-            kinds = [kind.strip() for kind in surrogate.split(",")]
+            kinds = split_names(surrogate)
             if len(kinds) not in (1, len(directions)) or any(
                 kind not in get_args(Surrogate) for kind in kinds
             ):

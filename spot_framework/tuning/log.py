@@ -15,6 +15,7 @@ from spot_framework.datasets.mot import is_number
 from spot_framework.errors import DataError, UsageError
 from spot_framework.files import atomic_open, atomic_write
 from spot_framework.methods import Method
+from spot_framework.specs import split_names
 
 
 class SampleLog:
@@ -87,8 +88,7 @@ def sample_columns(knobs: Sequence[str]) -> list[str]:
 
 def parse_objectives(text: str | Sequence[str]) -> list[str]:
     """``precision,recall`` and the like: two or more known, distinct objectives."""
-    names = [n.strip() for n in text.split(",")] if isinstance(text, str) else list(text)
-    names = [n for n in names if n]
+    names = split_names(text) if isinstance(text, str) else [n for n in text if n]
     known = objective_directions()
     unknown = [n for n in names if n not in known]
     if unknown:

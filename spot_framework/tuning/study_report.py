@@ -16,6 +16,7 @@ import numpy as np
 from spot_framework import strict_json
 from spot_framework.errors import UsageError
 from spot_framework.files import atomic_open, atomic_write, save_figure
+from spot_framework.specs import dataset_kind
 from spot_framework.tuning.study import ROW_COLUMNS
 from spot_framework.tuning.uncertainty import SUPPORTED
 
@@ -457,7 +458,7 @@ def study_report(study: Mapping[str, Any], *, fronts: bool = False) -> str:
                 "",
                 f"![F1 and HOTA against {key}: defaults, held-out and tuned]({sweep_figure(key)})",
             ]
-    if any(spec.split(":", 1)[0] == "viso" for spec in meta["datasets"]):
+    if any(dataset_kind(spec) == "viso" for spec in meta["datasets"]):
         lines += ["", *_published_viso()]
     return "\n".join(lines) + "\n"
 

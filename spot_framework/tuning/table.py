@@ -13,6 +13,7 @@ import numpy as np
 from spot_framework import strict_json
 from spot_framework.errors import UsageError
 from spot_framework.files import atomic_write
+from spot_framework.specs import split_names
 from spot_framework.tuning.explorers import (
     DEFAULT_SURROGATE,
     Exploration,
@@ -54,7 +55,7 @@ def tune_table(
             "table's. Use another --out"
         )
     frame, lines = read_table(table)
-    patterns = [p.strip() for p in knobs.split(",")]
+    patterns = split_names(knobs)
     knob_columns = [c for c in frame.columns if any(fnmatch.fnmatch(c, p) for p in patterns)]
     missing = [c for c in objectives if c not in frame.columns]
     if not knob_columns or missing:
