@@ -251,10 +251,18 @@ def open_dataset(text: str) -> Dataset:
 
     spec = DatasetSpec.parse(text)
     entry = get_catalogue().dataset(spec.kind)
-    if spec.options.get("object_size", "").strip().lower() == "auto":
+    options = dict(spec.options)
+    window = options.pop("window", None)  # every kind's: the first N scored frames
+    auto = options.get("object_size", "").strip().lower() == "auto"
+    if auto:
+        options["object_size"] = "0"  # no declared size (nor a kind's default) under it
+    dataset: Any = entry.factory(spec.argument, options)
+    if window is not None:
+        from spot_framework.datasets.window import WindowedDataset, parse_window
+
+        dataset = WindowedDataset(dataset, parse_window(text, window))
+    if auto:
         from spot_framework.datasets.size import EstimatedSizeDataset
 
-        # no declared size (nor a kind's default) under the estimate
-        options = {**spec.options, "object_size": "0"}
-        return EstimatedSizeDataset(entry.factory(spec.argument, options), text)
-    return entry.factory(spec.argument, spec.options)
+        dataset = EstimatedSizeDataset(dataset, text)
+    return dataset  # type: ignore[no-any-return]

@@ -165,3 +165,24 @@ def test_a_mask_of_another_size_names_its_file(cdnet_root, tmp_path):
         cv2.imwrite(str(folder / f"bin{number:06d}.png"), np.zeros((SIZE // 2, SIZE), np.uint8))
     with pytest.raises(DataError, match=f"bin{FIRST:06d}.png: mask is 40x20, the ground truth"):
         evaluate_masks(f"cdnet:{cdnet_root}:videos=toy", tmp_path / "results")
+
+
+def test_a_window_keeps_the_frames_before_the_roi_and_its_first_scored_frames(cdnet_root):
+    (whole,) = open_dataset(f"cdnet:{cdnet_root}:videos=toy").sequences()
+    (cut,) = open_dataset(f"cdnet:{cdnet_root}:videos=toy,window=3").sequences()
+    first = FIRST - 1  # 0-based
+    assert cut.scored_frames == range(first, first + 3)
+    assert cut.num_frames == first + 3 and [f.index for f in cut.frames()] == list(range(6))
+    assert set(cut.ground_truth.frames.tolist()) == {first, first + 1, first + 2}
+    assert "window: 3 scored frames" in cut.scored_why
+    # the cut cell scores those three frames and no others
+    part = run_cell(load_method("fd"), cut, dataset="cut")
+    assert part.tp + part.fn == 3
+    pixels = part.counts["pixels"]
+    counted = SIZE * 36 - (8 * 8 - 6 * 6 - 6)
+    assert sum(pixels[k] for k in ("tp", "fp", "fn", "tn")) == counted * 3
+    # a window past the ROI's end is the whole ROI; a bad one names the spec
+    (long,) = open_dataset(f"cdnet:{cdnet_root}:videos=toy,window=99").sequences()
+    assert long.scored_frames == whole.scored_frames and long.num_frames == LAST
+    with pytest.raises(UsageError, match="window='0' is not a number of frames"):
+        open_dataset(f"cdnet:{cdnet_root}:videos=toy,window=0")

@@ -1,0 +1,101 @@
+"""``window=N``: each sequence cut after its first ``N`` scored frames.
+
+Any dataset spec takes ``window=N`` (``cdnet:/data/devset:window=100``): every frame
+before the first scored one is kept (a background model's warm-up, a CDnet video's
+frames before its temporal ROI) and the sequence ends after ``N`` scored frames, its
+ground truth and pixel labels with it. It is how a study tunes slow methods on a
+stated part of each video (``spot-bench study --tune-window N``) and how a user takes a
+quick look at a long one; the cell is another cell (the spec differs), never mixed
+with the whole video's.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterator
+from typing import Any
+
+from spot_framework.datasets.base import GroundTruth
+from spot_framework.errors import UsageError
+
+
+def parse_window(spec: str, text: str) -> int:
+    """``window``'s value: a whole number of frames, 1 or more (a usage error naming
+    the spec otherwise)."""
+    try:
+        count = int(text)
+    except ValueError:
+        count = 0
+    if count < 1 or str(count) != text.strip():
+        raise UsageError(f"dataset spec {spec!r}: window={text!r} is not a number of frames >= 1")
+    return count
+
+
+class Windowed:
+    """A sequence cut after its first ``count`` scored frames (every other attribute
+    is the sequence's own)."""
+
+    def __init__(self, sequence: Any, count: int) -> None:
+        self._sequence = sequence
+        scored: range | None = getattr(sequence, "scored_frames", None)
+        start = scored.start if scored is not None else 0
+        stop = scored.stop if scored is not None else sequence.num_frames
+        self._end = min(start + count, stop, sequence.num_frames)
+        self._scored = None if scored is None else range(start, self._end)
+
+    def __getattr__(self, name: str) -> Any:
+        if name.startswith("__") or name in ("_sequence", "_end", "_scored"):
+            raise AttributeError(name)  # unpickling looks these up before they are set
+        return getattr(self._sequence, name)
+
+    @property
+    def num_frames(self) -> int:
+        return self._end
+
+    @property
+    def scored_frames(self) -> range | None:
+        if self._scored is None:
+            raise AttributeError("scored_frames")
+        return self._scored
+
+    @property
+    def scored_why(self) -> str:
+        """Which frames are scored and why (``dataset stats``' ``scored`` column)."""
+        own = getattr(self._sequence, "scored_why", None)
+        cut = f"window: {self._end - (self._scored.start if self._scored else 0)} scored frames"
+        return f"{own}; {cut}" if own else cut
+
+    @property
+    def ground_truth(self) -> GroundTruth | None:
+        truth: GroundTruth | None = self._sequence.ground_truth
+        if truth is None:
+            return None
+        keep = truth.frames < self._end
+        return GroundTruth(truth.frames[keep], truth.ids[keep], truth.xyxy[keep], self._end)
+
+    def frames(self) -> Iterator[Any]:
+        for frame in self._sequence.frames():
+            if frame.index >= self._end:
+                return
+            yield frame
+
+
+class WindowedDataset:
+    """A dataset whose sequences are cut after their first ``count`` scored frames."""
+
+    def __init__(self, dataset: Any, count: int) -> None:
+        self._dataset = dataset
+        self._count = count
+
+    def __getattr__(self, name: str) -> Any:
+        if name.startswith("__") or name in ("_dataset", "_count"):
+            raise AttributeError(name)
+        return getattr(self._dataset, name)
+
+    @property
+    def name(self) -> str:
+        return str(self._dataset.name)
+
+    def sequences(self) -> Iterator[Windowed]:
+        for sequence in self._dataset.sequences():
+            yield Windowed(sequence, self._count)
+
