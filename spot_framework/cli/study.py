@@ -61,6 +61,14 @@ from spot_framework.jobs import Execution
     "the others (held out across datasets); repeatable.",
 )
 @click.option(
+    "--tune-window",
+    type=click.IntRange(1, None),
+    default=None,
+    help="Tune and choose on each video's first N scored frames only (window=N; the "
+    "frames before them kept); the figures reported are full runs of what was chosen. "
+    "Makes slow methods affordable with the same budget as the rest.",
+)
+@click.option(
     "--out",
     "out",
     type=click.Path(file_okay=False, path_type=Path),
@@ -83,6 +91,7 @@ def study(
     strategy: str,
     sweeps: tuple[str, ...],
     groups: tuple[str, ...],
+    tune_window: int | None,
     out: Path | None,
     seed: int,
     protocol: str,
@@ -119,7 +128,13 @@ def study(
             split_specs(datasets),
             out=out,
             design=StudySettings(
-                budget, strategy, tuple(sweeps), seed, pool_value(pool), groups=pairs
+                budget,
+                strategy,
+                tuple(sweeps),
+                seed,
+                pool_value(pool),
+                groups=pairs,
+                tune_window=tune_window,
             ),
             scoring=Scoring(parse_protocol(protocol), max_size),
             execution=Execution.from_cli(executor, jobs, None, cell_timeout),

@@ -98,4 +98,3 @@ class WindowedDataset:
     def sequences(self) -> Iterator[Windowed]:
         for sequence in self._dataset.sequences():
             yield Windowed(sequence, self._count)
-

@@ -103,7 +103,9 @@ class StudySettings:
     with ``strategy`` (the whole grid where a space is no larger), on every dataset
     once per value of each sweep (``KEY=V1,V2,...``). ``groups``: ``(name, dataset)``
     pairs; with two groups or more, each method is also chosen on every group but one
-    and scored on that one (held out across datasets)."""
+    and scored on that one (held out across datasets). ``tune_window``: tunes and
+    choices see each video's first N scored frames only (``window=N``); what is
+    reported is full runs of what was chosen."""
 
     budget: int = 20
     strategy: str = "sherlock"
@@ -111,3 +113,4 @@ class StudySettings:
     seed: int = 0
     pool: int | None = DEFAULT_POOL
     groups: tuple[tuple[str, str], ...] = ()
+    tune_window: int | None = None

@@ -188,8 +188,27 @@ def run_study(
 ) -> dict[str, Any]:
     """Score and tune every method on every dataset; write the study's outputs.
 
-    ``design``: the budget, strategy, sweeps, seed and sherlock's candidate pool (see
-    ``tune_method``); ``scoring``: the protocol and size limit."""
+    ``design``: the budget, strategy, sweeps, seed, sherlock's candidate pool (see
+    ``tune_method``), groups and tune window; ``scoring``: the protocol and size
+    limit. The sequences this process kept are dropped at the end (their files may
+    change before the next study)."""
+    from spot_framework.datasets.cache import forget_sequences
+
+    try:
+        return _run_study(methods, datasets, out, design, scoring, execution, progress)
+    finally:
+        forget_sequences()
+
+
+def _run_study(
+    methods: Sequence[Method],
+    datasets: Sequence[str],
+    out: Path,
+    design: StudySettings,
+    scoring: Scoring,
+    execution: Execution,
+    progress: Callable[[int, int], None] | None,
+) -> dict[str, Any]:
     budget, strategy, seed, pool = design.budget, design.strategy, design.seed, design.pool
     sweeps = design.sweeps
     protocol, max_size = scoring.protocol, scoring.max_size
@@ -197,10 +216,14 @@ def run_study(
         methods, datasets, budget=budget, strategy=strategy, sweeps=sweeps, groups=design.groups
     )
     names = [m.name for m in methods]
-    plan = [
-        (spec, key, value, list(open_dataset(spec).sequences()))
-        for spec, key, value in sweep_specs(datasets, sweeps)
-    ]
+    # with a tune window, tunes and choices see each video's first frames only; the
+    # figures reported are full runs of what was chosen (``full_of``)
+    full_of: dict[str, str] = {}
+    plan = []
+    for spec, key, value in sweep_specs(datasets, sweeps):
+        tuned = with_option(spec, "window", str(design.tune_window)) if design.tune_window else spec
+        full_of[tuned] = spec
+        plan.append((tuned, key, value, list(open_dataset(tuned).sequences())))
     for spec, _, _, sequences in plan:
         unlabelled = [s.name for s in sequences if not has_ground_truth(s)]
         if unlabelled:
@@ -272,18 +295,24 @@ def run_study(
                     scoring=(protocol, max_size),
                     tick=tick,
                     extra={"sweep_key": sweep_key, "sweep_value": sweep_value, "samples": samples},
+                    full_spec=full_of[spec],
                 )
             if design.groups:
                 group_lines += held_out_across_groups(
                     method,
                     {spec: sequences for spec, _, _, sequences in plan},
                     summaries,
-                    dict((spec, group) for group, spec in design.groups),
+                    {tuned: group for group, spec in design.groups for tuned in full_of
+                     if full_of[tuned] == spec},
                     rows,
                     folder=out / "tunes" / slug(method.name),
                     execution=execution,
                     scoring=(protocol, max_size),
-                )
+                    full_of=full_of,
+                )  # fmt: skip
+        for row in rows:  # reported under the dataset given, with what the tunes saw
+            row["tuned_on"] = row["dataset"]
+            row["dataset"] = full_of[row["dataset"]]
         study = {
             "meta": {
                 "methods": names,
@@ -298,6 +327,7 @@ def run_study(
                 "scoring_version": SCORING_VERSION,
                 "budgets": budgets,
                 "groups": [list(pair) for pair in design.groups],
+                "tune_window": design.tune_window,
             },
             "rows": rows,
             "datasets": [
@@ -336,9 +366,11 @@ def _score_candidates(
     scoring: tuple[str, float | None],
     tick: Callable[[int], None],
     extra: Mapping[str, Any],
+    full_spec: str | None = None,
 ) -> list[dict[str, Any]]:
     """The defaults and every sequence's best configuration, scored on every sequence;
-    one row per sequence with its defaults, tuned and held-out scores."""
+    one row per sequence with its defaults, tuned and held-out scores. ``full_spec``:
+    the whole videos ``spec`` is a window of (their full runs give the figures)."""
     names = [s.name for s in sequences]
     keys = list(method.spec.space)
     candidates: dict[str, list[str]] = {}  # candidate (JSON of its config) -> its sources
@@ -388,7 +420,16 @@ def _score_candidates(
                 "heldout_configuration": None if chosen is None else configs[chosen],
             }
         )
-    _add_track_scores(method, spec, rows, defaults, folder, execution, scoring, tick)
+    _add_track_scores(method, full_spec or spec, rows, defaults, folder, execution, scoring, tick)
+    if full_spec is not None and full_spec != spec:
+        for row in rows:  # the choice saw the window; the figures are the whole videos'
+            for role in ROLES:
+                row[f"{role}_f1_window"] = row[f"{role}_f1"]
+                row[f"{role}_f1"] = row.pop(f"{role}_f1_full")
+    else:
+        for row in rows:
+            for role in ROLES:
+                row.pop(f"{role}_f1_full", None)
     return rows
 
 
@@ -413,6 +454,7 @@ def held_out_across_groups(
     folder: Path,
     execution: Execution,
     scoring: tuple[str, float | None],
+    full_of: Mapping[str, str] | None = None,
 ) -> list[dict[str, Any]]:
     """Each group scored with the configuration chosen on the *other* groups.
 
@@ -422,7 +464,9 @@ def held_out_across_groups(
     enters the choice. Every candidate is scored on every sequence (kept with each
     dataset's ``study-samples.csv``, so a resumed study recomputes nothing). Adds
     ``group`` and ``group_heldout_f1`` to ``method``'s ``rows``; one line per group.
-    ``folder``: the method's tunes (a folder per dataset).
+    ``folder``: the method's tunes (a folder per dataset). ``full_of``: the whole
+    videos each spec is a window of (the choice sees the window; the group's figures
+    are full runs of what was chosen).
     """
     from spot_framework.files import slug
 
@@ -470,13 +514,24 @@ def held_out_across_groups(
             if mean > best_mean:
                 best, best_mean = c, mean
         assert best is not None  # the defaults are always a candidate
-        scores = [f1[best][key] for key in inside]
+        score: dict[tuple[str, str], float | None] = {key: f1[best][key] for key in inside}
+        for spec in {s for s, _ in inside}:
+            whole = (full_of or {}).get(spec, spec)
+            if whole != spec:  # a window chose: the figures are full runs
+                wanted = {
+                    config_key(name, configs[best]): (name, configs[best])
+                    for s, name in inside
+                    if s == spec
+                }
+                kept = full_runs(method, whole, wanted, folder / slug(spec), execution, scoring)
+                for s, name in inside:
+                    if s == spec:
+                        score[(s, name)] = kept[config_key(name, configs[best])].get("f1")
+        scores = [score[key] for key in inside]
         for row in rows:
             if row["method"] == method.name and (row["dataset"], row["sequence"]) in inside:
-                row["group"], row["group_heldout_f1"] = (
-                    group,
-                    f1[best][(row["dataset"], row["sequence"])],
-                )
+                row["group"] = group
+                row["group_heldout_f1"] = score[(row["dataset"], row["sequence"])]
         chosen_on = sorted({group_of[s] for s in sequences if group_of[s] != group})
         lines.append(
             {
@@ -484,7 +539,7 @@ def held_out_across_groups(
                 "group": group,
                 "chosen_on": chosen_on,
                 "sequences": len(inside),
-                "heldout_f1": float(np.mean(scores)),
+                "heldout_f1": _mean(scores),
                 "heldout_f1_interval": _interval(scores),
                 "chosen_on_f1": best_mean,
                 "configuration": configs[best],
@@ -536,19 +591,51 @@ def _add_track_scores(
     MOTA and IDF1 (``{role}_{score}`` in the row). Kept in ``study-tracks.json``, so a
     resumed study runs none again. A run whose worker died has no tracking scores
     (and is tried again by a resumed study)."""
+    wanted: dict[str, tuple[str, dict[str, Any]]] = {}
+    for row in rows:
+        for config in (defaults, row["best_configuration"], row["heldout_configuration"]):
+            if config is not None:
+                wanted.setdefault(config_key(row["sequence"], config), (row["sequence"], config))
+    kept = full_runs(method, spec, wanted, folder, execution, scoring, tick, 3 * len(rows))
+    for row in rows:
+        roles = {
+            "default": defaults,
+            "best": row["best_configuration"],
+            "heldout": row["heldout_configuration"],
+        }
+        for role in ROLES:
+            config = roles[role]
+            found = None if config is None else kept[config_key(row["sequence"], config)]
+            for score in TRACK_SCORES:
+                row[f"{role}_{score}"] = None if found is None else found[score]
+            row[f"{role}_f1_full"] = None if found is None else found.get("f1")
+        # the defaults' own time per frame, from their full run (reading frames aside)
+        fps = kept[config_key(row["sequence"], defaults)].get("fps")
+        row["default_ms_per_frame"] = 1000.0 / fps if fps else None
+
+
+def full_runs(
+    method: Method,
+    spec: str,
+    wanted: Mapping[str, tuple[str, dict[str, Any]]],
+    folder: Path,
+    execution: Execution,
+    scoring: tuple[str, float | None],
+    tick: Callable[[int], None] = lambda _count: None,
+    ticks: int = 0,
+) -> dict[str, dict[str, float | None]]:
+    """The full runs of ``wanted`` (key -> sequence name, configuration) on ``spec``'s
+    sequences: F1, the tracking scores and fps, by key. Kept in ``study-tracks.json``
+    (a resumed study runs none again); a run whose worker died has no scores (and is
+    tried again by a resumed study). ``ticks``: the progress the runs stand for."""
     import warnings
 
     path = folder / "study-tracks.json"
     kept: dict[str, dict[str, float | None]] = {}
     if path.is_file():
         kept = json.loads(path.read_text(encoding="utf-8"))
-    wanted: dict[str, tuple[str, dict[str, Any]]] = {}
-    for row in rows:
-        for config in (defaults, row["best_configuration"], row["heldout_configuration"]):
-            if config is not None:
-                wanted.setdefault(config_key(row["sequence"], config), (row["sequence"], config))
     todo = {k: v for k, v in wanted.items() if k not in kept}
-    tick(3 * len(rows) - len(todo))
+    tick(max(ticks - len(todo), 0))
     died: dict[str, dict[str, float | None]] = {}
     if todo:
         toml = method.resolved_spec().to_toml()
@@ -570,21 +657,7 @@ def _add_track_scores(
                     kept[done.job.key] = done.value
                     atomic_write(path, strict_json.dumps(kept, indent=1))  # each as it comes
                 tick(1)
-    kept = {**kept, **died}
-    for row in rows:
-        roles = {
-            "default": defaults,
-            "best": row["best_configuration"],
-            "heldout": row["heldout_configuration"],
-        }
-        for role in ROLES:
-            config = roles[role]
-            found = None if config is None else kept[config_key(row["sequence"], config)]
-            for score in TRACK_SCORES:
-                row[f"{role}_{score}"] = None if found is None else found[score]
-        # the defaults' own time per frame, from their full run (reading frames aside)
-        fps = kept[config_key(row["sequence"], defaults)].get("fps")
-        row["default_ms_per_frame"] = 1000.0 / fps if fps else None
+    return {**kept, **died}
 
 
 def _mean(values: Sequence[Any]) -> float | None:

@@ -126,7 +126,14 @@ def study_html(out: Path, study: Mapping[str, Any], *, fronts: bool = False) -> 
         f"sequence ({html.escape(str(meta['strategy']))}), seed {meta['seed']}, protocol "
         f"{html.escape(str(meta['protocol']))}. Held-out F1 is the headline: each sequence "
         "scored with the configuration chosen on the dataset's other sequences; tuned F1 "
-        "chose on the sequence's own ground truth (an upper bound).</p>",
+        "chose on the sequence's own ground truth (an upper bound)."
+        + (
+            f" Tunes and choices saw each video's first {meta['tune_window']} scored frames "
+            "only; every F1 is a full run of the configuration chosen."
+            if meta.get("tune_window")
+            else ""
+        )
+        + "</p>",
         "<h2>By dataset</h2>",
         sortable_table(
             [
@@ -387,6 +394,17 @@ def study_report(study: Mapping[str, Any], *, fronts: bool = False) -> str:
         + ", ".join(f"{m} {n}" for m, n in meta["budgets"].items())
         + ".",
         "",
+        *(
+            [
+                f"**Tune window**: tunes and choices saw each video's first "
+                f"{meta['tune_window']} scored frames only (`window={meta['tune_window']}`, "
+                "the frames before them kept); every F1 below is a full run of the "
+                "configuration chosen (the window's own are in study.json as `*_f1_window`).",
+                "",
+            ]
+            if meta.get("tune_window")
+            else []
+        ),
         "**Held-out F1** is the headline: each sequence scored with the configuration "
         "chosen on the dataset's *other* sequences (best mean F1 among the defaults and "
         "their tunes' best configurations). Tuned F1 chose on the sequence's own ground "

@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 from click.testing import CliRunner
 
+from spot_framework.bench import run_cell
 from spot_framework.cli import cli, main
 from spot_framework.datasets import open_dataset
 from spot_framework.datasets.stats import export_viso
@@ -347,3 +348,40 @@ def test_the_cost_front_keeps_what_nothing_beats_on_both_accuracy_and_time():
     ]  # fmt: skip
     lines.append({"method": "other", "dataset": "e", "heldout_f1": 0.1, "ms_per_frame": 99.0})
     assert cost_front(lines) == {("fast", "d"), ("good", "d"), ("tie", "d"), ("other", "e")}
+
+
+@pytest.mark.slow
+def test_a_tune_window_chooses_on_the_first_frames_and_reports_full_runs(tmp_path):
+    for sequence in open_dataset("synthetic-viso:frames=24,size=128,sequences=2").sequences():
+        export_viso(sequence, tmp_path / "data" / sequence.name, quality=95)
+    spec = f"mot:{tmp_path / 'data'}"
+
+    def windowed(out: Path) -> dict:
+        design = StudySettings(2, "random", (), 0, tune_window=10)
+        return run_study(
+            [load_method("fd")], [spec], out=out, design=design, execution=Execution("local", 1)
+        )
+
+    clean = windowed(tmp_path / "clean")
+    assert clean["meta"]["tune_window"] == 10
+    for row in clean["rows"]:
+        assert row["dataset"] == spec and row["tuned_on"] == f"{spec}:window=10"
+        # the figure is the chosen configuration's full run on the whole video
+        (sequence,) = [s for s in open_dataset(spec).sequences() if s.name == row["sequence"]]
+        method = load_method("fd").with_overrides(row["heldout_configuration"])
+        assert run_cell(method, sequence, dataset=spec).f1 == pytest.approx(row["heldout_f1"])
+    # the boxes after the window moved off their cars: the full runs' figures change,
+    # the choices (made on the window) do not
+    for gt in (tmp_path / "data").glob("*/gt/gt.txt"):
+        rows = [line.split(",") for line in gt.read_text().splitlines()]
+        for row in rows:
+            if int(row[0]) > 10:
+                row[2] = str(float(row[2]) + 12.0)
+        gt.write_text("\n".join(",".join(row) for row in rows) + "\n")
+    corrupt = windowed(tmp_path / "corrupt")
+    for before, after in zip(clean["rows"], corrupt["rows"], strict=True):
+        assert after["heldout_configuration"] == before["heldout_configuration"]
+        assert after["best_configuration"] == before["best_configuration"]
+        assert after["default_f1_window"] == before["default_f1_window"]
+    assert [r["default_f1"] for r in corrupt["rows"]] != [r["default_f1"] for r in clean["rows"]]
+    assert "**Tune window**" in (tmp_path / "corrupt" / "report.md").read_text()
