@@ -61,7 +61,7 @@ COMMANDS: list[tuple[str, list[str]]] = [
 
 TIMING_KEYS = {
     "seconds", "fps", "timing", "stage_seconds", "elapsed", "started", "finished",
-    "explorer_seconds_per_sample",
+    "explorer_seconds_per_sample", "default_ms_per_frame", "ms_per_frame", "tune_seconds",
 }  # fmt: skip
 
 

@@ -80,7 +80,7 @@ class GroundTruth:
 OBJECT_SIZE_HELP = (
     "the objects' typical size, px (the side of a square of their area): the methods' "
     "[scale] values follow it; 0: none (their values as written); auto: estimated from "
-    "the video's first frames"
+    "the video's first frames (the default where a kind declares none)"
 )
 """The help of every dataset kind's ``object_size`` option."""
 
@@ -253,7 +253,8 @@ def open_dataset(text: str) -> Dataset:
     entry = get_catalogue().dataset(spec.kind)
     options = dict(spec.options)
     window = options.pop("window", None)  # every kind's: the first N scored frames
-    auto = options.get("object_size", "").strip().lower() == "auto"
+    given = options.get("object_size")
+    auto = given is not None and given.strip().lower() == "auto"
     if auto:
         options["object_size"] = "0"  # no declared size (nor a kind's default) under it
     dataset: Any = entry.factory(spec.argument, options)
@@ -261,8 +262,10 @@ def open_dataset(text: str) -> Dataset:
         from spot_framework.datasets.window import WindowedDataset, parse_window
 
         dataset = WindowedDataset(dataset, parse_window(text, window))
-    if auto:
+    if given is None or auto:
+        # no size given: a sequence whose kind declares none has its size estimated
+        # (object_size=0 keeps none; auto estimates over a kind's default too)
         from spot_framework.datasets.size import EstimatedSizeDataset
 
-        dataset = EstimatedSizeDataset(dataset, text)
+        dataset = EstimatedSizeDataset(dataset, text, undeclared_only=not auto)
     return dataset  # type: ignore[no-any-return]

@@ -1,9 +1,11 @@
 """``object_size=auto``: the objects' typical size found from the video itself.
 
 A method's ``[scale]`` values follow the objects' size a dataset declares
-(:mod:`spot_framework.scale`); most users do not know it in pixels. With
-``object_size=auto`` in any dataset spec, each sequence's size is estimated without
-its ground truth, by a cheap first pass over its first frames:
+(:mod:`spot_framework.scale`); most users do not know it in pixels. Where a dataset
+spec gives no ``object_size`` and its kind declares none (``cdnet``, ``masks``,
+``mot``, ``images``, ``video``), and everywhere with ``object_size=auto``, each
+sequence's size is estimated without its ground truth, by a cheap first pass over its
+first frames:
 
 1. OpenCV's MOG2 (history 100, variance threshold 16, no shadows) on the grey frames;
 2. from frame ``warm_up`` to frame ``frames``, its mask opened with a 3x3 square and
@@ -106,16 +108,32 @@ _ESTIMATES: dict[tuple[str, str, str], SizeEstimate] = {}
 
 class EstimatedSize:
     """A sequence whose ``object_size`` is estimated from its frames when first read
-    (every other attribute is the sequence's own)."""
+    (every other attribute is the sequence's own); ``undeclared_only``: only where the
+    sequence declares none (a kind's default stands)."""
 
-    def __init__(self, sequence: Any, dataset: str) -> None:
+    def __init__(self, sequence: Any, dataset: str, *, undeclared_only: bool = False) -> None:
         self._sequence = sequence
         self._dataset = dataset
+        self._undeclared_only = undeclared_only
+
+    def __eq__(self, other: object) -> bool:
+        return (
+            type(other) is type(self)
+            and self._sequence == other._sequence
+            and self._dataset == other._dataset
+        )
+
+    def __hash__(self) -> int:
+        return hash((type(self).__name__, self._sequence, self._dataset))
 
     def __getattr__(self, name: str) -> Any:
-        if name.startswith("__") or name in ("_sequence", "_dataset"):
+        if name.startswith("__") or name in ("_sequence", "_dataset", "_undeclared_only"):
             raise AttributeError(name)  # unpickling looks these up before they are set
         return getattr(self._sequence, name)
+
+    @property
+    def _declared(self) -> bool:
+        return self._undeclared_only and getattr(self._sequence, "object_size", None) is not None
 
     @property
     def size_estimate(self) -> SizeEstimate:
@@ -138,22 +156,27 @@ class EstimatedSize:
 
     @property
     def object_size(self) -> float | None:
+        if self._declared:
+            return float(self._sequence.object_size)
         return self.size_estimate.size
 
     @property
     def object_size_source(self) -> str | None:
+        if self._declared:
+            return getattr(self._sequence, "object_size_source", None)
         return ESTIMATED if self.object_size is not None else None
 
 
 class EstimatedSizeDataset:
     """A dataset whose sequences' sizes are estimated (``object_size=auto``)."""
 
-    def __init__(self, dataset: Any, spec: str) -> None:
+    def __init__(self, dataset: Any, spec: str, *, undeclared_only: bool = False) -> None:
         self._dataset = dataset
         self._spec = spec
+        self._undeclared_only = undeclared_only
 
     def __getattr__(self, name: str) -> Any:
-        if name.startswith("__") or name in ("_dataset", "_spec"):
+        if name.startswith("__") or name in ("_dataset", "_spec", "_undeclared_only"):
             raise AttributeError(name)
         return getattr(self._dataset, name)
 
@@ -163,4 +186,4 @@ class EstimatedSizeDataset:
 
     def sequences(self) -> Iterator[EstimatedSize]:
         for sequence in self._dataset.sequences():
-            yield EstimatedSize(sequence, self._spec)
+            yield EstimatedSize(sequence, self._spec, undeclared_only=self._undeclared_only)

@@ -42,6 +42,16 @@ class Windowed:
         self._end = min(start + count, stop, sequence.num_frames)
         self._scored = None if scored is None else range(start, self._end)
 
+    def __eq__(self, other: object) -> bool:
+        return (
+            type(other) is type(self)
+            and self._sequence == other._sequence
+            and self._end == other._end
+        )
+
+    def __hash__(self) -> int:
+        return hash((type(self).__name__, self._sequence, self._end))
+
     def __getattr__(self, name: str) -> Any:
         if name.startswith("__") or name in ("_sequence", "_end", "_scored"):
             raise AttributeError(name)  # unpickling looks these up before they are set

@@ -138,7 +138,8 @@ def test_each_dataset_kind_declares_its_objects_size(tmp_path):
 
     main(["dataset", "make", "viso:frames=3,size=64", "--out", str(tmp_path / "v")])
     assert size(f"viso:{tmp_path / 'v'}") == VISO_OBJECT_SIZE  # the real VISO boxes' median
-    assert size(f"mot:{tmp_path / 'v'}") is None  # a plain MOTChallenge folder: unless given
+    # a plain MOTChallenge folder declares none: estimated from its frames (3: too few)
+    assert size(f"mot:{tmp_path / 'v'}") is None
     assert size(f"mot:{tmp_path / 'v'}:object_size=30") == 30.0
 
 
@@ -152,8 +153,10 @@ def test_a_run_and_a_tune_score_the_scaled_method(scaled):
     by_hand = run_cell(method.with_overrides(cell.scaled["values"]), sequence, dataset="squares")
     assert by_hand.scaled is None  # every value given: nothing left to scale
     assert (cell.tp, cell.fp, cell.fn) == (by_hand.tp, by_hand.fp, by_hand.fn)
-    unscaled = run_cell(method, sequence.__class__(sequence.options.model_copy(
-        update={"object_size": 0})), dataset="squares")  # fmt: skip
+    (plain,) = open_dataset(
+        "synthetic-squares:frames=12,size=64,squares=2,side=12,object_size=0"
+    ).sequences()
+    unscaled = run_cell(method, plain, dataset="squares")
     assert unscaled.scaled is None
     assert (unscaled.tp, unscaled.fp, unscaled.fn) != (cell.tp, cell.fp, cell.fn)
     (tuned,) = evaluate_shared(method, [{}], sequence)  # a tune's sample 0, the defaults

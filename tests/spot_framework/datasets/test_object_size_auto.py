@@ -92,3 +92,20 @@ def test_an_estimated_sequence_survives_pickling() -> None:
     copy = pickle.loads(pickle.dumps(sequence))
     assert copy.name == sequence.name
     assert copy.object_size == sequence.object_size
+
+
+def test_a_kind_that_declares_no_size_estimates_it_unless_told_none(tmp_path) -> None:
+    from spot_framework.datasets.stats import export_viso
+
+    (scene,) = open_dataset("synthetic-squares:side=10,size=160,frames=60,squares=4").sequences()
+    export_viso(scene, tmp_path / "clip", quality=95)
+    (plain,) = open_dataset(f"mot:{tmp_path / 'clip'}").sequences()
+    assert plain.object_size_source == ESTIMATED
+    assert plain.object_size == pytest.approx(10, rel=0.25)
+    (none,) = open_dataset(f"mot:{tmp_path / 'clip'}:object_size=0").sequences()
+    assert none.object_size is None and none.object_size_source is None
+    (given,) = open_dataset(f"mot:{tmp_path / 'clip'}:object_size=30").sequences()
+    assert (given.object_size, given.object_size_source) == (30, "given")
+    # a kind's own size stands where none is given (the squares' side here)
+    (declared,) = open_dataset("synthetic-squares:side=9,frames=30").sequences()
+    assert (declared.object_size, declared.object_size_source) == (9, "the squares' side")

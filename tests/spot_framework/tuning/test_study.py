@@ -271,7 +271,11 @@ def test_a_study_on_dask_gives_the_rows_of_a_study_on_a_pool(tmp_path):
     ) as cluster:
         address = f"dask://{cluster.scheduler_address}"
         dask = _study(tmp_path / "dask", methods=["fd"], budget=3, executor=address, jobs=2)
-    assert dask["rows"] == pool["rows"]
+
+    def untimed(rows: list[dict]) -> list[dict]:  # a run's time is the machine's
+        return [{k: v for k, v in r.items() if k != "default_ms_per_frame"} for r in rows]
+
+    assert untimed(dask["rows"]) == untimed(pool["rows"])
     assert all(r["heldout_hota"] is not None for r in dask["rows"])
 
 

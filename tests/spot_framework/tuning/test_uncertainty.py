@@ -8,7 +8,7 @@ import itertools
 import numpy as np
 import pytest
 
-from spot_framework.tuning.study import comparisons
+from spot_framework.tuning.study_lines import comparisons
 from spot_framework.tuning.uncertainty import bootstrap_interval, paired_share
 
 VALUES = [0.2, 0.5, 0.55, 0.9]
