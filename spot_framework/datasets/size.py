@@ -31,6 +31,8 @@ from typing import Any
 import cv2
 import numpy as np
 
+from spot_framework.datasets.proxy import Proxy
+
 AUTO = "auto"
 """The ``object_size`` option's value that asks for an estimate."""
 
@@ -106,30 +108,22 @@ def estimate_size(
 _ESTIMATES: dict[tuple[str, str, str], SizeEstimate] = {}
 
 
-class EstimatedSize:
+class EstimatedSize(Proxy):
     """A sequence whose ``object_size`` is estimated from its frames when first read
     (every other attribute is the sequence's own); ``undeclared_only``: only where the
     sequence declares none (a kind's default stands)."""
 
     def __init__(self, sequence: Any, dataset: str, *, undeclared_only: bool = False) -> None:
-        self._sequence = sequence
+        super().__init__(sequence)
         self._dataset = dataset
         self._undeclared_only = undeclared_only
 
-    def __eq__(self, other: object) -> bool:
-        return (
-            type(other) is type(self)
-            and self._sequence == other._sequence
-            and self._dataset == other._dataset
-        )
+    def key(self) -> Any:
+        return (self._dataset, self._undeclared_only)
 
-    def __hash__(self) -> int:
-        return hash((type(self).__name__, self._sequence, self._dataset))
-
-    def __getattr__(self, name: str) -> Any:
-        if name.startswith("__") or name in ("_sequence", "_dataset", "_undeclared_only"):
-            raise AttributeError(name)  # unpickling looks these up before they are set
-        return getattr(self._sequence, name)
+    @property
+    def _sequence(self) -> Any:
+        return self._inner
 
     @property
     def _declared(self) -> bool:
@@ -167,23 +161,18 @@ class EstimatedSize:
         return ESTIMATED if self.object_size is not None else None
 
 
-class EstimatedSizeDataset:
+class EstimatedSizeDataset(Proxy):
     """A dataset whose sequences' sizes are estimated (``object_size=auto``)."""
 
     def __init__(self, dataset: Any, spec: str, *, undeclared_only: bool = False) -> None:
-        self._dataset = dataset
+        super().__init__(dataset)
         self._spec = spec
         self._undeclared_only = undeclared_only
 
-    def __getattr__(self, name: str) -> Any:
-        if name.startswith("__") or name in ("_dataset", "_spec", "_undeclared_only"):
-            raise AttributeError(name)
-        return getattr(self._dataset, name)
-
     @property
     def name(self) -> str:
-        return str(self._dataset.name)
+        return str(self._inner.name)
 
     def sequences(self) -> Iterator[EstimatedSize]:
-        for sequence in self._dataset.sequences():
+        for sequence in self._inner.sequences():
             yield EstimatedSize(sequence, self._spec, undeclared_only=self._undeclared_only)

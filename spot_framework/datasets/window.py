@@ -15,6 +15,7 @@ from collections.abc import Iterator
 from typing import Any
 
 from spot_framework.datasets.base import GroundTruth
+from spot_framework.datasets.proxy import Proxy
 from spot_framework.errors import UsageError
 
 
@@ -30,32 +31,24 @@ def parse_window(spec: str, text: str) -> int:
     return count
 
 
-class Windowed:
+class Windowed(Proxy):
     """A sequence cut after its first ``count`` scored frames (every other attribute
     is the sequence's own)."""
 
     def __init__(self, sequence: Any, count: int) -> None:
-        self._sequence = sequence
+        super().__init__(sequence)
         scored: range | None = getattr(sequence, "scored_frames", None)
         start = scored.start if scored is not None else 0
         stop = scored.stop if scored is not None else sequence.num_frames
         self._end = min(start + count, stop, sequence.num_frames)
         self._scored = None if scored is None else range(start, self._end)
 
-    def __eq__(self, other: object) -> bool:
-        return (
-            type(other) is type(self)
-            and self._sequence == other._sequence
-            and self._end == other._end
-        )
+    def key(self) -> Any:
+        return self._end
 
-    def __hash__(self) -> int:
-        return hash((type(self).__name__, self._sequence, self._end))
-
-    def __getattr__(self, name: str) -> Any:
-        if name.startswith("__") or name in ("_sequence", "_end", "_scored"):
-            raise AttributeError(name)  # unpickling looks these up before they are set
-        return getattr(self._sequence, name)
+    @property
+    def _sequence(self) -> Any:
+        return self._inner
 
     @property
     def num_frames(self) -> int:
@@ -89,22 +82,17 @@ class Windowed:
             yield frame
 
 
-class WindowedDataset:
+class WindowedDataset(Proxy):
     """A dataset whose sequences are cut after their first ``count`` scored frames."""
 
     def __init__(self, dataset: Any, count: int) -> None:
-        self._dataset = dataset
+        super().__init__(dataset)
         self._count = count
-
-    def __getattr__(self, name: str) -> Any:
-        if name.startswith("__") or name in ("_dataset", "_count"):
-            raise AttributeError(name)
-        return getattr(self._dataset, name)
 
     @property
     def name(self) -> str:
-        return str(self._dataset.name)
+        return str(self._inner.name)
 
     def sequences(self) -> Iterator[Windowed]:
-        for sequence in self._dataset.sequences():
+        for sequence in self._inner.sequences():
             yield Windowed(sequence, self._count)
