@@ -22,9 +22,7 @@ class Proxy:
 
     def __eq__(self, other: object) -> bool:
         return (
-            type(other) is type(self)
-            and self._inner == other._inner
-            and self.key() == other.key()
+            type(other) is type(self) and self._inner == other._inner and self.key() == other.key()
         )
 
     def __hash__(self) -> int:

@@ -131,21 +131,25 @@ class EstimatedSize(Proxy):
 
     @property
     def size_estimate(self) -> SizeEstimate:
+        found: SizeEstimate | None = self.__dict__.get("_found")
+        if found is not None:
+            return found
         from spot_framework.datasets.base import data_fingerprint
 
         key = (self._dataset, self._sequence.name, data_fingerprint(self._sequence))
         if key not in _ESTIMATES:
             _ESTIMATES[key] = estimate_size(frame.image for frame in self._sequence.frames())
-            found = _ESTIMATES[key]
-            if found.size is None:
+            if _ESTIMATES[key].size is None:
                 warnings.warn(
-                    f"{self._dataset}: sequence {self._sequence.name!r}: object_size=auto "
-                    f"found {found.blobs} moving blobs in its first {found.frames} frames, "
-                    "too few for a size; the methods' values stay as written "
-                    "(give object_size=PX if you know it)",
+                    f"{self._dataset}: sequence {self._sequence.name!r}: estimating the "
+                    f"objects' size found {_ESTIMATES[key].blobs} moving blobs in its first "
+                    f"{_ESTIMATES[key].frames} frames, too few for a size; the methods' "
+                    "values stay as written (give object_size=PX if you know it, or "
+                    "object_size=0 for none)",
                     ObjectSizeEstimateWarning,
                     stacklevel=2,
                 )
+        self.__dict__["_found"] = _ESTIMATES[key]
         return _ESTIMATES[key]
 
     @property
