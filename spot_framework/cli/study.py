@@ -69,6 +69,14 @@ from spot_framework.jobs import Execution
     "Makes slow methods affordable with the same budget as the rest.",
 )
 @click.option(
+    "--tune-lead",
+    type=click.IntRange(0, None),
+    default=None,
+    help="Tune and choose with only the N frames before each video's first scored one "
+    "(lead=N: a CDnet video's 470-1,000 frames before its temporal ROI cut to a model's "
+    "warm-up); the figures reported are full runs of what was chosen.",
+)
+@click.option(
     "--out",
     "out",
     type=click.Path(file_okay=False, path_type=Path),
@@ -92,6 +100,7 @@ def study(
     sweeps: tuple[str, ...],
     groups: tuple[str, ...],
     tune_window: int | None,
+    tune_lead: int | None,
     out: Path | None,
     seed: int,
     protocol: str,
@@ -135,6 +144,7 @@ def study(
                 pool_value(pool),
                 groups=pairs,
                 tune_window=tune_window,
+                tune_lead=tune_lead,
             ),
             scoring=Scoring(parse_protocol(protocol), max_size),
             execution=Execution.from_cli(executor, jobs, None, cell_timeout),

@@ -253,15 +253,20 @@ def open_dataset(text: str) -> Dataset:
     entry = get_catalogue().dataset(spec.kind)
     options = dict(spec.options)
     window = options.pop("window", None)  # every kind's: the first N scored frames
+    lead = options.pop("lead", None)  # every kind's: N frames before the first scored
     given = options.get("object_size")
     auto = given is not None and given.strip().lower() == "auto"
     if auto:
         options["object_size"] = "0"  # no declared size (nor a kind's default) under it
     dataset: Any = entry.factory(spec.argument, options)
-    if window is not None:
+    if window is not None or lead is not None:
         from spot_framework.datasets.window import WindowedDataset, parse_window
 
-        dataset = WindowedDataset(dataset, parse_window(text, window))
+        dataset = WindowedDataset(
+            dataset,
+            None if window is None else parse_window(text, window),
+            None if lead is None else parse_window(text, lead, key="lead", least=0),
+        )
     if given is None or auto:
         # no size given: a sequence whose kind declares none has its size estimated
         # (object_size=0 keeps none; auto estimates over a kind's default too)

@@ -105,7 +105,8 @@ class StudySettings:
     pairs; with two groups or more, each method is also chosen on every group but one
     and scored on that one (held out across datasets). ``tune_window``: tunes and
     choices see each video's first N scored frames only (``window=N``); what is
-    reported is full runs of what was chosen."""
+    reported is full runs of what was chosen. ``tune_lead``: of the frames before the
+    first scored one, the tunes see the last N only (``lead=N``)."""
 
     budget: int = 20
     strategy: str = "sherlock"
@@ -114,3 +115,4 @@ class StudySettings:
     pool: int | None = DEFAULT_POOL
     groups: tuple[tuple[str, str], ...] = ()
     tune_window: int | None = None
+    tune_lead: int | None = None

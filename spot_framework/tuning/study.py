@@ -225,7 +225,11 @@ def _run_study(
     full_of: dict[str, str] = {}
     plan = []
     for spec, key, value in sweep_specs(datasets, sweeps):
-        tuned = with_option(spec, "window", str(design.tune_window)) if design.tune_window else spec
+        tuned = spec
+        if design.tune_window:
+            tuned = with_option(tuned, "window", str(design.tune_window))
+        if design.tune_lead is not None:
+            tuned = with_option(tuned, "lead", str(design.tune_lead))
         full_of[tuned] = spec
         plan.append((tuned, key, value, list(open_dataset(tuned).sequences())))
     for spec, _, _, sequences in plan:
@@ -332,6 +336,7 @@ def _run_study(
                 "budgets": budgets,
                 "groups": [list(pair) for pair in design.groups],
                 "tune_window": design.tune_window,
+                "tune_lead": design.tune_lead,
             },
             "rows": rows,
             "datasets": [

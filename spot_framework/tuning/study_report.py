@@ -127,12 +127,7 @@ def study_html(out: Path, study: Mapping[str, Any], *, fronts: bool = False) -> 
         f"{html.escape(str(meta['protocol']))}. Held-out F1 is the headline: each sequence "
         "scored with the configuration chosen on the dataset's other sequences; tuned F1 "
         "chose on the sequence's own ground truth (an upper bound)."
-        + (
-            f" Tunes and choices saw each video's first {meta['tune_window']} scored frames "
-            "only; every F1 is a full run of the configuration chosen."
-            if meta.get("tune_window")
-            else ""
-        )
+        + (f" {html.escape(_tune_note(meta))}" if _tune_note(meta) else "")
         + "</p>",
         "<h2>By dataset</h2>",
         sortable_table(
@@ -315,6 +310,23 @@ def _configuration(row: Mapping[str, Any]) -> str:
     return "-" if not config else ", ".join(f"{k}={v}" for k, v in config.items())
 
 
+def _tune_note(meta: Mapping[str, Any]) -> str:
+    """What the tunes and choices saw of each video, when not all of it."""
+    window, lead = meta.get("tune_window"), meta.get("tune_lead")
+    if not window and lead is None:
+        return ""
+    parts = []
+    if window:
+        parts.append(f"its first {window} scored frames (window={window})")
+    if lead is not None:
+        parts.append(f"the {lead} frames before its first scored one (lead={lead})")
+    return (
+        "of each video, tunes and choices saw only " + " and ".join(parts) + "; every F1 "
+        "reported is a full run of the configuration chosen (the window's own are in "
+        "study.json as *_f1_window)."
+    )
+
+
 def _interval(interval: Any) -> str:
     return "-" if not interval else f"{interval[0]:.3f}-{interval[1]:.3f}"
 
@@ -394,17 +406,7 @@ def study_report(study: Mapping[str, Any], *, fronts: bool = False) -> str:
         + ", ".join(f"{m} {n}" for m, n in meta["budgets"].items())
         + ".",
         "",
-        *(
-            [
-                f"**Tune window**: tunes and choices saw each video's first "
-                f"{meta['tune_window']} scored frames only (`window={meta['tune_window']}`, "
-                "the frames before them kept); every F1 below is a full run of the "
-                "configuration chosen (the window's own are in study.json as `*_f1_window`).",
-                "",
-            ]
-            if meta.get("tune_window")
-            else []
-        ),
+        *([f"**Tune window**: {_tune_note(meta)}", ""] if _tune_note(meta) else []),
         "**Held-out F1** is the headline: each sequence scored with the configuration "
         "chosen on the dataset's *other* sequences (best mean F1 among the defaults and "
         "their tunes' best configurations). Tuned F1 chose on the sequence's own ground "

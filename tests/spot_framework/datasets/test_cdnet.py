@@ -186,3 +186,20 @@ def test_a_window_keeps_the_frames_before_the_roi_and_its_first_scored_frames(cd
     assert long.scored_frames == whole.scored_frames and long.num_frames == LAST
     with pytest.raises(UsageError, match="window='0' is not a number of frames"):
         open_dataset(f"cdnet:{cdnet_root}:videos=toy,window=0")
+
+
+def test_a_lead_keeps_only_that_many_frames_before_the_roi(cdnet_root):
+    (whole,) = open_dataset(f"cdnet:{cdnet_root}:videos=toy").sequences()
+    (cut,) = open_dataset(f"cdnet:{cdnet_root}:videos=toy,lead=1,window=3").sequences()
+    first = FIRST - 1
+    assert [f.index for f in cut.frames()] == [first - 1, first, first + 1, first + 2]
+    assert cut.scored_frames == range(first, first + 3)
+    assert "lead: from frame 2" in cut.scored_why
+    # frames before the lead are not run, and nothing they hold is scored
+    part = run_cell(load_method("fd"), cut, dataset="cut")
+    assert part.frames == 4 and part.tp + part.fn == 3
+    (lead_only,) = open_dataset(f"cdnet:{cdnet_root}:videos=toy,lead=0").sequences()
+    assert [f.index for f in lead_only.frames()][0] == first
+    assert lead_only.scored_frames == whole.scored_frames
+    with pytest.raises(UsageError, match="lead='-1' is not a number of frames >= 0"):
+        open_dataset(f"cdnet:{cdnet_root}:videos=toy,lead=-1")

@@ -388,4 +388,7 @@ def test_a_tune_window_chooses_on_the_first_frames_and_reports_full_runs(tmp_pat
         assert after["best_configuration"] == before["best_configuration"]
         assert after["default_f1_window"] == before["default_f1_window"]
     assert [r["default_f1"] for r in corrupt["rows"]] != [r["default_f1"] for r in clean["rows"]]
-    assert "**Tune window**" in (tmp_path / "corrupt" / "report.md").read_text()
+    assert (
+        "**Tune window**: of each video, tunes and choices saw only its first 10"
+        in (tmp_path / "corrupt" / "report.md").read_text()
+    )
