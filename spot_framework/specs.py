@@ -109,6 +109,14 @@ def parse_dataset(text: str) -> tuple[str, str | None, dict[str, str]]:
     return kind, argument or None, options
 
 
+def format_dataset(kind: str, argument: str | None, options: dict[str, str]) -> str:
+    """The spec :func:`parse_dataset` reads back as ``kind``, ``argument``, ``options``."""
+    text = kind if argument is None else f"{kind}:{argument}"
+    if options:
+        text += ":" + ",".join(f"{key}={value}" for key, value in options.items())
+    return text
+
+
 def with_option(spec: str, key: str, value: str) -> str:
     """A dataset spec with one more option (``key=value``)."""
     tail = spec.rsplit(":", 1)[-1] if ":" in spec else ""

@@ -259,6 +259,16 @@ def open_dataset(text: str) -> Dataset:
     if auto:
         options["object_size"] = "0"  # no declared size (nor a kind's default) under it
     dataset: Any = entry.factory(spec.argument, options)
+    if given is None or auto:
+        # no size given: a sequence whose kind declares none has its size estimated
+        # (object_size=0 keeps none; auto estimates over a kind's default too), from
+        # the whole video's first frames whatever part of it a window keeps
+        from spot_framework.datasets.size import EstimatedSizeDataset
+        from spot_framework.specs import format_dataset
+
+        whole = {k: v for k, v in spec.options.items() if k not in ("window", "lead")}
+        named = format_dataset(spec.kind, spec.argument, whole)
+        dataset = EstimatedSizeDataset(dataset, named, undeclared_only=not auto)
     if window is not None or lead is not None:
         from spot_framework.datasets.window import WindowedDataset, parse_window
 
@@ -267,10 +277,4 @@ def open_dataset(text: str) -> Dataset:
             None if window is None else parse_window(text, window),
             None if lead is None else parse_window(text, lead, key="lead", least=0),
         )
-    if given is None or auto:
-        # no size given: a sequence whose kind declares none has its size estimated
-        # (object_size=0 keeps none; auto estimates over a kind's default too)
-        from spot_framework.datasets.size import EstimatedSizeDataset
-
-        dataset = EstimatedSizeDataset(dataset, text, undeclared_only=not auto)
     return dataset  # type: ignore[no-any-return]

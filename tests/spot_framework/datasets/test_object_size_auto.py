@@ -109,3 +109,12 @@ def test_a_kind_that_declares_no_size_estimates_it_unless_told_none(tmp_path) ->
     # a kind's own size stands where none is given (the squares' side here)
     (declared,) = open_dataset("synthetic-squares:side=9,frames=30").sequences()
     assert (declared.object_size, declared.object_size_source) == (9, "the squares' side")
+
+
+def test_a_window_keeps_the_whole_videos_estimate() -> None:
+    spec = "synthetic-squares:side=10,size=160,frames=60,squares=4,object_size=auto"
+    (whole,) = open_dataset(spec).sequences()
+    (cut,) = open_dataset(spec + ",window=5,lead=0").sequences()
+    assert cut.num_frames == 5  # five frames alone hold too few blobs for a size
+    assert cut.object_size == whole.object_size == pytest.approx(10, rel=0.25)
+    assert cut.object_size_source == ESTIMATED
