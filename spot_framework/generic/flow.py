@@ -93,7 +93,12 @@ class FlowConfig(StageConfig):
         "freedom), or an affine map (6), whose warps downstream are cheaper",
     )
     max_scale_change: float = Field(
-        0.2, gt=0, lt=1, description="reject a homography scaling area by more than this fraction"
+        0.05,
+        gt=0,
+        lt=1,
+        description="reject a homography scaling area by more than this fraction (0.05: a "
+        "still camera's estimate that follows its movers is refused; chosen on the real "
+        "development set, the scene family unchanged)",
     )
 
 
