@@ -15,6 +15,7 @@ they are read). Each fault is an error naming the file.
 
 from __future__ import annotations
 
+import abc
 import re
 import warnings
 from collections.abc import Callable, Iterator
@@ -590,7 +591,7 @@ def masks_rule(options: MasksOptions) -> LabelRule:
 
 
 @dataclass
-class VideoFolders:
+class VideoFolders(abc.ABC):
     """Videos of frames and masks under a root: a dataset kind says which folders are
     videos (:meth:`videos`) and how they are laid out (:attr:`layout`). The videos are
     read and checked once, on the first call of :meth:`sequences`, and kept."""
@@ -599,9 +600,9 @@ class VideoFolders:
     options: Any
     _read: list[MaskedSequence] | None = field(default=None, repr=False, compare=False)
 
+    @abc.abstractmethod
     def videos(self) -> list[tuple[str, Path]]:
         """``(category, folder)`` of every video chosen."""
-        raise NotImplementedError
 
     @property
     def layout(self) -> Layout:

@@ -4,6 +4,7 @@ attributes and hands every other one to what it wraps (``window=N``,
 
 from __future__ import annotations
 
+from collections.abc import Iterator
 from typing import Any
 
 
@@ -32,3 +33,20 @@ class Proxy:
         if name.startswith("__") or name == "_inner":
             raise AttributeError(name)  # unpickling looks these up before they are set
         return getattr(self._inner, name)
+
+
+class DatasetProxy(Proxy):
+    """Wraps a dataset: its name is the dataset's, and each of its sequences is
+    handed out through :meth:`wrap`."""
+
+    @property
+    def name(self) -> str:
+        return str(self._inner.name)
+
+    def wrap(self, sequence: Any) -> Any:
+        """``sequence`` as this proxy hands it out."""
+        return sequence
+
+    def sequences(self) -> Iterator[Any]:
+        for sequence in self._inner.sequences():
+            yield self.wrap(sequence)

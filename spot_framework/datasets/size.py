@@ -31,7 +31,7 @@ from typing import Any
 import cv2
 import numpy as np
 
-from spot_framework.datasets.proxy import Proxy
+from spot_framework.datasets.proxy import DatasetProxy, Proxy
 
 AUTO = "auto"
 """The ``object_size`` option's value that asks for an estimate."""
@@ -122,12 +122,8 @@ class EstimatedSize(Proxy):
         return (self._dataset, self._undeclared_only)
 
     @property
-    def _sequence(self) -> Any:
-        return self._inner
-
-    @property
     def _declared(self) -> bool:
-        return self._undeclared_only and getattr(self._sequence, "object_size", None) is not None
+        return self._undeclared_only and getattr(self._inner, "object_size", None) is not None
 
     @property
     def size_estimate(self) -> SizeEstimate:
@@ -136,12 +132,12 @@ class EstimatedSize(Proxy):
             return found
         from spot_framework.datasets.base import data_fingerprint
 
-        key = (self._dataset, self._sequence.name, data_fingerprint(self._sequence))
+        key = (self._dataset, self._inner.name, data_fingerprint(self._inner))
         if key not in _ESTIMATES:
-            _ESTIMATES[key] = estimate_size(frame.image for frame in self._sequence.frames())
+            _ESTIMATES[key] = estimate_size(frame.image for frame in self._inner.frames())
             if _ESTIMATES[key].size is None:
                 warnings.warn(
-                    f"{self._dataset}: sequence {self._sequence.name!r}: estimating the "
+                    f"{self._dataset}: sequence {self._inner.name!r}: estimating the "
                     f"objects' size found {_ESTIMATES[key].blobs} moving blobs in its first "
                     f"{_ESTIMATES[key].frames} frames, too few for a size; the methods' "
                     "values stay as written (give object_size=PX if you know it, or "
@@ -155,17 +151,17 @@ class EstimatedSize(Proxy):
     @property
     def object_size(self) -> float | None:
         if self._declared:
-            return float(self._sequence.object_size)
+            return float(self._inner.object_size)
         return self.size_estimate.size
 
     @property
     def object_size_source(self) -> str | None:
         if self._declared:
-            return getattr(self._sequence, "object_size_source", None)
+            return getattr(self._inner, "object_size_source", None)
         return ESTIMATED if self.object_size is not None else None
 
 
-class EstimatedSizeDataset(Proxy):
+class EstimatedSizeDataset(DatasetProxy):
     """A dataset whose sequences' sizes are estimated (``object_size=auto``)."""
 
     def __init__(self, dataset: Any, spec: str, *, undeclared_only: bool = False) -> None:
@@ -173,10 +169,5 @@ class EstimatedSizeDataset(Proxy):
         self._spec = spec
         self._undeclared_only = undeclared_only
 
-    @property
-    def name(self) -> str:
-        return str(self._inner.name)
-
-    def sequences(self) -> Iterator[EstimatedSize]:
-        for sequence in self._inner.sequences():
-            yield EstimatedSize(sequence, self._spec, undeclared_only=self._undeclared_only)
+    def wrap(self, sequence: Any) -> EstimatedSize:
+        return EstimatedSize(sequence, self._spec, undeclared_only=self._undeclared_only)

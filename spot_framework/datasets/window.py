@@ -17,7 +17,7 @@ from collections.abc import Iterator
 from typing import Any
 
 from spot_framework.datasets.base import GroundTruth
-from spot_framework.datasets.proxy import Proxy
+from spot_framework.datasets.proxy import DatasetProxy, Proxy
 from spot_framework.errors import UsageError
 
 
@@ -56,10 +56,6 @@ class Windowed(Proxy):
         return (self._first, self._end)
 
     @property
-    def _sequence(self) -> Any:
-        return self._inner
-
-    @property
     def num_frames(self) -> int:
         return self._end
 
@@ -72,7 +68,7 @@ class Windowed(Proxy):
     @property
     def scored_why(self) -> str:
         """Which frames are scored and why (``dataset stats``' ``scored`` column)."""
-        own = getattr(self._sequence, "scored_why", None)
+        own = getattr(self._inner, "scored_why", None)
         cuts = []
         if self._count is not None:
             start = self._scored.start if self._scored else 0
@@ -83,31 +79,26 @@ class Windowed(Proxy):
 
     @property
     def ground_truth(self) -> GroundTruth | None:
-        truth: GroundTruth | None = self._sequence.ground_truth
+        truth: GroundTruth | None = self._inner.ground_truth
         if truth is None:
             return None
         keep = truth.frames < self._end
         return GroundTruth(truth.frames[keep], truth.ids[keep], truth.xyxy[keep], self._end)
 
     def frames(self) -> Iterator[Any]:
-        for frame in self._sequence.frames():
+        for frame in self._inner.frames():
             if frame.index >= self._end:
                 return
             if frame.index >= self._first:
                 yield frame
 
 
-class WindowedDataset(Proxy):
+class WindowedDataset(DatasetProxy):
     """A dataset whose sequences are cut after their first ``count`` scored frames."""
 
     def __init__(self, dataset: Any, count: int | None, lead: int | None = None) -> None:
         super().__init__(dataset)
         self._count, self._lead = count, lead
 
-    @property
-    def name(self) -> str:
-        return str(self._inner.name)
-
-    def sequences(self) -> Iterator[Windowed]:
-        for sequence in self._inner.sequences():
-            yield Windowed(sequence, self._count, self._lead)
+    def wrap(self, sequence: Any) -> Windowed:
+        return Windowed(sequence, self._count, self._lead)

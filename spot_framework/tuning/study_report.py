@@ -127,7 +127,7 @@ def study_html(out: Path, study: Mapping[str, Any], *, fronts: bool = False) -> 
         f"{html.escape(str(meta['protocol']))}. Held-out F1 is the headline: each sequence "
         "scored with the configuration chosen on the dataset's other sequences; tuned F1 "
         "chose on the sequence's own ground truth (an upper bound)."
-        + (f" {html.escape(_tune_note(meta))}" if _tune_note(meta) else "")
+        + (f" {html.escape(note)}" if (note := _tune_note(meta)) else "")
         + "</p>",
         "<h2>By dataset</h2>",
         sortable_table(
@@ -406,7 +406,7 @@ def study_report(study: Mapping[str, Any], *, fronts: bool = False) -> str:
         + ", ".join(f"{m} {n}" for m, n in meta["budgets"].items())
         + ".",
         "",
-        *([f"**Tune window**: {_tune_note(meta)}", ""] if _tune_note(meta) else []),
+        *([f"**Tune window**: {note}", ""] if (note := _tune_note(meta)) else []),
         "**Held-out F1** is the headline: each sequence scored with the configuration "
         "chosen on the dataset's *other* sequences (best mean F1 among the defaults and "
         "their tunes' best configurations). Tuned F1 chose on the sequence's own ground "
