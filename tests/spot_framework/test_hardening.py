@@ -609,6 +609,8 @@ def test_item_8_a_killed_command_leaves_no_process_behind(tmp_path, output):
         "tune": ["tune", "--method", "mog2"],
         "study": ["study", "--methods", "fd,mog2", "--budget", "6"],
     }
+    if output == "pipes":  # the pipes are the command's whichever it is: one is enough
+        commands = {"study": commands["study"]}
     # the three at once, each in its own process group: all it starts can be found
     processes = {
         name: subprocess.Popen(

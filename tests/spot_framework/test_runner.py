@@ -333,13 +333,13 @@ def test_killed_run_resumes_and_equals_an_uninterrupted_run(tmp_path):
     if (killed / "results.json").exists():
         interim = json.loads((killed / "results.json").read_text())
         assert "incomplete" in interim["meta"] and len(interim["cells"]) <= finished
-    subprocess.run(cli("report", str(killed)), check=True, capture_output=True)
+    main(["report", str(killed)])  # in this process: only the kill needs a child
     rebuilt = json.loads((killed / "results.json").read_text())["cells"]
     assert len(rebuilt) == finished and (killed / "report.md").is_file()
-    subprocess.run(command, check=True, capture_output=True)
+    main(command[3:])
     resumed = json.loads((killed / "results.json").read_text())["cells"]
     whole = tmp_path / "whole"
-    subprocess.run(command_for(whole), check=True, capture_output=True)
+    main(command_for(whole)[3:])
     uninterrupted = json.loads((whole / "results.json").read_text())["cells"]
     assert len(resumed) == 4
     assert stable(resumed) == stable(uninterrupted)

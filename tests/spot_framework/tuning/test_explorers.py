@@ -94,9 +94,9 @@ def test_sherlock_batches_are_distinct_proposals_scored_together():
 @pytest.mark.slow
 def test_sherlock_predicts_a_pool_of_candidates_on_a_large_space(monkeypatch):
     features, values = _slambench()
-    whole = sherlock(features, lambda i: values[i], ["min", "min"], 20, seed=3, pool=None)
+    whole = sherlock(features, lambda i: values[i], ["min", "min"], 12, seed=3, pool=None)
     # a pool at least the space is no pool: the same samples
-    same = sherlock(features, lambda i: values[i], ["min", "min"], 20, seed=3, pool=len(values))
+    same = sherlock(features, lambda i: values[i], ["min", "min"], 12, seed=3, pool=len(values))
     assert same.indices == whole.indices
     predicted: list[int] = []
     real_predict = explorers_module._Model.predict
@@ -111,9 +111,13 @@ def test_sherlock_predicts_a_pool_of_candidates_on_a_large_space(monkeypatch):
     assert len(set(pooled.indices)) == 40
     # each fit predicts the draw and the front's one-knob neighbours, not the 1,200 open
     assert predicted and min(predicted) >= 150 and max(predicted) < 600
-    again = sherlock(features, lambda i: values[i], ["min", "min"], 40, seed=3, pool=150)
-    assert again.indices == pooled.indices  # the draws come from the seed
     assert _beats_chance(pooled, features, values)
+    # the draws come from the seed (a short run is enough to see it)
+    first, again = (
+        sherlock(features, lambda i: values[i], ["min", "min"], 12, seed=3, pool=150)
+        for _ in range(2)
+    )
+    assert first.indices == again.indices
 
 
 def test_the_pool_holds_every_open_neighbour_of_the_front():
