@@ -26,9 +26,10 @@ from typing import Any
 
 from spot_framework import strict_json
 from spot_framework.bench import CellResult, TrackCollector, run_cell
-from spot_framework.datasets.base import data_fingerprint, open_dataset
+from spot_framework.datasets.base import data_fingerprint
 from spot_framework.datasets.cache import default_limit, forget_sequences, sequence_for
 from spot_framework.datasets.mot import write_mot_file
+from spot_framework.datasets.opening import open_dataset
 from spot_framework.errors import DiskFullError, disk_full, interrupts_held
 from spot_framework.files import atomic_write, locked, slug, sweep_temporaries
 from spot_framework.jobs import Execution, Job, JobExecutor, report_progress, time_limit

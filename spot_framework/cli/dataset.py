@@ -41,7 +41,7 @@ def dataset_make(preset: str, out: Path, quality: int, force: bool) -> None:
     """Write a synthetic scene (viso or baboon, with options: viso:frames=60,seed=2)."""
     import shutil
 
-    from spot_framework.datasets.base import open_dataset
+    from spot_framework.datasets.opening import open_dataset
     from spot_framework.datasets.stats import export_viso
     from spot_framework.files import atomic_write
     from spot_framework.specs import split_method
@@ -77,7 +77,7 @@ def dataset_make(preset: str, out: Path, quality: int, force: bool) -> None:
 @click.option("--no-luminance", is_flag=True, help="Skip reading frames (counts only).")
 def dataset_stats(spec: str, as_json: bool, no_luminance: bool) -> None:
     """Frames, size, tracks, boxes per frame, mean target size and luminance."""
-    from spot_framework.datasets.base import open_dataset
+    from spot_framework.datasets.opening import open_dataset
     from spot_framework.datasets.stats import sequence_stats
 
     rows = [

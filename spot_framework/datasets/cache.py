@@ -113,7 +113,7 @@ class FrameCache:
 
 def open_sequence(dataset: str, name: str) -> Sequence:
     """The sequence ``name`` of the dataset spec ``dataset``; a clear error if absent."""
-    from spot_framework.datasets.base import open_dataset
+    from spot_framework.datasets.opening import open_dataset
 
     opened = next((s for s in open_dataset(dataset).sequences() if s.name == name), None)
     if opened is None:

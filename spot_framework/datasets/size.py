@@ -31,6 +31,7 @@ from typing import Any
 import cv2
 import numpy as np
 
+from spot_framework.datasets.base import data_fingerprint
 from spot_framework.datasets.proxy import DatasetProxy, Proxy
 
 AUTO = "auto"
@@ -130,8 +131,6 @@ class EstimatedSize(Proxy):
         found: SizeEstimate | None = self.__dict__.get("_found")
         if found is not None:
             return found
-        from spot_framework.datasets.base import data_fingerprint
-
         key = (self._dataset, self._inner.name, data_fingerprint(self._inner))
         if key not in _ESTIMATES:
             _ESTIMATES[key] = estimate_size(frame.image for frame in self._inner.frames())

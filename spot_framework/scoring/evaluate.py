@@ -154,7 +154,7 @@ def evaluate_dataset(
     """Score result files (``SEQ.txt`` per sequence) against a dataset's ground truth,
     each sequence as ``run`` scores it: ``max_size`` ``None`` is each sequence's own
     limit, and only its scored frames count."""
-    from spot_framework.datasets.base import open_dataset
+    from spot_framework.datasets.opening import open_dataset
 
     dataset = open_dataset(spec)
     truths = {}

@@ -18,7 +18,7 @@ from typing import Any
 import cv2
 import numpy as np
 
-from spot_framework.datasets.base import open_dataset
+from spot_framework.datasets.opening import open_dataset
 from spot_framework.errors import DataError, UsageError
 from spot_framework.scoring.pixels import PixelCounts, count_pixels, overall_figures
 

@@ -34,7 +34,8 @@ from typing import Any
 import numpy as np
 
 from spot_framework import SCORING_VERSION, strict_json
-from spot_framework.datasets.base import has_ground_truth, open_dataset
+from spot_framework.datasets.base import has_ground_truth
+from spot_framework.datasets.opening import open_dataset
 from spot_framework.errors import UsageError
 from spot_framework.files import atomic_write, locked, sweep_temporaries
 from spot_framework.jobs import Execution, Job, JobExecutor

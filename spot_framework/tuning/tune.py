@@ -26,7 +26,7 @@ from typing import Any
 import numpy as np
 
 from spot_framework import strict_json
-from spot_framework.datasets.base import open_dataset, refuse_unlabelled
+from spot_framework.datasets.opening import open_dataset, refuse_unlabelled
 from spot_framework.errors import UsageError
 from spot_framework.files import atomic_open, atomic_write, locked, sweep_temporaries
 from spot_framework.jobs import Execution
