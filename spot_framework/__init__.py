@@ -21,8 +21,8 @@ from spot_framework.errors import ConfigError, PluginError, SpotError, UnknownNa
 
 if TYPE_CHECKING:
     from spot_framework.hookspecs import hookimpl
-    from spot_framework.methods import Method, MethodSpec, load_method
-    from spot_framework.pipeline import FrameResult, Pipeline, run_method
+    from spot_framework.methods import Method, MethodSpec, load_method, run_method
+    from spot_framework.pipeline import FrameResult, Pipeline
     from spot_framework.stages import STAGE_KINDS, EmptyConfig, StageConfig, StageKind
     from spot_framework.types import Detections, Foreground, Frame, Motion, Tracks
 
@@ -31,8 +31,10 @@ if TYPE_CHECKING:
 # before anything heavy) does not pay for numpy and pydantic up front.
 _LAZY = {
     "hookimpl": "spot_framework.hookspecs",
-    **dict.fromkeys(["Method", "MethodSpec", "load_method"], "spot_framework.methods"),
-    **dict.fromkeys(["FrameResult", "Pipeline", "run_method"], "spot_framework.pipeline"),
+    **dict.fromkeys(
+        ["Method", "MethodSpec", "load_method", "run_method"], "spot_framework.methods"
+    ),
+    **dict.fromkeys(["FrameResult", "Pipeline"], "spot_framework.pipeline"),
     **dict.fromkeys(
         ["STAGE_KINDS", "EmptyConfig", "StageConfig", "StageKind"], "spot_framework.stages"
     ),

@@ -21,7 +21,7 @@ from typing import TYPE_CHECKING
 import pluggy
 
 if TYPE_CHECKING:
-    from spot_framework.registry import (
+    from spot_framework.entries import (
         DatasetRegistry,
         MethodRegistry,
         MetricRegistry,

@@ -12,7 +12,8 @@ import time
 from collections.abc import Iterable, Iterator, Sequence
 from concurrent import futures
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING, Any, Protocol
+from functools import partial
+from typing import Any, Protocol
 
 import numpy as np
 
@@ -20,9 +21,6 @@ from spot_framework.errors import StageContractError
 from spot_framework.stages import STAGE_KINDS, StageKind
 from spot_framework.threads import Worker, budget
 from spot_framework.types import Detections, Foreground, Frame, ImageArray, Motion, Tracks
-
-if TYPE_CHECKING:
-    from spot_framework.methods import Method
 
 
 @dataclass(frozen=True)
@@ -67,6 +65,31 @@ class Observer(Protocol):
         """Called after each frame, with its raw and preprocessed image."""
 
 
+class _Named(Protocol):
+    @property
+    def name(self) -> str: ...
+
+
+class BuildableStage(Protocol):
+    """One stage of a composition: its kind, its entry's name, a fresh instance."""
+
+    @property
+    def kind(self) -> StageKind: ...
+
+    @property
+    def entry(self) -> _Named: ...
+
+    def build(self) -> Any: ...
+
+
+class Composition(Protocol):
+    """What a pipeline runs: a stage of each kind (a resolved
+    :class:`~spot_framework.methods.Method` is one)."""
+
+    @property
+    def stages(self) -> tuple[BuildableStage, ...]: ...
+
+
 def _as_frame(item: Frame | ImageArray, index: int, fps: float) -> Frame:
     if isinstance(item, Frame):
         return item
@@ -109,6 +132,9 @@ def check_output(kind: str, name: str, output: Any, size: tuple[int, int]) -> No
         )
 
 
+FOREGROUND_LAG = 2
+"""Frames between the mask a registration observes and the frame it then registers."""
+
 OVERLAP_FROM = 0.001
 """Seconds of preprocessing and registration a frame, from which :meth:`Pipeline.run`
 overlaps them with the later stages by default."""
@@ -123,29 +149,46 @@ class Pipeline:
         A resolved method (see :func:`spot_framework.load_method`).
     """
 
-    def __init__(self, method: Method) -> None:
+    def __init__(self, method: Composition) -> None:
         self.method = method
         self.stages: dict[StageKind, Any] = {s.kind: s.build() for s in method.stages}
         self.names: dict[StageKind, str] = {s.kind: s.entry.name for s in method.stages}
         self._checked = False
+        # a registration that asks for the foreground (``observe_foreground``) gets
+        # frame n - 2's final mask before it registers frame n: the latest one that is
+        # always finished, serial or overlapped, so both runs give the same results
+        self._observes = callable(getattr(self.stages["registration"], "observe_foreground", None))
+        self._masks: dict[int, np.ndarray] = {}
+        self._fronts = self._backs = 0
 
     def reset(self) -> None:
         """Forget all state: the next frame starts a new sequence."""
         for stage in self.stages.values():
             stage.reset()
         self._checked = False
+        self._masks = {}
+        self._fronts = self._backs = 0
+
+    def _hint(self) -> np.ndarray | None:
+        """The mask handed with the next frame to register (FOREGROUND_LAG frames back)."""
+        number = self._fronts
+        self._fronts += 1
+        return self._masks.get(number - FOREGROUND_LAG) if self._observes else None
 
     def process(self, frame: Frame, observers: Sequence[Observer] = ()) -> FrameResult:
         """Run every stage on one frame."""
-        return self._back(self._front(frame), observers)
+        return self._back(self._front(frame, self._hint()), observers)
 
-    def _front(self, frame: Frame) -> _Front:
-        """The preprocessor and the registration on one frame."""
+    def _front(self, frame: Frame, foreground: np.ndarray | None) -> _Front:
+        """The preprocessor and the registration on one frame (``foreground``: the mask
+        an observing registration is handed first, or None)."""
         clock = time.perf_counter
         stages = self.stages
         start = clock()
         image = stages["preprocessor"].preprocess(frame.image)
         seconds = {"preprocessor": (now := clock()) - start}
+        if foreground is not None:
+            stages["registration"].observe_foreground(foreground)
         motion = stages["registration"].register(image)
         seconds["registration"] = clock() - now
         return _Front(frame, image, motion, seconds)
@@ -161,6 +204,10 @@ class Pipeline:
         seconds["background"] = (now := clock()) - start
         mask = stages["denoiser"].denoise(foreground.mask)
         seconds["denoiser"] = (start := clock()) - now
+        if self._observes:
+            self._masks[self._backs] = mask
+            self._masks.pop(self._backs - FOREGROUND_LAG, None)
+            self._backs += 1
         if not self._checked:
             size = frame.image.shape[:2]
             outputs: dict[StageKind, Any] = {
@@ -217,7 +264,7 @@ class Pipeline:
         source = enumerate(frames)
         if overlap is None:
             for index, item in source:
-                front = self._front(_as_frame(item, index, fps))
+                front = self._front(_as_frame(item, index, fps), self._hint())
                 yield self._back(front, observers)
                 if index >= 1:
                     cost = front.seconds["preprocessor"] + front.seconds["registration"]
@@ -235,18 +282,19 @@ class Pipeline:
         observers: Sequence[Observer],
         fps: float,
     ) -> Iterator[FrameResult]:
-        def front() -> _Front | None:  # the next frame, read and registered, or None at the end
+        def front(hint: np.ndarray | None) -> _Front | None:
+            """The next frame, read and registered, or None at the end."""
             item = next(source, None)
-            return None if item is None else self._front(_as_frame(item[1], item[0], fps))
+            return None if item is None else self._front(_as_frame(item[1], item[0], fps), hint)
 
         worker = Worker("spot-pipeline-front")
         finished = False
         try:
-            pending = worker.submit(front)
+            pending = worker.submit(partial(front, self._hint()))
             futures.wait([pending])  # an interrupt or a cell's time limit is raised here
             prepared, failure = _outcome(pending)
             while prepared is not None:
-                pending = worker.submit(front)
+                pending = worker.submit(partial(front, self._hint()))
                 result = self._back(prepared, observers)
                 # frame t + 1 is ready before frame t is yielded: nothing of this
                 # pipeline runs while the consumer has control (a benchmark timing
@@ -284,19 +332,4 @@ class _Front:
     seconds: dict[str, float]
 
 
-def run_method(
-    method: Method | str,
-    frames: Iterable[Frame | ImageArray],
-    *,
-    observers: Sequence[Observer] = (),
-    fps: float = 10.0,
-) -> Iterator[FrameResult]:
-    """Run a method (or a method name) over any iterable of frames, lazily."""
-    if isinstance(method, str):
-        from spot_framework.methods import load_method
-
-        method = load_method(method)
-    return Pipeline(method).run(frames, observers=observers, fps=fps)
-
-
-__all__ = ["STAGE_KINDS", "FrameResult", "Observer", "Pipeline", "run_method"]
+__all__ = ["STAGE_KINDS", "Composition", "FrameResult", "Observer", "Pipeline"]

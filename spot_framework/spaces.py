@@ -4,16 +4,12 @@ configuration of a method's ``[space]`` (:class:`SpaceGrid`), made on demand."""
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
-from typing import TYPE_CHECKING, Any
+from collections.abc import Mapping, Sequence
+from typing import Any, Protocol
 
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
 from spot_framework.errors import ConfigError
-
-if TYPE_CHECKING:
-    from spot_framework.methods import Method
-
 
 KNOB_LIMIT = 100_000
 """The most values one knob of a space may take (checked before they are listed)."""
@@ -68,7 +64,23 @@ SPACE_LIMIT = 5_000_000
 """The most configurations a ``[space]`` may have (a tune keeps a feature row for each)."""
 
 
-def space_size(method: Method) -> int:
+class _WithSpace(Protocol):
+    @property
+    def space(self) -> Mapping[str, ParamRange]: ...
+
+
+class SpacedMethod(Protocol):
+    """What the functions here read of a method: its name and its spec's ``[space]``
+    (a resolved :class:`spot_framework.methods.Method` is one)."""
+
+    @property
+    def name(self) -> str: ...
+
+    @property
+    def spec(self) -> _WithSpace: ...
+
+
+def space_size(method: SpacedMethod) -> int:
     """The number of configurations of a method's ``[space]``, without listing them."""
     return math.prod(len(method.spec.space[k].grid()) for k in method.spec.space)
 
@@ -122,7 +134,7 @@ class SpaceGrid(Sequence[dict[str, Any]]):
         return list(np.unravel_index(np.arange(len(self)), self.shape))
 
 
-def space_grid(method: Method) -> SpaceGrid:
+def space_grid(method: SpacedMethod) -> SpaceGrid:
     """Every configuration of a method's ``[space]`` as override dicts (row-major), a
     sequence made on demand.
 

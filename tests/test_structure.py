@@ -20,8 +20,8 @@ LAYERS: list[tuple[str, list[str]]] = [
     # (layer, its modules and packages); a module belongs to its longest listed prefix
     ("foundation", ["errors", "strict_json", "_warnings", "_pool", "files", "specs", "types",
                     "geometry", "threads", "scoring.detection", "scoring.metrics"]),
-    ("core", ["stages", "hookspecs", "registry", "methods", "spaces", "scale", "pipeline",
-              "generic", "jobs"]),
+    ("core", ["stages", "entries", "hookspecs", "registry", "methods", "spaces", "scale",
+              "pipeline", "generic", "jobs"]),
     ("data and measures", ["datasets", "scoring"]),
     ("cells", ["bench", "recording", "preview", "strips"]),
     ("results", ["results", "report", "report_html"]),
@@ -49,12 +49,17 @@ def modules() -> dict[str, Path]:
     return found
 
 
-def imports(path: Path, name: str) -> list[tuple[str, str, int]]:
+def imports(path: Path, name: str, *, typing: bool = False) -> list[tuple[str, str, int]]:
     """(module imported, name imported or '', line) for every import, in functions too;
-    not those for type checkers only (``if TYPE_CHECKING:``), which never run."""
+    not those for type checkers only (``if TYPE_CHECKING:``), which never run, unless
+    ``typing``."""
     tree = ast.parse(path.read_text(encoding="utf-8"))
     for node in ast.walk(tree):
-        if isinstance(node, ast.If) and getattr(node.test, "id", None) == "TYPE_CHECKING":
+        if (
+            not typing
+            and isinstance(node, ast.If)
+            and getattr(node.test, "id", None) == "TYPE_CHECKING"
+        ):
             node.body = []
     package = name if path.name == "__init__.py" else name.rpartition(".")[0]
     found = []
@@ -112,6 +117,74 @@ def test_imports_go_down_the_layers_only():
                 wrong.append(f"{path.relative_to(ROOT)}:{line}: {LAYERS[mine][0]} module "
                              f"{name} imports {full} ({LAYERS[theirs][0]})")  # fmt: skip
     assert wrong == [], "\n".join(wrong)
+
+
+def import_graph(found: dict[str, Path], *, typing: bool) -> dict[str, set[str]]:
+    """Each module's imports of the other modules of ``found``: ``from a import b`` is
+    module ``a.b`` where that is a module, else ``a`` (a package's ``__init__``)."""
+    graph: dict[str, set[str]] = {name: set() for name in found}
+    for name, path in found.items():
+        for target, imported, _ in imports(path, name, typing=typing):
+            full = f"{target}.{imported}" if imported else target
+            module = full if full in found else target if target in found else None
+            if module is not None and module != name:
+                graph[name].add(module)
+    return graph
+
+
+def circles(graph: dict[str, set[str]]) -> list[list[str]]:
+    """The import circles of ``graph``: its strongly connected components of more than
+    one module (Tarjan's algorithm, iterative), each sorted."""
+    index: dict[str, int] = {}
+    low: dict[str, int] = {}
+    stack: list[str] = []
+    on_stack: set[str] = set()
+    found: list[list[str]] = []
+    for root in sorted(graph):
+        if root in index:
+            continue
+        work = [(root, iter(sorted(graph[root])))]
+        index[root] = low[root] = len(index)
+        stack.append(root)
+        on_stack.add(root)
+        while work:
+            node, children = work[-1]
+            child = next(children, None)
+            if child is not None:
+                if child not in index:
+                    index[child] = low[child] = len(index)
+                    stack.append(child)
+                    on_stack.add(child)
+                    work.append((child, iter(sorted(graph[child]))))
+                elif child in on_stack:
+                    low[node] = min(low[node], index[child])
+                continue
+            work.pop()
+            if work:
+                low[work[-1][0]] = min(low[work[-1][0]], low[node])
+            if low[node] == index[node]:
+                component = []
+                while True:
+                    member = stack.pop()
+                    on_stack.discard(member)
+                    component.append(member)
+                    if member == node:
+                        break
+                if len(component) > 1:
+                    found.append(sorted(component))
+    return found
+
+
+@pytest.mark.parametrize("typing", [False, True], ids=["run time", "type checking"])
+def test_no_import_circle_inside_a_layer_or_across(typing):
+    framework = {n: p for n, p in modules().items() if n.startswith("spot_framework")}
+    assert circles(import_graph(framework, typing=typing)) == []
+
+
+def test_the_circle_check_sees_a_circle_and_a_self_contained_tree():
+    graph = {"a": {"b"}, "b": {"c"}, "c": {"a", "d"}, "d": set(), "e": {"e"}}
+    assert circles(graph) == [["a", "b", "c"]]  # d leaves it; e imports only itself
+    assert circles({"a": {"b"}, "b": set()}) == []
 
 
 def test_plugins_use_the_framework_and_not_each_other():

@@ -46,7 +46,7 @@ pool_option = click.option(
 
 def pool_value(pool: int | None) -> int | None:
     """``--pool`` as the explorers take it: the default when not given, None for 0."""
-    from spot_framework.tuning.explorers import DEFAULT_POOL
+    from spot_framework.tuning.settings import DEFAULT_POOL
 
     return DEFAULT_POOL if pool is None else (pool or None)
 

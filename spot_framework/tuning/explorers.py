@@ -87,7 +87,7 @@ from __future__ import annotations
 
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING, Any, Literal, get_args
+from typing import Any, Literal, get_args
 
 import numpy as np
 
@@ -98,16 +98,17 @@ from spot_framework.tuning.pareto import (
     hypervolume_gains,
     pareto_mask,
 )
+from spot_framework.tuning.settings import (
+    DEFAULT_POOL,
+    DEFAULT_SURROGATE,
+    ExplorerSettings,
+    Surrogate,
+)
 from spot_framework.types import FloatArray
-
-if TYPE_CHECKING:
-    from spot_framework.tuning.settings import ExplorerSettings
 
 Objective = Callable[[int], Sequence[float]]
 Prefetch = Callable[[list[int]], None]
 """Told of samples that will be asked for next, so that it can score them together."""
-Surrogate = Literal["rf", "et", "gp", "ensemble", "rbf", "rbf+rf", "auto"]
-DEFAULT_SURROGATE: Surrogate = "rbf+rf"
 
 
 @dataclass
@@ -405,10 +406,6 @@ ACTIONS = (
     "ahead-mean",
 )
 """The steps a sherlock schedule may name (see the module docstring)."""
-
-
-DEFAULT_POOL = 50_000
-"""Candidates sherlock predicts per step on a larger space (see :func:`sherlock`)."""
 
 
 def _candidate_pool(

@@ -12,9 +12,15 @@ import json
 from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal
 
-from spot_framework.tuning.explorers import DEFAULT_POOL, DEFAULT_SURROGATE
+Surrogate = Literal["rf", "et", "gp", "ensemble", "rbf", "rbf+rf", "auto"]
+"""The surrogate models sherlock may fit (see :mod:`spot_framework.tuning.explorers`)."""
+DEFAULT_SURROGATE: Surrogate = "rbf+rf"
+
+DEFAULT_POOL = 50_000
+"""Candidates sherlock predicts per step on a larger space (see
+:func:`spot_framework.tuning.explorers.sherlock`)."""
 
 
 @dataclass(frozen=True)

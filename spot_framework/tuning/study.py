@@ -56,33 +56,6 @@ from spot_framework.tuning.study_lines import (
 from spot_framework.tuning.tune import tune_method
 
 STRATEGIES = ("sherlock", "random", "grid")
-ROW_COLUMNS = [
-    "method",
-    "dataset",
-    "sweep_key",
-    "sweep_value",
-    "sequence",
-    "samples",
-    "default_f1",
-    "best_f1",
-    "ap",
-    "heldout_f1",
-    "heldout_from",
-    "best_configuration",
-    "heldout_configuration",
-    "default_hota",
-    "best_hota",
-    "heldout_hota",
-    "default_mota",
-    "best_mota",
-    "heldout_mota",
-    "default_idf1",
-    "best_idf1",
-    "heldout_idf1",
-    "group",
-    "group_heldout_f1",
-    "default_ms_per_frame",
-]
 
 
 def default_configuration(method: Method) -> dict[str, Any]:

@@ -11,6 +11,34 @@ import numpy as np
 
 from spot_framework.tuning.uncertainty import SUPPORTED, bootstrap_interval, paired_share
 
+ROW_COLUMNS = [
+    "method",
+    "dataset",
+    "sweep_key",
+    "sweep_value",
+    "sequence",
+    "samples",
+    "default_f1",
+    "best_f1",
+    "ap",
+    "heldout_f1",
+    "heldout_from",
+    "best_configuration",
+    "heldout_configuration",
+    "default_hota",
+    "best_hota",
+    "heldout_hota",
+    "default_mota",
+    "best_mota",
+    "heldout_mota",
+    "default_idf1",
+    "best_idf1",
+    "heldout_idf1",
+    "group",
+    "group_heldout_f1",
+    "default_ms_per_frame",
+]
+
 TRACK_SCORES = ("hota", "mota", "idf1")
 """Scores of a full run kept for the defaults, tuned and held-out configurations."""
 ROLES = ("default", "best", "heldout")

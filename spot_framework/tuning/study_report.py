@@ -17,7 +17,7 @@ from spot_framework import strict_json
 from spot_framework.errors import UsageError
 from spot_framework.files import atomic_open, atomic_write, save_figure
 from spot_framework.specs import dataset_kind
-from spot_framework.tuning.study import ROW_COLUMNS
+from spot_framework.tuning.study_lines import ROW_COLUMNS
 from spot_framework.tuning.uncertainty import SUPPORTED
 
 

@@ -15,7 +15,6 @@ from spot_framework.errors import UsageError
 from spot_framework.files import atomic_write
 from spot_framework.specs import split_names
 from spot_framework.tuning.explorers import (
-    DEFAULT_SURROGATE,
     Exploration,
     check_sherlock_objectives,
     explore,
@@ -25,7 +24,7 @@ from spot_framework.tuning.explorers import (
 from spot_framework.tuning.pareto import adrs, hypervolume_2d, pareto_mask
 from spot_framework.tuning.plots import plot_front
 from spot_framework.tuning.references import numeric_column, read_table
-from spot_framework.tuning.settings import ExplorerSettings
+from spot_framework.tuning.settings import DEFAULT_SURROGATE, ExplorerSettings
 
 
 def tune_table(

@@ -35,7 +35,6 @@ from spot_framework.scoring.ap import average_precision
 from spot_framework.scoring.settings import Scoring
 from spot_framework.tuning.evaluator import Evaluator
 from spot_framework.tuning.explorers import (
-    DEFAULT_SURROGATE,
     check_sherlock_objectives,
     explore,
     knob_features,
@@ -59,7 +58,7 @@ from spot_framework.tuning.references import (
     read_reference,
     read_transfer,
 )
-from spot_framework.tuning.settings import ExplorerSettings, TuneTargets
+from spot_framework.tuning.settings import DEFAULT_SURROGATE, ExplorerSettings, TuneTargets
 
 
 def tune_method(

@@ -37,7 +37,7 @@ def test_the_guides_method_file_is_the_example_packages():
 
 
 def test_the_guides_testing_recipes_run_as_written_and_the_method_tracks(tmp_path):
-    from spot_framework.pipeline import run_method
+    from spot_framework import run_method
 
     module = guide_plugin(tmp_path)
     recipes = [b for b in blocks("python") if "build_catalogue" in b]

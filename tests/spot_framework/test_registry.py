@@ -189,7 +189,7 @@ def test_an_unknown_name_names_every_broken_plugin(monkeypatch):
     assert "broken plugins (not loaded): mymedian: FileNotFoundError: fd_mymedian.toml" in message
 
 
-LAYERS = ["errors", "types", "stages", "hookspecs", "registry", "methods", "pipeline", "runner"]
+LAYERS = ["errors", "types", "stages", "hookspecs", "registry", "pipeline", "methods", "runner"]
 
 
 @pytest.mark.parametrize("module", LAYERS)
