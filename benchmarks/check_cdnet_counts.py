@@ -23,7 +23,7 @@ import numpy as np
 
 from spot_framework import load_method, run_method
 from spot_framework.datasets import open_dataset
-from spot_framework.scoring.masks import evaluate_masks
+from spot_framework.evaluation.masks import evaluate_masks
 
 
 def write_masks(spec: str, method_name: str, out: Path) -> None:

@@ -23,6 +23,10 @@ IntArray = npt.NDArray[np.int64]
 BoolArray = npt.NDArray[np.bool_]
 ImageArray = npt.NDArray[Any]
 
+STATIC, SHADOW, OUTSIDE, UNKNOWN, MOTION = 0, 50, 85, 170, 255
+"""The labels of a pixel-truth frame (CDnet's, the framework's convention): a dataset
+decodes its masks into them, the pixel measures count them."""
+
 
 def _as_boxes(boxes: Any, what: str) -> FloatArray:
     array = np.asarray(boxes, dtype=np.float64)

@@ -23,7 +23,7 @@ LAYERS: list[tuple[str, list[str]]] = [
     ("core", ["stages", "entries", "hookspecs", "registry", "methods", "spaces", "scale",
               "pipeline", "generic", "jobs"]),
     ("data and measures", ["datasets", "scoring"]),
-    ("cells", ["bench", "recording", "preview", "strips"]),
+    ("cells", ["bench", "recording", "preview", "strips", "evaluation"]),
     ("results", ["results", "report", "report_html"]),
     ("orchestration", ["runner", "tuning"]),
     ("interface", ["cli"]),
@@ -187,6 +187,23 @@ def test_the_circle_check_sees_a_circle_and_a_self_contained_tree():
     assert circles({"a": {"b"}, "b": set()}) == []
 
 
+def test_the_scorers_and_the_datasets_know_nothing_of_each_other():
+    # a measure reads per-frame values, a dataset makes them: what scores a dataset
+    # (spot_framework.evaluation, the cells) stands above both
+    wrong = []
+    for name, path in modules().items():
+        for mine, theirs in (("scoring", "datasets"), ("datasets", "scoring")):
+            if not name.startswith(f"spot_framework.{mine}"):
+                continue
+            for target, imported, line in imports(path, name, typing=True):
+                full = f"{target}.{imported}" if imported else target
+                if f"spot_framework.{theirs}" in (target, full) or target.startswith(
+                    f"spot_framework.{theirs}."
+                ):
+                    wrong.append(f"{path.relative_to(ROOT)}:{line}: {name} imports {full}")
+    assert wrong == [], "\n".join(wrong)
+
+
 def test_plugins_use_the_framework_and_not_each_other():
     wrong = []
     for name, path in modules().items():
@@ -293,7 +310,7 @@ DATA_FILES = {
     # modules that split lines of data files by these characters, not spec strings
     "spot_framework.results",  # /proc/cpuinfo's "model name : ..." lines
     "spot_framework.datasets.mot",  # gt.txt's comma-separated fields
-    "spot_framework.scoring.evaluate",  # prediction files' comma-separated fields
+    "spot_framework.evaluation.boxes",  # prediction files' comma-separated fields
 }
 
 

@@ -50,8 +50,8 @@ def evaluate(
         return
     check_size_limit(protocol)
     from spot_framework.scoring.detection import parse_protocol
-    from spot_framework.scoring.evaluate import evaluate as run_evaluation
-    from spot_framework.scoring.evaluate import evaluate_dataset
+    from spot_framework.evaluation.boxes import evaluate as run_evaluation
+    from spot_framework.evaluation.boxes import evaluate_dataset
     from spot_framework.scoring.sequence import parse_mot_threshold
 
     settings: dict[str, Any] = {
@@ -96,7 +96,7 @@ def _print_rows(
 
 def _evaluate_masks(spec: str, pred: Path, as_json: bool) -> None:
     """CDnet's pixel-level figures of a results folder of masks."""
-    from spot_framework.scoring.masks import evaluate_masks
+    from spot_framework.evaluation.masks import evaluate_masks
 
     report = evaluate_masks(spec, pred)
     if as_json:

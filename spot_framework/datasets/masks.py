@@ -30,8 +30,7 @@ from pydantic import BaseModel, ConfigDict, Field
 from spot_framework.datasets.base import GroundTruth, declared_object_size, object_size_field
 from spot_framework.datasets.loaders import IMAGE_SUFFIXES, ImageSequence
 from spot_framework.errors import DataError, UsageError
-from spot_framework.scoring.pixels import MOTION, OUTSIDE, SHADOW, STATIC, UNKNOWN
-from spot_framework.types import Frame
+from spot_framework.types import MOTION, OUTSIDE, SHADOW, STATIC, UNKNOWN, Frame
 
 
 class LabelRule:

@@ -36,8 +36,12 @@ from typing import Any
 
 import numpy as np
 
-STATIC, SHADOW, OUTSIDE, UNKNOWN, MOTION = 0, 50, 85, 170, 255
-"""CDnet's ground-truth labels."""
+# the pixel-truth labels, re-exported where they were first defined
+from spot_framework.types import MOTION as MOTION
+from spot_framework.types import OUTSIDE as OUTSIDE
+from spot_framework.types import SHADOW as SHADOW
+from spot_framework.types import STATIC as STATIC
+from spot_framework.types import UNKNOWN as UNKNOWN
 
 FIGURES = ("re", "sp", "fpr", "fnr", "pwc", "precision", "f_measure")
 """The figures of a video, a category or the whole, in CDnet's results tables' order."""

@@ -58,7 +58,7 @@ def test_5_tune_and_study_refuse_data_without_ground_truth_before_any_work(tmp_p
 def test_2_a_skipped_frame_counts_its_boxes_as_missed_in_run_evaluate_and_tune(tmp_path):
     from spot_framework.bench import TrackCollector, run_cell
     from spot_framework.datasets.mot import write_mot_file
-    from spot_framework.scoring.evaluate import evaluate
+    from spot_framework.evaluation.boxes import evaluate
     from spot_framework.tuning.grid import evaluate_shared
 
     scene = tmp_path / "scene"
@@ -223,7 +223,7 @@ def test_18_a_score_edited_into_samples_csv_that_is_not_a_number_is_named(tmp_pa
 
 
 def test_18_a_readme_beside_the_ground_truth_files_is_not_a_sequence(tmp_path):
-    from spot_framework.scoring.evaluate import evaluate
+    from spot_framework.evaluation.boxes import evaluate
 
     (tmp_path / "gt").mkdir()
     (tmp_path / "gt" / "seq-a.txt").write_text("1,1,10,10,5,5,1,-1,-1,-1\n")

@@ -169,7 +169,7 @@ def test_item_4_masks_whose_foreground_is_not_255_are_counted_as_cdnet_does_but_
     import cv2
     import numpy as np
 
-    from spot_framework.scoring.masks import MaskValueWarning, evaluate_masks
+    from spot_framework.evaluation.masks import MaskValueWarning, evaluate_masks
 
     video = tmp_path / "data" / "baseline" / "v"
     (video / "input").mkdir(parents=True)

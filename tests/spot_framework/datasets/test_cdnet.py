@@ -101,7 +101,7 @@ def test_masks_in_cdnets_results_layout_are_scored_as_cdnet_scores_them(
     cdnet_root, tmp_path, capsys
 ):
     from spot_framework.cli import main
-    from spot_framework.scoring.masks import evaluate_masks
+    from spot_framework.evaluation.masks import evaluate_masks
     from spot_framework.scoring.pixels import PixelCounts, count_pixels
 
     results = tmp_path / "results"
@@ -157,7 +157,7 @@ def test_a_method_keeps_colour_with_the_identity_preprocessor(cdnet_root, method
 
 
 def test_a_mask_of_another_size_names_its_file(cdnet_root, tmp_path):
-    from spot_framework.scoring.masks import evaluate_masks
+    from spot_framework.evaluation.masks import evaluate_masks
 
     folder = tmp_path / "results" / "baseline" / "toy"
     folder.mkdir(parents=True)

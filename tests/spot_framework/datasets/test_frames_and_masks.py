@@ -224,7 +224,7 @@ def test_a_video_or_category_named_that_is_not_there_lists_what_is(tmp_path):
 
 
 def test_predicted_masks_are_numbered_as_the_videos_frames(tmp_path):
-    from spot_framework.scoring.masks import evaluate_masks
+    from spot_framework.evaluation.masks import evaluate_masks
 
     make_sbi(tmp_path / "data" / "sbi2015" / "Board", frames=4)
     results = tmp_path / "results" / "sbi2015" / "Board"

@@ -10,7 +10,7 @@ import pytest
 
 from spot_framework.cli import main
 from spot_framework.errors import DataError
-from spot_framework.scoring.evaluate import evaluate
+from spot_framework.evaluation.boxes import evaluate
 from spot_framework.scoring.sequence import SCORE_KEYS as KEYS
 from spot_framework.scoring.sequence import SequenceScorer
 
