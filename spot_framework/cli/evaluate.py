@@ -49,9 +49,9 @@ def evaluate(
         _evaluate_masks(str(gt), pred, as_json)
         return
     check_size_limit(protocol)
-    from spot_framework.scoring.detection import parse_protocol
     from spot_framework.evaluation.boxes import evaluate as run_evaluation
     from spot_framework.evaluation.boxes import evaluate_dataset
+    from spot_framework.scoring.detection import parse_protocol
     from spot_framework.scoring.sequence import parse_mot_threshold
 
     settings: dict[str, Any] = {

@@ -18,6 +18,14 @@ default, ``keyframe``, follows the keyframe's corners into each frame, so corner
 found only when a frame becomes the keyframe (or a pair falls back to the previous
 frame), and a still camera's motion stays within one estimate's error of the identity.
 
+With ``exclude_foreground`` the stage observes the method's final mask (the pipeline
+hands a registration with ``observe_foreground`` the mask of two frames before each
+frame it registers, the same serial or overlapped): carried into the last frame by
+their estimate and grown by ``foreground_margin``, it keeps corners off the movers
+and drops the tracks whose place in the last frame it covers. Off by default: on the
+real development set it moved no method's object F1 by more than 0.006
+(benchmarks/results/archive.md, "Still cameras behind movers").
+
 References
 ----------
 Shi, J., Tomasi, C. (1994). Good features to track. CVPR.
@@ -35,7 +43,7 @@ from pydantic import Field
 
 from spot_framework.generic.registration import MotionHistory, plausible
 from spot_framework.stages import StageConfig
-from spot_framework.types import FloatArray, ImageArray, Motion
+from spot_framework.types import BoolArray, FloatArray, ImageArray, Motion
 
 
 class FlowConfig(StageConfig):
@@ -100,6 +108,20 @@ class FlowConfig(StageConfig):
         "still camera's estimate that follows its movers is refused; chosen on the real "
         "development set, the scene family unchanged)",
     )
+    exclude_foreground: bool = Field(
+        False,
+        description="corners are looked for and followed outside the method's foreground "
+        "of two frames before (movers' corners are not the camera's motion; a mask over "
+        "more than half the frame is not used). Off: on the real development set it "
+        "changed no method's object F1 by more than 0.006 (benchmarks/results/archive.md)",
+    )
+    foreground_margin: int = Field(
+        4, ge=0, le=256, description="the foreground grown by this many px of the full frame"
+    )
+
+
+MAX_FOREGROUND = 0.5
+"""The largest share of a frame a mask may mark and still be kept out of the flow."""
 
 
 class _Frame:
@@ -140,6 +162,44 @@ class Flow:
 
     def reset(self) -> None:
         self._motion: MotionHistory[_Frame] = MotionHistory.of(self.estimate, self.config)
+        self._foreground: np.ndarray | None = None  # reduced, grown, uint8 0/1
+
+    def observe_foreground(self, mask: BoolArray) -> None:
+        """The final mask of the frame before the last one registered (the pipeline's
+        ``FOREGROUND_LAG``), see ``exclude_foreground``: it is carried into the last
+        frame by their estimate, so a shaking camera's mask lands on its movers."""
+        c = self.config
+        to_last = self._motion.to_last(1)
+        if (
+            not c.exclude_foreground
+            or to_last is None
+            or not mask.any()
+            or mask.mean() > MAX_FOREGROUND
+        ):
+            self._foreground = None
+            return
+        height, width = mask.shape[:2]
+        scale = self.scale_for(width, height)
+        grown: np.ndarray = mask.astype(np.uint8)
+        if not np.allclose(to_last, np.eye(3), atol=1e-3):
+            grown = cv2.warpPerspective(grown, to_last, (width, height), flags=cv2.INTER_NEAREST)
+        if scale != 1:  # a reduced pixel is foreground where any of its pixels is
+            size = (max(1, round(width * scale)), max(1, round(height * scale)))
+            grown = (cv2.resize(grown * 255, size, interpolation=cv2.INTER_AREA) > 0).astype(
+                np.uint8
+            )
+        radius = int(np.ceil(c.foreground_margin * scale))
+        if radius:
+            kernel = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * radius + 1,) * 2)
+            grown = cv2.dilate(grown, kernel)
+        self._foreground = grown
+
+    def _background_of(self, image: ImageArray) -> ImageArray | None:
+        """The mask of where corners may be (255) for a reduced frame, or None: all."""
+        foreground = self._foreground
+        if foreground is None or foreground.shape != image.shape[:2]:
+            return None
+        return np.where(foreground > 0, 0, 255).astype(np.uint8)
 
     @property
     def keyframes(self) -> int:
@@ -169,7 +229,10 @@ class Flow:
         c = self.config
         height, width = image.shape[:2]
         distance = c.spread * float(np.sqrt(width * height / c.corners))
-        found = cv2.goodFeaturesToTrack(image, c.corners, c.quality, distance)
+        allowed = self._background_of(image)
+        found = cv2.goodFeaturesToTrack(image, c.corners, c.quality, distance, mask=allowed)
+        if allowed is not None and (found is None or len(found) < 2 * c.min_inliers):
+            found = cv2.goodFeaturesToTrack(image, c.corners, c.quality, distance)  # all
         if found is None:
             return np.zeros((0, 1, 2), np.float32)
         return np.asarray(found, np.float32).reshape(-1, 1, 2)
@@ -210,6 +273,22 @@ class Flow:
             flags=flags,
         )
         followed = status.reshape(-1).astype(bool)
+        foreground = self._foreground
+        if foreground is not None and foreground.shape == image.shape[:2]:
+            # a corner whose place in the last frame is in its (grown) foreground is on
+            # a mover, or behind one
+            height, width = foreground.shape
+            places = source if start is None else start
+            points = np.rint(places.reshape(-1, 2)).astype(np.int64)
+            inside = (
+                (points[:, 0] >= 0) & (points[:, 0] < width)
+                & (points[:, 1] >= 0) & (points[:, 1] < height)
+            )  # fmt: skip
+            moving = np.zeros_like(followed)
+            x, y = points[inside, 0], points[inside, 1]
+            moving[inside] = foreground[y, x] > 0
+            if int((followed & ~moving).sum()) >= 2 * c.min_inliers:
+                followed &= ~moving
         if int(followed.sum()) < c.min_inliers:
             return None
         before = source.reshape(-1, 2)[followed] * factor + offset

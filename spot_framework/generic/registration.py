@@ -121,6 +121,13 @@ class MotionHistory(Generic[Record]):
         self.keyframes = 0  # keyframes chosen since the reset (for tests and reports)
         self.returns = 0  # returns to an older keyframe kept in the pool
 
+    def to_last(self, lag: int) -> FloatArray | None:
+        """The homography from ``lag`` frames before the last one registered into it,
+        or None when it is not known (fewer frames, or a failed estimate)."""
+        if not 1 <= lag <= len(self._chain) or not self._chain_ok[lag - 1]:
+            return None
+        return self._chain[lag - 1]
+
     def update(self, current: Record, size: tuple[int, int]) -> Motion:
         """Register ``current`` (of a ``(width, height)`` frame); its Motion."""
         self._frames_seen += 1

@@ -186,3 +186,35 @@ def test_overlap_by_default_only_where_the_front_costs_enough(squares, monkeypat
         assert overlapped == ((os.cpu_count() or 1) > 1)
     with opencv_threads(1):  # a budget of one thread: never
         assert not fronts_seen(load_method("fd").pipeline().run(squares.frames()))
+
+
+def test_an_observing_registration_gets_the_mask_of_two_frames_before_serial_or_overlapped(
+    squares,
+):
+    method = load_method("mog2+reg")  # generic.flow observes the foreground
+    runs = {}
+    for overlap in (False, True):
+        pipeline = method.pipeline()
+        registration = pipeline.stages["registration"]
+        observe, register = registration.observe_foreground, registration.register
+        pending: list[np.ndarray] = []
+        seen: list[np.ndarray | None] = []  # per frame registered: the mask it was handed
+
+        def observing(mask, observe=observe, pending=pending):
+            pending.append(mask.copy())
+            observe(mask)
+
+        def registering(image, register=register, pending=pending, seen=seen):
+            seen.append(pending.pop() if pending else None)
+            return register(image)
+
+        registration.observe_foreground, registration.register = observing, registering
+        runs[overlap] = (list(pipeline.run(squares.frames(), overlap=overlap)), seen)
+    for overlap, (results, seen) in runs.items():
+        assert len(seen) == len(results) == squares.num_frames
+        assert seen[0] is None and seen[1] is None, overlap
+        for n in range(2, len(results)):
+            assert np.array_equal(seen[n], results[n - 2].mask), (overlap, n)
+    assert any(r.mask.any() for r in runs[False][0])  # masks worth handing on
+    for a, b in zip(runs[False][0], runs[True][0], strict=True):
+        _same_results(a, b)

@@ -207,3 +207,62 @@ def test_overlap_of_a_translation():
     shift = np.array([[1, 0, 10.0], [0, 1, -20.0], [0, 0, 1]])
     assert overlap(shift, 100, 200) == pytest.approx(0.9 * 0.9)
     assert overlap(np.eye(3), 100, 200) == 1.0
+
+
+def test_a_still_camera_behind_movers_with_most_corners_stays_still_given_their_mask():
+    # a faint background (few corners) and a textured block drifting right 2 px a frame:
+    # the block carries most of the corners, so without its mask RANSAC follows it
+    rng = np.random.default_rng(7)
+    background = np.clip(128 + rng.normal(0, 2, (120, 160)), 0, 255).astype(np.uint8)
+    for x, y in rng.integers(8, 110, size=(40, 2)):  # marks of the scene's own
+        background[y : y + 4, x : x + 4] = 200
+    block = np.clip(textured_background(40, 60, rng=rng, scale=2.0), 0, 255).astype(np.uint8)
+
+    def frame(i: int) -> tuple[np.ndarray, np.ndarray]:
+        image, mask = background.copy(), np.zeros(background.shape, bool)
+        x = 40 + 2 * i
+        image[40:80, x : x + 60], mask[40:80, x : x + 60] = block, True
+        return image, mask
+
+    def displacement(exclude: bool) -> float:
+        stage = Flow(FlowConfig(history=3, exclude_foreground=exclude, max_scale_change=0.2))
+        masks, worst = [], 0.0
+        for i in range(14):
+            image, mask = frame(i)
+            if len(masks) >= 2:
+                stage.observe_foreground(masks[-2])  # the pipeline's lag
+            motion = stage.register(image)
+            masks.append(mask)
+            if i >= 4:  # from the second frame registered with a mask handed on
+                worst = max(worst, corner_error(motion.to_current(1), np.eye(3), 160, 120))
+        return worst
+
+    assert displacement(exclude=False) > 1.0  # followed the block
+    assert displacement(exclude=True) < 0.5  # its estimate's own noise, a few corners
+
+
+def test_a_mask_over_most_of_the_frame_is_not_kept_out_of_the_flow(texture):
+    stage = Flow(FlowConfig(exclude_foreground=True))
+    for _ in range(2):  # the mask is carried into the last frame by their estimate
+        stage.register(texture[:64, :64])
+    stage.observe_foreground(np.ones((64, 64), bool))
+    assert stage._background_of(np.zeros((64, 64), np.uint8)) is None
+    half = np.zeros((64, 64), bool)
+    half[:16] = True
+    stage.observe_foreground(half)
+    allowed = stage._background_of(np.zeros((64, 64), np.uint8))
+    assert allowed is not None and not allowed[:18].any() and allowed[22:].all()
+
+
+def test_the_observed_mask_is_carried_into_the_last_frame_by_their_estimate(texture):
+    stage = Flow(FlowConfig(history=3, exclude_foreground=True))
+    stage.register(texture[:96, 10:106])
+    stage.register(texture[:96, 4:100])  # the scene 6 px to the right
+    mask = np.zeros((96, 96), bool)
+    mask[40:60, 20:30] = True  # a mover in the first frame
+    stage.observe_foreground(mask)
+    allowed = stage._background_of(stage.reduce(texture[:96, :96]))
+    assert allowed is not None
+    row = allowed[50]
+    # at 26-36 in the last frame, grown by the 4 px margin: 22-40 (not 16-34)
+    assert not row[23:39].any() and row[17] == 255 and row[41] == 255
