@@ -92,7 +92,13 @@ class Preprocessor(Stage, Protocol):
 
 
 class Registration(Stage, Protocol):
-    """Estimates camera motion from recent frames into the current one."""
+    """Estimates camera motion from recent frames into the current one.
+
+    A registration may define ``observe_foreground(mask)``: the pipeline calls it
+    before registering frame n with the final mask of frame n - 2
+    (:data:`spot_framework.pipeline.FOREGROUND_LAG`), the same in serial and
+    overlapped runs.
+    """
 
     def register(self, image: ImageArray) -> Motion:
         """Return the homographies from recent preprocessed frames into ``image``.
