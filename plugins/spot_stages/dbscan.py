@@ -2,8 +2,10 @@
 
 from __future__ import annotations
 
+import functools
 import math
 import warnings
+from dataclasses import dataclass
 from typing import Any, ClassVar, Literal
 
 import cv2
@@ -12,6 +14,7 @@ from pydantic import Field, model_validator
 
 from spot_framework.stages import StageConfig, Step
 from spot_framework.types import BoolArray
+from spot_stages import compiled
 
 
 def disc_kernel(eps: float) -> np.ndarray:
@@ -74,6 +77,58 @@ def survivors_from_counts(
         core.view(np.uint8), disc_kernel(eps), borderType=cv2.BORDER_CONSTANT, borderValue=0
     )
     survivors: BoolArray = mask & np.asarray(near_core).view(bool)  # 0 and 1
+    return survivors
+
+
+@dataclass(frozen=True)
+class MarkedCounts:
+    """The neighbour counts at the marked pixels alone: ``counts[i]`` is
+    :func:`neighbour_counts`'s value at ``(rows[i], cols[i])``."""
+
+    rows: np.ndarray
+    cols: np.ndarray
+    counts: np.ndarray
+
+
+@functools.lru_cache(maxsize=64)
+def disc_offsets(eps: float) -> np.ndarray:
+    """The (dy, dx) offsets of :func:`disc_kernel`'s pixels from its centre, (K, 2) int64
+    (read-only: kept per ``eps``)."""
+    disc = disc_kernel(eps)
+    offsets = (np.argwhere(disc) - disc.shape[0] // 2).astype(np.int64)
+    offsets.flags.writeable = False
+    return offsets
+
+
+def marked_neighbour_counts(mask: BoolArray, eps: float) -> MarkedCounts:
+    """:func:`neighbour_counts` at the marked pixels only (compiled: a background's
+    mask marks a percent or two of the frame; the same integers)."""
+    assert compiled.disc_counts is not None
+    pixels = np.ascontiguousarray(mask, dtype=bool).view(np.uint8)
+    found = cv2.findNonZero(pixels)  # row by row, as np.nonzero, several times faster
+    points = np.zeros((0, 2), np.int64) if found is None else found.reshape(-1, 2)
+    rows = np.ascontiguousarray(points[:, 1], dtype=np.int64)
+    cols = np.ascontiguousarray(points[:, 0], dtype=np.int64)
+    counts = compiled.disc_counts(pixels, rows, cols, disc_offsets(eps))
+    return MarkedCounts(rows, cols, counts)
+
+
+def survivors_from_marked(
+    mask: BoolArray, marked: MarkedCounts, eps: float, min_samples: int
+) -> BoolArray:
+    """:func:`survivors_from_counts` from the marked pixels' counts (the same pixels)."""
+    if min_samples <= 1:  # every point is a core point, whatever eps
+        return mask.astype(bool)
+    core = marked.counts >= min_samples
+    survivors = np.zeros(mask.shape, dtype=bool)
+    if not core.any():  # no core pixel: everything is noise
+        return survivors
+    assert compiled.near_any is not None
+    cores = np.zeros(mask.shape, np.uint8)
+    cores[marked.rows[core], marked.cols[core]] = 1
+    # a marked pixel within eps of a core pixel (the disc is symmetric: the dilation's)
+    near = compiled.near_any(cores, marked.rows, marked.cols, disc_offsets(eps))
+    survivors[marked.rows[near], marked.cols[near]] = True
     return survivors
 
 
@@ -158,6 +213,10 @@ class Dbscan:
     name: ClassVar[str] = "spot.dbscan"
     kind: ClassVar[str] = "denoiser"
     Config: ClassVar[type[DbscanConfig]] = DbscanConfig
+    compiled: ClassVar[bool] = compiled.AVAILABLE
+    """The ``grid`` backend's counts and survivors at the marked pixels alone
+    (:mod:`spot_stages.compiled`; the same pixels as the NumPy reference, which runs
+    without numba)."""
     # the shared-work grid counts neighbours once per eps, finds the survivors once per
     # (eps, m), and closes (and fills) once per (eps, m, ko, fill)
     steps: ClassVar[tuple[Step, ...]] = (
@@ -185,11 +244,17 @@ class Dbscan:
         c = self.config
         if name == "neighbours":
             (mask,) = value
-            return mask, (neighbour_counts(mask, c.eps) if c.backend == "grid" else None)
+            if c.backend == "sklearn":
+                return mask, None
+            if self.compiled:  # the marked pixels alone (spot_stages.compiled)
+                return mask, marked_neighbour_counts(mask, c.eps)
+            return mask, neighbour_counts(mask, c.eps)
         if name == "survivors":
             mask, counts = value
             if counts is None:  # the reference backend
                 return dbscan_survivors_sklearn(mask, c.eps, c.m)
+            if isinstance(counts, MarkedCounts):
+                return survivors_from_marked(mask, counts, c.eps, c.m)
             return survivors_from_counts(mask, counts, c.eps, c.m)
         if name == "closing":
             if not value.any():  # a closing keeps an empty mask empty
