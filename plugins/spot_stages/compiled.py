@@ -14,6 +14,7 @@ from typing import Any
 
 import numpy as np
 
+numba: Any
 try:
     import numba
 except ImportError:  # pragma: no cover - numba is a dependency; a stripped install falls back

@@ -95,7 +95,7 @@ def disc_offsets(eps: float) -> np.ndarray:
     """The (dy, dx) offsets of :func:`disc_kernel`'s pixels from its centre, (K, 2) int64
     (read-only: kept per ``eps``)."""
     disc = disc_kernel(eps)
-    offsets = (np.argwhere(disc) - disc.shape[0] // 2).astype(np.int64)
+    offsets: np.ndarray = (np.argwhere(disc) - disc.shape[0] // 2).astype(np.int64)
     offsets.flags.writeable = False
     return offsets
 
@@ -109,7 +109,7 @@ def marked_neighbour_counts(mask: BoolArray, eps: float) -> MarkedCounts:
     points = np.zeros((0, 2), np.int64) if found is None else found.reshape(-1, 2)
     rows = np.ascontiguousarray(points[:, 1], dtype=np.int64)
     cols = np.ascontiguousarray(points[:, 0], dtype=np.int64)
-    counts = compiled.disc_counts(pixels, rows, cols, disc_offsets(eps))
+    counts = np.asarray(compiled.disc_counts(pixels, rows, cols, disc_offsets(eps)))
     return MarkedCounts(rows, cols, counts)
 
 
