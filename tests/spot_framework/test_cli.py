@@ -287,6 +287,7 @@ def test_every_public_name_of_the_package_resolves():
     assert spot_framework.Pipeline.__module__ == "spot_framework.pipeline"
 
 
+@pytest.mark.slow
 def test_tune_prints_each_front_and_names_the_best_f1_configuration(capsys, tmp_path, monkeypatch):
     from spot_framework.cli import tune
 

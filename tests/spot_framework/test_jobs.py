@@ -54,6 +54,7 @@ def test_progress_reaches_the_caller_from_a_pool():
     assert seen == [("a", 3, 4)]
 
 
+@pytest.mark.slow
 def test_a_worker_killed_mid_batch_fails_its_job_only():
     work = expression_jobs("1", KILL_SELF, "2", "3", THREADS)
     started: list[str] = []

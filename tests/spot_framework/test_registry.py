@@ -192,6 +192,7 @@ def test_an_unknown_name_names_every_broken_plugin(monkeypatch):
 LAYERS = ["errors", "types", "stages", "hookspecs", "registry", "pipeline", "methods", "runner"]
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("module", LAYERS)
 def test_the_core_imports_one_way(module, fresh_python):
     """Each core module, imported alone in a fresh interpreter, imports no module of a

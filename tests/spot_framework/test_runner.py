@@ -365,6 +365,7 @@ def test_sigterm_is_an_interrupt_that_keeps_the_finished_cells(tmp_path, sent):
     assert 1 <= len(cells) < 4 and b"interrupted:" in err
 
 
+@pytest.mark.slow
 def test_process_pool_equals_local(tmp_path):
     local = runner.run_cells(plan(tmp_path / "a"))
     pooled = runner.run_cells(plan(tmp_path / "b"), execution=Execution("process", 2))
@@ -535,6 +536,7 @@ def test_dask_workers_report_frames(tmp_path):
     assert seen == {cell.key: 20 for cell in cells}  # the last frame always arrives
 
 
+@pytest.mark.slow
 def test_a_run_stopped_by_a_bug_keeps_the_cells_that_finished(tmp_path, monkeypatch, capsys):
     real = runner.execute_cell
     calls: list[str] = []
@@ -565,6 +567,7 @@ def test_a_run_stopped_by_a_bug_keeps_the_cells_that_finished(tmp_path, monkeypa
     assert {r["method"] for r in printed} == set(methods.split(","))
 
 
+@pytest.mark.slow
 def test_outputs_of_a_run(tmp_path, capsys):
     out = tmp_path / "run"
     main(
@@ -794,6 +797,7 @@ def test_a_viso_run_reports_the_published_figures_beside_ours(tmp_path, capsys):
     assert "thesis final objective" in report and "Yin et al." in report
 
 
+@pytest.mark.slow
 def test_plotting_preloads_in_a_thread_with_the_file_backend(fresh_python):
     # a pool run imports matplotlib while it waits for the cells; the report then
     # finds it loaded, with the non-interactive backend it needs
@@ -920,6 +924,7 @@ def test_every_json_the_run_writes_is_strict(tmp_path, capsys):
         _strict(path.read_text())
 
 
+@pytest.mark.slow
 def test_fps_keep_the_conditions_they_were_measured_under(tmp_path, capsys):
     out = tmp_path / "run"
     main(["run", "--methods", "fd", "--datasets", SQUARES, "--out", str(out)])
@@ -1027,6 +1032,7 @@ def test_a_second_run_on_the_same_out_is_refused_and_the_first_completes(tmp_pat
     assert not list(out.rglob("*.part"))
 
 
+@pytest.mark.slow
 def test_a_resume_reruns_cells_whose_outputs_are_missing_or_damaged(tmp_path, capsys):
     out = tmp_path / "run"
     args = ["run", "--methods", "fd,fd:background.threshold=20", "--datasets", SQUARES,

@@ -25,6 +25,7 @@ def two_thresholds(tmp_path_factory):
     return loose, strict
 
 
+@pytest.mark.slow
 def test_each_cell_and_csv_row_records_its_mot_threshold(two_thresholds):
     loose, strict = two_thresholds
     for folder, expected in ((loose, 1e-7), (strict, 0.5)):

@@ -48,6 +48,7 @@ def child_env(site: Path) -> dict[str, str]:
     return env
 
 
+@pytest.mark.slow
 def test_stage_appears_in_list(plugin_site):
     result = subprocess.run(
         [sys.executable, "-m", "spot_framework.cli", "list", "--json"],

@@ -57,6 +57,7 @@ def repository(folder: Path) -> tuple[Path, str]:
     return folder / ".git", git("rev-parse", "HEAD")
 
 
+@pytest.mark.slow
 def test_the_development_set_is_built_in_one_command_and_read_as_it_is(tmp_path, monkeypatch):
     make = script("make_dev_set")
     cdnet, sbi = tmp_path / "m6", tmp_path / "fgsegnet"

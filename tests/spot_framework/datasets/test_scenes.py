@@ -103,6 +103,7 @@ def test_real_trajectories_drive_the_targets(tmp_path):
     assert len(truth.for_frame(0)) >= 90
 
 
+@pytest.mark.slow
 def test_the_scene_family_has_every_kind_and_disjoint_selection_and_report_seeds():
     from spot_framework.datasets.scenes import FAMILY
 

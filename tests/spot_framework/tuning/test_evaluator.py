@@ -359,6 +359,7 @@ def test_tune_on_a_pool_equals_in_process(tune_flat, tmp_path, strategy):
     )
 
 
+@pytest.mark.slow
 def test_the_seconds_objective_times_each_configuration_alone_and_warm(tmp_path, monkeypatch):
     # a shared-work batch gave all its configurations the batch's mean cost, and the
     # first configuration on a sequence paid for rendering its frames

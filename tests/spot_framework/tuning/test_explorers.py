@@ -285,6 +285,7 @@ def test_auto_models_a_smooth_objective_by_the_interpolant_and_noise_by_both():
         np.testing.assert_array_equal(auto, chosen)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("surrogate", ["rf", "rbf", "rbf+rf"])
 @pytest.mark.parametrize("transform", ["rank", "scale"])
 def test_sherlock_starts_from_fewer_samples_than_knobs(surrogate, transform):

@@ -25,6 +25,7 @@ pytestmark = pytest.mark.filterwarnings(PARTIAL_GRID)
 SQUARES_B = "synthetic-squares:frames=15,size=64,squares=2,contrast=30,seed=5"
 
 
+@pytest.mark.slow
 def test_reference_front_gives_adrs(tmp_path):
     method = load_method("fd")
     first = tune_module.tune_method(

@@ -212,6 +212,7 @@ def test_a_sweep_gives_one_dataset_line_per_value(tmp_path):
         sweep_specs(["synthetic-viso"], ["contrast"])
 
 
+@pytest.mark.slow
 def test_study_cli_prints_held_out_first_and_refuses_bad_input(tmp_path, capsys, monkeypatch):
     monkeypatch.chdir(tmp_path)  # the default output folder is under the working directory
 

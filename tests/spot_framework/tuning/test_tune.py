@@ -93,6 +93,7 @@ def test_tune_scores_with_the_size_limit_it_is_given(tmp_path):
         )
 
 
+@pytest.mark.slow
 def test_a_grid_cut_short_says_it_is_not_a_sample_of_the_space(table_flat, tmp_path):
     with pytest.warns(UserWarning, match="tries the first 3 configurations in grid order"):
         tune_module.tune_method(
