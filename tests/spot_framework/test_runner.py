@@ -1088,9 +1088,9 @@ def test_every_registered_method_resumes_after_sigkill_as_if_never_stopped(tmp_p
     process.wait()
     total = len(methods.split(","))
     assert 3 <= len(list((killed / "cells").glob("*.json"))) < total, "not stopped mid-way"
-    subprocess.run(command_for(killed), check=True, capture_output=True)
+    main(command_for(killed)[3:])  # in this process: only the kill needs a child
     whole = tmp_path / "whole"
-    subprocess.run(command_for(whole), check=True, capture_output=True)
+    main(command_for(whole)[3:])
     resumed = json.loads((killed / "results.json").read_text())["cells"]
     uninterrupted = json.loads((whole / "results.json").read_text())["cells"]
     assert len(resumed) == total

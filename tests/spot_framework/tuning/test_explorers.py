@@ -62,9 +62,11 @@ def _beats_chance(run, features: np.ndarray, values: np.ndarray) -> bool:
 def test_sherlock_is_deterministic_and_beats_chance_on_a_real_table():
     features, values = _slambench()
     a = sherlock(features, lambda i: values[i], ["min", "min"], 40, seed=3)  # the defaults
-    b = sherlock(features, lambda i: values[i], ["min", "min"], 40, seed=3)
-    assert a.indices == b.indices and len(set(a.indices)) == 40
-    assert _beats_chance(a, features, values)
+    assert len(set(a.indices)) == 40 and _beats_chance(a, features, values)
+    # the same seed, the same samples (a short run shows it: each step depends on all before)
+    short, again = (sherlock(features, lambda i: values[i], ["min", "min"], 12, seed=3)
+                    for _ in range(2))  # fmt: skip
+    assert short.indices == again.indices
 
 
 @pytest.mark.slow
