@@ -10,18 +10,16 @@ Compiled on first use and cached next to this module (numba's ``cache=True``).
 
 from __future__ import annotations
 
+import importlib.util
+from collections.abc import Callable
 from typing import Any
 
 import numpy as np
 
-numba: Any
-try:
-    import numba
-except ImportError:  # pragma: no cover - numba is a dependency; a stripped install falls back
-    numba = None
-
-AVAILABLE = numba is not None
-"""Whether the compiled versions run (else the NumPy references do)."""
+AVAILABLE = importlib.util.find_spec("numba") is not None
+"""Whether the compiled versions run (else the NumPy references do). numba itself is
+imported on the first call (about half a second: every process that reads this module,
+a pool worker, a command, need not pay it)."""
 
 
 def _disc_counts(
@@ -58,11 +56,28 @@ def _near_any(
     return near
 
 
-def _compiled(function: Any) -> Any:
-    return numba.njit(cache=True, nogil=True)(function) if numba is not None else None
+_JITTED: dict[str, Callable[..., Any]] = {}
 
 
-disc_counts = _compiled(_disc_counts)
-"""The compiled :func:`_disc_counts`, or None without numba."""
-near_any = _compiled(_near_any)
-"""The compiled :func:`_near_any`, or None without numba."""
+def _jitted(function: Callable[..., Any]) -> Callable[..., Any]:
+    """``function`` compiled by numba (``cache=True``: once per machine), on first use."""
+    found = _JITTED.get(function.__name__)
+    if found is None:
+        import numba
+
+        found = _JITTED[function.__name__] = numba.njit(cache=True, nogil=True)(function)
+    return found
+
+
+def disc_counts(
+    pixels: np.ndarray, rows: np.ndarray, cols: np.ndarray, offsets: np.ndarray
+) -> np.ndarray:
+    """:func:`_disc_counts`, compiled."""
+    return np.asarray(_jitted(_disc_counts)(pixels, rows, cols, offsets))
+
+
+def near_any(
+    pixels: np.ndarray, rows: np.ndarray, cols: np.ndarray, offsets: np.ndarray
+) -> np.ndarray:
+    """:func:`_near_any`, compiled."""
+    return np.asarray(_jitted(_near_any)(pixels, rows, cols, offsets))

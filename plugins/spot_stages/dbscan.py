@@ -103,13 +103,12 @@ def disc_offsets(eps: float) -> np.ndarray:
 def marked_neighbour_counts(mask: BoolArray, eps: float) -> MarkedCounts:
     """:func:`neighbour_counts` at the marked pixels only (compiled: a background's
     mask marks a percent or two of the frame; the same integers)."""
-    assert compiled.disc_counts is not None
     pixels = np.ascontiguousarray(mask, dtype=bool).view(np.uint8)
     found = cv2.findNonZero(pixels)  # row by row, as np.nonzero, several times faster
     points = np.zeros((0, 2), np.int64) if found is None else found.reshape(-1, 2)
     rows = np.ascontiguousarray(points[:, 1], dtype=np.int64)
     cols = np.ascontiguousarray(points[:, 0], dtype=np.int64)
-    counts = np.asarray(compiled.disc_counts(pixels, rows, cols, disc_offsets(eps)))
+    counts = compiled.disc_counts(pixels, rows, cols, disc_offsets(eps))
     return MarkedCounts(rows, cols, counts)
 
 
@@ -123,7 +122,6 @@ def survivors_from_marked(
     survivors = np.zeros(mask.shape, dtype=bool)
     if not core.any():  # no core pixel: everything is noise
         return survivors
-    assert compiled.near_any is not None
     cores = np.zeros(mask.shape, np.uint8)
     cores[marked.rows[core], marked.cols[core]] = 1
     # a marked pixel within eps of a core pixel (the disc is symmetric: the dilation's)
