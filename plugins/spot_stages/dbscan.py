@@ -112,6 +112,19 @@ def marked_neighbour_counts(mask: BoolArray, eps: float) -> MarkedCounts:
     return MarkedCounts(rows, cols, counts)
 
 
+MARKED_WORK = 1.0
+"""The marked pixels' form runs where the share of the frame marked times the disc's
+pixels is at most this: about where it stops being the cheaper (measured at 1024 px on
+scattered masks, eps 3 and 6: ``benchmarks/results/speed.md``)."""
+
+
+def marked_is_cheaper(mask: BoolArray, eps: float) -> bool:
+    """Whether :func:`marked_neighbour_counts` beats the grid's passes on ``mask``."""
+    pixels = np.ascontiguousarray(mask, dtype=bool).view(np.uint8)
+    share = cv2.countNonZero(pixels) / max(1, pixels.size)
+    return share * len(disc_offsets(eps)) <= MARKED_WORK
+
+
 def survivors_from_marked(
     mask: BoolArray, marked: MarkedCounts, eps: float, min_samples: int
 ) -> BoolArray:
@@ -244,8 +257,8 @@ class Dbscan:
             (mask,) = value
             if c.backend == "sklearn":
                 return mask, None
-            if self.compiled:  # the marked pixels alone (spot_stages.compiled)
-                return mask, marked_neighbour_counts(mask, c.eps)
+            if self.compiled and marked_is_cheaper(mask, c.eps):
+                return mask, marked_neighbour_counts(mask, c.eps)  # spot_stages.compiled
             return mask, neighbour_counts(mask, c.eps)
         if name == "survivors":
             mask, counts = value

@@ -10,6 +10,7 @@ from spot_stages.dbscan import (
     Dbscan,
     DbscanConfig,
     dbscan_survivors_sklearn,
+    marked_is_cheaper,
     marked_neighbour_counts,
     neighbour_counts,
     survivors_from_counts,
@@ -57,3 +58,11 @@ def test_the_stage_gives_the_same_mask_compiled_or_not(monkeypatch, fill):
     reference = Dbscan(config).denoise(mask)
     assert compiled_mask[30:40, 50:62].all()
     assert np.array_equal(compiled_mask, reference)
+
+
+def test_a_dense_mask_is_counted_on_the_grid_and_a_sparse_one_at_its_pixels():
+    sparse = np.zeros((200, 200), bool)
+    sparse[::20, ::20] = True  # a quarter percent of the frame
+    assert marked_is_cheaper(sparse, 6.0)
+    assert not marked_is_cheaper(np.ones((200, 200), bool), 6.0)
+    assert not marked_is_cheaper(np.random.default_rng(0).random((200, 200)) < 0.05, 6.0)
