@@ -47,7 +47,7 @@ COMMANDS: list[tuple[str, list[str]]] = [
     (
         "tune-table",
         [
-            "tune", "--table", str(TABLE), "--minimise", "time,error", "--strategy", "sherlock",
+            "tune-table", str(TABLE), "--minimise", "time,error", "--strategy", "sherlock",
             "--budget", "30", "--seed", "1",
         ],
     ),
@@ -115,6 +115,9 @@ def run_all(binary: str, work: Path) -> dict[str, dict[str, str]]:
         out = work / name
         command = [binary, *arguments, "--out", str(out)]
         done = subprocess.run(command, cwd=work, env=env, capture_output=True, text=True)
+        if done.returncode == 2 and arguments[0] == "tune-table":  # an install before 2026-12-23
+            command = [command[0], "tune", "--table", *command[2:]]
+            done = subprocess.run(command, cwd=work, env=env, capture_output=True, text=True)
         if done.returncode != 0:
             sys.exit(f"{' '.join(command)} failed ({done.returncode}):\n{done.stderr[-2000:]}")
         outputs[name] = collect(out)

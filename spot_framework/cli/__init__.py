@@ -38,6 +38,7 @@ for command in (
     dataset.dataset,
     evaluate.evaluate,
     tune.tune,
+    tune.tune_table_command,
     study.study,
 ):
     cli.add_command(command)

@@ -1,4 +1,5 @@
-"""``spot-bench tune``: explore a method's (or a table's) design space."""
+"""``spot-bench tune`` (a method's design space, scored on datasets) and ``spot-bench
+tune-table`` (a table of precomputed samples): the two explorations and their display."""
 
 from __future__ import annotations
 
@@ -35,9 +36,63 @@ from spot_framework.cli.options import (
 from spot_framework.jobs import Execution
 from spot_framework.specs import split_names
 
+# the options both tunes take: how the space is explored, and where it is written
+_EXPLORER_OPTIONS = [
+    click.option(
+        "--strategy",
+        type=click.Choice(["grid", "random", "sherlock"]),
+        default="grid",
+        show_default=True,
+        help="Exhaustive grid (shared work), random, or active learning.",
+    ),
+    click.option("--budget", default=None, help="Samples, N or P% of the space (default: all)."),
+    click.option(
+        "--out",
+        "out",
+        type=click.Path(file_okay=False, path_type=Path),
+        default=None,
+        help="Output folder; rerunning with it never recomputes a sample.",
+    ),
+    click.option("--seed", default=0, show_default=True, type=click.IntRange(0, 2**32 - 1)),
+    click.option(
+        "--surrogate",
+        default=None,
+        help="sherlock's surrogate model: rbf+rf (default), auto (rbf alone for an "
+        "objective it predicts well, else rbf+rf), rf, et, rbf, gp or ensemble; or one per "
+        "objective, comma-separated, in the order of the objectives (e.g. rbf,rbf+rf).",
+    ),
+    click.option(
+        "--patience",
+        type=click.IntRange(1, None),
+        default=None,
+        help="sherlock: stop after this many samples in a row that did not enter the front.",
+    ),
+    click.option("--json", "as_json", is_flag=True, help="Print the summary as JSON."),
+]
+
+
+def _explorer_options(command: Any) -> Any:
+    for option in reversed(_EXPLORER_OPTIONS):
+        command = option(command)
+    return command
+
+
+def _sherlock_only(strategy: str, names: tuple[str, ...]) -> None:
+    if strategy != "sherlock":
+        refuse_given(names, f"to --strategy sherlock, not {strategy}")
+
+
+def _moved_table(context: click.Context, _: click.Parameter, value: Path | None) -> None:
+    if value is not None:
+        raise click.UsageError(
+            f"the design-space table's tune is its own command: spot-bench tune-table "
+            f"{value} --minimise COLUMNS (and/or --maximise COLUMNS)",
+            ctx=context,
+        )
+
 
 @click.command()
-@click.option("--method", "method_name", default=None, help="Method whose [space] to explore.")
+@click.option("--method", "method_name", required=True, help="Method whose [space] to explore.")
 @click.option(
     "--space",
     "space",
@@ -45,80 +100,34 @@ from spot_framework.specs import split_names
     help="Explore the method's named space instead ([spaces.NAME], e.g. spot's 'thesis').",
 )
 @click.option(
-    "--datasets",
-    "-d",
-    default=DEFAULT_DATASETS,
-    show_default=True,
-    help="Dataset specs (with --method).",
+    "--datasets", "-d", default=DEFAULT_DATASETS, show_default=True, help="Dataset specs."
 )
-@click.option(
-    "--strategy",
-    type=click.Choice(["grid", "random", "sherlock"]),
-    default="grid",
-    show_default=True,
-    help="Exhaustive grid (shared work), random, or active learning.",
-)
-@click.option("--budget", default=None, help="Samples, N or P% of the space (default: all).")
-@click.option(
-    "--out",
-    "out",
-    type=click.Path(file_okay=False, path_type=Path),
-    default=None,
-    help="Output folder; rerunning with it never recomputes a sample.",
-)
-@click.option("--seed", default=0, show_default=True, type=click.IntRange(0, 2**32 - 1))
+@_explorer_options
 @protocol_option
 @max_size_option("default: each sequence's own (VISO 35, baboons 55)")
-@click.option(
-    "--table",
-    type=click.Path(path_type=Path),
-    default=None,
-    help="Explore a CSV of precomputed samples instead of a method.",
-)
-@click.option(
-    "--knobs",
-    default="knob_*",
-    show_default=True,
-    help="With --table: the knob columns (comma-separated glob patterns).",
-)
-@click.option("--minimise", default="", help="With --table: objectives to minimise.")
-@click.option("--maximise", default="", help="With --table: objectives to maximise.")
 @click.option(
     "--objectives",
     default="precision,recall",
     show_default=True,
-    help="With --method: objectives (precision, recall, f1, tp: maximised; fp, fn, "
-    "seconds: minimised). sherlock takes two or three.",
+    help="Objectives (precision, recall, f1, tp: maximised; fp, fn, seconds: minimised). "
+    "sherlock takes two or three.",
 )
 @click.option(
     "--reference",
     type=click.Path(path_type=Path),
     default=None,
-    help="With --method: a CSV of a reference front (objective columns, optional "
-    "'sequence'); summary.json gets the ADRS to it.",
+    help="A CSV of a reference front (objective columns, optional 'sequence'); "
+    "summary.json gets the ADRS to it.",
 )
 @click.option(
     "--transfer",
     type=click.Path(path_type=Path),
     default=None,
-    help="With --method: an earlier run's samples.csv; its sequences' Pareto "
-    "configurations are scored here against each sequence's own front.",
+    help="An earlier run's samples.csv; its sequences' Pareto configurations are scored "
+    "here against each sequence's own front.",
 )
-@jobs_option("With --method: batches of configurations scored")
-@executor_option("With --method: ")
-@click.option(
-    "--surrogate",
-    default=None,
-    help="sherlock's surrogate model: rbf+rf (default), auto (rbf alone for an objective "
-    "it predicts well, else rbf+rf), rf, et, rbf, gp or ensemble; or one per objective, "
-    "comma-separated, in the order of the objectives (e.g. rbf,rbf+rf).",
-)
-@click.option(
-    "--patience",
-    type=click.IntRange(1, None),
-    default=None,
-    help="sherlock: stop after this many samples in a row that did not enter the front.",
-)
+@jobs_option("Batches of configurations scored")
+@executor_option("")
 @click.option(
     "--batch",
     type=click.IntRange(1, 256),
@@ -131,107 +140,130 @@ from spot_framework.specs import split_names
     "a batch of configurations scored together (then each alone; one past them alone "
     "is scored as a run that produced nothing)"
 )
-@click.option("--json", "as_json", is_flag=True, help="Print the summary as JSON.")
+@click.option(
+    "--table",
+    type=click.Path(path_type=Path),
+    default=None,
+    hidden=True,
+    expose_value=False,
+    callback=_moved_table,
+    help="Moved: spot-bench tune-table.",
+)
 def tune(
-    method_name: str | None,
+    method_name: str,
     space: str | None,
     datasets: str,
     strategy: str,
     budget: str | None,
     out: Path | None,
     seed: int,
+    surrogate: str | None,
+    patience: int | None,
+    as_json: bool,
     protocol: str,
     max_size: float | None,
-    table: Path | None,
-    knobs: str,
-    minimise: str,
-    maximise: str,
     objectives: str,
     reference: Path | None,
     transfer: Path | None,
     jobs: int,
     executor: str | None,
-    surrogate: str | None,
-    patience: int | None,
     batch: int | None,
     pool: int | None,
     cell_timeout: float | None,
-    as_json: bool,
 ) -> None:
     """Explore a method's design space for the Pareto front of precision and recall."""
-    if (method_name is None) == (table is None):
-        raise click.UsageError("give either --method or --table")
-    if table is not None:
-        method_only = (
-            "space", "datasets", "objectives", "protocol", "max_size", "reference",
-            "transfer",
-        )  # fmt: skip
-        refuse_given((*method_only, "jobs", "executor", "batch", "pool"), "with --method only")
-    else:
-        refuse_given(("knobs", "minimise", "maximise"), "with --table only")
-    if strategy != "sherlock":
-        refuse_given(
-            ("surrogate", "patience", "batch", "pool"), f"to --strategy sherlock, not {strategy}"
-        )
+    _sherlock_only(strategy, ("surrogate", "patience", "batch", "pool"))
     check_size_limit(protocol)
-    if table is None:
-        from spot_framework._pool import start_workers_early
+    from spot_framework._pool import start_workers_early
 
-        start_workers_early(executor, jobs)  # its imports overlap with ours
+    start_workers_early(executor, jobs)  # its imports overlap with ours
 
+    from spot_framework.methods import load_method
     from spot_framework.scoring.detection import parse_protocol
     from spot_framework.scoring.settings import Scoring
     from spot_framework.tuning.log import parse_objectives
     from spot_framework.tuning.settings import ExplorerSettings, TuneTargets
-    from spot_framework.tuning.table import tune_table
     from spot_framework.tuning.tune import tune_method
 
     out = out or default_out("tune-")
-    if table is not None:
-        lower, upper = split_names(minimise), split_names(maximise)
-        if not lower and not upper:
-            raise click.UsageError("--table needs --minimise and/or --maximise columns")
-        out.mkdir(parents=True, exist_ok=True)
-        summary = tune_table(
-            table,
-            knobs=knobs,
-            minimise=lower,
-            maximise=upper,
+    method = load_method(method_name)
+    if space is not None:
+        method = method.with_space(space)
+    with ProgressLine("samples") as bar, _resume_hint(out):
+        summary = tune_method(
+            method,
+            split_specs(datasets),
             out=out,
+            progress=bar.update,
             explorer=ExplorerSettings(
-                strategy=strategy, budget=budget, seed=seed, surrogate=surrogate, patience=patience
+                strategy=strategy,
+                budget=budget,
+                seed=seed,
+                surrogate=surrogate,
+                patience=patience,
+                batch=batch,
+                pool=pool_value(pool),
             ),
+            targets=TuneTargets(
+                objectives=tuple(parse_objectives(objectives)),
+                reference=reference,
+                transfer=transfer,
+            ),
+            scoring=Scoring(protocol=parse_protocol(protocol), max_size=max_size),
+            execution=Execution.from_cli(executor, jobs, None, cell_timeout),
         )
-    else:
-        from spot_framework.methods import load_method
+    _show(summary, out, as_json)
 
-        assert method_name is not None
-        method = load_method(method_name)
-        if space is not None:
-            method = method.with_space(space)
-        with ProgressLine("samples") as bar, _resume_hint(out):
-            summary = tune_method(
-                method,
-                split_specs(datasets),
-                out=out,
-                progress=bar.update,
-                explorer=ExplorerSettings(
-                    strategy=strategy,
-                    budget=budget,
-                    seed=seed,
-                    surrogate=surrogate,
-                    patience=patience,
-                    batch=batch,
-                    pool=pool_value(pool),
-                ),
-                targets=TuneTargets(
-                    objectives=tuple(parse_objectives(objectives)),
-                    reference=reference,
-                    transfer=transfer,
-                ),
-                scoring=Scoring(protocol=parse_protocol(protocol), max_size=max_size),
-                execution=Execution.from_cli(executor, jobs, None, cell_timeout),
-            )
+
+@click.command("tune-table")
+@click.argument("table", type=click.Path(exists=True, dir_okay=False, path_type=Path))
+@click.option(
+    "--knobs",
+    default="knob_*",
+    show_default=True,
+    help="The knob columns (comma-separated glob patterns).",
+)
+@click.option("--minimise", default="", help="Objective columns to minimise.")
+@click.option("--maximise", default="", help="Objective columns to maximise.")
+@_explorer_options
+def tune_table_command(
+    table: Path,
+    knobs: str,
+    minimise: str,
+    maximise: str,
+    strategy: str,
+    budget: str | None,
+    out: Path | None,
+    seed: int,
+    surrogate: str | None,
+    patience: int | None,
+    as_json: bool,
+) -> None:
+    """Explore a CSV of precomputed samples (a design-space table) for its Pareto front."""
+    _sherlock_only(strategy, ("surrogate", "patience"))
+    lower, upper = split_names(minimise), split_names(maximise)
+    if not lower and not upper:
+        raise click.UsageError("give the objective columns: --minimise and/or --maximise")
+    from spot_framework.tuning.settings import ExplorerSettings
+    from spot_framework.tuning.table import tune_table
+
+    out = out or default_out("tune-")
+    out.mkdir(parents=True, exist_ok=True)
+    summary = tune_table(
+        table,
+        knobs=knobs,
+        minimise=lower,
+        maximise=upper,
+        out=out,
+        explorer=ExplorerSettings(
+            strategy=strategy, budget=budget, seed=seed, surrogate=surrogate, patience=patience
+        ),
+    )
+    _show(summary, out, as_json)
+
+
+def _show(summary: dict[str, Any], out: Path, as_json: bool) -> None:
+    """A tune's summary: as JSON, or its table, fronts and best configuration."""
     if as_json:
         click.echo(strict_json.dumps(summary, indent=2))
         return

@@ -1,4 +1,4 @@
-"""``spot-bench tune --table``: explore a table of precomputed samples."""
+"""``spot-bench tune-table``: explore a table of precomputed samples."""
 
 from __future__ import annotations
 

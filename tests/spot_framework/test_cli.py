@@ -67,7 +67,11 @@ def test_usage_errors_exit_2_without_traceback(capsys):
 
 def test_tune_without_a_target_is_a_usage_error(capsys):
     code, _, err = run_cli(capsys, "tune")
-    assert code == 2 and "give either --method or --table" in err
+    assert code == 2 and "Missing option '--method'" in err
+    code, _, err = run_cli(capsys, "tune", "--table", "t.csv")  # the table's tune moved
+    assert code == 2 and "its own command: spot-bench tune-table t.csv" in err
+    code, _, err = run_cli(capsys, "tune-table", str(SLAMBENCH))
+    assert code == 2 and "--minimise and/or --maximise" in err
 
 
 SLAMBENCH = Path(__file__).parents[2] / "benchmarks" / "data" / "slambench_orbslam2.csv"
@@ -76,24 +80,27 @@ SLAMBENCH = Path(__file__).parents[2] / "benchmarks" / "data" / "slambench_orbsl
 @pytest.mark.parametrize(
     ("args", "message"),
     [
-        (("--table", str(SLAMBENCH), "--minimise", "time,error", "--transfer", "s.csv"),
-         "--transfer applies with --method only"),
-        (("--table", str(SLAMBENCH), "--minimise", "time,error", "--jobs", "2",
-          "--objectives", "f1,fp"), "--objectives, --jobs apply with --method only"),
-        (("--method", "fd", "--maximise", "recall"), "--maximise applies with --table only"),
+        (("tune-table", str(SLAMBENCH), "--minimise", "time,error", "--transfer", "s.csv"),
+         "No such option '--transfer'"),
+        (("tune-table", str(SLAMBENCH), "--minimise", "time,error", "--jobs", "2"),
+         "No such option '--jobs'"),
+        (("--method", "fd", "--maximise", "recall"), "No such option '--maximise'"),
+        (("tune-table", str(SLAMBENCH), "--minimise", "time", "--strategy", "grid",
+          "--patience", "3"), "--patience applies to --strategy sherlock, not grid"),
         (("--method", "fd", "--strategy", "random", "--surrogate", "rf", "--batch", "2"),
          "--surrogate, --batch apply to --strategy sherlock, not random"),
         (("--method", "fd", "--patience", "3"), "--patience applies to --strategy sherlock"),
         (("--method", "fd", "--pool", "1000"), "--pool applies to --strategy sherlock"),
         (("--method", "fd", "--protocol", "iou:0.5", "--max-size", "9"),
          "--max-size applies to --protocol problem2 or final, not iou:0.5"),
-        (("--table", str(SLAMBENCH), "--minimise", "time,error", "--max-size", "9"),
-         "--max-size applies with --method only"),
+        (("tune-table", str(SLAMBENCH), "--minimise", "time,error", "--max-size", "9"),
+         "No such option '--max-size'"),
     ],
 )  # fmt: skip
 def test_tune_refuses_options_that_would_be_ignored(capsys, tmp_path, args, message):
     out = tmp_path / "out"
-    code, _, err = run_cli(capsys, "tune", *args, "--out", str(out))
+    command = () if args[0] == "tune-table" else ("tune",)
+    code, _, err = run_cli(capsys, *command, *args, "--out", str(out))
     assert code == 2 and message in err and "Traceback" not in err
     assert not out.exists()  # refused before anything is written
 
@@ -136,8 +143,7 @@ def test_tune_option_errors_are_usage_errors(capsys, tmp_path):
     table = Path(__file__).parents[2] / "benchmarks" / "data" / "slambench_orbslam2.csv"
     code, _, err = run_cli(
         capsys,
-        "tune",
-        "--table",
+        "tune-table",
         str(table),
         "--minimise",
         "time,error",
@@ -226,8 +232,7 @@ def test_tune_prints_a_summary_table(capsys, tmp_path):
     table = Path(__file__).parents[2] / "benchmarks" / "data" / "slambench_orbslam2.csv"
     code, out, _ = run_cli(
         capsys,
-        "tune",
-        "--table",
+        "tune-table",
         str(table),
         "--minimise",
         "time,error",

@@ -207,6 +207,6 @@ def test_tune_space_names_a_space_of_the_method(tmp_path, capsys):
     assert exited.value.code == 2
     assert "method 'fd' has no space 'thesis' (its spaces: none)" in capsys.readouterr().err
     with pytest.raises(SystemExit) as exited:
-        main(["tune", "--table", str(TABLE), "--space", "thesis", "--minimise", "time"])
+        main(["tune-table", str(TABLE), "--space", "thesis", "--minimise", "time"])
     assert exited.value.code == 2
-    assert "--space applies with --method only" in capsys.readouterr().err
+    assert "No such option '--space'" in capsys.readouterr().err
