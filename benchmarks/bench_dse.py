@@ -39,7 +39,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from spot_framework.tuning.explorers import initial_size, random_search, sherlock
+from spot_framework.tuning.explorers import SherlockOptions, initial_size, random_search, sherlock
 from spot_framework.tuning.pareto import adrs, pareto_mask, reference_distances
 
 DATA = Path(__file__).parent / "data" / "slambench_orbslam2.csv"
@@ -179,7 +179,11 @@ def main() -> None:
                 else:
                     options = {"initial": size, **extra}
                     runs[size] = sherlock(
-                        features, lambda i: values[i], directions, longest, seed=seed, **options
+                        features,
+                        lambda i: values[i],
+                        directions,
+                        longest,
+                        SherlockOptions(seed=seed, **options),
                     )
                 if longest == budgets[-1]:
                     overheads.append((time.perf_counter() - start) / longest)
@@ -311,7 +315,13 @@ def overhead_on(method_name: str, samples: int) -> None:
     recall = np.clip(1 - 0.8 * precision + 0.1 * rng.random(len(features)), 0, 1)
     count = max(samples, 20)
     start = time.perf_counter()
-    sherlock(features, lambda i: [precision[i], recall[i]], ["max", "max"], count, seed=0)
+    sherlock(
+        features,
+        lambda i: [precision[i], recall[i]],
+        ["max", "max"],
+        count,
+        SherlockOptions(seed=0),
+    )
     seconds = (time.perf_counter() - start) / count
     print(
         f"sherlock on {method_name}'s space ({len(features)} candidates): "

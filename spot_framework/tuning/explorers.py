@@ -428,33 +428,53 @@ def initial_size(budget: int) -> int:
     return max(4, min(14, budget // 4))
 
 
+@dataclass(frozen=True)
+class SherlockOptions:
+    """sherlock's knobs (see the module docstring): the seed, the surrogate (one, or
+    one per objective), the initial design's size (``None``: a quarter of a small
+    budget), the schedule of steps, the optimistic step's ``kappa``, the spread step's
+    ``margin``, the ``patience`` (samples in a row off the front before it stops), the
+    objectives' log scale, the knobs' transform, the batch of proposals scored
+    together, and the candidate ``pool``."""
+
+    seed: int = 0
+    surrogate: Surrogate | Sequence[Surrogate] = DEFAULT_SURROGATE
+    initial: int | None = None
+    schedule: Sequence[str] = ("exploit", "spread", "neighbour", "optimistic", "neighbour")
+    kappa: float = 2.0
+    margin: float = 1.0
+    patience: int | None = None
+    log_objectives: bool = True
+    transform: Literal["scale", "rank"] = "rank"
+    batch: int = 1
+    pool: int | None = DEFAULT_POOL
+
+
 def sherlock(
     features: FloatArray,
     objective: Objective,
     directions: Sequence[str],
     budget: int,
+    options: SherlockOptions = SherlockOptions(),
     *,
-    seed: int = 0,
-    surrogate: Surrogate | Sequence[Surrogate] = DEFAULT_SURROGATE,
-    initial: int | None = None,
-    schedule: Sequence[str] = ("exploit", "spread", "neighbour", "optimistic", "neighbour"),
-    kappa: float = 2.0,
-    margin: float = 1.0,
-    patience: int | None = None,
-    log_objectives: bool = True,
-    prefetch: Prefetch | None = None,
-    transform: Literal["scale", "rank"] = "rank",
     done: Exploration | None = None,
-    batch: int = 1,
-    pool: int | None = DEFAULT_POOL,
+    prefetch: Prefetch | None = None,
 ) -> Exploration:
     """Active learning over a finite design space (see the module docstring).
 
-    ``pool``: on a space with more open candidates than this, each fit of the
+    ``options``: the explorer's knobs (:class:`SherlockOptions`). ``options.pool``: on
+    a space with more open candidates than this, each fit of the
     surrogates predicts only a fresh random draw of ``pool`` of them, plus every open
     candidate one knob away from a measured Pareto point (the *neighbour* step's own
     ground); ``None``: every candidate, every step. Below it nothing changes.
     """
+    seed, surrogate, initial, schedule = (
+        options.seed, options.surrogate, options.initial, options.schedule
+    )  # fmt: skip
+    kappa, margin, patience, log_objectives = (
+        options.kappa, options.margin, options.patience, options.log_objectives
+    )  # fmt: skip
+    transform, batch, pool = options.transform, options.batch, options.pool
     if len(directions) not in (2, 3):
         raise ValueError(
             f"the sherlock explorer's hypervolume steps take two or three objectives, "
@@ -685,7 +705,14 @@ def explore(
             extra["prefetch"] = prefetch
         if batch > 1:
             extra["batch"] = batch
+        prefetched = extra.pop("prefetch", None)
         return sherlock(
-            features, objective, directions, budget, seed=seed, done=done, pool=pool, **extra
+            features,
+            objective,
+            directions,
+            budget,
+            SherlockOptions(seed=seed, pool=pool, **extra),
+            done=done,
+            prefetch=prefetched,
         )
     raise UsageError(f"unknown strategy {strategy!r}: grid, random or sherlock")

@@ -15,6 +15,7 @@ from spot_framework.errors import UsageError
 from spot_framework.tuning import explorers as explorers_module
 from spot_framework.tuning.explorers import (
     SMOOTH_AGREEMENT,
+    SherlockOptions,
     Surrogate,
     _Model,
     initial_size,
@@ -61,11 +62,15 @@ def _beats_chance(run, features: np.ndarray, values: np.ndarray) -> bool:
 @pytest.mark.slow
 def test_sherlock_is_deterministic_and_beats_chance_on_a_real_table():
     features, values = _slambench()
-    a = sherlock(features, lambda i: values[i], ["min", "min"], 40, seed=3)  # the defaults
+    a = sherlock(
+        features, lambda i: values[i], ["min", "min"], 40, SherlockOptions(seed=3)
+    )  # the defaults
     assert len(set(a.indices)) == 40 and _beats_chance(a, features, values)
     # the same seed, the same samples (a short run shows it: each step depends on all before)
-    short, again = (sherlock(features, lambda i: values[i], ["min", "min"], 12, seed=3)
-                    for _ in range(2))  # fmt: skip
+    short, again = (
+        sherlock(features, lambda i: values[i], ["min", "min"], 12, SherlockOptions(seed=3))
+        for _ in range(2)
+    )
     assert short.indices == again.indices
 
 
@@ -77,7 +82,12 @@ def test_sherlock_batches_are_distinct_proposals_scored_together():
     values = table[["time", "error"]].to_numpy()
     told: list[list[int]] = []
     run = sherlock(
-        features, lambda i: values[i], ["min", "min"], 30, seed=2, batch=3, prefetch=told.append
+        features,
+        lambda i: values[i],
+        ["min", "min"],
+        30,
+        SherlockOptions(seed=2, batch=3),
+        prefetch=told.append,
     )
     assert len(run.indices) == len(set(run.indices)) == 30
     initial = run.actions.count("initial")
@@ -86,9 +96,11 @@ def test_sherlock_batches_are_distinct_proposals_scored_together():
         [(30 - initial) % 3] if (30 - initial) % 3 > 1 else []
     )
     assert [i for b in told[1:] for i in b] == run.indices[initial : initial + 3 * len(told[1:])]
-    again = sherlock(features, lambda i: values[i], ["min", "min"], 30, seed=2, batch=3)
+    again = sherlock(
+        features, lambda i: values[i], ["min", "min"], 30, SherlockOptions(seed=2, batch=3)
+    )
     assert again.indices == run.indices  # deterministic; prefetch changes nothing
-    single = sherlock(features, lambda i: values[i], ["min", "min"], 30, seed=2)
+    single = sherlock(features, lambda i: values[i], ["min", "min"], 30, SherlockOptions(seed=2))
     assert single.indices[:initial] == run.indices[:initial]
     assert single.indices != run.indices  # later picks believe in the pending ones
 
@@ -96,9 +108,13 @@ def test_sherlock_batches_are_distinct_proposals_scored_together():
 @pytest.mark.slow
 def test_sherlock_predicts_a_pool_of_candidates_on_a_large_space(monkeypatch):
     features, values = _slambench()
-    whole = sherlock(features, lambda i: values[i], ["min", "min"], 12, seed=3, pool=None)
+    whole = sherlock(
+        features, lambda i: values[i], ["min", "min"], 12, SherlockOptions(seed=3, pool=None)
+    )
     # a pool at least the space is no pool: the same samples
-    same = sherlock(features, lambda i: values[i], ["min", "min"], 12, seed=3, pool=len(values))
+    same = sherlock(
+        features, lambda i: values[i], ["min", "min"], 12, SherlockOptions(seed=3, pool=len(values))
+    )
     assert same.indices == whole.indices
     predicted: list[int] = []
     real_predict = explorers_module._Model.predict
@@ -108,7 +124,9 @@ def test_sherlock_predicts_a_pool_of_candidates_on_a_large_space(monkeypatch):
         return real_predict(self, x_train, y_train, x_all)
 
     monkeypatch.setattr(explorers_module._Model, "predict", counting)
-    pooled = sherlock(features, lambda i: values[i], ["min", "min"], 40, seed=3, pool=150)
+    pooled = sherlock(
+        features, lambda i: values[i], ["min", "min"], 40, SherlockOptions(seed=3, pool=150)
+    )
     monkeypatch.undo()
     assert len(set(pooled.indices)) == 40
     # each fit predicts the draw and the front's one-knob neighbours, not the 1,200 open
@@ -116,7 +134,9 @@ def test_sherlock_predicts_a_pool_of_candidates_on_a_large_space(monkeypatch):
     assert _beats_chance(pooled, features, values)
     # the draws come from the seed (a short run is enough to see it)
     first, again = (
-        sherlock(features, lambda i: values[i], ["min", "min"], 12, seed=3, pool=150)
+        sherlock(
+            features, lambda i: values[i], ["min", "min"], 12, SherlockOptions(seed=3, pool=150)
+        )
         for _ in range(2)
     )
     assert first.indices == again.indices
@@ -164,7 +184,7 @@ def test_the_initial_design_is_a_quarter_of_a_small_budget():
 def test_sherlock_fills_the_space_while_every_sample_scores_the_same():
     # a 6x6x6 grid where nothing has been found yet: all zero scores
     grid = np.stack(np.meshgrid(*[np.arange(6.0)] * 3, indexing="ij"), axis=-1).reshape(-1, 3)
-    run = sherlock(grid, lambda i: [0.0, 0.0], ["max", "max"], 20, seed=0)
+    run = sherlock(grid, lambda i: [0.0, 0.0], ["max", "max"], 20, SherlockOptions(seed=0))
     assert set(run.actions) == {"initial", "expand"}
     picked = grid[run.indices]
     gaps = np.linalg.norm(picked[:, None] - picked[None], axis=2)
@@ -219,13 +239,13 @@ def test_sherlock_explores_three_objectives():
         measured = run.array()
         return adrs(reference, measured[pareto_mask(measured, directions)], directions)
 
-    run = sherlock(x, lambda i: values[i], directions, 30, seed=1)
+    run = sherlock(x, lambda i: values[i], directions, 30, SherlockOptions(seed=1))
     chance = random_search(x, lambda i: values[i], 30, seed=1)
     assert len(set(run.indices)) == 30
     assert found(run) < found(chance) / 2  # 0.047 against 0.121
     assert np.isclose(off[run.indices], 0).sum() > 2 * np.isclose(off[chance.indices], 0).sum()
     with pytest.raises(ValueError, match="'expected' step takes two"):
-        sherlock(x, lambda i: values[i], directions, 30, schedule=("expected",))
+        sherlock(x, lambda i: values[i], directions, 30, SherlockOptions(schedule=("expected",)))
     with pytest.raises(ValueError, match="two or three objectives, got 4"):
         sherlock(x, lambda i: [*values[i], 1.0], ["min"] * 4, 30)
 
@@ -238,12 +258,22 @@ def test_sherlock_takes_the_expected_gain_step_and_refuses_an_unknown_one():
         a, b = features[i]
         return [1.0 + a + 0.1 * b, 6.0 - a + 0.3 * (b - 2) ** 2]
 
-    run = sherlock(features, objective, ["min", "min"], 20, seed=0, schedule=("expected",))
+    run = sherlock(
+        features, objective, ["min", "min"], 20, SherlockOptions(seed=0, schedule=("expected",))
+    )
     assert "expected" in run.actions
-    again = sherlock(features, objective, ["min", "min"], 20, seed=0, schedule=("expected",))
+    again = sherlock(
+        features, objective, ["min", "min"], 20, SherlockOptions(seed=0, schedule=("expected",))
+    )
     assert again.indices == run.indices
     with pytest.raises(ValueError, match="unknown schedule step.*exploitt"):
-        sherlock(features, objective, ["min", "min"], 20, schedule=("exploitt", "spread"))
+        sherlock(
+            features,
+            objective,
+            ["min", "min"],
+            20,
+            SherlockOptions(schedule=("exploitt", "spread")),
+        )
 
 
 @pytest.mark.parametrize("kind", get_args(Surrogate))
@@ -300,10 +330,7 @@ def test_sherlock_starts_from_fewer_samples_than_knobs(surrogate, transform):
         lambda i: values[i],
         ["min", "min"],
         12,
-        seed=0,
-        initial=3,
-        surrogate=surrogate,
-        transform=transform,
+        SherlockOptions(seed=0, initial=3, surrogate=surrogate, transform=transform),
     )
     assert len(set(run.indices)) == 12 and run.actions[:3] == ["initial"] * 3
 
