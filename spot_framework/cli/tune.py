@@ -82,13 +82,28 @@ def _sherlock_only(strategy: str, names: tuple[str, ...]) -> None:
         refuse_given(names, f"to --strategy sherlock, not {strategy}")
 
 
-def _moved_table(context: click.Context, _: click.Parameter, value: Path | None) -> None:
+def _moved_table(context: click.Context, parameter: click.Parameter, value: Any) -> None:
+    """The table's tune and its options moved to ``tune-table``: say so (exit 2)."""
     if value is not None:
+        table = value if parameter.name == "table" else "TABLE"
         raise click.UsageError(
-            f"the design-space table's tune is its own command: spot-bench tune-table "
-            f"{value} --minimise COLUMNS (and/or --maximise COLUMNS)",
+            f"--{parameter.name} belongs to the design-space table's tune, its own command: "
+            f"spot-bench tune-table {table} --minimise COLUMNS (and/or --maximise COLUMNS)",
             ctx=context,
         )
+
+
+def _moved_table_options(command: Any) -> Any:
+    for name in ("maximise", "minimise", "knobs", "table"):
+        command = click.option(
+            f"--{name}",
+            default=None,
+            hidden=True,
+            expose_value=False,
+            callback=_moved_table,
+            help="Moved: spot-bench tune-table.",
+        )(command)
+    return command
 
 
 @click.command()
@@ -140,15 +155,7 @@ def _moved_table(context: click.Context, _: click.Parameter, value: Path | None)
     "a batch of configurations scored together (then each alone; one past them alone "
     "is scored as a run that produced nothing)"
 )
-@click.option(
-    "--table",
-    type=click.Path(path_type=Path),
-    default=None,
-    hidden=True,
-    expose_value=False,
-    callback=_moved_table,
-    help="Moved: spot-bench tune-table.",
-)
+@_moved_table_options
 def tune(
     method_name: str,
     space: str | None,

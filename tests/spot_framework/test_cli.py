@@ -70,6 +70,8 @@ def test_tune_without_a_target_is_a_usage_error(capsys):
     assert code == 2 and "Missing option '--method'" in err
     code, _, err = run_cli(capsys, "tune", "--table", "t.csv")  # the table's tune moved
     assert code == 2 and "its own command: spot-bench tune-table t.csv" in err
+    code, _, err = run_cli(capsys, "tune", "--table", "t.csv", "--knobs", "k*", "--minimise", "a")
+    assert code == 2 and "its own command: spot-bench tune-table" in err
     code, _, err = run_cli(capsys, "tune-table", str(SLAMBENCH))
     assert code == 2 and "--minimise and/or --maximise" in err
 
@@ -84,7 +86,7 @@ SLAMBENCH = Path(__file__).parents[2] / "benchmarks" / "data" / "slambench_orbsl
          "No such option '--transfer'"),
         (("tune-table", str(SLAMBENCH), "--minimise", "time,error", "--jobs", "2"),
          "No such option '--jobs'"),
-        (("--method", "fd", "--maximise", "recall"), "No such option '--maximise'"),
+        (("--method", "fd", "--maximise", "recall"), "--maximise belongs to the design-space"),
         (("tune-table", str(SLAMBENCH), "--minimise", "time", "--strategy", "grid",
           "--patience", "3"), "--patience applies to --strategy sherlock, not grid"),
         (("--method", "fd", "--strategy", "random", "--surrogate", "rf", "--batch", "2"),
