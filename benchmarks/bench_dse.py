@@ -39,8 +39,9 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from spot_framework.tuning.explorers import SherlockOptions, initial_size, random_search, sherlock
+from spot_framework.tuning.explorers import initial_size, random_search, sherlock
 from spot_framework.tuning.pareto import adrs, pareto_mask, reference_distances
+from spot_framework.tuning.settings import SherlockOptions
 
 DATA = Path(__file__).parent / "data" / "slambench_orbslam2.csv"
 FRACTIONS = (0.02, 0.05, 0.10, 0.20)

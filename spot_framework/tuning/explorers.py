@@ -87,7 +87,7 @@ from __future__ import annotations
 
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
-from typing import Any, Literal, get_args
+from typing import Any, get_args
 
 import numpy as np
 
@@ -99,9 +99,8 @@ from spot_framework.tuning.pareto import (
     pareto_mask,
 )
 from spot_framework.tuning.settings import (
-    DEFAULT_POOL,
-    DEFAULT_SURROGATE,
     ExplorerSettings,
+    SherlockOptions,
     Surrogate,
 )
 from spot_framework.types import FloatArray
@@ -426,28 +425,6 @@ def initial_size(budget: int) -> int:
     """The default size of sherlock's initial design: 14 points, or a quarter of a
     budget under 56 (at least 4)."""
     return max(4, min(14, budget // 4))
-
-
-@dataclass(frozen=True)
-class SherlockOptions:
-    """sherlock's knobs (see the module docstring): the seed, the surrogate (one, or
-    one per objective), the initial design's size (``None``: a quarter of a small
-    budget), the schedule of steps, the optimistic step's ``kappa``, the spread step's
-    ``margin``, the ``patience`` (samples in a row off the front before it stops), the
-    objectives' log scale, the knobs' transform, the batch of proposals scored
-    together, and the candidate ``pool``."""
-
-    seed: int = 0
-    surrogate: Surrogate | Sequence[Surrogate] = DEFAULT_SURROGATE
-    initial: int | None = None
-    schedule: Sequence[str] = ("exploit", "spread", "neighbour", "optimistic", "neighbour")
-    kappa: float = 2.0
-    margin: float = 1.0
-    patience: int | None = None
-    log_objectives: bool = True
-    transform: Literal["scale", "rank"] = "rank"
-    batch: int = 1
-    pool: int | None = DEFAULT_POOL
 
 
 def sherlock(

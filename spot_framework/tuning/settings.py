@@ -9,7 +9,7 @@ the output folder.
 from __future__ import annotations
 
 import json
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Literal
@@ -21,6 +21,28 @@ DEFAULT_SURROGATE: Surrogate = "rbf+rf"
 DEFAULT_POOL = 50_000
 """Candidates sherlock predicts per step on a larger space (see
 :func:`spot_framework.tuning.explorers.sherlock`)."""
+
+
+@dataclass(frozen=True)
+class SherlockOptions:
+    """sherlock's knobs (:mod:`spot_framework.tuning.explorers` explains each): the
+    seed, the surrogate (one, or one per objective), the initial design's size
+    (``None``: a quarter of a small budget), the schedule of steps, the optimistic
+    step's ``kappa``, the spread step's ``margin``, the ``patience`` (samples in a row
+    off the front before it stops), the objectives' log scale, the knobs' transform,
+    the batch of proposals scored together, and the candidate ``pool``."""
+
+    seed: int = 0
+    surrogate: Surrogate | Sequence[Surrogate] = DEFAULT_SURROGATE
+    initial: int | None = None
+    schedule: Sequence[str] = ("exploit", "spread", "neighbour", "optimistic", "neighbour")
+    kappa: float = 2.0
+    margin: float = 1.0
+    patience: int | None = None
+    log_objectives: bool = True
+    transform: Literal["scale", "rank"] = "rank"
+    batch: int = 1
+    pool: int | None = DEFAULT_POOL
 
 
 @dataclass(frozen=True)

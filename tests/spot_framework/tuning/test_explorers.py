@@ -15,7 +15,6 @@ from spot_framework.errors import UsageError
 from spot_framework.tuning import explorers as explorers_module
 from spot_framework.tuning.explorers import (
     SMOOTH_AGREEMENT,
-    SherlockOptions,
     Surrogate,
     _Model,
     initial_size,
@@ -27,6 +26,7 @@ from spot_framework.tuning.pareto import (
     adrs,
     pareto_mask,
 )
+from spot_framework.tuning.settings import SherlockOptions
 
 TABLE = Path(__file__).parents[3] / "benchmarks" / "data" / "slambench_orbslam2.csv"
 
