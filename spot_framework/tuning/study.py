@@ -28,6 +28,7 @@ from __future__ import annotations
 
 import json
 from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -273,9 +274,7 @@ def _run_study(
                     sequences,
                     summary,
                     folder,
-                    execution=execution,
-                    scoring=(protocol, max_size),
-                    tick=tick,
+                    runs=StudyRuns(execution, (protocol, max_size), tick),
                     extra={"sweep_key": sweep_key, "sweep_value": sweep_value, "samples": samples},
                     full_spec=full_of[spec],
                 )
@@ -288,8 +287,7 @@ def _run_study(
                      if full_of[tuned] == spec},
                     rows,
                     folder=out / "tunes" / slug(method.name),
-                    execution=execution,
-                    scoring=(protocol, max_size),
+                    runs=StudyRuns(execution, (protocol, max_size)),
                     full_of=full_of,
                 )  # fmt: skip
         for row in rows:  # reported under the dataset given, with what the tunes saw
@@ -338,6 +336,16 @@ def _run_study(
         return study
 
 
+@dataclass(frozen=True)
+class StudyRuns:
+    """How a study's runs are made: where (``execution``), how they are scored (the
+    protocol and the size limit) and the progress they report (``tick(count)``)."""
+
+    execution: Execution
+    scoring: tuple[str, float | None]
+    tick: Callable[[int], None] = field(default=lambda _count: None)
+
+
 def _score_candidates(
     method: Method,
     spec: str,
@@ -345,9 +353,7 @@ def _score_candidates(
     summary: Mapping[str, Any],
     folder: Path,
     *,
-    execution: Execution,
-    scoring: tuple[str, float | None],
-    tick: Callable[[int], None],
+    runs: StudyRuns,
     extra: Mapping[str, Any],
     full_spec: str | None = None,
 ) -> list[dict[str, Any]]:
@@ -368,11 +374,13 @@ def _score_candidates(
         candidates.setdefault(key, []).append(source)  # defaults first
         configs.setdefault(key, dict(config))
     log = SampleLog(folder / "study-samples.csv", sample_columns(keys))
-    evaluator = Evaluator(method, log, scoring=scoring, execution=execution, progress=None, total=0)
+    evaluator = Evaluator(
+        method, log, scoring=runs.scoring, execution=runs.execution, progress=None, total=0
+    )
     try:
         for sequence in sequences:
             evaluator.measure(spec, sequence, list(configs.values()))
-            tick(len(configs))
+            runs.tick(len(configs))
     finally:
         evaluator.close()
     f1 = {c: {n: float(log.rows[config_key(n, configs[c])]["f1"]) for n in names} for c in configs}
@@ -403,7 +411,7 @@ def _score_candidates(
                 "heldout_configuration": None if chosen is None else configs[chosen],
             }
         )
-    _add_track_scores(method, full_spec or spec, rows, defaults, folder, execution, scoring, tick)
+    _add_track_scores(method, full_spec or spec, rows, defaults, folder, runs)
     if full_spec is not None and full_spec != spec:
         for row in rows:  # the choice saw the window; the figures are the whole videos'
             for role in ROLES:
@@ -435,8 +443,7 @@ def held_out_across_groups(
     rows: list[dict[str, Any]],
     *,
     folder: Path,
-    execution: Execution,
-    scoring: tuple[str, float | None],
+    runs: StudyRuns,
     full_of: Mapping[str, str] | None = None,
 ) -> list[dict[str, Any]]:
     """Each group scored with the configuration chosen on the *other* groups.
@@ -469,7 +476,7 @@ def held_out_across_groups(
     for spec, members in sequences.items():
         log = SampleLog(folder / slug(spec) / "study-samples.csv", sample_columns(keys))
         evaluator = Evaluator(
-            method, log, scoring=scoring, execution=execution, progress=None, total=0
+            method, log, scoring=runs.scoring, execution=runs.execution, progress=None, total=0
         )
         try:
             for sequence in members:
@@ -506,7 +513,7 @@ def held_out_across_groups(
                     for s, name in inside
                     if s == spec
                 }
-                kept = full_runs(method, whole, wanted, folder / slug(spec), execution, scoring)
+                kept = full_runs(method, whole, wanted, folder / slug(spec), runs)
                 for s, name in inside:
                     if s == spec:
                         score[(s, name)] = kept[config_key(name, configs[best])].get("f1")
@@ -566,9 +573,7 @@ def _add_track_scores(
     rows: list[dict[str, Any]],
     defaults: dict[str, Any],
     folder: Path,
-    execution: Execution,
-    scoring: tuple[str, float | None],
-    tick: Callable[[int], None],
+    runs: StudyRuns,
 ) -> None:
     """Each row's defaults, tuned and held-out configurations run in full for HOTA,
     MOTA and IDF1 (``{role}_{score}`` in the row). Kept in ``study-tracks.json``, so a
@@ -579,7 +584,7 @@ def _add_track_scores(
         for config in (defaults, row["best_configuration"], row["heldout_configuration"]):
             if config is not None:
                 wanted.setdefault(config_key(row["sequence"], config), (row["sequence"], config))
-    kept = full_runs(method, spec, wanted, folder, execution, scoring, tick, 3 * len(rows))
+    kept = full_runs(method, spec, wanted, folder, runs, 3 * len(rows))
     for row in rows:
         roles = {
             "default": defaults,
@@ -602,9 +607,7 @@ def full_runs(
     spec: str,
     wanted: Mapping[str, tuple[str, dict[str, Any]]],
     folder: Path,
-    execution: Execution,
-    scoring: tuple[str, float | None],
-    tick: Callable[[int], None] = lambda _count: None,
+    runs: StudyRuns,
     ticks: int = 0,
 ) -> dict[str, dict[str, float | None]]:
     """The full runs of ``wanted`` (key -> sequence name, configuration) on ``spec``'s
@@ -618,15 +621,15 @@ def full_runs(
     if path.is_file():
         kept = json.loads(path.read_text(encoding="utf-8"))
     todo = {k: v for k, v in wanted.items() if k not in kept}
-    tick(max(ticks - len(todo), 0))
+    runs.tick(max(ticks - len(todo), 0))
     died: dict[str, dict[str, float | None]] = {}
     if todo:
         toml = method.resolved_spec().to_toml()
         work = [
-            Job(key, _track_job, (toml, config, spec, name, scoring), group=name)
+            Job(key, _track_job, (toml, config, spec, name, runs.scoring), group=name)
             for key, (name, config) in todo.items()
         ]
-        with JobExecutor(execution) as jobs:
+        with JobExecutor(runs.execution) as jobs:
             for done in jobs.run(work):
                 name, config = todo[done.job.key]
                 if done.died is not None:
@@ -639,5 +642,5 @@ def full_runs(
                 else:
                     kept[done.job.key] = done.value
                     atomic_write(path, strict_json.dumps(kept, indent=1))  # each as it comes
-                tick(1)
+                runs.tick(1)
     return {**kept, **died}
