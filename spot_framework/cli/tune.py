@@ -4,7 +4,7 @@ tune-table`` (a table of precomputed samples): the two explorations and their di
 from __future__ import annotations
 
 import contextlib
-from collections.abc import Iterator, Mapping
+from collections.abc import Callable, Iterator, Mapping
 from pathlib import Path
 from typing import Any
 
@@ -71,10 +71,15 @@ _EXPLORER_OPTIONS = [
 ]
 
 
-def _explorer_options(command: Any) -> Any:
-    for option in reversed(_EXPLORER_OPTIONS):
-        command = option(command)
-    return command
+def _with(options: list[Any]) -> Callable[[Any], Any]:
+    """A decorator adding ``options`` to a command, in their order."""
+
+    def decorate(command: Any) -> Any:
+        for option in reversed(options):
+            command = option(command)
+        return command
+
+    return decorate
 
 
 def _sherlock_only(strategy: str, names: tuple[str, ...]) -> None:
@@ -93,17 +98,17 @@ def _moved_table(context: click.Context, parameter: click.Parameter, value: Any)
         )
 
 
-def _moved_table_options(command: Any) -> Any:
-    for name in ("maximise", "minimise", "knobs", "table"):
-        command = click.option(
-            f"--{name}",
-            default=None,
-            hidden=True,
-            expose_value=False,
-            callback=_moved_table,
-            help="Moved: spot-bench tune-table.",
-        )(command)
-    return command
+_MOVED_TABLE_OPTIONS = [
+    click.option(
+        f"--{name}",
+        default=None,
+        hidden=True,
+        expose_value=False,
+        callback=_moved_table,
+        help="Moved: spot-bench tune-table.",
+    )
+    for name in ("table", "knobs", "minimise", "maximise")
+]
 
 
 @click.command()
@@ -117,7 +122,7 @@ def _moved_table_options(command: Any) -> Any:
 @click.option(
     "--datasets", "-d", default=DEFAULT_DATASETS, show_default=True, help="Dataset specs."
 )
-@_explorer_options
+@_with(_EXPLORER_OPTIONS)
 @protocol_option
 @max_size_option("default: each sequence's own (VISO 35, baboons 55)")
 @click.option(
@@ -155,7 +160,7 @@ def _moved_table_options(command: Any) -> Any:
     "a batch of configurations scored together (then each alone; one past them alone "
     "is scored as a run that produced nothing)"
 )
-@_moved_table_options
+@_with(_MOVED_TABLE_OPTIONS)
 def tune(
     method_name: str,
     space: str | None,
@@ -232,7 +237,7 @@ def tune(
 )
 @click.option("--minimise", default="", help="Objective columns to minimise.")
 @click.option("--maximise", default="", help="Objective columns to maximise.")
-@_explorer_options
+@_with(_EXPLORER_OPTIONS)
 def tune_table_command(
     table: Path,
     knobs: str,

@@ -169,13 +169,10 @@ class Flow:
         ``FOREGROUND_LAG``), see ``exclude_foreground``: it is carried into the last
         frame by their estimate, so a shaking camera's mask lands on its movers."""
         c = self.config
+        if not c.exclude_foreground:  # every frame of every flow method: nothing to do
+            return
         to_last = self._motion.to_last(1)
-        if (
-            not c.exclude_foreground
-            or to_last is None
-            or not mask.any()
-            or mask.mean() > MAX_FOREGROUND
-        ):
+        if to_last is None or mask.mean() > MAX_FOREGROUND or not mask.any():
             self._foreground = None
             return
         height, width = mask.shape[:2]
