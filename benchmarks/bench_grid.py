@@ -123,7 +123,11 @@ def main() -> None:
     for index in picked:
         result = run_cell(method.with_overrides(group[index]), sequence, dataset="bench")
         counts = shared[index]
-        assert (result.tp, result.fp, result.fn) == (counts.tp, counts.fp, counts.fn)
+        assert (result.scores["tp"], result.scores["fp"], result.scores["fn"]) == (
+            counts.tp,
+            counts.fp,
+            counts.fn,
+        )
     plain_seconds = (time.perf_counter() - start) / len(picked)
     peak_mb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
     print(

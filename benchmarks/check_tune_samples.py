@@ -73,7 +73,7 @@ def main() -> None:
         )
         plain.append(time.perf_counter() - start)
         logged = (int(row["tp"]), int(row["fp"]), int(row["fn"]))
-        ours = (result.tp, result.fp, result.fn)
+        ours = (result.scores["tp"], result.scores["fp"], result.scores["fn"])
         shown = ", ".join(f"{k.split('.')[-1]} {v}" for k, v in overrides.items())
         print(f"| {shown} | {' / '.join(map(str, logged))} | {' / '.join(map(str, ours))} "
               f"| {plain[-1]:.1f} |")  # fmt: skip

@@ -11,7 +11,7 @@ import time
 import traceback
 import warnings
 from collections.abc import Iterator, Sequence
-from dataclasses import asdict, dataclass, field
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -22,10 +22,17 @@ from spot_framework.datasets.cdnet import PixelTruth
 from spot_framework.errors import is_stage_failure
 from spot_framework.methods import Method
 from spot_framework.pipeline import FrameResult, Observer, Pipeline
-from spot_framework.registry import metric_table
 from spot_framework.scoring.detection import DetectionCounts
-from spot_framework.scoring.pixels import PixelCounts, count_pixels
-from spot_framework.scoring.sequence import SCORE_KEYS, SequenceScorer
+from spot_framework.scoring.families import (
+    SCORE_KEYS,
+    Finished,
+    PixelFrame,
+    ScoreFamily,
+    SequencePairs,
+    SequenceSettings,
+    score_families,
+)
+from spot_framework.scoring.sequence import SequenceScorer
 from spot_framework.scoring.settings import Scoring
 from spot_framework.types import Frame, ImageArray
 
@@ -34,38 +41,18 @@ from spot_framework.types import Frame, ImageArray
 class CellResult:
     """The outcome of one method on one sequence.
 
-    A cell without ground truth (``video:``, ``images:``) or without a result (a
-    failed cell) has no score: its score fields stay ``None`` (``null`` in JSON,
-    "-" in tables), and it is left out of rankings and dataset aggregates.
+    ``scores`` holds every score family's fields for the sequence
+    (:mod:`spot_framework.scoring.families`), in the row's order. A cell without
+    ground truth (``video:``, ``images:``) or without a result (a failed cell) has no
+    score: the built-in scores are ``None`` (``null`` in JSON, "-" in tables), and it
+    is left out of rankings and dataset aggregates.
     """
 
     method: str
     dataset: str
     sequence: str
     frames: int = 0
-    precision: float | None = None
-    recall: float | None = None
-    f1: float | None = None
-    tp: int | None = None
-    fp: int | None = None
-    fn: int | None = None
-    mota: float | None = None
-    motp: float | None = None  # mean 1 - IoU of the MOT matches: lower is better
-    motp_iou: float | None = None  # TrackEval's MOTP, their mean IoU
-    idf1: float | None = None
-    idp: float | None = None
-    idr: float | None = None
-    idsw: int | None = None
-    mt: int | None = None
-    pt: int | None = None
-    ml: int | None = None
-    frag: int | None = None
-    mot_fp: int | None = None
-    mot_fn: int | None = None
-    hota: float | None = None
-    deta: float | None = None
-    assa: float | None = None
-    loca: float | None = None
+    scores: dict[str, Any] = field(default_factory=lambda: dict.fromkeys(SCORE_KEYS))
     counts: dict[str, Any] | None = None  # what the dataset figures are combined from
     seconds: float = 0.0
     fps: float = 0.0
@@ -75,27 +62,32 @@ class CellResult:
     mot_threshold: float | None = None  # the IoU of a MOT match (1e-7: any overlap)
     error: str | None = None
     stage_seconds: dict[str, float] = field(default_factory=dict)
-    metrics: dict[str, Any] = field(default_factory=dict)
-    """Plugins' metrics (the metric table's derived ones), by name."""
     scaled: dict[str, Any] | None = None
     """The object size the sequence declared and the ``[scale]`` values it gave the
     method (``None``: none scaled)."""
 
     def as_row(self) -> dict[str, Any]:
-        row = asdict(self)
-        if row["scaled"] is None:  # a cell whose method was not scaled says nothing of it
-            del row["scaled"]
-        extra = row.pop("metrics")
-        if not extra:
-            return row
-        # after the built-in scores, as results.csv and the tables place them
-        keys = list(row)
-        cut = keys.index("counts")
-        return {
-            **{k: row[k] for k in keys[:cut]},
-            **extra,
-            **{k: row[k] for k in keys[cut:]},
+        """The cell as results.json holds it: its names, then every score, then how it
+        ran (a cell whose method was not scaled says nothing of it)."""
+        row: dict[str, Any] = {
+            "method": self.method,
+            "dataset": self.dataset,
+            "sequence": self.sequence,
+            "frames": self.frames,
+            **self.scores,
+            "counts": self.counts,
+            "seconds": self.seconds,
+            "fps": self.fps,
+            "status": self.status,
+            "protocol": self.protocol,
+            "max_size": self.max_size,
+            "mot_threshold": self.mot_threshold,
+            "error": self.error,
+            "stage_seconds": dict(self.stage_seconds),
         }
+        if self.scaled is not None:
+            row["scaled"] = self.scaled
+        return row
 
 
 def unproduced(seen: int, stop: int, scored: range | None) -> Iterator[int]:
@@ -137,44 +129,38 @@ class ScoringObserver:
 
 
 class PixelObserver:
-    """Counts each scored frame's final mask against CDnet-style pixel labels."""
+    """Hands each scored frame's final mask and its CDnet-style pixel labels to the
+    pixel-level score families."""
 
-    def __init__(self, truth: PixelTruth) -> None:
+    def __init__(self, truth: PixelTruth, families: Sequence[ScoreFamily]) -> None:
         self.truth = truth
-        self.counts = PixelCounts()
+        self.states = [family.start(SequenceSettings()) for family in families]
         self.seen = -1
 
     def on_frame(self, frame: Frame, preprocessed: ImageArray, result: FrameResult) -> None:
         self._miss_until(frame.index)  # frames skipped since the last (``on_error=skip``)
         self.seen = frame.index
         if self.truth.scored(frame.index):
-            labels = self.truth.labels(frame.index)
-            self.counts += count_pixels(result.mask, labels, self.truth.roi)
+            self._update(frame.index, result.mask)
+
+    def _update(self, index: int, mask: np.ndarray | None) -> None:
+        labels = self.truth.labels(index)
+        mask = np.zeros(labels.shape[:2], bool) if mask is None else mask
+        pixels = PixelFrame(index, mask, labels, self.truth.roi)
+        for state in self.states:
+            state.update(pixels)
 
     def _miss_until(self, stop: int) -> None:
         for index in range(self.seen + 1, stop):
             if self.truth.scored(index):
-                labels = self.truth.labels(index)
-                self.counts += count_pixels(np.zeros(labels.shape, bool), labels, self.truth.roi)
+                self._update(index, None)
         self.seen = max(self.seen, stop - 1)
 
-    def finish(self, last: int) -> PixelCounts:
-        """The counts, with the scored frames up to ``last`` that the method never
-        produced (skipped or never reached) counted as detecting nothing."""
+    def finish(self, last: int) -> list[Finished]:
+        """Each family's figures, with the scored frames up to ``last`` that the method
+        never produced (skipped or never reached) counted as detecting nothing."""
         self._miss_until(last + 1)
-        return self.counts
-
-
-PIXEL_METRICS = {
-    "pixel_f": "f_measure",
-    "pixel_precision": "precision",
-    "pixel_recall": "re",
-    "pixel_specificity": "sp",
-    "pixel_fpr": "fpr",
-    "pixel_fnr": "fnr",
-    "pixel_pwc": "pwc",
-}
-"""The metric table's names of CDnet's figures (:mod:`spot_framework.scoring.pixels`)."""
+        return [state.finish(SequencePairs()) for state in self.states]
 
 
 class TrackCollector:
@@ -238,10 +224,11 @@ def run_cell(
         source = getattr(sequence, "object_size_source", None) or "declared"
         result.scaled = {"object_size": object_size, "source": source, "values": scaled}
     truth = sequence.ground_truth
-    scorer = SequenceScorer(protocol=protocol, max_size=limit, mot_threshold=mot_threshold)
+    families = score_families()
+    scorer = SequenceScorer(protocol, limit, mot_threshold, families=families)
     frames_scored: range | None = getattr(sequence, "scored_frames", None)
     pixel_truth: PixelTruth | None = getattr(sequence, "pixel_truth", None)
-    pixels = PixelObserver(pixel_truth) if pixel_truth is not None else None
+    pixels = None if pixel_truth is None else PixelObserver(pixel_truth, families.at("pixels"))
     watchers: list[Observer] = [] if pixels is None else [pixels]
     scored = None
     if truth is not None:
@@ -289,12 +276,11 @@ def run_cell(
     if scored is not None and truth is not None and (result.status == "ok" or score_failed):
         scored.miss_until(truth.num_frames)  # frames the method never produced are misses
         scores = scorer.result()
-        for key in (*SCORE_KEYS, "counts"):
-            setattr(result, key, scores[key])
-        result.metrics = {m.name: scores[m.name] for m in metric_table().derived()}
+        # each family's fields, in the families' order
+        result.scores = {k: scores[k] for f in families.at("boxes") for k in f.fields()}
+        result.counts = scores["counts"]
     if pixels is not None and (result.status == "ok" or score_failed):
-        counts = pixels.finish(sequence.num_frames - 1)
-        figures = counts.figures()
-        result.metrics |= {name: figures[key] for name, key in PIXEL_METRICS.items()}
-        result.counts = {**(result.counts or {}), "pixels": counts.as_dict()}
+        for finished in pixels.finish(sequence.num_frames - 1):
+            result.scores |= finished.figures
+            result.counts = {**(result.counts or {}), **finished.counts}
     return result

@@ -18,6 +18,7 @@ from spot_framework.stages import FRAME_METHODS, STAGE_KINDS, StageConfig, Stage
 if TYPE_CHECKING:
     from spot_framework.datasets.base import Dataset
     from spot_framework.methods.spec import MethodSpec
+    from spot_framework.scoring.family import ScoreFamily
     from spot_framework.scoring.metrics import Metric
 
 _NAME_PATTERN = re.compile(r"^[a-z][a-z0-9_]*\.[a-z][a-z0-9_]*$")
@@ -88,10 +89,12 @@ class DatasetEntry:
 
 @dataclass(frozen=True)
 class MetricEntry:
-    """A registered metric and the plugin it came from."""
+    """A registered metric, the plugin it came from, and the score family that
+    computes it (``None``: computed from the detection counts, ``from_counts``)."""
 
     metric: Metric
     plugin: str
+    family: ScoreFamily | None = None
     what = "metric"
 
     @property
@@ -200,17 +203,43 @@ class MetricRegistry:
 
     def add(self, metric: Metric) -> None:
         """Register a metric computed from the detection counts (``from_counts``)."""
-        from spot_framework.scoring.metrics import BUILTIN
-
         if metric.from_counts is None:
             raise PluginError(
                 f"metric {metric.name!r}: a plugin's metric is computed from the detection "
-                "counts; give it from_counts"
+                "counts; give it from_counts (or register a score family: add_family)"
             )
+        self._add(metric, None)
+
+    def add_family(self, family: ScoreFamily) -> None:
+        """Register a score family (:class:`spot_framework.scoring.families.ScoreFamily`)
+        with per-frame state of its own: each of its ``metrics`` joins the metric table,
+        computed by the family for every sequence, dataset line and tune sample."""
+        from spot_framework.scoring.family import BUILTIN_FAMILY_NAMES, ScoreFamily
+
+        where = f"score family {getattr(family, 'name', family)!r}"
+        if not isinstance(family, ScoreFamily):
+            raise PluginError(f"{where}: not a ScoreFamily (spot_framework.scoring.families)")
+        if family.name in BUILTIN_FAMILY_NAMES or any(
+            e.family is not None and e.family.name == family.name for e in self.entries
+        ):
+            raise PluginError(f"{where}: the name is taken")
+        if family.level != "boxes":
+            raise PluginError(f"{where}: a plugin's family scores boxes (level 'boxes')")
+        if not family.metrics:
+            raise PluginError(f"{where}: it has no metrics")
+        missing = [m.name for m in family.metrics if m.name not in family.fields()]
+        if missing:
+            raise PluginError(f"{where}: its fields() lack its metrics {missing}")
+        for metric in family.metrics:
+            self._add(metric, family)
+
+    def _add(self, metric: Metric, family: ScoreFamily | None) -> None:
+        from spot_framework.scoring.metrics import BUILTIN
+
         if not re.fullmatch(r"[a-z][a-z0-9_]*", metric.name):
             raise PluginError(f"metric name {metric.name!r} must be lowercase snake_case")
         if any(m.name == metric.name for m in BUILTIN):
             raise DuplicateNameError("metric", metric.name, "spot_framework", self.plugin)
         if any(e.metric.name == metric.name for e in self.entries):
             raise DuplicateNameError("metric", metric.name, self.plugin, self.plugin)
-        self.entries.append(MetricEntry(metric, self.plugin))
+        self.entries.append(MetricEntry(metric, self.plugin, family))

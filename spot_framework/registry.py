@@ -19,7 +19,7 @@ import traceback
 from collections.abc import Callable, Iterable, Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import pluggy
 
@@ -37,9 +37,6 @@ from spot_framework.entries import StageEntry as StageEntry
 from spot_framework.entries import StageRegistry as StageRegistry
 from spot_framework.errors import DuplicateNameError, PluginError, UnknownNameError, UsageError
 from spot_framework.stages import STAGE_KINDS, StageKind
-
-if TYPE_CHECKING:
-    from spot_framework.scoring.metrics import MetricTable
 
 AUTOLOAD_ENV = "SPOT_FRAMEWORK_DISABLE_PLUGIN_AUTOLOAD"
 BGSLIBRARY_METHODS = frozenset(
@@ -71,13 +68,6 @@ class Catalogue:
     metric_entries: dict[str, MetricEntry] = field(default_factory=dict)
     plugins: dict[str, PluginInfo] = field(default_factory=dict)
     broken: dict[str, str] = field(default_factory=dict)
-
-    @property
-    def metrics(self) -> MetricTable:
-        """The metric table: the built-in metrics, then the plugins'."""
-        from spot_framework.scoring.metrics import BUILTIN, MetricTable
-
-        return MetricTable([*BUILTIN, *(e.metric for e in self.metric_entries.values())])
 
     def stage(self, kind: StageKind, name: str) -> StageEntry:
         """The stage of this kind and name, or an error listing close matches."""
@@ -245,12 +235,6 @@ def get_catalogue() -> Catalogue:
         if _default is None:
             _default = build_catalogue()
         return _default
-
-
-def metric_table() -> MetricTable:
-    """The metrics in effect: the built-in ones and those the installed plugins
-    registered (``spot_register_metrics``)."""
-    return get_catalogue().metrics
 
 
 @contextmanager

@@ -18,7 +18,6 @@ from typing import Any
 
 from spot_framework.errors import UsageError
 from spot_framework.files import atomic_write, save_figure
-from spot_framework.registry import metric_table
 from spot_framework.results import (
     is_scored,
     left_out,
@@ -26,6 +25,7 @@ from spot_framework.results import (
     scoring_label,
     timing_label,
 )
+from spot_framework.scoring.families import metric_table
 
 
 def load_run(out: Path) -> dict[str, Any]:

@@ -164,7 +164,7 @@ def row_fields(rows: Iterable[Mapping[str, Any]] = ()) -> list[str]:
     """The columns of results.csv around its level, scoring and error: what a row is,
     its metrics (the metric table's ``csv`` ones that ``rows`` have, in their order),
     its status."""
-    from spot_framework.registry import metric_table
+    from spot_framework.scoring.families import metric_table
 
     metrics = [m.name for m in metric_table().present("csv", rows)]
     return ["method", "dataset", "sequence", "frames", *metrics, "status"]

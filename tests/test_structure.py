@@ -19,7 +19,8 @@ PACKAGES = {
 LAYERS: list[tuple[str, list[str]]] = [
     # (layer, its modules and packages); a module belongs to its longest listed prefix
     ("foundation", ["errors", "strict_json", "_warnings", "_pool", "files", "specs", "types",
-                    "geometry", "threads", "scoring.detection", "scoring.metrics"]),
+                    "geometry", "threads", "scoring.detection", "scoring.metrics",
+                    "scoring.family"]),
     ("core", ["stages", "entries", "hookspecs", "registry", "methods", "spaces", "scale",
               "pipeline", "generic", "jobs"]),
     ("data and measures", ["datasets", "scoring"]),

@@ -66,7 +66,7 @@ def evaluate(
     if as_json:
         click.echo(strict_json.dumps(report, indent=2))
         return
-    from spot_framework.registry import metric_table
+    from spot_framework.scoring.families import metric_table
 
     rows = list(report["sequences"].items()) + [("combined", report["combined"])]
     keys = [m.name for m in metric_table().present("evaluate", [r for _, r in rows])]

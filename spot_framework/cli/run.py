@@ -229,7 +229,7 @@ class ProgressDisplay:
 def print_summary(aggregates: Sequence[Mapping[str, Any]], protocol: str) -> None:
     from rich.table import Table
 
-    from spot_framework.registry import metric_table
+    from spot_framework.scoring.families import metric_table
 
     # most wanted first: on a narrow terminal the last ones are left out
     metrics = {m.name: m for m in metric_table().present("summary", aggregates)}

@@ -6,12 +6,13 @@ columns of ``results.csv``, the command line's summary table, the report's table
 ``spot-bench evaluate``'s table and the objectives ``spot-bench tune`` accepts are
 all read from this table, each in its own order (:meth:`MetricTable.names`).
 
-The built-in scores are computed by the scorers (:mod:`spot_framework.scoring`). A
-plugin adds a metric with the ``spot_register_metrics`` hook; its value is computed
-from the detection counts (``from_counts``), the one thing every part of the
-framework has, down to the shared-work evaluation of a tune. It then appears in
-every output it names, after the built-in ones. The table in effect is
-:func:`spot_framework.registry.metric_table`.
+Every metric belongs to a score family (:mod:`spot_framework.scoring.families`),
+which computes it: the built-in families' metrics are defined there. A plugin adds a
+metric with the ``spot_register_metrics`` hook, either computed from the detection
+counts (``from_counts``, the one thing every part of the framework has, down to the
+shared-work evaluation of a tune) or as part of a score family with per-frame state of
+its own (``registry.add_family``). It then appears in every output it names, after
+the built-in ones. The table in effect is :func:`spot_framework.registry.metric_table`.
 """
 
 from __future__ import annotations
@@ -25,10 +26,12 @@ from spot_framework.scoring.detection import DetectionCounts
 
 Better = Literal["max", "min"]
 
-OUTPUTS = ("csv", "summary", "aggregates", "cells", "evaluate", "objective")
+OUTPUTS = ("csv", "summary", "aggregates", "cells", "evaluate", "objective", "study")
 """Where a metric can be shown: ``results.csv``; the summary table ``run`` prints;
-the report's dataset lines and its table of every cell; ``evaluate``'s table; and
-the objectives of ``tune`` (``samples.csv`` has a column for each)."""
+the report's dataset lines and its table of every cell; ``evaluate``'s table;
+the objectives of ``tune`` (``samples.csv`` has a column for each); and the scores a
+study runs its defaults, tuned and held-out configurations in full for (``study``:
+its rows' ``default_X``, ``best_X`` and ``heldout_X``; F1 is always there)."""
 
 LAST = 1000
 """A place after every built-in metric's, in any output."""
@@ -81,8 +84,6 @@ class Metric:
         unknown = set(self.show) - set(OUTPUTS)
         if unknown:
             raise ValueError(f"metric {self.name!r}: unknown outputs {sorted(unknown)}")
-        if "objective" in self.show and self.from_counts is None and self.name not in _COUNTED:
-            raise ValueError(f"metric {self.name!r}: a tune objective needs from_counts")
 
     def text(self, value: Any) -> str:
         """``value`` as a table shows it (``-`` for none)."""
@@ -107,15 +108,34 @@ _COUNTED = {"precision", "recall", "f1", "tp", "fp", "fn", "seconds"}
 class MetricTable:
     """The metrics in effect: the built-in ones, then those plugins registered."""
 
-    def __init__(self, metrics: Iterable[Metric] = ()) -> None:
+    def __init__(self, metrics: Iterable[Metric] = (), *, stateful: Iterable[str] = ()) -> None:
         self._metrics: dict[str, Metric] = {}
+        self._stateful = set(stateful)
         for metric in metrics:
             self.add(metric)
 
     def add(self, metric: Metric) -> None:
         if metric.name in self._metrics:
             raise ValueError(f"metric {metric.name!r} is already in the table")
+        if "objective" in metric.show and not self._scores_samples(metric):
+            raise ValueError(
+                f"metric {metric.name!r}: a tune objective needs from_counts or a score "
+                "family's per-frame state"
+            )
         self._metrics[metric.name] = metric
+
+    def _scores_samples(self, metric: Metric) -> bool:
+        """A tune's samples have this metric: the sample log computes it, it comes
+        from the detection counts, or a score family's state computes it."""
+        return (
+            metric.from_counts is not None
+            or metric.name in _COUNTED
+            or metric.name in self._stateful
+        )
+
+    def stateful(self) -> list[Metric]:
+        """The metrics a plugin's score family computes with its own per-frame state."""
+        return [m for m in self if m.name in self._stateful]
 
     def __getitem__(self, name: str) -> Metric:
         return self._metrics[name]
@@ -184,17 +204,17 @@ BUILTIN = (
     Metric("fn", "FN", "Ground-truth boxes no detection matched.", better="min",
            combine="summed", show=_places(csv=6, cells=7, evaluate=3, objective=6)),
     Metric("mota", "MOTA", "CLEAR MOT accuracy.", combine="counts",
-           show=_places(csv=7, summary=5, aggregates=5, cells=8, evaluate=8)),
+           show=_places(csv=7, summary=5, aggregates=5, cells=8, evaluate=8, study=2)),
     Metric("motp", "MOTP", "The mean 1 - IoU of the MOT matches (lower is better).",
            better="min", combine="counts", show=_places(csv=8)),
     Metric("motp_iou", "MOTP (IoU)", "TrackEval's MOTP: the mean IoU of the MOT matches "
            "(higher is better; 1 - motp).", combine="counts", show=_places(csv=8)),
     Metric("idf1", "IDF1", "The F1 of identities.", combine="counts",
-           show=_places(csv=9, summary=6, aggregates=6, cells=9, evaluate=9)),
+           show=_places(csv=9, summary=6, aggregates=6, cells=9, evaluate=9, study=3)),
     Metric("idsw", "IDSW", "Identity switches.", better="min", combine="counts",
            show=_places(csv=10, cells=10, evaluate=10)),
     Metric("hota", "HOTA", "Higher-order tracking accuracy.", combine="counts",
-           show=_places(csv=11, summary=4, aggregates=7, cells=11, evaluate=7)),
+           show=_places(csv=11, summary=4, aggregates=7, cells=11, evaluate=7, study=1)),
     Metric("seconds", "seconds", "Wall-clock seconds of the cell (a tune: of one "
            "configuration).", better="min", combine="summed", digits=2,
            show=_places(csv=12, objective=7)),
@@ -221,7 +241,8 @@ BUILTIN = (
            combine="mean", optional=True, digits=2,
            show=_places(csv=26, aggregates=12, cells=16, evaluate=26)),
 )  # fmt: skip
-"""The built-in metrics, in the order of results.csv."""
+"""The built-in metrics, in the order of results.csv (each computed by one of the
+built-in score families, :mod:`spot_framework.scoring.families`)."""
 
 
 def builtin_table() -> MetricTable:

@@ -11,15 +11,26 @@ from typing import Any
 from spot_framework.datasets.cache import FrameCache, sequence_for
 from spot_framework.jobs import Execution, Job, JobExecutor, time_limit
 from spot_framework.methods import Method
-from spot_framework.registry import metric_table
 from spot_framework.scoring.detection import DetectionCounts
+from spot_framework.scoring.families import metric_table, score_families
 from spot_framework.tuning.grid import evaluate_shared
 from spot_framework.tuning.log import SampleLog, config_key
 
 _WARMED: set[tuple[str, str]] = set()  # (dataset, sequence) this process has timed on
 
-Scores = tuple[list[tuple[int, int, int]], float, dict[int, str]]
-"""A batch's counts per configuration, its cost per configuration, and its failures."""
+Scores = tuple[list[tuple[int, int, int]], float, dict[int, str], list[dict[str, Any]]]
+"""A batch's counts per configuration, its cost per configuration, its failures, and
+each configuration's scores of the score families that are tune objectives."""
+
+
+def objective_families() -> list[Any]:
+    """The plugins' score families with a tune objective among their metrics: the
+    shared-work tree gives them every configuration's frames."""
+    return [
+        family
+        for family in score_families().plugins()
+        if any("objective" in metric.show for metric in family.metrics)
+    ]
 
 
 class BatchTimeout(BaseException):
@@ -43,8 +54,9 @@ def _timed_scores(
     sequence: Any,
     scoring: tuple[str, float | None],
     alone: bool,
-) -> tuple[list[DetectionCounts], float, dict[int, str]]:
-    """Score a batch through the shared-work tree; its cost per configuration.
+) -> tuple[list[DetectionCounts], float, dict[int, str], list[dict[str, Any]]]:
+    """Score a batch through the shared-work tree; its cost per configuration (and
+    the failures, and the objective families' scores of each configuration).
 
     ``alone`` (one configuration, timed for the ``seconds`` objective): frames the
     process keeps in memory are read before the clock starts, so that the first
@@ -57,22 +69,25 @@ def _timed_scores(
     from spot_framework.datasets.cache import CachedSequence
 
     protocol, max_size = scoring
+    families = objective_families()
 
-    def score(failures: dict[int, str]) -> list[DetectionCounts]:
+    def score(failures: dict[int, str], figures: list[dict[str, Any]]) -> list[DetectionCounts]:
         return evaluate_shared(
-            method, configs, sequence, protocol=protocol, max_size=max_size, failures=failures
-        )
+            method, configs, sequence, protocol=protocol, max_size=max_size,
+            failures=failures, families=families, figures=figures,
+        )  # fmt: skip
 
     if alone and isinstance(sequence, CachedSequence):
         for _ in sequence.frames():
             continue
     if alone and (dataset, sequence.name) not in _WARMED:
-        score({})
+        score({}, [])
         _WARMED.add((dataset, sequence.name))
     start = time.perf_counter()
     failures: dict[int, str] = {}
-    counts = score(failures)
-    return counts, (time.perf_counter() - start) / max(len(configs), 1), failures
+    figures: list[dict[str, Any]] = []
+    counts = score(failures, figures)
+    return counts, (time.perf_counter() - start) / max(len(configs), 1), failures, figures
 
 
 def _evaluate_job(
@@ -101,8 +116,10 @@ def _evaluate_job(
     sequence = sequence_for(dataset, sequence_name, reuse=reuse)
 
     def score() -> Scores:
-        counts, cost, failures = _timed_scores(method, configs, dataset, sequence, scoring, alone)
-        return [(c.tp, c.fp, c.fn) for c in counts], cost, failures
+        counts, cost, failures, figures = _timed_scores(
+            method, configs, dataset, sequence, scoring, alone
+        )
+        return [(c.tp, c.fp, c.fn) for c in counts], cost, failures, figures
 
     return _limited(timeout, score)
 
@@ -194,9 +211,9 @@ class Evaluator:
                     else:
                         batches += [[config] for config in batch]
                     continue
-                counts, cost, failed = done.value
+                counts, cost, failed, figures = done.value
                 _warn_failed(name, batch, failed)
-                self._log(name, batch, counts, cost)
+                self._log(name, batch, counts, cost, figures)
 
     def _job(
         self, dataset: str, name: str, cached: Any, index: int, batch: list[dict[str, Any]]
@@ -211,10 +228,10 @@ class Evaluator:
 
     def _score_here(self, dataset: str, cached: Any, batch: list[dict[str, Any]]) -> Scores | None:
         def score() -> Scores:
-            scores, cost, failures = _timed_scores(
+            scores, cost, failures, figures = _timed_scores(
                 self.method, batch, dataset, cached, self.scoring, self.alone
             )
-            return [(c.tp, c.fp, c.fn) for c in scores], cost, failures
+            return [(c.tp, c.fp, c.fn) for c in scores], cost, failures, figures
 
         return _limited(self.execution.timeout, score)
 
@@ -230,7 +247,9 @@ class Evaluator:
             "scored as a run that produced nothing: every box missed",
             stacklevel=2,
         )
-        self._log(sequence.name, [config], [(0, 0, boxes)], float("nan"))
+        # the families' scores of a run that produced nothing are not computed: NaN
+        nothing = {k: float("nan") for f in objective_families() for k in f.fields()}
+        self._log(sequence.name, [config], [(0, 0, boxes)], float("nan"), [nothing])
 
     def _log(
         self,
@@ -238,8 +257,10 @@ class Evaluator:
         batch: list[dict[str, Any]],
         counts: list[tuple[int, int, int]],
         cost: float,
+        figures: list[dict[str, Any]],
     ) -> None:
-        for config, (tp, fp, fn) in zip(batch, counts, strict=True):
+        figures = figures or [{} for _ in batch]
+        for config, (tp, fp, fn), extra in zip(batch, counts, figures, strict=True):
             scores = DetectionCounts(tp, fp, fn)
             self.log.add(
                 {
@@ -254,6 +275,7 @@ class Evaluator:
                     "fn": fn,
                     "seconds": cost,
                     **self.derived.from_counts(scores),  # plugins' objectives
+                    **extra,  # the plugins' score families'
                 }
             )
             if not math.isnan(scores.f1):

@@ -27,12 +27,16 @@ random generator seeded from the config), which a plain run assumes too.
 A stage that raises fails the configurations below it only, as a run fails its cell:
 their frames from the failing one on count their boxes as missed, and the rest of the
 tree goes on.
+
+Score families with per-frame state of their own (a plugin's, given as ``families``)
+get every configuration's frames as a run's scorer gives them, so that their scores
+can be a tune's objectives.
 """
 
 from __future__ import annotations
 
 import copy
-from collections.abc import Iterable, Mapping
+from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -44,6 +48,13 @@ from spot_framework.errors import is_stage_failure
 from spot_framework.methods import Method
 from spot_framework.pipeline import check_output
 from spot_framework.scoring.detection import DetectionCounts, count_frame
+from spot_framework.scoring.families import (
+    BoxFrame,
+    FamilyState,
+    ScoreFamily,
+    SequencePairs,
+    SequenceSettings,
+)
 from spot_framework.stages import FRAME_METHODS, STAGE_KINDS, stage_steps
 from spot_framework.types import Detections, Motion
 
@@ -120,11 +131,15 @@ def evaluate_shared(
     protocol: str = "final",
     max_size: float | None = None,
     failures: dict[int, str] | None = None,
+    families: Sequence[ScoreFamily] = (),
+    figures: list[dict[str, Any]] | None = None,
 ) -> list[DetectionCounts]:
     """Detection counts of every configuration (overrides of ``method``) on ``sequence``.
 
     ``failures``, if given, receives the index and error of every configuration whose
-    stages raised (its counts are those of a run that failed there).
+    stages raised (its counts are those of a run that failed there). ``figures``, if
+    given, receives each configuration's scores of the score ``families`` (their
+    ``fields()``), in the configurations' order.
     """
     # the [scale] values follow the sequence's object size, as in a run; explored
     # values are absolute (an override leaves [scale])
@@ -134,7 +149,7 @@ def evaluate_shared(
     truth = sequence.ground_truth
     scored: range | None = getattr(sequence, "scored_frames", None)  # as bench.run_cell
     limit = max_size if max_size is not None else sequence.max_target_size
-    run = _Pass(root, len(methods), protocol, limit)
+    run = _Pass(root, len(methods), protocol, limit, families)
     seen = -1  # the last frame index produced
 
     def miss(stop: int) -> None:
@@ -143,22 +158,22 @@ def evaluate_shared(
         if truth is None:
             return
         for index in unproduced(seen, min(stop, truth.num_frames), scored):
-            missed = DetectionCounts(fn=len(truth.for_frame(index)))
-            run.counts = [c + missed for c in run.counts]
+            run.miss(range(len(methods)), index, truth.for_frame(index))
 
     for frame in sequence.frames():
         miss(frame.index)
         seen = frame.index
         counted = truth is not None and (scored is None or frame.index in scored)
-        gt = truth.for_frame(frame.index).xyxy if truth is not None and counted else None
-        run.frame(frame.image, gt)
-        if gt is not None:
-            for leaf in run.failed:  # frames a failed configuration did not produce: misses
-                run.counts[leaf] = run.counts[leaf] + DetectionCounts(fn=len(gt))
+        gt = truth.for_frame(frame.index) if truth is not None and counted else None
+        run.frame(frame.index, frame.image, gt)
+        if gt is not None:  # frames a failed configuration did not produce: misses
+            run.miss(run.failed, frame.index, gt)
     if failures is not None:
         failures.update(run.failed)
     if truth is not None:
         miss(truth.num_frames)
+    if figures is not None:
+        figures.extend(run.figures())
     return run.counts
 
 
@@ -198,11 +213,26 @@ class _Pass:
     whose every input so far was the same). A group whose inputs part on a frame is
     split, each part carrying on from a copy of the state they shared."""
 
-    def __init__(self, root: _Node, size: int, protocol: str, limit: float | None) -> None:
+    def __init__(
+        self,
+        root: _Node,
+        size: int,
+        protocol: str,
+        limit: float | None,
+        families: Sequence[ScoreFamily] = (),
+    ) -> None:
         self.root = root
         self.counts = [DetectionCounts() for _ in range(size)]
         self.protocol = protocol
         self.limit = limit
+        self.families = list(families)
+        settings = SequenceSettings(protocol, limit)
+        # each configuration's states of the families, and its frames' pairs for them
+        self.states: list[list[FamilyState]] = [
+            [family.start(settings) for family in self.families] for _ in range(size)
+        ]
+        self.pairs = [SequencePairs() for _ in range(size)] if self.families else []
+        self._index = -1
         self.failed: dict[int, str] = {}
         self._size: tuple[int, int] | None = None  # the frame's, on the first frame only
         self._frames = 0
@@ -218,7 +248,10 @@ class _Pass:
                     self._parents[id(child)] = (parent, key)
         self._pending: list[tuple[_Node, Detections, Motion]] = []
 
-    def frame(self, image: Any, gt: Any) -> None:
+    def frame(self, index: int, image: Any, gt: Any) -> None:
+        """One frame through the tree; ``gt``: its ground-truth boxes (with ids), or
+        ``None`` where the frame is not scored."""
+        self._index = index
         self._pending = []
         # the stages' outputs are checked against their contracts on the first frame
         self._size = np.shape(image)[:2] if self._frames == 0 else None
@@ -234,10 +267,46 @@ class _Pass:
     def _score(self, nodes: list[_Node], tracks: Any, gt: Any) -> None:
         if gt is None:
             return
-        frame_counts = count_frame(gt, tracks.xyxy, protocol=self.protocol, max_size=self.limit)
-        for node in nodes:
-            for leaf in node.leaves:
-                self.counts[leaf] += frame_counts
+        frame_counts = count_frame(
+            gt.xyxy, tracks.xyxy, protocol=self.protocol, max_size=self.limit
+        )
+        leaves = [leaf for node in nodes for leaf in node.leaves]
+        for leaf in leaves:
+            self.counts[leaf] += frame_counts
+        if self.families:
+            self._update(leaves, BoxFrame(
+                self._index, gt.ids, gt.xyxy, tracks.ids, tracks.xyxy, frame_counts
+            ))  # fmt: skip
+
+    def miss(self, leaves: Iterable[int], index: int, gt: Any) -> None:
+        """The configurations ``leaves`` produced nothing on frame ``index``: every box
+        of ``gt`` is missed."""
+        leaves = list(leaves)
+        missed = DetectionCounts(fn=len(gt))
+        for leaf in leaves:
+            self.counts[leaf] = self.counts[leaf] + missed
+        if self.families and leaves:
+            empty_ids, empty_boxes = np.zeros(0, np.int64), np.zeros((0, 4))
+            self._update(leaves, BoxFrame(index, gt.ids, gt.xyxy, empty_ids, empty_boxes, missed))
+
+    def _update(self, leaves: list[int], frame: BoxFrame) -> None:
+        for leaf in leaves:
+            self.pairs[leaf].add(frame)
+            for state in self.states[leaf]:
+                state.update(frame)
+
+    def figures(self) -> list[dict[str, Any]]:
+        """Each configuration's scores of the families (their ``fields()``)."""
+        if not self.families:
+            return [{} for _ in self.counts]
+        out = []
+        for states, pairs in zip(self.states, self.pairs, strict=True):
+            row: dict[str, Any] = {}
+            for family, state in zip(self.families, states, strict=True):
+                figures = state.finish(pairs).figures
+                row |= {k: figures.get(k) for k in family.fields()}
+            out.append(row)
+        return out
 
     def _visit(
         self, node: _Node, image: Any, value: Any, motion: Motion, partial: Any, gt: Any

@@ -75,7 +75,7 @@ def objective_directions() -> dict[str, str]:
     """Objectives a method can be tuned for (columns of ``samples.csv``) and their
     sense: the metric table's ``objective`` metrics (precision, recall, f1, tp, fp,
     fn, seconds, then any a plugin registered)."""
-    from spot_framework.registry import metric_table
+    from spot_framework.scoring.families import metric_table
 
     return dict(metric_table().objectives())
 

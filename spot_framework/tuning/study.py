@@ -48,11 +48,11 @@ from spot_framework.tuning.log import SampleLog, config_key, sample_columns
 from spot_framework.tuning.settings import ExplorerSettings, StudySettings
 from spot_framework.tuning.study_lines import (
     ROLES,
-    TRACK_SCORES,
     comparisons,
     dataset_lines,
     interval_of,
     mean_of,
+    track_scores,
 )
 from spot_framework.tuning.tune import tune_method
 
@@ -564,7 +564,7 @@ def _track_job(
         scoring=Scoring(protocol, max_size),
         score_failed=True,  # scored as the tune scored it
     )
-    return {name: getattr(cell, name) for name in ("f1", *TRACK_SCORES, "fps")}
+    return {**{name: cell.scores.get(name) for name in ("f1", *track_scores())}, "fps": cell.fps}
 
 
 def _add_track_scores(
@@ -594,7 +594,7 @@ def _add_track_scores(
         for role in ROLES:
             config = roles[role]
             found = None if config is None else kept[config_key(row["sequence"], config)]
-            for score in TRACK_SCORES:
+            for score in track_scores():
                 row[f"{role}_{score}"] = None if found is None else found[score]
             row[f"{role}_f1_full"] = None if found is None else found.get("f1")
         # the defaults' own time per frame, from their full run (reading frames aside)
@@ -638,7 +638,7 @@ def full_runs(
                         f"({done.died}); its HOTA, MOTA and IDF1 are left empty",
                         stacklevel=2,
                     )
-                    died[done.job.key] = dict.fromkeys(TRACK_SCORES)
+                    died[done.job.key] = dict.fromkeys(track_scores())
                 else:
                     kept[done.job.key] = done.value
                     atomic_write(path, strict_json.dumps(kept, indent=1))  # each as it comes

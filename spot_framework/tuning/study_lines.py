@@ -11,37 +11,27 @@ import numpy as np
 
 from spot_framework.tuning.uncertainty import SUPPORTED, bootstrap_interval, paired_share
 
-ROW_COLUMNS = [
-    "method",
-    "dataset",
-    "sweep_key",
-    "sweep_value",
-    "sequence",
-    "samples",
-    "default_f1",
-    "best_f1",
-    "ap",
-    "heldout_f1",
-    "heldout_from",
-    "best_configuration",
-    "heldout_configuration",
-    "default_hota",
-    "best_hota",
-    "heldout_hota",
-    "default_mota",
-    "best_mota",
-    "heldout_mota",
-    "default_idf1",
-    "best_idf1",
-    "heldout_idf1",
-    "group",
-    "group_heldout_f1",
-    "default_ms_per_frame",
-]
-
-TRACK_SCORES = ("hota", "mota", "idf1")
-"""Scores of a full run kept for the defaults, tuned and held-out configurations."""
 ROLES = ("default", "best", "heldout")
+
+
+def track_scores() -> tuple[str, ...]:
+    """The scores a study runs its defaults, tuned and held-out configurations in full
+    for, beside F1: the metric table's ``study`` output (HOTA, MOTA, IDF1, then any a
+    plugin's score family shows there)."""
+    from spot_framework.scoring.families import metric_table
+
+    return tuple(metric_table().names("study"))
+
+
+def row_columns() -> list[str]:
+    """The columns of a study's rows (``study.csv``)."""
+    return [
+        "method", "dataset", "sweep_key", "sweep_value", "sequence", "samples",
+        "default_f1", "best_f1", "ap", "heldout_f1", "heldout_from", "best_configuration",
+        "heldout_configuration",
+        *(f"{role}_{score}" for score in track_scores() for role in ROLES),
+        "group", "group_heldout_f1", "default_ms_per_frame",
+    ]  # fmt: skip
 
 
 def mean_of(values: Sequence[Any]) -> float | None:
@@ -115,7 +105,7 @@ def dataset_lines(rows: Sequence[Mapping[str, Any]]) -> list[dict[str, Any]]:
                 **{
                     f"{role}_{score}": mean_of([r.get(f"{role}_{score}") for r in members])
                     for role in ROLES
-                    for score in TRACK_SCORES
+                    for score in track_scores()
                 },
             }
         )

@@ -17,7 +17,7 @@ from spot_framework import strict_json
 from spot_framework.errors import UsageError
 from spot_framework.files import atomic_open, atomic_write, save_figure
 from spot_framework.specs import dataset_kind
-from spot_framework.tuning.study_lines import ROW_COLUMNS
+from spot_framework.tuning.study_lines import row_columns
 from spot_framework.tuning.uncertainty import SUPPORTED
 
 
@@ -27,7 +27,7 @@ def write_study(out: Path, study: Mapping[str, Any]) -> None:
     out.mkdir(parents=True, exist_ok=True)
     atomic_write(out / "study.json", strict_json.dumps(study, indent=2))
     with atomic_open(out / "study.csv", "w", newline="") as handle:
-        writer = csv.DictWriter(handle, fieldnames=ROW_COLUMNS, extrasaction="ignore")
+        writer = csv.DictWriter(handle, fieldnames=row_columns(), extrasaction="ignore")
         writer.writeheader()
         for row in study["rows"]:
             writer.writerow(

@@ -27,7 +27,7 @@ import numpy as np
 
 from spot_framework import strict_json
 from spot_framework.datasets.opening import open_dataset, refuse_unlabelled
-from spot_framework.errors import UsageError
+from spot_framework.errors import DataError, UsageError
 from spot_framework.files import atomic_open, atomic_write, locked, sweep_temporaries
 from spot_framework.jobs import Execution
 from spot_framework.methods import Method, space_grid
@@ -161,7 +161,7 @@ def tune_method(
                     def objective(index: int, spec: str = spec, seq: Any = sequence) -> list[float]:
                         evaluator.measure(spec, seq, [configs[index]])
                         row = log.rows[config_key(seq.name, configs[index])]
-                        return [float(row[o]) for o in objectives]
+                        return _objective_numbers(row, objectives, seq.name)
 
                     def prefetch(picked: list[int], spec: str = spec, seq: Any = sequence) -> None:
                         # with a pool, samples known in advance are scored as parallel
@@ -273,6 +273,20 @@ def tune_method(
             )
         _write_summary(out, summary, complete=True)
         return summary
+
+
+def _objective_numbers(row: Mapping[str, Any], objectives: Sequence[str], name: str) -> list[float]:
+    """A sample's objectives as numbers; one without a value (a plugin's metric that
+    returned ``None``) is an error that names it, not a number the explorer guesses."""
+    missing = [o for o in objectives if row.get(o) in (None, "")]
+    if missing:
+        raise DataError(
+            f"{name}: sample {row['key']} has no value of the objective "
+            f"{', '.join(missing)} (its metric returned none for this configuration); a "
+            "tune objective needs a number for every sample: choose another objective, "
+            "or have the metric return one"
+        )
+    return [float(row[o]) for o in objectives]
 
 
 def _read_explored(out: Path) -> dict[str, Any]:

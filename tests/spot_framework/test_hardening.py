@@ -73,13 +73,23 @@ def test_2_a_skipped_frame_counts_its_boxes_as_missed_in_run_evaluate_and_tune(t
     with pytest.warns(UserWarning, match="skipped"):
         cell = run_cell(method, sequence, dataset="d", observers=[tracks])
     assert cell.frames == 10
-    assert cell.tp + cell.fn == boxes  # each box once: the skipped ones missed, none twice
+    assert (
+        cell.scores["tp"] + cell.scores["fn"] == boxes
+    )  # each box once: the skipped ones missed, none twice
     write_mot_file(tmp_path / "pred" / f"{sequence.name}.txt", *tracks.arrays())
     scores = evaluate(scene, tmp_path / "pred")["sequences"][sequence.name]
     with pytest.warns(UserWarning, match="skipped"):
         (tuned,) = evaluate_shared(method, [{}], sequence)
-    assert (cell.tp, cell.fp, cell.fn) == (scores["tp"], scores["fp"], scores["fn"])
-    assert (tuned.tp, tuned.fp, tuned.fn) == (cell.tp, cell.fp, cell.fn)
+    assert (cell.scores["tp"], cell.scores["fp"], cell.scores["fn"]) == (
+        scores["tp"],
+        scores["fp"],
+        scores["fn"],
+    )
+    assert (tuned.tp, tuned.fp, tuned.fn) == (
+        cell.scores["tp"],
+        cell.scores["fp"],
+        cell.scores["fn"],
+    )
 
 
 @pytest.mark.parametrize("command", ["tune", "study"])

@@ -152,15 +152,27 @@ def test_a_run_and_a_tune_score_the_scaled_method(scaled):
     assert cell.scaled == {"object_size": 12.0, "source": "the squares' side", "values": values}
     by_hand = run_cell(method.with_overrides(cell.scaled["values"]), sequence, dataset="squares")
     assert by_hand.scaled is None  # every value given: nothing left to scale
-    assert (cell.tp, cell.fp, cell.fn) == (by_hand.tp, by_hand.fp, by_hand.fn)
+    assert (cell.scores["tp"], cell.scores["fp"], cell.scores["fn"]) == (
+        by_hand.scores["tp"],
+        by_hand.scores["fp"],
+        by_hand.scores["fn"],
+    )
     (plain,) = open_dataset(
         "synthetic-squares:frames=12,size=64,squares=2,side=12,object_size=0"
     ).sequences()
     unscaled = run_cell(method, plain, dataset="squares")
     assert unscaled.scaled is None
-    assert (unscaled.tp, unscaled.fp, unscaled.fn) != (cell.tp, cell.fp, cell.fn)
+    assert (unscaled.scores["tp"], unscaled.scores["fp"], unscaled.scores["fn"]) != (
+        cell.scores["tp"],
+        cell.scores["fp"],
+        cell.scores["fn"],
+    )
     (tuned,) = evaluate_shared(method, [{}], sequence)  # a tune's sample 0, the defaults
-    assert (tuned.tp, tuned.fp, tuned.fn) == (cell.tp, cell.fp, cell.fn)
+    assert (tuned.tp, tuned.fp, tuned.fn) == (
+        cell.scores["tp"],
+        cell.scores["fp"],
+        cell.scores["fn"],
+    )
 
 
 def test_list_says_which_values_follow_the_objects_size(capsys):

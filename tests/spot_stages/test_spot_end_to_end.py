@@ -21,8 +21,8 @@ def test_spot_beats_fd_under_camera_jitter(spec):
     spot = run_cell(load_method("spot"), sequence, dataset=spec)
     fd = run_cell(load_method("fd"), sequence, dataset=spec)
     assert spot.status == fd.status == "ok"
-    assert spot.f1 > fd.f1 + 0.3
+    assert spot.scores["f1"] > fd.scores["f1"] + 0.3
     # F1 0.833 and 0.437 with the defaults chosen over the scene family (0.821 and 0.788
     # with the earlier ones): the second sequence is one where they lose precision
     # (benchmarks/results/accuracy.md, "Spot's defaults over the scene family")
-    assert spot.f1 > 0.4
+    assert spot.scores["f1"] > 0.4

@@ -70,7 +70,9 @@ def test_every_frame_is_read_and_only_the_temporal_roi_is_scored(cdnet_root):
     assert truth.for_frame(FIRST - 1).xyxy.tolist() == [[x, 10, x + 6, 16]]
     result = run_cell(load_method("fd"), sequence, dataset="toy")
     assert result.status == "ok"
-    assert result.tp + result.fn == LAST - FIRST + 1  # the boxes of the scored frames only
+    assert (
+        result.scores["tp"] + result.scores["fn"] == LAST - FIRST + 1
+    )  # the boxes of the scored frames only
     pixels = result.counts["pixels"]
     # per scored frame: every pixel inside ROI.bmp (36 columns) but the 170 outline
     # ones (an 8x8 ring around the 6x6 object, less its 6 px overwritten by the shadow)
@@ -177,7 +179,7 @@ def test_a_window_keeps_the_frames_before_the_roi_and_its_first_scored_frames(cd
     assert "window: 3 scored frames" in cut.scored_why
     # the cut cell scores those three frames and no others
     part = run_cell(load_method("fd"), cut, dataset="cut")
-    assert part.tp + part.fn == 3
+    assert part.scores["tp"] + part.scores["fn"] == 3
     pixels = part.counts["pixels"]
     counted = SIZE * 36 - (8 * 8 - 6 * 6 - 6)
     assert sum(pixels[k] for k in ("tp", "fp", "fn", "tn")) == counted * 3
@@ -197,7 +199,7 @@ def test_a_lead_keeps_only_that_many_frames_before_the_roi(cdnet_root):
     assert "lead: from frame 2" in cut.scored_why
     # frames before the lead are not run, and nothing they hold is scored
     part = run_cell(load_method("fd"), cut, dataset="cut")
-    assert part.frames == 4 and part.tp + part.fn == 3
+    assert part.frames == 4 and part.scores["tp"] + part.scores["fn"] == 3
     (lead_only,) = open_dataset(f"cdnet:{cdnet_root}:videos=toy,lead=0").sequences()
     assert [f.index for f in lead_only.frames()][0] == first
     assert lead_only.scored_frames == whole.scored_frames

@@ -13,6 +13,7 @@ from spot_framework.cli import main
 from spot_framework.errors import UsageError
 from spot_framework.registry import build_catalogue, use_catalogue
 from spot_framework.scoring.detection import DetectionCounts
+from spot_framework.scoring.families import family_table
 from spot_framework.scoring.metrics import BUILTIN, LAST, OUTPUTS, Metric, MetricTable
 
 SQUARES = "synthetic-squares:frames=16,size=64,squares=2,contrast=30"
@@ -43,7 +44,7 @@ PLUGIN = types.SimpleNamespace(
 @pytest.fixture
 def with_f2():
     with use_catalogue(build_catalogue([("f2test", PLUGIN)])) as catalogue:
-        assert "f2" in catalogue.metrics, catalogue.broken
+        assert "f2" in family_table(catalogue).metrics, catalogue.broken
         yield catalogue
 
 
@@ -122,5 +123,5 @@ def test_a_plugin_metric_without_counts_or_with_a_builtin_name_breaks_its_plugin
     )
     catalogue = build_catalogue([("bad", bad)], entry_points=False)
     assert "hota" in catalogue.broken["bad"] and "registered by both" in catalogue.broken["bad"]
-    with pytest.raises(ValueError, match="needs from_counts"):
-        Metric("g", "G", "no way to compute it", show={"objective": 1})
+    with pytest.raises(ValueError, match="needs from_counts or a score family"):
+        MetricTable([Metric("g", "G", "no way to compute it", show={"objective": 1})])

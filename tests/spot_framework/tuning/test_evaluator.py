@@ -164,7 +164,11 @@ def test_a_raising_configuration_fails_alone_and_scores_as_its_failed_run():
                 method.with_overrides(config), sequence, dataset="t", score_failed=True
             )
             assert alone.status == ("failed" if config["background.threshold"] > 20 else "ok")
-            assert (counts.tp, counts.fp, counts.fn) == (alone.tp, alone.fp, alone.fn), config
+            assert (counts.tp, counts.fp, counts.fn) == (
+                alone.scores["tp"],
+                alone.scores["fp"],
+                alone.scores["fn"],
+            ), config
         assert shared[0].tp > 0
 
 
@@ -185,7 +189,11 @@ def test_a_raising_associator_fails_the_configurations_that_gave_it_that_input_o
                 method.with_overrides(config), sequence, dataset="t", score_failed=True
             )
             assert alone.status == ("failed" if config["background.threshold"] < 100 else "ok")
-            assert (counts.tp, counts.fp, counts.fn) == (alone.tp, alone.fp, alone.fn), config
+            assert (counts.tp, counts.fp, counts.fn) == (
+                alone.scores["tp"],
+                alone.scores["fp"],
+                alone.scores["fn"],
+            ), config
 
 
 def test_a_tune_goes_on_past_raising_configurations_and_names_them(tmp_path):

@@ -29,7 +29,11 @@ def test_grid_scores_equal_one_by_one_runs():
     shared = evaluate_shared(method, configs, sequence)
     for config, counts in zip(configs, shared, strict=True):
         alone = run_cell(method.with_overrides(config), sequence, dataset="t")
-        assert (counts.tp, counts.fp, counts.fn) == (alone.tp, alone.fp, alone.fn), config
+        assert (counts.tp, counts.fp, counts.fn) == (
+            alone.scores["tp"],
+            alone.scores["fp"],
+            alone.scores["fn"],
+        ), config
 
 
 def test_the_tree_shares_upstream_stages():
@@ -75,4 +79,8 @@ def test_grid_with_stage_steps_scores_equal_one_by_one_runs():
     assert len(calls) < len(picked) * sequence.num_frames
     for config, counts in zip(picked, shared, strict=True):
         alone = run_cell(method.with_overrides(config), sequence, dataset="t")
-        assert (counts.tp, counts.fp, counts.fn) == (alone.tp, alone.fp, alone.fn), config
+        assert (counts.tp, counts.fp, counts.fn) == (
+            alone.scores["tp"],
+            alone.scores["fp"],
+            alone.scores["fn"],
+        ), config

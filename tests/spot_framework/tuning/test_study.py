@@ -374,7 +374,9 @@ def test_a_tune_window_chooses_on_the_first_frames_and_reports_full_runs(tmp_pat
         # the figure is the chosen configuration's full run on the whole video
         (sequence,) = [s for s in open_dataset(spec).sequences() if s.name == row["sequence"]]
         method = load_method("fd").with_overrides(row["heldout_configuration"])
-        assert run_cell(method, sequence, dataset=spec).f1 == pytest.approx(row["heldout_f1"])
+        assert run_cell(method, sequence, dataset=spec).scores["f1"] == pytest.approx(
+            row["heldout_f1"]
+        )
     # the boxes after the window moved off their cars: the full runs' figures change,
     # the choices (made on the window) do not
     for gt in (tmp_path / "data").glob("*/gt/gt.txt"):

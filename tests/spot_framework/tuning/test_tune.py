@@ -79,7 +79,11 @@ def test_tune_scores_with_the_size_limit_it_is_given(tmp_path):
                 dataset="t",
                 scoring=Scoring(max_size=limit),
             )
-            assert (row["tp"], row["fp"], row["fn"]) == (alone.tp, alone.fp, alone.fn)
+            assert (row["tp"], row["fp"], row["fn"]) == (
+                alone.scores["tp"],
+                alone.scores["fp"],
+                alone.scores["fn"],
+            )
     # squares of 6 px: a 3 px limit turns their detections into false positives
     assert summaries[3.0]["sequences"] != summaries[None]["sequences"]
     assert summaries[3.0]["max_size"] == 3.0
@@ -180,7 +184,7 @@ def test_the_defaults_are_sample_0_scored_as_run_scores_them(tmp_path, capsys):
     # the same counts as a run of fd at its defaults
     sequence = next(open_dataset(SQUARES).sequences())
     cell = run_cell(load_method("fd"), sequence, dataset=SQUARES, scoring=Scoring())
-    assert defaults["f1"] == pytest.approx(cell.f1)
+    assert defaults["f1"] == pytest.approx(cell.scores["f1"])
     samples = pd.read_csv(tmp_path / "samples.csv")
     assert len(samples) == 3  # the defaults, then the two of the budget
     # the best is printed as an override to paste
