@@ -68,10 +68,13 @@ def spot_register_datasets(registry: DatasetRegistry) -> None:
 @hookspec
 def spot_register_metrics(registry: MetricRegistry) -> None:
     """Register metrics: ``registry.add(Metric(...))``
-    (:class:`spot_framework.scoring.metrics.Metric`).
+    (:class:`spot_framework.scoring.metrics.Metric`), or a score family:
+    ``registry.add_family(family)`` (:class:`spot_framework.scoring.family.ScoreFamily`).
 
     A plugin's metric is computed from the detection counts (``from_counts``): for
     every sequence, every dataset line (from the pooled counts) and every sample of
-    a tune. Its ``show`` names the outputs it appears in (results.csv, the summary
-    table, the report, evaluate, tune objectives), after the built-in metrics.
+    a tune. A family computes its metrics with per-frame state of its own, for the
+    same three. A metric's ``show`` names the outputs it appears in (results.csv, the
+    summary table, the report, evaluate, tune objectives, a study's rows), after the
+    built-in metrics.
     """

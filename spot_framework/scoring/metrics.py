@@ -12,7 +12,7 @@ metric with the ``spot_register_metrics`` hook, either computed from the detecti
 counts (``from_counts``, the one thing every part of the framework has, down to the
 shared-work evaluation of a tune) or as part of a score family with per-frame state of
 its own (``registry.add_family``). It then appears in every output it names, after
-the built-in ones. The table in effect is :func:`spot_framework.registry.metric_table`.
+the built-in ones. The table in effect is :func:`spot_framework.scoring.families.metric_table`.
 """
 
 from __future__ import annotations
