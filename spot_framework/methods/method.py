@@ -141,7 +141,6 @@ def _check_motion_coverage(method: Method, source: Source) -> None:
     """Refuse a method whose background reads registered motion further back than its
     registration estimates, at its defaults or anywhere in its ``[space]`` (frames
     beyond it would be taken as not moved, silently)."""
-    import itertools
 
     background, registration = method.stage("background"), method.stage("registration")
     needed = getattr(background.entry.cls, "motion_lags", None)
@@ -153,45 +152,89 @@ def _check_motion_coverage(method: Method, source: Source) -> None:
         for key, param in method.spec.space.items()
         if key.partition(".")[0] in ("background", "registration")
     }
-    combos: Iterable[dict[str, Any]]
+    stages = {"background": background, "registration": registration}
+
+    def config(kind: str, chosen: Mapping[str, Any]) -> StageConfig:
+        return stages[kind].config.model_copy(
+            update={
+                k.partition(".")[2]: v for k, v in chosen.items() if k.partition(".")[0] == kind
+            }
+        )
+
+    def refuse(chosen: Mapping[str, Any], need: int, have: int) -> None:
+        at = f" at [space] {dict(chosen)}" if chosen else ""
+        overridden = sorted(k for k in source.overridden if k.partition(".")[0] in stages)
+        if chosen:
+            where = source.where("space")
+        elif overridden:  # the disagreement is the override's, not the file's
+            where = f"override {', '.join(overridden)}: "
+        else:
+            where = source.where("registration")
+        raise ConfigError(
+            f"{where}method {method.name!r}{at}: background {background.entry.name!r} "
+            f"reads the registered motion {need} frames back, but registration "
+            f"{registration.entry.name!r} estimates {have}: raise the registration's "
+            f"reach (e.g. registration.history={need}) or lower the background's"
+        )
+
+    # a method passes or fails on its two stages and their knobs alone: one that
+    # passed is not walked again (a tune's or a cell's overrides of other stages)
+    signature = (
+        background.entry.cls, background.config.model_dump_json(),
+        registration.entry.cls, registration.config.model_dump_json(),
+        tuple((k, tuple(grid)) for k, grid in knobs.items()),
+    )  # fmt: skip
+    if signature in _COVERED:
+        return
+    _walk_coverage(knobs, config, needed, served, refuse)
+    if len(_COVERED) > 4096:
+        _COVERED.clear()
+    _COVERED.add(signature)
+
+
+_COVERED: set[tuple[Any, ...]] = set()
+"""The stages and knobs whose motion coverage was checked and held."""
+
+
+def _walk_coverage(
+    knobs: Mapping[str, list[Any]],
+    config: Any,
+    needed: Any,
+    served: Any,
+    refuse: Any,
+) -> None:
+    import itertools
+
+    need, have = needed(config("background", {})), served(config("registration", {}))
+    if need > have:  # the defaults first
+        refuse({}, need, have)
     if math.prod(len(grid) for grid in knobs.values()) <= COVERAGE_COMBINATIONS:
-        # the defaults first, then every configuration of the knobs on these two stages
-        combos = itertools.chain(
-            [{}],
-            (dict(zip(knobs, combo, strict=True)) for combo in itertools.product(*knobs.values())),
-        )
-    else:  # too many to walk: each knob over its range, the others at their defaults
-        combos = itertools.chain(
-            [{}], ({key: value} for key, grid in knobs.items() for value in grid)
-        )
-    for chosen in combos:
-        configs = {
-            stage.kind: stage.config.model_copy(
-                update={
-                    k.partition(".")[2]: v
-                    for k, v in chosen.items()
-                    if k.partition(".")[0] == stage.kind
-                }
+        # every configuration of the knobs on these two stages: the need is the
+        # background's alone and the reach the registration's alone, so the worst
+        # configuration pairs the background's largest need with the smallest reach
+        def worst(kind: str, pick: Any) -> tuple[dict[str, Any], int]:
+            own = {k: grid for k, grid in knobs.items() if k.partition(".")[0] == kind}
+            combos = (
+                dict(zip(own, combo, strict=True)) for combo in itertools.product(*own.values())
             )
-            for stage in (background, registration)
-        }
-        need = needed(configs["background"])
-        have = served(configs["registration"])
+            measure = needed if kind == "background" else served
+            found: tuple[dict[str, Any], int] = pick(
+                ((c, measure(config(kind, c))) for c in combos), key=lambda cv: cv[1]
+            )
+            return found
+
+        (bg, need), (reg, have) = worst("background", max), worst("registration", min)
         if need > have:
-            at = f" at [space] {chosen}" if chosen else ""
-            overridden = sorted(k for k in source.overridden if k.partition(".")[0] in configs)
-            if chosen:
-                where = source.where("space")
-            elif overridden:  # the disagreement is the override's, not the file's
-                where = f"override {', '.join(overridden)}: "
-            else:
-                where = source.where("registration")
-            raise ConfigError(
-                f"{where}method {method.name!r}{at}: background {background.entry.name!r} "
-                f"reads the registered motion {need} frames back, but registration "
-                f"{registration.entry.name!r} estimates {have}: raise the registration's "
-                f"reach (e.g. registration.history={need}) or lower the background's"
-            )
+            refuse({**bg, **reg}, need, have)
+        return
+    # too many to walk: each knob over its range, the others at their defaults
+    for key, grid in knobs.items():
+        for value in grid:
+            chosen = {key: value}
+            need = needed(config("background", chosen))
+            have = served(config("registration", chosen))
+            if need > have:
+                refuse(chosen, need, have)
 
 
 def _as_kind(name: str) -> StageKind | None:

@@ -212,7 +212,8 @@ def test_a_background_reading_motion_further_back_than_registered_is_refused(tmp
     with pytest.raises(ConfigError, match=r"override background.h: .*8 frames back.*estimates 7"):
         load_method("spot:background.h=9")
     assert load_method("spot:background.h=9,registration.history=8").stage("background")
-    # in the [space] too: every configuration is checked, not the defaults alone
+    # in the [space] too: every configuration is checked, not the defaults alone, and
+    # the one named is the worst (the largest reach back: raising to it covers all)
     text = (
         'name = "short"\n[preprocessor]\nuse = "spot.blur_gray"\n'
         '[registration]\nuse = "spot.homography"\nhistory = 5\n'
@@ -220,7 +221,11 @@ def test_a_background_reading_motion_further_back_than_registered_is_refused(tmp
         '[space]\n"background.h" = { min = 3, max = 8, step = 1 }\n'
     )
     (tmp_path / "short.toml").write_text(text)
-    with pytest.raises(ConfigError, match=r"short.toml:\d+: .*\[space\] \{'background.h': 7\}"):
+    worst = r"short.toml:\d+: .*\[space\] \{'background.h': 8\}.*7 frames back.*estimates 5"
+    with pytest.raises(ConfigError, match=worst):
+        load_method(tmp_path / "short.toml")
+    # a method that passed is not walked again; one that failed is refused every time
+    with pytest.raises(ConfigError, match=worst):
         load_method(tmp_path / "short.toml")
 
 
