@@ -329,7 +329,10 @@ def aggregate(rows: Iterable[Mapping[str, Any]]) -> list[AggregateRow]:
     frames. Cells without a score (failed, or without ground truth) are left out,
     and counted under ``left_out``; a group with none scored has no score at all.
     """
-    from spot_framework.scoring.sequence import combine, score_keys
+    from spot_framework.scoring.families import score_families
+    from spot_framework.scoring.sequence import combine
+
+    families = score_families()
 
     # cells scored another way (a merged report's runs) are never pooled together
     groups: dict[tuple[str, str, str], list[Mapping[str, Any]]] = {}
@@ -339,9 +342,11 @@ def aggregate(rows: Iterable[Mapping[str, Any]]) -> list[AggregateRow]:
     for (method, dataset, _), members in groups.items():
         ok = [m for m in members if m["status"] == "ok"]
         scored = [dict(m) for m in ok if is_scored(m)]
-        busy = sum(m["frames"] / m["fps"] for m in ok if m.get("fps"))
         frames = sum(m["frames"] for m in ok)
-        combined = combine(scored) if scored else dict.fromkeys(score_keys())
+        cost: dict[str, Any] = {}
+        for family in families.at("cell"):  # timing: summed seconds, frames / busy seconds
+            cost |= family.combine(ok)
+        combined = combine(scored, families) if scored else dict.fromkeys(families.score_keys())
         combined.pop("frames", None)
         timings = {timing_label(m.get("timing")) for m in ok}
         # fps measured under different conditions do not pool into one figure
@@ -357,8 +362,8 @@ def aggregate(rows: Iterable[Mapping[str, Any]]) -> list[AggregateRow]:
                 "cells": len(members),
                 "scored": len(scored),
                 "left_out": left_out(members),
-                "seconds": sum(m["seconds"] for m in ok),
-                "fps": frames / busy if busy and timing != "mixed" else None,
+                "seconds": cost["seconds"],
+                "fps": cost["fps"] if timing != "mixed" else None,
                 "timing": timing,
                 "status": "ok" if len(ok) == len(members) else f"{len(members) - len(ok)} failed",
                 "protocol": members[0].get("protocol", "final"),

@@ -335,9 +335,10 @@ class PixelFamily(ScoreFamily):
 
 class TimingFamily(ScoreFamily):
     """A cell's cost: its wall-clock seconds and its stages' frames per second. The
-    runner measures them; a dataset's figures are the summed seconds and the frames
-    over the stages' busy seconds (``results.aggregate``, which also refuses to pool
-    frames per second measured under different conditions)."""
+    runner measures them (they are the cell's, not a scorer's); a dataset's figures
+    are the summed seconds and the frames over the stages' busy seconds
+    (``results.aggregate`` combines the finished cells with :meth:`combine`, and
+    refuses to pool frames per second measured under different conditions)."""
 
     name = "timing"
     level = "cell"
