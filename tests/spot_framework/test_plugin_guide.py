@@ -6,6 +6,9 @@ import importlib.util
 import re
 from pathlib import Path
 
+import numpy as np
+import pytest
+
 from spot_framework.datasets import open_dataset
 from spot_framework.registry import get_catalogue
 
@@ -63,3 +66,22 @@ def test_the_guides_testing_recipes_run_as_written_and_the_method_tracks(tmp_pat
     # the identity associator gives every box a fresh id: no id would last two frames
     assert frames_of and max(frames_of.values()) >= 5
     assert get_catalogue().method("fd")  # the process's own catalogue is untouched
+
+
+def test_the_guides_score_family_runs_as_written():
+    from types import SimpleNamespace
+
+    from spot_framework.registry import build_catalogue
+    from spot_framework.scoring.families import family_table
+    from spot_framework.scoring.sequence import SequenceScorer
+
+    (block,) = [b for b in blocks("python") if "add_family" in b]
+    namespace: dict[str, object] = {}
+    exec(compile(block, "writing-plugins.md", "exec"), namespace)  # noqa: S102
+    plugin = SimpleNamespace(spot_register_metrics=namespace["spot_register_metrics"])
+    catalogue = build_catalogue([("guide", plugin)], entry_points=False)
+    assert not catalogue.broken
+    scorer = SequenceScorer(families=family_table(catalogue))
+    boxes = np.array([[0.0, 0, 10, 10]])
+    scorer.update(np.array([1]), boxes, np.array([5]), boxes + [0, 0, 2, 0])
+    assert scorer.result()["miou"] == pytest.approx(100 / 120)
