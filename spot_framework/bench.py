@@ -276,8 +276,8 @@ def run_cell(
     if scored is not None and truth is not None and (result.status == "ok" or score_failed):
         scored.miss_until(truth.num_frames)  # frames the method never produced are misses
         scores = scorer.result()
-        # each family's fields, in the families' order
-        result.scores = {k: scores[k] for f in families.at("boxes") for k in f.fields()}
+        # each family's fields, in the families' order (one a family left out: none)
+        result.scores = {k: scores.get(k) for f in families.at("boxes") for k in f.fields()}
         result.counts = scores["counts"]
     if pixels is not None and (result.status == "ok" or score_failed):
         for finished in pixels.finish(sequence.num_frames - 1):

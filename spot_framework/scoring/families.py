@@ -163,6 +163,15 @@ class DetectionFamily(ScoreFamily):
         }
 
 
+class _CountsState(_DetectionState):
+    def __init__(self, family: CountsFamily) -> None:
+        super().__init__()
+        self.family = family
+
+    def finish(self, pairs: SequencePairs) -> Finished:
+        return Finished(self.family.values(self.counts))
+
+
 class CountsFamily(ScoreFamily):
     """The plugins' metrics computed from the detection counts (``from_counts``): of a
     sequence from its counts, of a dataset from the pooled counts (and of every
@@ -185,14 +194,8 @@ class CountsFamily(ScoreFamily):
             out[metric.name] = float(value) if isinstance(value, float) else value
         return out
 
-    def start(self, settings: SequenceSettings) -> FamilyState:
-        family = self
-
-        class State(_DetectionState):
-            def finish(self, pairs: SequencePairs) -> Finished:
-                return Finished(family.values(self.counts))
-
-        return State()
+    def start(self, settings: SequenceSettings) -> _CountsState:
+        return _CountsState(self)
 
     def combine(self, rows: Sequence[Mapping[str, Any]]) -> dict[str, Any]:
         return self.values(_pooled(rows))
