@@ -116,7 +116,8 @@ class ScoringObserver:
         if self.scored is not None and frame.index not in self.scored:
             return
         gt = self.truth.for_frame(frame.index)
-        self.last = self.scorer.update(gt.ids, gt.xyxy, result.tracks.ids, result.tracks.xyxy)
+        tracks = result.tracks
+        self.last = self.scorer.update(gt.ids, gt.xyxy, tracks.ids, tracks.xyxy, frame.index)
 
     def miss_until(self, stop: int) -> None:
         """Count the ground truth of the frames after the last one produced and before
@@ -124,7 +125,7 @@ class ScoringObserver:
         empty = np.zeros(0, np.int64), np.zeros((0, 4))
         for index in unproduced(self.seen, min(stop, self.truth.num_frames), self.scored):
             gt = self.truth.for_frame(index)
-            self.scorer.update(gt.ids, gt.xyxy, *empty)
+            self.scorer.update(gt.ids, gt.xyxy, *empty, index)
         self.seen = max(self.seen, stop - 1)
 
 

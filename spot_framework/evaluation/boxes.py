@@ -105,7 +105,7 @@ def evaluate_sequence(
     for index in visited.tolist():
         gt = truth.for_frame(index)
         pred = predictions.for_frame(index)
-        scorer.update(gt.ids, gt.xyxy, pred.ids, pred.xyxy)
+        scorer.update(gt.ids, gt.xyxy, pred.ids, pred.xyxy, index)
     scorer.skip_empty_frames(max(frames, predictions.num_frames) - len(visited))
     return scorer.result()
 
@@ -186,7 +186,7 @@ def evaluate_dataset(
         for index in frames:
             gt = truth.for_frame(index)
             found = predictions.for_frame(index)
-            scorer.update(gt.ids, gt.xyxy, found.ids, found.xyxy)
+            scorer.update(gt.ids, gt.xyxy, found.ids, found.xyxy, index)
         sequences[name] = scorer.result() | {"max_size": limit}
     combined = combine(
         [{k: v for k, v in r.items() if k != "max_size"} for r in sequences.values()]

@@ -45,7 +45,8 @@ class SequenceSettings:
 @dataclass(frozen=True)
 class BoxFrame:
     """One scored frame's boxes: the ground truth's and the method's tracks, with ids,
-    and the frame's detection counts under the sequence's protocol."""
+    and the frame's detection counts under the sequence's protocol. ``index`` is the
+    frame's number in the sequence."""
 
     index: int
     gt_ids: IntArray

@@ -88,15 +88,22 @@ class SequenceScorer:
         self._states = [f.start(settings) for f in self.families.at("boxes")]
 
     def update(
-        self, gt_ids: IntArray, gt_xyxy: FloatArray, pred_ids: IntArray, pred_xyxy: FloatArray
+        self,
+        gt_ids: IntArray,
+        gt_xyxy: FloatArray,
+        pred_ids: IntArray,
+        pred_xyxy: FloatArray,
+        index: int | None = None,
     ) -> DetectionCounts:
-        """Add one frame; returns its detection counts."""
+        """Add one frame (``index``: its number in the sequence; default: the count of
+        frames added before it); returns its detection counts."""
         gt_xyxy = np.asarray(gt_xyxy, np.float64).reshape(-1, 4)
         pred_xyxy = np.asarray(pred_xyxy, np.float64).reshape(-1, 4)
         frame_counts = count_frame(
             gt_xyxy, pred_xyxy, protocol=self.protocol, max_size=self.max_size
         )
-        frame = BoxFrame(self.frames, gt_ids, gt_xyxy, pred_ids, pred_xyxy, frame_counts)
+        number = self.frames if index is None else index
+        frame = BoxFrame(number, gt_ids, gt_xyxy, pred_ids, pred_xyxy, frame_counts)
         self.counts += frame_counts
         self._pairs.add(frame)
         for state in self._states:
