@@ -79,8 +79,34 @@ class Method:
         return hashlib.sha256(text.encode()).hexdigest()[:16]
 
     def with_overrides(self, overrides: Mapping[str, Any]) -> Method:
-        """The method with ``{"<kind>.<field>": value}`` applied, validated again."""
-        return resolve(self.spec.with_overrides(overrides))
+        """The method with ``{"<kind>.<field>": value}`` applied, validated again.
+
+        Only what the overrides can change is validated again: the configs of the
+        stages they touch and the checks on those stages (their ``[space]`` and
+        ``[scale]`` entries, the motion coverage); the other stages are kept as
+        resolved. A swapped stage (``<kind>.use``) resolves the whole method anew.
+        The result is the one a full :func:`resolve` gives (a test holds it).
+        """
+        spec = self.spec.with_overrides(overrides)
+        touched = {key.partition(".")[0] for key in overrides}
+        if any(key.partition(".")[2] == "use" for key in overrides):
+            return resolve(spec)
+        stages = tuple(
+            ResolvedStage(
+                stage.kind,
+                stage.entry,
+                _validate_config(
+                    spec.name, stage.kind, stage.entry, spec.stage_spec(stage.kind).config,
+                    spec.source,
+                ),
+            )
+            if stage.kind in touched
+            else stage
+            for stage in self.stages
+        )  # fmt: skip
+        method = Method(spec, stages)
+        _check_method(method, kinds=touched)
+        return method
 
     def with_space(self, name: str) -> Method:
         """The method exploring its named space ``name`` (``[spaces.NAME]``)."""
@@ -119,17 +145,33 @@ def resolve(spec: MethodSpec, *, catalogue: Catalogue | None = None) -> Method:
         config = _validate_config(spec.name, kind, entry, stage_spec.config, source)
         resolved.append(ResolvedStage(kind, entry, config))
     method = Method(spec, tuple(resolved))
+    _check_method(method)
+    return method
+
+
+def _check_method(method: Method, kinds: Iterable[str] | None = None) -> None:
+    """The checks across a method's stages: its ``[space]`` and ``[spaces.*]`` entries,
+    its ``[scale]``, the motion coverage. ``kinds``: only the entries of these stages
+    (the others passed before and nothing of theirs changed)."""
+    spec, source = method.spec, method.spec.source
+    chosen = None if kinds is None else set(kinds)
+
+    def wanted(key: str) -> bool:
+        return chosen is None or key.partition(".")[0] in chosen
+
     for key, param in spec.space.items():
-        _check_space_entry(method, key, param, source)
+        if wanted(key):
+            _check_space_entry(method, key, param, source)
     for name, space in spec.spaces.items():
         for key, param in space.items():
-            _check_space_entry(method, key, param, source, table=f"spaces.{name}")
+            if wanted(key):
+                _check_space_entry(method, key, param, source, table=f"spaces.{name}")
     if spec.scale is not None:
         for key in [*spec.scale.lengths, *spec.scale.areas]:
-            check_scale_entry(method, key, source.where("scale", None))
+            if wanted(key):
+                check_scale_entry(method, key, source.where("scale", None))
         check_scale_values(method, spec.scale, source.where("scale", "values"))
     _check_motion_coverage(method, source)
-    return method
 
 
 COVERAGE_COMBINATIONS = 10_000

@@ -281,3 +281,24 @@ def test_a_named_space_is_explored_instead_of_the_default_one(tmp_path):
     )
     with pytest.raises(ConfigError, match=r"\[spaces.loose\] 'background.threshold': value 900"):
         load_method(str(bad))
+
+
+@pytest.mark.slow
+@pytest.mark.filterwarnings("ignore::UserWarning")  # spot-wide's eps < 1 corner warns
+def test_overrides_validate_what_they_touch_and_give_what_a_full_resolution_gives():
+    from spot_framework.methods import resolve
+    from spot_framework.registry import get_catalogue
+
+    for name in get_catalogue().methods:
+        method = load_method(name)
+        grid = space_grid(method)
+        configs = [grid[i] for i in range(0, len(grid), max(1, len(grid) // 5))]
+        scaled = [method.scaled_values(size) for size in (3.0, 24.0, 120.0)]
+        for overrides in [*configs, *(s for s in scaled if s)]:
+            fast = method.with_overrides(overrides)
+            full = resolve(method.spec.with_overrides(overrides))
+            assert fast.stages == full.stages, (name, overrides)
+            assert fast.spec == full.spec and fast.digest() == full.digest()
+    # an invalid value is refused as a full resolution refuses it, naming the override
+    with pytest.raises(ConfigError, match=r"override denoiser.kernel: .*denoiser"):
+        load_method("mog2").with_overrides({"denoiser.kernel": -3})
