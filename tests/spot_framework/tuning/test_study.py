@@ -369,6 +369,9 @@ def test_a_tune_window_chooses_on_the_first_frames_and_reports_full_runs(tmp_pat
 
     clean = windowed(tmp_path / "clean")
     assert clean["meta"]["tune_window"] == 10
+    # the tune's cost is the windowed tune's, reported under the dataset given
+    (line,) = clean["datasets"]
+    assert line["dataset"] == spec and line["tune_seconds"] > 0
     for row in clean["rows"]:
         assert row["dataset"] == spec and row["tuned_on"] == f"{spec}:window=10"
         # the figure is the chosen configuration's full run on the whole video
