@@ -267,7 +267,8 @@ def _run_study(
                     )
                     tick(len(sequences) * samples - counted[0])  # resumed samples count as done
                 summaries[spec] = summary
-                tune_seconds[(method.name, full_of[spec])] = _tune_seconds(folder) if samples else 0.0
+                spent = _tune_seconds(folder) if samples else 0.0
+                tune_seconds[(method.name, full_of[spec])] = spent
                 rows += _score_candidates(
                     method,
                     spec,
