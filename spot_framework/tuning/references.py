@@ -89,7 +89,7 @@ def read_transfer(
             _, config = json.loads(row["key"])
         except (ValueError, TypeError):
             raise UsageError(f"{path}:{line}: key {row['key']!r} is not a sample key") from None
-        if sorted(config) != sorted(keys):
+        if not set(config) <= set(keys):  # the defaults' sample may leave some out
             raise UsageError(
                 f"{path}:{line}: its configuration has {', '.join(sorted(config))}, but this "
                 f"method's [space] has {', '.join(sorted(keys))}"

@@ -54,15 +54,19 @@ from spot_framework.tuning.study_lines import (
     mean_of,
     track_scores,
 )
-from spot_framework.tuning.tune import tune_method
+from spot_framework.tuning.tune import scaled_knobs, tune_method
 
 STRATEGIES = ("sherlock", "random", "grid")
 
 
 def default_configuration(method: Method) -> dict[str, Any]:
-    """The method's own values of the knobs of its ``[space]``."""
+    """The method's own values of the knobs of its ``[space]``, less those its
+    ``[scale]`` names (left to follow each sequence's object size, as in a run)."""
     config = {}
+    left = scaled_knobs(method)
     for key in method.spec.space:
+        if key in left:
+            continue
         kind, _, field = key.partition(".")
         config[key] = getattr(method.stage(kind).config, field)  # type: ignore[arg-type]
     return config

@@ -323,14 +323,30 @@ def _best_f1_configuration(
     read back from the CSV's text)."""
     best = max(rows, key=lambda row: float(row["f1"]))
     config = json.loads(best["key"])[1]
-    return {key: config[key] for key in keys}
+    return {key: config[key] for key in keys if key in config}  # the defaults leave some
+
+
+def scaled_knobs(method: Method) -> set[str]:
+    """The knobs of ``method``'s ``[space]`` that its ``[scale]`` names: their defaults
+    follow each sequence's object size (a value set explicitly would not)."""
+    scale = method.spec.scale
+    if scale is None:
+        return set()
+    return set(method.spec.space) & {*scale.lengths, *scale.areas}
 
 
 def default_configuration(method: Method, keys: Sequence[str]) -> dict[str, Any]:
     """The method's own value of each knob of its space (its defaults), as the space's
-    grid writes it where the grid holds it (15, not 15.0: one sample, one key)."""
+    grid writes it where the grid holds it (15, not 15.0: one sample, one key).
+
+    A knob the method's ``[scale]`` names is left out: set, its value would be
+    absolute, and the defaults' sample would not be the method a run gives (which
+    takes that knob's value for the sequence's object size)."""
     values = {}
+    left = scaled_knobs(method)
     for key in keys:
+        if key in left:
+            continue
         kind, _, field = key.partition(".")
         value = getattr(method.stage(kind).config, field)  # type: ignore[arg-type]
         values[key] = next((v for v in method.spec.space[key].grid() if v == value), value)
@@ -349,7 +365,11 @@ def _defaults_entry(
     scores = {o: float(row[o]) for o in dict.fromkeys([*objectives, "precision", "recall", "f1"])}
     space = method.spec.space
     held = all(value in space[key].grid() for key, value in defaults.items())
-    return {"configuration": dict(defaults), **scores, "in_space": held}
+    entry = {"configuration": dict(defaults), **scores, "in_space": held}
+    left = sorted(scaled_knobs(method))
+    if left:  # not set: the [scale]'s values for the sequence's object size, as a run's
+        entry["scaled"] = left
+    return entry
 
 
 def _at_edge(configuration: Mapping[str, Any], method: Method) -> list[str]:

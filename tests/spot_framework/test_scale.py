@@ -215,3 +215,34 @@ def test_where_the_object_size_comes_from_is_said_in_the_row_and_a_kinds_default
     assert given.object_size_source == "given"
     (none,) = open_dataset(f"viso:{tmp_path / 'v'}:object_size=0").sequences()
     assert none.object_size is None and none.object_size_source is None
+
+
+@pytest.mark.slow
+def test_a_tunes_and_a_studys_defaults_are_the_method_a_run_gives(tmp_path):
+    # spot-plus's [space] holds the denoiser values its [scale] scales: the defaults'
+    # sample leaves them to the scale (set, they would be absolute: the unscaled 4.5)
+    from spot_framework.jobs import Execution
+    from spot_framework.tuning.settings import ExplorerSettings, StudySettings
+    from spot_framework.tuning.study import run_study
+    from spot_framework.tuning.tune import tune_method
+
+    spec = "synthetic-squares:frames=12,size=64,squares=2,side=12"
+    method = load_method("spot-plus")
+    (sequence,) = open_dataset(spec).sequences()
+    run = run_cell(method, sequence, dataset=spec)
+    assert run.scaled["values"]["denoiser.eps"] == 3.0  # 1.5 for 6 px, at 12 px
+    unscaled = run_cell(method.with_overrides({"denoiser.eps": 4.5}), sequence, dataset=spec)
+    assert unscaled.scores["f1"] != run.scores["f1"]  # the case tells the two apart
+    summary = tune_method(
+        method, [spec], out=tmp_path / "tune", explorer=ExplorerSettings("random", "1", 0)
+    )
+    defaults = summary["sequences"][sequence.name]["defaults"]
+    assert "denoiser.eps" not in defaults["configuration"]
+    assert defaults["scaled"] == ["denoiser.eps", "denoiser.ko", "denoiser.m"]
+    assert defaults["f1"] == pytest.approx(run.scores["f1"])
+    study = run_study(
+        [method], [spec], out=tmp_path / "study", design=StudySettings(1, "random"),
+        execution=Execution("local", 1),
+    )  # fmt: skip
+    (row,) = study["rows"]
+    assert row["default_f1"] == pytest.approx(run.scores["f1"])
