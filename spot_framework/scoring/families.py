@@ -351,6 +351,12 @@ class TimingFamily(ScoreFamily):
     def fields(self) -> tuple[str, ...]:
         return ()  # not a score of the row's: the cell's own seconds and fps
 
+    def start(self, settings: SequenceSettings) -> FamilyState:
+        raise TypeError(
+            "the timing family has no per-frame state: a cell's seconds and fps are the "
+            "runner's (a family at level 'cell' is never started)"
+        )
+
     def combine(self, rows: Sequence[Mapping[str, Any]]) -> dict[str, Any]:
         busy = sum(r["frames"] / r["fps"] for r in rows if r.get("fps"))
         frames = sum(r["frames"] for r in rows)

@@ -12,6 +12,7 @@ counts a dataset's figures are combined from) and how sequences combine
 
 from __future__ import annotations
 
+from abc import ABC, abstractmethod
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from functools import cached_property
@@ -92,7 +93,7 @@ class FamilyState(Protocol):
     def finish(self, pairs: Any) -> Finished: ...
 
 
-class ScoreFamily:
+class ScoreFamily(ABC):
     """A group of scores with one lifecycle: a sequence's state per frame, its
     summary, and how sequences combine into a dataset's figures.
 
@@ -112,8 +113,11 @@ class ScoreFamily:
     def fields(self) -> tuple[str, ...]:
         return tuple(m.name for m in self.metrics)
 
+    @abstractmethod
     def start(self, settings: SequenceSettings) -> FamilyState:
-        raise NotImplementedError
+        """A fresh state for one sequence scored under ``settings``."""
 
+    @abstractmethod
     def combine(self, rows: Sequence[Mapping[str, Any]]) -> dict[str, Any]:
-        raise NotImplementedError
+        """A dataset's figures from its sequences' rows (their figures and, under
+        ``counts``, what each family kept); counts to keep go under ``counts``."""

@@ -75,7 +75,6 @@ class SequenceScorer:
     max_size: float | None = None
     mot_threshold: float = 1e-7
     families: FamilyTable | None = None
-    counts: DetectionCounts = field(default_factory=DetectionCounts)
     frames: int = 0
     _pairs: SequencePairs = field(default_factory=SequencePairs, repr=False)
     _states: list[FamilyState] = field(default_factory=list, repr=False)
@@ -104,7 +103,6 @@ class SequenceScorer:
         )
         number = self.frames if index is None else index
         frame = BoxFrame(number, gt_ids, gt_xyxy, pred_ids, pred_xyxy, frame_counts)
-        self.counts += frame_counts
         self._pairs.add(frame)
         for state in self._states:
             state.update(frame)

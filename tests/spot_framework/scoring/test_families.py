@@ -218,6 +218,12 @@ def test_a_family_that_cannot_be_scored_breaks_its_plugin():
     class Empty(ScoreFamily):
         name = "empty"
 
+        def start(self, settings: SequenceSettings) -> _MeanIouState:
+            return _MeanIouState()
+
+        def combine(self, rows: Sequence[Mapping[str, Any]]) -> dict[str, Any]:
+            return {}
+
     class Pixels(MeanIouFamily):
         name = "pixel-thing"
         level = "pixels"
@@ -236,6 +242,14 @@ def test_a_family_that_cannot_be_scored_breaks_its_plugin():
     ]:
         with pytest.raises(PluginError, match=why):
             MetricRegistry("p").add_family(family)  # type: ignore[arg-type]
+
+    # a family that says nothing of how it scores cannot be made
+    class Hollow(ScoreFamily):
+        name = "hollow"
+        metrics = MeanIouFamily.metrics
+
+    with pytest.raises(TypeError, match="abstract"):
+        Hollow()  # type: ignore[abstract]
     clash = types.SimpleNamespace(
         spot_register_metrics=hookimpl(
             lambda registry: registry.add_family(type("Again", (MeanIouFamily,), {})())
